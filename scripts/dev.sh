@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# One entry point for everything a fresh machine needs:
+#   bash scripts/dev.sh test   -> install (Debian + Python), lint, run the test suite
+#   bash scripts/dev.sh demo   -> install, then open napari on the embedded sample
+# Extra arguments after the verb go to the underlying tool (pytest / the app).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${VENV:-.venv}
+DEBIAN_PKGS="xvfb xauth libgl1 libegl1 libgl1-mesa-dri libxkbcommon-x11-0 libxcb-cursor0
+  libxcb-icccm4 libxcb-keysyms1 libxcb-image0 libxcb-render-util0 libxcb-randr0
+  libxcb-shape0 libxcb-xfixes0 libxcb-xkb1 libdbus-1-3 libfontconfig1"
+
+install_debian() {
+  local missing=()
+  for p in $DEBIAN_PKGS; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    local sudo=""
+    [ "$(id -u)" = 0 ] || sudo="sudo"
+    echo "installing Debian packages: ${missing[*]}"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  fi
+}
+
+install_python() {
+  if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+  fi
+  # Re-install only when the project's metadata changed since the last install.
+  local stamp="$VENV/.installed-$(sha1sum pyproject.toml | cut -c1-12)"
+  if [ ! -f "$stamp" ]; then
+    "$VENV/bin/python" -m pip install -q --upgrade pip
+    "$VENV/bin/python" -m pip install -q -e ".[pyqt6,test]"
+    touch "$stamp"
+  fi
+}
+
+export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$PWD/.numba_cache}
+verb=${1:-test}; shift || true
+install_debian
+install_python
+case "$verb" in
+  test)
+    "$VENV/bin/ruff" check src tests benchmarks
+    "$VENV/bin/ruff" format --check src tests benchmarks
+    "$VENV/bin/python" -m pytest "$@"
+    ;;
+  demo)
+    if [ -z "${DISPLAY:-}" ]; then
+      exec xvfb-run -a -s "-screen 0 1600x1000x24" "$VENV/bin/napari-curved-sections" "$@"
+    fi
+    exec "$VENV/bin/napari-curved-sections" "$@"
+    ;;
+  bench)
+    "$VENV/bin/python" -m benchmarks "$@"
+    ;;
+  *) echo "usage: scripts/dev.sh test|demo|bench [args]" >&2; exit 2 ;;
+esac

@@ -1,0 +1,20 @@
+"""Curved cross-sections and distance-preserving flattening of 3D volumes.
+
+The top-level namespace is the console API. It is pure numpy/scipy/numba/dask: importing it
+never imports napari, Qt or magicgui (the plugin layer lives in ``_widgets``/``_qt`` and is
+only loaded by napari through the manifest).
+
+Data flow, one subpackage per stage::
+
+    geometry  (marker curves, ruled / Coons / parametric surfaces)
+      -> flatten   (flat meshes: ruled unroll, parallel / radial planes, distortion)
+      -> sampling  (rasterize the flat mesh, read only the volume chunks it touches)
+"""
+
+from . import flatten, geometry, sampling
+from .flatten import *  # noqa: F403
+from .geometry import *  # noqa: F403
+from .sampling import *  # noqa: F403
+
+__version__ = "0.1.0"
+__all__ = [*geometry.__all__, *flatten.__all__, *sampling.__all__]

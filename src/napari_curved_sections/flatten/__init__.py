@@ -1,0 +1,3 @@
+"""flatten."""
+
+__all__: list[str] = []

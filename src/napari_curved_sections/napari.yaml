@@ -1,0 +1,6 @@
+name: napari-curved-sections
+display_name: Curved Sections
+visibility: public
+categories: ["Visualization", "Measurement"]
+contributions:
+  commands: []
