@@ -3,4 +3,21 @@
 Convention: every point is ``(..., 3)`` in napari world order ``(z, y, x)``, physical units.
 """
 
-__all__: list[str] = []
+from .coons import CoonsSurface
+from .curves import MarkerCurve, Polyline
+from .parametric import ParametricSurface
+from .ruled import DegenerateDirectrixWarning, RuledSurface
+from .surface import Curvature, Surface, curvature_from_derivatives, grid_faces
+
+__all__ = [
+    "CoonsSurface",
+    "Curvature",
+    "DegenerateDirectrixWarning",
+    "MarkerCurve",
+    "ParametricSurface",
+    "Polyline",
+    "RuledSurface",
+    "Surface",
+    "curvature_from_derivatives",
+    "grid_faces",
+]
