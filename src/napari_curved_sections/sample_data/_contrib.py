@@ -1,0 +1,121 @@
+"""npe2 ``sample_data`` contributions: the phantom as plain LayerDataTuples.
+
+Nothing from napari is imported here; each function returns a list of
+``(data, kwargs, layer_type)`` tuples that napari turns into layers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .phantom import Phantom, make_phantom
+
+#: metadata key and role shared with the marker-curve code
+METADATA_KEY = "napari_curved_sections"
+MARKER_ROLE = "marker_curve"
+
+_CURVE_COLOURS = {
+    "aorta": "#ff4040",
+    "coons_1": "#ffd000",
+    "coons_2": "#70e000",
+    "coons_3": "#00c8ff",
+    "coons_4": "#b070ff",
+    "jaw": "#ff8c00",
+}
+
+
+def phantom_layer_data(phantom: Phantom, *, multiscale: bool) -> list[tuple]:
+    """LayerDataTuples of a phantom: CT image, hidden labels, one Points layer per curve.
+
+    Parameters
+    ----------
+    phantom : Phantom
+        The phantom to show.
+    multiscale : bool
+        Pass the pyramid (all levels) rather than level 0 only.
+
+    Returns
+    -------
+    list of tuple
+        ``(data, kwargs, layer_type)`` tuples, image first.
+    """
+    scale = tuple(float(s) for s in phantom.scale)
+    translate = tuple(float(t) for t in phantom.translate)
+    image = phantom.levels if multiscale else phantom.levels[0]
+    labels = phantom.labels if multiscale else phantom.labels[0]
+    ids = np.array(sorted(phantom.label_names), dtype=int)
+    out = [
+        (
+            image,
+            {
+                "name": "phantom CT",
+                "scale": scale,
+                "translate": translate,
+                "colormap": "gray",
+                "contrast_limits": (-400.0, 1200.0),
+                "multiscale": multiscale,
+                "units": "mm",
+                "axis_labels": ("z", "y", "x"),
+                "metadata": {METADATA_KEY: {"role": "volume", "source": "phantom"}},
+            },
+            "image",
+        ),
+        (
+            labels,
+            {
+                "name": "phantom labels",
+                "scale": scale,
+                "translate": translate,
+                "multiscale": multiscale,
+                "visible": False,
+                "opacity": 0.4,
+                "units": "mm",
+                "axis_labels": ("z", "y", "x"),
+                "features": {
+                    "index": ids,
+                    "structure": np.array([phantom.label_names[i] for i in ids]),
+                },
+            },
+            "labels",
+        ),
+    ]
+    for name, pts in phantom.curves.items():
+        out.append(
+            (
+                np.asarray(pts, dtype=float),
+                {
+                    "name": f"{name} curve",
+                    "ndim": 3,
+                    "size": 3.0,
+                    "face_color": _CURVE_COLOURS.get(name, "white"),
+                    "border_color": "black",
+                    "units": "mm",
+                    "axis_labels": ("z", "y", "x"),
+                    "metadata": {METADATA_KEY: {"role": MARKER_ROLE, "curve": name}},
+                },
+                "points",
+            )
+        )
+    return out
+
+
+def small_phantom() -> list[tuple]:
+    """Sample data: the small phantom (160 × 256 × 256, one level), with example curves.
+
+    Returns
+    -------
+    list of tuple
+        LayerDataTuples, see :func:`phantom_layer_data`.
+    """
+    return phantom_layer_data(make_phantom("small"), multiscale=False)
+
+
+def large_phantom() -> list[tuple]:
+    """Sample data: the large phantom (11.5 GB virtual, 5-level pyramid), with example curves.
+
+    Returns
+    -------
+    list of tuple
+        LayerDataTuples, see :func:`phantom_layer_data`.
+    """
+    return phantom_layer_data(make_phantom("large"), multiscale=True)
