@@ -1,0 +1,348 @@
+"""Numba kernels of the sampling package (private; wrappers validate and cast).
+
+Conventions shared by every kernel:
+
+* A *sample* is ``(l, p)``: layer ``l`` of point ``p``. Its world position is
+  ``base[p] + offs[l] * dirs[p]`` (``dirs`` may have one row, broadcast to all points);
+  plain point sampling uses one layer with ``offs = [0]``.
+* World → voxel: ``q = lin @ (w - b)`` when ``has_aff`` else ``q = w``; then
+  ``v = (q - t) / s``. ``xf`` packs ``lin`` (rows 0–2), ``b`` (3), ``t`` (4), ``s`` (5).
+* A sample is *inside* when ``0 <= v <= n - 1`` on every axis (False for NaN), the
+  convention of ``scipy.ndimage.map_coordinates(mode="constant")``.
+* Order 0 takes voxel ``floor(v + 0.5)`` (scipy rounds halves up); order 1 takes
+  ``floor(v)`` and, where the fraction ``t > 0``, ``floor(v) + 1``: exactly the voxels with
+  a non-zero trilinear weight.
+* Volumes and chunks are 4D ``(z, y, x, c)``; outputs are ``(L, N, C)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, nogil=True)
+def _voxel(base, dirs, offs, xf, has_aff, p, l):
+    q = np.int64(p)  # prange indices may be unsigned; keep the select integer-typed
+    dp = q if dirs.shape[0] > 1 else np.int64(0)
+    w0 = base[p, 0] + offs[l] * dirs[dp, 0]
+    w1 = base[p, 1] + offs[l] * dirs[dp, 1]
+    w2 = base[p, 2] + offs[l] * dirs[dp, 2]
+    if has_aff:
+        a0 = w0 - xf[3, 0]
+        a1 = w1 - xf[3, 1]
+        a2 = w2 - xf[3, 2]
+        w0 = xf[0, 0] * a0 + xf[0, 1] * a1 + xf[0, 2] * a2
+        w1 = xf[1, 0] * a0 + xf[1, 1] * a1 + xf[1, 2] * a2
+        w2 = xf[2, 0] * a0 + xf[2, 1] * a1 + xf[2, 2] * a2
+    return (w0 - xf[4, 0]) / xf[5, 0], (w1 - xf[4, 1]) / xf[5, 1], (w2 - xf[4, 2]) / xf[5, 2]
+
+
+@njit(cache=True, nogil=True)
+def _inside(vz, vy, vx, nz, ny, nx):
+    return 0.0 <= vz <= nz - 1 and 0.0 <= vy <= ny - 1 and 0.0 <= vx <= nx - 1
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask):
+    """Sample one in-memory 4D volume into ``out`` (L, N, C) and ``mask`` (L, N)."""
+    nz, ny, nx, nc = vol.shape
+    n = base.shape[0]
+    nl = offs.shape[0]
+    for p in prange(n):
+        for l in range(nl):
+            vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
+            if not _inside(vz, vy, vx, nz, ny, nx):
+                mask[l, p] = False
+                for c in range(nc):
+                    out[l, p, c] = fill
+                continue
+            mask[l, p] = True
+            if order == 0:
+                iz = int(math.floor(vz + 0.5))
+                iy = int(math.floor(vy + 0.5))
+                ix = int(math.floor(vx + 0.5))
+                for c in range(nc):
+                    out[l, p, c] = vol[iz, iy, ix, c]
+                continue
+            iz = int(math.floor(vz))
+            iy = int(math.floor(vy))
+            ix = int(math.floor(vx))
+            tz = vz - iz
+            ty = vy - iy
+            tx = vx - ix
+            jz = iz + 1 if tz > 0.0 else iz
+            jy = iy + 1 if ty > 0.0 else iy
+            jx = ix + 1 if tx > 0.0 else ix
+            for c in range(nc):
+                c000 = np.float64(vol[iz, iy, ix, c])
+                c001 = np.float64(vol[iz, iy, jx, c])
+                c010 = np.float64(vol[iz, jy, ix, c])
+                c011 = np.float64(vol[iz, jy, jx, c])
+                c100 = np.float64(vol[jz, iy, ix, c])
+                c101 = np.float64(vol[jz, iy, jx, c])
+                c110 = np.float64(vol[jz, jy, ix, c])
+                c111 = np.float64(vol[jz, jy, jx, c])
+                c00 = c000 * (1.0 - tx) + c001 * tx
+                c01 = c010 * (1.0 - tx) + c011 * tx
+                c10 = c100 * (1.0 - tx) + c101 * tx
+                c11 = c110 * (1.0 - tx) + c111 * tx
+                c0 = c00 * (1.0 - ty) + c01 * ty
+                c1 = c10 * (1.0 - ty) + c11 * ty
+                out[l, p, c] = c0 * (1.0 - tz) + c1 * tz
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def scan_chunks(base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx, marks, mask):
+    """Compute ``mask`` (L, N) and set ``marks[chunk_id] = 1`` for every touched chunk.
+
+    ``cz``/``cy``/``cx`` map a voxel index to its chunk index along each axis; chunk ids
+    are ``(kz * gy + ky) * gx + kx``. Concurrent writes store the same value (benign).
+    """
+    nz, ny, nx = shape[0], shape[1], shape[2]
+    n = base.shape[0]
+    nl = offs.shape[0]
+    for p in prange(n):
+        for l in range(nl):
+            vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
+            if not _inside(vz, vy, vx, nz, ny, nx):
+                mask[l, p] = False
+                continue
+            mask[l, p] = True
+            if order == 0:
+                iz = int(math.floor(vz + 0.5))
+                iy = int(math.floor(vy + 0.5))
+                ix = int(math.floor(vx + 0.5))
+                marks[(cz[iz] * gy + cy[iy]) * gx + cx[ix]] = 1
+                continue
+            iz = int(math.floor(vz))
+            iy = int(math.floor(vy))
+            ix = int(math.floor(vx))
+            jz = iz + 1 if vz > iz else iz
+            jy = iy + 1 if vy > iy else iy
+            jx = ix + 1 if vx > ix else ix
+            for kz in (cz[iz], cz[jz]):
+                for ky in (cy[iy], cy[jy]):
+                    for kx in (cx[ix], cx[jx]):
+                        marks[(kz * gy + ky) * gx + kx] = 1
+
+
+@njit(cache=True, nogil=True)
+def _find(ids, key):
+    lo = 0
+    hi = ids.shape[0] - 1
+    while lo <= hi:
+        mid = (lo + hi) >> 1
+        v = ids[mid]
+        if v == key:
+            return mid
+        if v < key:
+            lo = mid + 1
+        else:
+            hi = mid - 1
+    return -1
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def gather_chunks(
+    chunks, ids, base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, sz, sy, sx, gy, gx, out
+):
+    """Add one batch of chunks' contributions to ``out`` (L, N, C).
+
+    ``chunks`` is a typed list of 4D arrays whose chunk ids are ``ids`` (sorted);
+    ``sz``/``sy``/``sx`` give each chunk's first voxel along each axis. Order 1 adds
+    ``weight * value`` for every neighbour voxel lying in a chunk of this batch (``out``
+    starts at zero; every voxel lies in exactly one chunk, so after all batches each
+    inside sample holds its full trilinear sum). Order 0 stores the nearest voxel.
+    """
+    nz, ny, nx = shape[0], shape[1], shape[2]
+    n = base.shape[0]
+    nl = offs.shape[0]
+    nc = out.shape[2]
+    lo = ids[0]
+    hi = ids[ids.shape[0] - 1]
+    span = gy * gx + gx + 1
+    for p in prange(n):
+        for l in range(nl):
+            vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
+            if not _inside(vz, vy, vx, nz, ny, nx):
+                continue
+            if order == 0:
+                iz = int(math.floor(vz + 0.5))
+                iy = int(math.floor(vy + 0.5))
+                ix = int(math.floor(vx + 0.5))
+                kz, ky, kx = cz[iz], cy[iy], cx[ix]
+                cid = (kz * gy + ky) * gx + kx
+                if cid < lo or cid > hi:
+                    continue
+                s = _find(ids, cid)
+                if s < 0:
+                    continue
+                ch = chunks[s]
+                for c in range(nc):
+                    out[l, p, c] = ch[iz - sz[kz], iy - sy[ky], ix - sx[kx], c]
+                continue
+            iz = int(math.floor(vz))
+            iy = int(math.floor(vy))
+            ix = int(math.floor(vx))
+            first = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
+            if first > hi or first + span < lo:
+                continue
+            tz = vz - iz
+            ty = vy - iy
+            tx = vx - ix
+            last_cid = -1
+            s = -1
+            for dz in range(2 if tz > 0.0 else 1):
+                jz = iz + dz
+                wz = tz if dz else 1.0 - tz
+                kz = cz[jz]
+                for dy in range(2 if ty > 0.0 else 1):
+                    jy = iy + dy
+                    wy = ty if dy else 1.0 - ty
+                    ky = cy[jy]
+                    for dx in range(2 if tx > 0.0 else 1):
+                        jx = ix + dx
+                        wx = tx if dx else 1.0 - tx
+                        kx = cx[jx]
+                        cid = (kz * gy + ky) * gx + kx
+                        if cid != last_cid:
+                            last_cid = cid
+                            s = _find(ids, cid) if lo <= cid <= hi else -1
+                        if s < 0:
+                            continue
+                        ch = chunks[s]
+                        w = wz * wy * wx
+                        lz = jz - sz[kz]
+                        ly = jy - sy[ky]
+                        lx = jx - sx[kx]
+                        for c in range(nc):
+                            out[l, p, c] += w * np.float64(ch[lz, ly, lx, c])
+
+
+@njit(cache=True, nogil=True)
+def _edge(xy, i, j, p0, p1):
+    """Edge function of the directed edge i -> j at (p0, p1) and whether the pixel is in.
+
+    Evaluated from the lower vertex index so both triangles of a shared edge get exactly
+    opposite values; a zero value is owned by the edge direction (d0 > 0) or (d0 == 0 and
+    d1 > 0), i.e. the pixel centre shifted by (-eps**2, eps).
+    """
+    u = min(i, j)
+    v = max(i, j)
+    d0 = xy[v, 0] - xy[u, 0]
+    d1 = xy[v, 1] - xy[u, 1]
+    ek = d0 * (p1 - xy[u, 1]) - d1 * (p0 - xy[u, 0])
+    if u != i:
+        ek = -ek
+        d0 = -d0
+        d1 = -d1
+    if ek > 0.0:
+        return ek, True
+    if ek == 0.0 and (d0 > 0.0 or (d0 == 0.0 and d1 > 0.0)):
+        return ek, True
+    return ek, False
+
+
+@njit(cache=True, nogil=True)
+def rasterize(
+    xy, faces, origin, ps, xyz, uv, normals, normal_mode, face_out, xyz_out, uv_out, nrm_out
+):
+    """Rasterize flat triangles onto pixel centres ``origin + (row, col) * ps``.
+
+    Each pixel centre strictly inside a triangle, or on an edge that the fill rule gives to
+    it, gets the triangle id in ``face_out`` and the barycentric interpolation of ``xyz``
+    and ``uv`` (and of the normals: ``normal_mode`` 1 = per-face ``normals`` (F, 3),
+    2 = per-vertex (V, 3) renormalized, 0 = none). Edge functions are evaluated from the
+    lower to the higher vertex index and negated as needed, so two triangles sharing an
+    edge see exactly opposite values; the tie rule (edge direction ``d`` in the
+    counter-clockwise triangle owns a pixel on it iff ``d0 > 0`` or ``d0 == 0 and d1 > 0``)
+    is a consistent infinitesimal shift of the pixel centre, so shared edges and vertices
+    are covered exactly once. Degenerate triangles cover nothing; where flat triangles
+    overlap, the later one wins.
+    """
+    h, w = face_out.shape
+    for f in range(faces.shape[0]):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        area2 = (xy[b, 0] - xy[a, 0]) * (xy[c, 1] - xy[a, 1]) - (xy[b, 1] - xy[a, 1]) * (
+            xy[c, 0] - xy[a, 0]
+        )
+        if area2 == 0.0 or not math.isfinite(area2):
+            continue
+        if area2 < 0.0:
+            b, c = c, b
+        lo0 = min(xy[a, 0], xy[b, 0], xy[c, 0])
+        hi0 = max(xy[a, 0], xy[b, 0], xy[c, 0])
+        lo1 = min(xy[a, 1], xy[b, 1], xy[c, 1])
+        hi1 = max(xy[a, 1], xy[b, 1], xy[c, 1])
+        r0 = max(int(math.ceil((lo0 - origin[0]) / ps)) - 1, 0)
+        r1 = min(int(math.floor((hi0 - origin[0]) / ps)) + 1, h - 1)
+        c0 = max(int(math.ceil((lo1 - origin[1]) / ps)) - 1, 0)
+        c1 = min(int(math.floor((hi1 - origin[1]) / ps)) + 1, w - 1)
+        for r in range(r0, r1 + 1):
+            p0 = origin[0] + r * ps
+            for col in range(c0, c1 + 1):
+                p1 = origin[1] + col * ps
+                e0, ok0 = _edge(xy, b, c, p0, p1)
+                if not ok0:
+                    continue
+                e1, ok1 = _edge(xy, c, a, p0, p1)
+                if not ok1:
+                    continue
+                e2, ok2 = _edge(xy, a, b, p0, p1)
+                if not ok2:
+                    continue
+                tot = e0 + e1 + e2
+                la = e0 / tot
+                lb = e1 / tot
+                lc = e2 / tot
+                face_out[r, col] = f
+                for q in range(3):
+                    xyz_out[r, col, q] = la * xyz[a, q] + lb * xyz[b, q] + lc * xyz[c, q]
+                for q in range(2):
+                    uv_out[r, col, q] = la * uv[a, q] + lb * uv[b, q] + lc * uv[c, q]
+                if normal_mode == 1:
+                    for q in range(3):
+                        nrm_out[r, col, q] = normals[f, q]
+                elif normal_mode == 2:
+                    nn = 0.0
+                    for q in range(3):
+                        t = la * normals[a, q] + lb * normals[b, q] + lc * normals[c, q]
+                        nrm_out[r, col, q] = t
+                        nn += t * t
+                    nn = math.sqrt(nn)
+                    for q in range(3):
+                        nrm_out[r, col, q] = nrm_out[r, col, q] / nn if nn > 0 else math.nan
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def bilinear_2d(img, rows, cols, fill, out):
+    """Bilinear lookup of ``img`` (H, W, C) at fractional ``rows``/``cols`` (N,).
+
+    Coordinates are clamped onto ``[0, H-1] × [0, W-1]`` (edge texels extend); NaN
+    coordinates give ``fill``. ``out`` is (N, C) float64.
+    """
+    h, w, nc = img.shape
+    for p in prange(rows.shape[0]):
+        r = rows[p]
+        q = cols[p]
+        if not (math.isfinite(r) and math.isfinite(q)):
+            for c in range(nc):
+                out[p, c] = fill
+            continue
+        r = min(max(r, 0.0), h - 1.0)
+        q = min(max(q, 0.0), w - 1.0)
+        i = min(int(math.floor(r)), h - 1)
+        j = min(int(math.floor(q)), w - 1)
+        tr = r - i
+        tq = q - j
+        i1 = min(i + 1, h - 1)
+        j1 = min(j + 1, w - 1)
+        for c in range(nc):
+            top = np.float64(img[i, j, c]) * (1.0 - tq) + np.float64(img[i, j1, c]) * tq
+            bot = np.float64(img[i1, j, c]) * (1.0 - tq) + np.float64(img[i1, j1, c]) * tq
+            out[p, c] = top * (1.0 - tr) + bot * tr

@@ -1,0 +1,324 @@
+"""Chunk-wise gathering: read only the chunks the samples touch, each once, within a budget.
+
+The thesis's "extents" are the volume's chunks (dask chunks; zarr chunks via
+``dask.array.from_zarr``; an in-memory numpy array is the one-chunk case). For a set of
+samples (world points, optionally several layers along per-point directions):
+
+1. one parallel pass computes the inside mask and marks every chunk holding a voxel with a
+   non-zero interpolation weight (order 1: ``floor(v)`` and, where the fraction is > 0,
+   ``floor(v) + 1`` on each axis — the +1 halo; order 0: the nearest voxel);
+2. the touched chunks, in z-major order, are packed greedily into batches whose bytes fit
+   ``memory_budget``;
+3. each batch is read with one ``dask.compute`` call (so the active scheduler is used:
+   the threaded default, or a ``dask.distributed`` client), and a parallel kernel adds the
+   batch's contribution to every sample. A trilinear sample that straddles a chunk border
+   is completed by the batches holding its other neighbours, so no chunk is ever read
+   twice and no halo is copied.
+
+Volumes are 3D ``(z, y, x)`` or 4D ``(z, y, x, c)`` with ``c <= MAX_CHANNELS`` (RGB, RGBA,
+small multichannel): a 4D array is always read as channels last, never as a 4th spatial
+axis; anything else is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _kernels
+from .transforms import WorldToVoxel
+
+#: Largest trailing axis read as channels in a 4D volume.
+MAX_CHANNELS = 4
+#: Bytes of chunks held at once when ``memory_budget`` is None.
+DEFAULT_CHUNK_BUDGET = 1 << 30
+#: Largest chunk grid handled (one byte per chunk is kept to mark touched chunks).
+MAX_CHUNK_COUNT = 1 << 26
+
+
+@dataclass
+class ReadStats:
+    """What a gather read: chunk count, bytes and batches (for notes and benchmarks)."""
+
+    chunks: int = 0
+    bytes: int = 0
+    batches: int = 0
+    chunk_ids: list = field(default_factory=list)
+
+    def add(self, ids, nbytes: int) -> None:
+        self.chunks += len(ids)
+        self.bytes += int(nbytes)
+        self.batches += 1
+        self.chunk_ids.extend(int(i) for i in ids)
+
+
+@dataclass
+class Volume:
+    """A validated 3D(+channels) volume: numpy (in memory) or dask (chunked), 4D view.
+
+    Attributes
+    ----------
+    array : ndarray or dask.array.Array, shape (Z, Y, X, C)
+        Channels last (C = 1 for a scalar volume); a dask array has a single chunk
+        along C.
+    channels : int or None
+        Number of channels, or None for a scalar volume.
+    """
+
+    array: object
+    channels: int | None
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(int(n) for n in self.array.shape[:3])
+
+    @property
+    def dtype(self) -> np.dtype:
+        return np.dtype(self.array.dtype)
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.array.shape[3])
+
+    @property
+    def in_memory(self) -> bool:
+        return isinstance(self.array, np.ndarray)
+
+    @property
+    def chunks(self) -> tuple[tuple[int, ...], ...]:
+        if self.in_memory:
+            return tuple((n,) for n in self.shape)
+        return tuple(tuple(int(c) for c in ax) for ax in self.array.chunks[:3])
+
+    @property
+    def nbytes(self) -> int:
+        return int(np.prod(self.array.shape, dtype=np.int64)) * self.dtype.itemsize
+
+
+def as_volume(volume, name: str = "volume") -> Volume:
+    """Wrap a numpy, dask or zarr array (or any chunked array-like) as a :class:`Volume`.
+
+    Raises
+    ------
+    ValueError
+        For anything but 3D ``(z, y, x)`` or 4D ``(z, y, x, c)`` with ``c <= 4``, for
+        non-numeric dtypes and for dask arrays of unknown chunk sizes.
+    """
+    if isinstance(volume, Volume):
+        return volume
+    import dask.array as da
+
+    if isinstance(volume, da.Array):
+        arr = volume
+    elif isinstance(volume, np.ndarray):
+        arr = volume
+    elif _is_zarr(volume):
+        arr = da.from_zarr(volume)
+    elif hasattr(volume, "chunks") and hasattr(volume, "shape") and _int_chunks(volume.chunks):
+        arr = da.from_array(volume, chunks=tuple(volume.chunks))
+    elif isinstance(volume, (list, tuple)):
+        raise ValueError(
+            f"{name} is a list: pyramids (multiscale lists) are accepted by extract_texture and "
+            "surface_texture; for sample pass one level, e.g. volume[0]"
+        )
+    else:
+        try:
+            arr = np.asarray(volume)
+        except Exception as exc:  # pragma: no cover - exotic array-likes
+            raise ValueError(f"{name} must be a numpy, dask or zarr array: {exc}") from None
+    dt = np.dtype(arr.dtype)
+    if not (np.issubdtype(dt, np.number) or dt == np.bool_) or np.issubdtype(
+        dt, np.complexfloating
+    ):
+        raise ValueError(f"{name} must have a real numeric or bool dtype, got {dt}")
+    if arr.ndim == 3:
+        channels = None
+        arr = arr[..., None]
+    elif arr.ndim == 4:
+        channels = int(arr.shape[3])
+        if not 1 <= channels <= MAX_CHANNELS:
+            raise ValueError(
+                f"{name} is 4D with a last axis of {channels}: a 4D volume must be "
+                f"(z, y, x, c) with at most {MAX_CHANNELS} channels last (RGB/RGBA/"
+                "multichannel); for a time series or a 4th spatial axis pass a 3D view such "
+                "as volume[t], for more channels sample each channel separately"
+            )
+    else:
+        raise ValueError(
+            f"{name} must be 3D (z, y, x) or 4D (z, y, x, c) with channels last; got a "
+            f"{arr.ndim}D array of shape {tuple(arr.shape)}"
+        )
+    if not isinstance(arr, np.ndarray):
+        if any(np.isnan(c) for ax in arr.chunks for c in ax):
+            raise ValueError(
+                f"{name} is a dask array with unknown chunk sizes; call "
+                "volume.compute_chunk_sizes() first"
+            )
+        if arr.numblocks[3] != 1:
+            arr = arr.rechunk({3: -1})
+    if min(arr.shape[:3]) < 1:
+        raise ValueError(f"{name} is empty (shape {tuple(arr.shape)})")
+    return Volume(arr, channels)
+
+
+def _is_zarr(obj) -> bool:
+    mod = type(obj).__module__ or ""
+    return mod.startswith("zarr") and hasattr(obj, "chunks") and hasattr(obj, "shape")
+
+
+def _int_chunks(chunks) -> bool:
+    try:
+        return all(isinstance(int(c), int) for c in chunks)
+    except (TypeError, ValueError):
+        return False
+
+
+def fill_scalar(fill_value, dtype: np.dtype):
+    """``fill_value`` as a ``dtype`` scalar; raise if it does not fit (order 0 output)."""
+    try:
+        f = np.asarray(fill_value)
+        if f.ndim != 0:
+            raise TypeError
+        cast = f.astype(dtype)
+    except (TypeError, ValueError):
+        raise ValueError(f"fill_value must be a scalar number, got {fill_value!r}") from None
+    ok = (np.isnan(f) and np.isnan(cast)) if f.dtype.kind == "f" and np.isnan(f) else cast == f
+    if not ok:
+        raise ValueError(
+            f"fill_value={fill_value!r} is not representable in the volume dtype {dtype} "
+            "(order=0 keeps the dtype); pass a fill_value in range or use order=1"
+        )
+    return cast[()]
+
+
+def output_dtype(volume: Volume, order: int) -> np.dtype:
+    """float64 for trilinear samples, the volume's own dtype for nearest."""
+    return np.dtype(np.float64) if order == 1 else volume.dtype
+
+
+def gather(
+    volume: Volume,
+    base: np.ndarray,
+    dirs: np.ndarray,
+    offs: np.ndarray,
+    w2v: WorldToVoxel,
+    order: int,
+    fill_value,
+    memory_budget: int | None,
+    stats: ReadStats | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sample ``volume`` at ``base[p] + offs[l] * dirs[p]`` (world) for all ``l``, ``p``.
+
+    Parameters
+    ----------
+    volume : Volume
+    base : ndarray, shape (N, 3), float64, C-contiguous
+        World points; non-finite rows are outside (mask False).
+    dirs : ndarray, shape (N, 3) or (1, 3), float64
+        World directions (any length) the layer offsets move along.
+    offs : ndarray, shape (L,), float64
+        Layer offsets, world units along ``dirs``.
+    w2v : WorldToVoxel
+    order : {0, 1}
+    fill_value : scalar
+    memory_budget : int or None
+        Bytes of chunks held at once (None: ``DEFAULT_CHUNK_BUDGET``).
+    stats : ReadStats, optional
+        Filled with what was read.
+
+    Returns
+    -------
+    values : ndarray, shape (L, N, C)
+        float64 (order 1) or the volume dtype (order 0); ``fill_value`` where not inside.
+    mask : ndarray of bool, shape (L, N)
+    """
+    xf, has_aff = w2v.packed
+    n_l, n = len(offs), len(base)
+    dtype = output_dtype(volume, order)
+    fill = fill_scalar(fill_value, dtype) if order == 0 else float(fill_value)
+    out = np.empty((n_l, n, volume.n_channels), dtype)
+    mask = np.empty((n_l, n), np.bool_)
+    shape = np.asarray(volume.shape, np.int64)
+    if volume.in_memory:
+        _kernels.gather_single(
+            volume.array, base, dirs, offs, xf, has_aff, order, fill, out, mask
+        )
+        return out, mask
+
+    chunks = volume.chunks
+    grid = tuple(len(ax) for ax in chunks)
+    n_chunks = int(np.prod(grid, dtype=np.int64))
+    if n_chunks > MAX_CHUNK_COUNT:
+        raise ValueError(
+            f"volume has {n_chunks} chunks, more than the {MAX_CHUNK_COUNT} supported; "
+            "rechunk it with larger chunks"
+        )
+    starts = [np.concatenate([[0], np.cumsum(ax)[:-1]]).astype(np.int64) for ax in chunks]
+    sizes = [np.asarray(ax, np.int64) for ax in chunks]
+    lookup = [np.repeat(np.arange(len(ax), dtype=np.int64), ax) for ax in chunks]
+    gy, gx = grid[1], grid[2]
+    marks = np.zeros(n_chunks, np.uint8)
+    _kernels.scan_chunks(
+        base, dirs, offs, xf, has_aff, order, shape, *lookup, gy, gx, marks, mask
+    )
+    ids = np.flatnonzero(marks).astype(np.int64)
+    del marks
+    out[...] = 0 if order == 1 else fill
+    kz, ky, kx = np.unravel_index(ids, grid)
+    per_chunk = sizes[0][kz] * sizes[1][ky] * sizes[2][kx] * volume.n_channels
+    per_chunk *= volume.dtype.itemsize
+    budget = DEFAULT_CHUNK_BUDGET if memory_budget is None else int(memory_budget)
+    for lo, hi in plan_batches(per_chunk, budget):
+        batch = ids[lo:hi]
+        arrays = read_chunks(volume, kz[lo:hi], ky[lo:hi], kx[lo:hi])
+        if stats is not None:
+            stats.add(batch, per_chunk[lo:hi].sum())
+        _gather_batch(arrays, batch, base, dirs, offs, xf, has_aff, order, shape, lookup,
+                      starts, gy, gx, volume.dtype, out)
+        del arrays
+    if order == 1:
+        out[~mask] = fill
+    return out, mask
+
+
+def plan_batches(per_chunk: np.ndarray, budget: int) -> list[tuple[int, int]]:
+    """Split consecutive chunks into ``[lo, hi)`` runs whose byte sum is <= ``budget``."""
+    if len(per_chunk) and per_chunk.max() > budget:
+        raise ValueError(
+            f"memory_budget={budget} bytes is smaller than one chunk ({int(per_chunk.max())} "
+            "bytes); raise memory_budget or rechunk the volume into smaller chunks"
+        )
+    out, lo, acc = [], 0, 0
+    for i, b in enumerate(per_chunk.tolist()):
+        if acc + b > budget:
+            out.append((lo, i))
+            lo, acc = i, 0
+        acc += b
+    if lo < len(per_chunk):
+        out.append((lo, len(per_chunk)))
+    return out
+
+
+def read_chunks(volume: Volume, kz, ky, kx) -> list[np.ndarray]:
+    """Compute the listed dask blocks in one ``dask.compute`` call (active scheduler)."""
+    import dask
+
+    arr = volume.array
+    blocks = [arr.blocks[int(a), int(b), int(c)] for a, b, c in zip(kz, ky, kx, strict=True)]
+    return list(dask.compute(*blocks))
+
+
+def _gather_batch(arrays, ids, base, dirs, offs, xf, has_aff, order, shape, lookup, starts,
+                  gy, gx, dtype, out):
+    from numba.typed import List
+
+    typed = List()
+    for a in arrays:
+        a = np.asarray(a).astype(dtype, copy=False)
+        if not (a.flags.c_contiguous and a.flags.writeable):
+            a = np.array(a, order="C")
+        typed.append(a)
+    _kernels.gather_chunks(
+        typed, ids, base, dirs, offs, xf, has_aff, order, shape, *lookup, *starts, gy, gx, out
+    )

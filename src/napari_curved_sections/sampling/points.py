@@ -1,0 +1,98 @@
+"""Sample a volume at world points: the public entry of the chunked sampling path.
+
+Points are ``(..., 3)`` napari world coordinates ``(z, y, x)``; the layer's ``scale``,
+``translate`` and ``affine`` convert them to voxel indices (see :mod:`.transforms`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .chunks import as_volume, gather, output_dtype
+from .transforms import WorldToVoxel, as_points, check_budget, check_order
+
+
+def sample(
+    volume,
+    points,
+    *,
+    order=1,
+    scale=None,
+    translate=None,
+    affine=None,
+    fill_value=0,
+    memory_budget=None,
+):
+    """Sample a volume at world points, reading only the chunks the points touch.
+
+    Parameters
+    ----------
+    volume : ndarray, dask.array.Array or zarr.Array, shape (Z, Y, X) or (Z, Y, X, C)
+        Any real numeric or bool dtype. A 4D array is always channels last with
+        ``C <= 4`` (RGB, RGBA, small multichannel); a 4th spatial axis is refused.
+    points : array-like, shape (..., 3)
+        World coordinates ``(z, y, x)``; must be finite. Points outside the volume are
+        not an error: they get ``fill_value`` and ``mask`` False.
+    order : {0, 1}
+        0 = nearest voxel (halves round up, as ``scipy.ndimage.map_coordinates``), 1 =
+        trilinear.
+    scale, translate : sequence of 3 float, optional
+        The napari layer's scale and translate (world units per voxel, world offset).
+    affine : (4, 4) or (3, 3) array-like, optional
+        The napari layer's affine, applied after scale/translate:
+        ``world = A @ (voxel * scale + translate) + b``.
+    fill_value : scalar
+        Value of samples outside the volume. With ``order=0`` it must be representable
+        in the volume dtype.
+    memory_budget : int, optional
+        Bytes of volume chunks held in memory at once (default 1 GiB). The output
+        ``values`` + ``mask`` must fit too, else ``ValueError``.
+
+    Returns
+    -------
+    values : ndarray, shape (...) or (..., C)
+        float64 for ``order=1``; the volume dtype for ``order=0``. A sample is inside when
+        its voxel coordinate ``v`` satisfies ``0 <= v <= n - 1`` on every axis (all
+        interpolation neighbours exist); inside values equal
+        ``scipy.ndimage.map_coordinates(volume, v, order=order, mode="constant")`` and
+        are never NaN (for float volumes without NaN).
+    mask : ndarray of bool, shape (...)
+        True where the point is inside the volume.
+
+    Raises
+    ------
+    ValueError
+        Bad volume (2D, 5D, too many channels, non-numeric), non-finite points, order
+        not in {0, 1}, transforms of the wrong shape, an unrepresentable ``fill_value``,
+        or a budget smaller than the output or one chunk.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> vol = np.arange(27.0).reshape(3, 3, 3)
+    >>> values, mask = sample(vol, [[1.0, 1.0, 1.5], [5.0, 0.0, 0.0]], scale=(1, 1, 1))
+    >>> values, mask
+    (array([13.5,  0. ]), array([ True, False]))
+    """
+    vol = as_volume(volume)
+    order = check_order(order)
+    w2v = WorldToVoxel.from_layer(scale, translate, affine)
+    pts = as_points(points)
+    budget = check_budget(memory_budget)
+    lead = pts.shape[:-1]
+    base = np.ascontiguousarray(pts.reshape(-1, 3))
+    n_c = vol.n_channels
+    if budget is not None:
+        need = base.shape[0] * (n_c * output_dtype(vol, order).itemsize + 1)
+        if need > budget:
+            raise ValueError(
+                f"the output for {base.shape[0]} points needs {need} bytes, more than "
+                f"memory_budget={budget}; sample fewer points per call or raise memory_budget"
+            )
+    values, mask = gather(
+        vol, base, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget
+    )
+    values = values[0].reshape((*lead, n_c))
+    if vol.channels is None:
+        values = values[..., 0]
+    return values, mask[0].reshape(lead)
