@@ -31,6 +31,7 @@ lies at ``translate + i * scale * 2**l``, which is where napari draws it (napari
 
 from __future__ import annotations
 
+import itertools
 import threading
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -38,6 +39,7 @@ from functools import lru_cache
 import dask.array as da
 import numpy as np
 from dask.base import tokenize
+from dask.highlevelgraph import HighLevelGraph
 
 __all__ = [
     "LABEL_NAMES",
@@ -439,14 +441,20 @@ def _paint_tube_bone(cs, hu, lab, tube, label, cortex=1.5, hu_cortex=HU_CORTICAL
     _put(lab, key, inside, label)
 
 
-def _paint_vessel(cs, hu, lab, tube, label):
-    key, sub = cs.sub(*tube.box)
-    if sub.empty:
-        return
-    d = tube.depth(sub)
-    inside = d > 0
-    _put(hu, key, inside, np.where(d < 1.5, HU_VESSEL_WALL, HU_BLOOD))
-    _put(lab, key, inside, label)
+def _paint_vessels(cs, hu, lab, tubes_labels, wall=1.5):
+    """Paint a vessel tree: all walls first, then all lumens, so branches stay open."""
+    done = []
+    for tube, label in tubes_labels:
+        key, sub = cs.sub(*tube.box)
+        if sub.empty:
+            continue
+        d = tube.depth(sub)
+        _put(hu, key, d > 0, HU_VESSEL_WALL)
+        _put(lab, key, d > 0, label)
+        done.append((key, d, label))
+    for key, d, label in done:
+        _put(hu, key, d >= wall, HU_BLOOD)
+        _put(lab, key, d >= wall, label)
 
 
 def _paint_body(cs, hu, lab):
@@ -607,9 +615,7 @@ def _render(cs, noise=True):
         if cart is not None:
             _paint_tube_bone(cs, hu, lab, cart, 4, 1.0, HU_CARTILAGE + 60, HU_CARTILAGE)
     _paint_sternum(cs, hu, lab)
-    _paint_vessel(cs, hu, lab, an.aorta, 6)
-    for tube in an.branches:
-        _paint_vessel(cs, hu, lab, tube, 7)
+    _paint_vessels(cs, hu, lab, [(an.aorta, 6)] + [(t, 7) for t in an.branches])
     for tube in an.mandible:
         _paint_tube_bone(cs, hu, lab, tube, 8, 1.5, HU_MANDIBLE_CORTEX, HU_MANDIBLE_CORE)
     for tube in an.teeth:
@@ -691,26 +697,33 @@ class _ChunkFunction:
             for k, (a, b) in enumerate(location)
         ]
 
-    def __call__(self, block_info=None):
+    def __call__(self, location):
+        """Render the chunk ``location = ((z0, z1), (y0, y1), (x0, x1))`` (voxel indices)."""
         with self._lock:
             self.calls += 1
-        loc = block_info[None]["array-location"]
-        hu, lab = _render(_Grid(*self.coords(loc)), noise=self.what == "hu")
+        hu, lab = _render(_Grid(*self.coords(location)), noise=self.what == "hu")
         return hu if self.what == "hu" else lab
 
 
 def _level_array(shape, chunks, scale, translate, what):
+    """One lazy level: a graph of independent tasks, one :class:`_ChunkFunction` call each.
+
+    The graph is written out directly (like ``da.map_blocks`` without inputs, but about ten
+    times faster to build for the ~12k chunks of the large level 0).
+    """
     fn = _ChunkFunction(scale, translate, what)
     dtype = np.int16 if what == "hu" else np.uint8
-    chunks = tuple(min(c, s) for c, s in zip(chunks, shape, strict=True))
-    name = f"phantom-{what}-" + tokenize(shape, chunks, tuple(scale), tuple(translate), what)
-    arr = da.map_blocks(
-        fn,
-        dtype=dtype,
-        chunks=da.core.normalize_chunks(chunks, shape),
-        meta=np.empty((0, 0, 0), dtype=dtype),
-        name=name,
+    chunks = da.core.normalize_chunks(
+        tuple(min(c, s) for c, s in zip(chunks, shape, strict=True)), shape
     )
+    name = f"phantom-{what}-" + tokenize(shape, chunks, tuple(scale), tuple(translate), what)
+    starts = [np.concatenate([[0], np.cumsum(c)]).tolist() for c in chunks]
+    dsk = {
+        (name, *idx): (fn, tuple((starts[k][i], starts[k][i + 1]) for k, i in enumerate(idx)))
+        for idx in itertools.product(*(range(len(c)) for c in chunks))
+    }
+    graph = HighLevelGraph.from_collections(name, dsk, dependencies=())
+    arr = da.Array(graph, name, chunks, dtype=dtype, meta=np.empty((0, 0, 0), dtype=dtype))
     return arr, fn
 
 
