@@ -44,7 +44,9 @@ def median_time(fn, repeat: int = 7, warmup: int = 1) -> float:
 
 def format_table(rows: list[Row]) -> str:
     """Render rows as a fixed-width text table."""
-    head = f"{'benchmark':44s} {'ours':>10s} {'peer':>28s} {'peer time':>10s} {'speedup':>8s}  note"
+    head = (
+        f"{'benchmark':44s} {'ours':>10s} {'peer':>28s} {'peer time':>10s} {'speedup':>8s}  note"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         peer_t = "n/a" if r.peer is None else _fmt(r.peer)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from ._kernels import coons_combine
 from .curves import MarkerCurve
 from .surface import Surface
 
@@ -114,62 +115,42 @@ class CoonsSurface(Surface):
         return k, (v - self.patch_knots[k]) / width
 
     def _evaluate(self, u, v, order):
-        nd = max(u.ndim, v.ndim)
-        u = u.reshape((1,) * (nd - u.ndim) + u.shape)
-        v = v.reshape((1,) * (nd - v.ndim) + v.shape)
-        k, w = self.patch_of(v)
+        shape = np.broadcast_shapes(u.shape, v.shape)
+        uf, vf = u.ravel(), v.ravel()
+        k, w = self.patch_of(vf)
         width = self.patch_knots[k + 1] - self.patch_knots[k]
-
-        # each boundary curve evaluated once on u's own shape: (n, *u.shape, 3) per order
-        curve_d = [
-            np.stack([c._spline(u * c.knots[-1], d) * c.knots[-1] ** d for c in self.curves])
-            for d in range(order + 1)
-        ]
-        kk = k[None, ..., None]
-
-        def gather(arr, offset):
-            return np.take_along_axis(arr, kk + offset, axis=0)[0]
-
-        ck = [gather(cd, 0) for cd in curve_d]
-        ck1 = [gather(cd, 1) for cd in curve_d]
-        side = [[s(v, d) for d in range(order + 1)] for s in self.sides]
-        corner = {
-            (i, j): self._corners[i][k + j] for i in (0, 1) for j in (0, 1)
-        }  # P_ij: i = start/end of curve, j = curve k / k+1
-
-        fu = _blends(u, order, 1.0)  # [(f0, f1), (f0', f1'), (f0'', f1'')] in u
-        fw = _blends(w, order, width)  # the same in global v (chain rule through w)
-
-        def term(du, dv):
-            """∂^(du+dv) P / ∂u^du ∂v^dv."""
-            out = ck[du] * fw[dv][0][..., None] + ck1[du] * fw[dv][1][..., None]
-            out = out + side[0][dv] * fu[du][0][..., None] + side[1][dv] * fu[du][1][..., None]
-            for i in (0, 1):
-                for j in (0, 1):
-                    out = out - (fu[du][i] * fw[dv][j])[..., None] * corner[(i, j)]
-            return out
-
-        out = [term(0, 0)]
-        if order >= 1:
-            out += [term(1, 0), term(0, 1)]
-        if order >= 2:
-            out += [term(2, 0), term(1, 1), term(0, 2)]
-        return out
+        # every boundary curve once per u sample, every side once per v sample
+        curve_d = np.stack(
+            [
+                np.stack([c._spline(uf * c.knots[-1], d) * c.knots[-1] ** d for c in self.curves])
+                for d in range(3)
+            ]
+        )
+        side_d = np.stack([np.stack([s(vf, d) for d in range(3)]) for s in self.sides])
+        fu = np.stack(_blends(uf, 2, 1.0))
+        fw = np.stack(_blends(w, 2, width))
+        # which u / v sample each output point uses (the broadcast as index maps)
+        iu = np.broadcast_to(np.arange(uf.size).reshape(u.shape), shape).ravel()
+        iv = np.broadcast_to(np.arange(vf.size).reshape(v.shape), shape).ravel()
+        n_out = (1, 3, 6)[order]
+        out = np.empty((n_out, iu.size, 3))
+        coons_combine(curve_d, side_d, fu, fw, k, self._corners, iu, iv, n_out, out)
+        return [o.reshape(shape + (3,)) for o in out]
 
     def _step_probes(self):
         # SPEC §3: the boundary curves set du, the side curves S_0, S_1 set dv
         return np.array([0.0, 1.0]), self.patch_knots.copy()
 
 
-def _blends(t: np.ndarray, order: int, width) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Hermite blends ``(f0, f1)`` and their derivatives w.r.t. ``t·width``."""
+def _blends(t: np.ndarray, order: int, width) -> list[np.ndarray]:
+    """Hermite blends ``(f0, f1)`` and their derivatives w.r.t. ``t·width``, each (2, ...)."""
     t2 = t * t
     f0 = 1.0 - 3.0 * t2 + 2.0 * t2 * t
-    out = [(f0, 1.0 - f0)]
+    out = [np.stack([f0, 1.0 - f0])]
     if order >= 1:
         d1 = (-6.0 * t + 6.0 * t2) / width
-        out.append((d1, -d1))
+        out.append(np.stack([d1, -d1]))
     if order >= 2:
         d2 = (-6.0 + 12.0 * t) / width**2
-        out.append((d2, -d2))
+        out.append(np.stack([d2, -d2]))
     return out

@@ -11,13 +11,14 @@ import warnings
 from typing import NamedTuple
 
 import numpy as np
+from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
 from .._validation import as_points, in_range
 
-# Gauss-Legendre nodes for arc length: 8 per spline piece integrates |α'| of a cubic to
-# near machine precision for all but pathologically kinked pieces.
+# Gauss-Legendre nodes for arc length (|α'| of a cubic is smooth except at cusps).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_SUB = 16
 
 
 class Polyline(NamedTuple):
@@ -149,10 +150,25 @@ class MarkerCurve:
         return Polyline(t, self(t))
 
     def _arc_length(self) -> float:
-        a, b = self.knots[:-1, None], self.knots[1:, None]
-        u = 0.5 * (a + b) + 0.5 * (b - a) * _GL_X[None, :]
-        speed = np.linalg.norm(self._spline(u, 1), axis=-1)
-        return float((0.5 * (b - a)[:, 0] * (speed @ _GL_W)).sum())
+        # composite Gauss-Legendre: _SUB sub-intervals of 8 nodes per spline piece
+        edges = np.linspace(self.knots[:-1], self.knots[1:], _SUB + 1, axis=1)  # (n-1, SUB+1)
+        a, b = edges[:, :-1, None], edges[:, 1:, None]
+        u = 0.5 * (a + b) + 0.5 * (b - a) * _GL_X
+        speed = np.linalg.norm(self._spline(u, 1), axis=-1)  # (n-1, SUB, 8)
+        pieces = (0.5 * (b - a)[..., 0] * (speed @ _GL_W)).sum(axis=1)
+        speed = speed.reshape(len(pieces), -1)
+        # a cusp (speed through 0, the curve doubling back) makes |α'| kinked, which
+        # Gauss-Legendre integrates poorly: integrate those pieces adaptively
+        for i in np.flatnonzero(speed.min(axis=1) < 0.05 * speed.max(axis=1)):
+            pieces[i] = quad(
+                lambda s: np.linalg.norm(self._spline(s, 1)),
+                self.knots[i],
+                self.knots[i + 1],
+                epsabs=0.0,
+                epsrel=1e-12,
+                limit=200,
+            )[0]
+        return float(pieces.sum())
 
 
 def _segment_distance(p, a, b, *, line: bool = False) -> np.ndarray:

@@ -38,8 +38,10 @@ class ParametricSurface(Surface):
         Parameter rectangle, ``lo < hi``.
     derivatives : callable, optional
         ``derivatives(u, v) -> (P_u, P_v, P_uu, P_uv, P_vv)``. Without it, derivatives
-        are fourth-order finite differences with step ``2e-3`` of each range (absolute
-        error about 1e-10 for smooth functions of unit scale), staying inside the range.
+        are five-point finite differences with step ``2e-3`` of each range, shifted
+        inward near the range ends so ``function`` is only called inside the range
+        (for smooth functions of unit scale: errors about 1e-9 on first and 1e-7 on
+        second derivatives inside, up to 1e-6 on second derivatives at the ends).
 
     Examples
     --------

@@ -89,32 +89,35 @@ class Surface(ABC):
         Where the parameterization degenerates (a pole), the limit from inside the
         domain is returned instead of NaN.
         """
-        u, v = self._check(u, v)
-        u, v = self._regularize(u, v, _NUDGE_NORMAL)
-        _, pu, pv = self._evaluate(u, v, 1)
+        _, pu, pv = self._regular(*self._check(u, v), 1, _NUDGE_NORMAL)
         n = np.cross(pu, pv)
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
     def curvature(self, u, v) -> Curvature:
         """Mean, Gaussian and principal curvatures and curvedness at ``(u, v)``."""
-        u, v = self._check(u, v)
-        u, v = self._regularize(u, v, _NUDGE_CURVATURE)
-        return curvature_from_derivatives(*self._evaluate(u, v, 2)[1:])
+        return curvature_from_derivatives(
+            *self._regular(*self._check(u, v), 2, _NUDGE_CURVATURE)[1:]
+        )
 
-    def _regularize(self, u, v, nudge: float) -> tuple[np.ndarray, np.ndarray]:
-        """Nudge degenerate parameter points into the domain (see ``_DEGENERATE``)."""
-        u, v = np.broadcast_arrays(u, v)
-        _, pu, pv = self._evaluate(u, v, 1)
+    def _regular(self, u, v, order: int, nudge: float) -> list[np.ndarray]:
+        """``_evaluate`` with degenerate points (see ``_DEGENERATE``) re-evaluated at a
+        point nudged into the domain by ``nudge`` of the parameter range."""
+        out = self._evaluate(u, v, order)
+        pu, pv = out[1], out[2]
         cross = np.linalg.norm(np.cross(pu, pv), axis=-1)
         scale = np.einsum("...i,...i", pu, pu) + np.einsum("...i,...i", pv, pv)
         bad = cross <= _DEGENERATE * scale
         if not bad.any():
-            return u, v
-        u, v = u.copy(), v.copy()
-        for arr, (lo, hi) in ((u, self.u_range), (v, self.v_range)):
+            return out
+        ub, vb = (np.broadcast_to(a, bad.shape)[bad].copy() for a in (u, v))
+        for arr, (lo, hi) in ((ub, self.u_range), (vb, self.v_range)):
             mid, step = 0.5 * (lo + hi), nudge * (hi - lo)
-            arr[bad] += np.where(arr[bad] < mid, step, -step)
-        return u, v
+            arr += np.where(arr < mid, step, -step)
+        fixed = self._evaluate(ub, vb, order)
+        full = [np.array(np.broadcast_to(a, bad.shape + (3,))) for a in out]
+        for a, f in zip(full, fixed, strict=True):
+            a[bad] = f
+        return full
 
     # ---- sampling --------------------------------------------------------------------
     def grid(self, steps) -> tuple[np.ndarray, np.ndarray]:
