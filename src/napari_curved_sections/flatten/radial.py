@@ -1,0 +1,568 @@
+"""Radial planes flattening (SPEC §4.3, thesis §5.3) and its multiresolution rule (§4.8).
+
+Around the focus ``P_0 = P(u_0, v_0)`` with unit normal ``N_0`` and tangent reference
+direction ``V_a`` (``V_b = N_0 × V_a``), the half-plane spanned by ``N_0`` and
+``V_θ = cos θ V_a + sin θ V_b`` cuts the surface in a curve leaving ``P_0`` along ``V_θ``.
+Each curve, traced through the triangulated surface, becomes the straight flat ray at
+angle ``θ`` from the flat focus ``(0, 0)``, every point at its arc length ``r`` from
+``P_0``. Flat coordinates: ``xy[:, 0] = r cos θ`` (along ``V_a``), ``xy[:, 1] = r sin θ``
+(along ``V_b``), so the flat mesh is counter-clockwise when seen against ``N_0``.
+
+Discretization (all in world units):
+
+* the surface is triangulated once per ``steps`` (the grid mesh of
+  :meth:`Surface.mesh_from_grid`); :class:`RadialFlattener` keeps that mesh and its edge
+  adjacency, so moving the focus only re-traces;
+* each plane is walked edge to edge through the mesh from the face containing the focus;
+  the walk stops at the mesh boundary, or where the curve crosses the axis
+  ``P_0 + t N_0`` (leaving the half-plane: a half-plane that re-enters the surface
+  contributes only its first connected piece);
+* each trace is resampled every ``dr`` of its arc length (default: the mean mesh edge
+  length) plus its end point. A ray's vertices are these samples, all *on* the mesh; its
+  flat radii are the cumulative 3D chord lengths between consecutive vertices, so flat
+  lengths along a ray equal the 3D polyline lengths exactly. Vertex ``(u, v)`` comes from
+  the barycentric position in the traversed face;
+* consecutive rays are joined at matching radii (see ``_radial_kernels.stitch``).
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import as_positive
+from ..geometry.surface import Surface
+from . import _radial_kernels as _k
+from .flatmesh import FlatMesh
+
+#: full-quality angular step (degrees, thesis §5.5)
+FULL_DTHETA = 0.5
+#: coarsest angular step while dragging (degrees, thesis §5.5)
+MAX_COARSE_DTHETA = 6.0
+#: default mesh size when ``steps`` is not given (triangles)
+DEFAULT_TRIANGLES = 20_000
+
+# a focus barycentric coordinate is kept at least this far from its face's edges, so the
+# start of every trace is unambiguous (moves the focus by < 1e-6 of a mesh edge)
+_FOCUS_INSET = 1e-6
+# faces with 3D area below this fraction of the squared longest edge are degenerate
+_DEGENERATE_FACE = 1e-12
+# points closer than this fraction of the mesh size are one point
+_TOL = 1e-12
+# fan limit at ray ends, see ``_radial_kernels.stitch``
+_GAP_FACTOR = 4.0
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """The focus as the traces see it: a point inside one mesh face."""
+
+    face: int
+    point: np.ndarray  # (3,) on the mesh
+    uv: np.ndarray  # (2,)
+    normal: np.ndarray  # (3,) N_0, unit
+    va: np.ndarray  # (3,) unit tangent reference direction
+    vb: np.ndarray  # (3,) N_0 × V_a
+
+
+class RadialFlattener:
+    """Radial planes flattening of one surface at fixed mesh steps, reusable.
+
+    Building it triangulates the surface and its edge adjacency (``O(F)``); each call
+    then only traces rays, so interactive re-flattening while the focus moves is cheap.
+
+    Parameters
+    ----------
+    surface : Surface
+        The surface to flatten (treated as immutable).
+    steps : (float, float), optional
+        Parameter steps ``(du, dv)`` of the mesh the planes are traced through. Default:
+        about :data:`DEFAULT_TRIANGLES` triangles, split between ``u`` and ``v`` in
+        proportion to the surface's extent along each (cells of near-equal 3D aspect).
+    dr : float, optional
+        Sampling step along each ray, world units. Default: the mean mesh edge length.
+
+    Attributes
+    ----------
+    steps : (float, float)
+    vertices, faces, uv : ndarray
+        The mesh ``(V, 3)``, ``(F, 3)``, ``(V, 2)``.
+    dr : float
+    """
+
+    def __init__(self, surface: Surface, steps=None, *, dr=None):
+        if not isinstance(surface, Surface):
+            raise ValueError(
+                f"surface must be a Surface (ruled, Coons or parametric), got {type(surface)}"
+            )
+        self.surface = surface
+        self.steps = default_steps(surface) if steps is None else _as_steps(steps)
+        gu, gv = surface.grid(self.steps)
+        self._gu, self._gv = gu, gv
+        self.vertices, self.faces, self.uv = surface.mesh_from_grid(gu, gv)
+        self.nbr = _k.edge_neighbours(self.faces, len(self.vertices))
+        span = np.ptp(self.vertices, axis=0)
+        self.scale = float(np.linalg.norm(span))
+        if not np.isfinite(self.scale) or self.scale <= 0:
+            raise ValueError("the surface is a single point (zero extent); nothing to flatten")
+        ev = self.vertices.reshape(len(gu), len(gv), 3)
+        edge_u = np.linalg.norm(np.diff(ev, axis=0), axis=-1)
+        edge_v = np.linalg.norm(np.diff(ev, axis=1), axis=-1)
+        self.edge_length = float(0.5 * (edge_u.mean() + edge_v.mean()))
+        self.dr = self.edge_length if dr is None else as_positive(dr, "dr")
+        if self.dr <= 0:
+            raise ValueError("the mesh edges have zero length; the surface is degenerate")
+        self._cap = 8 + int(4 * self.scale / self.dr)
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.faces)
+
+    # ---- the focus frame ---------------------------------------------------------------
+    def frame(self, focus, reference=None) -> _Frame:
+        """Locate the focus in the mesh and build ``(N_0, V_a, V_b)`` (see ``flatten_radial``)."""
+        u0, v0 = _as_focus(focus)
+        s = self.surface
+        u0, v0 = (float(x) for x in s._check(u0, v0))
+        n0 = np.asarray(s.normal(u0, v0), dtype=np.float64)
+        if not np.isfinite(n0).all():
+            raise ValueError(f"the surface normal at the focus ({u0:g}, {v0:g}) is undefined")
+        face, bary = self._locate(u0, v0)
+        tri = self.faces[face]
+        point = bary @ self.vertices[tri]
+        quv = bary @ self.uv[tri]
+        va = self._reference(u0, v0, n0, reference)
+        vb = np.cross(n0, va)
+        return _Frame(face, point, quv, n0, va, vb / np.linalg.norm(vb))
+
+    def _locate(self, u0, v0) -> tuple[int, np.ndarray]:
+        gu, gv = self._gu, self._gv
+        nu, nv = len(gu), len(gv)
+        i = int(np.clip(np.searchsorted(gu, u0, "right") - 1, 0, nu - 2))
+        j = int(np.clip(np.searchsorted(gv, v0, "right") - 1, 0, nv - 2))
+        al = float(np.clip((u0 - gu[i]) / (gu[i + 1] - gu[i]), 0.0, 1.0))
+        be = float(np.clip((v0 - gv[j]) / (gv[j + 1] - gv[j]), 0.0, 1.0))
+        cell = i * (nv - 1) + j
+        # grid_faces: first block (a, b, c) covers al >= be, second (a, c, d) be >= al
+        if al >= be:
+            face, bary = cell, np.array([1.0 - al, al - be, be])
+        else:
+            face, bary = cell + (nu - 1) * (nv - 1), np.array([1.0 - be, al, be - al])
+        if self._degenerate(face):
+            face, bary = self._nearest_regular_face(face, bary, i, j)
+        bary = (1.0 - 3.0 * _FOCUS_INSET) * bary + _FOCUS_INSET
+        return face, bary
+
+    def _degenerate(self, face) -> bool:
+        p = self.vertices[self.faces[face]]
+        e = np.roll(p, -1, axis=0) - p
+        area2 = np.linalg.norm(np.cross(e[0], -e[2]))
+        return bool(area2 <= _DEGENERATE_FACE * max((e * e).sum(axis=1).max(), 1e-300))
+
+    def _nearest_regular_face(self, face, bary, i, j):
+        """The focus sits in a collapsed face (a pole): move to the closest proper face."""
+        point = bary @ self.vertices[self.faces[face]]
+        nu, nv = len(self._gu), len(self._gv)
+        half = (nu - 1) * (nv - 1)
+        best = (np.inf, face, bary)
+        for ii in range(max(i - 1, 0), min(i + 2, nu - 1)):
+            for jj in range(max(j - 1, 0), min(j + 2, nv - 1)):
+                for f in (ii * (nv - 1) + jj, ii * (nv - 1) + jj + half):
+                    if self._degenerate(f):
+                        continue
+                    b = _closest_bary(self.vertices[self.faces[f]], point)
+                    dist = np.linalg.norm(b @ self.vertices[self.faces[f]] - point)
+                    if dist < best[0]:
+                        best = (dist, f, b)
+        if not np.isfinite(best[0]):
+            raise ValueError("the mesh around the focus is fully degenerate; use finer steps")
+        return best[1], best[2]
+
+    def _reference(self, u0, v0, n0, reference) -> np.ndarray:
+        pu, pv = (np.asarray(x, float) for x in self.surface.derivatives(u0, v0)[:2])
+        base = None
+        for cand in (pu, _nudged_pu(self.surface, u0, v0), pv):
+            t = cand - (cand @ n0) * n0
+            if np.linalg.norm(t) > 1e-9 * max(np.linalg.norm(cand), 1e-300):
+                base = t / np.linalg.norm(t)
+                break
+        if base is None:  # no usable derivative: any tangent direction
+            t = np.cross(n0, np.eye(3)[int(np.argmin(np.abs(n0)))])
+            base = t / np.linalg.norm(t)
+        if reference is None:
+            return base
+        ref = np.asarray(reference, dtype=np.float64)
+        if ref.ndim == 0:
+            a = np.deg2rad(float(ref))
+            if not np.isfinite(a):
+                raise ValueError(f"reference angle must be finite degrees, got {reference!r}")
+            return np.cos(a) * base + np.sin(a) * np.cross(n0, base)
+        if ref.shape != (3,) or not np.isfinite(ref).all():
+            raise ValueError(
+                "reference must be None, an angle in degrees, or a finite 3D vector (z, y, x); "
+                f"got {reference!r}"
+            )
+        t = ref - (ref @ n0) * n0
+        if np.linalg.norm(t) <= 1e-9 * max(np.linalg.norm(ref), 1e-300):
+            raise ValueError(
+                "reference vector is (anti)parallel to the surface normal at the focus; "
+                "give a direction along the surface"
+            )
+        return t / np.linalg.norm(t)
+
+    # ---- flattening ----------------------------------------------------------------------
+    def __call__(self, focus, dtheta: float = FULL_DTHETA, reference=None) -> FlatMesh:
+        """Flatten around ``focus``; see :func:`flatten_radial` for the parameters."""
+        dtheta = as_positive(dtheta, "dtheta")
+        if dtheta > 45.0:
+            raise ValueError(f"dtheta must be at most 45 degrees, got {dtheta:g}")
+        fr = self.frame(focus, reference)
+        n_rays = int(np.ceil(360.0 / dtheta - 1e-9))
+        thetas = np.deg2rad(dtheta) * np.arange(n_rays)
+        tol = _TOL * self.scale
+        while True:
+            cap = self._cap
+            oxyz = np.empty((n_rays, cap, 3))
+            ouv = np.empty((n_rays, cap, 2))
+            orr = np.empty((n_rays, cap))
+            on = np.empty(n_rays, dtype=np.int64)
+            ostop = np.empty(n_rays, dtype=np.int64)
+            _k.trace_rays(
+                self.vertices,
+                self.uv,
+                self.faces,
+                self.nbr,
+                fr.face,
+                fr.point,
+                fr.uv,
+                fr.va,
+                fr.vb,
+                thetas,
+                self.dr,
+                tol,
+                len(self.faces) + 8,
+                oxyz,
+                ouv,
+                orr,
+                on,
+                ostop,
+            )
+            if not (ostop == _k.STOP_OVERFLOW).any():
+                break
+            self._cap = 2 * cap
+        self._cap = max(self._cap, int(1.25 * on.max()) + 8)
+        if on.sum() == 0:
+            raise ValueError(
+                "no radial curve leaves the focus into the surface (the focus is on a corner "
+                "or the surface is degenerate there); move the focus inside"
+            )
+        offsets = np.empty(n_rays, dtype=np.int64)
+        offsets[0] = 1
+        np.cumsum(on[:-1], out=offsets[1:])
+        offsets[1:] += 1
+        nv = 1 + int(on.sum())
+        xy, xyz, uv = np.empty((nv, 2)), np.empty((nv, 3)), np.empty((nv, 2))
+        _k.gather(fr.point, fr.uv, thetas, oxyz, ouv, orr, on, offsets, xy, xyz, uv)
+        radius = np.hypot(xy[:, 0], xy[:, 1])
+        nxt = np.roll(on, -1)
+        bound = int(np.where((on > 0) & (nxt > 0), on + nxt - 1, 0).sum())
+        faces = np.empty((max(bound, 1), 3), dtype=np.int64)
+        nf = _k.stitch(radius, on, offsets, thetas, self.dr, _GAP_FACTOR, faces)
+        if nf == 0:
+            raise ValueError(
+                "the radial curves around this focus do not span any triangle (only isolated "
+                "rays leave the focus); move the focus inside the surface or use finer steps"
+            )
+        lines = _ray_lines(on, offsets)
+        keep = on > 0
+        return FlatMesh(
+            xy=xy,
+            xyz=xyz,
+            uv=uv,
+            faces=faces[:nf],
+            method="radial",
+            focus=(float(fr.uv[0]), float(fr.uv[1])),
+            focus_xy=np.zeros(2),
+            normal=fr.normal,
+            lines=lines,
+            info={
+                "dtheta": float(dtheta),
+                "steps": tuple(self.steps),
+                "dr": self.dr,
+                "n_mesh_triangles": self.n_triangles,
+                "reference": fr.va,
+                "tangent_b": fr.vb,
+                "focus_xyz": fr.point,
+                "ray_theta": np.rad2deg(thetas[keep]),
+                "ray_stop": ostop[keep],
+                "n_empty_rays": int((~keep).sum()),
+            },
+        )
+
+
+def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=None) -> FlatMesh:
+    """Radial planes flattening around a focus point (SPEC §4.3, thesis §5.3).
+
+    Parameters
+    ----------
+    surface : Surface
+        Ruled, Coons or parametric surface, world units.
+    focus : (float, float)
+        Surface parameters ``(u_0, v_0)`` of the focus ``P_0``; may lie on the boundary
+        (then only the rays entering the surface exist) or at a degenerate pole (the
+        normal is the limit from inside the domain).
+    dtheta : float, default 0.5
+        Angular step between planes, degrees, ``0 < dtheta <= 45``. Rays lie at
+        ``θ_i = i·dtheta`` for ``i·dtheta < 360``.
+    reference : None, float or array_like (3,), optional
+        The direction of ``θ = 0``, ``V_a``. ``None``: ``P_u`` at the focus projected onto
+        the tangent plane (``P_v`` if ``P_u`` vanishes there). A number: that default
+        rotated by this angle in degrees about ``N_0`` (towards ``V_b``). A 3D vector
+        ``(z, y, x)``: its projection onto the tangent plane.
+    steps : (float, float), optional
+        Parameter steps ``(du, dv)`` of the triangulation traced through; default about
+        20,000 triangles (see :class:`RadialFlattener`). Meshes are cached per
+        ``(surface, steps)``, so repeated calls only re-trace.
+
+    Returns
+    -------
+    FlatMesh
+        ``method="radial"``; vertex 0 is the focus at ``focus_xy = (0, 0)``;
+        ``normal`` is ``N_0``; ``lines`` are the rays (vertex-index polylines starting at
+        the focus, one per non-empty ray), flat-straight at angles ``info["ray_theta"]``
+        (degrees) with lengths equal to their 3D polyline lengths. ``info`` also holds
+        ``steps``, ``dr``, ``dtheta``, ``reference`` (``V_a``), ``tangent_b`` (``V_b``),
+        ``focus_xyz`` and ``ray_stop`` (why each ray ended, codes in
+        ``_radial_kernels``). Flat triangles are counter-clockwise by construction;
+        anything degenerate shows in :meth:`FlatMesh.flipped`.
+
+    Raises
+    ------
+    ValueError
+        Bad arguments, a focus from which no plane enters the surface, or a surface
+        too degenerate to triangulate.
+
+    Notes
+    -----
+    3D vertex positions lie on the triangulated surface (within its chord error of the
+    exact surface), ``uv`` are exact barycentric parameters of those points.
+    """
+    return _cached_flattener(surface, steps)(focus, dtheta, reference)
+
+
+# ---- multiresolution (SPEC §4.8) --------------------------------------------------------
+@dataclass(frozen=True)
+class CoarseSteps:
+    """A radial flattening resolution that fits a frame budget.
+
+    Attributes
+    ----------
+    steps : (float, float)
+        Mesh parameter steps ``(du, dv)``.
+    dtheta : float
+        Angular step, degrees (``<= 6``).
+    predicted_ms : float
+        Predicted flattening time on this machine, milliseconds.
+    full_steps : (float, float)
+        The full-quality steps it was derived from.
+    full_predicted_ms : float
+        Predicted time at full quality (``dtheta = 0.5``, ``full_steps``).
+    """
+
+    steps: tuple[float, float]
+    dtheta: float
+    predicted_ms: float
+    full_steps: tuple[float, float]
+    full_predicted_ms: float
+
+
+_COST: dict[str, float] = {}
+
+
+def measured_cost() -> tuple[float, float]:
+    """``(seconds per call, seconds per ray sample)`` of radial flattening on this machine.
+
+    Measured once per process (then cached) by flattening a built-in wavy test surface at
+    two angular steps and fitting ``t = a + b · samples``.
+    """
+    if not _COST:
+        from ..geometry.parametric import ParametricSurface
+
+        def wavy(u, v):
+            u, v = np.broadcast_arrays(u, v)
+            return np.stack([0.1 * np.sin(3 * u) * np.cos(2 * v), v, u], axis=-1)
+
+        fl = RadialFlattener(ParametricSurface(wavy, (-1.0, 1.0), (-1.0, 1.0)), (0.02, 0.02))
+        pts = []
+        for dth in (4.0, 0.5):
+            fl((0.0, 0.0), dth)  # compile / warm up
+            times = []
+            for _ in range(5):
+                t0 = time.perf_counter()
+                flat = fl((0.0, 0.0), dth)
+                times.append(time.perf_counter() - t0)
+            pts.append((flat.n_vertices, float(np.median(times))))
+        (n1, t1), (n2, t2) = pts
+        b = max((t2 - t1) / (n2 - n1), 1e-12)
+        _COST["a"], _COST["b"] = max(t1 - b * n1, 0.0), b
+    return _COST["a"], _COST["b"]
+
+
+def coarse_steps(surface, budget_ms, *, steps=None, focus=None) -> CoarseSteps:
+    """Coarse radial flattening resolution for a frame of ``budget_ms`` (SPEC §4.8).
+
+    The thesis rule (§5.5): the cost of radial flattening is proportional to the number
+    of planes (``360 / dtheta``) times the samples per plane (``∝ 1 / step``). Starting from
+    full quality (``dtheta = 0.5°`` at ``steps``), ``dtheta`` grows first, up to 6°; if
+    that is still over budget, the mesh steps grow by the remaining factor. The cost per
+    ray sample is measured on this machine once (:func:`measured_cost`); the samples per
+    ray of this surface by one trace at 30°.
+
+    Parameters
+    ----------
+    surface : Surface
+    budget_ms : float
+        Time allowed for one flattening, milliseconds (e.g. 1000 / frame rate).
+    steps : (float, float), optional
+        Full-quality mesh steps (default as :func:`flatten_radial`).
+    focus : (float, float), optional
+        Where to probe the samples per ray; default the centre of the parameter range.
+
+    Returns
+    -------
+    CoarseSteps
+        If even full quality fits, ``steps``/``dtheta`` are the full ones. When the budget
+        is below the per-call overhead the coarsest resolution (6°, steps at most a
+        quarter of the ranges) is returned with its predicted time above the budget.
+    """
+    budget = as_positive(budget_ms, "budget_ms") * 1e-3
+    fl = _cached_flattener(surface, steps)
+    if focus is None:
+        focus = (0.5 * sum(surface.u_range), 0.5 * sum(surface.v_range))
+    probe = fl(focus, 30.0)
+    per_ray = max((probe.n_vertices - 1) / 12.0, 1.0)
+    a, b = measured_cost()
+
+    def predict(dth, factor):
+        return a + b * (360.0 / dth) * per_ray / factor
+
+    full = predict(FULL_DTHETA, 1.0)
+    full_steps = tuple(fl.steps)
+    if full <= budget:
+        return CoarseSteps(full_steps, FULL_DTHETA, 1e3 * full, full_steps, 1e3 * full)
+    work = max(budget - a, 1e-12)
+    dth = min(FULL_DTHETA * (full - a) / work, MAX_COARSE_DTHETA)
+    factor = 1.0
+    if predict(dth, 1.0) > budget:
+        factor = (predict(dth, 1.0) - a) / work
+    du_max = 0.25 * (surface.u_range[1] - surface.u_range[0])
+    dv_max = 0.25 * (surface.v_range[1] - surface.v_range[0])
+    cs = (min(full_steps[0] * factor, du_max), min(full_steps[1] * factor, dv_max))
+    factor = min(cs[0] / full_steps[0], cs[1] / full_steps[1])
+    return CoarseSteps(cs, float(dth), 1e3 * predict(dth, factor), full_steps, 1e3 * full)
+
+
+# ---- helpers --------------------------------------------------------------------------------
+_CACHE: list[tuple[weakref.ref, tuple | None, RadialFlattener]] = []
+_CACHE_SIZE = 4
+
+
+def _cached_flattener(surface, steps) -> RadialFlattener:
+    key = None if steps is None else _as_steps(steps)
+    for ref, k, fl in _CACHE:
+        if ref() is surface and k == key:
+            return fl
+    fl = RadialFlattener(surface, key)
+    try:
+        ref = weakref.ref(surface)
+    except TypeError:
+        return fl
+    _CACHE[:] = [e for e in _CACHE if e[0]() is not None][-(_CACHE_SIZE - 1) :]
+    _CACHE.append((ref, key, fl))
+    return fl
+
+
+def default_steps(surface: Surface, n_triangles: int = DEFAULT_TRIANGLES) -> tuple[float, float]:
+    """Parameter steps giving about ``n_triangles`` grid triangles of near-equal 3D aspect.
+
+    The cells are shared between ``u`` and ``v`` in proportion to the mean 3D length of
+    the isoparametric curves along each (five probes each, 65 samples).
+    """
+    (u0, u1), (v0, v1) = surface.u_range, surface.v_range
+    s = np.linspace(0.0, 1.0, 65)
+    p = np.linspace(0.0, 1.0, 5)
+    along_u = surface(u0 + (u1 - u0) * s[:, None], v0 + (v1 - v0) * p[None, :])
+    along_v = surface(u0 + (u1 - u0) * p[:, None], v0 + (v1 - v0) * s[None, :])
+    lu = np.linalg.norm(np.diff(along_u, axis=0), axis=-1).sum(axis=0).mean()
+    lv = np.linalg.norm(np.diff(along_v, axis=1), axis=-1).sum(axis=1).mean()
+    cells = n_triangles / 2.0
+    if lu <= 0 or lv <= 0 or not np.isfinite(lu * lv):
+        ratio = 1.0
+    else:
+        ratio = float(np.clip(lu / lv, 1e-3, 1e3))
+    nu = max(round(float(np.sqrt(cells * ratio))), 1)
+    nv = max(round(cells / nu), 1)
+    return ((u1 - u0) / nu, (v1 - v0) / nv)
+
+
+def _as_steps(steps) -> tuple[float, float]:
+    try:
+        du, dv = (float(s) for s in steps)
+    except (TypeError, ValueError):
+        raise ValueError(f"steps must be a pair (du, dv) of numbers, got {steps!r}") from None
+    return as_positive(du, "steps[0] (du)"), as_positive(dv, "steps[1] (dv)")
+
+
+def _as_focus(focus) -> tuple[float, float]:
+    try:
+        arr = np.asarray(focus, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"focus must be surface parameters (u, v), got {focus!r}") from None
+    if arr.shape != (2,) or not np.isfinite(arr).all():
+        raise ValueError(f"focus must be two finite surface parameters (u, v), got {focus!r}")
+    return float(arr[0]), float(arr[1])
+
+
+def _nudged_pu(surface, u0, v0) -> np.ndarray:
+    (lo, hi), (vlo, vhi) = surface.u_range, surface.v_range
+    du, dv = 1e-6 * (hi - lo), 1e-6 * (vhi - vlo)
+    u = u0 + (du if u0 < 0.5 * (lo + hi) else -du)
+    v = v0 + (dv if v0 < 0.5 * (vlo + vhi) else -dv)
+    return np.asarray(surface.derivatives(u, v)[0], float)
+
+
+def _closest_bary(tri: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates of the point of triangle ``tri`` (3, 3) nearest ``point``."""
+    best, best_d = None, np.inf
+    a, b, c = tri
+    e0, e1 = b - a, c - a
+    g = np.array([[e0 @ e0, e0 @ e1], [e0 @ e1, e1 @ e1]])
+    x = np.linalg.solve(g, [e0 @ (point - a), e1 @ (point - a)])
+    cand = [np.array([1 - x[0] - x[1], x[0], x[1]])]
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        p, q = tri[i], tri[j]
+        t = float(np.clip((point - p) @ (q - p) / max((q - p) @ (q - p), 1e-300), 0.0, 1.0))
+        bb = np.zeros(3)
+        bb[i], bb[j] = 1.0 - t, t
+        cand.append(bb)
+    for bb in cand:
+        if (bb >= -1e-12).all():
+            dist = np.linalg.norm(bb @ tri - point)
+            if dist < best_d:
+                best, best_d = np.clip(bb, 0.0, None), dist
+    return best / best.sum()
+
+
+def _ray_lines(on: np.ndarray, offsets: np.ndarray) -> list[np.ndarray]:
+    """Vertex-index polylines ``[0, offsets[i], …]`` of every non-empty ray."""
+    keep = np.flatnonzero(on > 0)
+    lengths = on[keep] + 1
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    idx = np.arange(int(lengths.sum()), dtype=np.int64)
+    idx -= np.repeat(starts, lengths)  # position within its line
+    base = np.repeat(offsets[keep] - 1, lengths)
+    idx = np.where(idx == 0, 0, base + idx)
+    return np.split(idx, np.cumsum(lengths)[:-1])
