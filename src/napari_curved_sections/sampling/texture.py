@@ -1,0 +1,360 @@
+"""Flat-view texture: rasterize a flat mesh and sample the volume at every pixel (SPEC §5).
+
+The flat image's pixel ``(r, c)`` is centred on the flat point ``origin + (r, c) *
+pixel_size`` (flat ``(row, col)`` = ``(y, x)``, world units). Its 3D position is the
+barycentric interpolation of its triangle's vertices, moved by ``offset`` along the unit
+normal; thick sections average (or take the max/min of) ``ceil(thickness / voxel) + 1``
+layers spread over ``offset ± thickness / 2`` along that normal.
+
+Memory: the output arrays (``data``, ``coords``, ``uv``, ``face``, ``mask``, plus normals
+and per-layer samples for thick or offset sections) must fit in ``memory_budget``, and the
+volume chunks are read in batches of at most ``memory_budget`` bytes. Peak memory is thus
+about ``memory_budget + output + fixed overhead`` where the fixed overhead is the
+interpreter and libraries (about 300 MB with numpy, scipy, numba and dask imported, measured
+as the peak RSS before extraction) plus one byte per volume chunk (the touched-chunk table).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .chunks import ReadStats, gather, output_dtype
+from .levels import as_levels, choose_level, factors
+from .raster import rasterize
+from .transforms import (
+    WorldToVoxel,
+    check_budget,
+    check_finite_float,
+    check_nonnegative,
+    check_order,
+    check_positive,
+    check_slab,
+)
+
+
+@dataclass(eq=False)
+class FlatImage:
+    """A flat-view image with its pixel → 3D map.
+
+    Attributes
+    ----------
+    data : ndarray, shape (H, W) or (H, W, C)
+        Sampled values; ``fill_value`` where ``mask`` is False (never NaN where True).
+        float64 for ``order=1`` or a thick ``slab="mean"``, else the volume dtype.
+    coords : ndarray, shape (H, W, 3)
+        World ``(z, y, x)`` position each pixel centre was sampled at (NaN outside the
+        mesh).
+    mask : ndarray of bool, shape (H, W)
+        Inside the mesh and inside the volume.
+    uv : ndarray, shape (H, W, 2)
+        Surface parameters of each pixel centre (NaN outside the mesh).
+    face : ndarray of int32, shape (H, W)
+        Flat-mesh triangle of each pixel, -1 outside the mesh.
+    pixel_size : float
+        World units per pixel (both axes).
+    origin : ndarray, shape (2,)
+        Flat ``(row, col)`` position of pixel (0, 0)'s centre, world units. As a napari
+        Image layer: ``scale=(pixel_size, pixel_size)``, ``translate=origin``.
+    level : int
+        Pyramid level sampled (0 for a single array).
+    read_stats : ReadStats or None
+        Chunks, bytes and batches read (None for in-memory volumes).
+    """
+
+    data: np.ndarray
+    coords: np.ndarray
+    mask: np.ndarray
+    uv: np.ndarray
+    face: np.ndarray
+    pixel_size: float
+    origin: np.ndarray
+    level: int = 0
+    read_stats: ReadStats | None = None
+    _mesh: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.face.shape
+
+    def to_world(self, rows, cols) -> np.ndarray:
+        """World positions ``(..., 3)`` of pixel positions ``(rows, cols)`` (broadcast).
+
+        Integer positions give exactly ``coords[rows, cols]`` (the barycentric position of
+        the pixel centre). Fractional positions are the flat point ``origin + (rows, cols)
+        * pixel_size``, located in its flat triangle and mapped barycentrically (plus the
+        ``offset`` along the normal), not interpolated between pixels. Points off the mesh
+        give NaN.
+        """
+        r, c = np.broadcast_arrays(np.asarray(rows, float), np.asarray(cols, float))
+        out = np.full((*r.shape, 3), np.nan)
+        h, w = self.shape
+        is_int = (r == np.round(r)) & (c == np.round(c)) & (r >= 0) & (c >= 0) & (r < h) & (
+            c < w
+        )
+        ri, ci = r[is_int].astype(int), c[is_int].astype(int)
+        out[is_int] = self.coords[ri, ci]
+        frac = ~is_int & np.isfinite(r) & np.isfinite(c)
+        if frac.any():
+            pts = self.origin + np.stack([r[frac], c[frac]], axis=-1) * self.pixel_size
+            out[frac] = self._locate(pts)
+        return out
+
+    def _locate(self, pts: np.ndarray) -> np.ndarray:
+        m = self._mesh
+        xy, xyz, faces = m["xy"], m["xyz"], m["faces"]
+        a, b, c = (xy[faces[:, i]] for i in range(3))
+        out = np.full((len(pts), 3), np.nan)
+        for k, p in enumerate(pts):
+            lam = _barycentric(a, b, c, p)
+            inside = np.flatnonzero(np.all(lam >= -1e-12, axis=1))
+            if not len(inside):
+                continue
+            f = inside[0]
+            lf = lam[f]
+            pos = lf @ xyz[faces[f]]
+            if m.get("offset", 0.0):
+                pos = pos + m["offset"] * _normal_at(m, f, lf)
+            out[k] = pos
+        return out
+
+
+def _barycentric(a, b, c, p):
+    d = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        la = ((b[:, 0] - p[0]) * (c[:, 1] - p[1]) - (b[:, 1] - p[1]) * (c[:, 0] - p[0])) / d
+        lb = ((c[:, 0] - p[0]) * (a[:, 1] - p[1]) - (c[:, 1] - p[1]) * (a[:, 0] - p[0])) / d
+    return np.stack([la, lb, 1 - la - lb], axis=1)
+
+
+def _normal_at(m, f, lam):
+    if m.get("vertex_normals") is not None:
+        n = lam @ m["vertex_normals"][m["faces"][f]]
+        return n / np.linalg.norm(n)
+    return m["face_normals"][f]
+
+
+def _flat_arrays(flat):
+    """Duck-typed FlatMesh fields ``xy, xyz, uv, faces, normals`` validated."""
+    try:
+        xy, xyz, faces = flat.xy, flat.xyz, flat.faces
+    except AttributeError:
+        raise ValueError(
+            "flat must be a flat mesh with xy (V, 2), xyz (V, 3), uv (V, 2) and faces (F, 3)"
+        ) from None
+    xy = np.ascontiguousarray(xy, dtype=np.float64)
+    xyz = np.ascontiguousarray(xyz, dtype=np.float64)
+    uv = getattr(flat, "uv", None)
+    uv = np.zeros((len(xy), 2)) if uv is None else np.ascontiguousarray(uv, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    normals = getattr(flat, "normals", None)
+    n = len(xy)
+    if xy.shape != (n, 2) or xyz.shape != (n, 3) or uv.shape != (n, 2) or n == 0:
+        raise ValueError(
+            f"flat.xy, flat.xyz, flat.uv must be (V, 2), (V, 3), (V, 2) with V > 0; got "
+            f"{xy.shape}, {xyz.shape}, {uv.shape}"
+        )
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.size == 0:
+        raise ValueError(f"flat.faces must be a non-empty (F, 3) int array, got {faces.shape}")
+    if faces.min() < 0 or faces.max() >= n:
+        raise ValueError("flat.faces index vertices that do not exist")
+    for name, arr in (("xy", xy), ("xyz", xyz), ("uv", uv)):
+        if not np.isfinite(arr).all():
+            raise ValueError(f"flat.{name} contains NaN or inf; fix the flat mesh")
+    if normals is not None:
+        normals = np.ascontiguousarray(normals, dtype=np.float64)
+        if normals.shape != (n, 3) or not np.isfinite(normals).all():
+            raise ValueError(f"flat.normals must be finite (V, 3), got {normals.shape}")
+    return xy, xyz, uv, faces, normals
+
+
+def output_nbytes(h: int, w: int, channels: int, itemsize: int, layers: int, normals: bool):
+    """Bytes of the arrays ``extract_texture`` holds besides the chunks (see module doc)."""
+    px = h * w
+    total = px * (channels * itemsize + 24 + 16 + 4 + 1 + 1)  # data coords uv face mask, ~mask
+    if normals:
+        total += px * 24
+    if layers > 1:
+        total += px * layers * (channels * itemsize + 1) + px * (channels * 8 + 8 + 1)
+    return total
+
+
+def _fitting_pixel_size(xy, pixel_size, budget, need_fn) -> float:
+    ps = pixel_size * math.sqrt(need_fn(pixel_size) / budget)
+    for _ in range(200):
+        if need_fn(ps) <= budget:
+            return ps
+        ps *= 1.02
+    return ps
+
+
+def extract_texture(
+    flat,
+    volume,
+    *,
+    pixel_size,
+    order=1,
+    scale=None,
+    translate=None,
+    affine=None,
+    fill_value=0,
+    thickness=0.0,
+    slab="mean",
+    offset=0.0,
+    memory_budget=None,
+    level=None,
+) -> FlatImage:
+    """Sample a volume over a flat mesh: the flat-view image and its pixel → 3D map.
+
+    Parameters
+    ----------
+    flat : FlatMesh-like
+        Has ``xy`` (V, 2) flat ``(row, col)`` positions (world units), ``xyz`` (V, 3)
+        world positions, ``uv`` (V, 2), ``faces`` (F, 3); optional ``normals`` (V, 3)
+        (otherwise each pixel uses its triangle's normal, oriented like the flat triangle:
+        see :func:`.raster.face_normals`).
+    volume : array or list of arrays
+        numpy/dask/zarr, (Z, Y, X) or (Z, Y, X, C ≤ 4); a list is a pyramid, largest
+        first (see :mod:`.levels`).
+    pixel_size : float
+        World units per flat-image pixel (> 0).
+    order : {0, 1}
+        Nearest or trilinear (see :func:`.points.sample`).
+    scale, translate, affine
+        The napari layer's world transform (of level 0 for a pyramid).
+    fill_value : scalar
+        Value of masked pixels.
+    thickness : float
+        Slab thickness along the normal, world units (0 = a single layer).
+    slab : {"mean", "max", "min"}
+        How layers combine; a pixel is valid where at least one layer is inside the
+        volume, and only inside layers count.
+    offset : float
+        Shift of the section along the normal, world units.
+    memory_budget : int, optional
+        Bytes: chunk batches are at most this big, and the output must fit too
+        (otherwise ``ValueError`` naming a pixel size that fits). Default: 1 GiB of
+        chunks, no output check.
+    level : int, optional
+        Pyramid level; None picks the coarsest level whose voxels are <= ``pixel_size``.
+
+    Returns
+    -------
+    FlatImage
+    """
+    ps = check_positive(pixel_size, "pixel_size")
+    order = check_order(order)
+    slab = check_slab(slab)
+    thickness = check_nonnegative(thickness, "thickness")
+    offset = check_finite_float(offset, "offset")
+    budget = check_budget(memory_budget)
+    levels = as_levels(volume)
+    w2v0 = WorldToVoxel.from_layer(scale, translate, affine)
+    lv = choose_level(levels, w2v0, ps, level)
+    vol = levels[lv]
+    w2v = w2v0.downsampled(factors(levels)[lv])
+    xy, xyz, uv, faces, vnormals = _flat_arrays(flat)
+
+    voxel = float(w2v.voxel_edges().min())
+    n_layers = math.ceil(thickness / voxel - 1e-9) + 1 if thickness > 0 else 1
+    need_normals = thickness > 0 or offset != 0
+    dtype = output_dtype(vol, order)
+    c = vol.n_channels
+
+    def need(p):
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        h, w = (max(1, math.ceil((b - a) / p - 1e-9)) for a, b in zip(lo, hi, strict=True))
+        return output_nbytes(h, w, c, dtype.itemsize, n_layers, need_normals)
+
+    if budget is not None and need(ps) > budget:
+        fit = _fitting_pixel_size(xy, ps, budget, need)
+        raise ValueError(
+            f"the flat image at pixel_size={ps:g} needs {need(ps)} bytes of output, more than "
+            f"memory_budget={budget}; use pixel_size >= {_round_up(fit)} or raise memory_budget"
+        )
+
+    normals_arg = None if not need_normals else (vnormals if vnormals is not None else "face")
+    r = rasterize(xy, faces, ps, xyz=xyz, uv=uv, normals=normals_arg)
+    h, w = r.face.shape
+    coords = r.xyz
+    base = coords.reshape(-1, 3)
+    if need_normals:
+        dirs = r.normals.reshape(-1, 3)
+        if offset:
+            base += offset * dirs
+        half = thickness / 2
+        offs = np.linspace(-half, half, n_layers) if n_layers > 1 else np.zeros(1)
+    else:
+        dirs, offs = np.zeros((1, 3)), np.zeros(1)
+    stats = None if vol.in_memory else ReadStats()
+    values, mask = gather(vol, base, dirs, offs, w2v, order, fill_value, budget, stats)
+    if n_layers == 1:
+        data, valid = values[0], mask[0]
+    else:
+        data, valid = _reduce(values, mask, slab, fill_value)
+    del values, mask
+    data = data.reshape(h, w, c)
+    if vol.channels is None:
+        data = data[..., 0]
+    mesh = {"xy": xy, "xyz": xyz, "faces": faces, "offset": offset}
+    if offset:
+        if vnormals is not None:
+            mesh["vertex_normals"] = vnormals
+        else:
+            from .raster import face_normals
+
+            mesh["face_normals"] = face_normals(xy, xyz, faces)
+    return FlatImage(
+        data=data,
+        coords=coords,
+        mask=valid.reshape(h, w),
+        uv=r.uv,
+        face=r.face,
+        pixel_size=ps,
+        origin=r.origin,
+        level=lv,
+        read_stats=stats,
+        _mesh=mesh,
+    )
+
+
+def _reduce(values, mask, slab, fill_value):
+    """Combine layers ``values`` (L, N, C) with ``mask`` (L, N) → ``(data (N, C), valid)``."""
+    valid = mask.any(axis=0)
+    n_l = values.shape[0]
+    if slab == "mean":
+        acc = np.zeros(values.shape[1:])
+        count = np.zeros(values.shape[1])
+        for layer in range(n_l):
+            m = mask[layer]
+            acc[m] += values[layer][m]
+            count += m
+        with np.errstate(invalid="ignore", divide="ignore"):
+            acc /= count[:, None]
+        data = acc
+    else:
+        dt = values.dtype
+        if dt.kind == "f":
+            extreme = -np.inf if slab == "max" else np.inf
+        elif dt == np.bool_:
+            extreme = slab == "min"
+        else:
+            info = np.iinfo(dt)
+            extreme = info.min if slab == "max" else info.max
+        data = np.full(values.shape[1:], extreme, dtype=dt)
+        pick = np.maximum if slab == "max" else np.minimum
+        for layer in range(n_l):
+            m = mask[layer]
+            data[m] = pick(data[m], values[layer][m])
+    data[~valid] = fill_value
+    return data, valid
+
+
+def _round_up(x: float) -> float:
+    """Round up to 3 significant digits."""
+    if x <= 0:
+        return x
+    e = math.floor(math.log10(x)) - 2
+    return float(f"{math.ceil(x / 10.0**e)}e{e}")
