@@ -36,7 +36,7 @@ def _side(verts, v, q0, w):
 
 @nb.njit(cache=True, nogil=True)
 def _trace_one(
-    verts, uvs, faces, nbr, f0, q0, quv, d, w, dr, tol, max_steps, oxyz, ouv, orr
+    verts, uvs, faces, nbr, nbr_edge, f0, q0, quv, d, w, dr, tol, max_steps, oxyz, ouv, orr
 ):  # pragma: no cover - compiled
     """Trace one half-plane from ``q0`` (inside face ``f0``) and resample it every ``dr``.
 
@@ -50,6 +50,8 @@ def _trace_one(
     best_t = -np.inf
     best_k = -1
     best_lam = 0.0
+    best_sa = 0.0
+    best_sb = 0.0
     for k in range(3):
         a = faces[f0, k]
         b = faces[f0, (k + 1) % 3]
@@ -63,6 +65,7 @@ def _trace_one(
             t = _dot3(px, py, pz, d)
             if t > best_t:
                 best_t, best_k, best_lam = t, k, lam
+                best_sa, best_sb = sa, sb
     if best_k < 0 or best_t <= 0.0:
         return 0, STOP_EMPTY
 
@@ -84,6 +87,8 @@ def _trace_one(
     f = f0
     k = best_k
     lam = best_lam
+    s_a = best_sa
+    s_b = best_sb
     for _step in range(max_steps):
         a = faces[f, k]
         b = faces[f, (k + 1) % 3]
@@ -137,27 +142,19 @@ def _trace_one(
         if last:
             break
         # ---- step into the neighbour across (a, b) and find the exit edge ----------------
-        m = 0
-        for j in range(3):
-            if faces[g, j] == b and faces[g, (j + 1) % 3] == a:
-                m = j
-            elif faces[g, j] == a and faces[g, (j + 1) % 3] == b:
-                m = j
-        ga = faces[g, m]
+        m = nbr_edge[f, k]
+        # g's edge m is (b, a): a and b keep their signed distances
         gc = faces[g, (m + 2) % 3]
-        sa = _side(verts, ga, q0, w) >= 0.0
-        sc = _side(verts, gc, q0, w) >= 0.0
-        # edges of g: m = (ga, gb) entry, m+1 = (gb, gc), m+2 = (gc, ga)
-        if sc != sa:
-            k = (m + 2) % 3
-        else:
+        s_c = _side(verts, gc, q0, w)
+        # edges of g: m = (b, a) entry, m+1 = (a, c), m+2 = (c, b)
+        if (s_c >= 0.0) != (s_a >= 0.0):
             k = (m + 1) % 3
+            s_b = s_c
+        else:
+            k = (m + 2) % 3
+            s_a = s_c
         f = g
-        ea = faces[f, k]
-        eb = faces[f, (k + 1) % 3]
-        s_ea = _side(verts, ea, q0, w)
-        s_eb = _side(verts, eb, q0, w)
-        lam = s_ea / (s_ea - s_eb)
+        lam = s_a / (s_a - s_b)
 
     # ---- the end of the trace is always a vertex: append it or merge a short tail -------
     if s_arc > tol:
@@ -178,12 +175,13 @@ def _trace_one(
     return n, stop
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+@nb.njit(cache=True, nogil=True)
 def trace_rays(
     verts,
     uvs,
     faces,
     nbr,
+    nbr_edge,
     f0,
     q0,
     quv,
@@ -205,7 +203,7 @@ def trace_rays(
     the plane normal is ``-sin θ va + cos θ vb``. ``on[i]`` receives the sample count,
     ``ostop[i]`` the stop code.
     """
-    for i in nb.prange(thetas.shape[0]):
+    for i in range(thetas.shape[0]):
         c = np.cos(thetas[i])
         s = np.sin(thetas[i])
         d = np.empty(3)
@@ -214,7 +212,22 @@ def trace_rays(
             d[j] = c * va[j] + s * vb[j]
             w[j] = -s * va[j] + c * vb[j]
         n, stop = _trace_one(
-            verts, uvs, faces, nbr, f0, q0, quv, d, w, dr, tol, max_steps, oxyz[i], ouv[i], orr[i]
+            verts,
+            uvs,
+            faces,
+            nbr,
+            nbr_edge,
+            f0,
+            q0,
+            quv,
+            d,
+            w,
+            dr,
+            tol,
+            max_steps,
+            oxyz[i],
+            ouv[i],
+            orr[i],
         )
         on[i] = n
         ostop[i] = stop
@@ -303,6 +316,9 @@ def stitch(radius, on, offsets, thetas, dr, gap_factor, out):  # pragma: no cove
 def edge_neighbours(faces, n_vertices):  # pragma: no cover - compiled
     """Face adjacency ``(F, 3)`` across each local edge, ``-1`` on the boundary.
 
+    Returns ``(nbr, nbr_edge)``: the neighbouring face and the local index of the shared
+    edge in it (the mesh must be consistently oriented, so that edge runs the other way).
+
     Edges are matched through a hash-free bucket per lowest vertex (the vertex's
     incident edges), so the cost is linear in the face count.
     """
@@ -327,6 +343,7 @@ def edge_neighbours(faces, n_vertices):  # pragma: no cover - compiled
             slot[fill[lo]] = f * 3 + k
             fill[lo] += 1
     nbr = -np.ones((nf, 3), dtype=np.int64)
+    nbr_edge = -np.ones((nf, 3), dtype=np.int64)
     for v in range(n_vertices):
         for p in range(count[v], count[v + 1]):
             for q in range(p + 1, count[v + 1]):
@@ -335,4 +352,6 @@ def edge_neighbours(faces, n_vertices):  # pragma: no cover - compiled
                     fq, kq = slot[q] // 3, slot[q] % 3
                     nbr[fp, kp] = fq
                     nbr[fq, kq] = fp
-    return nbr
+                    nbr_edge[fp, kp] = kq
+                    nbr_edge[fq, kq] = kp
+    return nbr, nbr_edge

@@ -27,10 +27,12 @@ Discretization (all in world units):
 
 from __future__ import annotations
 
+import contextlib
 import time
 import weakref
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .._validation import as_positive
@@ -103,7 +105,7 @@ class RadialFlattener:
         gu, gv = surface.grid(self.steps)
         self._gu, self._gv = gu, gv
         self.vertices, self.faces, self.uv = surface.mesh_from_grid(gu, gv)
-        self.nbr = _k.edge_neighbours(self.faces, len(self.vertices))
+        self.nbr, self.nbr_edge = _k.edge_neighbours(self.faces, len(self.vertices))
         span = np.ptp(self.vertices, axis=0)
         self.scale = float(np.linalg.norm(span))
         if not np.isfinite(self.scale) or self.scale <= 0:
@@ -127,14 +129,16 @@ class RadialFlattener:
         u0, v0 = _as_focus(focus)
         s = self.surface
         u0, v0 = (float(x) for x in s._check(u0, v0))
-        n0 = np.asarray(s.normal(u0, v0), dtype=np.float64)
+        with _one_thread():
+            n0 = np.asarray(s.normal(u0, v0), dtype=np.float64)
         if not np.isfinite(n0).all():
             raise ValueError(f"the surface normal at the focus ({u0:g}, {v0:g}) is undefined")
         face, bary = self._locate(u0, v0)
         tri = self.faces[face]
         point = bary @ self.vertices[tri]
         quv = bary @ self.uv[tri]
-        va = self._reference(u0, v0, n0, reference)
+        with _one_thread():
+            va = self._reference(u0, v0, n0, reference)
         vb = np.cross(n0, va)
         return _Frame(face, point, quv, n0, va, vb / np.linalg.norm(vb))
 
@@ -235,6 +239,7 @@ class RadialFlattener:
                 self.uv,
                 self.faces,
                 self.nbr,
+                self.nbr_edge,
                 fr.face,
                 fr.point,
                 fr.uv,
@@ -526,6 +531,22 @@ def _as_focus(focus) -> tuple[float, float]:
     return float(arr[0]), float(arr[1])
 
 
+@contextlib.contextmanager
+def _one_thread():
+    """Run numba-parallel surface kernels on this thread only (single-point evaluations).
+
+    Waking an OpenMP pool for one point costs milliseconds on a loaded 2-core machine
+    (measured: 8 ms per ``CoonsSurface.normal`` call); one thread costs microseconds.
+    ``set_num_threads`` is per calling thread, so other threads are unaffected.
+    """
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)
+
+
 def _nudged_pu(surface, u0, v0) -> np.ndarray:
     (lo, hi), (vlo, vhi) = surface.u_range, surface.v_range
     du, dv = 1e-6 * (hi - lo), 1e-6 * (vhi - vlo)
@@ -560,9 +581,9 @@ def _ray_lines(on: np.ndarray, offsets: np.ndarray) -> list[np.ndarray]:
     """Vertex-index polylines ``[0, offsets[i], …]`` of every non-empty ray."""
     keep = np.flatnonzero(on > 0)
     lengths = on[keep] + 1
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    idx = np.arange(int(lengths.sum()), dtype=np.int64)
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    idx = np.arange(int(ends[-1]), dtype=np.int64) if len(ends) else np.zeros(0, np.int64)
     idx -= np.repeat(starts, lengths)  # position within its line
-    base = np.repeat(offsets[keep] - 1, lengths)
-    idx = np.where(idx == 0, 0, base + idx)
-    return np.split(idx, np.cumsum(lengths)[:-1])
+    idx = np.where(idx == 0, 0, np.repeat(offsets[keep] - 1, lengths) + idx)
+    return [idx[a:b] for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]
