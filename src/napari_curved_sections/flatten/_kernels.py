@@ -1,0 +1,355 @@
+"""Numba kernels of the curve, parallel-planes and Bennis flattenings (private).
+
+Plain loops writing into preallocated outputs; the public wrappers in ``curve.py``,
+``parallel.py``, ``bennis.py`` and ``optimal.py`` validate, cast and make contiguous.
+Arrays: points ``(..., 3)`` world (z, y, x); flat positions ``(..., 2)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# A projected segment shorter than this fraction of its 3D length lies along the normal:
+# its turning angle is undefined and taken as 0 (the heading is kept).
+_PROJ_EPS = 1e-12
+# A triangle with |e1 × e2| <= this times |e1||e2| has no 3D area (collapsed at a pole).
+_AREA_EPS = 1e-12
+
+
+@njit(cache=True, nogil=True)
+def _turn(ax, ay, az, bx, by, bz, nx, ny, nz):
+    """Signed angle from ``a`` to ``b`` after projecting both onto the plane ⟂ ``n``."""
+    an = ax * nx + ay * ny + az * nz
+    bn = bx * nx + by * ny + bz * nz
+    px, py, pz = ax - an * nx, ay - an * ny, az - an * nz
+    qx, qy, qz = bx - bn * nx, by - bn * ny, bz - bn * nz
+    la = math.sqrt(ax * ax + ay * ay + az * az)
+    lb = math.sqrt(bx * bx + by * by + bz * bz)
+    lp = math.sqrt(px * px + py * py + pz * pz)
+    lq = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if lp <= _PROJ_EPS * la or lq <= _PROJ_EPS * lb:
+        return 0.0
+    cx = py * qz - pz * qy
+    cy = pz * qx - px * qz
+    cz = px * qy - py * qx
+    s = cx * nx + cy * ny + cz * nz
+    c = px * qx + py * qy + pz * qz
+    return math.atan2(s, c)
+
+
+@njit(cache=True, nogil=True)
+def flatten_polyline(points, normals, x0, y0, heading, din, out):
+    """Curve flattening with arc length and geodesic curvature preservation (SPEC §4.1).
+
+    ``points`` (n, 3), ``normals`` (n, 3) unit; ``out`` (n, 2) receives the flat polyline.
+    ``din`` (3,) is a tangent direction at ``points[0]`` whose flat heading is the angle
+    ``heading`` (radians): the first segment turns from it by its tangent-plane angle
+    (pass ``points[1] - points[0]`` for a plain curve, or the reference direction for
+    cross-angle preservation). Zero-length segments repeat the point and keep the heading.
+    """
+    n = points.shape[0]
+    out[0, 0] = x0
+    out[0, 1] = y0
+    ax, ay, az = din[0], din[1], din[2]
+    h = heading
+    for j in range(1, n):
+        bx = points[j, 0] - points[j - 1, 0]
+        by = points[j, 1] - points[j - 1, 1]
+        bz = points[j, 2] - points[j - 1, 2]
+        seg = math.sqrt(bx * bx + by * by + bz * bz)
+        if seg == 0.0:
+            out[j, 0] = out[j - 1, 0]
+            out[j, 1] = out[j - 1, 1]
+            continue
+        h += _turn(ax, ay, az, bx, by, bz, normals[j - 1, 0], normals[j - 1, 1], normals[j - 1, 2])
+        out[j, 0] = out[j - 1, 0] + seg * math.cos(h)
+        out[j, 1] = out[j - 1, 1] + seg * math.sin(h)
+        ax, ay, az = bx, by, bz
+
+
+@njit(cache=True, nogil=True)
+def trace_planes(grid, bpar, a0, normal, pts, bout, valid):
+    """Intersect the planes through the reference samples with every isocurve.
+
+    ``grid`` (na, nb, 3): isocurve ``i`` is ``grid[i, :]`` (running along b, parameters
+    ``bpar`` (nb,)); the reference curve is ``grid[a0]``. Plane ``j`` passes through
+    ``grid[a0, j]`` with unit ``normal``. Starting at the reference sample, the plane's
+    section is marched across the quad strips between consecutive isocurves (marching
+    squares on the signed distances), so the point kept on each curve is the one connected
+    to the previous one. Outputs: ``pts`` (na, nb, 3) the crossing of plane ``j`` with curve
+    ``i``, ``bout`` (na, nb) its b parameter, ``valid`` (na, nb) uint8 — set only on the
+    contiguous run of curves reached from the reference; the march stops where the section
+    leaves the surface or turns back.
+    """
+    na, nb = grid.shape[0], grid.shape[1]
+    h = np.empty((na, nb))
+    for i in range(na):
+        for k in range(nb):
+            h[i, k] = (
+                grid[i, k, 0] * normal[0] + grid[i, k, 1] * normal[1] + grid[i, k, 2] * normal[2]
+            )
+    for i in range(na):
+        for k in range(nb):
+            valid[i, k] = 0
+    for j in range(nb):
+        hj = h[a0, j]
+        pts[a0, j, 0] = grid[a0, j, 0]
+        pts[a0, j, 1] = grid[a0, j, 1]
+        pts[a0, j, 2] = grid[a0, j, 2]
+        bout[a0, j] = bpar[j]
+        valid[a0, j] = 1
+        # the reference segment carrying the crossing (M_j itself, at one end of it)
+        entry = -1
+        if j >= 1 and h[a0, j - 1] - hj < 0.0:
+            entry = j - 1
+        elif j + 1 < nb and h[a0, j + 1] - hj < 0.0:
+            entry = j
+        if entry < 0 or nb < 2:
+            continue
+        for step in (1, -1):
+            i = a0
+            k = entry
+            while True:
+                far = i + step
+                if far < 0 or far >= na:
+                    break
+                kk = k
+                side = 0  # entered the quad through: 0 near edge, 1 low rung, 2 high rung
+                found = False
+                for _ in range(nb):
+                    n0 = h[i, kk] - hj >= 0.0
+                    n1 = h[i, kk + 1] - hj >= 0.0
+                    f0 = h[far, kk] - hj >= 0.0
+                    f1 = h[far, kk + 1] - hj >= 0.0
+                    if f0 != f1:
+                        found = True
+                        break
+                    low = n0 != f0
+                    high = n1 != f1
+                    if side == 0:
+                        if low:
+                            kk -= 1
+                            side = 2
+                        elif high:
+                            kk += 1
+                            side = 1
+                        else:
+                            break
+                    elif side == 1:
+                        if high:
+                            kk += 1
+                        else:
+                            break  # the section turns back to the near curve
+                    else:
+                        if low:
+                            kk -= 1
+                        else:
+                            break
+                    if kk < 0 or kk > nb - 2:
+                        break  # the section leaves the surface across its boundary
+                if not found:
+                    break
+                d0 = h[far, kk] - hj
+                d1 = h[far, kk + 1] - hj
+                t = d0 / (d0 - d1)
+                for c in range(3):
+                    pts[far, j, c] = grid[far, kk, c] + t * (
+                        grid[far, kk + 1, c] - grid[far, kk, c]
+                    )
+                bout[far, j] = bpar[kk] + t * (bpar[kk + 1] - bpar[kk])
+                valid[far, j] = 1
+                i = far
+                k = kk
+
+
+@njit(cache=True, nogil=True)
+def layout_lines(pts, valid, a0, ref_xy, lx, ly, xy, arc):
+    """Flat positions of the parallel-plane sections (SPEC §4.2 steps 2–3).
+
+    Point ``(i, j)`` goes to ``ref_xy[j] + s·(lx, ly)`` with ``s`` its signed polyline arc
+    length from the reference sample along section ``j`` (positive towards larger ``i``);
+    ``arc`` (na, nb) receives ``s``.
+    """
+    na, nb = pts.shape[0], pts.shape[1]
+    for j in range(nb):
+        xy[a0, j, 0] = ref_xy[j, 0]
+        xy[a0, j, 1] = ref_xy[j, 1]
+        arc[a0, j] = 0.0
+        for step in (1, -1):
+            s = 0.0
+            i = a0 + step
+            while 0 <= i < na and valid[i, j]:
+                dx = pts[i, j, 0] - pts[i - step, j, 0]
+                dy = pts[i, j, 1] - pts[i - step, j, 1]
+                dz = pts[i, j, 2] - pts[i - step, j, 2]
+                s += step * math.sqrt(dx * dx + dy * dy + dz * dz)
+                arc[i, j] = s
+                xy[i, j, 0] = ref_xy[j, 0] + s * lx
+                xy[i, j, 1] = ref_xy[j, 1] + s * ly
+                i += step
+
+
+@njit(cache=True, nogil=True)
+def bennis_layout(grid, normals, i0, ref_xy, ref_dir3, ref_heading, xy):
+    """Bennis et al. marching (SPEC §4.7): every transversal curve ``grid[:, j]`` starts at
+    the flat reference point ``ref_xy[j]``, turns from the reference direction
+    ``ref_dir3[j]`` (3D; flat heading ``ref_heading[j]``) by its crossing angle and then
+    by its geodesic turning angles, keeping chord lengths, towards both ends."""
+    na, nb = grid.shape[0], grid.shape[1]
+    for j in range(nb):
+        xy[i0, j, 0] = ref_xy[j, 0]
+        xy[i0, j, 1] = ref_xy[j, 1]
+        for step in (1, -1):
+            ax, ay, az = ref_dir3[j, 0], ref_dir3[j, 1], ref_dir3[j, 2]
+            hd = ref_heading[j]
+            i = i0 + step
+            while 0 <= i < na:
+                p = i - step
+                bx = grid[i, j, 0] - grid[p, j, 0]
+                by = grid[i, j, 1] - grid[p, j, 1]
+                bz = grid[i, j, 2] - grid[p, j, 2]
+                seg = math.sqrt(bx * bx + by * by + bz * bz)
+                if seg == 0.0:
+                    xy[i, j, 0] = xy[p, j, 0]
+                    xy[i, j, 1] = xy[p, j, 1]
+                else:
+                    hd += _turn(
+                        ax,
+                        ay,
+                        az,
+                        bx,
+                        by,
+                        bz,
+                        normals[p, j, 0],
+                        normals[p, j, 1],
+                        normals[p, j, 2],
+                    )
+                    xy[i, j, 0] = xy[p, j, 0] + seg * math.cos(hd)
+                    xy[i, j, 1] = xy[p, j, 1] + seg * math.sin(hd)
+                    ax, ay, az = bx, by, bz
+                i += step
+
+
+@njit(cache=True, nogil=True)
+def quad_faces(xyz, index, valid, flip, out):
+    """Two triangles per quad of valid vertices ``(i, j), (i+1, j), (i+1, j+1), (i, j+1)``.
+
+    ``index`` (na, nb) maps grid positions to vertex ids; ``xyz`` (V, 3) the vertices.
+    Triangles without 3D area (collapsed at a degenerate parameterization) are skipped;
+    ``flip`` reverses the orientation. Returns the number of faces written to ``out``.
+    """
+    na, nb = valid.shape[0], valid.shape[1]
+    n = 0
+    for i in range(na - 1):
+        for j in range(nb - 1):
+            if not (valid[i, j] and valid[i + 1, j] and valid[i + 1, j + 1] and valid[i, j + 1]):
+                continue
+            a = index[i, j]
+            b = index[i + 1, j]
+            c = index[i + 1, j + 1]
+            d = index[i, j + 1]
+            for t in range(2):
+                p, q, r = (a, b, c) if t == 0 else (a, c, d)
+                e1x = xyz[q, 0] - xyz[p, 0]
+                e1y = xyz[q, 1] - xyz[p, 1]
+                e1z = xyz[q, 2] - xyz[p, 2]
+                e2x = xyz[r, 0] - xyz[p, 0]
+                e2y = xyz[r, 1] - xyz[p, 1]
+                e2z = xyz[r, 2] - xyz[p, 2]
+                cx = e1y * e2z - e1z * e2y
+                cy = e1z * e2x - e1x * e2z
+                cz = e1x * e2y - e1y * e2x
+                area2 = math.sqrt(cx * cx + cy * cy + cz * cz)
+                l1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+                l2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
+                if area2 <= _AREA_EPS * l1 * l2 or area2 == 0.0:
+                    continue
+                out[n, 0] = p
+                if flip:
+                    out[n, 1] = r
+                    out[n, 2] = q
+                else:
+                    out[n, 1] = q
+                    out[n, 2] = r
+                n += 1
+    return n
+
+
+@njit(cache=True, nogil=True)
+def weighted_normal_moments(normals, weights, mask, out):
+    """``out`` (3, 3) += Σ w_i² N_i N_iᵀ over samples with ``mask`` (the AᵀA of §4.5)."""
+    for a in range(3):
+        for b in range(3):
+            out[a, b] = 0.0
+    for k in range(normals.shape[0]):
+        if not mask[k]:
+            continue
+        w = weights[k] * weights[k]
+        x, y, z = normals[k, 0], normals[k, 1], normals[k, 2]
+        out[0, 0] += w * x * x
+        out[0, 1] += w * x * y
+        out[0, 2] += w * x * z
+        out[1, 1] += w * y * y
+        out[1, 2] += w * y * z
+        out[2, 2] += w * z * z
+    out[1, 0] = out[0, 1]
+    out[2, 0] = out[0, 2]
+    out[2, 1] = out[1, 2]
+
+
+@njit(cache=True, nogil=True)
+def inside_polygon(points, polygon, out):
+    """Even-odd rule: ``out[k]`` = point ``k`` (N, 2) lies inside the closed ``polygon`` (m, 2)."""
+    m = polygon.shape[0]
+    for k in range(points.shape[0]):
+        x, y = points[k, 0], points[k, 1]
+        inside = False
+        for e in range(m):
+            ax, ay = polygon[e, 0], polygon[e, 1]
+            bx, by = polygon[(e + 1) % m, 0], polygon[(e + 1) % m, 1]
+            if (ay > y) != (by > y):
+                xint = ax + (y - ay) * (bx - ax) / (by - ay)
+                if x < xint:
+                    inside = not inside
+        out[k] = inside
+
+
+@njit(cache=True, nogil=True)
+def count_flipped(xy, faces, rel_eps):
+    """Faces against the dominant flat orientation or degenerate (as ``FlatMesh.flipped``).
+
+    ``rel_eps`` times the squared largest extent of ``xy`` is the degenerate-area bound.
+    """
+    n = faces.shape[0]
+    if n == 0:
+        return 0
+    lo0, hi0, lo1, hi1 = xy[0, 0], xy[0, 0], xy[0, 1], xy[0, 1]
+    for k in range(xy.shape[0]):
+        lo0 = min(lo0, xy[k, 0])
+        hi0 = max(hi0, xy[k, 0])
+        lo1 = min(lo1, xy[k, 1])
+        hi1 = max(hi1, xy[k, 1])
+    ext = max(max(hi0 - lo0, hi1 - lo1), 1e-300)
+    tol = rel_eps * ext * ext
+    pos = 0
+    neg = 0
+    small_pos = 0
+    small_neg = 0
+    for f in range(n):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        s = 0.5 * (
+            (xy[b, 0] - xy[a, 0]) * (xy[c, 1] - xy[a, 1])
+            - (xy[b, 1] - xy[a, 1]) * (xy[c, 0] - xy[a, 0])
+        )
+        if s > 0:
+            pos += 1
+        elif s < 0:
+            neg += 1
+        if s <= tol:
+            small_pos += 1
+        if -s <= tol:
+            small_neg += 1
+    return small_pos if pos >= neg else small_neg

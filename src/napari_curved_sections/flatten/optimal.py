@@ -1,0 +1,202 @@
+"""Optimal plane orientation for parallel-planes flattening (SPEC §4.5, thesis §6.2–6.3).
+
+Minimizing ``F = Σ p_i² (N_p · N_i)²`` over unit ``N_p`` (the squared geodesic curvature
+bound of the sections, summed over surface samples) is a principal component problem:
+``N_p`` is the eigenvector of ``AᵀA`` (rows of ``A``: ``p_i N_i``) with the smallest
+eigenvalue. ``p_i`` is the curvedness ``sqrt(k1² + k2²)`` (or 1 without weighting).
+
+Deliberate refinement: each sample also carries the surface area it represents
+(``area_weighted=True``), so ``F`` approximates ``∫ p² (N_p·N)² dA`` and does not depend on
+how densely the parameterization is sampled where (the thesis sums plain samples; pass
+``area_weighted=False`` for that).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _kernels
+from .samples import as_samples
+
+# Total weight below this fraction of the unweighted total: the surface is (numerically)
+# flat everywhere and curvedness weights carry no information — unit weights are used.
+_FLAT = 1e-12
+
+
+@dataclass(eq=False)
+class OptimalPlane:
+    """Result of :func:`optimal_plane`.
+
+    Attributes
+    ----------
+    normal : ndarray, shape (3,)
+        ``N_p = u_1``, world ``(z, y, x)``, unit.
+    eigenvalues : ndarray, shape (3,)
+        ``λ_1 <= λ_2 <= λ_3`` of ``AᵀA`` (curvedness² × area when weighted).
+    eigenvectors : ndarray, shape (3, 3)
+        Row ``i`` is ``u_{i+1}``; each ``u_1``, ``u_2`` has its largest-magnitude component
+        positive and ``u_3 = u_1 × u_2``.
+    focus : (float, float)
+        The ROI's ``(u, v)`` area centroid, or the centre of the parameter rectangle.
+    weighted : bool
+        Whether curvedness weights were used (False also when they were requested but
+        the surface is flat everywhere).
+    n_samples : int
+        Samples that entered ``AᵀA``.
+    roi : ndarray (m, 2) or None
+        The ``(u, v)`` polygon used.
+    info : dict
+        ``area_weighted``, ``steps``, ``weight_fallback``.
+    """
+
+    normal: np.ndarray
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    focus: tuple[float, float]
+    weighted: bool
+    n_samples: int
+    roi: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+    def rotated(self, angle: float) -> np.ndarray:
+        """``N_p(φ) = cos φ·u_1 + sin φ·u_2`` for ``angle = φ`` in degrees, shape (3,)."""
+        phi = np.deg2rad(_finite(angle, "angle"))
+        n = np.cos(phi) * self.eigenvectors[0] + np.sin(phi) * self.eigenvectors[1]
+        return n / np.linalg.norm(n)
+
+
+def optimal_plane(
+    surface, *, roi=None, weighted: bool = True, steps=None, area_weighted: bool = True
+) -> OptimalPlane:
+    """Plane normal minimizing the summed geodesic curvature of parallel sections.
+
+    Parameters
+    ----------
+    surface : Surface or SurfaceSamples
+        Pass the :class:`SurfaceSamples` the UI keeps to reuse cached normals and
+        curvedness (then this is a 3 × 3 accumulation, well under a millisecond).
+    roi : array_like, shape (m, 2), optional
+        Closed polygon in ``(u, v)`` (``m >= 3``, last vertex joined to the first): only
+        samples inside count, and ``focus`` is the polygon's area centroid. From a polygon
+        drawn on a flat view, get it with :func:`roi_to_uv`.
+    weighted : bool, default True
+        Weight normals by curvedness (thesis §6.4.1); False gives unit weights.
+    steps : (float, float), optional
+        Sampling steps ``(du, dv)`` when ``surface`` is a Surface (default
+        :func:`default_steps`).
+    area_weighted : bool, default True
+        Weight each sample by its surface area (see module notes).
+
+    Returns
+    -------
+    OptimalPlane
+
+    Raises
+    ------
+    ValueError
+        For a malformed or degenerate ROI, or one that holds no sample.
+    """
+    samples = as_samples(surface, steps)
+    normals = samples.normals.reshape(-1, 3)
+    base = np.sqrt(samples.area_weights.reshape(-1)) if area_weighted else None
+    n_all = len(normals)
+    if base is None:
+        base = np.ones(n_all)
+    mask = np.ones(n_all, dtype=bool)
+    poly = None
+    focus = (
+        0.5 * (samples.surface.u_range[0] + samples.surface.u_range[1]),
+        0.5 * (samples.surface.v_range[0] + samples.surface.v_range[1]),
+    )
+    if roi is not None:
+        poly = _as_polygon(roi)
+        uv = np.stack(np.broadcast_arrays(samples.u[:, None], samples.v[None, :]), -1)
+        _kernels.inside_polygon(np.ascontiguousarray(uv.reshape(-1, 2)), poly, mask)
+        if not mask.any():
+            raise ValueError(
+                "the region of interest contains no surface sample; draw a larger region "
+                "or use finer steps"
+            )
+        focus = polygon_centroid(poly)
+        (u0, u1), (v0, v1) = samples.surface.u_range, samples.surface.v_range
+        focus = (float(np.clip(focus[0], u0, u1)), float(np.clip(focus[1], v0, v1)))
+    use_weights = bool(weighted)
+    fallback = False
+    ata = np.empty((3, 3))
+    if use_weights:
+        w = base * samples.curvedness.reshape(-1)
+        _kernels.weighted_normal_moments(normals, w, mask, ata)
+        ref = float((base[mask] ** 2).sum())
+        if np.trace(ata) <= _FLAT * max(ref, 1e-300):
+            use_weights, fallback = False, True
+    if not use_weights:
+        _kernels.weighted_normal_moments(normals, base, mask, ata)
+    lam, vec = np.linalg.eigh(ata)
+    vec = vec.T.copy()  # rows u_1, u_2, u_3
+    for r in range(2):
+        if vec[r, int(np.argmax(np.abs(vec[r])))] < 0:
+            vec[r] = -vec[r]
+    vec[2] = np.cross(vec[0], vec[1])
+    return OptimalPlane(
+        normal=vec[0].copy(),
+        eigenvalues=np.maximum(lam, 0.0),
+        eigenvectors=vec,
+        focus=(float(focus[0]), float(focus[1])),
+        weighted=use_weights,
+        n_samples=int(mask.sum()),
+        roi=poly,
+        info={
+            "area_weighted": bool(area_weighted),
+            "steps": samples.steps,
+            "weight_fallback": fallback,
+        },
+    )
+
+
+def polygon_centroid(polygon) -> tuple[float, float]:
+    """Area centroid of a closed simple polygon ``(m, 2)`` (shoelace formula).
+
+    Raises
+    ------
+    ValueError
+        If the polygon encloses no area.
+    """
+    p = _as_polygon(polygon)
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = 0.5 * cross.sum()
+    scale = max(float(np.ptp(p, axis=0).max()), 1e-300) ** 2
+    if abs(area) <= 1e-12 * scale:
+        raise ValueError("the region of interest encloses no area; draw a closed region")
+    cx = ((x + xn) * cross).sum() / (6.0 * area)
+    cy = ((y + yn) * cross).sum() / (6.0 * area)
+    return float(cx), float(cy)
+
+
+def _as_polygon(polygon) -> np.ndarray:
+    try:
+        p = np.asarray(polygon, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError("roi must be an (m, 2) polygon of (u, v) parameters") from None
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
+        raise ValueError(
+            f"roi must be an (m, 2) polygon of (u, v) parameters with m >= 3; got shape {p.shape}"
+        )
+    if not np.isfinite(p).all():
+        raise ValueError("roi contains NaN or inf; give finite (u, v) vertices")
+    if len(p) > 3 and np.array_equal(p[0], p[-1]):
+        p = p[:-1]
+    return np.ascontiguousarray(p)
+
+
+def _finite(value, name: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(out):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return out
