@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 from scipy import ndimage as ndi
 
@@ -49,3 +51,33 @@ def random_volume(rng, shape, dtype):
         info = np.iinfo(dtype)
         return rng.integers(info.min, info.max, size=shape, endpoint=True, dtype=dtype)
     return (rng.standard_normal(shape) * 100).astype(dtype)
+
+
+def grid_mesh(n_rows: int, n_cols: int, height: float, width: float):
+    """A rectangle ``[0, height] × [0, width]`` triangulated as a regular grid.
+
+    Returns ``(xy (V, 2), faces (F, 3))``; triangle orientation alternates in neither
+    direction (both triangles of a cell are counter-clockwise in (row, col)).
+    """
+    r, c = np.meshgrid(np.linspace(0, height, n_rows), np.linspace(0, width, n_cols),
+                       indexing="ij")
+    xy = np.stack([r.ravel(), c.ravel()], axis=1)
+    idx = np.arange(n_rows * n_cols).reshape(n_rows, n_cols)
+    a, b, cc, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:]
+    faces = np.concatenate([np.stack([a, b, cc], 1), np.stack([a, cc, d.ravel()], 1)])
+    return xy, faces
+
+
+def plane_frame():
+    """An orthonormal tilted frame ``(p0, e_row, e_col, normal)`` in (z, y, x) world."""
+    e_row = np.array([0.6, 0.8, 0.0])
+    e_col = np.array([0.0, 0.0, 1.0])
+    return np.array([5.0, 3.0, 4.0]), e_row, e_col, np.cross(e_row, e_col)
+
+
+def flat_plane(n_rows=9, n_cols=13, height=16.0, width=24.0):
+    """A flat rectangle isometrically mapped onto the tilted plane of :func:`plane_frame`."""
+    xy, faces = grid_mesh(n_rows, n_cols, height, width)
+    p0, er, ec, _ = plane_frame()
+    xyz = p0 + xy[:, :1] * er + xy[:, 1:] * ec
+    return SimpleNamespace(xy=xy, xyz=xyz, uv=xy / [height, width], faces=faces)
