@@ -36,9 +36,30 @@ def _side(verts, v, q0, w):
 
 @nb.njit(cache=True, nogil=True)
 def _trace_one(
-    verts, uvs, faces, nbr, nbr_edge, f0, q0, quv, d, w, dr, tol, max_steps, oxyz, ouv, orr
+    verts,
+    uvs,
+    faces,
+    nbr,
+    nbr_edge,
+    star_f,
+    star_k,
+    q0,
+    quv,
+    d,
+    w,
+    dr,
+    tol,
+    max_steps,
+    oxyz,
+    ouv,
+    orr,
 ):  # pragma: no cover - compiled
-    """Trace one half-plane from ``q0`` (inside face ``f0``) and resample it every ``dr``.
+    """Trace one half-plane from ``q0`` and resample it every ``dr``.
+
+    ``star_f``, ``star_k`` (m,) list the outer edges of the focus's star: the faces
+    around ``q0`` (one face if it is inside one, two on an edge, the vertex star at a
+    vertex) and their edges not touching ``q0``. The trace leaves through the crossed
+    outer edge farthest along ``d``.
 
     ``d`` is the in-plane direction ``V_θ`` (the half-plane is ``(p - q0)·d >= 0``), ``w``
     the plane normal. Writes the resampled points (the focus excluded) into ``oxyz``
@@ -52,9 +73,12 @@ def _trace_one(
     best_lam = 0.0
     best_sa = 0.0
     best_sb = 0.0
-    for k in range(3):
-        a = faces[f0, k]
-        b = faces[f0, (k + 1) % 3]
+    best_f = -1
+    for e in range(star_f.shape[0]):
+        fe = star_f[e]
+        k = star_k[e]
+        a = faces[fe, k]
+        b = faces[fe, (k + 1) % 3]
         sa = _side(verts, a, q0, w)
         sb = _side(verts, b, q0, w)
         if (sa >= 0.0) != (sb >= 0.0):
@@ -66,6 +90,7 @@ def _trace_one(
             if t > best_t:
                 best_t, best_k, best_lam = t, k, lam
                 best_sa, best_sb = sa, sb
+                best_f = fe
     if best_k < 0 or best_t <= 0.0:
         return 0, STOP_EMPTY
 
@@ -84,7 +109,7 @@ def _trace_one(
     n = 0
     stop = STOP_STEPS
 
-    f = f0
+    f = best_f
     k = best_k
     lam = best_lam
     s_a = best_sa
@@ -182,7 +207,8 @@ def trace_rays(
     faces,
     nbr,
     nbr_edge,
-    f0,
+    star_f,
+    star_k,
     q0,
     quv,
     va,
@@ -217,7 +243,8 @@ def trace_rays(
             faces,
             nbr,
             nbr_edge,
-            f0,
+            star_f,
+            star_k,
             q0,
             quv,
             d,
@@ -258,7 +285,26 @@ def gather(q0, quv, thetas, oxyz, ouv, orr, on, offsets, xy, xyz, uv):  # pragma
 
 
 @nb.njit(cache=True, nogil=True)
-def stitch(radius, on, offsets, thetas, dr, gap_factor, out):  # pragma: no cover - compiled
+def _emit(xy, xyz, a, b, c, min_ratio, out, nf):  # pragma: no cover - compiled
+    """Append face (a, b, c) unless its 3D area is below ``min_ratio`` × its flat area."""
+    fa = 0.5 * abs(
+        (xy[b, 0] - xy[a, 0]) * (xy[c, 1] - xy[a, 1])
+        - (xy[b, 1] - xy[a, 1]) * (xy[c, 0] - xy[a, 0])
+    )
+    u0, u1, u2 = xyz[b, 0] - xyz[a, 0], xyz[b, 1] - xyz[a, 1], xyz[b, 2] - xyz[a, 2]
+    w0, w1, w2 = xyz[c, 0] - xyz[a, 0], xyz[c, 1] - xyz[a, 1], xyz[c, 2] - xyz[a, 2]
+    n0 = u1 * w2 - u2 * w1
+    n1 = u2 * w0 - u0 * w2
+    n2 = u0 * w1 - u1 * w0
+    area = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    if area < min_ratio * fa:
+        return nf
+    out[nf, 0], out[nf, 1], out[nf, 2] = a, b, c
+    return nf + 1
+
+
+@nb.njit(cache=True, nogil=True)
+def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, out):  # pragma: no cover
     """Triangulate between consecutive rays at matching radius; return the face count.
 
     Between ray ``i`` (A) and ray ``i+1`` (B, the last ray pairs with the first) a zipper
@@ -267,8 +313,11 @@ def stitch(radius, on, offsets, thetas, dr, gap_factor, out):  # pragma: no cove
     any radii (the wedge angle is below 180°). When one ray ends, the rest of the other is
     fanned to its last vertex while within ``gap_factor * max(dr, R * wedge)`` of its
     radius ``R`` (the sliver between two boundary exits); beyond that the strip stays
-    open rather than span a region the surface may not cover. ``radius`` (V,) is the
-    flat radius of each vertex; ``out`` (≥ Σ (n_A + n_B - 1), 3) receives the faces.
+    open rather than span a region the surface may not cover. A triangle whose 3D area
+    is below ``min_ratio`` × its flat area is not emitted: it would map flat area onto
+    (almost) nothing, as when two rays run along both sides of a seam of the
+    parameterization. ``xy`` (V, 2), ``xyz`` (V, 3) are the vertices; ``out``
+    (≥ Σ (n_A + n_B - 1), 3) receives the faces.
     """
     n_rays = thetas.shape[0]
     nf = 0
@@ -283,32 +332,30 @@ def stitch(radius, on, offsets, thetas, dr, gap_factor, out):  # pragma: no cove
             wedge += 2.0 * np.pi
         oa = offsets[i]
         ob = offsets[j]
-        out[nf, 0], out[nf, 1], out[nf, 2] = 0, oa, ob
-        nf += 1
+        nf = _emit(xy, xyz, 0, oa, ob, min_ratio, out, nf)
         ka = 0
         kb = 0
         while ka + 1 < na and kb + 1 < nb_:
-            if radius[oa + ka + 1] <= radius[ob + kb + 1]:
-                out[nf, 0], out[nf, 1], out[nf, 2] = oa + ka, oa + ka + 1, ob + kb
+            ra = np.hypot(xy[oa + ka + 1, 0], xy[oa + ka + 1, 1])
+            rb = np.hypot(xy[ob + kb + 1, 0], xy[ob + kb + 1, 1])
+            if ra <= rb:
+                nf = _emit(xy, xyz, oa + ka, oa + ka + 1, ob + kb, min_ratio, out, nf)
                 ka += 1
             else:
-                out[nf, 0], out[nf, 1], out[nf, 2] = oa + ka, ob + kb + 1, ob + kb
+                nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
                 kb += 1
-            nf += 1
         if ka + 1 < na:
-            r_end = radius[ob + kb]
+            r_end = np.hypot(xy[ob + kb, 0], xy[ob + kb, 1])
             limit = r_end + gap_factor * max(dr, r_end * wedge)
-            while ka + 1 < na and radius[oa + ka + 1] <= limit:
-                out[nf, 0], out[nf, 1], out[nf, 2] = oa + ka, oa + ka + 1, ob + kb
+            while ka + 1 < na and np.hypot(xy[oa + ka + 1, 0], xy[oa + ka + 1, 1]) <= limit:
+                nf = _emit(xy, xyz, oa + ka, oa + ka + 1, ob + kb, min_ratio, out, nf)
                 ka += 1
-                nf += 1
         elif kb + 1 < nb_:
-            r_end = radius[oa + ka]
+            r_end = np.hypot(xy[oa + ka, 0], xy[oa + ka, 1])
             limit = r_end + gap_factor * max(dr, r_end * wedge)
-            while kb + 1 < nb_ and radius[ob + kb + 1] <= limit:
-                out[nf, 0], out[nf, 1], out[nf, 2] = oa + ka, ob + kb + 1, ob + kb
+            while kb + 1 < nb_ and np.hypot(xy[ob + kb + 1, 0], xy[ob + kb + 1, 1]) <= limit:
+                nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
                 kb += 1
-                nf += 1
     return nf
 
 

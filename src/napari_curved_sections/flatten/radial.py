@@ -47,22 +47,23 @@ MAX_COARSE_DTHETA = 6.0
 #: default mesh size when ``steps`` is not given (triangles)
 DEFAULT_TRIANGLES = 20_000
 
-# a focus barycentric coordinate is kept at least this far from its face's edges, so the
-# start of every trace is unambiguous (moves the focus by < 1e-6 of a mesh edge)
-_FOCUS_INSET = 1e-6
-# faces with 3D area below this fraction of the squared longest edge are degenerate
-_DEGENERATE_FACE = 1e-12
+# a focus within this fraction of a mesh edge of a vertex (or barycentric coordinate
+# of an edge) starts from that vertex's (edge's) star
+_SNAP = 1e-9
 # points closer than this fraction of the mesh size are one point
 _TOL = 1e-12
-# fan limit at ray ends, see ``_radial_kernels.stitch``
+# fan limit at ray ends and the smallest 3D/flat area ratio of a face, see
+# ``_radial_kernels.stitch``
 _GAP_FACTOR = 4.0
+_MIN_AREA_RATIO = 1e-3
 
 
 @dataclass(frozen=True)
 class _Frame:
     """The focus as the traces see it: a point inside one mesh face."""
 
-    face: int
+    star_face: np.ndarray  # (m,) faces around the focus ...
+    star_edge: np.ndarray  # (m,) ... and their local edges not touching it
     point: np.ndarray  # (3,) on the mesh
     uv: np.ndarray  # (2,)
     normal: np.ndarray  # (3,) N_0, unit
@@ -135,12 +136,15 @@ class RadialFlattener:
             raise ValueError(f"the surface normal at the focus ({u0:g}, {v0:g}) is undefined")
         face, bary = self._locate(u0, v0)
         tri = self.faces[face]
+        bary = np.where(bary <= _SNAP, 0.0, bary)
+        bary /= bary.sum()
         point = bary @ self.vertices[tri]
         quv = bary @ self.uv[tri]
+        point, star_face, star_edge = self._star(face, bary, point)
         with _one_thread():
             va = self._reference(u0, v0, n0, reference)
         vb = np.cross(n0, va)
-        return _Frame(face, point, quv, n0, va, vb / np.linalg.norm(vb))
+        return _Frame(star_face, star_edge, point, quv, n0, va, vb / np.linalg.norm(vb))
 
     def _locate(self, u0, v0) -> tuple[int, np.ndarray]:
         gu, gv = self._gu, self._gv
@@ -155,35 +159,38 @@ class RadialFlattener:
             face, bary = cell, np.array([1.0 - al, al - be, be])
         else:
             face, bary = cell + (nu - 1) * (nv - 1), np.array([1.0 - be, al, be - al])
-        if self._degenerate(face):
-            face, bary = self._nearest_regular_face(face, bary, i, j)
-        bary = (1.0 - 3.0 * _FOCUS_INSET) * bary + _FOCUS_INSET
         return face, bary
 
-    def _degenerate(self, face) -> bool:
-        p = self.vertices[self.faces[face]]
-        e = np.roll(p, -1, axis=0) - p
-        area2 = np.linalg.norm(np.cross(e[0], -e[2]))
-        return bool(area2 <= _DEGENERATE_FACE * max((e * e).sum(axis=1).max(), 1e-300))
+    def _star(self, face, bary, point) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The focus point and the outer edges ``(faces (m,), local edges (m,))`` around it.
 
-    def _nearest_regular_face(self, face, bary, i, j):
-        """The focus sits in a collapsed face (a pole): move to the closest proper face."""
-        point = bary @ self.vertices[self.faces[face]]
-        nu, nv = len(self._gu), len(self._gv)
-        half = (nu - 1) * (nv - 1)
-        best = (np.inf, face, bary)
-        for ii in range(max(i - 1, 0), min(i + 2, nu - 1)):
-            for jj in range(max(j - 1, 0), min(j + 2, nv - 1)):
-                for f in (ii * (nv - 1) + jj, ii * (nv - 1) + jj + half):
-                    if self._degenerate(f):
-                        continue
-                    b = _closest_bary(self.vertices[self.faces[f]], point)
-                    dist = np.linalg.norm(b @ self.vertices[self.faces[f]] - point)
-                    if dist < best[0]:
-                        best = (dist, f, b)
-        if not np.isfinite(best[0]):
-            raise ValueError("the mesh around the focus is fully degenerate; use finer steps")
-        return best[1], best[2]
+        At (or within ``_SNAP`` of) a vertex, the star is every face touching a vertex at
+        that 3D position (a pole of a latitude/longitude sphere has a whole row of them),
+        its outer edges those touching none of them; on an edge, the two faces sharing it
+        minus that edge; inside a face, that face's three edges.
+        """
+        tol = _SNAP * self.edge_length
+        near = np.flatnonzero(np.linalg.norm(self.vertices - point, axis=1) <= tol)
+        faces = self.faces
+        if len(near):
+            hit = np.isin(faces, near)
+            star = np.flatnonzero(hit.any(axis=1))
+            h = hit[star]
+            touch = h | np.roll(h, -1, axis=1)  # edge k touches the focus
+            f, k = np.nonzero(~touch)
+            return self.vertices[near[0]].copy(), star[f].astype(np.int64), k.astype(np.int64)
+        zero = np.flatnonzero(bary <= _SNAP)
+        if len(zero):
+            # on the edge opposite the zero coordinate: local edge (z+1, z+2)
+            k_on = (int(zero[0]) + 1) % 3
+            fs, ks = [face, face], [(k_on + 1) % 3, (k_on + 2) % 3]
+            g = int(self.nbr[face, k_on])
+            if g >= 0:
+                m = int(self.nbr_edge[face, k_on])
+                fs += [g, g]
+                ks += [(m + 1) % 3, (m + 2) % 3]
+            return point, np.array(fs, dtype=np.int64), np.array(ks, dtype=np.int64)
+        return point, np.full(3, face, dtype=np.int64), np.arange(3, dtype=np.int64)
 
     def _reference(self, u0, v0, n0, reference) -> np.ndarray:
         pu, pv = (np.asarray(x, float) for x in self.surface.derivatives(u0, v0)[:2])
@@ -240,7 +247,8 @@ class RadialFlattener:
                 self.faces,
                 self.nbr,
                 self.nbr_edge,
-                fr.face,
+                fr.star_face,
+                fr.star_edge,
                 fr.point,
                 fr.uv,
                 fr.va,
@@ -271,11 +279,10 @@ class RadialFlattener:
         nv = 1 + int(on.sum())
         xy, xyz, uv = np.empty((nv, 2)), np.empty((nv, 3)), np.empty((nv, 2))
         _k.gather(fr.point, fr.uv, thetas, oxyz, ouv, orr, on, offsets, xy, xyz, uv)
-        radius = np.hypot(xy[:, 0], xy[:, 1])
         nxt = np.roll(on, -1)
         bound = int(np.where((on > 0) & (nxt > 0), on + nxt - 1, 0).sum())
         faces = np.empty((max(bound, 1), 3), dtype=np.int64)
-        nf = _k.stitch(radius, on, offsets, thetas, self.dr, _GAP_FACTOR, faces)
+        nf = _k.stitch(xy, xyz, on, offsets, thetas, self.dr, _GAP_FACTOR, _MIN_AREA_RATIO, faces)
         if nf == 0:
             raise ValueError(
                 "the radial curves around this focus do not span any triangle (only isolated "
@@ -553,28 +560,6 @@ def _nudged_pu(surface, u0, v0) -> np.ndarray:
     u = u0 + (du if u0 < 0.5 * (lo + hi) else -du)
     v = v0 + (dv if v0 < 0.5 * (vlo + vhi) else -dv)
     return np.asarray(surface.derivatives(u, v)[0], float)
-
-
-def _closest_bary(tri: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates of the point of triangle ``tri`` (3, 3) nearest ``point``."""
-    best, best_d = None, np.inf
-    a, b, c = tri
-    e0, e1 = b - a, c - a
-    g = np.array([[e0 @ e0, e0 @ e1], [e0 @ e1, e1 @ e1]])
-    x = np.linalg.solve(g, [e0 @ (point - a), e1 @ (point - a)])
-    cand = [np.array([1 - x[0] - x[1], x[0], x[1]])]
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        p, q = tri[i], tri[j]
-        t = float(np.clip((point - p) @ (q - p) / max((q - p) @ (q - p), 1e-300), 0.0, 1.0))
-        bb = np.zeros(3)
-        bb[i], bb[j] = 1.0 - t, t
-        cand.append(bb)
-    for bb in cand:
-        if (bb >= -1e-12).all():
-            dist = np.linalg.norm(bb @ tri - point)
-            if dist < best_d:
-                best, best_d = np.clip(bb, 0.0, None), dist
-    return best / best.sum()
 
 
 def _ray_lines(on: np.ndarray, offsets: np.ndarray) -> list[np.ndarray]:
