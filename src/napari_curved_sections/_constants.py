@@ -1,0 +1,33 @@
+"""Names shared by the plugin layer: the layer-metadata key, roles and defaults.
+
+Everything the plugin stores on a napari layer lives under one namespaced key,
+``layer.metadata[METADATA_KEY]``, as a versioned model (see ``_plugin.metadata``). The
+sample data writes the same key and role strings.
+"""
+
+from __future__ import annotations
+
+#: the one key under which every layer's plugin metadata lives
+METADATA_KEY = "napari_curved_sections"
+
+#: ``role`` values of the metadata models
+ROLE_VOLUME = "volume"
+ROLE_MARKER_CURVE = "marker_curve"
+ROLE_CURVE_DISPLAY = "curve_display"
+ROLE_SLICE_CROSSINGS = "slice_crossings"
+ROLE_SURFACE = "surface"
+
+#: version of the metadata models written by this release
+METADATA_VERSION = 1
+
+#: debounce window of live rebuilds (ms): at most one rebuild starts per window
+REBUILD_DEBOUNCE_MS = 50
+
+#: cap on the vertices of a surface mesh (the spacing is coarsened to fit)
+MAX_SURFACE_VERTICES = 400_000
+
+#: dask volumes up to this many bytes are read into memory once per layer
+IN_MEMORY_VOLUME_BYTES = 512 * 2**20
+
+#: name of the shared layer marking where curves cross the current slice
+CROSSINGS_LAYER_NAME = "curve × slice"

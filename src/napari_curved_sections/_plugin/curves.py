@@ -1,0 +1,481 @@
+"""Marker curves as napari Points layers, their 3D display and their slice crossings.
+
+Model: **one Points layer per curve**; the points, in layer order, are the control points
+(world ``(z, y, x)``) of one :class:`~napari_curved_sections.MarkerCurve`. napari's own
+tools then do everything a marker curve needs — add in the slice view, select, drag,
+delete, rename, recolour — and a Coons surface is an ordered list of layers a widget can
+offer (a single layer with a curve-id feature would need a "current curve" switch for
+every click). The layer carries :class:`~.metadata.MarkerCurveMeta`.
+
+A point napari appends (add mode) is moved to where it lengthens the curve least: between
+the neighbours ``a, b`` minimizing ``|a p| + |p b| - |a b|``, or before the first / after
+the last point (cost ``|p x_0|`` / ``|p x_n|``).
+
+Display (thesis Fig. 3-15): a Shapes layer per curve holds the spline as a thick 3D path
+(role ``curve_display``; its edge colour/width are the curve's, editable in its layer
+controls) and one shared Points layer (role ``slice_crossings``) marks where every curve
+crosses the current 2D slice; both follow every edit and ``viewer.dims.events``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import warnings
+
+import numpy as np
+
+from .._constants import CROSSINGS_LAYER_NAME, METADATA_KEY
+from ..geometry import MarkerCurve
+from .metadata import (
+    CurveDisplayMeta,
+    MarkerCurveMeta,
+    SliceCrossingsMeta,
+    role_of,
+    validate_layer,
+)
+
+__all__ = [
+    "CurveManager",
+    "curve_from_layer",
+    "insertion_index",
+    "points_from_shape",
+    "slice_crossings",
+    "world_points",
+]
+
+# tolerance (world units) of the spline display polyline
+_DISPLAY_TOLERANCE = 0.2
+_DISPLAY_WIDTH = 2.0
+_CROSSING_SIZE = 7.0
+
+
+def world_points(layer) -> np.ndarray:
+    """A Points layer's points in world coordinates, ``(n, 3)`` float64, layer order."""
+    data = np.asarray(layer.data, dtype=float)
+    if len(data) == 0:
+        return np.zeros((0, 3))
+    return np.asarray(layer._data_to_world(data), dtype=float)[:, -3:]
+
+
+def curve_from_layer(layer) -> MarkerCurve:
+    """The :class:`MarkerCurve` through a marker-curve layer's points.
+
+    Consecutive duplicates (a double click) are merged with a ``UserWarning``.
+
+    Raises
+    ------
+    ValueError
+        Not a Points layer of 3D points, or fewer than 2 distinct points.
+    """
+    if type(layer).__name__ != "Points":
+        raise ValueError(
+            f"layer {layer.name!r} is a {type(layer).__name__} layer; a marker curve is a "
+            "Points layer"
+        )
+    pts = world_points(layer)
+    if layer.ndim != 3:
+        raise ValueError(f"curve layer {layer.name!r} must hold 3D points, has ndim {layer.ndim}")
+    if len(pts) < 2:
+        raise ValueError(
+            f"curve {layer.name!r} has {len(pts)} point(s); place at least 2 points (click "
+            "in the slice view with the layer in add mode)"
+        )
+    try:
+        return MarkerCurve(pts, merge_duplicates=True)
+    except ValueError as exc:
+        raise ValueError(f"curve {layer.name!r}: {exc}") from None
+
+
+def insertion_index(points, new) -> int:
+    """Index at which to insert ``new`` into the ordered ``points`` so the polyline grows least.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 3)
+        The existing control points, in order.
+    new : array_like, shape (3,)
+
+    Returns
+    -------
+    int
+        ``0`` (before the first), ``n`` (after the last) or ``i`` in ``1..n-1`` (between
+        ``points[i-1]`` and ``points[i]``).
+
+    Examples
+    --------
+    >>> insertion_index([[0, 0, 0], [0, 0, 10]], [0, 1, 5])
+    1
+    >>> insertion_index([[0, 0, 0], [0, 0, 10]], [0, 0, 12])
+    2
+    """
+    pts = np.asarray(points, dtype=float)
+    p = np.asarray(new, dtype=float)
+    if len(pts) == 0:
+        return 0
+    d = np.linalg.norm(pts - p, axis=1)
+    chords = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    costs = np.concatenate([[d[0]], d[:-1] + d[1:] - chords, [d[-1]]])
+    return int(np.argmin(costs))
+
+
+def slice_crossings(polyline, axis: int, value: float) -> np.ndarray:
+    """Points where a polyline crosses the plane ``x[axis] == value``.
+
+    Parameters
+    ----------
+    polyline : array_like, shape (m, 3)
+    axis : int
+    value : float
+
+    Returns
+    -------
+    ndarray, shape (k, 3)
+        Crossings by linear interpolation along each crossing segment (a vertex exactly on
+        the plane counts once).
+    """
+    p = np.asarray(polyline, dtype=float)
+    if len(p) < 2:
+        return np.zeros((0, 3))
+    s = p[:, axis] - value
+    a, b = s[:-1], s[1:]
+    hit = ((a <= 0) & (b > 0)) | ((a >= 0) & (b < 0))
+    i = np.flatnonzero(hit)
+    w = a[i] / np.where(a[i] - b[i] == 0, 1.0, a[i] - b[i])
+    out = p[i] + w[:, None] * (p[i + 1] - p[i])
+    if s[-1] == 0:
+        out = np.vstack([out, p[-1:]])
+    out[:, axis] = value
+    return out
+
+
+def points_from_shape(shapes_layer, index: int = -1, *, slice_point=None) -> np.ndarray:
+    """World control points from the vertices of one shape (a path/polyline on a slice).
+
+    Parameters
+    ----------
+    shapes_layer : napari.layers.Shapes
+    index : int
+        Which shape (default: the last drawn).
+    slice_point : sequence of float, optional
+        World position of the slice (``viewer.dims.point``) for a 2D Shapes layer in a 3D
+        scene: it supplies the missing leading coordinate.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        The vertices in world ``(z, y, x)``: they all lie in the slice's plane.
+
+    Raises
+    ------
+    ValueError
+        No shapes, a shape type without an ordered vertex list (rectangle, ellipse), or a
+        2D layer without ``slice_point``.
+    """
+    if type(shapes_layer).__name__ != "Shapes":
+        raise ValueError(f"layer {shapes_layer.name!r} is not a Shapes layer")
+    if len(shapes_layer.data) == 0:
+        raise ValueError(f"Shapes layer {shapes_layer.name!r} has no shapes; draw a path first")
+    kind = shapes_layer.shape_type[index]
+    if kind not in ("path", "polygon", "line"):
+        raise ValueError(
+            f"shape {index} of {shapes_layer.name!r} is a {kind}; draw a path (polyline), "
+            "polygon or line to make a marker curve"
+        )
+    verts = np.asarray(shapes_layer._data_to_world(np.asarray(shapes_layer.data[index])))
+    if verts.shape[1] == 3:
+        return verts.astype(float)
+    if verts.shape[1] == 2:
+        if slice_point is None or len(slice_point) < 3:
+            raise ValueError(
+                f"Shapes layer {shapes_layer.name!r} is 2D; pass the slice position to lift "
+                "its vertices into 3D"
+            )
+        z = float(slice_point[-3])
+        return np.column_stack([np.full(len(verts), z), verts]).astype(float)
+    raise ValueError(f"Shapes layer {shapes_layer.name!r} has {verts.shape[1]} dimensions")
+
+
+def _curve_colour(layer) -> np.ndarray:
+    fc = np.asarray(layer.face_color)
+    if fc.ndim == 2 and len(fc):
+        return fc[0]
+    from napari.utils.colormaps.standardize_color import transform_color
+
+    return transform_color(layer.current_face_color)[0]
+
+
+class CurveManager:
+    """Keeps every marker-curve layer of a viewer displayed and ordered.
+
+    One manager per viewer (``viewer_api.curve_manager(viewer)``). It adopts Points layers
+    whose metadata role is ``marker_curve`` (already there, or added later), and for each:
+    moves newly added points to their best position, draws the spline as a 3D path in a
+    Shapes layer, and refreshes the shared slice-crossings layer on every edit and slice
+    change. Callbacks registered with :meth:`connect` run after every change of a curve's
+    points (the surface links use it).
+    """
+
+    def __init__(self, viewer):
+        self.viewer = viewer
+        self._curves: dict[int, dict] = {}  # id(points layer) -> state
+        self._listeners: list = []
+        self._busy = False
+        self.crossings = None
+        viewer.layers.events.inserted.connect(self._on_inserted)
+        viewer.layers.events.removed.connect(self._on_removed)
+        viewer.dims.events.current_step.connect(self._update_crossings)
+        viewer.dims.events.ndisplay.connect(self._update_crossings)
+        for layer in list(viewer.layers):
+            self._maybe_adopt(layer)
+
+    # ---- registry ---------------------------------------------------------------------
+    def connect(self, callback) -> None:
+        """Call ``callback(points_layer)`` after every change of a curve's points."""
+        self._listeners.append(callback)
+
+    def disconnect(self, callback) -> None:
+        """Stop calling ``callback``."""
+        with contextlib.suppress(ValueError):
+            self._listeners.remove(callback)
+
+    def curve_layers(self) -> list:
+        """The adopted marker-curve layers, in layer-list order."""
+        return [ly for ly in self.viewer.layers if id(ly) in self._curves]
+
+    def display_layer(self, curve_layer):
+        """The Shapes layer drawing ``curve_layer``'s spline (or None)."""
+        state = self._curves.get(id(curve_layer))
+        return None if state is None else state["display"]
+
+    def adopt(self, layer) -> None:
+        """Manage ``layer`` (a Points layer with marker-curve metadata)."""
+        validate_layer(layer, "marker_curve", layer_type="Points")
+        if id(layer) in self._curves:
+            return
+        state = {"layer": layer, "display": None, "last": None, "polyline": np.zeros((0, 3))}
+        self._curves[id(layer)] = state
+        layer.events.data.connect(self._on_data)
+        layer.events.set_data.connect(self._on_set_data)
+        layer.events.name.connect(self._on_rename)
+        self._ensure_crossings()
+        state["display"] = self._make_display(layer)
+        self._refresh(layer, force=True)
+
+    def _maybe_adopt(self, layer) -> None:
+        if type(layer).__name__ == "Points" and role_of(layer) == "marker_curve":
+            try:
+                self.adopt(layer)
+            except ValueError as exc:
+                from napari.utils.notifications import show_warning
+
+                show_warning(str(exc))
+
+    def _on_inserted(self, event) -> None:
+        self._maybe_adopt(event.value)
+
+    def _on_removed(self, event) -> None:
+        layer = event.value
+        state = self._curves.pop(id(layer), None)
+        if state is not None:
+            for emitter, cb in (
+                (layer.events.data, self._on_data),
+                (layer.events.set_data, self._on_set_data),
+                (layer.events.name, self._on_rename),
+            ):
+                emitter.disconnect(cb)
+            display = state["display"]
+            if display is not None and display in self.viewer.layers:
+                self.viewer.layers.remove(display)
+            self._update_crossings()
+        if layer is self.crossings:
+            self.crossings = None
+        for st in self._curves.values():
+            if st["display"] is layer:
+                st["display"] = None
+
+    # ---- edits ------------------------------------------------------------------------
+    def _on_data(self, event) -> None:
+        if self._busy:
+            return
+        action = getattr(event, "action", "")
+        action = str(getattr(action, "value", action))
+        layer = event.source
+        if action == "added":
+            self._reorder_new(layer, event)
+        if not action.endswith("ing"):
+            self._refresh(layer)
+
+    def _on_set_data(self, event) -> None:
+        if not self._busy:
+            self._refresh(event.source)
+
+    def _reorder_new(self, layer, event) -> None:
+        meta = MarkerCurveMeta.from_layer(layer)
+        n = len(layer.data)
+        indices = [int(i) % n for i in getattr(event, "data_indices", ())]
+        if meta.insert != "nearest" or indices != [n - 1] or n < 3:
+            return
+        pts = world_points(layer)
+        k = insertion_index(pts[:-1], pts[-1])
+        if k == n - 1:
+            return
+        order = np.r_[np.arange(k), n - 1, np.arange(k, n - 1)]
+        self._busy = True
+        try:
+            _permute_points(layer, order)
+        finally:
+            self._busy = False
+        _select_later(layer, k)
+
+    def _on_rename(self, event) -> None:
+        layer = event.source
+        display = self.display_layer(layer)
+        if display is not None:
+            display.name = f"{layer.name} · spline"
+            CurveDisplayMeta(curve_layer=layer.name).write(display)
+
+    def _refresh(self, layer, force: bool = False) -> None:
+        state = self._curves.get(id(layer))
+        if state is None:
+            return
+        pts = world_points(layer)
+        if not force and state["last"] is not None and np.array_equal(pts, state["last"]):
+            return
+        state["last"] = pts.copy()
+        state["polyline"] = _display_polyline(pts)
+        display = state["display"]
+        if display is not None:
+            _set_path(display, state["polyline"])
+        self._update_crossings()
+        for cb in list(self._listeners):
+            cb(layer)
+
+    # ---- display ----------------------------------------------------------------------
+    def _make_display(self, layer):
+        colour = _curve_colour(layer)
+        poly = _display_polyline(world_points(layer))
+        shapes = self.viewer.add_shapes(
+            [poly if len(poly) >= 2 else np.zeros((2, 3))],
+            shape_type="path",
+            ndim=3,
+            edge_width=_DISPLAY_WIDTH,
+            edge_color=[colour],
+            name=f"{layer.name} · spline",
+            metadata={METADATA_KEY: CurveDisplayMeta(curve_layer=layer.name).to_metadata()},
+            units=layer.units,
+        )
+        shapes.visible = len(poly) >= 2
+        # keep the curve's points on top of (after) its display in the layer list
+        self._move_below(shapes, layer)
+        return shapes
+
+    def _move_below(self, moving, anchor) -> None:
+        layers = self.viewer.layers
+        src, dst = layers.index(moving), layers.index(anchor)
+        if src > dst:
+            layers.move(src, dst)
+
+    def _ensure_crossings(self):
+        if self.crossings is not None and self.crossings in self.viewer.layers:
+            return self.crossings
+        self.crossings = self.viewer.add_points(
+            np.zeros((0, 3)),
+            ndim=3,
+            name=CROSSINGS_LAYER_NAME,
+            symbol="ring",
+            size=_CROSSING_SIZE,
+            border_width=0,
+            face_color="white",
+            metadata={METADATA_KEY: SliceCrossingsMeta().to_metadata()},
+            units=self._units(),
+        )
+        self.crossings.editable = False
+        return self.crossings
+
+    def _units(self):
+        for ly in self.viewer.layers:
+            if ly.ndim == 3:
+                return ly.units
+        return None
+
+    def _update_crossings(self, event=None) -> None:
+        layer = self.crossings
+        if layer is None or layer not in self.viewer.layers:
+            return
+        dims = self.viewer.dims
+        pts, colours = [], []
+        if dims.ndisplay == 2 and len(dims.not_displayed) >= 1:
+            axis = int(dims.not_displayed[-1]) - (dims.ndim - 3)
+            value = float(dims.point[dims.not_displayed[-1]])
+            for state in self._curves.values():
+                hits = slice_crossings(state["polyline"], axis, value)
+                pts.append(hits)
+                display = state["display"]
+                colour = (
+                    np.asarray(display.edge_color)[0]
+                    if display is not None and len(display.data)
+                    else _curve_colour(state["layer"])
+                )
+                colours.append(np.repeat(colour[None, :4], len(hits), axis=0))
+        data = np.vstack(pts) if pts else np.zeros((0, 3))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            layer.data = data
+            if len(data):
+                layer.face_color = np.vstack(colours)
+                layer.border_color = np.vstack(colours)
+
+
+def _display_polyline(pts: np.ndarray) -> np.ndarray:
+    if len(pts) < 2:
+        return pts
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            curve = MarkerCurve(pts, merge_duplicates=True)
+    except ValueError:
+        return pts
+    return curve.polyline(_DISPLAY_TOLERANCE).points
+
+
+def _set_path(shapes, poly: np.ndarray) -> None:
+    if len(poly) < 2:
+        shapes.visible = False
+        return
+    colour = np.asarray(shapes.edge_color)[:1] if len(shapes.data) else None
+    width = list(shapes.edge_width)[:1] if len(shapes.data) else [_DISPLAY_WIDTH]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        shapes.data = [poly]
+        shapes.shape_type = ["path"]
+        if colour is not None:
+            shapes.edge_color = colour
+        shapes.edge_width = width
+    if not shapes.visible:
+        shapes.visible = True
+
+
+def _permute_points(layer, order: np.ndarray) -> None:
+    """Reorder a Points layer's points and every per-point property by ``order``."""
+    n = len(order)
+    per_point = {}
+    for attr in ("size", "border_width", "face_color", "border_color", "symbol", "shown"):
+        val = getattr(layer, attr, None)
+        if isinstance(val, np.ndarray) and len(val) == n:
+            per_point[attr] = val[order].copy()
+    features = layer.features.iloc[order].reset_index(drop=True) if len(layer.features) else None
+    layer.data = np.asarray(layer.data)[order]
+    for attr, val in per_point.items():
+        with contextlib.suppress(Exception):
+            setattr(layer, attr, val)
+    if features is not None:
+        layer.features = features
+
+
+def _select_later(layer, index: int) -> None:
+    """Select point ``index`` once napari has finished its own add handling."""
+    try:
+        from qtpy.QtCore import QTimer
+    except Exception:  # pragma: no cover - no Qt
+        return
+    QTimer.singleShot(0, lambda: setattr(layer, "selected_data", {index}))

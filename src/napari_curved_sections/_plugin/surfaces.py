@@ -1,0 +1,448 @@
+"""Live links: marker-curve layers + parameters + a volume layer → a textured Surface layer.
+
+Data flow of one rebuild (:func:`compute_surface`, pure, runs in a worker thread)::
+
+    curve points (world) ──MarkerCurve──► RuledSurface / CoonsSurface (core geometry)
+        ──regular (u, v) grid at the target spacing──► (vertices, faces, uv)
+        ──core ``sample`` with the volume layer's scale/translate/affine──► vertex values
+
+The Surface layer gets ``(vertices, faces, values)`` in world coordinates with the volume
+layer's colormap and contrast limits (kept in sync), so what is drawn *is* the volume at
+the surface, at the volume's resolution (vertex spacing = the smallest voxel spacing
+divided by ``resolution``). The mesh is a regular ``nu × nv`` grid, vertex ``i * nv + j``
+at ``(u_i, v_j)``: ``values.reshape(nu, nv)`` is the ``(u, v)`` texture atlas, which the
+flat views reuse without reading the volume again.
+
+:class:`SurfaceLink` keeps that up to date: edits of the curves or parameters schedule a
+rebuild — throttled to one start per :data:`~.._constants.REBUILD_DEBOUNCE_MS` (a
+single-shot ``QTimer``; an isolated edit starts at once), off the UI thread
+(``napari.qt.threading.create_worker``), one worker at a time with later edits coalesced,
+results tagged with a generation number so a stale one is never drawn. A failed live
+rebuild (e.g. a curve edited down to one point) shows a warning and leaves the last good
+surface on screen.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._constants import MAX_SURFACE_VERTICES, METADATA_KEY, REBUILD_DEBOUNCE_MS
+from ..geometry import CoonsSurface, MarkerCurve, RuledSurface
+from .metadata import SurfaceMeta
+from .volume import VolumeSource
+
+__all__ = [
+    "SurfaceInputs",
+    "SurfaceLink",
+    "SurfaceResult",
+    "compute_surface",
+    "grid_shape_for_spacing",
+]
+
+# parameter samples per direction of the coarse grid that measures isocurve lengths
+_PROBE = 33
+# vertex count above which a rebuild shows a progress bar
+_PROGRESS_VERTICES = 100_000
+
+
+@dataclass(frozen=True)
+class SurfaceInputs:
+    """Everything one rebuild needs, snapshotted on the UI thread.
+
+    Attributes
+    ----------
+    kind : {"ruled", "coons"}
+    curves : tuple of ndarray (n_i, 3)
+        World control points of each curve, in surface order.
+    volume : VolumeSource
+    width, theta : float
+        Ruled surfaces only: width (world units) and ruling rotation (degrees).
+    resolution : float
+        Vertices per smallest voxel spacing (1 = the volume's resolution).
+    order : {0, 1}
+        Texture interpolation: nearest or trilinear.
+    generation : int
+        Tag of the rebuild (larger = newer).
+    """
+
+    kind: str
+    curves: tuple
+    volume: VolumeSource
+    width: float = 40.0
+    theta: float = 0.0
+    resolution: float = 1.0
+    order: int = 1
+    generation: int = 0
+
+    @property
+    def spacing(self) -> float:
+        """Target vertex spacing in world units."""
+        return self.volume.voxel_size / self.resolution
+
+
+@dataclass
+class SurfaceResult:
+    """Output of :func:`compute_surface`.
+
+    Attributes
+    ----------
+    surface : RuledSurface or CoonsSurface
+    vertices : ndarray (V, 3) float32, world ``(z, y, x)``
+    faces : ndarray (F, 3) int
+    uv : ndarray (V, 2)
+    shape : (nu, nv)
+    values : ndarray (V,) or (V, C)
+        The volume sampled at the vertices (``fill_value`` outside).
+    mask : ndarray (V,) bool
+        Inside the volume.
+    warnings : list of str
+        Messages to tell the user (merged duplicates, straight directrix, reversed curves).
+    inputs : SurfaceInputs
+    """
+
+    surface: object
+    vertices: np.ndarray
+    faces: np.ndarray
+    uv: np.ndarray
+    shape: tuple
+    values: np.ndarray
+    mask: np.ndarray
+    warnings: list = field(default_factory=list)
+    inputs: SurfaceInputs | None = None
+
+    @property
+    def atlas(self) -> np.ndarray:
+        """The per-vertex texture as a ``(nu, nv[, C])`` image over the parameter grid."""
+        return self.values.reshape(*self.shape, *self.values.shape[1:])
+
+
+def build_surface(kind: str, curves, *, width: float = 40.0, theta: float = 0.0):
+    """Core surface from world control points; returns ``(surface, warning messages)``.
+
+    Raises
+    ------
+    ValueError
+        From the core constructors (too few points or curves, degenerate input).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        splines = [MarkerCurve(c, merge_duplicates=True) for c in curves]
+        if kind == "ruled":
+            if len(splines) != 1:
+                raise ValueError(f"a ruled surface takes 1 curve, got {len(splines)}")
+            surface = RuledSurface(splines[0], width=width, theta=theta)
+        elif kind == "coons":
+            surface = CoonsSurface(splines)
+        else:
+            raise ValueError(f"kind must be 'ruled' or 'coons', got {kind!r}")
+    messages = [str(w.message) for w in caught]
+    if kind == "coons" and surface.reversed.any():
+        flipped = [int(i) for i in np.flatnonzero(surface.reversed)]
+        messages.append(f"curve(s) {flipped} (0-based, in surface order) were reversed")
+    return surface, messages
+
+
+def grid_shape_for_spacing(surface, spacing: float, max_vertices: int = MAX_SURFACE_VERTICES):
+    """``(nu, nv)`` so neighbouring vertices are at most about ``spacing`` apart.
+
+    The longest u- and v-isocurve of a coarse probe grid set the counts, refined so the
+    core's curvature criterion (:meth:`Surface.optimal_steps` at ``spacing``) holds too;
+    both are scaled down together if the mesh would exceed ``max_vertices``.
+    """
+    u = np.linspace(*surface.u_range, _PROBE)
+    v = np.linspace(*surface.v_range, _PROBE)
+    p = surface(u[:, None], v[None, :])
+    len_u = np.linalg.norm(np.diff(p, axis=0), axis=-1).sum(axis=0).max()
+    len_v = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1).max()
+    nu = int(np.ceil(len_u / spacing)) + 1
+    nv = int(np.ceil(len_v / spacing)) + 1
+    du, dv = surface.optimal_steps(spacing)
+    nu = max(nu, int(np.ceil((surface.u_range[1] - surface.u_range[0]) / du)) + 1)
+    nv = max(nv, int(np.ceil((surface.v_range[1] - surface.v_range[0]) / dv)) + 1)
+    if nu * nv > max_vertices:
+        f = np.sqrt(max_vertices / (nu * nv))
+        nu, nv = max(int(nu * f), 2), max(int(nv * f), 2)
+    return max(nu, 2), max(nv, 2)
+
+
+def compute_surface(
+    inputs: SurfaceInputs, fill_value: float = 0.0, *, texture: bool = True
+) -> SurfaceResult:
+    """One full rebuild: geometry, mesh and texture (pure; safe in a worker thread).
+
+    Parameters
+    ----------
+    inputs : SurfaceInputs
+    fill_value : float
+        Texture value outside the volume.
+    texture : bool
+        False skips sampling (values all ``fill_value``, mask all False): the geometry
+        check and placeholder of an asynchronous first build.
+
+    Returns
+    -------
+    SurfaceResult
+    """
+    surface, messages = build_surface(
+        inputs.kind, inputs.curves, width=inputs.width, theta=inputs.theta
+    )
+    nu, nv = grid_shape_for_spacing(surface, inputs.spacing)
+    verts, faces, uv = surface.mesh(nu, nv)
+    if texture:
+        values, mask = inputs.volume.sample(verts, order=inputs.order, fill_value=fill_value)
+    else:
+        values = np.full(len(verts), fill_value, dtype=float)
+        mask = np.zeros(len(verts), dtype=bool)
+    return SurfaceResult(
+        surface=surface,
+        vertices=verts.astype(np.float32),
+        faces=faces,
+        uv=uv,
+        shape=(nu, nv),
+        values=values,
+        mask=mask,
+        warnings=messages,
+        inputs=inputs,
+    )
+
+
+class SurfaceLink:
+    """A Surface layer kept equal to the surface of its curve layers and volume layer.
+
+    Made by ``viewer_api.add_ruled_surface`` / ``add_coons_surface``; find it again with
+    ``viewer_api.get_link(surface_layer)``.
+
+    Attributes
+    ----------
+    viewer : napari.Viewer
+    layer : napari.layers.Surface
+    curve_layers : list of napari.layers.Points
+    volume_layer : napari.layers.Image
+    kind : {"ruled", "coons"}
+    params : dict
+        ``width``, ``theta``, ``resolution``, ``order``.
+    result : SurfaceResult or None
+        The last result drawn (``result.surface`` is the core surface object).
+    events : napari.utils.events.EmitterGroup
+        ``rebuilt(value=SurfaceResult)`` after a result is drawn, ``failed(value=str)``.
+    """
+
+    def __init__(self, viewer, layer, kind, curve_layers, volume_layer, params):
+        from napari.utils.events import EmitterGroup
+
+        self.viewer = viewer
+        self.layer = layer
+        self.kind = kind
+        self.curve_layers = list(curve_layers)
+        self.volume_layer = volume_layer
+        self.params = dict(params)
+        self.result: SurfaceResult | None = None
+        self.events = EmitterGroup(source=self, rebuilt=None, failed=None)
+        self.live = True
+        self._generation = 0
+        self._applied = -1
+        self._dirty = False
+        self._worker = None
+        self._progress = None
+        self._last_start = 0.0
+        self._last_error: str | None = None
+        self._timer = None
+
+    # ---- inputs -----------------------------------------------------------------------
+    def snapshot(self) -> SurfaceInputs:
+        """The current inputs, read from the layers (UI thread); ``ValueError`` if invalid."""
+        from .curves import world_points
+
+        curves = []
+        for ly in self.curve_layers:
+            pts = world_points(ly)
+            if len(pts) < 2:
+                raise ValueError(
+                    f"curve {ly.name!r} has {len(pts)} point(s); a surface needs at least 2 "
+                    "per curve"
+                )
+            curves.append(pts)
+        self._generation += 1
+        return SurfaceInputs(
+            kind=self.kind,
+            curves=tuple(curves),
+            volume=VolumeSource.from_layer(self.volume_layer),
+            width=float(self.params.get("width", 40.0)),
+            theta=float(self.params.get("theta", 0.0)),
+            resolution=float(self.params.get("resolution", 1.0)),
+            order=int(self.params.get("order", 1)),
+            generation=self._generation,
+        )
+
+    def fill_value(self) -> float:
+        """Texture value outside the volume: the lower contrast limit (drawn black)."""
+        return float(self.volume_layer.contrast_limits[0])
+
+    # ---- rebuilding -------------------------------------------------------------------
+    def set_params(self, **params) -> None:
+        """Change ``width``, ``theta``, ``resolution`` or ``order`` and schedule a rebuild."""
+        unknown = set(params) - {"width", "theta", "resolution", "order"}
+        if unknown:
+            raise ValueError(f"unknown surface parameter(s) {sorted(unknown)}")
+        self.params.update(params)
+        self.schedule()
+
+    def rebuild(self) -> SurfaceResult:
+        """Rebuild now, on the calling thread, and draw the result (raises on bad input)."""
+        result = compute_surface(self.snapshot(), self.fill_value())
+        self._apply(result)
+        return result
+
+    def schedule(self, *_args) -> None:
+        """Ask for a rebuild soon, off the UI thread (throttled, coalesced)."""
+        if not self.live:
+            return
+        self._dirty = True
+        if self._worker is not None:
+            return  # started again when the running one finishes
+        timer = self._ensure_timer()
+        if timer.isActive():
+            return
+        since = (time.perf_counter() - self._last_start) * 1000.0
+        timer.start(int(max(0.0, REBUILD_DEBOUNCE_MS - since)))
+
+    @property
+    def busy(self) -> bool:
+        """True while a rebuild is pending or running."""
+        timer_on = self._timer is not None and self._timer.isActive()
+        return bool(self._dirty or self._worker is not None or timer_on)
+
+    def wait(self, timeout: float = 30.0) -> bool:
+        """Process Qt events until no rebuild is pending (console/tests); True if idle."""
+        from qtpy.QtWidgets import QApplication
+
+        end = time.perf_counter() + timeout
+        while self.busy and time.perf_counter() < end:
+            QApplication.processEvents()
+            time.sleep(0.002)
+        return not self.busy
+
+    def _ensure_timer(self):
+        if self._timer is None:
+            from qtpy.QtCore import QTimer
+
+            self._timer = QTimer()
+            self._timer.setSingleShot(True)
+            self._timer.timeout.connect(self._launch)
+        return self._timer
+
+    def _launch(self) -> None:
+        if not self._dirty or self._worker is not None or not self.live:
+            return
+        self._dirty = False
+        try:
+            inputs = self.snapshot()
+        except ValueError as exc:
+            self._fail(str(exc))
+            return
+        from napari.qt.threading import create_worker
+
+        self._last_start = time.perf_counter()
+        worker = create_worker(compute_surface, inputs, self.fill_value(), _start_thread=False)
+        worker.returned.connect(self._apply)
+        worker.errored.connect(lambda exc: self._fail(str(exc)))
+        worker.finished.connect(self._finished)
+        self._worker = worker
+        if self.result is not None and self.result.vertices.shape[0] > _PROGRESS_VERTICES:
+            from napari.utils import progress
+
+            self._progress = progress(total=0, desc=f"rebuilding {self.layer.name}")
+        worker.start()
+
+    def _finished(self) -> None:
+        self._worker = None
+        if self._progress is not None:
+            self._progress.close()
+            self._progress = None
+        if self._dirty:
+            self.schedule()
+
+    def _fail(self, message: str) -> None:
+        from napari.utils.notifications import show_warning
+
+        if message != self._last_error:
+            show_warning(f"{self.layer.name}: not updated — {message}")
+        self._last_error = message
+        self.events.failed(value=message)
+
+    def _apply(self, result: SurfaceResult) -> None:
+        gen = result.inputs.generation if result.inputs is not None else self._generation
+        if gen <= self._applied or self.layer not in self.viewer.layers:
+            return  # stale (a newer result is on screen) or the layer is gone
+        self._applied = gen
+        self._last_error = None
+        self.result = result
+        self.layer.data = (result.vertices, result.faces, result.values)
+        self.layer.contrast_limits = self.volume_layer.contrast_limits
+        self.metadata(result).write(self.layer)
+        self.events.rebuilt(value=result)
+
+    def metadata(self, result: SurfaceResult | None = None) -> SurfaceMeta:
+        """The :class:`SurfaceMeta` describing ``result`` (default: the current one)."""
+        result = result or self.result
+        inputs = result.inputs
+        return SurfaceMeta(
+            kind=self.kind,
+            curve_layers=[ly.name for ly in self.curve_layers],
+            volume_layer=self.volume_layer.name,
+            control_points=[c.tolist() for c in inputs.curves],
+            width=inputs.width if self.kind == "ruled" else None,
+            theta=inputs.theta if self.kind == "ruled" else None,
+            reversed=[bool(r) for r in getattr(result.surface, "reversed", [])],
+            spacing=inputs.spacing,
+            order=inputs.order,
+            mesh_shape=result.shape,
+        )
+
+    # ---- wiring -----------------------------------------------------------------------
+    def connect(self) -> None:
+        """Follow the curves, the volume's data/transform and its colormap/contrast."""
+        vol = self.volume_layer
+        vol.events.colormap.connect(self._sync_colormap)
+        vol.events.contrast_limits.connect(self._sync_colormap)
+        vol.events.gamma.connect(self._sync_colormap)
+        for name in ("data", "scale", "translate", "affine", "rotate", "shear"):
+            getattr(vol.events, name).connect(self.schedule)
+
+    def disconnect(self) -> None:
+        """Stop following (the Surface layer keeps its last state)."""
+        self.live = False
+        vol = self.volume_layer
+        for name in ("colormap", "contrast_limits", "gamma"):
+            getattr(vol.events, name).disconnect(self._sync_colormap)
+        for name in ("data", "scale", "translate", "affine", "rotate", "shear"):
+            getattr(vol.events, name).disconnect(self.schedule)
+        if self._timer is not None:
+            self._timer.stop()
+
+    def on_curve_changed(self, curve_layer) -> None:
+        """Curve-manager callback: rebuild when one of this surface's curves changed."""
+        if any(curve_layer is ly for ly in self.curve_layers):
+            self.schedule()
+
+    def _sync_colormap(self, event=None) -> None:
+        self.layer.colormap = self.volume_layer.colormap
+        self.layer.contrast_limits = self.volume_layer.contrast_limits
+        self.layer.gamma = self.volume_layer.gamma
+
+
+def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta) -> dict:
+    """Keyword arguments of a new Surface layer textured like ``volume_layer``."""
+    return {
+        "name": name,
+        "colormap": volume_layer.colormap,
+        "contrast_limits": volume_layer.contrast_limits,
+        "gamma": volume_layer.gamma,
+        "shading": "none",
+        "units": volume_layer.units,
+        "metadata": {METADATA_KEY: meta.to_metadata()},
+    }

@@ -1,0 +1,123 @@
+"""A napari image layer seen as a volume to sample in world coordinates.
+
+:class:`VolumeSource` holds the array (level 0 of a pyramid), the layer's data → world
+transform in the form :func:`napari_curved_sections.sample` takes (``scale``,
+``translate``, ``affine``; rotate/shear folded into ``affine``), the smallest voxel
+spacing in world units, and samples world points ``(..., 3)`` ``(z, y, x)`` through the
+core. A lazy (dask) volume that fits :data:`~.._constants.IN_MEMORY_VOLUME_BYTES` is
+read into memory once per layer and data object, so interactive rebuilds do not
+regenerate or re-read chunks; a larger one is sampled chunk by chunk by the core.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._constants import IN_MEMORY_VOLUME_BYTES
+from ..sampling import sample
+
+__all__ = ["VolumeSource"]
+
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_CACHE_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class VolumeSource:
+    """Sampling view of a 3D image layer.
+
+    Attributes
+    ----------
+    data : array-like, shape (Z, Y, X) or (Z, Y, X, C)
+        Level-0 data (numpy, dask or zarr) as the layer holds it; :attr:`array` is what
+        is sampled (the in-memory copy of a small lazy volume).
+    transform : dict
+        ``scale``, ``translate``, ``affine`` keyword arguments for ``sample``.
+    voxel_size : float
+        Smallest voxel spacing in world units.
+    name : str
+        The layer name (for messages).
+    """
+
+    data: object = field(repr=False)
+    layer: object = field(repr=False, compare=False)
+    transform: dict = field(repr=False)
+    voxel_size: float
+    name: str
+
+    @classmethod
+    def from_layer(cls, layer) -> VolumeSource:
+        """Validate ``layer`` (a 3D Image layer) and build its sampling view.
+
+        Raises
+        ------
+        ValueError
+            Not an Image layer, or not 3 spatial dimensions (a 2D image, a time series).
+        """
+        if type(layer).__name__ != "Image":
+            raise ValueError(
+                f"layer {layer.name!r} is a {type(layer).__name__} layer; surfaces sample an "
+                "Image layer holding a 3D volume"
+            )
+        data = layer.data[0] if layer.multiscale else layer.data
+        spatial = data.ndim - (1 if layer.rgb else 0)
+        if spatial != 3:
+            raise ValueError(
+                f"layer {layer.name!r} has {spatial} spatial dimension(s) (shape "
+                f"{tuple(data.shape)}); a surface needs a 3D volume (z, y, x)"
+            )
+        transform, linear = _world_transform(layer)
+        voxel = float(np.min(np.linalg.norm(linear, axis=0)))
+        return cls(data=data, layer=layer, transform=transform, voxel_size=voxel, name=layer.name)
+
+    @property
+    def array(self):
+        """The array sampled: ``data``, or its cached in-memory copy when small and lazy.
+
+        The first access of a small lazy volume computes it (call it off the UI thread).
+        """
+        return _cached_array(self.layer, self.data)
+
+    def sample(self, points, *, order: int = 1, fill_value=0.0):
+        """Values and inside-mask at world points, via the core ``sample``."""
+        return sample(self.array, points, order=order, fill_value=fill_value, **self.transform)
+
+
+def _world_transform(layer) -> tuple[dict, np.ndarray]:
+    """``sample`` keyword arguments equal to the layer's data → world map, and its linear part."""
+    d2p = layer._transforms["data2physical"]
+    affine = np.asarray(layer.affine.affine_matrix, dtype=float)[-4:, -4:]
+    scale = np.asarray(layer.scale, dtype=float)[-3:]
+    plain = np.allclose(np.asarray(d2p.linear_matrix)[-3:, -3:], np.diag(scale))
+    if plain:
+        kwargs = {
+            "scale": scale,
+            "translate": np.asarray(layer.translate, dtype=float)[-3:],
+            "affine": None if np.allclose(affine, np.eye(4)) else affine,
+        }
+        linear = affine[:3, :3] @ np.diag(scale)
+    else:
+        full = affine @ np.asarray(d2p.affine_matrix, dtype=float)[-4:, -4:]
+        kwargs = {"scale": None, "translate": None, "affine": full}
+        linear = full[:3, :3]
+    return kwargs, linear
+
+
+def _cached_array(layer, data):
+    """``data`` in memory when it is a small lazy array (cached per layer and data)."""
+    if isinstance(data, np.ndarray) or not hasattr(data, "compute"):
+        return data
+    if data.nbytes > IN_MEMORY_VOLUME_BYTES:
+        return data
+    with _CACHE_LOCK:
+        hit = _CACHE.get(layer)
+        if hit is not None and hit[0] is data:
+            return hit[1]
+    arr = np.asarray(data.compute())
+    with _CACHE_LOCK:
+        _CACHE[layer] = (data, arr)
+    return arr
