@@ -9,12 +9,16 @@ Data flow, one subpackage per stage::
     geometry  (marker curves, ruled / Coons / parametric surfaces)
       -> flatten   (flat meshes: ruled unroll, parallel / radial planes, distortion)
       -> sampling  (rasterize the flat mesh, read only the volume chunks it touches)
+      -> measure   (lengths and areas drawn on a flat view, in 3D units)
+      -> io        (the *.curved.json document, flat-view and mesh exports)
 """
 
-from . import flatten, geometry, sampling
+from . import flatten, geometry, io, measure, sampling
 from .flatten import *  # noqa: F403
 from .geometry import *  # noqa: F403
+from .io import *  # noqa: F403
+from .measure import *  # noqa: F403
 from .sampling import *  # noqa: F403
 
 __version__ = "0.1.0"
-__all__ = [*geometry.__all__, *flatten.__all__, *sampling.__all__]
+__all__ = [*geometry.__all__, *flatten.__all__, *sampling.__all__, *io.__all__, *measure.__all__]
