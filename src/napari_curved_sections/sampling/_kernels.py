@@ -320,11 +320,13 @@ def rasterize(
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def bilinear_2d(img, rows, cols, fill, out):
+def bilinear_2d(img, valid, rows, cols, fill, out):
     """Bilinear lookup of ``img`` (H, W, C) at fractional ``rows``/``cols`` (N,).
 
-    Coordinates are clamped onto ``[0, H-1] × [0, W-1]`` (edge texels extend); NaN
-    coordinates give ``fill``. ``out`` is (N, C) float64.
+    Coordinates are clamped onto ``[0, H-1] × [0, W-1]`` (edge texels extend). Only texels
+    with ``valid`` (H, W) True contribute, with their weights renormalized, so masked
+    texels never bleed into the result; no valid neighbour or a NaN coordinate gives
+    ``fill``. ``out`` is (N, C) float64.
     """
     h, w, nc = img.shape
     for p in prange(rows.shape[0]):
@@ -342,7 +344,16 @@ def bilinear_2d(img, rows, cols, fill, out):
         tq = q - j
         i1 = min(i + 1, h - 1)
         j1 = min(j + 1, w - 1)
+        w00 = (1.0 - tr) * (1.0 - tq) if valid[i, j] else 0.0
+        w01 = (1.0 - tr) * tq if valid[i, j1] else 0.0
+        w10 = tr * (1.0 - tq) if valid[i1, j] else 0.0
+        w11 = tr * tq if valid[i1, j1] else 0.0
+        tot = w00 + w01 + w10 + w11
+        if tot <= 0.0:
+            for c in range(nc):
+                out[p, c] = fill
+            continue
         for c in range(nc):
-            top = np.float64(img[i, j, c]) * (1.0 - tq) + np.float64(img[i, j1, c]) * tq
-            bot = np.float64(img[i1, j, c]) * (1.0 - tq) + np.float64(img[i1, j1, c]) * tq
-            out[p, c] = top * (1.0 - tr) + bot * tr
+            acc = np.float64(img[i, j, c]) * w00 + np.float64(img[i, j1, c]) * w01
+            acc += np.float64(img[i1, j, c]) * w10 + np.float64(img[i1, j1, c]) * w11
+            out[p, c] = acc / tot if tot != 1.0 else acc

@@ -246,7 +246,8 @@ def texture_from_atlas(
     -------
     FlatImage
         ``data`` is float64, the bilinear interpolation of the atlas at each pixel's
-        (u, v) (texel centres as in the module docstring; clamped to the edge texels);
+        (u, v) (texel centres as in the module docstring; clamped to the edge texels),
+        over valid texels only (weights renormalized, so fill values never bleed in);
         ``mask`` is inside the mesh and on a valid texel (nearest texel of ``atlas_mask``).
     """
     ps = check_positive(pixel_size, "pixel_size")
@@ -275,7 +276,8 @@ def texture_from_atlas(
     rows = (uvp[:, 0] - float(u_range[0])) / du * hu - 0.5
     cols = (uvp[:, 1] - float(v_range[0])) / dv * hv - 0.5
     out = np.empty((len(rows), img3.shape[2]))
-    _kernels.bilinear_2d(img3, np.ascontiguousarray(rows), np.ascontiguousarray(cols),
+    valid = np.ones((hu, hv), np.bool_) if amask is None else np.ascontiguousarray(amask, bool)
+    _kernels.bilinear_2d(img3, valid, np.ascontiguousarray(rows), np.ascontiguousarray(cols),
                          float(fill_value), out)
     mask = r.face.reshape(-1) >= 0
     if amask is not None:
