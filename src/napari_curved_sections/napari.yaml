@@ -10,6 +10,18 @@ contributions:
     - id: napari-curved-sections.large_phantom
       title: Load the large thorax/head CT phantom (11 GB virtual)
       python_name: napari_curved_sections.sample_data._contrib:large_phantom
+    - id: napari-curved-sections.make_marker_curve_widget
+      title: New marker curve
+      python_name: napari_curved_sections._widgets:make_marker_curve_widget
+    - id: napari-curved-sections.make_curve_from_shape_widget
+      title: Marker curve from a drawn path
+      python_name: napari_curved_sections._widgets:make_curve_from_shape_widget
+    - id: napari-curved-sections.make_ruled_widget
+      title: Build a ruled surface
+      python_name: napari_curved_sections._widgets:make_ruled_widget
+    - id: napari-curved-sections.make_coons_widget
+      title: Build a Coons surface
+      python_name: napari_curved_sections._widgets:make_coons_widget
   sample_data:
     - key: phantom_small
       display_name: Thorax/head CT phantom (small)
@@ -17,3 +29,12 @@ contributions:
     - key: phantom_large
       display_name: Thorax/head CT phantom (large, 11 GB virtual)
       command: napari-curved-sections.large_phantom
+  widgets:
+    - command: napari-curved-sections.make_marker_curve_widget
+      display_name: New marker curve
+    - command: napari-curved-sections.make_curve_from_shape_widget
+      display_name: Curve from path
+    - command: napari-curved-sections.make_ruled_widget
+      display_name: Ruled surface
+    - command: napari-curved-sections.make_coons_widget
+      display_name: Coons surface

@@ -59,6 +59,11 @@ _MANAGERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _LINKS: dict = {}  # surface layer unique_id -> SurfaceLink
 
 
+def _unwrap(obj):
+    """The object behind napari's ``PublicOnlyProxy`` (what plugin widgets receive)."""
+    return getattr(obj, "__wrapped__", obj)
+
+
 # ---- curves --------------------------------------------------------------------------
 def curve_manager(viewer) -> CurveManager:
     """The viewer's :class:`~.curves.CurveManager` (made on first use).
@@ -66,6 +71,7 @@ def curve_manager(viewer) -> CurveManager:
     It adopts every marker-curve layer (sample curves included), draws its spline in 3D
     and its crossing with the current slice, and reorders newly clicked points.
     """
+    viewer = _unwrap(viewer)
     mgr = _MANAGERS.get(viewer)
     if mgr is None:
         mgr = CurveManager(viewer)
@@ -109,6 +115,7 @@ def add_marker_curve(
     >>> pts = [[10, 20, 30], [10, 40, 60]]
     >>> layer = add_marker_curve(viewer, pts, name="mine")  # doctest: +SKIP
     """
+    viewer = _unwrap(viewer)
     pts = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points must have shape (n, 3) (z, y, x); got shape {pts.shape}")
@@ -153,6 +160,7 @@ def marker_curve_from_shape(viewer, shapes_layer, index: int = -1, *, name=None,
     -------
     napari.layers.Points
     """
+    viewer = _unwrap(viewer)
     shapes_layer = _layer(viewer, shapes_layer)
     pts = points_from_shape(shapes_layer, index, slice_point=viewer.dims.point)
     if len(pts) < 2:
@@ -167,6 +175,7 @@ def marker_curve_from_shape(viewer, shapes_layer, index: int = -1, *, name=None,
 
 def marker_curve_layers(viewer) -> list:
     """Points layers with marker-curve metadata, in layer-list order."""
+    viewer = _unwrap(viewer)
     return [
         ly
         for ly in viewer.layers
@@ -176,6 +185,7 @@ def marker_curve_layers(viewer) -> list:
 
 def volume_layers(viewer) -> list:
     """Image layers holding a 3D volume, in layer-list order."""
+    viewer = _unwrap(viewer)
     out = []
     for ly in viewer.layers:
         try:
@@ -243,6 +253,7 @@ def add_ruled_surface(
     >>> link = add_ruled_surface(viewer, "aorta curve", "phantom CT", width=60)  # doctest: +SKIP
     >>> link.set_params(theta=45.0)  # doctest: +SKIP
     """
+    viewer = _unwrap(viewer)
     curve_layer = _curve_layer(viewer, curve_layer)
     params = {"width": width, "theta": theta, "resolution": resolution, "order": order}
     return _add_surface(
@@ -291,6 +302,7 @@ def add_coons_surface(
     ...     viewer, ["coons_1 curve", "coons_2 curve", "coons_3 curve"], "phantom CT"
     ... )  # doctest: +SKIP
     """
+    viewer = _unwrap(viewer)
     layers = [_curve_layer(viewer, c) for c in curve_layers]
     if len(layers) < 2:
         raise ValueError(f"a Coons surface needs at least 2 curves, got {len(layers)}")
@@ -310,6 +322,7 @@ def get_link(surface_layer) -> SurfaceLink:
     ValueError
         The layer has no live link (not made here, or its inputs were removed).
     """
+    surface_layer = _unwrap(surface_layer)
     link = _LINKS.get(getattr(surface_layer, "unique_id", None))
     if link is None:
         raise ValueError(
@@ -321,11 +334,13 @@ def get_link(surface_layer) -> SurfaceLink:
 
 def links(viewer) -> list:
     """All live surface links of ``viewer``."""
+    viewer = _unwrap(viewer)
     return [lk for lk in _LINKS.values() if lk.viewer is viewer]
 
 
 # ---- internals -----------------------------------------------------------------------
 def _layer(viewer, layer):
+    layer = _unwrap(layer)
     if isinstance(layer, str):
         try:
             return viewer.layers[layer]

@@ -1,0 +1,270 @@
+"""Docked magicgui widgets (npe2 ``widgets`` contributions, Plugins menu).
+
+Annotations are real objects (no postponed evaluation) so magicgui can resolve them.
+
+Each handler reads its values, calls one function of
+:mod:`napari_curved_sections._plugin.viewer_api` (the console API — everything here is one
+call there) and lets the viewer show the layers; bad input becomes an error notification
+and nothing on screen changes. The surface widgets build the first texture in a worker
+thread (``asynchronous=True``) and, once a surface exists, moving θ / width / resolution /
+interpolation updates the live surfaces of the selected curve (or curve list) and volume.
+"""
+
+from enum import Enum
+
+import napari
+from magicgui import magic_factory
+
+__all__ = [
+    "Interpolation",
+    "make_coons_widget",
+    "make_curve_from_shape_widget",
+    "make_marker_curve_widget",
+    "make_ruled_widget",
+]
+
+
+class Interpolation(Enum):
+    """Texture interpolation (the ``order`` of the core ``sample``)."""
+
+    nearest = 0
+    linear = 1
+
+
+def _error(exc: Exception) -> None:
+    from napari.utils.notifications import show_error
+
+    show_error(str(exc))
+
+
+def _api():
+    from ._plugin import viewer_api
+
+    return viewer_api
+
+
+def _live_links(viewer, kind, curves, volume):
+    """Live links of ``kind`` built on exactly these curve layers and this volume."""
+    if viewer is None or volume is None or any(c is None for c in curves):
+        return []
+    return [
+        lk
+        for lk in _api().links(viewer)
+        if lk.kind == kind
+        and lk.volume_layer is volume
+        and len(lk.curve_layers) == len(curves)
+        and all(a is b for a, b in zip(lk.curve_layers, curves, strict=True))
+    ]
+
+
+# ---- marker curves -------------------------------------------------------------------
+@magic_factory(
+    call_button="New marker curve",
+    size={"min": 0.1, "max": 100.0, "step": 0.5},
+)
+def make_marker_curve_widget(
+    viewer: napari.Viewer,
+    name: str = "curve",
+    color: str = "yellow",
+    size: float = 3.0,
+) -> None:
+    """Add an empty marker-curve layer in add mode: click its points on slices.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    name : str
+        Layer name.
+    color : str
+        Colour of the points and of the spline.
+    size : float
+        Point size in world units.
+    """
+    try:
+        _api().add_marker_curve(viewer, None, name=name, color=color, size=size)
+    except ValueError as exc:
+        _error(exc)
+
+
+@magic_factory(call_button="Make curve from path")
+def make_curve_from_shape_widget(
+    viewer: napari.Viewer,
+    shapes: napari.layers.Shapes,
+    name: str = "",
+    color: str = "cyan",
+) -> None:
+    """Turn the last path/polyline drawn on a slice into a marker curve.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    shapes : napari.layers.Shapes
+        The Shapes layer holding the path (its last shape is used).
+    name : str
+        Curve name (empty: ``"<shapes> path"``).
+    color : str
+    """
+    try:
+        if shapes is None:
+            raise ValueError("no Shapes layer: draw a path on a slice first")
+        _api().marker_curve_from_shape(viewer, shapes, -1, name=name or None, color=color)
+    except ValueError as exc:
+        _error(exc)
+
+
+# ---- ruled surface -------------------------------------------------------------------
+def _ruled_init(widget) -> None:
+    def update(*_):
+        viewer = _find_viewer(widget)
+        links = _live_links(viewer, "ruled", [widget["curve"].value], widget["volume"].value)
+        for link in links:
+            try:
+                link.set_params(
+                    width=float(widget["width"].value),
+                    theta=float(widget["theta"].value),
+                    resolution=float(widget["resolution"].value),
+                    order=widget["interpolation"].value.value,
+                )
+            except ValueError as exc:
+                _error(exc)
+
+    for name in ("width", "theta", "resolution", "interpolation"):
+        widget[name].changed.connect(update)
+
+
+def _find_viewer(widget):
+    try:
+        from napari.utils._magicgui import find_viewer_ancestor
+
+        return find_viewer_ancestor(widget.native)
+    except Exception:  # pragma: no cover - napari internals moved
+        return None
+
+
+@magic_factory(
+    call_button="Build ruled surface",
+    widget_init=_ruled_init,
+    width={"min": 0.1, "max": 2000.0, "step": 1.0},
+    theta={"widget_type": "FloatSlider", "min": 0.0, "max": 180.0, "step": 1.0},
+    resolution={"min": 0.1, "max": 4.0, "step": 0.1},
+)
+def make_ruled_widget(
+    viewer: napari.Viewer,
+    curve: napari.layers.Points,
+    volume: napari.layers.Image,
+    width: float = 40.0,
+    theta: float = 0.0,
+    resolution: float = 1.0,
+    interpolation: Interpolation = Interpolation.linear,
+) -> None:
+    """Build a textured ruled surface (curved planar reformation) along a marker curve.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curve : napari.layers.Points
+        The directrix (≥ 2 points).
+    volume : napari.layers.Image
+        The 3D volume to texture from.
+    width : float
+        Extent along the ruling, world units.
+    theta : float
+        Ruling rotation in degrees from the PCA default (0–180).
+    resolution : float
+        Vertices per voxel (1 = the volume's resolution).
+    interpolation : Interpolation
+    """
+    try:
+        if curve is None or volume is None:
+            raise ValueError("pick a curve (Points) layer and a volume (Image) layer")
+        _api().add_ruled_surface(
+            viewer,
+            curve,
+            volume,
+            width=width,
+            theta=theta,
+            resolution=resolution,
+            order=interpolation.value,
+            asynchronous=True,
+        )
+    except ValueError as exc:
+        _error(exc)
+
+
+# ---- Coons surface -------------------------------------------------------------------
+def _coons_init(widget) -> None:
+    def update(*_):
+        viewer = _find_viewer(widget)
+        curves = list(widget.curves.value)
+        for link in _live_links(viewer, "coons", curves, widget.volume.value):
+            link.set_params(
+                resolution=float(widget.resolution.value),
+                order=widget.interpolation.value.value,
+            )
+
+    for name in ("resolution", "interpolation"):
+        widget[name].changed.connect(update)
+
+
+@magic_factory(
+    call_button="Build Coons surface",
+    widget_init=_coons_init,
+    result_widget=True,
+    curves={"layout": "vertical"},
+    resolution={"min": 0.1, "max": 4.0, "step": 0.1},
+)
+def make_coons_widget(
+    viewer: napari.Viewer,
+    curves: list[napari.layers.Points],
+    volume: napari.layers.Image,
+    resolution: float = 1.0,
+    interpolation: Interpolation = Interpolation.linear,
+    reverse_order: bool = False,
+) -> str:
+    """Build a textured Coons surface through an ordered list of marker curves.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curves : list of napari.layers.Points
+        Boundary curves in order across the surface (``+`` adds a row; each row picks a
+        layer, so the rows are the order).
+    volume : napari.layers.Image
+    resolution : float
+        Vertices per voxel.
+    interpolation : Interpolation
+    reverse_order : bool
+        Use the rows bottom to top.
+
+    Returns
+    -------
+    str
+        The report shown under the button: patches and the curves auto-orientation
+        reversed.
+    """
+    try:
+        layers = list(curves)[::-1] if reverse_order else list(curves)
+        if volume is None:
+            raise ValueError("pick a volume (Image) layer")
+        if any(c is None for c in layers):
+            raise ValueError("every row must name a curve (Points) layer")
+        link = _api().add_coons_surface(
+            viewer,
+            layers,
+            volume,
+            resolution=resolution,
+            order=interpolation.value,
+            asynchronous=True,
+        )
+    except ValueError as exc:
+        _error(exc)
+        return f"error: {exc}"
+    surf = link.result.surface
+    flipped = [layers[i].name for i in range(len(layers)) if surf.reversed[i]]
+    report = f"{surf.n_patches} patch(es); " + (
+        f"auto-orientation reversed {', '.join(flipped)}" if flipped else "no curve reversed"
+    )
+    from napari.utils.notifications import show_info
+
+    show_info(f"{link.layer.name}: {report}")
+    return report
