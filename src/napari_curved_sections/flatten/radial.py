@@ -398,7 +398,8 @@ def measured_cost() -> tuple[float, float]:
     """``(seconds per call, seconds per ray sample)`` of radial flattening on this machine.
 
     Measured once per process (then cached) by flattening a built-in wavy test surface at
-    two angular steps and fitting ``t = a + b · samples``.
+    two angular steps (best of 7 each, i.e. the machine without competing load) and
+    fitting ``t = a + b · samples``.
     """
     if not _COST:
         from ..geometry.parametric import ParametricSurface
@@ -409,14 +410,14 @@ def measured_cost() -> tuple[float, float]:
 
         fl = RadialFlattener(ParametricSurface(wavy, (-1.0, 1.0), (-1.0, 1.0)), (0.02, 0.02))
         pts = []
-        for dth in (4.0, 0.5):
+        for dth in (6.0, 0.5):
             fl((0.0, 0.0), dth)  # compile / warm up
             times = []
-            for _ in range(5):
+            for _ in range(7):
                 t0 = time.perf_counter()
                 flat = fl((0.0, 0.0), dth)
                 times.append(time.perf_counter() - t0)
-            pts.append((flat.n_vertices, float(np.median(times))))
+            pts.append((flat.n_vertices, min(times)))
         (n1, t1), (n2, t2) = pts
         b = max((t2 - t1) / (n2 - n1), 1e-12)
         _COST["a"], _COST["b"] = max(t1 - b * n1, 0.0), b
