@@ -19,6 +19,9 @@ from .document import (
     load_document,
     save_document,
 )
+from .export import distortion_map, export_flat_view, write_ome_zarr, write_tiff
+from .mesh import flat_image_texcoords, read_ply, write_obj, write_ply
+from .recipe import default_focus, flatten_from_spec, texture_from_spec
 
 __all__ = [
     "CoonsSpec",
@@ -27,8 +30,19 @@ __all__ = [
     "DocumentError",
     "FlattenSpec",
     "RuledSpec",
+    "default_focus",
+    "distortion_map",
     "document_for_phantom",
     "document_from_objects",
+    "export_flat_view",
+    "flat_image_texcoords",
+    "flatten_from_spec",
     "load_document",
+    "read_ply",
     "save_document",
+    "texture_from_spec",
+    "write_obj",
+    "write_ome_zarr",
+    "write_ply",
+    "write_tiff",
 ]

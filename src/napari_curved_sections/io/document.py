@@ -171,8 +171,9 @@ class FlattenSpec(_Model):
     normal : [z, y, x], optional
         Plane normal ``N_p`` (parallel); default the optimal plane (SPEC §4.5).
     phi : float, optional
-        Rotation of the optimal normal ``N_p(φ) = cos φ·u_1 + sin φ·u_2``, degrees
-        (parallel, only without ``normal``).
+        Plane rotation, degrees (parallel): without ``normal``,
+        ``N_p(φ) = cos φ·u_1 + sin φ·u_2`` of the optimal plane; with ``normal``, that
+        normal turned by ``φ`` about the surface normal at the focus.
     reference : float or [z, y, x], optional
         Radial θ = 0 direction ``V_a``: an angle in degrees from the default, or a vector.
     dtheta : float, optional
@@ -212,8 +213,6 @@ class FlattenSpec(_Model):
                     f"{name} applies to method {' or '.join(map(repr, methods))} only, not "
                     f"{self.method!r}; remove it"
                 )
-        if self.normal is not None and self.phi is not None:
-            raise ValueError("give either normal or phi (a rotation of the optimal plane)")
         for name in ("normal", "reference"):
             vec = getattr(self, name)
             if isinstance(vec, list) and not np.linalg.norm(vec) > 0:

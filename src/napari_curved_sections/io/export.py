@@ -1,0 +1,313 @@
+"""Export a flat view so a measurement can be reproduced outside napari.
+
+For one :class:`~napari_curved_sections.sampling.FlatImage` (and its flat mesh) this writes
+
+* ``image`` — the sampled values ``(H, W)`` or ``(H, W, C)``, ``mask`` (uint8, 1 inside
+  the mesh and the volume),
+* ``distortion`` — per-pixel ``D`` of the pixel's flat triangle ``(H, W)`` float64, NaN
+  off the mesh,
+* ``coords`` — the pixel → 3D map ``(H, W, 3)`` float64: world ``(z, y, x)`` of each pixel
+  centre, NaN off the mesh,
+
+as TIFF (tifffile; ``XResolution``/``YResolution`` in pixels per centimetre for metric
+units, and a JSON description with ``pixel_size``, ``units``, ``origin``) and/or one
+OME-Zarr (zarr v3, OME-NGFF 0.5 ``multiscales`` with ``scale`` and ``translation``
+coordinate transformations), plus the 3D surface mesh (PLY, OBJ: :mod:`.mesh`) and a
+``flat.json`` sidecar describing every file and convention.
+
+Pixel ``(r, c)`` is centred on the flat point ``origin + (r, c) * pixel_size`` (world
+units); a distance between two pixels on the surface is the distance of their ``coords``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .mesh import flat_image_texcoords, write_obj, write_ply
+
+__all__ = ["distortion_map", "export_flat_view", "write_ome_zarr", "write_tiff"]
+
+#: Length of one unit in centimetres (TIFF ResolutionUnit CENTIMETER).
+UNIT_CM = {
+    "nm": 1e-7,
+    "nanometer": 1e-7,
+    "um": 1e-4,
+    "µm": 1e-4,
+    "micron": 1e-4,
+    "micrometer": 1e-4,
+    "mm": 0.1,
+    "millimeter": 0.1,
+    "cm": 1.0,
+    "centimeter": 1.0,
+    "m": 100.0,
+    "meter": 100.0,
+}
+#: OME-NGFF unit names.
+OME_UNITS = {
+    "nm": "nanometer",
+    "um": "micrometer",
+    "µm": "micrometer",
+    "micron": "micrometer",
+    "mm": "millimeter",
+    "cm": "centimeter",
+    "m": "meter",
+}
+FORMATS = ("tiff", "zarr")
+MESHES = ("ply", "obj")
+
+
+def distortion_map(image, face_distortion) -> np.ndarray:
+    """Per-pixel distortion ``D`` ``(H, W)`` float64 from the pixel's flat triangle.
+
+    Parameters
+    ----------
+    image : FlatImage
+        Its ``face`` ``(H, W)`` gives each pixel's triangle (-1 off the mesh).
+    face_distortion : Distortion or array_like (F,)
+        ``distortion(flat)`` or its ``per_face``.
+
+    Returns
+    -------
+    ndarray, shape (H, W)
+        ``D`` (1 = isometric), NaN off the mesh.
+    """
+    per_face = np.asarray(getattr(face_distortion, "per_face", face_distortion), np.float64)
+    face = np.asarray(image.face)
+    out = np.full(face.shape, np.nan)
+    on = face >= 0
+    if on.any() and face[on].max() >= len(per_face):
+        raise ValueError("image.face indexes more faces than face_distortion has")
+    out[on] = per_face[face[on]]
+    return out
+
+
+def write_tiff(
+    path, data, *, pixel_size: float, units: str = "mm", origin=(0.0, 0.0), metadata=None
+):
+    """Write one 2D map as TIFF with its pixel size.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    data : ndarray, shape (H, W) or (H, W, S)
+        Written as is (``S`` samples per pixel, ``minisblack``); bool is written as uint8.
+    pixel_size : float
+        World units per pixel.
+    units : str
+        World unit. For metric units the resolution tags are pixels per centimetre
+        (``ResolutionUnit`` = CENTIMETER); otherwise pixels per unit with no unit.
+    origin : (float, float)
+        Flat ``(row, col)`` position of pixel (0, 0)'s centre, world units.
+    metadata : dict, optional
+        Extra JSON-serializable entries for the description.
+
+    Notes
+    -----
+    The JSON ``ImageDescription`` (``tifffile.TiffFile(...).shaped_metadata[0]``) holds
+    ``pixel_size``, ``units`` and ``origin`` exactly.
+    """
+    import tifffile
+
+    arr = np.asarray(data)
+    if arr.dtype == bool:
+        arr = arr.astype(np.uint8)
+    cm = UNIT_CM.get(units)
+    if cm is not None:
+        res = 1.0 / (pixel_size * cm)
+        unit = tifffile.RESUNIT.CENTIMETER
+    else:
+        res = 1.0 / pixel_size
+        unit = tifffile.RESUNIT.NONE
+    meta = {
+        "pixel_size": float(pixel_size),
+        "units": units,
+        "origin": [float(o) for o in origin],
+        **(metadata or {}),
+    }
+    tifffile.imwrite(
+        os.fspath(path),
+        arr,
+        photometric="minisblack",
+        planarconfig="contig" if arr.ndim == 3 else None,
+        resolution=(res, res),
+        resolutionunit=unit,
+        metadata=meta,
+    )
+
+
+def write_ome_zarr(
+    path, maps: dict, *, pixel_size: float, units: str = "mm", origin=(0.0, 0.0), metadata=None
+):
+    """Write flat-view maps into one OME-Zarr (zarr v3, OME-NGFF 0.5).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Directory to create (e.g. ``flat.ome.zarr``); replaced if it exists.
+    maps : dict of str to ndarray
+        Each ``(H, W)`` or ``(H, W, C)`` array becomes the sub-group ``name`` holding one
+        multiscale image (array ``name/0``, axes ``y, x`` or ``c, y, x``: channels are
+        moved first). The first map is also the root image's ``multiscales`` target.
+    pixel_size, units, origin
+        As in :func:`write_tiff`; written as ``scale`` and ``translation``.
+    metadata : dict, optional
+        Stored under the root attribute ``"napari-curved-sections"``.
+    """
+    import zarr
+
+    unit = OME_UNITS.get(units, units)
+    root = zarr.open_group(os.fspath(path), mode="w", zarr_format=3)
+    for name, data in maps.items():
+        arr = np.asarray(data)
+        if arr.dtype == bool:
+            arr = arr.astype(np.uint8)
+        axes = [
+            {"name": "y", "type": "space", "unit": unit},
+            {"name": "x", "type": "space", "unit": unit},
+        ]
+        scale, shift = [float(pixel_size)] * 2, [float(o) for o in origin]
+        if arr.ndim == 3:
+            arr = np.moveaxis(arr, -1, 0)
+            axes = [{"name": "c", "type": "channel"}, *axes]
+            scale, shift = [1.0, *scale], [0.0, *shift]
+        group = root.create_group(name)
+        chunks = tuple(
+            min(s, c) for s, c in zip(arr.shape, (3, 1024, 1024)[-arr.ndim :], strict=True)
+        )
+        z = group.create_array("0", shape=arr.shape, dtype=arr.dtype, chunks=chunks)
+        z[...] = arr
+        group.attrs["ome"] = {
+            "version": "0.5",
+            "multiscales": [
+                {
+                    "name": name,
+                    "axes": axes,
+                    "datasets": [
+                        {
+                            "path": "0",
+                            "coordinateTransformations": [
+                                {"type": "scale", "scale": scale},
+                                {"type": "translation", "translation": shift},
+                            ],
+                        }
+                    ],
+                }
+            ],
+        }
+    root.attrs["napari-curved-sections"] = {
+        "pixel_size": float(pixel_size),
+        "units": units,
+        "origin": [float(o) for o in origin],
+        "maps": list(maps),
+        **(metadata or {}),
+    }
+
+
+def export_flat_view(
+    directory,
+    image,
+    flat,
+    *,
+    dist=None,
+    units: str = "mm",
+    formats=("tiff",),
+    meshes=MESHES,
+    metadata=None,
+) -> dict:
+    """Write a flat view's image, distortion and coordinate maps and its 3D mesh.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        Created if missing; files inside are overwritten.
+    image : FlatImage
+        From :func:`extract_texture` on ``flat``.
+    flat : FlatMesh
+        The flat mesh the image was sampled from.
+    dist : Distortion, optional
+        ``distortion(flat)``; computed when omitted.
+    units : str
+        World unit (``"mm"`` …).
+    formats : sequence of {"tiff", "zarr"}
+        Raster formats: ``image.tif``, ``mask.tif``, ``distortion.tif``, ``coords.tif``
+        and/or ``flat.ome.zarr`` (groups ``image``, ``mask``, ``distortion``, ``coords``).
+    meshes : sequence of {"ply", "obj"}
+        ``surface.ply`` (binary, vertex ``u, v, flat_row, flat_col``, face ``D``) and/or
+        ``surface.obj`` (``vt`` = position in the flat image).
+    metadata : dict, optional
+        Extra JSON-serializable entries for ``flat.json`` and the file metadata.
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        Every file written, by role (``"image"``, ``"coords"``, ``"zarr"``, ``"ply"``,
+        ``"sidecar"`` …).
+    """
+    bad = set(formats) - set(FORMATS) | set(meshes) - set(MESHES)
+    if bad:
+        raise ValueError(f"unknown export formats {sorted(bad)}; choose from {FORMATS + MESHES}")
+    if dist is None:
+        from ..flatten import distortion
+
+        dist = distortion(flat)
+    out_dir = Path(directory)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    px, origin = float(image.pixel_size), [float(o) for o in image.origin]
+    maps = {
+        "image": np.asarray(image.data),
+        "mask": np.asarray(image.mask).astype(np.uint8),
+        "distortion": distortion_map(image, dist),
+        "coords": np.asarray(image.coords, dtype=np.float64),
+    }
+    info = {
+        "format": "napari-curved-sections flat view",
+        "version": 1,
+        "pixel_size": px,
+        "units": units,
+        "origin": origin,
+        "shape": list(image.shape),
+        "method": getattr(flat, "method", ""),
+        "distortion_mean": _finite_or_none(dist.mean),
+        "distortion_max": _finite_or_none(dist.max),
+        "conventions": (
+            "pixel (r, c) centre = flat point origin + (r, c) * pixel_size (world units); "
+            "coords[r, c] = world (z, y, x) of that centre, NaN off the mesh; distortion = D "
+            "of the pixel's flat triangle (1 = isometric), NaN off the mesh; mask = 1 where "
+            "the pixel is on the mesh and inside the volume; mesh x y z = world x y z"
+        ),
+        **(metadata or {}),
+    }
+    written = {}
+    if "tiff" in formats:
+        for name, arr in maps.items():
+            path = out_dir / f"{name}.tif"
+            write_tiff(
+                path, arr, pixel_size=px, units=units, origin=origin, metadata={"map": name}
+            )
+            written[name] = path
+    if "zarr" in formats:
+        path = out_dir / "flat.ome.zarr"
+        write_ome_zarr(path, maps, pixel_size=px, units=units, origin=origin, metadata=info)
+        written["zarr"] = path
+    if "ply" in meshes:
+        path = out_dir / "surface.ply"
+        write_ply(path, flat, face_distortion=dist.per_face)
+        written["ply"] = path
+    if "obj" in meshes:
+        path = out_dir / "surface.obj"
+        write_obj(path, flat, texcoords=flat_image_texcoords(flat, image))
+        written["obj"] = path
+    sidecar = out_dir / "flat.json"
+    info["files"] = {k: v.name for k, v in written.items()}
+    sidecar.write_text(json.dumps(info, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    written["sidecar"] = sidecar
+    return written
+
+
+def _finite_or_none(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
