@@ -118,7 +118,7 @@ class RadialFlattener:
         self.dr = self.edge_length if dr is None else as_positive(dr, "dr")
         if self.dr <= 0:
             raise ValueError("the mesh edges have zero length; the surface is degenerate")
-        self._cap = 8 + int(4 * self.scale / self.dr)
+        self._cap = 8 + int(2 * self.scale / self.dr)
 
     @property
     def n_triangles(self) -> int:
@@ -266,7 +266,7 @@ class RadialFlattener:
             if not (ostop == _k.STOP_OVERFLOW).any():
                 break
             self._cap = 2 * cap
-        self._cap = max(self._cap, int(1.25 * on.max()) + 8)
+        self._cap = int(1.25 * on.max()) + 8  # next call: about this long (retry if not)
         if on.sum() == 0:
             raise ValueError(
                 "no radial curve leaves the focus into the surface (the focus is on a corner "
