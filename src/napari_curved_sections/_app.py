@@ -1,0 +1,197 @@
+"""The ``napari-curved-sections`` command: the demo viewer (and, later, batch commands).
+
+``napari-curved-sections`` (or ``napari-curved-sections view``) opens napari on the
+embedded CT phantom with its marker curves, a ruled surface along the aorta and a Coons
+surface through the chest-wall curves, textured from the CT, and the plugin's widgets
+docked. ``--screenshot PATH`` renders the window to a PNG and exits (works headless under
+``xvfb-run -a``); ``--large`` opens the 11 GB-virtual pyramid instead of the small volume.
+
+Layout: one 3D canvas showing the slice *and* the surfaces together — the CT is drawn as
+a plane (napari's ``depiction="plane"``) at the current axial slice, inside the scene
+with the curves and surfaces. Shift-drag moves the plane; the plane and the z slider of
+the 2D view stay in step, so switching to 2D (to click marker points) shows the same
+slice, with the curves' crossings marked.
+
+Subcommands are argparse sub-parsers (``view`` now; ``flatten`` for batch export comes
+with the flat views).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["build_demo", "main"]
+
+_PLUGIN = "napari-curved-sections"
+_COONS = ("coons_1 curve", "coons_2 curve", "coons_3 curve", "coons_4 curve")
+# axial plane of the demo (world z, mm): through the chest wall and the aortic arch
+_DEMO_Z = 235.0
+
+
+def _parser() -> argparse.ArgumentParser:
+    view = argparse.ArgumentParser(add_help=False)
+    view.add_argument("--large", action="store_true", help="open the large (11 GB) phantom")
+    view.add_argument("--screenshot", metavar="PATH", help="render the window to PATH and exit")
+    view.add_argument(
+        "--size",
+        default="1600x1000",
+        metavar="WxH",
+        help="window size for the screenshot (default 1600x1000)",
+    )
+    view.add_argument("--no-surfaces", action="store_true", help="open the sample only")
+    parser = argparse.ArgumentParser(
+        prog=_PLUGIN,
+        description="Curved sections and surface flattening in napari: the demo viewer.",
+        parents=[view],
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.add_parser(
+        "view", parents=[view], help="open the viewer on the sample (the default command)"
+    )
+    return parser
+
+
+def build_demo(viewer, *, large: bool = False, surfaces: bool = True, wait: bool = True):
+    """Fill ``viewer`` with the demo: sample, curves, ruled + Coons surfaces, widgets.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    large : bool
+        Open the large phantom (surfaces textured asynchronously).
+    surfaces : bool
+        Build the two example surfaces.
+    wait : bool
+        With ``large``, wait until the textures are in.
+
+    Returns
+    -------
+    dict
+        ``{"ruled": SurfaceLink, "coons": SurfaceLink}`` (empty without surfaces).
+    """
+    from ._plugin import viewer_api as api
+
+    viewer.open_sample(_PLUGIN, "phantom_large" if large else "phantom_small")
+    ct = viewer.layers["phantom CT"]
+    api.curve_manager(viewer)
+    out = {}
+    if surfaces:
+        out["ruled"] = api.add_ruled_surface(
+            viewer, "aorta curve", ct, width=50.0, theta=0.0, asynchronous=large
+        )
+        out["coons"] = api.add_coons_surface(
+            viewer, list(_COONS), ct, name="chest wall (Coons)", asynchronous=large
+        )
+        if large and wait:
+            for link in out.values():
+                link.wait(120.0)
+    _dock_widgets(viewer, ct, out)
+    _show_slice_in_3d(viewer, ct)
+    return out
+
+
+def _dock_widgets(viewer, ct, links) -> None:
+    _, ruled = viewer.window.add_plugin_dock_widget(_PLUGIN, "Ruled surface")
+    ruled["curve"].value = viewer.layers["aorta curve"]
+    ruled["volume"].value = ct
+    ruled["width"].value = 50.0
+    _, coons = viewer.window.add_plugin_dock_widget(_PLUGIN, "Coons surface", tabify=True)
+    coons["curves"].value = [viewer.layers[n] for n in _COONS]
+    coons["volume"].value = ct
+    link = links.get("coons")
+    if link is not None and getattr(coons, "_result_widget", None) is not None:
+        flipped = [
+            c.name
+            for c, r in zip(link.curve_layers, link.result.surface.reversed, strict=True)
+            if r
+        ]
+        coons._result_widget.value = f"{link.result.surface.n_patches} patch(es); " + (
+            f"reversed {', '.join(flipped)}" if flipped else "no curve reversed"
+        )
+
+
+def _show_slice_in_3d(viewer, ct) -> None:
+    """3D view with the CT as the current axial slice, camera from the front-left-above."""
+    import numpy as np
+
+    viewer.dims.ndisplay = 3
+    ct.depiction = "plane"
+    ct.rendering = "translucent"
+    z_axis = viewer.dims.ndim - 3
+    centre = np.asarray(ct.data_to_world(np.asarray(ct.data.shape[-3:]) / 2.0))
+    world = np.array([_DEMO_Z, centre[-2], centre[-1]])
+    ct.plane.normal = (1.0, 0.0, 0.0)
+    ct.plane.position = tuple(ct.world_to_data(world)[-3:])
+    viewer.dims.set_point(z_axis, _DEMO_Z)
+    _link_plane_and_slider(viewer, ct)
+    viewer.layers["phantom labels"].visible = False
+    viewer.layers.selection.active = viewer.layers["aorta curve"]
+    viewer.layers["aorta curve"].mode = "select"
+    camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera
+    # from the front (small y), a little from above (small z) and the right; head up
+    camera.set_view_direction((0.6, 1.0, -0.35), (-1.0, 0.0, 0.0))
+    camera.zoom = camera.zoom * 1.5
+
+
+def _link_plane_and_slider(viewer, ct) -> None:
+    """Keep the CT plane (3D) and the z slider (2D) on the same slice."""
+    import numpy as np
+
+    z_axis = viewer.dims.ndim - 3
+
+    def on_ndisplay(event=None):
+        if ct.depiction != "plane":
+            return
+        if viewer.dims.ndisplay == 2:
+            world = ct.data_to_world(np.asarray(ct.plane.position))
+            viewer.dims.set_point(z_axis, float(np.asarray(world)[-3]))
+        else:
+            pos = np.asarray(ct.plane.position, dtype=float)
+            data = np.asarray(ct.world_to_data(viewer.dims.point))
+            pos[-3] = data[-3]
+            ct.plane.position = tuple(pos)
+
+    viewer.dims.events.ndisplay.connect(on_ndisplay)
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``napari-curved-sections`` console script.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
+    args = _parser().parse_args(argv)
+    if args.command not in (None, "view"):  # pragma: no cover - future subcommands
+        raise SystemExit(f"unknown command {args.command!r}")
+    import napari
+
+    viewer = napari.Viewer(title="napari-curved-sections — CT phantom", show=True)
+    try:
+        width, height = (int(s) for s in args.size.lower().split("x"))
+    except ValueError:
+        raise SystemExit(f"--size must look like 1600x1000, got {args.size!r}") from None
+    viewer.window.resize(width, height)
+    build_demo(viewer, large=args.large, surfaces=not args.no_surfaces)
+    if args.screenshot:
+        from qtpy.QtWidgets import QApplication
+
+        for _ in range(5):
+            QApplication.processEvents()
+        viewer.screenshot(args.screenshot, canvas_only=False, flash=False)
+        viewer.close()
+        print(f"screenshot written to {args.screenshot}")
+        return 0
+    napari.run()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
