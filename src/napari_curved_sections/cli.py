@@ -1,0 +1,401 @@
+"""Batch command line: ``napari-curved-sections flatten DOCUMENT VOLUME --out DIR``.
+
+Flattens the surfaces of a ``*.curved.json`` document over a (possibly huge, chunked)
+volume without any GUI, and writes for each surface the flat-view exports of
+:func:`~napari_curved_sections.io.export_flat_view` into ``DIR/<surface name>/``, printing
+one summary line per surface on stdout::
+
+    chest_wall: parallel 121x719 px 0.5 mm  D mean 1.0808 max 1.2150  inside 66.5%
+      read 6.0 MiB (6 chunks)  0.61 s  -> out/chest_wall            (one line)
+
+Exit status: 0 on success, 2 on bad input (one ``error: ...`` line on stderr, no
+traceback), 1 on an internal error, 130 when interrupted. ``--scheduler ADDRESS`` runs the
+chunk reads on a dask.distributed cluster; a progress bar is drawn on stderr only when it
+is a terminal. The console script's ``_app.main`` mounts this with
+:func:`add_flatten_parser`; ``python -m napari_curved_sections.cli flatten ...`` and
+:func:`main` run it directly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import re
+import sys
+import time
+import types
+from pathlib import Path
+
+__all__ = ["add_flatten_parser", "main", "run_flatten"]
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+_SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]i?b?|b)?\s*$", re.IGNORECASE)
+_FACTOR = {"": 1, "b": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
+
+
+class UsageError(ValueError):
+    """Bad input: reported as one ``error:`` line with exit status 2."""
+
+
+def byte_size(text: str) -> int:
+    """Parse ``"1073741824"``, ``"512M"``, ``"2GiB"``, ``"1.5g"`` into bytes."""
+    m = _SIZE.match(text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"not a byte size: {text!r} (e.g. 512M, 2G)")
+    unit = (m.group(2) or "").lower()
+    factor = _FACTOR[unit[:1]] if unit else 1
+    if "i" in unit:
+        factor = 1024 ** ("kmgt".index(unit[0]) + 1)
+    value = int(float(m.group(1)) * factor)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"byte size must be > 0, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite float > 0 (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """A finite float (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if value != value or abs(value) == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _one_line_error(self, message):
+    """argparse error without the usage block: one line, exit status 2."""
+    sys.stderr.write(f"error: {message} (see {self.prog} --help)\n")
+    sys.exit(EXIT_USAGE)
+
+
+def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``flatten`` sub-command to an argparse ``subparsers`` object.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        From ``parser.add_subparsers()``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The sub-parser; its ``func`` default is :func:`run_flatten`, so a caller runs
+        ``args.func(args)`` and exits with the returned status.
+    """
+    p = subparsers.add_parser(
+        "flatten",
+        help="flatten the surfaces of a *.curved.json document over a volume (no GUI)",
+        description=(
+            "Flatten surfaces of a *.curved.json document over VOLUME and write, per surface, "
+            "DIR/<name>/{image,mask,distortion,coords}.tif (and/or flat.ome.zarr), "
+            "surface.ply, surface.obj and flat.json; one summary line per surface on stdout."
+        ),
+    )
+    p.error = types.MethodType(_one_line_error, p)
+    p.add_argument("document", metavar="SURFACE.curved.json", help="the surface document")
+    p.add_argument(
+        "volume",
+        metavar="VOLUME",
+        help="zarr / OME-Zarr directory, TIFF, .npy, or sample:phantom_small / "
+        "sample:phantom_large",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument(
+        "--surface",
+        action="append",
+        metavar="NAME",
+        help="surface to flatten (repeatable); default: every surface with a flattening "
+        "definition (every surface when --method is given)",
+    )
+    p.add_argument(
+        "--method",
+        choices=("parallel", "radial", "ruled", "bennis"),
+        help="override the document's flattening method",
+    )
+    p.add_argument(
+        "--pixel-size", type=positive_float, metavar="PX", help="flat pixel size, world units"
+    )
+    p.add_argument(
+        "--focus", type=finite_float, nargs=2, metavar=("U", "V"), help="focus parameters"
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="dask.distributed scheduler, e.g. tcp://host:8786"
+    )
+    p.add_argument(
+        "--memory-budget", type=byte_size, metavar="BYTES", help="chunk bytes held at once"
+    )
+    p.add_argument("--level", type=int, metavar="L", help="pyramid level to sample")
+    p.add_argument(
+        "--scale", type=positive_float, nargs=3, metavar=("Z", "Y", "X"), help="voxel size"
+    )
+    p.add_argument(
+        "--translate", type=finite_float, nargs=3, metavar=("Z", "Y", "X"), help="volume origin"
+    )
+    p.add_argument(
+        "--format",
+        default="tiff",
+        metavar="LIST",
+        help="comma-separated raster formats: tiff, zarr (default tiff)",
+    )
+    p.add_argument("--no-mesh", action="store_true", help="do not write surface.ply/.obj")
+    p.add_argument("--json", action="store_true", help="print each summary as a JSON line")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help="tracebacks for internal errors")
+    p.set_defaults(func=run_flatten)
+    return p
+
+
+def run_flatten(args: argparse.Namespace) -> int:
+    """Run ``flatten`` for parsed arguments; returns the exit status (0, 1, 2 or 130)."""
+    try:
+        _flatten(args)
+    except KeyboardInterrupt:
+        sys.stderr.write("error: interrupted\n")
+        return EXIT_INTERRUPTED
+    except UsageError as exc:
+        sys.stderr.write(f"error: {_line(exc)}\n")
+        return EXIT_USAGE
+    except (ValueError, OSError) as exc:  # DocumentError is a ValueError
+        sys.stderr.write(f"error: {_line(exc)}\n")
+        return EXIT_USAGE
+    except Exception as exc:
+        if getattr(args, "debug", False):
+            raise
+        sys.stderr.write(
+            f"error: internal error ({type(exc).__name__}: {_line(exc)}); rerun with --debug "
+            "and report it\n"
+        )
+        return EXIT_INTERNAL
+    return EXIT_OK
+
+
+def _line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _flatten(args) -> None:
+    from .io import DocumentError, load_document
+    from .io.volumes import open_volume
+
+    formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
+    bad = set(formats) - {"tiff", "zarr"}
+    if bad or not formats:
+        raise UsageError(f"--format must list tiff and/or zarr, got {args.format!r}")
+    doc = load_document(args.document)
+    jobs = _select(doc, args)
+    vol = open_volume(args.volume)
+    scale = args.scale if args.scale is not None else vol.scale
+    translate = args.translate if args.translate is not None else vol.translate
+    units = doc.units or vol.units or ""
+    if vol.units and doc.units and vol.units != doc.units:
+        raise UsageError(
+            f"the document is in {doc.units!r} but the volume is in {vol.units!r}; convert one "
+            "(or pass --scale in document units)"
+        )
+    surfaces = doc.build_surfaces()
+    out = Path(args.out)
+    with _scheduler(args.scheduler) as client:
+        for name, spec in jobs:
+            try:
+                summary = _one(
+                    name, surfaces[name], spec, vol, scale, translate, units, out, args, client
+                )
+            except DocumentError:
+                raise
+            except ValueError as exc:
+                raise UsageError(f"surface {name!r}: {_line(exc)}") from None
+            if args.json:
+                print(json.dumps(summary), flush=True)
+            else:
+                print(_format(summary), flush=True)
+
+
+def _select(doc, args) -> list:
+    """``[(surface name, FlattenSpec)]`` from the document and the overrides."""
+    from pydantic import ValidationError
+
+    from .io import DocumentError
+    from .io.document import CoonsSpec, RuledSpec, _from_validation
+
+    names = args.surface or [
+        s.name for s in doc.surfaces if s.flatten is not None or args.method is not None
+    ]
+    if not names:
+        raise UsageError(
+            f"{args.document}: no surface has a flattening definition; pass --method and "
+            "--pixel-size (and --surface NAME)"
+        )
+    jobs = []
+    for name in names:
+        try:
+            surf = doc.surface(name)
+        except KeyError:
+            known = ", ".join(s.name for s in doc.surfaces) or "none"
+            raise UsageError(
+                f"no surface {name!r} in {args.document} (surfaces: {known})"
+            ) from None
+        fl = surf.flatten.model_dump(exclude_none=True) if surf.flatten is not None else {}
+        if args.method is not None and args.method != fl.get("method"):
+            keep = ("pixel_size", "focus", "steps", "order", "thickness", "slab", "offset")
+            fl = {k: v for k, v in fl.items() if k in keep}
+            fl["method"] = args.method
+            if args.method == "ruled":
+                fl.pop("focus", None)
+        if args.pixel_size is not None:
+            fl["pixel_size"] = args.pixel_size
+        if args.focus is not None:
+            fl["focus"] = [float(f) for f in args.focus]
+        if "method" not in fl:
+            raise UsageError(f"surface {name!r} has no flattening definition; pass --method")
+        if "pixel_size" not in fl:
+            raise UsageError(f"surface {name!r} has no pixel size; pass --pixel-size")
+        data = {**surf.model_dump(exclude_none=True), "flatten": fl}
+        model = RuledSpec if surf.type == "ruled" else CoonsSpec
+        try:
+            jobs.append((name, model.model_validate(data).flatten))
+        except ValidationError as exc:
+            err = _from_validation(exc, f"surface {name!r} with the command-line options")
+            raise DocumentError(str(err), err.errors) from None
+    return jobs
+
+
+@contextlib.contextmanager
+def _scheduler(address):
+    if address is None:
+        yield None
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError(
+            "--scheduler needs the 'distributed' package (pip install distributed)"
+        ) from None
+    try:
+        client = Client(address, timeout="10s", set_as_default=True)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UsageError(
+            f"cannot connect to the dask scheduler at {address!r}: {_line(exc)}"
+        ) from None
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+def _progress(args, client):
+    if args.quiet or client is not None or not sys.stderr.isatty():
+        return contextlib.nullcontext()
+    from dask.diagnostics import ProgressBar
+
+    return ProgressBar(out=sys.stderr, minimum=0.5)
+
+
+def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -> dict:
+    from .flatten import distortion
+    from .io import export_flat_view, flatten_from_spec, texture_from_spec
+
+    t0 = time.perf_counter()
+    flat = flatten_from_spec(surface, spec)
+    dist = distortion(flat)
+    t1 = time.perf_counter()
+    with _progress(args, client):
+        image = texture_from_spec(
+            flat,
+            vol.levels,
+            spec,
+            scale=scale,
+            translate=translate,
+            memory_budget=args.memory_budget,
+            level=args.level,
+        )
+    t2 = time.perf_counter()
+    target = out / _safe(name)
+    meta = {"surface": name, "document": str(args.document), "volume": vol.source}
+    export_flat_view(
+        target,
+        image,
+        flat,
+        dist=dist,
+        units=units,
+        formats=tuple(f.strip() for f in args.format.split(",") if f.strip()),
+        meshes=() if args.no_mesh else ("ply", "obj"),
+        metadata=meta,
+    )
+    t3 = time.perf_counter()
+    stats = image.read_stats
+    h, w = image.shape
+    return {
+        "surface": name,
+        "method": spec.method,
+        "height": int(h),
+        "width": int(w),
+        "pixel_size": float(image.pixel_size),
+        "units": units,
+        "level": int(image.level),
+        "d_mean": float(dist.mean),
+        "d_max": float(dist.max),
+        "inside": float(image.mask.mean()),
+        "bytes_read": None if stats is None else int(stats.bytes),
+        "chunks_read": None if stats is None else int(stats.chunks),
+        "seconds": round(t3 - t0, 3),
+        "seconds_flatten": round(t1 - t0, 3),
+        "seconds_sample": round(t2 - t1, 3),
+        "out": str(target),
+    }
+
+
+def _format(s: dict) -> str:
+    read = (
+        f"read {s['bytes_read'] / 2**20:.1f} MiB ({s['chunks_read']} chunks)"
+        if s["bytes_read"] is not None
+        else "read in memory"
+    )
+    return (
+        f"{s['surface']}: {s['method']} {s['height']}x{s['width']} px {s['pixel_size']:g} "
+        f"{s['units']}  D mean {s['d_mean']:.4f} max {s['d_max']:.4f}  "
+        f"inside {100 * s['inside']:.1f}%  {read}  {s['seconds']:.2f} s  -> {s['out']}"
+    )
+
+
+def _safe(name: str) -> str:
+    """A directory name for a surface name (no separators, never '.' or '..')."""
+    safe = re.sub(r"[^A-Za-z0-9_.\-]+", "_", name).strip(".") or "surface"
+    return safe
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """A stand-alone parser with the ``flatten`` sub-command (for ``main`` and tests)."""
+    parser = argparse.ArgumentParser(
+        prog="napari-curved-sections", description="napari-curved-sections batch tools"
+    )
+    parser.error = types.MethodType(_one_line_error, parser)
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_flatten_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Parse ``argv`` (default ``sys.argv[1:]``) and run; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2, already printed)
+        return int(exc.code or 0)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
