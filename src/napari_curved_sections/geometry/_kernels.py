@@ -9,8 +9,18 @@ import numpy as np
 _ORDERS = np.array([[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2]], dtype=np.int64)
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+# Below this many points the thread start-up of the parallel kernel costs more than it saves
+# (measured: ~8 ms for one point on a loaded 2-core machine, against 0.3 ms serial).
+_PARALLEL_MIN = 20_000
+
+
 def coons_combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out):
+    """Dispatch to the serial or the parallel kernel by size (see ``_combine``)."""
+    kernel = _combine_parallel if iu.shape[0] >= _PARALLEL_MIN else _combine_serial
+    kernel(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out)
+
+
+def _combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out):
     """Assemble Coons patch values/derivatives for N points.
 
     curve_d (D, n, Nu, 3): boundary curves and their u-derivatives at the u samples;
@@ -32,3 +42,7 @@ def coons_combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out):
                 val -= h0 * (g0 * corners[0, k, c] + g1 * corners[0, k + 1, c])
                 val -= h1 * (g0 * corners[1, k, c] + g1 * corners[1, k + 1, c])
                 out[o, p, c] = val
+
+
+_combine_serial = nb.njit(cache=True, nogil=True)(_combine)
+_combine_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_combine)
