@@ -64,8 +64,12 @@ def maxrss() -> int:
 
 def main():
     budget, size = int(sys.argv[1]), int(sys.argv[2])
-    vol = da.map_blocks(block, chunks=((CHUNK,) * (N // CHUNK),) * 3, dtype=np.uint8,
-                        meta=np.empty((0, 0, 0), np.uint8))
+    vol = da.map_blocks(
+        block,
+        chunks=((CHUNK,) * (N // CHUNK),) * 3,
+        dtype=np.uint8,
+        meta=np.empty((0, 0, 0), np.uint8),
+    )
     flat = flat_plane(size, 1.0)
     with dask.config.set(scheduler="threads"):
         # warm-up: compile/load kernels and build the graph machinery on a tiny request
@@ -89,13 +93,25 @@ def main():
                 w = w * (t[:, 2] if dx else 1 - t[:, 2])
                 ref += w * value(i0[:, 0] + dz, i0[:, 1] + dy, i0[:, 2] + dx)
     err = float(np.max(np.abs(img.data[rows[pick], cols[pick]] - ref)))
-    print(json.dumps({
-        "baseline": baseline, "peak": peak, "output": out_bytes, "budget": budget,
-        "shape": list(img.data.shape), "masked": int(img.mask.sum()),
-        "chunks_read": img.read_stats.chunks, "bytes_read": img.read_stats.bytes,
-        "batches": img.read_stats.batches, "max_reads": max(calls.values()),
-        "distinct": len(calls), "max_err": err, "virtual_bytes": N**3,
-    }))
+    print(
+        json.dumps(
+            {
+                "baseline": baseline,
+                "peak": peak,
+                "output": out_bytes,
+                "budget": budget,
+                "shape": list(img.data.shape),
+                "masked": int(img.mask.sum()),
+                "chunks_read": img.read_stats.chunks,
+                "bytes_read": img.read_stats.bytes,
+                "batches": img.read_stats.batches,
+                "max_reads": max(calls.values()),
+                "distinct": len(calls),
+                "max_err": err,
+                "virtual_bytes": N**3,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

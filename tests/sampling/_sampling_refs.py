@@ -18,13 +18,15 @@ def reference(volume: np.ndarray, voxels: np.ndarray, order: int, fill: float = 
     n = np.array(vol.shape[:3], float)
     inside = np.all((coords >= 0) & (coords <= (n - 1)[:, None]), axis=0)
     if vol.ndim == 3:
-        out = ndi.map_coordinates(vol.astype(np.float64), coords, order=order, mode="constant",
-                                  cval=fill)
+        out = ndi.map_coordinates(
+            vol.astype(np.float64), coords, order=order, mode="constant", cval=fill
+        )
     else:
         out = np.stack(
             [
-                ndi.map_coordinates(vol[..., c].astype(np.float64), coords, order=order,
-                                    mode="constant", cval=fill)
+                ndi.map_coordinates(
+                    vol[..., c].astype(np.float64), coords, order=order, mode="constant", cval=fill
+                )
                 for c in range(vol.shape[3])
             ],
             axis=-1,
@@ -59,8 +61,9 @@ def grid_mesh(n_rows: int, n_cols: int, height: float, width: float):
     Returns ``(xy (V, 2), faces (F, 3))``; triangle orientation alternates in neither
     direction (both triangles of a cell are counter-clockwise in (row, col)).
     """
-    r, c = np.meshgrid(np.linspace(0, height, n_rows), np.linspace(0, width, n_cols),
-                       indexing="ij")
+    r, c = np.meshgrid(
+        np.linspace(0, height, n_rows), np.linspace(0, width, n_cols), indexing="ij"
+    )
     xy = np.stack([r.ravel(), c.ravel()], axis=1)
     idx = np.arange(n_rows * n_cols).reshape(n_rows, n_cols)
     a, b, cc, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:]

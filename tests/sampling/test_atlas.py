@@ -37,8 +37,12 @@ class PlaneSurface:
     def mesh(self, nu, nv):
         u, v = np.meshgrid(np.linspace(0, 1, nu), np.linspace(0, 1, nv), indexing="ij")
         idx = np.arange(nu * nv).reshape(nu, nv)
-        a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[
-            :-1, 1:].ravel()
+        a, b, c, d = (
+            idx[:-1, :-1].ravel(),
+            idx[1:, :-1].ravel(),
+            idx[1:, 1:].ravel(),
+            idx[:-1, 1:].ravel(),
+        )
         faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
         uv = np.stack([u.ravel(), v.ravel()], 1)
         return self(uv[:, 0], uv[:, 1]), faces, uv
@@ -107,8 +111,13 @@ def test_texture_from_atlas_matches_direct_extraction():
     fy, fx = img.origin[0] + rows * 0.4, img.origin[1] + cols * 0.4
     expected = linear(p0 + fy[..., None] * er + fx[..., None] * ec)
     # bilinear lookup of a linear field is exact except in the half-texel edge band
-    interior = img.mask & (fy > 0.5 * 16 / 64) & (fy < 16 - 0.5 * 16 / 64) & (
-        fx > 0.5 * 24 / 96) & (fx < 24 - 0.5 * 24 / 96)
+    interior = (
+        img.mask
+        & (fy > 0.5 * 16 / 64)
+        & (fy < 16 - 0.5 * 16 / 64)
+        & (fx > 0.5 * 24 / 96)
+        & (fx < 24 - 0.5 * 24 / 96)
+    )
     assert interior.sum() > 0.8 * img.mask.sum()
     np.testing.assert_allclose(img.data[interior], expected[interior], rtol=1e-10)
     assert np.all(img.data[~img.mask] == 0)

@@ -72,8 +72,10 @@ def _points(rng, shape, chunks, n=300):
         axis=1,
     )
     borders = np.stack(
-        [rng.choice(np.arange(0, s, c), size=50).astype(float) for s, c in zip(shape, chunks,
-                                                                                strict=True)],
+        [
+            rng.choice(np.arange(0, s, c), size=50).astype(float)
+            for s, c in zip(shape, chunks, strict=True)
+        ],
         axis=1,
     )
     outside = rng.uniform(-20, -2, size=(20, 3))
@@ -123,8 +125,9 @@ def test_zarr_store_reads_touched_chunks_once(rng, tmp_path):
     shape, chunks = (20, 17, 16), (4, 5, 6)
     z, y, x = np.ogrid[: shape[0], : shape[1], : shape[2]]
     full = _field(z, y, x).astype(np.float32)
-    zarr.create_array(store=str(tmp_path / "v.zarr"), shape=shape, chunks=chunks,
-                      dtype="float32")[...] = full
+    zarr.create_array(store=str(tmp_path / "v.zarr"), shape=shape, chunks=chunks, dtype="float32")[
+        ...
+    ] = full
     store = CountingStore(zarr.storage.LocalStore(str(tmp_path / "v.zarr")))
     arr = zarr.open_array(store=store, mode="r")
     store.counts.clear()
@@ -134,5 +137,6 @@ def test_zarr_store_reads_touched_chunks_once(rng, tmp_path):
     keys = {"c/" + "/".join(map(str, k)) for k in expected}
     assert set(store.counts) == keys
     assert all(c == 1 for c in store.counts.values())
-    ref, _ = reference(full, pts, 1)
+    ref, inside = reference(full, pts, 1)
+    np.testing.assert_array_equal(mask, inside)
     assert_close(values, ref)

@@ -34,8 +34,9 @@ def test_threaded_and_distributed_identical(rng, tmp_path):
     with dask.config.set(scheduler="threads"):
         threaded = run()
     with (
-        distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                 dashboard_address=None) as cluster,
+        distributed.LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+        ) as cluster,
         distributed.Client(cluster),
     ):
         dist = run()

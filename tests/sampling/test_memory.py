@@ -31,7 +31,10 @@ def test_peak_rss_within_budget_plus_output():
     probe = Path(__file__).with_name("_memory_probe.py")
     res = subprocess.run(
         [sys.executable, str(probe), str(BUDGET), "2048"],
-        capture_output=True, text=True, check=True, timeout=300,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
     )
     m = json.loads(res.stdout.strip().splitlines()[-1])
     assert m["virtual_bytes"] == 64 * 2**30

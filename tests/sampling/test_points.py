@@ -38,8 +38,9 @@ def _as(kind, vol, chunks, tmp_path=None):
     if kind == "dask":
         return da.from_array(vol, chunks=chunks + vol.shape[3:])
     store = zarr.storage.MemoryStore() if tmp_path is None else str(tmp_path / "v.zarr")
-    z = zarr.create_array(store=store, shape=vol.shape, chunks=chunks + vol.shape[3:],
-                          dtype=vol.dtype)
+    z = zarr.create_array(
+        store=store, shape=vol.shape, chunks=chunks + vol.shape[3:], dtype=vol.dtype
+    )
     z[...] = vol
     return z
 
@@ -111,8 +112,9 @@ def test_hypothesis_dask_matches_scipy(case):
     rng = np.random.default_rng(seed)
     vol = random_volume(rng, shape, dtype)
     pts = _special_points(shape, chunks, rng, 40)
-    values, mask = sample(da.from_array(vol, chunks=chunks), pts, order=order, fill_value=3)
-    ref, inside = reference(vol, pts, order, fill=3)
+    fill = 1 if dtype == "bool" else 3
+    values, mask = sample(da.from_array(vol, chunks=chunks), pts, order=order, fill_value=fill)
+    ref, inside = reference(vol, pts, order, fill=fill)
     np.testing.assert_array_equal(mask, inside)
     assert_close(values, ref)
 
@@ -134,7 +136,8 @@ def test_world_transform_scale_translate(rng):
     scale, translate = np.array([2.0, 0.5, 1.25]), np.array([10.0, -3.0, 0.25])
     world = vox * scale + translate
     values, mask = sample(vol, world, scale=scale, translate=translate)
-    ref, _ = reference(vol, (world - translate) / scale, 1)
+    ref, inside = reference(vol, (world - translate) / scale, 1)
+    np.testing.assert_array_equal(mask, inside)
     assert_close(values, ref)
 
 
@@ -197,6 +200,7 @@ def test_memory_budget_batches_give_same_values(rng):
     assert_close(small, ref)
     np.testing.assert_array_equal(m_small, inside)
     assert_close(full, ref)
+    np.testing.assert_array_equal(m_full, inside)
 
 
 def test_budget_smaller_than_a_chunk_or_output(rng):

@@ -54,8 +54,9 @@ def test_delaunay_area_and_partition(rng, ps):
     centres = r.origin + np.stack([rows, cols], -1).reshape(-1, 2) * ps
     simplex = tri.find_simplex(centres).reshape(r.face.shape)
     bary = np.einsum(
-        "nij,nj->ni", tri.transform[simplex.ravel(), :2], centres - tri.transform[
-            simplex.ravel(), 2]
+        "nij,nj->ni",
+        tri.transform[simplex.ravel(), :2],
+        centres - tri.transform[simplex.ravel(), 2],
     )
     bary = np.c_[bary, 1 - bary.sum(1)].reshape(*r.face.shape, 3)
     clear = (simplex >= 0) & (bary.min(axis=-1) > 1e-9)

@@ -67,8 +67,9 @@ def test_slab_along_normal(rng, slab):
     scale = np.array([0.5, 0.5, 0.5])
     flat = SimpleNamespace(**vars(flat_plane()))
     thickness, offset = 1.2, 0.3
-    img = extract_texture(flat, vol, pixel_size=PS, scale=scale, thickness=thickness,
-                          slab=slab, offset=offset)
+    img = extract_texture(
+        flat, vol, pixel_size=PS, scale=scale, thickness=thickness, slab=slab, offset=offset
+    )
     _, _, _, normal = plane_frame()
     # the mesh's face normal is (e_row × e_col) up to sign; the flat triangles are CCW in
     # (row, col), so it is +(B - A) × (C - A) = e_row × e_col
@@ -84,8 +85,7 @@ def test_slab_along_normal(rng, slab):
     full = on_mesh & insides.all(0)
     reducer = {"mean": np.mean, "max": np.max, "min": np.min}[slab]
     assert_close(img.data[full], reducer(samples, axis=0)[full])
-    np.testing.assert_allclose(img.coords[on_mesh], (world + offset * normal)[on_mesh],
-                               atol=1e-9)
+    np.testing.assert_allclose(img.coords[on_mesh], (world + offset * normal)[on_mesh], atol=1e-9)
 
 
 def test_vertex_normals_attribute_is_used(rng):
@@ -176,5 +176,5 @@ def test_bad_flat():
     bad = flat_plane()
     bad.xyz = bad.xyz.copy()
     bad.xyz[0, 0] = np.nan
-    with pytest.raises(ValueError, match="flat.xyz"):
+    with pytest.raises(ValueError, match=r"flat\.xyz"):
         extract_texture(bad, np.zeros((8, 8, 8)), pixel_size=1)

@@ -61,15 +61,15 @@ def gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask):
                 continue
             mask[l, p] = True
             if order == 0:
-                iz = int(math.floor(vz + 0.5))
-                iy = int(math.floor(vy + 0.5))
-                ix = int(math.floor(vx + 0.5))
+                iz = math.floor(vz + 0.5)
+                iy = math.floor(vy + 0.5)
+                ix = math.floor(vx + 0.5)
                 for c in range(nc):
                     out[l, p, c] = vol[iz, iy, ix, c]
                 continue
-            iz = int(math.floor(vz))
-            iy = int(math.floor(vy))
-            ix = int(math.floor(vx))
+            iz = math.floor(vz)
+            iy = math.floor(vy)
+            ix = math.floor(vx)
             tz = vz - iz
             ty = vy - iy
             tx = vx - ix
@@ -112,14 +112,14 @@ def scan_chunks(base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx,
                 continue
             mask[l, p] = True
             if order == 0:
-                iz = int(math.floor(vz + 0.5))
-                iy = int(math.floor(vy + 0.5))
-                ix = int(math.floor(vx + 0.5))
+                iz = math.floor(vz + 0.5)
+                iy = math.floor(vy + 0.5)
+                ix = math.floor(vx + 0.5)
                 marks[(cz[iz] * gy + cy[iy]) * gx + cx[ix]] = 1
                 continue
-            iz = int(math.floor(vz))
-            iy = int(math.floor(vy))
-            ix = int(math.floor(vx))
+            iz = math.floor(vz)
+            iy = math.floor(vy)
+            ix = math.floor(vx)
             jz = iz + 1 if vz > iz else iz
             jy = iy + 1 if vy > iy else iy
             jx = ix + 1 if vx > ix else ix
@@ -170,9 +170,9 @@ def gather_chunks(
             if not _inside(vz, vy, vx, nz, ny, nx):
                 continue
             if order == 0:
-                iz = int(math.floor(vz + 0.5))
-                iy = int(math.floor(vy + 0.5))
-                ix = int(math.floor(vx + 0.5))
+                iz = math.floor(vz + 0.5)
+                iy = math.floor(vy + 0.5)
+                ix = math.floor(vx + 0.5)
                 kz, ky, kx = cz[iz], cy[iy], cx[ix]
                 cid = (kz * gy + ky) * gx + kx
                 if cid < lo or cid > hi:
@@ -184,9 +184,9 @@ def gather_chunks(
                 for c in range(nc):
                     out[l, p, c] = ch[iz - sz[kz], iy - sy[ky], ix - sx[kx], c]
                 continue
-            iz = int(math.floor(vz))
-            iy = int(math.floor(vy))
-            ix = int(math.floor(vx))
+            iz = math.floor(vz)
+            iy = math.floor(vy)
+            ix = math.floor(vx)
             first = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
             if first > hi or first + span < lo:
                 continue
@@ -279,10 +279,11 @@ def rasterize(
         hi0 = max(xy[a, 0], xy[b, 0], xy[c, 0])
         lo1 = min(xy[a, 1], xy[b, 1], xy[c, 1])
         hi1 = max(xy[a, 1], xy[b, 1], xy[c, 1])
-        r0 = max(int(math.ceil((lo0 - origin[0]) / ps)) - 1, 0)
-        r1 = min(int(math.floor((hi0 - origin[0]) / ps)) + 1, h - 1)
-        c0 = max(int(math.ceil((lo1 - origin[1]) / ps)) - 1, 0)
-        c1 = min(int(math.floor((hi1 - origin[1]) / ps)) + 1, w - 1)
+        # clamp in floating point first so far-away triangles cannot overflow the ints
+        r0 = max(math.ceil(min(max((lo0 - origin[0]) / ps, -2.0), h + 2.0)) - 1, 0)
+        r1 = min(math.floor(min(max((hi0 - origin[0]) / ps, -2.0), h + 2.0)) + 1, h - 1)
+        c0 = max(math.ceil(min(max((lo1 - origin[1]) / ps, -2.0), w + 2.0)) - 1, 0)
+        c1 = min(math.floor(min(max((hi1 - origin[1]) / ps, -2.0), w + 2.0)) + 1, w - 1)
         for r in range(r0, r1 + 1):
             p0 = origin[0] + r * ps
             for col in range(c0, c1 + 1):
@@ -338,8 +339,8 @@ def bilinear_2d(img, valid, rows, cols, fill, out):
             continue
         r = min(max(r, 0.0), h - 1.0)
         q = min(max(q, 0.0), w - 1.0)
-        i = min(int(math.floor(r)), h - 1)
-        j = min(int(math.floor(q)), w - 1)
+        i = min(math.floor(r), h - 1)
+        j = min(math.floor(q), w - 1)
         tr = r - i
         tq = q - j
         i1 = min(i + 1, h - 1)

@@ -74,8 +74,11 @@ class SurfaceTexture:
 
 
 def _is_surface(obj) -> bool:
-    return callable(obj) and hasattr(obj, "u_range") and hasattr(obj, "v_range") and hasattr(
-        obj, "mesh"
+    return (
+        callable(obj)
+        and hasattr(obj, "u_range")
+        and hasattr(obj, "v_range")
+        and hasattr(obj, "mesh")
     )
 
 
@@ -108,8 +111,11 @@ def _as_mesh(mesh):
     n = len(vertices)
     if vertices.ndim != 2 or vertices.shape[1] != 3 or n == 0:
         raise ValueError(f"mesh vertices must be (V, 3) world points, got {vertices.shape}")
-    if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and (faces.min() < 0 or faces.max()
-                                                                   >= n)):
+    if (
+        faces.ndim != 2
+        or faces.shape[1] != 3
+        or (faces.size and (faces.min() < 0 or faces.max() >= n))
+    ):
         raise ValueError("mesh faces must be (F, 3) indices into the vertices")
     if uv is not None and (uv.shape != (n, 2) or not np.isfinite(uv).all()):
         raise ValueError(f"mesh uv must be finite (V, 2), got {uv.shape}")
@@ -182,8 +188,14 @@ def surface_texture(
             u_range = (float(uv[:, 0].min()), float(uv[:, 0].max()))
             v_range = (float(uv[:, 1].min()), float(uv[:, 1].max()))
     values, mask = sample(
-        volume, vertices, order=order, scale=scale, translate=translate, affine=affine,
-        fill_value=fill_value, memory_budget=budget,
+        volume,
+        vertices,
+        order=order,
+        scale=scale,
+        translate=translate,
+        affine=affine,
+        fill_value=fill_value,
+        memory_budget=budget,
     )
     out = SurfaceTexture(vertices, faces, values, mask, uv=uv, u_range=u_range, v_range=v_range)
     if atlas_shape is None:
@@ -214,8 +226,9 @@ def surface_texture(
 
     vol = as_volume(volume)
     stats = None if vol.in_memory else ReadStats()
-    vals, m = gather(vol, pts, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget,
-                     stats)
+    vals, m = gather(
+        vol, pts, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget, stats
+    )
     atlas = vals[0].reshape(hu, hv, vol.n_channels)
     out.atlas = atlas[..., 0] if vol.channels is None else atlas
     out.atlas_mask = m[0].reshape(hu, hv)
@@ -277,8 +290,9 @@ def texture_from_atlas(
     cols = (uvp[:, 1] - float(v_range[0])) / dv * hv - 0.5
     out = np.empty((len(rows), img3.shape[2]))
     valid = np.ones((hu, hv), np.bool_) if amask is None else np.ascontiguousarray(amask, bool)
-    _kernels.bilinear_2d(img3, valid, np.ascontiguousarray(rows), np.ascontiguousarray(cols),
-                         float(fill_value), out)
+    _kernels.bilinear_2d(
+        img3, valid, np.ascontiguousarray(rows), np.ascontiguousarray(cols), float(fill_value), out
+    )
     mask = r.face.reshape(-1) >= 0
     if amask is not None:
         ri = np.clip(np.floor(rows + 0.5), 0, hu - 1)

@@ -241,9 +241,7 @@ def gather(
     mask = np.empty((n_l, n), np.bool_)
     shape = np.asarray(volume.shape, np.int64)
     if volume.in_memory:
-        _kernels.gather_single(
-            volume.array, base, dirs, offs, xf, has_aff, order, fill, out, mask
-        )
+        _kernels.gather_single(volume.array, base, dirs, offs, xf, has_aff, order, fill, out, mask)
         return out, mask
 
     chunks = volume.chunks
@@ -259,9 +257,7 @@ def gather(
     lookup = [np.repeat(np.arange(len(ax), dtype=np.int64), ax) for ax in chunks]
     gy, gx = grid[1], grid[2]
     marks = np.zeros(n_chunks, np.uint8)
-    _kernels.scan_chunks(
-        base, dirs, offs, xf, has_aff, order, shape, *lookup, gy, gx, marks, mask
-    )
+    _kernels.scan_chunks(base, dirs, offs, xf, has_aff, order, shape, *lookup, gy, gx, marks, mask)
     ids = np.flatnonzero(marks).astype(np.int64)
     del marks
     out[...] = 0 if order == 1 else fill
@@ -274,8 +270,23 @@ def gather(
         arrays = read_chunks(volume, kz[lo:hi], ky[lo:hi], kx[lo:hi])
         if stats is not None:
             stats.add(batch, per_chunk[lo:hi].sum())
-        _gather_batch(arrays, batch, base, dirs, offs, xf, has_aff, order, shape, lookup,
-                      starts, gy, gx, volume.dtype, out)
+        _gather_batch(
+            arrays,
+            batch,
+            base,
+            dirs,
+            offs,
+            xf,
+            has_aff,
+            order,
+            shape,
+            lookup,
+            starts,
+            gy,
+            gx,
+            volume.dtype,
+            out,
+        )
         del arrays
     if order == 1:
         out[~mask] = fill
@@ -309,8 +320,9 @@ def read_chunks(volume: Volume, kz, ky, kx) -> list[np.ndarray]:
     return list(dask.compute(*blocks))
 
 
-def _gather_batch(arrays, ids, base, dirs, offs, xf, has_aff, order, shape, lookup, starts,
-                  gy, gx, dtype, out):
+def _gather_batch(
+    arrays, ids, base, dirs, offs, xf, has_aff, order, shape, lookup, starts, gy, gx, dtype, out
+):
     from numba.typed import List
 
     typed = List()

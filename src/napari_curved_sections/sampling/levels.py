@@ -47,8 +47,10 @@ def choose_level(levels, w2v: WorldToVoxel, pixel_size: float, level=None) -> in
     ``pixel_size``, level 0 is used.
     """
     if level is not None:
-        if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not (
-            0 <= level < len(levels)
+        if (
+            isinstance(level, bool)
+            or not isinstance(level, (int, np.integer))
+            or not (0 <= level < len(levels))
         ):
             raise ValueError(
                 f"level must be an int in [0, {len(levels) - 1}] or None, got {level!r}"

@@ -89,9 +89,7 @@ def sample(
                 f"the output for {base.shape[0]} points needs {need} bytes, more than "
                 f"memory_budget={budget}; sample fewer points per call or raise memory_budget"
             )
-    values, mask = gather(
-        vol, base, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget
-    )
+    values, mask = gather(vol, base, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget)
     values = values[0].reshape((*lead, n_c))
     if vol.channels is None:
         values = values[..., 0]

@@ -91,9 +91,7 @@ class FlatImage:
         r, c = np.broadcast_arrays(np.asarray(rows, float), np.asarray(cols, float))
         out = np.full((*r.shape, 3), np.nan)
         h, w = self.shape
-        is_int = (r == np.round(r)) & (c == np.round(c)) & (r >= 0) & (c >= 0) & (r < h) & (
-            c < w
-        )
+        is_int = (r == np.round(r)) & (c == np.round(c)) & (r >= 0) & (c >= 0) & (r < h) & (c < w)
         ri, ci = r[is_int].astype(int), c[is_int].astype(int)
         out[is_int] = self.coords[ri, ci]
         frac = ~is_int & np.isfinite(r) & np.isfinite(c)

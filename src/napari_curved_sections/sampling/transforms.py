@@ -193,9 +193,13 @@ def check_budget(memory_budget) -> int | None:
     try:
         b = float(memory_budget)
     except (TypeError, ValueError):
-        raise ValueError(f"memory_budget must be a number of bytes, got {memory_budget!r}") from None
+        raise ValueError(
+            f"memory_budget must be a number of bytes, got {memory_budget!r}"
+        ) from None
     if not math.isfinite(b) or b <= 0:
-        raise ValueError(f"memory_budget must be a positive number of bytes, got {memory_budget!r}")
+        raise ValueError(
+            f"memory_budget must be a positive number of bytes, got {memory_budget!r}"
+        )
     return int(b)
 
 
