@@ -27,12 +27,10 @@ Discretization (all in world units):
 
 from __future__ import annotations
 
-import contextlib
 import time
 import weakref
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from .._validation import as_positive
@@ -130,8 +128,7 @@ class RadialFlattener:
         u0, v0 = _as_focus(focus)
         s = self.surface
         u0, v0 = (float(x) for x in s._check(u0, v0))
-        with _one_thread():
-            n0 = np.asarray(s.normal(u0, v0), dtype=np.float64)
+        n0 = np.asarray(s.normal(u0, v0), dtype=np.float64)
         if not np.isfinite(n0).all():
             raise ValueError(f"the surface normal at the focus ({u0:g}, {v0:g}) is undefined")
         face, bary = self._locate(u0, v0)
@@ -141,8 +138,7 @@ class RadialFlattener:
         point = bary @ self.vertices[tri]
         quv = bary @ self.uv[tri]
         point, star_face, star_edge = self._star(face, bary, point)
-        with _one_thread():
-            va = self._reference(u0, v0, n0, reference)
+        va = self._reference(u0, v0, n0, reference)
         vb = np.cross(n0, va)
         return _Frame(star_face, star_edge, point, quv, n0, va, vb / np.linalg.norm(vb))
 
@@ -537,22 +533,6 @@ def _as_focus(focus) -> tuple[float, float]:
     if arr.shape != (2,) or not np.isfinite(arr).all():
         raise ValueError(f"focus must be two finite surface parameters (u, v), got {focus!r}")
     return float(arr[0]), float(arr[1])
-
-
-@contextlib.contextmanager
-def _one_thread():
-    """Run numba-parallel surface kernels on this thread only (single-point evaluations).
-
-    Waking an OpenMP pool for one point costs milliseconds on a loaded 2-core machine
-    (measured: 8 ms per ``CoonsSurface.normal`` call); one thread costs microseconds.
-    ``set_num_threads`` is per calling thread, so other threads are unaffected.
-    """
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(n)
 
 
 def _nudged_pu(surface, u0, v0) -> np.ndarray:
