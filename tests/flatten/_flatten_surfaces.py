@@ -56,3 +56,27 @@ def mix() -> ParametricSurface:
 
 def centre(surface) -> tuple[float, float]:
     return 0.5 * sum(surface.u_range), 0.5 * sum(surface.v_range)
+
+
+def coons():
+    """A wavy 4-curve Coons surface, about 100 × 90 world units."""
+    from napari_curved_sections import CoonsSurface
+
+    curves = []
+    for k in range(4):
+        x = np.linspace(0, 100, 6)
+        z = 10 * np.sin(x / 30 + k) + k * 5
+        y = np.full(6, k * 30.0) + 5 * np.cos(x / 20)
+        curves.append(np.stack([z, y, x], 1))
+    return CoonsSurface(curves)
+
+
+def kabsch_residual(a, b) -> tuple[float, float]:
+    """Max distance between ``a`` (n, 2) and ``b`` after the best rigid motion a → b, and det."""
+    a0, b0 = a - a.mean(0), b - b.mean(0)
+    u, _, vt = np.linalg.svd(a0.T @ b0)
+    r = u @ vt
+    if np.linalg.det(r) < 0:  # best proper rotation
+        u[:, -1] *= -1
+        r = u @ vt
+    return float(np.abs(a0 @ r - b0).max()), float(np.linalg.det(r))

@@ -123,9 +123,10 @@ def flatten_parallel(
     _kernels.flatten_polyline(
         ref, np.ascontiguousarray(ref_normals), 0.0, 0.0, 0.0, ref[1] - ref[0], ref_xy
     )
-    # (2) the tangent plane at the focus → flat plane: the rotation taking the reference
-    # chord at the focus to its flat image (exact for both chords: turning angles agree)
-    k0, k1 = (j0, j0 + 1) if j0 + 1 < nb else (j0 - 1, j0)
+    # (2) the tangent plane at the focus → flat plane: the rotation taking the reference's
+    # central chord at the focus (its tangent to second order; one-sided at an end) to its
+    # flat image — the in and out chords map exactly, their turning angle being preserved
+    k0, k1 = max(j0 - 1, 0), min(j0 + 1, nb - 1)
     chord3 = ref[k1] - ref[k0]
     chord2 = ref_xy[k1] - ref_xy[k0]
     e1 = chord3 - np.dot(chord3, n0) * n0
@@ -172,7 +173,11 @@ def flatten_parallel(
     uv = np.stack([a_par, b_par] if not flip else [b_par, a_par], axis=-1)
     faces = np.empty((2 * max(na - 1, 0) * max(nb - 1, 0), 3), dtype=np.int64)
     n_faces = _kernels.quad_faces(xyz, index, valid, flip, faces)
-    lines = [index[mask[:, j], j] for j in range(nb)]
+    # sections with no length (collapsed at a pole) are no lines of distance preservation
+    span = np.where(mask, arc, 0.0)
+    extent = span.max(axis=0) - span.min(axis=0)
+    keep = extent > 1e-12 * max(float(extent.max()), 1e-300)
+    lines = [index[mask[:, j], j] for j in np.flatnonzero(keep)]
     flat = FlatMesh(
         xy=xy[mask],
         xyz=xyz,
@@ -182,7 +187,7 @@ def flatten_parallel(
         focus=(u0, v0),
         focus_xy=np.zeros(2),
         normal=n_p,
-        lines=[line for line in lines if len(line) > 1],
+        lines=lines,
         reference=index[a0].copy(),
         info={
             "steps": samples.steps,
