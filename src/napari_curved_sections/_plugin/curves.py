@@ -131,7 +131,8 @@ def slice_crossings(polyline, axis: int, value: float) -> np.ndarray:
     -------
     ndarray, shape (k, 3)
         Crossings by linear interpolation along each crossing segment (a vertex exactly on
-        the plane counts once).
+        the plane counts once; segments lying in the plane are not crossings — their
+        control points are visible on the slice anyway).
     """
     p = np.asarray(polyline, dtype=float)
     if len(p) < 2:
@@ -142,7 +143,7 @@ def slice_crossings(polyline, axis: int, value: float) -> np.ndarray:
     i = np.flatnonzero(hit)
     w = a[i] / np.where(a[i] - b[i] == 0, 1.0, a[i] - b[i])
     out = p[i] + w[:, None] * (p[i + 1] - p[i])
-    if s[-1] == 0:
+    if s[-1] == 0 and s[-2] != 0:  # ends on the plane (a curve lying in it is not marked)
         out = np.vstack([out, p[-1:]])
     out[:, axis] = value
     return out

@@ -192,6 +192,8 @@ def compute_surface(
     )
     nu, nv = grid_shape_for_spacing(surface, inputs.spacing)
     verts, faces, uv = surface.mesh(nu, nv)
+    # sample at exactly the float32 vertices napari draws (nearest rounding must agree)
+    verts = verts.astype(np.float32)
     if texture:
         values, mask = inputs.volume.sample(verts, order=inputs.order, fill_value=fill_value)
     else:
@@ -199,7 +201,7 @@ def compute_surface(
         mask = np.zeros(len(verts), dtype=bool)
     return SurfaceResult(
         surface=surface,
-        vertices=verts.astype(np.float32),
+        vertices=verts,
         faces=faces,
         uv=uv,
         shape=(nu, nv),
