@@ -112,6 +112,7 @@ def optimal_plane(
     )
     if roi is not None:
         poly = _as_polygon(roi)
+        focus = polygon_centroid(poly)
         uv = np.stack(np.broadcast_arrays(samples.u[:, None], samples.v[None, :]), -1)
         _kernels.inside_polygon(np.ascontiguousarray(uv.reshape(-1, 2)), poly, mask)
         if not mask.any():
@@ -119,7 +120,6 @@ def optimal_plane(
                 "the region of interest contains no surface sample; draw a larger region "
                 "or use finer steps"
             )
-        focus = polygon_centroid(poly)
         (u0, u1), (v0, v1) = samples.surface.u_range, samples.surface.v_range
         focus = (float(np.clip(focus[0], u0, u1)), float(np.clip(focus[1], v0, v1)))
     use_weights = bool(weighted)
