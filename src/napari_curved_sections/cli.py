@@ -196,7 +196,7 @@ def _flatten(args) -> None:
         raise UsageError(f"--format must list tiff and/or zarr, got {args.format!r}")
     doc = load_document(args.document)
     jobs = _select(doc, args)
-    vol = open_volume(args.volume)
+    vol = open_volume(args.volume, distributed=args.scheduler is not None)
     scale = args.scale if args.scale is not None else vol.scale
     translate = args.translate if args.translate is not None else vol.translate
     units = doc.units or vol.units or ""
@@ -283,6 +283,10 @@ def _scheduler(address):
         raise UsageError(
             "--scheduler needs the 'distributed' package (pip install distributed)"
         ) from None
+    import logging
+
+    if not logging.getLogger("distributed").handlers:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # one error line, no logs
     try:
         client = Client(address, timeout="10s", set_as_default=True)
     except (OSError, TimeoutError, ValueError) as exc:

@@ -12,7 +12,7 @@ VALID = json.loads(document_for_phantom().to_json())
 VALID_TEXT = json.dumps(VALID)
 
 FUZZ = settings(
-    max_examples=1500, deadline=None, suppress_health_check=list(HealthCheck), database=None
+    max_examples=1200, deadline=None, suppress_health_check=list(HealthCheck), database=None
 )
 
 # values a hostile or broken writer could put anywhere

@@ -377,7 +377,7 @@ class Document(_Model):
             if isinstance(text, (bytes, bytearray)):
                 text = bytes(text).decode("utf-8")
             if _depth(text) > MAX_DEPTH:
-                raise DocumentError(f"{source}: JSON nested deeper than {MAX_DEPTH} levels")
+                raise DocumentError(f"JSON nested deeper than {MAX_DEPTH} levels")
             data = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_pairs)
         except DocumentError as exc:
             raise DocumentError(f"{source}: {exc}") from None
