@@ -177,7 +177,8 @@ def flatten_parallel(
     span = np.where(mask, arc, 0.0)
     extent = span.max(axis=0) - span.min(axis=0)
     keep = extent > 1e-12 * max(float(extent.max()), 1e-300)
-    lines = [index[mask[:, j], j] for j in np.flatnonzero(keep)]
+    per_line = np.split(index.T[mask.T], np.cumsum(mask.sum(axis=0))[:-1])
+    lines = [per_line[j] for j in np.flatnonzero(keep)]
     flat = FlatMesh(
         xy=xy[mask],
         xyz=xyz,
@@ -204,8 +205,8 @@ def flatten_parallel(
 
 def _alignment(points: np.ndarray, axis: int, n_p: np.ndarray) -> float:
     """Mean ``|cos|`` between the chords along ``axis`` of the grid and ``n_p``."""
-    # a strided subset of about 2,500 chords estimates the mean well at a fraction of the cost
-    sub = tuple(slice(None, None, max(n // 50, 1)) for n in points.shape[:2])
+    # a strided subset of a few hundred chords estimates the mean well at a fraction of the cost
+    sub = tuple(slice(None, None, max(n // 16, 1)) for n in points.shape[:2])
     d = np.diff(points[sub], axis=axis)
     length = np.linalg.norm(d, axis=-1)
     ok = length > 0
