@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 from _flatten_surfaces import HALF_PI, coons, height_field, hemisphere, kabsch_residual
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from napari_curved_sections import (
@@ -235,3 +237,35 @@ def test_bad_input(kw, match):
     samples = SurfaceSamples(hemisphere(), (0.2, 0.2))
     with pytest.raises(ValueError, match="SurfaceSamples"):
         flatten_parallel(samples, (0, 0), normal=POLE, steps=(0.1, 0.1))
+
+
+_unit = st.floats(-1, 1, allow_nan=False)
+
+
+@settings(max_examples=30)
+@given(
+    n=st.tuples(_unit, _unit, _unit).filter(lambda v: np.linalg.norm(v) > 0.1),
+    fu=st.floats(0, 1),
+    fv=st.floats(0, 1),
+    angle=st.floats(-180, 180),
+)
+def test_any_plane_and_focus_gives_a_valid_mesh_or_a_clear_error(n, fu, fv, angle):
+    surf = _COONS
+    focus = (fu, 3 * fv)
+    try:
+        flat = flatten_parallel(_COONS_SAMPLES, focus, normal=n, angle=angle)
+    except ValueError as exc:
+        assert "tangent" in str(exc) or "contains the reference" in str(exc)
+        return
+    assert np.isfinite(flat.xy).all() and np.isfinite(flat.xyz).all()
+    _check_lines(flat)
+    for line in flat.lines[::5]:
+        off = (flat.xyz[line] - flat.xyz[line[0]]) @ flat.normal
+        assert np.abs(off).max() < 1e-9 * 100
+    ref = flat.reference
+    np.testing.assert_allclose(flat.xyz[ref], surf(flat.uv[ref, 0], flat.uv[ref, 1]), atol=1e-9)
+    assert flat.info["n_flipped"] == int(flat.flipped().sum())
+
+
+_COONS = coons()
+_COONS_SAMPLES = SurfaceSamples(_COONS, (0.05, 0.15))
