@@ -252,3 +252,43 @@ def test_mounts_into_another_parser(tmp_path, small_doc, ome_zarr, capsys):
 )
 def test_byte_size(text, value):
     assert byte_size(text) == value
+
+
+def test_status_line_only_on_a_terminal(tmp_path, small_doc, ome_zarr, capsys, monkeypatch):
+    argv = ["flatten", str(small_doc), str(ome_zarr), "--out", str(tmp_path), "--surface", "cpr"]
+    assert main(argv) == 0
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "cpr: sampling the volume" in captured.err and captured.err.endswith("\r\x1b[K")
+    assert captured.out.startswith("cpr: ruled") and "\r" not in captured.out
+    assert main([*argv, "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_ome_zarr_v04_pyramid(tmp_path, small_doc, capsys):
+    """OME-NGFF 0.4 (zarr v2, multiscales at the top level) with two levels."""
+    root = zarr.open_group(str(tmp_path / "v04.zarr"), mode="w", zarr_format=2)
+    vol = _world_linear()
+    root.create_array("0", shape=vol.shape, dtype="f8", chunks=(16,) * 3)[...] = vol
+    root.create_array("1", shape=(20, 20, 20), dtype="f8", chunks=(16,) * 3)[...] = vol[
+        ::2, ::2, ::2
+    ]
+    datasets = [
+        {
+            "path": str(i),
+            "coordinateTransformations": [
+                {"type": "scale", "scale": (SCALE * 2**i).tolist()},
+                {"type": "translation", "translation": SHIFT.tolist()},
+            ],
+        }
+        for i in range(2)
+    ]
+    root.attrs["multiscales"] = [{"version": "0.4", "axes": list("zyx"), "datasets": datasets}]
+    out = tmp_path / "out"
+    assert main(["flatten", str(small_doc), str(tmp_path / "v04.zarr"), "--out", str(out),
+                 "--surface", "sheet", "--json"]) == 0  # fmt: skip
+    s = json.loads(capsys.readouterr().out)
+    assert s["level"] == 0  # 0.5 mm pixels need the full-resolution level
+    _check_linear(out / "sheet")

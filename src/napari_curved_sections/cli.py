@@ -299,12 +299,24 @@ def _scheduler(address):
         client.close()
 
 
+def _interactive(args) -> bool:
+    return not args.quiet and sys.stderr.isatty()
+
+
 def _progress(args, client):
-    if args.quiet or client is not None or not sys.stderr.isatty():
+    """dask's progress bar for the chunk reads (local schedulers, terminal only)."""
+    if client is not None or not _interactive(args):
         return contextlib.nullcontext()
     from dask.diagnostics import ProgressBar
 
-    return ProgressBar(out=sys.stderr, minimum=0.5)
+    return ProgressBar(out=sys.stderr, minimum=1.0)
+
+
+def _status(args, text: str | None) -> None:
+    """One self-overwriting status line on a terminal (``None`` clears it)."""
+    if _interactive(args):
+        sys.stderr.write("\r\x1b[K" + (text or ""))
+        sys.stderr.flush()
 
 
 def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -> dict:
@@ -312,9 +324,11 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
     from .io import export_flat_view, flatten_from_spec, texture_from_spec
 
     t0 = time.perf_counter()
+    _status(args, f"{name}: flattening ({spec.method})...")
     flat = flatten_from_spec(surface, spec)
     dist = distortion(flat)
     t1 = time.perf_counter()
+    _status(args, f"{name}: sampling the volume...")
     with _progress(args, client):
         image = texture_from_spec(
             flat,
@@ -327,6 +341,7 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
         )
     t2 = time.perf_counter()
     target = out / _safe(name)
+    _status(args, f"{name}: writing {target}...")
     meta = {"surface": name, "document": str(args.document), "volume": vol.source}
     export_flat_view(
         target,
@@ -339,6 +354,7 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
         metadata=meta,
     )
     t3 = time.perf_counter()
+    _status(args, None)
     stats = image.read_stats
     h, w = image.shape
     return {
