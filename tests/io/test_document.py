@@ -190,6 +190,8 @@ def _with(path, value):
         (("surfaces", 1, "flatten", "normal"), [0.0, 0.0, 0.0], ["non-zero"]),
         (("surfaces", 1, "flatten", "dtheta"), 1.0, ["dtheta applies to"]),
         (("surfaces", 1, "flatten", "order"), 3, ["surfaces[1].flatten.order"]),
+        (("surfaces", 1, "flatten", "order"), True, ["surfaces[1].flatten.order"]),
+        (("surfaces", 0, "order"), 1.0, ["surfaces[0].order"]),
         (("surfaces", 1, "flatten", "slab"), "sum", ["surfaces[1].flatten.slab"]),
         (("surfaces", 1, "flatten", "steps"), [0.1, -0.1], ["surfaces[1].flatten.steps[1]"]),
         (("surfaces",), {"a": 1}, ["surfaces"]),

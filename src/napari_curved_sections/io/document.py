@@ -14,7 +14,10 @@ shapes, unknown keys, a wrong ``format`` or ``version``, duplicate names, refere
 unknown curves — raises :class:`DocumentError` (a ``ValueError``) whose message names the
 offending field by its path, e.g. ``surfaces[0].width``.
 
-Floats are written with ``repr`` by :mod:`json`, so a save/load round trip is bit-exact.
+Types are strict: a JSON integer is accepted where a float is expected (``"width": 40``),
+but booleans are never numbers and strings are never parsed; every number is finite and
+bounded (``|x| <= 1e9``), every list and string has a maximum length. Floats are written
+with ``repr`` by :mod:`json`, so a save/load round trip is bit-exact.
 
 Example
 -------
@@ -106,7 +109,7 @@ Degrees = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-360.0, le
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
 Pair = Annotated[list[Coord], Field(min_length=2, max_length=2)]
 Steps = Annotated[list[Positive], Field(min_length=2, max_length=2)]
-Order = Literal[0, 1]
+Order = Annotated[int, Field(strict=True, ge=0, le=1)]  # 0 nearest, 1 linear; no bool
 Color = Annotated[
     str, StringConstraints(strict=True, pattern=r"^#[0-9a-fA-F]{6}([0-9a-fA-F]{2})?$")
 ]
