@@ -106,7 +106,7 @@ def test_no_point_inside_reads_nothing(rng):
 
 
 class CountingStore(zarr.storage.WrapperStore):
-    """Counts ``get`` calls per chunk key (metadata keys excluded)."""
+    """Counts ``get``/``get_sync`` calls per chunk key (metadata keys excluded)."""
 
     def __init__(self, store, counts=None):
         super().__init__(store)
@@ -119,6 +119,11 @@ class CountingStore(zarr.storage.WrapperStore):
         if not key.endswith("zarr.json"):
             self.counts[key] += 1
         return await self._store.get(key, prototype, byte_range)
+
+    def get_sync(self, key, *, prototype=None, byte_range=None):  # zarr's synchronous path
+        if not key.endswith("zarr.json"):
+            self.counts[key] += 1
+        return self._store.get_sync(key, prototype=prototype, byte_range=byte_range)
 
 
 def test_zarr_store_reads_touched_chunks_once(rng, tmp_path):

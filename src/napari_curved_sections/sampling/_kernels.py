@@ -95,6 +95,43 @@ def gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask):
 
 
 @njit(cache=True, nogil=True, parallel=True)
+def gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask):
+    """Fast path of :func:`gather_single`: 3D scalar ``vol``, one layer, ``out`` (N,).
+
+    Same conventions and results; the upper neighbour index is clamped instead of
+    branched on (its weight is then exactly 0).
+    """
+    nz, ny, nx = vol.shape
+    offs = np.zeros(1)
+    for p in prange(pts.shape[0]):
+        vz, vy, vx = _voxel(pts, pts, offs, xf, has_aff, p, 0)
+        if not _inside(vz, vy, vx, nz, ny, nx):
+            mask[p] = False
+            out[p] = fill
+            continue
+        mask[p] = True
+        if order == 0:
+            out[p] = vol[math.floor(vz + 0.5), math.floor(vy + 0.5), math.floor(vx + 0.5)]
+            continue
+        iz = math.floor(vz)
+        iy = math.floor(vy)
+        ix = math.floor(vx)
+        tz = vz - iz
+        ty = vy - iy
+        tx = vx - ix
+        jz = min(iz + 1, nz - 1)
+        jy = min(iy + 1, ny - 1)
+        jx = min(ix + 1, nx - 1)
+        c00 = np.float64(vol[iz, iy, ix]) * (1.0 - tx) + np.float64(vol[iz, iy, jx]) * tx
+        c01 = np.float64(vol[iz, jy, ix]) * (1.0 - tx) + np.float64(vol[iz, jy, jx]) * tx
+        c10 = np.float64(vol[jz, iy, ix]) * (1.0 - tx) + np.float64(vol[jz, iy, jx]) * tx
+        c11 = np.float64(vol[jz, jy, ix]) * (1.0 - tx) + np.float64(vol[jz, jy, jx]) * tx
+        c0 = c00 * (1.0 - ty) + c01 * ty
+        c1 = c10 * (1.0 - ty) + c11 * ty
+        out[p] = c0 * (1.0 - tz) + c1 * tz
+
+
+@njit(cache=True, nogil=True, parallel=True)
 def scan_chunks(base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx, marks, mask):
     """Compute ``mask`` (L, N) and set ``marks[chunk_id] = 1`` for every touched chunk.
 

@@ -240,6 +240,11 @@ def gather(
     out = np.empty((n_l, n, volume.n_channels), dtype)
     mask = np.empty((n_l, n), np.bool_)
     shape = np.asarray(volume.shape, np.int64)
+    if volume.in_memory and volume.n_channels == 1 and n_l == 1 and offs[0] == 0:
+        _kernels.gather_scalar(
+            volume.array[..., 0], base, xf, has_aff, order, fill, out[0, :, 0], mask[0]
+        )
+        return out, mask
     if volume.in_memory:
         _kernels.gather_single(volume.array, base, dirs, offs, xf, has_aff, order, fill, out, mask)
         return out, mask
