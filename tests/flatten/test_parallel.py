@@ -144,7 +144,9 @@ def test_fold_keeps_the_branch_connected_to_the_reference():
     u_grid = np.unique(flat.uv[:, 0])
     vv = np.linspace(0, 1, 4001)
     multiple = 0
-    for line in flat.lines[::8]:
+    # (not the first and last planes: z(u, 0) = 0 and z(u, 1) = 1 identically, so there the
+    # section runs along the domain boundary and bifurcates where the fold begins)
+    for line in flat.lines[1:-1:8]:
         c = flat.xyz[line[0], 0]
         # independent: follow the root nearest the previous one, u step by u step
         prev, ref_v = c, []

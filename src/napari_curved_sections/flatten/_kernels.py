@@ -15,7 +15,8 @@ from numba import njit
 # A projected segment shorter than this fraction of its 3D length lies along the normal:
 # its turning angle is undefined and taken as 0 (the heading is kept).
 _PROJ_EPS = 1e-12
-# A triangle with |e1 × e2| <= this times |e1||e2| has no 3D area (collapsed at a pole).
+# A triangle with |e1 × e2| <= this times its longest edge² has no 3D area (collapsed at a
+# pole, where the parameterization's samples coincide to rounding).
 _AREA_EPS = 1e-12
 
 
@@ -71,6 +72,12 @@ def flatten_polyline(points, normals, x0, y0, heading, din, out):
 
 
 @njit(cache=True, nogil=True)
+def _side(d, zero_positive):
+    """Side of a plane: ``d > 0``, with ``d == 0`` on the positive side iff asked."""
+    return d > 0.0 or (zero_positive and d == 0.0)
+
+
+@njit(cache=True, nogil=True)
 def trace_planes(grid, bpar, a0, normal, pts, bout, valid):
     """Intersect the planes through the reference samples with every isocurve.
 
@@ -101,13 +108,23 @@ def trace_planes(grid, bpar, a0, normal, pts, bout, valid):
         pts[a0, j, 2] = grid[a0, j, 2]
         bout[a0, j] = bpar[j]
         valid[a0, j] = 1
-        # the reference segment carrying the crossing (M_j itself, at one end of it)
+        # the reference segment carrying the crossing (M_j itself, at one end of it): M_j
+        # has distance 0, counted on the side (zp: non-negative, else negative) that makes
+        # a sign change with a neighbour — at an end of the reference only one neighbour
+        # exists, and the first/last plane must not be lost
         entry = -1
-        if j >= 1 and h[a0, j - 1] - hj < 0.0:
+        zp = True
+        lo = h[a0, j - 1] - hj if j >= 1 else 0.0
+        hi = h[a0, j + 1] - hj if j + 1 < nb else 0.0
+        if lo < 0.0:
             entry = j - 1
-        elif j + 1 < nb and h[a0, j + 1] - hj < 0.0:
+        elif hi < 0.0:
             entry = j
-        if entry < 0 or nb < 2:
+        elif lo > 0.0:
+            entry, zp = j - 1, False
+        elif hi > 0.0:
+            entry, zp = j, False
+        if entry < 0:
             continue
         for step in (1, -1):
             i = a0
@@ -120,10 +137,10 @@ def trace_planes(grid, bpar, a0, normal, pts, bout, valid):
                 side = 0  # entered the quad through: 0 near edge, 1 low rung, 2 high rung
                 found = False
                 for _ in range(nb):
-                    n0 = h[i, kk] - hj >= 0.0
-                    n1 = h[i, kk + 1] - hj >= 0.0
-                    f0 = h[far, kk] - hj >= 0.0
-                    f1 = h[far, kk + 1] - hj >= 0.0
+                    n0 = _side(h[i, kk] - hj, zp)
+                    n1 = _side(h[i, kk + 1] - hj, zp)
+                    f0 = _side(h[far, kk] - hj, zp)
+                    f1 = _side(h[far, kk + 1] - hj, zp)
                     if f0 != f1:
                         found = True
                         break
@@ -263,9 +280,13 @@ def quad_faces(xyz, index, valid, flip, out):
                 cy = e1z * e2x - e1x * e2z
                 cz = e1x * e2y - e1y * e2x
                 area2 = math.sqrt(cx * cx + cy * cy + cz * cz)
-                l1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
-                l2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
-                if area2 <= _AREA_EPS * l1 * l2 or area2 == 0.0:
+                e3x, e3y, e3z = e2x - e1x, e2y - e1y, e2z - e1z
+                longest = max(
+                    e1x * e1x + e1y * e1y + e1z * e1z,
+                    e2x * e2x + e2y * e2y + e2z * e2z,
+                    e3x * e3x + e3y * e3y + e3z * e3z,
+                )
+                if area2 <= _AREA_EPS * longest or area2 == 0.0:
                     continue
                 out[n, 0] = p
                 if flip:
