@@ -177,8 +177,10 @@ def flatten_parallel(
     span = np.where(mask, arc, 0.0)
     extent = span.max(axis=0) - span.min(axis=0)
     keep = extent > 1e-12 * max(float(extent.max()), 1e-300)
-    per_line = np.split(index.T[mask.T], np.cumsum(mask.sum(axis=0))[:-1])
-    lines = [per_line[j] for j in np.flatnonzero(keep)]
+    ordered = index.T[mask.T]  # valid vertices section by section, each in order of a
+    ends = np.cumsum(mask.sum(axis=0)).tolist()
+    starts = [0, *ends[:-1]]
+    lines = [ordered[starts[j] : ends[j]] for j in np.flatnonzero(keep).tolist()]
     flat = FlatMesh(
         xy=xy[mask],
         xyz=xyz,
