@@ -1,6 +1,8 @@
 """Docked magicgui widgets (npe2 ``widgets`` contributions, Plugins menu).
 
-Annotations are real objects (no postponed evaluation) so magicgui can resolve them.
+Annotations are real objects (no postponed evaluation) so magicgui can resolve them. The
+curve and path pickers are plain combo boxes with their own choices (only marker curves;
+only user Shapes layers): napari's registered choices for layer types would override them.
 
 Each handler reads its values, calls one function of
 :mod:`napari_curved_sections._plugin.viewer_api` (the console API — everything here is one
@@ -57,6 +59,22 @@ def _live_links(viewer, kind, curves, volume):
     ]
 
 
+def _curve_choices(widget) -> list:
+    """Choices of a curve combo box: the viewer's marker-curve layers."""
+    viewer = _find_viewer(widget)
+    return [] if viewer is None else _api().marker_curve_layers(viewer)
+
+
+def _shapes_choices(widget) -> list:
+    """Shapes layers a path can come from (not the plugin's own spline displays)."""
+    from ._plugin.metadata import role_of
+
+    viewer = _find_viewer(widget)
+    if viewer is None:
+        return []
+    return [ly for ly in viewer.layers if type(ly).__name__ == "Shapes" and role_of(ly) is None]
+
+
 # ---- marker curves -------------------------------------------------------------------
 @magic_factory(
     call_button="New marker curve",
@@ -86,10 +104,13 @@ def make_marker_curve_widget(
         _error(exc)
 
 
-@magic_factory(call_button="Make curve from path")
+@magic_factory(
+    call_button="Make curve from path",
+    shapes={"widget_type": "ComboBox", "choices": _shapes_choices},
+)
 def make_curve_from_shape_widget(
     viewer: napari.Viewer,
-    shapes: napari.layers.Shapes,
+    shapes=None,
     name: str = "",
     color: str = "cyan",
 ) -> None:
@@ -144,14 +165,15 @@ def _find_viewer(widget):
 @magic_factory(
     call_button="Build ruled surface",
     widget_init=_ruled_init,
+    curve={"widget_type": "ComboBox", "choices": _curve_choices},
     width={"min": 0.1, "max": 2000.0, "step": 1.0},
     theta={"widget_type": "FloatSlider", "min": 0.0, "max": 180.0, "step": 1.0},
     resolution={"min": 0.1, "max": 4.0, "step": 0.1},
 )
 def make_ruled_widget(
     viewer: napari.Viewer,
-    curve: napari.layers.Points,
-    volume: napari.layers.Image,
+    curve=None,
+    volume: napari.layers.Image = None,
     width: float = 40.0,
     theta: float = 0.0,
     resolution: float = 1.0,
@@ -210,13 +232,13 @@ def _coons_init(widget) -> None:
     call_button="Build Coons surface",
     widget_init=_coons_init,
     result_widget=True,
-    curves={"layout": "vertical"},
+    curves={"layout": "vertical", "options": {"choices": _curve_choices}},
     resolution={"min": 0.1, "max": 4.0, "step": 0.1},
 )
 def make_coons_widget(
     viewer: napari.Viewer,
     curves: list[napari.layers.Points],
-    volume: napari.layers.Image,
+    volume: napari.layers.Image = None,
     resolution: float = 1.0,
     interpolation: Interpolation = Interpolation.linear,
     reverse_order: bool = False,

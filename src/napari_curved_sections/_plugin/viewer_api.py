@@ -360,8 +360,11 @@ def _curve_layer(viewer, layer):
             f"layer {layer.name!r} is a {type(layer).__name__} layer; a marker curve is a "
             "Points layer"
         )
-    if role_of(layer) != "marker_curve":
+    role = role_of(layer)
+    if role is None:  # a plain Points layer: adopt it as a curve
         MarkerCurveMeta(curve=layer.name).write(layer)
+    elif role != "marker_curve":
+        raise ValueError(f"layer {layer.name!r} is a {role} layer, not a marker curve")
     curve_manager(viewer).adopt(layer)
     return layer
 

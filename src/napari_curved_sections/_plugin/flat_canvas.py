@@ -1,0 +1,72 @@
+"""The docked flat canvas: a second napari ``ViewerModel`` drawn by its own ``QtViewer``.
+
+The flat views live in their own 2D world (flat ``(row, col)`` in world units, mm) so
+the main canvas keeps the volume's world (slice and 3D) and the two are visible side by
+side without toggling layers (the napari-multiple-viewer-widget pattern). The widget
+adds a status line under the canvas (the text also goes to the main viewer's status
+bar) and the flat viewer's layer controls collapse into the canvas's own layer list.
+"""
+
+from __future__ import annotations
+
+from qtpy.QtWidgets import QLabel, QSplitter, QVBoxLayout, QWidget
+
+__all__ = ["FlatCanvas"]
+
+
+class FlatCanvas(QWidget):
+    """A flat-view canvas to dock in the main window.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+        The main viewer (its status bar shows what the flat canvas hovers).
+
+    Attributes
+    ----------
+    flat_viewer : napari.components.ViewerModel
+        Model of the flat world; its scale bar is on (layer scale = pixel size).
+    qt_viewer : napari.qt.QtViewer
+    status : QLabel
+    """
+
+    def __init__(self, viewer, parent=None):
+        from napari.components import ViewerModel
+        from napari.qt import QtViewer
+
+        super().__init__(parent)
+        self.viewer = viewer
+        self.flat_viewer = ViewerModel(title="flat view")
+        self.flat_viewer.canvas.overlays.scale_bar.visible = True
+        self.qt_viewer = QtViewer(self.flat_viewer)
+        self.qt_viewer.setParent(self)
+        self.status = QLabel("", self)
+        self.status.setWordWrap(True)
+        self.flat_viewer.events.status.connect(lambda e: self.status.setText(str(e.value)))
+        split = QSplitter(self)
+        split.addWidget(self.qt_viewer.layers)
+        split.addWidget(self.qt_viewer)
+        split.setStretchFactor(1, 4)
+        split.setSizes([140, 560])
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.qt_viewer.controls, 0)
+        layout.addWidget(split, 1)
+        layout.addWidget(self.status, 0)
+        self.setMinimumWidth(420)
+        self._closed = False
+
+    def close_canvas(self) -> None:
+        """Close the embedded QtViewer (its canvas and layer list)."""
+        if self._closed:
+            return
+        self._closed = True
+        self.flat_viewer.layers.clear()
+        qt_viewer, self.qt_viewer = self.qt_viewer, None
+        qt_viewer.close()
+        qt_viewer.setParent(None)
+        qt_viewer.deleteLater()
+
+    def closeEvent(self, event):
+        self.close_canvas()
+        super().closeEvent(event)
