@@ -196,7 +196,7 @@ def _flatten(args) -> None:
         raise UsageError(f"--format must list tiff and/or zarr, got {args.format!r}")
     doc = load_document(args.document)
     jobs = _select(doc, args)
-    vol = open_volume(args.volume, distributed=args.scheduler is not None)
+    vol = open_volume(args.volume)
     scale = args.scale if args.scale is not None else vol.scale
     translate = args.translate if args.translate is not None else vol.translate
     units = doc.units or vol.units or ""

@@ -158,3 +158,12 @@ def test_core_does_not_import_napari():
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_phantom_graph_pickles_for_distributed_workers():
+    import pickle
+
+    ph = make_phantom("small")
+    level = ph.levels[0][:8, :40, :40]
+    clone = pickle.loads(pickle.dumps(level))
+    np.testing.assert_array_equal(clone.compute(scheduler="sync"), level.compute())

@@ -52,16 +52,13 @@ class OpenedVolume:
         return int(self.levels[0].nbytes)
 
 
-def open_volume(spec: str, *, distributed: bool = False) -> OpenedVolume:
+def open_volume(spec: str) -> OpenedVolume:
     """Open ``spec`` lazily (see the module docstring for what it can be).
 
     Parameters
     ----------
     spec : str or os.PathLike
         Path or ``sample:NAME``.
-    distributed : bool
-        Build task graphs that can be shipped to dask.distributed workers (matters for
-        the built-in samples only).
 
     Raises
     ------
@@ -71,7 +68,7 @@ def open_volume(spec: str, *, distributed: bool = False) -> OpenedVolume:
     """
     spec = os.fspath(spec)
     if spec.startswith("sample:"):
-        return _sample(spec, picklable=distributed)
+        return _sample(spec)
     path = Path(spec)
     if not path.exists():
         raise ValueError(
@@ -93,46 +90,15 @@ def open_volume(spec: str, *, distributed: bool = False) -> OpenedVolume:
     raise ValueError(f"volume {spec!r}: not a zarr directory, TIFF (.tif) or .npy file")
 
 
-def _sample(spec: str, *, picklable: bool = False) -> OpenedVolume:
+def _sample(spec: str) -> OpenedVolume:
     from ..sample_data import make_phantom
 
     if spec not in SAMPLES:
         raise ValueError(f"unknown sample {spec!r}; choose one of {', '.join(SAMPLES)}")
     ph = make_phantom(spec.split("_")[-1])
-    if picklable:
-        # the phantom's own chunk tasks hold a lock (call counting) and cannot be shipped
-        # to dask.distributed workers: rebuild each level from the public point evaluator,
-        # which gives the same voxels bit for bit (see sample_data.phantom)
-        import dask.array as da
-
-        levels = [
-            da.map_blocks(
-                _phantom_block,
-                ph.scale * 2**lvl,
-                ph.translate,
-                chunks=arr.chunks,
-                dtype=arr.dtype,
-                meta=np.empty((0, 0, 0), dtype=arr.dtype),
-            )
-            for lvl, arr in enumerate(ph.levels)
-        ]
-        return OpenedVolume(
-            levels, np.asarray(ph.scale, float), np.asarray(ph.translate, float), "mm", spec
-        )
     return OpenedVolume(
         list(ph.levels), np.asarray(ph.scale, float), np.asarray(ph.translate, float), "mm", spec
     )
-
-
-def _phantom_block(scale, translate, block_info=None):
-    """One phantom chunk from :func:`evaluate_hu` at its voxel centres (picklable task)."""
-    from ..sample_data import evaluate_hu
-
-    loc = block_info[None]["array-location"]
-    axes = [
-        translate[k] + np.arange(a, b, dtype=np.int64) * scale[k] for k, (a, b) in enumerate(loc)
-    ]
-    return evaluate_hu(np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1))
 
 
 def _spatial(arr, source: str):

@@ -697,6 +697,17 @@ class _ChunkFunction:
             for k, (a, b) in enumerate(location)
         ]
 
+    def __getstate__(self):
+        # shipped to dask.distributed workers: a lock cannot be pickled (and call counts
+        # are per process anyway)
+        state = self.__dict__.copy()
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+
     def __call__(self, location):
         """Render the chunk ``location = ((z0, z1), (y0, y1), (x0, x1))`` (voxel indices)."""
         with self._lock:
