@@ -16,6 +16,7 @@ ROLE_MARKER_CURVE = "marker_curve"
 ROLE_CURVE_DISPLAY = "curve_display"
 ROLE_SLICE_CROSSINGS = "slice_crossings"
 ROLE_SURFACE = "surface"
+ROLE_FLAT_VIEW = "flat_view"
 
 #: version of the metadata models written by this release
 METADATA_VERSION = 1

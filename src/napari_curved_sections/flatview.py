@@ -137,6 +137,9 @@ class FlatView:
     fill_value : float
     memory_budget : int, optional
         Bytes for the chunked extraction.
+    preview_factor : float, default 1.0
+        Drag frames (``preview=True``) are rasterized at ``pixel_size * preview_factor``
+        (e.g. 2: a quarter of the pixels), the release frame at ``pixel_size``.
 
     Examples
     --------
@@ -154,6 +157,7 @@ class FlatView:
     steps: tuple[float, float] | None = None
     fill_value: float = 0.0
     memory_budget: int | None = None
+    preview_factor: float = 1.0
 
     def __post_init__(self):
         if not isinstance(self.surface, Surface):
@@ -270,7 +274,10 @@ class FlatView:
         flat, plane = self.flatten(s, coarse=preview)
         if preview:
             image = _texture_from_atlas(
-                flat, self.atlas(), pixel_size=s.pixel_size, fill_value=self.fill_value
+                flat,
+                self.atlas(),
+                pixel_size=s.pixel_size * max(float(self.preview_factor), 1.0),
+                fill_value=self.fill_value,
             )
         else:
             image = extract_texture(

@@ -9,6 +9,7 @@ bar) and the flat viewer's layer controls collapse into the canvas's own layer l
 
 from __future__ import annotations
 
+from qtpy.QtCore import QCoreApplication, QEvent
 from qtpy.QtWidgets import QLabel, QSplitter, QVBoxLayout, QWidget
 
 __all__ = ["FlatCanvas"]
@@ -66,6 +67,8 @@ class FlatCanvas(QWidget):
         qt_viewer.close()
         qt_viewer.setParent(None)
         qt_viewer.deleteLater()
+        # destroy it now, not at the next event-loop turn: the main window may be closing
+        QCoreApplication.sendPostedEvents(qt_viewer, QEvent.Type.DeferredDelete)
 
     def closeEvent(self, event):
         self.close_canvas()

@@ -18,6 +18,7 @@ On the demo (``napari-curved-sections``), in napari's console::
 from __future__ import annotations
 
 import weakref
+from dataclasses import asdict
 
 from ..flatview import FlatSettings
 from .flat import FlatViewController, flat_view_of, measure_layer
@@ -144,11 +145,19 @@ def flatten_surface(
         raise ValueError(f"pixel_size must be > 0, got {pixel_size!r}")
     canvas = flat_canvas(viewer)
     for old in flat_views(viewer):
-        if old.surface_layer is layer:
-            _close(viewer, old)
-        else:  # one flat view on screen at a time; the others stay, hidden
-            for ly in old.layers.values():
-                ly.visible = False
+        if old.surface_layer is layer:  # re-flatten in place: same layers, new settings
+            if method == "ruled" or old.settings.method == "ruled":
+                _close(viewer, old)
+                continue
+            old.view.preview_factor = preview_factor
+            changes = asdict(settings)
+            if asynchronous:
+                old.request(False, **changes)
+            else:
+                old.render_now(False, **changes)
+            return old
+        for ly in old.layers.values():  # one flat view on screen at a time
+            ly.visible = False
     ctl = FlatViewController(
         viewer,
         layer,
