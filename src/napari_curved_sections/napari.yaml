@@ -22,6 +22,12 @@ contributions:
     - id: napari-curved-sections.make_coons_widget
       title: Build a Coons surface
       python_name: napari_curved_sections._widgets:make_coons_widget
+    - id: napari-curved-sections.make_flatten_widget
+      title: Flatten a surface (flat view linked to 3D)
+      python_name: napari_curved_sections._widgets_flat:make_flatten_widget
+    - id: napari-curved-sections.make_measure_table
+      title: Flat-view measurements
+      python_name: napari_curved_sections._widgets_flat:make_measure_table
   sample_data:
     - key: phantom_small
       display_name: Thorax/head CT phantom (small)
@@ -38,3 +44,7 @@ contributions:
       display_name: Ruled surface
     - command: napari-curved-sections.make_coons_widget
       display_name: Coons surface
+    - command: napari-curved-sections.make_flatten_widget
+      display_name: Flatten surface
+    - command: napari-curved-sections.make_measure_table
+      display_name: Flat measurements

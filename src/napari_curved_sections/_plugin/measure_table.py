@@ -1,0 +1,112 @@
+"""The measurement table: rows of a flat view's measurements, copy and CSV export."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+from qtpy.QtWidgets import (
+    QApplication,
+    QFileDialog,
+    QHBoxLayout,
+    QPushButton,
+    QTableWidget,
+    QTableWidgetItem,
+    QVBoxLayout,
+    QWidget,
+)
+
+__all__ = ["COLUMNS", "MeasureTable", "rows_to_csv"]
+
+#: table columns (keys of a measurement row)
+COLUMNS = (
+    "surface",
+    "method",
+    "shape",
+    "type",
+    "quantity",
+    "flat",
+    "on_surface",
+    "unit",
+    "perimeter",
+    "radius",
+)
+
+
+def rows_to_csv(rows) -> str:
+    """Measurement rows as CSV text (header = :data:`COLUMNS`)."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: r.get(k, "") for k in COLUMNS})
+    return buf.getvalue()
+
+
+class MeasureTable(QWidget):
+    """Measurements made on the flat views (lengths and areas on the surface).
+
+    Parameters
+    ----------
+    napari_viewer : napari.Viewer
+        Rows come from the viewer's flat views (``viewer_api_flat.flat_views``).
+    """
+
+    def __init__(self, napari_viewer, parent=None):
+        super().__init__(parent)
+        self.viewer = getattr(napari_viewer, "__wrapped__", napari_viewer)
+        self.rows: list[dict] = []
+        self.table = QTableWidget(0, len(COLUMNS), self)
+        self.table.setHorizontalHeaderLabels(list(COLUMNS))
+        copy = QPushButton("Copy", self)
+        copy.clicked.connect(self.copy)
+        export = QPushButton("Export CSV…", self)
+        export.clicked.connect(lambda: self.export_csv())
+        refresh = QPushButton("Refresh", self)
+        refresh.clicked.connect(self.refresh)
+        buttons = QHBoxLayout()
+        for b in (refresh, copy, export):
+            buttons.addWidget(b)
+        layout = QVBoxLayout(self)
+        layout.addWidget(self.table)
+        layout.addLayout(buttons)
+        self._followed: set = set()
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Re-read every flat view's measurements (and follow new flat views)."""
+        from .viewer_api_flat import flat_views
+
+        rows = []
+        for ctl in flat_views(self.viewer):
+            if id(ctl) not in self._followed:
+                ctl.events.measured.connect(lambda e: self.refresh())
+                self._followed.add(id(ctl))
+            rows.extend(ctl.measurements)
+        self.set_rows(rows)
+
+    def set_rows(self, rows) -> None:
+        """Show ``rows`` (dicts keyed by :data:`COLUMNS`)."""
+        self.rows = list(rows)
+        self.table.setRowCount(len(self.rows))
+        for i, r in enumerate(self.rows):
+            for j, key in enumerate(COLUMNS):
+                v = r.get(key, "")
+                text = f"{v:.4g}" if isinstance(v, float) else str(v)
+                self.table.setItem(i, j, QTableWidgetItem(text))
+
+    def copy(self) -> str:
+        """Copy the table to the clipboard as CSV; returns the text."""
+        text = rows_to_csv(self.rows)
+        QApplication.clipboard().setText(text)
+        return text
+
+    def export_csv(self, path=None) -> str | None:
+        """Write the table to ``path`` (asks for one when None); returns the path."""
+        if path is None:
+            path, _ = QFileDialog.getSaveFileName(self, "Export measurements", "", "CSV (*.csv)")
+            if not path:
+                return None
+        with open(path, "w", newline="") as fh:
+            fh.write(rows_to_csv(self.rows))
+        return str(path)

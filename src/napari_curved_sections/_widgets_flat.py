@@ -1,0 +1,178 @@
+"""The flatten widget (npe2 ``widgets`` contribution): a surface's flat view, docked.
+
+The handlers read the widget values, call one console-API function
+(:func:`~._plugin.viewer_api_flat.flatten_surface`, or a controller method for the live
+orientation slider and the ROI) and show what the flat view reports; the math is in the
+core and the controller.
+"""
+
+from __future__ import annotations
+
+from magicgui.widgets import (
+    CheckBox,
+    ComboBox,
+    Container,
+    FloatSlider,
+    FloatSpinBox,
+    Label,
+    PushButton,
+)
+
+__all__ = ["FlattenWidget", "make_flatten_widget", "make_measure_table"]
+
+_METHODS = [
+    ("parallel planes", "parallel"),
+    ("radial planes", "radial"),
+    ("ruled unroll", "ruled"),
+    ("Bennis baseline", "bennis"),
+]
+
+
+def _notify_error(exc: Exception) -> None:
+    from napari.utils.notifications import show_error
+
+    show_error(str(exc))
+
+
+class FlattenWidget(Container):
+    """Method, focus, orientation (optimal or φ), Δθ, pixel size, interpolation, slab.
+
+    Parameters
+    ----------
+    napari_viewer : napari.Viewer
+    """
+
+    def __init__(self, napari_viewer):
+        self.viewer = getattr(napari_viewer, "__wrapped__", napari_viewer)
+        self.controller = None
+        self.surface = ComboBox(label="surface", choices=self._surfaces)
+        self.method = ComboBox(label="method", choices=_METHODS, value="parallel")
+        self.centre = CheckBox(label="focus at centre", value=True)
+        self.focus_u = FloatSpinBox(label="focus u", min=-1e6, max=1e6, step=0.01)
+        self.focus_v = FloatSpinBox(label="focus v", min=-1e6, max=1e6, step=0.01)
+        self.orientation = ComboBox(
+            label="orientation", choices=["optimal", "rotated by φ"], value="optimal"
+        )
+        self.phi = FloatSlider(label="φ (deg)", min=-90.0, max=90.0, value=0.0, step=1.0)
+        self.eigen = Label(label="eigenvalues", value="–")
+        self.dtheta = FloatSpinBox(label="Δθ (deg)", min=0.05, max=10.0, step=0.05, value=0.5)
+        self.pixel_size = FloatSpinBox(
+            label="pixel (mm), 0 = voxel", min=0.0, max=100.0, step=0.05, value=0.0
+        )
+        self.interpolation = ComboBox(
+            label="interpolation", choices=[("nearest", 0), ("linear", 1)], value=1
+        )
+        self.thickness = FloatSpinBox(label="slab thickness", min=0.0, max=1e3, value=0.0)
+        self.slab = ComboBox(label="slab mode", choices=["mean", "max", "min"], value="mean")
+        self.offset = FloatSpinBox(label="offset", min=-1e3, max=1e3, value=0.0)
+        self.run = PushButton(text="Flatten")
+        self.clear_roi = PushButton(text="Clear ROI")
+        self.report = Label(label="D", value="–")
+        self.roi = Label(label="ROI", value="draw a closed shape on the ROI layer")
+        super().__init__(
+            widgets=[
+                self.surface,
+                self.method,
+                self.centre,
+                self.focus_u,
+                self.focus_v,
+                self.orientation,
+                self.phi,
+                self.eigen,
+                self.dtheta,
+                self.pixel_size,
+                self.interpolation,
+                self.thickness,
+                self.slab,
+                self.offset,
+                self.run,
+                self.report,
+                self.roi,
+                self.clear_roi,
+            ]
+        )
+        self.run.changed.connect(self.flatten)
+        self.phi.changed.connect(self._on_phi)
+        self.clear_roi.changed.connect(self._on_clear_roi)
+        self.viewer.layers.events.inserted.connect(lambda e: self.surface.reset_choices())
+        self.viewer.layers.events.removed.connect(lambda e: self.surface.reset_choices())
+
+    def _surfaces(self, _widget=None) -> list:
+        from ._plugin.viewer_api import links
+
+        return [lk.layer for lk in links(self.viewer)]
+
+    def values(self) -> dict:
+        """The keyword arguments of ``flatten_surface`` the widget shows."""
+        rotated = self.orientation.value != "optimal"
+        return {
+            "method": self.method.value,
+            "focus": None if self.centre.value else (self.focus_u.value, self.focus_v.value),
+            "angle": self.phi.value if rotated else 0.0,
+            "dtheta": self.dtheta.value,
+            "pixel_size": self.pixel_size.value or None,
+            "order": self.interpolation.value,
+            "thickness": self.thickness.value,
+            "slab": self.slab.value,
+            "offset": self.offset.value,
+        }
+
+    def flatten(self, *_args):
+        """Flatten the chosen surface with the widget's values (notification on error)."""
+        from ._plugin.viewer_api_flat import flatten_surface
+
+        if self.surface.value is None:
+            _notify_error(ValueError("no surface: build a ruled or Coons surface first"))
+            return None
+        try:
+            ctl = flatten_surface(self.viewer, self.surface.value, **self.values())
+        except ValueError as exc:
+            _notify_error(exc)
+            return None
+        if ctl is not self.controller:
+            ctl.events.rendered.connect(self._on_rendered)
+            ctl.events.roi.connect(self._on_roi)
+            self.controller = ctl
+        self._on_rendered()
+        return ctl
+
+    def _on_phi(self, value) -> None:
+        ctl = self.controller
+        if ctl is None or self.orientation.value == "optimal":
+            return
+        try:
+            ctl.set_angle(value)
+        except ValueError as exc:
+            _notify_error(exc)
+
+    def _on_clear_roi(self, *_args) -> None:
+        if self.controller is not None:
+            self.controller.clear_roi()
+
+    def _on_rendered(self, event=None) -> None:
+        r = self.controller.result
+        if r.plane is not None:
+            self.eigen.value = ", ".join(f"{x:.4g}" for x in r.plane.eigenvalues)
+        else:
+            self.eigen.value = "– (not a parallel-planes view)"
+        folded = f"; {r.n_flipped} folded" if r.n_flipped else ""
+        self.report.value = f"mean {r.distortion.mean:.4f}, max {r.distortion.max:.3f}{folded}"
+
+    def _on_roi(self, event) -> None:
+        rep = event.value
+        b, a = rep["before"], rep["after"]
+        self.roi.value = (
+            f"ROI {b['roi']:.4f} → {a['roi']:.4f}; surface {b['surface']:.4f} → {a['surface']:.4f}"
+        )
+
+
+def make_flatten_widget(napari_viewer) -> FlattenWidget:
+    """npe2 widget command: the flatten widget."""
+    return FlattenWidget(napari_viewer)
+
+
+def make_measure_table(napari_viewer):
+    """npe2 widget command: the flat-view measurement table."""
+    from ._plugin.measure_table import MeasureTable
+
+    return MeasureTable(napari_viewer)
