@@ -314,3 +314,10 @@ def test_marker_curve_objects_accepted():
     s = CoonsSurface(curves)
     assert s.n_patches == 2 and s.v_range == (0.0, 2.0)
     assert isinstance(RuledSurface(curves[0], 5).curve, MarkerCurve)
+
+
+def test_straight_directrix_doubling_back_is_finite():
+    with pytest.warns(DegenerateDirectrixWarning):
+        r = RuledSurface([[0, 0, 0], [0, 0, 10], [0, 0, 0.0001]], 4.0)
+    assert np.isfinite(r.ruling).all() and np.isfinite(r.axes).all()
+    assert abs(np.dot(r.ruling, [0, 0, 1])) < 1e-9

@@ -37,13 +37,13 @@ from .._validation import as_positive
 from ..geometry.surface import Surface
 from . import _radial_kernels as _k
 from .flatmesh import FlatMesh
+from .samples import default_steps
 
 #: full-quality angular step (degrees, thesis §5.5)
 FULL_DTHETA = 0.5
 #: coarsest angular step while dragging (degrees, thesis §5.5)
 MAX_COARSE_DTHETA = 6.0
 #: default mesh size when ``steps`` is not given (triangles)
-DEFAULT_TRIANGLES = 20_000
 
 # a focus within this fraction of a mesh edge of a vertex (or barycentric coordinate
 # of an edge) starts from that vertex's (edge's) star
@@ -492,29 +492,6 @@ def _cached_flattener(surface, steps) -> RadialFlattener:
     _CACHE[:] = [e for e in _CACHE if e[0]() is not None][-(_CACHE_SIZE - 1) :]
     _CACHE.append((ref, key, fl))
     return fl
-
-
-def default_steps(surface: Surface, n_triangles: int = DEFAULT_TRIANGLES) -> tuple[float, float]:
-    """Parameter steps giving about ``n_triangles`` grid triangles of near-equal 3D aspect.
-
-    The cells are shared between ``u`` and ``v`` in proportion to the mean 3D length of
-    the isoparametric curves along each (five probes each, 65 samples).
-    """
-    (u0, u1), (v0, v1) = surface.u_range, surface.v_range
-    s = np.linspace(0.0, 1.0, 65)
-    p = np.linspace(0.0, 1.0, 5)
-    along_u = surface(u0 + (u1 - u0) * s[:, None], v0 + (v1 - v0) * p[None, :])
-    along_v = surface(u0 + (u1 - u0) * p[:, None], v0 + (v1 - v0) * s[None, :])
-    lu = np.linalg.norm(np.diff(along_u, axis=0), axis=-1).sum(axis=0).mean()
-    lv = np.linalg.norm(np.diff(along_v, axis=1), axis=-1).sum(axis=1).mean()
-    cells = n_triangles / 2.0
-    if lu <= 0 or lv <= 0 or not np.isfinite(lu * lv):
-        ratio = 1.0
-    else:
-        ratio = float(np.clip(lu / lv, 1e-3, 1e3))
-    nu = max(round(float(np.sqrt(cells * ratio))), 1)
-    nv = max(round(cells / nu), 1)
-    return ((u1 - u0) / nu, (v1 - v0) / nv)
 
 
 def _as_steps(steps) -> tuple[float, float]:

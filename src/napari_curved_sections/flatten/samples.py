@@ -9,9 +9,6 @@ cached arrays instead of re-evaluating the surface. Points are ``(nu, nv, 3)`` w
 
 from __future__ import annotations
 
-import contextlib
-
-import numba
 import numpy as np
 
 from ..geometry.surface import Surface, curvature_from_derivatives
@@ -191,8 +188,7 @@ class SurfaceSamples:
         if mode_v is not None:
             pu.append(u)
             pv.append(np.full(len(u), v[iv]))
-        with _one_thread():
-            p_new, n_new, _ = self._evaluate(np.concatenate(pu), np.concatenate(pv))
+        p_new, n_new, _ = self._evaluate(np.concatenate(pu), np.concatenate(pv))
         if mode_u is not None:
             points[iu], normals[iu] = p_new[: len(v)], n_new[: len(v)]
             p_new, n_new = p_new[len(v) :], n_new[len(v) :]
@@ -234,19 +230,3 @@ def as_samples(surface, steps) -> SurfaceSamples:
             )
         return surface
     return SurfaceSamples(surface, steps)
-
-
-@contextlib.contextmanager
-def _one_thread():
-    """Evaluate small batches (a few sample lines) on the calling thread only.
-
-    Surface kernels may be numba-parallel; waking the thread pool for a few hundred points
-    costs milliseconds on a loaded 2-core machine, one thread microseconds.
-    ``numba.set_num_threads`` is per calling thread, so other threads are unaffected.
-    """
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(n)

@@ -113,8 +113,10 @@ def _pca_frame(curve: MarkerCurve) -> tuple[np.ndarray, bool]:
         xa = -xa
     degenerate = w[1] <= _STRAIGHT * max(w[2], 1e-300)
     if degenerate:
-        xa = curve.points[-1] - curve.points[0]
-        xa = xa / np.linalg.norm(xa)
+        # the line's direction is the PCA axis (start → end may be zero: a straight curve
+        # that doubles back to its start), oriented by the first chord
+        first = curve.points[1] - curve.points[0]
+        xa = vec[:, 2] if np.dot(vec[:, 2], first) >= 0 else -vec[:, 2]
         axis = np.eye(3)[int(np.argmin(np.round(np.abs(xa), 12)))]
         xc = axis - np.dot(axis, xa) * xa
         xc /= np.linalg.norm(xc)
