@@ -195,7 +195,7 @@ def test_memory_budget_batches_give_same_values(rng):
     pts = rng.uniform(-1, 17, size=(2000, 3))
     d = da.from_array(vol, chunks=4)
     full, m_full = sample(d, pts)
-    small, m_small = sample(d, pts, memory_budget=2 * 4**3 * 4 + 2000 * 9)
+    small, m_small = sample(d, pts, memory_budget=4 * 4**3 * 4 + 2000 * 9)
     ref, inside = reference(vol, pts, 1)
     assert_close(small, ref)
     np.testing.assert_array_equal(m_small, inside)
@@ -206,7 +206,7 @@ def test_memory_budget_batches_give_same_values(rng):
 def test_budget_smaller_than_a_chunk_or_output(rng):
     d = da.from_array(random_volume(rng, (8, 8, 8), "float32"), chunks=4)
     pts = rng.uniform(0, 7, size=(10, 3))
-    with pytest.raises(ValueError, match="smaller than one chunk"):
-        sample(d, pts, memory_budget=4**3 * 4 - 1)
+    with pytest.raises(ValueError, match="too small"):
+        sample(d, pts, memory_budget=2 * 4**3 * 4 - 1)
     with pytest.raises(ValueError, match="sample fewer points"):
         sample(d, rng.uniform(0, 7, size=(1000, 3)), memory_budget=1000)

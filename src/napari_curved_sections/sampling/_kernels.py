@@ -184,15 +184,37 @@ def _find(ids, key):
 
 @njit(cache=True, nogil=True, parallel=True)
 def gather_chunks(
-    chunks, ids, base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, sz, sy, sx, gy, gx, out
+    buf,
+    slot_off,
+    ids,
+    base,
+    dirs,
+    offs,
+    xf,
+    has_aff,
+    order,
+    shape,
+    cz,
+    cy,
+    cx,
+    sz,
+    sy,
+    sx,
+    ny_c,
+    nx_c,
+    gy,
+    gx,
+    out,
 ):
     """Add one batch of chunks' contributions to ``out`` (L, N, C).
 
-    ``chunks`` is a typed list of 4D arrays whose chunk ids are ``ids`` (sorted);
-    ``sz``/``sy``/``sx`` give each chunk's first voxel along each axis. Order 1 adds
-    ``weight * value`` for every neighbour voxel lying in a chunk of this batch (``out``
-    starts at zero; every voxel lies in exactly one chunk, so after all batches each
-    inside sample holds its full trilinear sum). Order 0 stores the nearest voxel.
+    The batch's chunks are packed C-order, one after another, in the flat ``buf``; chunk
+    ``ids[s]`` (sorted) starts at ``buf[slot_off[s]]``. ``sz``/``sy``/``sx`` give each
+    chunk's first voxel along each axis and ``ny_c``/``nx_c`` each chunk's y/x size (by
+    chunk index along that axis). Order 1 adds ``weight * value`` for every neighbour voxel
+    lying in a chunk of this batch (``out`` starts at zero; every voxel lies in exactly one
+    chunk, so after all batches each inside sample holds its full trilinear sum). Order 0
+    stores the nearest voxel.
     """
     nz, ny, nx = shape[0], shape[1], shape[2]
     n = base.shape[0]
@@ -217,9 +239,12 @@ def gather_chunks(
                 s = _find(ids, cid)
                 if s < 0:
                     continue
-                ch = chunks[s]
+                at = (
+                    slot_off[s]
+                    + (((iz - sz[kz]) * ny_c[ky] + (iy - sy[ky])) * nx_c[kx] + (ix - sx[kx])) * nc
+                )
                 for c in range(nc):
-                    out[l, p, c] = ch[iz - sz[kz], iy - sy[ky], ix - sx[kx], c]
+                    out[l, p, c] = buf[at + c]
                 continue
             iz = math.floor(vz)
             iy = math.floor(vy)
@@ -250,13 +275,17 @@ def gather_chunks(
                             s = _find(ids, cid) if lo <= cid <= hi else -1
                         if s < 0:
                             continue
-                        ch = chunks[s]
                         w = wz * wy * wx
-                        lz = jz - sz[kz]
-                        ly = jy - sy[ky]
-                        lx = jx - sx[kx]
+                        at = (
+                            slot_off[s]
+                            + (
+                                ((jz - sz[kz]) * ny_c[ky] + (jy - sy[ky])) * nx_c[kx]
+                                + (jx - sx[kx])
+                            )
+                            * nc
+                        )
                         for c in range(nc):
-                            out[l, p, c] += w * np.float64(ch[lz, ly, lx, c])
+                            out[l, p, c] += w * np.float64(buf[at + c])
 
 
 @njit(cache=True, nogil=True)

@@ -1,7 +1,7 @@
 """Chunk-wise gathering: read only the chunks the samples touch, each once, within a budget.
 
-The thesis's "extents" are the volume's chunks (dask chunks; zarr chunks via
-``dask.array.from_zarr``; an in-memory numpy array is the one-chunk case). For a set of
+The thesis's "extents" are the volume's chunks (dask chunks; zarr chunks, read by aligned
+slicing; an in-memory numpy array is the one-chunk case). For a set of
 samples (world points, optionally several layers along per-point directions):
 
 1. one parallel pass computes the inside mask and marks every chunk holding a voxel with a
@@ -9,11 +9,13 @@ samples (world points, optionally several layers along per-point directions):
    ``floor(v) + 1`` on each axis — the +1 halo; order 0: the nearest voxel);
 2. the touched chunks, in z-major order, are packed greedily into batches whose bytes fit
    ``memory_budget``;
-3. each batch is read with one ``dask.compute`` call (so the active scheduler is used:
-   the threaded default, or a ``dask.distributed`` client), and a parallel kernel adds the
-   batch's contribution to every sample. A trilinear sample that straddles a chunk border
-   is completed by the batches holding its other neighbours, so no chunk is ever read
-   twice and no halo is copied.
+3. each batch is read at once — a dask array's blocks in one call of the active scheduler
+   (the threaded default, or a ``dask.distributed`` client), a zarr array's chunks by
+   aligned slices in a small thread pool — packed into one flat buffer
+   (each chunk freed as soon as it is copied, so a batch is at most half the budget), and
+   a parallel kernel adds the batch's contribution to every sample. A trilinear sample
+   that straddles a chunk border is completed by the batches holding its other
+   neighbours, so no chunk is ever read twice and no halo is copied.
 
 Volumes are 3D ``(z, y, x)`` or 4D ``(z, y, x, c)`` with ``c <= MAX_CHANNELS`` (RGB, RGBA,
 small multichannel): a 4D array is always read as channels last, never as a 4th spatial
@@ -33,6 +35,8 @@ from .transforms import WorldToVoxel
 MAX_CHANNELS = 4
 #: Bytes of chunks held at once when ``memory_budget`` is None.
 DEFAULT_CHUNK_BUDGET = 1 << 30
+#: Threads reading chunks of a sliceable store (zarr) at once.
+READ_THREADS = 4
 #: Largest chunk grid handled (one byte per chunk is kept to mark touched chunks).
 MAX_CHUNK_COUNT = 1 << 26
 
@@ -55,19 +59,29 @@ class ReadStats:
 
 @dataclass
 class Volume:
-    """A validated 3D(+channels) volume: numpy (in memory) or dask (chunked), 4D view.
+    """A validated 3D(+channels) volume: in memory, a dask array, or a sliceable store.
 
     Attributes
     ----------
-    array : ndarray or dask.array.Array, shape (Z, Y, X, C)
-        Channels last (C = 1 for a scalar volume); a dask array has a single chunk
-        along C.
+    array : ndarray, dask.array.Array, or zarr-like array
+        numpy and dask arrays are 4D ``(Z, Y, X, C)`` views (C = 1 for a scalar volume;
+        dask with a single chunk along C). A zarr (or other chunked, sliceable) array is
+        kept as given, 3D or 4D, and read chunk by chunk by slicing.
     channels : int or None
         Number of channels, or None for a scalar volume.
+    kind : {"numpy", "dask", "sliced"}
     """
 
     array: object
     channels: int | None
+    kind: str = "numpy"
+    _graph: dict | None = field(default=None, repr=False)
+
+    def graph(self) -> dict:
+        """The dask array's task graph as a dict (materialized once)."""
+        if self._graph is None:
+            self._graph = dict(self.array.__dask_graph__())
+        return self._graph
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -79,21 +93,21 @@ class Volume:
 
     @property
     def n_channels(self) -> int:
-        return int(self.array.shape[3])
+        return 1 if self.channels is None else int(self.channels)
 
     @property
     def in_memory(self) -> bool:
-        return isinstance(self.array, np.ndarray)
+        return self.kind == "numpy"
 
     @property
     def chunks(self) -> tuple[tuple[int, ...], ...]:
-        if self.in_memory:
+        if self.kind == "numpy":
             return tuple((n,) for n in self.shape)
-        return tuple(tuple(int(c) for c in ax) for ax in self.array.chunks[:3])
+        if self.kind == "dask":
+            return tuple(tuple(int(c) for c in ax) for ax in self.array.chunks[:3])
+        import dask.array as da
 
-    @property
-    def nbytes(self) -> int:
-        return int(np.prod(self.array.shape, dtype=np.int64)) * self.dtype.itemsize
+        return da.core.normalize_chunks(tuple(self.array.chunks[:3]), self.shape)
 
 
 def as_volume(volume, name: str = "volume") -> Volume:
@@ -110,21 +124,25 @@ def as_volume(volume, name: str = "volume") -> Volume:
     import dask.array as da
 
     if isinstance(volume, da.Array):
-        arr = volume
+        arr, kind = volume, "dask"
     elif isinstance(volume, np.ndarray):
-        arr = volume
-    elif _is_zarr(volume):
-        arr = da.from_zarr(volume)
-    elif hasattr(volume, "chunks") and hasattr(volume, "shape") and _int_chunks(volume.chunks):
-        arr = da.from_array(volume, chunks=tuple(volume.chunks))
+        arr, kind = volume, "numpy"
     elif isinstance(volume, (list, tuple)):
         raise ValueError(
             f"{name} is a list: pyramids (multiscale lists) are accepted by extract_texture and "
             "surface_texture; for sample pass one level, e.g. volume[0]"
         )
+    elif (
+        hasattr(volume, "chunks")
+        and hasattr(volume, "shape")
+        and hasattr(volume, "dtype")
+        and _int_chunks(volume.chunks)
+        and len(volume.chunks) == len(volume.shape)
+    ):
+        arr, kind = volume, "sliced"  # zarr (v2 or v3), h5py datasets, ...
     else:
         try:
-            arr = np.asarray(volume)
+            arr, kind = np.asarray(volume), "numpy"
         except Exception as exc:  # pragma: no cover - exotic array-likes
             raise ValueError(f"{name} must be a numpy, dask or zarr array: {exc}") from None
     dt = np.dtype(arr.dtype)
@@ -132,10 +150,10 @@ def as_volume(volume, name: str = "volume") -> Volume:
         dt, np.complexfloating
     ):
         raise ValueError(f"{name} must have a real numeric or bool dtype, got {dt}")
-    if arr.ndim == 3:
+    ndim = len(arr.shape)
+    if ndim == 3:
         channels = None
-        arr = arr[..., None]
-    elif arr.ndim == 4:
+    elif ndim == 4:
         channels = int(arr.shape[3])
         if not 1 <= channels <= MAX_CHANNELS:
             raise ValueError(
@@ -147,9 +165,15 @@ def as_volume(volume, name: str = "volume") -> Volume:
     else:
         raise ValueError(
             f"{name} must be 3D (z, y, x) or 4D (z, y, x, c) with channels last; got a "
-            f"{arr.ndim}D array of shape {tuple(arr.shape)}"
+            f"{ndim}D array of shape {tuple(arr.shape)}"
         )
-    if not isinstance(arr, np.ndarray):
+    if min(arr.shape[:3]) < 1:
+        raise ValueError(f"{name} is empty (shape {tuple(arr.shape)})")
+    if kind == "sliced":
+        return Volume(arr, channels, kind)
+    if ndim == 3:
+        arr = arr[..., None]
+    if kind == "dask":
         if any(np.isnan(c) for ax in arr.chunks for c in ax):
             raise ValueError(
                 f"{name} is a dask array with unknown chunk sizes; call "
@@ -157,14 +181,7 @@ def as_volume(volume, name: str = "volume") -> Volume:
             )
         if arr.numblocks[3] != 1:
             arr = arr.rechunk({3: -1})
-    if min(arr.shape[:3]) < 1:
-        raise ValueError(f"{name} is empty (shape {tuple(arr.shape)})")
-    return Volume(arr, channels)
-
-
-def _is_zarr(obj) -> bool:
-    mod = type(obj).__module__ or ""
-    return mod.startswith("zarr") and hasattr(obj, "chunks") and hasattr(obj, "shape")
+    return Volume(arr, channels, kind)
 
 
 def _int_chunks(chunks) -> bool:
@@ -272,7 +289,7 @@ def gather(
     budget = DEFAULT_CHUNK_BUDGET if memory_budget is None else int(memory_budget)
     for lo, hi in plan_batches(per_chunk, budget):
         batch = ids[lo:hi]
-        arrays = read_chunks(volume, kz[lo:hi], ky[lo:hi], kx[lo:hi])
+        arrays = read_chunks(volume, kz[lo:hi], ky[lo:hi], kx[lo:hi], starts, sizes)
         if stats is not None:
             stats.add(batch, per_chunk[lo:hi].sum())
         _gather_batch(
@@ -287,6 +304,7 @@ def gather(
             shape,
             lookup,
             starts,
+            sizes,
             gy,
             gx,
             volume.dtype,
@@ -299,12 +317,19 @@ def gather(
 
 
 def plan_batches(per_chunk: np.ndarray, budget: int) -> list[tuple[int, int]]:
-    """Split consecutive chunks into ``[lo, hi)`` runs whose byte sum is <= ``budget``."""
-    if len(per_chunk) and per_chunk.max() > budget:
+    """Split consecutive chunks into ``[lo, hi)`` runs whose byte sum is <= ``budget // 2``.
+
+    A batch is held twice for a moment (as read, and packed into one flat buffer for the
+    kernel, each chunk freed once copied), so half the budget goes to each.
+    """
+    half = budget // 2
+    if len(per_chunk) and per_chunk.max() > half:
         raise ValueError(
-            f"memory_budget={budget} bytes is smaller than one chunk ({int(per_chunk.max())} "
-            "bytes); raise memory_budget or rechunk the volume into smaller chunks"
+            f"memory_budget={budget} bytes is too small: it must hold two chunks "
+            f"({2 * int(per_chunk.max())} bytes; one read, one packed); raise memory_budget "
+            "or rechunk the volume into smaller chunks"
         )
+    budget = half
     out, lo, acc = [], 0, 0
     for i, b in enumerate(per_chunk.tolist()):
         if acc + b > budget:
@@ -316,26 +341,87 @@ def plan_batches(per_chunk: np.ndarray, budget: int) -> list[tuple[int, int]]:
     return out
 
 
-def read_chunks(volume: Volume, kz, ky, kx) -> list[np.ndarray]:
-    """Compute the listed dask blocks in one ``dask.compute`` call (active scheduler)."""
-    import dask
+def read_chunks(volume: Volume, kz, ky, kx, starts, sizes) -> list:
+    """Read the listed chunks (chunk indices along z, y, x), each exactly once.
+
+    dask arrays: the blocks' keys are computed in one call of the active scheduler (the
+    threaded default or a ``dask.distributed`` client), from the array's graph culled to
+    those keys. Sliceable stores (zarr): one aligned slice per chunk, in a small thread
+    pool (the store's own codecs release the GIL).
+    """
+    if volume.kind == "dask":
+        from dask.base import get_scheduler
+        from dask.optimization import cull
+
+        arr = volume.array
+        keys = [(arr.name, int(a), int(b), int(c), 0) for a, b, c in zip(kz, ky, kx, strict=True)]
+        graph, _ = cull(volume.graph(), keys)
+        get = get_scheduler(collections=[arr])
+        return list(get(graph, keys))
+    from concurrent.futures import ThreadPoolExecutor
 
     arr = volume.array
-    blocks = [arr.blocks[int(a), int(b), int(c)] for a, b, c in zip(kz, ky, kx, strict=True)]
-    return list(dask.compute(*blocks))
+    slices = [
+        (
+            slice(int(starts[0][a]), int(starts[0][a] + sizes[0][a])),
+            slice(int(starts[1][b]), int(starts[1][b] + sizes[1][b])),
+            slice(int(starts[2][c]), int(starts[2][c] + sizes[2][c])),
+        )
+        for a, b, c in zip(kz, ky, kx, strict=True)
+    ]
+    with ThreadPoolExecutor(max_workers=min(READ_THREADS, max(len(slices), 1))) as pool:
+        blocks = list(pool.map(arr.__getitem__, slices))
+    if volume.channels is None:
+        blocks = [np.asarray(b)[..., None] for b in blocks]
+    return blocks
 
 
 def _gather_batch(
-    arrays, ids, base, dirs, offs, xf, has_aff, order, shape, lookup, starts, gy, gx, dtype, out
+    arrays,
+    ids,
+    base,
+    dirs,
+    offs,
+    xf,
+    has_aff,
+    order,
+    shape,
+    lookup,
+    starts,
+    sizes,
+    gy,
+    gx,
+    dtype,
+    out,
 ):
-    from numba.typed import List
-
-    typed = List()
-    for a in arrays:
-        a = np.asarray(a).astype(dtype, copy=False)
-        if not (a.flags.c_contiguous and a.flags.writeable):
-            a = np.array(a, order="C")
-        typed.append(a)
+    """Pack the batch's chunks into one flat buffer (freeing each as it is copied), gather."""
+    total = sum(int(np.prod(np.shape(a), dtype=np.int64)) for a in arrays)
+    buf = np.empty(total, dtype)
+    slot_off = np.empty(len(arrays), np.int64)
+    pos = 0
+    for i in range(len(arrays)):
+        a = np.asarray(arrays[i])
+        arrays[i] = None
+        slot_off[i] = pos
+        buf[pos : pos + a.size].reshape(a.shape)[...] = a
+        pos += a.size
+        del a
     _kernels.gather_chunks(
-        typed, ids, base, dirs, offs, xf, has_aff, order, shape, *lookup, *starts, gy, gx, out
+        buf,
+        slot_off,
+        ids,
+        base,
+        dirs,
+        offs,
+        xf,
+        has_aff,
+        order,
+        shape,
+        *lookup,
+        *starts,
+        sizes[1],
+        sizes[2],
+        gy,
+        gx,
+        out,
     )
