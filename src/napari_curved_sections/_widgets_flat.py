@@ -50,7 +50,7 @@ class FlattenWidget(Container):
         self.centre = CheckBox(label="focus at centre", value=True)
         self.focus_u = FloatSpinBox(label="focus u", min=-1e6, max=1e6, step=0.01)
         self.focus_v = FloatSpinBox(label="focus v", min=-1e6, max=1e6, step=0.01)
-        self.orientation = ComboBox(
+        self.orient = ComboBox(
             label="orientation", choices=["optimal", "rotated by φ"], value="optimal"
         )
         self.phi = FloatSlider(label="φ (deg)", min=-90.0, max=90.0, value=0.0, step=1.0)
@@ -76,7 +76,7 @@ class FlattenWidget(Container):
                 self.centre,
                 self.focus_u,
                 self.focus_v,
-                self.orientation,
+                self.orient,
                 self.phi,
                 self.eigen,
                 self.dtheta,
@@ -104,7 +104,7 @@ class FlattenWidget(Container):
 
     def values(self) -> dict:
         """The keyword arguments of ``flatten_surface`` the widget shows."""
-        rotated = self.orientation.value != "optimal"
+        rotated = self.orient.value != "optimal"
         return {
             "method": self.method.value,
             "focus": None if self.centre.value else (self.focus_u.value, self.focus_v.value),
@@ -138,7 +138,7 @@ class FlattenWidget(Container):
 
     def _on_phi(self, value) -> None:
         ctl = self.controller
-        if ctl is None or self.orientation.value == "optimal":
+        if ctl is None or self.orient.value == "optimal":
             return
         try:
             ctl.set_angle(value)

@@ -89,9 +89,22 @@ def flat_view_of(layer) -> FlatViewController:
     return ctl
 
 
-def measure_layer(layer, index: int = -1) -> dict:
-    """Measure shape ``index`` of a Shapes layer drawn on a flat view (console helper)."""
-    return flat_view_of(layer).measure(layer, index)
+def measure_layer(layer, index: int = -1, *, notify: bool = True) -> dict | None:
+    """Measure shape ``index`` of a Shapes layer drawn on a flat view.
+
+    With ``notify`` (the default) a layer with no flat-view link, a degenerate shape or
+    one off the surface gives an error notification and None (nothing is changed);
+    otherwise the ``ValueError`` is raised.
+    """
+    try:
+        return flat_view_of(layer).measure(layer, index)
+    except ValueError as exc:  # MeasurementError is a ValueError
+        if not notify:
+            raise
+        from napari.utils.notifications import show_error
+
+        show_error(f"measurement not made: {exc}")
+        return None
 
 
 # ---- geometry helpers (pure numpy) ---------------------------------------------------
@@ -763,8 +776,9 @@ class FlatViewController:
     def _connect_main(self) -> None:
         self.viewer.mouse_drag_callbacks.append(self._on_main_click)
 
-    def close(self) -> None:
-        """Remove the flat layers and stop following the 3D viewer."""
+    def close(self, *, remove_layers: bool = True) -> None:
+        """Stop following the 3D viewer and remove the flat layers (unless the whole
+        canvas is being cleared anyway: ``remove_layers=False``)."""
         if self._on_main_click in self.viewer.mouse_drag_callbacks:
             self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
         fv = self.flat_viewer
@@ -774,7 +788,7 @@ class FlatViewController:
         ):
             if cb in lst:
                 lst.remove(cb)
-        for ly in self.layers.values():
+        for ly in self.layers.values() if remove_layers else ():
             if ly in fv.layers:
                 fv.layers.remove(ly)
         if self._pick_layer is not None and self._pick_layer in self.viewer.layers:

@@ -178,15 +178,15 @@ def close_flat_views(viewer) -> None:
     """Close every flat view of ``viewer`` and its flat canvas."""
     viewer = _unwrap(viewer)
     for ctl in flat_views(viewer):
-        _close(viewer, ctl)
+        _close(viewer, ctl, remove_layers=False)  # the canvas clears them in one batch
     canvas = _CANVASES.pop(viewer, None)
     if canvas is not None:
         canvas.close_canvas()
 
 
-def _close(viewer, ctl) -> None:
+def _close(viewer, ctl, *, remove_layers: bool = True) -> None:
     ctl.wait(10.0)
-    ctl.close()
+    ctl.close(remove_layers=remove_layers)
     lst = _CONTROLLERS.get(viewer, [])
     if ctl in lst:
         lst.remove(ctl)
