@@ -440,18 +440,13 @@ def _display_polyline(pts: np.ndarray) -> np.ndarray:
 
 
 def _set_path(shapes, poly: np.ndarray) -> None:
+    """Replace the path; napari keeps its type, edge colour and width (count unchanged)."""
     if len(poly) < 2:
         shapes.visible = False
         return
-    colour = np.asarray(shapes.edge_color)[:1] if len(shapes.data) else None
-    width = list(shapes.edge_width)[:1] if len(shapes.data) else [_DISPLAY_WIDTH]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         shapes.data = [poly]
-        shapes.shape_type = ["path"]
-        if colour is not None:
-            shapes.edge_color = colour
-        shapes.edge_width = width
     if not shapes.visible:
         shapes.visible = True
 
