@@ -10,14 +10,16 @@ Rows:
   ``dask_image.ndinterp.map_coordinates(order=1)`` on the same points (goal ≥ 10×; the
   peer is benchmark-only and printed n/a when missing). The note reports samples/s,
   chunk reads (counted at the store) against the independently computed touched chunks,
-  bytes fetched over the touched chunks' bytes on disk, and the peak RSS growth.
+  bytes fetched over the touched chunks' bytes on disk, and the peak traced (tracemalloc)
+  memory of one extraction next to its output size. Ours is timed on a plain zarr array
+  (the counting store wraps a separate, untimed run).
 """
 
 from __future__ import annotations
 
-import resource
 import shutil
 import tempfile
+import tracemalloc
 from collections import Counter
 from pathlib import Path
 from types import SimpleNamespace
@@ -78,6 +80,10 @@ def _curved_flat(size: int, ps: float):
     return SimpleNamespace(xy=xy, xyz=np.stack([z, y, x], 1), uv=xy / side, faces=faces)
 
 
+def _out_bytes(img) -> int:
+    return sum(a.nbytes for a in (img.data, img.coords, img.uv, img.face, img.mask))
+
+
 def _touched(coords: np.ndarray, shape, chunk: int) -> set:
     """Chunks with a non-zero trilinear weight at voxel coords (N, 3), numpy only."""
     v = coords[np.all((coords >= 0) & (coords <= np.array(shape) - 1), axis=1)]
@@ -130,19 +136,25 @@ def _row_extract(quick: bool) -> Row:
                     sizes[key] += 0 if buf is None else len(buf)
                 return buf
 
-        def ours_fn():
+        def counted():
             arr = zarr.open_array(store=CountingStore(zarr.storage.LocalStore(path)), mode="r")
             return extract_texture(flat, arr, pixel_size=ps, memory_budget=256 * 2**20)
 
-        img = ours_fn()
-        rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        plain = zarr.open_array(path, mode="r")
+
+        def ours_fn():
+            return extract_texture(flat, plain, pixel_size=ps, memory_budget=256 * 2**20)
+
+        ours_fn()  # compile / warm up
         counts.clear()
         sizes.clear()
-        img = ours_fn()
-        rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        tracemalloc.start()
+        img = counted()
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
         reads = dict(counts)
         fetched = sum(sizes.values())
-        ours = median_time(ours_fn, repeat=3, warmup=0)
+        ours = median_time(ours_fn, repeat=5, warmup=0)
 
         pts = img.coords[img.face >= 0]
         touched = _touched(pts, shape, chunk)
@@ -154,7 +166,7 @@ def _row_extract(quick: bool) -> Row:
             f"{n_samples / ours / 1e6:.1f} M samples/s; chunks read {len(reads)} "
             f"(touched {len(touched)}, each once: {same_set}); bytes {fetched / 1e6:.1f} MB = "
             f"{fetched / max(disk, 1):.2f}x touched ({img.read_stats.bytes / 1e6:.0f} MB raw); "
-            f"peak RSS +{max(rss1 - rss0, 0) / 1024:.0f} MB"
+            f"peak traced memory {peak / 1e6:.0f} MB (output {_out_bytes(img) / 1e6:.0f} MB)"
         )
         peer = None
         try:

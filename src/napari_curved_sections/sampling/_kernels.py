@@ -22,6 +22,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
+#: Points per parallel work item in the chunked kernels (lets a thread cache its last chunk).
+BLOCK = 2048
+#: Row bands the rasterizer splits the image into (work items of its parallel loop).
+RASTER_BANDS = 32
+
 
 @njit(cache=True, nogil=True)
 def _voxel(base, dirs, offs, xf, has_aff, p, l):
@@ -136,34 +141,51 @@ def scan_chunks(base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx,
     """Compute ``mask`` (L, N) and set ``marks[chunk_id] = 1`` for every touched chunk.
 
     ``cz``/``cy``/``cx`` map a voxel index to its chunk index along each axis; chunk ids
-    are ``(kz * gy + ky) * gx + kx``. Concurrent writes store the same value (benign).
+    are ``(kz * gy + ky) * gx + kx``. Marks are read before they are written (threads share
+    those cache lines) and concurrent writes store the same value (benign).
     """
     nz, ny, nx = shape[0], shape[1], shape[2]
     n = base.shape[0]
     nl = offs.shape[0]
-    for p in prange(n):
-        for l in range(nl):
-            vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
-            if not _inside(vz, vy, vx, nz, ny, nx):
-                mask[l, p] = False
-                continue
-            mask[l, p] = True
-            if order == 0:
-                iz = math.floor(vz + 0.5)
-                iy = math.floor(vy + 0.5)
-                ix = math.floor(vx + 0.5)
-                marks[(cz[iz] * gy + cy[iy]) * gx + cx[ix]] = 1
-                continue
-            iz = math.floor(vz)
-            iy = math.floor(vy)
-            ix = math.floor(vx)
-            jz = iz + 1 if vz > iz else iz
-            jy = iy + 1 if vy > iy else iy
-            jx = ix + 1 if vx > ix else ix
-            for kz in (cz[iz], cz[jz]):
-                for ky in (cy[iy], cy[jy]):
-                    for kx in (cx[ix], cx[jx]):
-                        marks[(kz * gy + ky) * gx + kx] = 1
+    n_blocks = (n + BLOCK - 1) // BLOCK
+    for blk in prange(n_blocks):
+        last = -1
+        for p in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
+            for l in range(nl):
+                vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
+                if not _inside(vz, vy, vx, nz, ny, nx):
+                    mask[l, p] = False
+                    continue
+                mask[l, p] = True
+                if order == 0:
+                    k = (cz[math.floor(vz + 0.5)] * gy + cy[math.floor(vy + 0.5)]) * gx + cx[
+                        math.floor(vx + 0.5)
+                    ]
+                    if k != last:
+                        last = k
+                        if marks[k] == 0:
+                            marks[k] = 1
+                    continue
+                iz = math.floor(vz)
+                iy = math.floor(vy)
+                ix = math.floor(vx)
+                jz = iz + 1 if vz > iz else iz
+                jy = iy + 1 if vy > iy else iy
+                jx = ix + 1 if vx > ix else ix
+                k0 = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
+                k1 = (cz[jz] * gy + cy[jy]) * gx + cx[jx]
+                if k0 == k1:  # all neighbours in one chunk
+                    if k0 != last:
+                        last = k0
+                        if marks[k0] == 0:
+                            marks[k0] = 1
+                    continue
+                for kz in (cz[iz], cz[jz]):
+                    for ky in (cy[iy], cy[jy]):
+                        for kx in (cx[ix], cx[jx]):
+                            k = (kz * gy + ky) * gx + kx
+                            if marks[k] == 0:
+                                marks[k] = 1
 
 
 @njit(cache=True, nogil=True)
@@ -214,7 +236,8 @@ def gather_chunks(
     chunk index along that axis). Order 1 adds ``weight * value`` for every neighbour voxel
     lying in a chunk of this batch (``out`` starts at zero; every voxel lies in exactly one
     chunk, so after all batches each inside sample holds its full trilinear sum). Order 0
-    stores the nearest voxel.
+    stores the nearest voxel. Work is split in blocks of ``BLOCK`` points; each block
+    remembers its last chunk, as neighbouring samples mostly share one.
     """
     nz, ny, nx = shape[0], shape[1], shape[2]
     n = base.shape[0]
@@ -223,69 +246,92 @@ def gather_chunks(
     lo = ids[0]
     hi = ids[ids.shape[0] - 1]
     span = gy * gx + gx + 1
-    for p in prange(n):
-        for l in range(nl):
-            vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
-            if not _inside(vz, vy, vx, nz, ny, nx):
-                continue
-            if order == 0:
-                iz = math.floor(vz + 0.5)
-                iy = math.floor(vy + 0.5)
-                ix = math.floor(vx + 0.5)
-                kz, ky, kx = cz[iz], cy[iy], cx[ix]
-                cid = (kz * gy + ky) * gx + kx
-                if cid < lo or cid > hi:
+    n_blocks = (n + BLOCK - 1) // BLOCK
+    for blk in prange(n_blocks):
+        last_cid = -1
+        s = -1
+        base_off = 0
+        s_y = 0
+        s_x = 0
+        for p in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
+            for l in range(nl):
+                vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
+                if not _inside(vz, vy, vx, nz, ny, nx):
                     continue
-                s = _find(ids, cid)
-                if s < 0:
+                if order == 0:
+                    jz = math.floor(vz + 0.5)
+                    jy = math.floor(vy + 0.5)
+                    jx = math.floor(vx + 0.5)
+                    kz, ky, kx = cz[jz], cy[jy], cx[jx]
+                    cid = (kz * gy + ky) * gx + kx
+                    if cid != last_cid:
+                        last_cid = cid
+                        s = _find(ids, cid) if lo <= cid <= hi else -1
+                        if s >= 0:
+                            s_y = ny_c[ky]
+                            s_x = nx_c[kx]
+                            base_off = slot_off[s] // nc - ((sz[kz] * s_y + sy[ky]) * s_x + sx[kx])
+                    if s < 0:
+                        continue
+                    at = (base_off + (jz * s_y + jy) * s_x + jx) * nc
+                    for c in range(nc):
+                        out[l, p, c] = buf[at + c]
                     continue
-                at = (
-                    slot_off[s]
-                    + (((iz - sz[kz]) * ny_c[ky] + (iy - sy[ky])) * nx_c[kx] + (ix - sx[kx])) * nc
-                )
-                for c in range(nc):
-                    out[l, p, c] = buf[at + c]
-                continue
-            iz = math.floor(vz)
-            iy = math.floor(vy)
-            ix = math.floor(vx)
-            first = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
-            if first > hi or first + span < lo:
-                continue
-            tz = vz - iz
-            ty = vy - iy
-            tx = vx - ix
-            last_cid = -1
-            s = -1
-            for dz in range(2 if tz > 0.0 else 1):
-                jz = iz + dz
-                wz = tz if dz else 1.0 - tz
-                kz = cz[jz]
-                for dy in range(2 if ty > 0.0 else 1):
-                    jy = iy + dy
-                    wy = ty if dy else 1.0 - ty
-                    ky = cy[jy]
-                    for dx in range(2 if tx > 0.0 else 1):
-                        jx = ix + dx
-                        wx = tx if dx else 1.0 - tx
-                        kx = cx[jx]
-                        cid = (kz * gy + ky) * gx + kx
-                        if cid != last_cid:
-                            last_cid = cid
-                            s = _find(ids, cid) if lo <= cid <= hi else -1
-                        if s < 0:
-                            continue
-                        w = wz * wy * wx
-                        at = (
-                            slot_off[s]
-                            + (
-                                ((jz - sz[kz]) * ny_c[ky] + (jy - sy[ky])) * nx_c[kx]
-                                + (jx - sx[kx])
-                            )
-                            * nc
-                        )
-                        for c in range(nc):
-                            out[l, p, c] += w * np.float64(buf[at + c])
+                iz = math.floor(vz)
+                iy = math.floor(vy)
+                ix = math.floor(vx)
+                first = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
+                if first > hi or first + span < lo:
+                    continue
+                tz = vz - iz
+                ty = vy - iy
+                tx = vx - ix
+                acc0 = 0.0
+                acc1 = 0.0
+                acc2 = 0.0
+                acc3 = 0.0
+                hit = False
+                for dz in range(2 if tz > 0.0 else 1):
+                    jz = iz + dz
+                    wz = tz if dz else 1.0 - tz
+                    kz = cz[jz]
+                    for dy in range(2 if ty > 0.0 else 1):
+                        jy = iy + dy
+                        wy = wz * (ty if dy else 1.0 - ty)
+                        ky = cy[jy]
+                        for dx in range(2 if tx > 0.0 else 1):
+                            jx = ix + dx
+                            kx = cx[jx]
+                            cid = (kz * gy + ky) * gx + kx
+                            if cid != last_cid:
+                                last_cid = cid
+                                s = _find(ids, cid) if lo <= cid <= hi else -1
+                                if s >= 0:
+                                    s_y = ny_c[ky]
+                                    s_x = nx_c[kx]
+                                    base_off = slot_off[s] // nc - (
+                                        (sz[kz] * s_y + sy[ky]) * s_x + sx[kx]
+                                    )
+                            if s < 0:
+                                continue
+                            hit = True
+                            w = wy * (tx if dx else 1.0 - tx)
+                            at = (base_off + (jz * s_y + jy) * s_x + jx) * nc
+                            acc0 += w * np.float64(buf[at])
+                            if nc > 1:
+                                acc1 += w * np.float64(buf[at + 1])
+                            if nc > 2:
+                                acc2 += w * np.float64(buf[at + 2])
+                            if nc > 3:
+                                acc3 += w * np.float64(buf[at + 3])
+                if hit:
+                    out[l, p, 0] += acc0
+                    if nc > 1:
+                        out[l, p, 1] += acc1
+                    if nc > 2:
+                        out[l, p, 2] += acc2
+                    if nc > 3:
+                        out[l, p, 3] += acc3
 
 
 @njit(cache=True, nogil=True)
@@ -312,7 +358,7 @@ def _edge(xy, i, j, p0, p1):
     return ek, False
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, parallel=True)
 def rasterize(
     xy, faces, origin, ps, xyz, uv, normals, normal_mode, face_out, xyz_out, uv_out, nrm_out
 ):
@@ -327,8 +373,49 @@ def rasterize(
     counter-clockwise triangle owns a pixel on it iff ``d0 > 0`` or ``d0 == 0 and d1 > 0``)
     is a consistent infinitesimal shift of the pixel centre, so shared edges and vertices
     are covered exactly once. Degenerate triangles cover nothing; where flat triangles
-    overlap, the later one wins.
+    overlap, the later one wins. Rows are split in bands rasterized in parallel; each band
+    visits the triangles in order, so the result does not depend on the thread count.
     """
+    h = face_out.shape[0]
+    n_bands = min(h, RASTER_BANDS)
+    for band in prange(n_bands):
+        band_lo = band * h // n_bands
+        band_hi = (band + 1) * h // n_bands - 1
+        _raster_band(
+            xy,
+            faces,
+            origin,
+            ps,
+            xyz,
+            uv,
+            normals,
+            normal_mode,
+            face_out,
+            xyz_out,
+            uv_out,
+            nrm_out,
+            band_lo,
+            band_hi,
+        )
+
+
+@njit(cache=True, nogil=True)
+def _raster_band(
+    xy,
+    faces,
+    origin,
+    ps,
+    xyz,
+    uv,
+    normals,
+    normal_mode,
+    face_out,
+    xyz_out,
+    uv_out,
+    nrm_out,
+    band_lo,
+    band_hi,
+):
     h, w = face_out.shape
     for f in range(faces.shape[0]):
         a = faces[f, 0]
@@ -346,8 +433,10 @@ def rasterize(
         lo1 = min(xy[a, 1], xy[b, 1], xy[c, 1])
         hi1 = max(xy[a, 1], xy[b, 1], xy[c, 1])
         # clamp in floating point first so far-away triangles cannot overflow the ints
-        r0 = max(math.ceil(min(max((lo0 - origin[0]) / ps, -2.0), h + 2.0)) - 1, 0)
-        r1 = min(math.floor(min(max((hi0 - origin[0]) / ps, -2.0), h + 2.0)) + 1, h - 1)
+        r0 = max(math.ceil(min(max((lo0 - origin[0]) / ps, -2.0), h + 2.0)) - 1, band_lo)
+        r1 = min(math.floor(min(max((hi0 - origin[0]) / ps, -2.0), h + 2.0)) + 1, band_hi)
+        if r0 > r1:
+            continue
         c0 = max(math.ceil(min(max((lo1 - origin[1]) / ps, -2.0), w + 2.0)) - 1, 0)
         c1 = min(math.floor(min(max((hi1 - origin[1]) / ps, -2.0), w + 2.0)) + 1, w - 1)
         for r in range(r0, r1 + 1):
