@@ -101,22 +101,42 @@ class FlatImage:
         return out
 
     def _locate(self, pts: np.ndarray) -> np.ndarray:
+        """World positions of flat points (P, 2): barycentric in their flat triangle.
+
+        The triangles of the 3 × 3 pixels around each point are tried first; a point none
+        of them contains is searched among all triangles.
+        """
         m = self._mesh
         xy, xyz, faces = m["xy"], m["xyz"], m["faces"]
-        a, b, c = (xy[faces[:, i]] for i in range(3))
         out = np.full((len(pts), 3), np.nan)
+        h, w = self.shape
+        rc = np.rint((pts - self.origin) / self.pixel_size).astype(np.int64)
         for k, p in enumerate(pts):
-            lam = _barycentric(a, b, c, p)
-            inside = np.flatnonzero(np.all(lam >= -1e-12, axis=1))
-            if not len(inside):
+            r0, c0 = rc[k]
+            near = self.face[max(r0 - 1, 0) : max(r0 + 2, 0), max(c0 - 1, 0) : max(c0 + 2, 0)]
+            cand = np.unique(near[near >= 0]) if 0 <= r0 < h + 1 and 0 <= c0 < w + 1 else []
+            f, lam = _containing(xy, faces, np.asarray(cand, np.int64), p)
+            if f < 0:
+                f, lam = _containing(xy, faces, np.arange(len(faces)), p)
+            if f < 0:
                 continue
-            f = inside[0]
-            lf = lam[f]
-            pos = lf @ xyz[faces[f]]
+            pos = lam @ xyz[faces[f]]
             if m.get("offset", 0.0):
-                pos = pos + m["offset"] * _normal_at(m, f, lf)
+                pos = pos + m["offset"] * _normal_at(m, f, lam)
             out[k] = pos
         return out
+
+
+def _containing(xy, faces, cand, p):
+    """First face among ``cand`` containing flat point ``p`` and its barycentrics."""
+    if not len(cand):
+        return -1, None
+    tri = faces[cand]
+    lam = _barycentric(xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]], p)
+    inside = np.flatnonzero(np.all(lam >= -1e-12, axis=1))
+    if not len(inside):
+        return -1, None
+    return int(cand[inside[0]]), lam[inside[0]]
 
 
 def _barycentric(a, b, c, p):
