@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _sampling_refs import flat_plane, grid_mesh, plane_frame
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, Delaunay
 
 from napari_curved_sections.sampling import rasterize
@@ -119,3 +121,29 @@ def test_degenerate_triangles_cover_nothing():
     xy = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [0.0, 2.0]])
     r = rasterize(xy, np.array([[0, 1, 2]]), 0.1, shape=(30, 30), origin=(0.05, 0.05))
     assert (r.face >= 0).sum() == 0
+
+
+@settings(max_examples=25)
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(4, 40),
+    ps=st.floats(0.05, 2.0),
+    snap=st.booleans(),
+)
+def test_hypothesis_partition_and_area(seed, n, ps, snap):
+    """Random triangulations (optionally with vertices snapped onto pixel centres)."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 10, size=(n, 2))
+    if snap:
+        pts = np.round(pts / ps) * ps
+    pts = np.unique(pts, axis=0)
+    if len(pts) < 4 or np.linalg.matrix_rank(pts - pts[0]) < 2:
+        return
+    tri = Delaunay(pts)
+    hull = ConvexHull(pts)
+    origin = pts.min(0) if snap else None
+    r = rasterize(pts, tri.simplices, ps, origin=origin)
+    cov = _coverage(pts, tri.simplices, ps, r)
+    assert cov.max() <= 1
+    np.testing.assert_array_equal(cov > 0, r.face >= 0)
+    assert abs((r.face >= 0).sum() * ps**2 - hull.volume) <= hull.area * ps + 4 * ps**2
