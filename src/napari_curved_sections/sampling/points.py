@@ -45,8 +45,10 @@ def sample(
         Value of samples outside the volume. With ``order=0`` it must be representable
         in the volume dtype.
     memory_budget : int, optional
-        Bytes of volume chunks held in memory at once (default 1 GiB). The output
-        ``values`` + ``mask`` must fit too, else ``ValueError``.
+        Bytes of volume chunks held in memory at once (default 1 GiB; read in batches of
+        at most half of it, each batch packed into one buffer). The output ``values`` +
+        ``mask`` must fit too, else ``ValueError``. Ignored for chunk reads of numpy
+        volumes, which are already in memory.
 
     Returns
     -------

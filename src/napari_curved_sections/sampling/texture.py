@@ -6,12 +6,17 @@ barycentric interpolation of its triangle's vertices, moved by ``offset`` along 
 normal; thick sections average (or take the max/min of) ``ceil(thickness / voxel) + 1``
 layers spread over ``offset ± thickness / 2`` along that normal.
 
-Memory: the output arrays (``data``, ``coords``, ``uv``, ``face``, ``mask``, plus normals
-and per-layer samples for thick or offset sections) must fit in ``memory_budget``, and the
-volume chunks are read in batches of at most ``memory_budget`` bytes. Peak memory is thus
-about ``memory_budget + output + fixed overhead`` where the fixed overhead is the
-interpreter and libraries (about 300 MB with numpy, scipy, numba and dask imported, measured
-as the peak RSS before extraction) plus one byte per volume chunk (the touched-chunk table).
+Memory: the output arrays (``data``, ``coords``, ``uv``, ``face``, ``mask``: 53 bytes per
+pixel for float64 scalar data, plus normals and per-layer samples for thick or offset
+sections) must fit in ``memory_budget``, and the volume chunks are read in batches of at
+most ``memory_budget / 2`` bytes (a batch is briefly held twice: as read and packed).
+Peak memory is thus at most ``memory_budget + output + fixed overhead``. The fixed
+overhead is (a) the process before extraction — interpreter, numpy/scipy/numba/dask and
+the compiled kernels, about 315 MB here, measured as peak RSS after a warm-up — plus (b)
+64 MiB, which bounds what the 2048² extraction from a 64 GiB lazily generated volume
+needed beyond budget + output (measured about 21 MB: dask bookkeeping, chunk generation
+temporaries in the worker threads, allocator slack; one byte per volume chunk for the
+touched-chunk table is included). See ``tests/sampling/test_memory.py``.
 """
 
 from __future__ import annotations
@@ -252,9 +257,9 @@ def extract_texture(
     offset : float
         Shift of the section along the normal, world units.
     memory_budget : int, optional
-        Bytes: chunk batches are at most this big, and the output must fit too
-        (otherwise ``ValueError`` naming a pixel size that fits). Default: 1 GiB of
-        chunks, no output check.
+        Bytes of volume chunks in memory at once (batches of at most half of it, see the
+        module docstring); the output must fit too, otherwise ``ValueError`` naming a
+        pixel size that fits. Default: 1 GiB of chunks, no output check.
     level : int, optional
         Pyramid level; None picks the coarsest level whose voxels are <= ``pixel_size``.
 
