@@ -88,7 +88,29 @@ def build_demo(viewer, *, large: bool = False, surfaces: bool = True, wait: bool
                 link.wait(120.0)
     _dock_widgets(viewer, ct, out)
     _show_slice_in_3d(viewer, ct)
+    if "coons" in out:
+        _open_flat_view(viewer, out["coons"])
     return out
+
+
+def _open_flat_view(viewer, link) -> None:
+    """Dock the flatten widget and the flat view of the Coons surface (parallel planes)."""
+    import numpy as np
+
+    from ._plugin.viewer_api_flat import flatten_surface
+
+    _, widget = viewer.window.add_plugin_dock_widget(_PLUGIN, "Flatten surface", tabify=True)
+    widget.surface.reset_choices()
+    widget.surface.value = link.layer
+    ctl = flatten_surface(viewer, link.layer, method="parallel", preview_factor=2.0)
+    widget.controller = ctl
+    ctl.events.rendered.connect(widget._on_rendered)
+    ctl.events.roi.connect(widget._on_roi)
+    widget._on_rendered()
+    img = ctl.result.image
+    centre = ctl.anchor + img.origin + 0.5 * np.asarray(img.shape) * img.pixel_size
+    ctl.pick_flat(centre)
+    viewer.status = ctl.status_at(centre)
 
 
 def _dock_widgets(viewer, ct, links) -> None:

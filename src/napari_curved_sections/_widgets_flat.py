@@ -18,7 +18,7 @@ from magicgui.widgets import (
     PushButton,
 )
 
-__all__ = ["FlattenWidget", "make_flatten_widget", "make_measure_table"]
+__all__ = ["FlattenWidget"]
 
 _METHODS = [
     ("parallel planes", "parallel"),
@@ -165,14 +165,3 @@ class FlattenWidget(Container):
             f"ROI {b['roi']:.4f} → {a['roi']:.4f}; surface {b['surface']:.4f} → {a['surface']:.4f}"
         )
 
-
-def make_flatten_widget(napari_viewer) -> FlattenWidget:
-    """npe2 widget command: the flatten widget."""
-    return FlattenWidget(napari_viewer)
-
-
-def make_measure_table(napari_viewer):
-    """npe2 widget command: the flat-view measurement table."""
-    from ._plugin.measure_table import MeasureTable
-
-    return MeasureTable(napari_viewer)

@@ -24,10 +24,10 @@ contributions:
       python_name: napari_curved_sections._widgets:make_coons_widget
     - id: napari-curved-sections.make_flatten_widget
       title: Flatten a surface (flat view linked to 3D)
-      python_name: napari_curved_sections._widgets_flat:make_flatten_widget
+      python_name: napari_curved_sections._widgets_flat:FlattenWidget
     - id: napari-curved-sections.make_measure_table
       title: Flat-view measurements
-      python_name: napari_curved_sections._widgets_flat:make_measure_table
+      python_name: napari_curved_sections._plugin.measure_table:MeasureTable
   sample_data:
     - key: phantom_small
       display_name: Thorax/head CT phantom (small)

@@ -55,7 +55,7 @@ __all__ = [
 _VIEWS: dict = {}  # view_id -> FlatViewController
 _IDS = itertools.count(1)
 # subsampling of the overlays
-_MAX_LINES = 40
+_MAX_LINES = 14
 _LINE_POINTS = 120
 _DIR_GRID = 28
 _ELLIPSE_POINTS = 360
@@ -474,6 +474,8 @@ class FlatViewController:
                 self.layers[kind].metadata = {**self.layers[kind].metadata, **self._md(kind)}
         if first:
             self._make_drawing_layers()
+            for ly in self.layers.values():  # one unit in the flat world: a true scale bar
+                ly.units = self._units()
             fv.reset_view()
 
     def _draw_focus(self, r: FlatResult, first: bool) -> None:
@@ -544,8 +546,8 @@ class FlatViewController:
                 shape_type="path",
                 name=f"{self.name} lines",
                 edge_color="lime",
-                edge_width=lw,
-                opacity=0.6,
+                edge_width=lw * 0.4,
+                opacity=0.35,
                 translate=tr,
                 metadata=self._md("lines"),
             )

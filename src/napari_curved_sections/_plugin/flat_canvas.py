@@ -9,7 +9,7 @@ bar) and the flat viewer's layer controls collapse into the canvas's own layer l
 
 from __future__ import annotations
 
-from qtpy.QtCore import QCoreApplication, QEvent
+from qtpy.QtCore import QCoreApplication, QEvent, Qt
 from qtpy.QtWidgets import QLabel, QSplitter, QVBoxLayout, QWidget
 
 __all__ = ["FlatCanvas"]
@@ -44,17 +44,17 @@ class FlatCanvas(QWidget):
         self.status = QLabel("", self)
         self.status.setWordWrap(True)
         self.flat_viewer.events.status.connect(lambda e: self.status.setText(str(e.value)))
-        split = QSplitter(self)
-        split.addWidget(self.qt_viewer.layers)
+        split = QSplitter(Qt.Orientation.Vertical, self)
         split.addWidget(self.qt_viewer)
-        split.setStretchFactor(1, 4)
-        split.setSizes([140, 560])
+        split.addWidget(self.qt_viewer.layers)
+        split.setStretchFactor(0, 5)
+        split.setSizes([640, 110])
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
-        layout.addWidget(self.qt_viewer.controls, 0)
         layout.addWidget(split, 1)
         layout.addWidget(self.status, 0)
-        self.setMinimumWidth(420)
+        self.setMinimumWidth(560)
+        self.setMinimumHeight(520)
         self._closed = False
 
     def close_canvas(self) -> None:
