@@ -164,4 +164,3 @@ class FlattenWidget(Container):
         self.roi.value = (
             f"ROI {b['roi']:.4f} → {a['roi']:.4f}; surface {b['surface']:.4f} → {a['surface']:.4f}"
         )
-
