@@ -61,7 +61,17 @@ MAX_POINTS = 100_000
 MAX_COONS_CURVES = 256
 MAX_NAME = 128
 MAX_ERRORS_SHOWN = 3
-_SURFACE_KEYS = ["name", "type", "curves", "width", "theta", "steps", "order", "flatten"]
+_SURFACE_KEYS = [
+    "name",
+    "type",
+    "curves",
+    "width",
+    "theta",
+    "steps",
+    "resolution",
+    "order",
+    "flatten",
+]
 _INNER_LIST = re.compile(r"\[\s+([^\[\]{}\"]*?)\s+\]")
 _STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
 
@@ -226,6 +236,7 @@ class FlattenSpec(_Model):
 class _SurfaceSpec(_Model):
     name: Name
     steps: Steps | None = None
+    resolution: Positive | None = None
     order: Order = 1
     flatten: FlattenSpec | None = None
 
@@ -261,6 +272,9 @@ class RuledSpec(_SurfaceSpec):
         Rotation of the ruling from the PCA default, degrees.
     steps : [du, dv], optional
         Display mesh parameter steps; default from the voxel size.
+    resolution : float, optional
+        Display mesh vertices per smallest voxel spacing of the volume, > 0 (the napari
+        plugin's live surfaces; default 1). Ignored where ``steps`` is used.
     order : {0, 1}
         Interpolation of the 3D texture.
     flatten : FlattenSpec, optional
@@ -284,7 +298,7 @@ class CoonsSpec(_SurfaceSpec):
     type : "coons"
     curves : list of str
         Boundary curve names in order across the surface (2–256, no repeats).
-    steps, order, flatten
+    steps, resolution, order, flatten
         As for :class:`RuledSpec`. The focus ``v`` lies in ``[0, n_curves - 1]``.
     """
 
@@ -315,6 +329,10 @@ class Document(_Model):
     version : 1
     units : str
         World unit of every coordinate, width and pixel size (e.g. ``"mm"``).
+    volume : str, optional
+        Name of the image (layer) the surfaces were built on: a hint for the napari
+        reader, which links the surfaces to the viewer's layer of that name if there is
+        one (otherwise to the first image layer).
     curves : list of CurveSpec
     surfaces : list of RuledSpec or CoonsSpec
         Each refers to curves by name.
@@ -330,6 +348,7 @@ class Document(_Model):
     format: Literal["napari-curved-sections"] = FORMAT
     version: Literal[1] = VERSION
     units: Annotated[str, StringConstraints(strict=True, max_length=32)] = "mm"
+    volume: Name | None = None
     curves: Annotated[list[CurveSpec], Field(max_length=MAX_CURVES)] = []
     surfaces: Annotated[list[SurfaceSpec], Field(max_length=MAX_SURFACES)] = []
 
