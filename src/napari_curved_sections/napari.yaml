@@ -28,6 +28,21 @@ contributions:
     - id: napari-curved-sections.make_measure_table
       title: Flat-view measurements
       python_name: napari_curved_sections._plugin.measure_table:MeasureTable
+    - id: napari-curved-sections.get_reader
+      title: Open a curved-sections session (*.curved.json)
+      python_name: napari_curved_sections._plugin.persistence:get_reader
+    - id: napari-curved-sections.write_session
+      title: Save curves, surfaces and flat views as a session (*.curved.json)
+      python_name: napari_curved_sections._plugin.persistence:write_curved_json
+  readers:
+    - command: napari-curved-sections.get_reader
+      filename_patterns: ["*.curved.json"]
+      accepts_directories: false
+  writers:
+    - command: napari-curved-sections.write_session
+      display_name: Curved sections session
+      layer_types: ["points*", "surface*", "shapes*", "image*", "vectors*", "labels*"]
+      filename_extensions: [".curved.json"]
   sample_data:
     - key: phantom_small
       display_name: Thorax/head CT phantom (small)

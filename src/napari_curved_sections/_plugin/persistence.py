@@ -1,0 +1,618 @@
+"""napari reader and writer of ``*.curved.json`` sessions, and their console helpers.
+
+A session is the :class:`~napari_curved_sections.io.Document` of the viewer's marker
+curves (world ``(z, y, x)`` control points), the ruled and Coons surfaces built on them
+(kind, curve names, width, θ, display resolution, texture order) and each surface's flat
+view (method, focus, φ / plane normal, Δθ, steps, pixel size, interpolation, slab). The
+document is validated on load; nothing in it is executed.
+
+* Reader (``File ▸ Open``, ``viewer.open(path, plugin="napari-curved-sections")``):
+  :func:`get_reader` returns ``None`` for anything but a ``*.curved.json`` file, else
+  :func:`read_curved_json`, which adds the session to :func:`napari.current_viewer` through
+  the console API — curves with :func:`~.viewer_api.add_marker_curve`, surfaces with
+  :func:`~.viewer_api.add_ruled_surface` / :func:`~.viewer_api.add_coons_surface` (live,
+  linked to the document's volume layer by name, else to the first 3D image layer) and flat
+  views with :func:`~.viewer_api_flat.flatten_surface` — and reports napari's null-layer
+  sentinel ``[(None,)]`` (it added the layers itself). A bad document is one error
+  notification naming the bad field; nothing is added then.
+* Writer (``File ▸ Save Selected Layers…`` with a ``.curved.json`` name,
+  ``viewer.layers.save(path, selected=True, plugin="napari-curved-sections")``):
+  :func:`write_curved_json` records the marker-curve Points layers (data mapped to world
+  by each layer's scale / translate / rotate / shear / affine), the Surface layers'
+  :class:`~.metadata.SurfaceMeta` and the flat views; other layers of the selection (the
+  volume, curve displays, slice crossings) are ignored.
+* Console: :func:`save_session` / :func:`open_session`.
+
+Examples
+--------
+In napari's console (``viewer`` is in scope)::
+
+    from napari_curved_sections._plugin.persistence import open_session, save_session
+
+    save_session(viewer, "chest.curved.json")          # every curve, surface, flat view
+    session = open_session(viewer, "chest.curved.json")
+    session.surfaces["chest wall"].layer               # the rebuilt, live Surface layer
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._constants import METADATA_KEY, ROLE_FLAT_VIEW, ROLE_MARKER_CURVE, ROLE_SURFACE
+from ..io import Document, DocumentError, load_document, save_document
+
+__all__ = [
+    "SUFFIX",
+    "Session",
+    "add_document",
+    "document_from_layer_data",
+    "get_reader",
+    "open_session",
+    "read_curved_json",
+    "save_session",
+    "write_curved_json",
+]
+
+#: file name ending of a session document
+SUFFIX = ".curved.json"
+_DEFAULT_COLOR = "yellow"
+
+
+@dataclass
+class Session:
+    """What :func:`add_document` added to a viewer.
+
+    Attributes
+    ----------
+    curves : dict of str to napari.layers.Points
+        Document curve name → marker-curve layer (its name may carry a ``[1]`` suffix
+        when the viewer already had a layer of that name).
+    surfaces : dict of str to SurfaceLink
+        Document surface name → live surface link (``.layer`` is the Surface layer).
+    flat_views : dict of str to FlatViewController
+        Document surface name → its flat view.
+    volume_layer : napari.layers.Image or None
+        The volume the surfaces sample.
+    warnings : list of str
+        Everything that was skipped or approximated (also shown as notifications).
+    """
+
+    curves: dict = field(default_factory=dict)
+    surfaces: dict = field(default_factory=dict)
+    flat_views: dict = field(default_factory=dict)
+    volume_layer: object = None
+    warnings: list = field(default_factory=list)
+
+
+# ---- reader ---------------------------------------------------------------------------
+def get_reader(path):
+    """npe2 reader hook: :func:`read_curved_json` for a ``*.curved.json`` file, else None.
+
+    Parameters
+    ----------
+    path : str or list of str
+        One path (a one-element list is accepted; several paths are not a session).
+
+    Returns
+    -------
+    callable or None
+    """
+    if isinstance(path, (list, tuple)):
+        if len(path) != 1:
+            return None
+        path = path[0]
+    try:
+        name = os.fspath(path)
+    except TypeError:
+        return None
+    if not isinstance(name, str) or not name.lower().endswith(SUFFIX) or os.path.isdir(name):
+        return None
+    return read_curved_json
+
+
+def read_curved_json(path):
+    """Read a session into :func:`napari.current_viewer` (the reader function).
+
+    Parameters
+    ----------
+    path : str or list of str
+
+    Returns
+    -------
+    list
+        ``[(None,)]``, napari's null-layer sentinel: the layers were added directly (live
+        surfaces need the viewer). Without a current viewer, the curves as layer-data
+        tuples ``(points, {"name", "face_color", "metadata"}, "points")``; surfaces and
+        flat views are then left out (a warning says so).
+
+    Notes
+    -----
+    A document that is unreadable, malformed, of another version or hostile shows one
+    error notification (the :class:`DocumentError` message, which names the bad field)
+    and adds nothing; the sentinel is still returned so napari does not raise a second,
+    less precise error.
+    """
+    import napari
+    from napari.utils.notifications import show_error, show_warning
+
+    if isinstance(path, (list, tuple)):
+        path = path[0]
+    try:
+        doc = load_document(path)
+    except DocumentError as exc:
+        show_error(f"Cannot open session: {exc}")
+        return [(None,)]
+    viewer = napari.current_viewer()
+    if viewer is None:
+        if doc.surfaces:
+            show_warning(
+                f"{os.path.basename(path)}: no open viewer; only the curves are read (open "
+                "the file from a viewer to rebuild the surfaces and flat views)"
+            )
+        return _curve_layer_data(doc)
+    try:
+        add_document(viewer, doc)
+    except DocumentError as exc:
+        show_error(f"Cannot open session: {exc}")
+    return [(None,)]
+
+
+def open_session(viewer, path, *, volume_layer=None) -> Session:
+    """Open a ``*.curved.json`` session in ``viewer`` (console helper).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    path : str or os.PathLike
+    volume_layer : napari.layers.Image or str, optional
+        The volume the surfaces sample (default: the document's volume layer by name, else
+        the first 3D image layer).
+
+    Returns
+    -------
+    Session
+
+    Raises
+    ------
+    DocumentError
+        The file is not a valid session, or its geometry cannot be built (nothing is
+        added then).
+    """
+    return add_document(viewer, load_document(path), volume_layer=volume_layer)
+
+
+def add_document(viewer, doc: Document, *, volume_layer=None) -> Session:
+    """Add a document's curves, surfaces and flat views to ``viewer``.
+
+    The surfaces are checked (built in the core) before anything is added. Surfaces need
+    a volume layer; without one, the curves are added and a warning says the surfaces
+    were skipped. A surface or flat view that fails to build is skipped with a warning;
+    the rest is added.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    doc : Document
+    volume_layer : napari.layers.Image or str, optional
+        See :func:`open_session`.
+
+    Returns
+    -------
+    Session
+
+    Raises
+    ------
+    DocumentError
+        A surface cannot be built from the document (names ``surfaces[i]``).
+    """
+    from napari.utils.notifications import show_warning
+
+    from . import viewer_api as api
+
+    viewer = api._unwrap(viewer)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the live build reports these again, once
+        doc.build_surfaces()
+    session = Session()
+    session.volume_layer = _pick_volume(viewer, doc, volume_layer, session.warnings)
+    for c in doc.curves:
+        layer = api.add_marker_curve(
+            viewer,
+            np.asarray(c.points, dtype=np.float64),
+            name=c.name,
+            color=c.color or _DEFAULT_COLOR,
+        )
+        layer.mode = "pan_zoom"
+        session.curves[c.name] = layer
+    if doc.surfaces and session.volume_layer is None:
+        session.warnings.append(
+            f"{len(doc.surfaces)} surface(s) not built: surfaces need a 3D image layer "
+            "(open the volume, then the session again)"
+        )
+    elif doc.surfaces:
+        for spec in doc.surfaces:
+            link = _add_surface(viewer, spec, session)
+            if link is not None and spec.flatten is not None:
+                _add_flat_view(viewer, spec, link, session)
+    for message in session.warnings:
+        show_warning(message)
+    return session
+
+
+def _pick_volume(viewer, doc, volume_layer, notes):
+    from . import viewer_api as api
+
+    if volume_layer is not None:
+        return api._layer(viewer, volume_layer)
+    volumes = api.volume_layers(viewer)
+    if doc.volume is not None:
+        for ly in volumes:
+            if ly.name == doc.volume:
+                return ly
+        if volumes:
+            notes.append(
+                f"volume layer {doc.volume!r} of the session is not open; the surfaces use "
+                f"{volumes[0].name!r}"
+            )
+    return volumes[0] if volumes else None
+
+
+def _add_surface(viewer, spec, session):
+    from . import viewer_api as api
+
+    curves = [session.curves[n] for n in spec.curves]
+    common = {
+        "resolution": spec.resolution if spec.resolution is not None else 1.0,
+        "order": spec.order,
+        "name": spec.name,
+    }
+    try:
+        if spec.type == "ruled":
+            link = api.add_ruled_surface(
+                viewer,
+                curves[0],
+                session.volume_layer,
+                width=spec.width,
+                theta=spec.theta,
+                **common,
+            )
+        else:
+            link = api.add_coons_surface(viewer, curves, session.volume_layer, **common)
+    except ValueError as exc:
+        session.warnings.append(f"surface {spec.name!r} not built: {exc}")
+        return None
+    session.surfaces[spec.name] = link
+    return link
+
+
+def _add_flat_view(viewer, spec, link, session):
+    from . import viewer_api_flat as flat_api
+
+    f = spec.flatten
+    angle = 0.0
+    if f.method == "parallel" and f.phi is not None:
+        angle = f.phi
+    elif f.method == "radial" and isinstance(f.reference, float):
+        angle = f.reference
+    elif f.method == "radial" and f.reference is not None:
+        session.warnings.append(
+            f"{spec.name}: a reference vector is not supported by the flat view; the "
+            "default reference direction is used"
+        )
+    kwargs = {
+        "method": f.method,
+        "focus": None if f.focus is None else tuple(f.focus),
+        "angle": angle,
+        "normal": None if f.normal is None else tuple(f.normal),
+        "pixel_size": f.pixel_size,
+        "order": f.order,
+        "thickness": f.thickness,
+        "slab": f.slab,
+        "offset": f.offset,
+        "steps": None if f.steps is None else tuple(f.steps),
+    }
+    if f.dtheta is not None:
+        kwargs["dtheta"] = f.dtheta
+    try:
+        ctl = flat_api.flatten_surface(viewer, link.layer, **kwargs)
+    except ValueError as exc:
+        session.warnings.append(f"{spec.name}: flat view not made: {exc}")
+        return None
+    session.flat_views[spec.name] = ctl
+    return ctl
+
+
+def _curve_layer_data(doc: Document) -> list:
+    from .metadata import MarkerCurveMeta
+
+    return [
+        (
+            np.asarray(c.points, dtype=np.float64),
+            {
+                "name": c.name,
+                "face_color": c.color or _DEFAULT_COLOR,
+                "metadata": {METADATA_KEY: MarkerCurveMeta(curve=c.name).to_metadata()},
+            },
+            "points",
+        )
+        for c in doc.curves
+    ] or [(None,)]
+
+
+# ---- writer ---------------------------------------------------------------------------
+def write_curved_json(path: str, layer_data: list) -> list[str]:
+    """npe2 writer: save the selected curves, surfaces and flat views as a session.
+
+    Parameters
+    ----------
+    path : str
+        Destination, ending in ``.curved.json``.
+    layer_data : list of (data, attributes, layer_type)
+        The selected layers (napari's full layer-data tuples).
+
+    Returns
+    -------
+    list of str
+        ``[path]``.
+
+    Raises
+    ------
+    DocumentError
+        Nothing to save, or a value the document cannot hold (the message names it).
+    """
+    import napari
+
+    doc = document_from_layer_data(layer_data, viewer=napari.current_viewer())
+    save_document(doc, path)
+    return [os.fspath(path)]
+
+
+def save_session(viewer, path, layers=None) -> str:
+    """Save ``viewer``'s curves, surfaces and flat views as a ``*.curved.json`` file.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    path : str or os.PathLike
+        ``.curved.json`` is appended when missing.
+    layers : iterable of napari.layers.Layer, optional
+        What to save (default: every layer; non-session layers are ignored).
+
+    Returns
+    -------
+    str
+        The path written.
+
+    Raises
+    ------
+    DocumentError
+        Nothing to save, or a value the document cannot hold.
+    """
+    from . import viewer_api as api
+
+    viewer = api._unwrap(viewer)
+    path = os.fspath(path)
+    if not path.lower().endswith(SUFFIX):
+        path += SUFFIX
+    layers = viewer.layers if layers is None else [api._unwrap(ly) for ly in layers]
+    doc = document_from_layer_data([ly.as_layer_data_tuple() for ly in layers], viewer=viewer)
+    save_document(doc, path)
+    return path
+
+
+def document_from_layer_data(layer_data, *, viewer=None) -> Document:
+    """The session document of a list of napari layer-data tuples.
+
+    Parameters
+    ----------
+    layer_data : list of (data, attributes, layer_type)
+        Marker-curve Points layers (by their metadata role), plugin Surface layers and
+        flat-view layers are recorded; every other layer is ignored.
+    viewer : napari.Viewer, optional
+        Where the live surface links and flat views are looked up (the exact display
+        resolution, flattening steps, and flat views of surfaces whose flat layers are not
+        in ``layer_data`` — they live in the flat canvas).
+
+    Returns
+    -------
+    Document
+        Curves are named by layer name; a surface's curve that is not in ``layer_data``
+        is recorded from the surface's control-point snapshot.
+
+    Raises
+    ------
+    DocumentError
+        No curve or surface in ``layer_data``, or an invalid value.
+    """
+    from .flat_metadata import FlatViewMeta
+    from .metadata import SurfaceMeta
+
+    curves: dict = {}
+    colors: dict = {}
+    surfaces: list = []
+    flats: dict = {}
+    units = None
+    for data, attrs, ltype in layer_data:
+        entry = (attrs.get("metadata") or {}).get(METADATA_KEY)
+        role = entry.get("role") if isinstance(entry, dict) else None
+        if ltype == "points" and role == ROLE_MARKER_CURVE:
+            pts = _curve_points(_world_points(data, attrs))
+            if pts is None:
+                continue  # an empty or one-point curve is not a definition yet
+            curves[attrs["name"]] = pts
+            color = _color(attrs.get("face_color"))
+            if color is not None:
+                colors[attrs["name"]] = color
+            units = units or _unit(attrs)
+        elif ltype == "surface" and role == ROLE_SURFACE:
+            try:
+                meta = SurfaceMeta.model_validate(entry)
+            except ValueError as exc:
+                raise DocumentError(f"layer {attrs.get('name')!r}: {exc}") from None
+            surfaces.append((attrs["name"], meta))
+            units = units or _unit(attrs)
+        elif role == ROLE_FLAT_VIEW:
+            try:
+                meta = FlatViewMeta.model_validate(entry)
+            except ValueError:
+                continue
+            if meta.kind == "image" or meta.surface_layer not in flats:
+                flats[meta.surface_layer] = (meta, None)
+    if not curves and not surfaces:
+        raise DocumentError(
+            "nothing to save: select marker-curve Points layers or surfaces made by "
+            "napari-curved-sections"
+        )
+    surface_specs = []
+    volume = None
+    for name, meta in surfaces:
+        link = _live_link(viewer, name)
+        for k, cname in enumerate(meta.curve_layers):
+            if cname not in curves:
+                curves[cname] = np.asarray(meta.control_points[k], dtype=np.float64)
+        spec = {"name": name, "type": meta.kind, "curves": list(meta.curve_layers)}
+        if meta.kind == "ruled":
+            spec.update(width=float(meta.width), theta=float(meta.theta or 0.0))
+        resolution = _resolution(viewer, meta, link)
+        if resolution is not None:
+            spec["resolution"] = resolution
+        spec["order"] = int(meta.order)
+        flat = flats.get(name) or _live_flat(viewer, name)
+        if flat is not None:
+            spec["flatten"] = _flatten_spec(*flat, name)
+        surface_specs.append(spec)
+        volume = volume or meta.volume_layer
+    data = {
+        "format": "napari-curved-sections",
+        "version": 1,
+        "units": units or "mm",
+        "curves": [
+            {"name": n, "points": p.tolist(), **({"color": colors[n]} if n in colors else {})}
+            for n, p in curves.items()
+        ],
+        "surfaces": surface_specs,
+    }
+    if volume is not None:
+        data["volume"] = volume
+    return Document.from_data(data, source="session")
+
+
+def _world_points(data, attrs) -> np.ndarray:
+    """World ``(n, 3)`` of a Points layer's data, by napari's own transform chain."""
+    from napari.layers import Points
+
+    pts = np.asarray(data, dtype=np.float64)
+    if pts.ndim != 2 or len(pts) == 0:
+        return np.zeros((0, 3))
+    keys = ("scale", "translate", "rotate", "shear", "affine", "units")
+    layer = Points(pts, ndim=pts.shape[1], **{k: attrs[k] for k in keys if k in attrs})
+    return np.asarray(layer._data_to_world(pts), dtype=np.float64)[:, -3:]
+
+
+def _curve_points(world: np.ndarray):
+    """Control points as the live surfaces use them (double clicks merged), or None."""
+    from ..geometry import MarkerCurve
+
+    if len(world) < 2:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            return MarkerCurve(world, merge_duplicates=True).points
+        except ValueError:
+            return None
+
+
+def _color(face_color):
+    from napari.utils.colormaps.standardize_color import rgb_to_hex
+
+    fc = np.asarray(face_color if face_color is not None else [], dtype=float)
+    if fc.ndim != 2 or len(fc) == 0 or fc.shape[1] != 4:
+        return None
+    hexa = str(rgb_to_hex(fc[:1])[0])
+    return hexa[:7] if hexa.lower().endswith("ff") else hexa
+
+
+def _unit(attrs):
+    units = attrs.get("units")
+    try:
+        unit = f"{units[-1]:~}"
+    except (TypeError, IndexError, ValueError):
+        return None
+    return unit if 0 < len(unit) <= 32 and unit != "px" else None
+
+
+def _live_link(viewer, name):
+    from .viewer_api import get_link
+
+    if viewer is None or name not in getattr(viewer, "layers", ()):
+        return None
+    try:
+        return get_link(viewer.layers[name])
+    except ValueError:
+        return None
+
+
+def _resolution(viewer, meta, link):
+    if link is not None:
+        return float(link.params.get("resolution", 1.0))
+    if viewer is not None and meta.volume_layer in viewer.layers:
+        from .volume import VolumeSource
+
+        try:
+            voxel = VolumeSource.from_layer(viewer.layers[meta.volume_layer]).voxel_size
+            return float(voxel / meta.spacing)
+        except (ValueError, AttributeError, IndexError):
+            return None
+    return None
+
+
+def _live_flat(viewer, surface_name):
+    if viewer is None:
+        return None
+    try:
+        from .viewer_api_flat import flat_views
+    except ImportError:
+        return None
+    for ctl in reversed(flat_views(viewer)):
+        if ctl.surface_layer.name == surface_name and ctl.result is not None:
+            return ctl.meta("image"), ctl.view.steps
+    return None
+
+
+def _flatten_spec(meta, steps, surface_name) -> dict:
+    """A FlattenSpec dict from a flat view's :class:`FlatViewMeta` (and its steps)."""
+    from napari.utils.notifications import show_warning
+
+    s = dict(meta.settings)
+    method = s.get("method", "parallel")
+    spec = {
+        "method": method,
+        "pixel_size": float(s.get("pixel_size", meta.pixel_size)),
+        "order": int(s.get("order", 1)),
+        "thickness": float(s.get("thickness", 0.0)),
+        "slab": s.get("slab", "mean"),
+        "offset": float(s.get("offset", 0.0)),
+    }
+    if method != "ruled" and s.get("focus") is not None:
+        spec["focus"] = [float(x) for x in s["focus"]]
+    angle = float(s.get("angle", 0.0))
+    if method == "parallel":
+        spec["phi"] = angle
+        if s.get("normal") is not None:
+            spec["normal"] = [float(x) for x in s["normal"]]
+    elif method == "radial":
+        spec["reference"] = angle
+        spec["dtheta"] = float(s.get("dtheta", 0.5))
+    if steps is not None:
+        spec["steps"] = [float(x) for x in steps]
+    if s.get("roi") is not None:
+        show_warning(
+            f"{surface_name}: the flat view's ROI is not saved (a document holds the focus "
+            "and plane only); the saved focus is the ROI centroid"
+        )
+    return spec
