@@ -286,6 +286,46 @@ def gather_chunks(
                 tz = vz - iz
                 ty = vy - iy
                 tx = vx - ix
+                jz = iz + 1 if tz > 0.0 else iz
+                jy = iy + 1 if ty > 0.0 else iy
+                jx = ix + 1 if tx > 0.0 else ix
+                if (cz[jz] * gy + cy[jy]) * gx + cx[jx] == first:
+                    # fast path: all neighbours in one chunk (the common case)
+                    if first != last_cid:
+                        last_cid = first
+                        s = _find(ids, first) if lo <= first <= hi else -1
+                        if s >= 0:
+                            kz, ky, kx = cz[iz], cy[iy], cx[ix]
+                            s_y = ny_c[ky]
+                            s_x = nx_c[kx]
+                            base_off = slot_off[s] // nc - ((sz[kz] * s_y + sy[ky]) * s_x + sx[kx])
+                    if s < 0:
+                        continue
+                    a00 = base_off + (iz * s_y + iy) * s_x
+                    a01 = base_off + (iz * s_y + jy) * s_x
+                    a10 = base_off + (jz * s_y + iy) * s_x
+                    a11 = base_off + (jz * s_y + jy) * s_x
+                    for c in range(nc):
+                        c00 = (
+                            np.float64(buf[(a00 + ix) * nc + c]) * (1.0 - tx)
+                            + np.float64(buf[(a00 + jx) * nc + c]) * tx
+                        )
+                        c01 = (
+                            np.float64(buf[(a01 + ix) * nc + c]) * (1.0 - tx)
+                            + np.float64(buf[(a01 + jx) * nc + c]) * tx
+                        )
+                        c10 = (
+                            np.float64(buf[(a10 + ix) * nc + c]) * (1.0 - tx)
+                            + np.float64(buf[(a10 + jx) * nc + c]) * tx
+                        )
+                        c11 = (
+                            np.float64(buf[(a11 + ix) * nc + c]) * (1.0 - tx)
+                            + np.float64(buf[(a11 + jx) * nc + c]) * tx
+                        )
+                        c0 = c00 * (1.0 - ty) + c01 * ty
+                        c1 = c10 * (1.0 - ty) + c11 * ty
+                        out[l, p, c] = c0 * (1.0 - tz) + c1 * tz
+                    continue
                 acc0 = 0.0
                 acc1 = 0.0
                 acc2 = 0.0
