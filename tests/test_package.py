@@ -46,3 +46,9 @@ def test_napari_viewer_loads_the_manifest(make_napari_viewer):
     assert manifest.display_name == "Curved Sections"
     assert manifest.name in {m.name for m in pm.iter_manifests()}
     assert viewer.layers is not None
+
+
+def test_test_module_basenames_are_unique():
+    # pytest imports test modules by basename (rootdir mode): duplicates fail collection
+    names = [p.name for p in Path(__file__).parent.rglob("test_*.py")]
+    assert len(names) == len(set(names)), sorted(n for n in names if names.count(n) > 1)

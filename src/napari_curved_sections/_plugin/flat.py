@@ -433,8 +433,9 @@ class FlatViewController:
                 name=f"{n} D",
                 colormap="gray",
                 contrast_limits=(1.0, dmax),
-                opacity=0.5,
-                blending="translucent",
+                # additive: black (D = 1) leaves the texture as it is, distortion brightens
+                opacity=0.6,
+                blending="additive",
                 units=self._units(),
                 metadata=self._md("distortion"),
                 **img_kw,
@@ -474,8 +475,6 @@ class FlatViewController:
                 self.layers[kind].metadata = {**self.layers[kind].metadata, **self._md(kind)}
         if first:
             self._make_drawing_layers()
-            for ly in self.layers.values():  # one unit in the flat world: a true scale bar
-                ly.units = self._units()
             fv.reset_view()
 
     def _draw_focus(self, r: FlatResult, first: bool) -> None:
@@ -491,6 +490,7 @@ class FlatViewController:
                 symbol="cross",
                 translate=tuple(self.anchor),
                 metadata=self._md("focus"),
+                units=self._units(),
             )
             ly.mouse_drag_callbacks.append(self._on_focus_drag)
             self.layers["focus"] = ly
@@ -537,9 +537,11 @@ class FlatViewController:
                 name=f"{self.name} D dir",
                 edge_color="cyan",
                 edge_width=lw,
+                opacity=0.5,
                 vector_style="line",
                 translate=tr,
                 metadata=self._md("directions"),
+                units=self._units(),
             )
             self.layers["lines"] = fv.add_shapes(
                 lines,
@@ -550,6 +552,7 @@ class FlatViewController:
                 opacity=0.35,
                 translate=tr,
                 metadata=self._md("lines"),
+                units=self._units(),
             )
             self.layers["boundary"] = fv.add_shapes(
                 edge,
@@ -559,6 +562,7 @@ class FlatViewController:
                 edge_width=lw * 1.5,
                 translate=tr,
                 metadata=self._md("boundary"),
+                units=self._units(),
             )
             self.layers["lines"].editable = False
             self.layers["boundary"].editable = False
@@ -588,6 +592,7 @@ class FlatViewController:
             edge_width=lw,
             translate=tuple(self.anchor),
             metadata=self._md("roi"),
+            units=self._units(),
         )
         roi.events.data.connect(self._on_roi_data)
         measure = fv.add_shapes(
@@ -598,6 +603,7 @@ class FlatViewController:
             edge_width=lw,
             translate=tuple(self.anchor),
             metadata=self._md("measure"),
+            units=self._units(),
         )
         measure.events.data.connect(self._on_measure_data)
         pick = fv.add_points(
@@ -608,6 +614,7 @@ class FlatViewController:
             face_color="magenta",
             translate=tuple(self.anchor),
             metadata=self._md("pick"),
+            units=self._units(),
         )
         self.layers.update(roi=roi, measure=measure, pick=pick)
         fv.layers.selection.active = self.layers["focus"]
@@ -711,6 +718,7 @@ class FlatViewController:
                 size=max(3 * self.source.voxel_size, 1e-3),
                 face_color="magenta",
                 border_color="white",
+                units=self.volume_layer.units,  # mixed units disable napari's scale bar
                 metadata={},
             )
             vw.layers.selection.active = self.surface_layer
