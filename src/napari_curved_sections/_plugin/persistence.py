@@ -357,16 +357,19 @@ def write_curved_json(path: str, layer_data: list) -> list[str]:
     Returns
     -------
     list of str
-        ``[path]``.
-
-    Raises
-    ------
-    DocumentError
-        Nothing to save, or a value the document cannot hold (the message names it).
+        ``[path]``; ``[]`` (nothing written) when the selection holds nothing to save or a
+        value the document cannot hold — an error notification names it then. (napari
+        turns a ``ValueError`` raised by a writer into a vague "not a valid writer"
+        warning, so the precise message is shown here instead.)
     """
     import napari
+    from napari.utils.notifications import show_error
 
-    doc = document_from_layer_data(layer_data, viewer=napari.current_viewer())
+    try:
+        doc = document_from_layer_data(layer_data, viewer=napari.current_viewer())
+    except DocumentError as exc:
+        show_error(f"Cannot save session: {exc}")
+        return []
     save_document(doc, path)
     return [os.fspath(path)]
 

@@ -1,0 +1,298 @@
+"""Sessions (``*.curved.json``) through napari's own File ▸ Save / Open paths, in real
+(shown, Xvfb) viewers: curves, live ruled and Coons surfaces and their flat views round-trip
+bit-exactly; bad files are one notification and leave the viewer as it was."""
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _plugin_refs import SCALE, SLICE_Z, TRANSLATE, make_volume
+
+from napari_curved_sections._plugin import persistence
+from napari_curved_sections._plugin import viewer_api as api
+from napari_curved_sections._plugin import viewer_api_flat as fa
+from napari_curved_sections._plugin.curves import world_points
+from napari_curved_sections.io import DocumentError, load_document
+
+PLUGIN = "napari-curved-sections"
+# a plain Points layer with its own transform, adopted as a Coons curve: data -> world
+CURVE_SCALE = (1.0, 2.0, 0.5)
+CURVE_TRANSLATE = (1.5, -2.0, 4.0)
+
+
+def _bits(a):
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64)).view(np.uint64)
+
+
+@pytest.fixture
+def notes(monkeypatch):
+    import napari.utils.notifications as nt
+
+    seen = {"error": [], "warning": [], "info": []}
+    for kind in seen:
+        monkeypatch.setattr(nt, f"show_{kind}", lambda msg, _k=kind: seen[_k].append(str(msg)))
+    return seen
+
+
+@pytest.fixture
+def make_viewer(make_napari_viewer):
+    made = []
+
+    def make(volume=True, name="vol"):
+        viewer = make_napari_viewer(show=True)
+        made.append(viewer)
+        if volume:
+            viewer.add_image(make_volume(), scale=SCALE, translate=TRANSLATE, name=name)
+        return viewer
+
+    yield make
+    for viewer in made:
+        fa.close_flat_views(viewer)
+
+
+def _build_session(viewer):
+    """A ruled surface (with a double-clicked point) + a Coons surface, each flattened."""
+    vol = viewer.layers["vol"]
+    arc = np.array(
+        [[SLICE_Z, 5.0, 6.0], [SLICE_Z, 20.0, 25.0], [SLICE_Z, 20.0, 25.0], [SLICE_Z, 28.0, 45.0]]
+    )
+    directrix = api.add_marker_curve(viewer, arc, name="arc", color="#ff8000")
+    ruled = api.add_ruled_surface(
+        viewer, directrix, vol, width=17.5, theta=33.0, resolution=0.75, order=0, name="cpr"
+    )
+    rims = []
+    for i, z in enumerate((15.0, 27.0, 39.0)):
+        x = np.linspace(10.0, 50.0, 6)
+        pts = np.stack([np.full_like(x, z), 15.0 + 5.0 * np.sin(x / 8.0 + i), x], 1)
+        if i == 1:  # a plain Points layer with its own transform, adopted as a curve
+            data = (pts - CURVE_TRANSLATE) / CURVE_SCALE
+            rims.append(
+                viewer.add_points(data, name="rim1", scale=CURVE_SCALE, translate=CURVE_TRANSLATE)
+            )
+        else:
+            rims.append(api.add_marker_curve(viewer, pts, name=f"rim{i}", color="cyan"))
+    coons = api.add_coons_surface(viewer, rims, vol, resolution=1.25, name="sheet")
+    flat_coons = fa.flatten_surface(
+        viewer, coons.layer, method="parallel", focus=(0.4, 1.1), angle=20.0, pixel_size=1.5
+    )
+    flat_ruled = fa.flatten_surface(viewer, ruled.layer, method="ruled", pixel_size=1.25)
+    return {"arc": directrix, "rims": rims, "cpr": ruled, "sheet": coons}, {
+        "sheet": flat_coons,
+        "cpr": flat_ruled,
+    }
+
+
+def test_save_open_round_trip_is_bit_exact(make_viewer, notes, tmp_path):
+    v1 = make_viewer()
+    built, flats = _build_session(v1)
+    path = str(tmp_path / "session.curved.json")
+    v1.layers.select_all()  # volume, curve displays and crossings are ignored
+    assert v1.layers.save(path, selected=True, plugin=PLUGIN) == [path]
+
+    doc = load_document(path)
+    assert doc.volume == "vol"
+    assert [c.name for c in doc.curves] == ["arc", "rim0", "rim1", "rim2"]
+    # world coordinates: the transformed layer's data mapped independently (numpy)
+    rim1 = np.asarray(built["rims"][1].data) * CURVE_SCALE + CURVE_TRANSLATE
+    np.testing.assert_allclose(doc.curve("rim1").points, rim1, rtol=0, atol=1e-12)
+    for c in doc.curves:  # bit-exact with what the live surfaces were built from
+        layer = built["arc"] if c.name == "arc" else v1.layers[c.name]
+        expected = world_points(layer)
+        if c.name == "arc":
+            expected = np.delete(expected, 2, axis=0)  # the double click, merged
+        assert _bits(c.points).tolist() == _bits(expected).tolist()
+    assert doc.curve("arc").color == "#ff8000"
+    cpr, sheet = doc.surface("cpr"), doc.surface("sheet")
+    assert (cpr.type, cpr.curves, cpr.width, cpr.theta, cpr.resolution, cpr.order) == (
+        "ruled",
+        ["arc"],
+        17.5,
+        33.0,
+        0.75,
+        0,
+    )
+    assert (sheet.type, sheet.curves, sheet.resolution, sheet.order) == (
+        "coons",
+        ["rim0", "rim1", "rim2"],
+        1.25,
+        1,
+    )
+    assert (cpr.flatten.method, cpr.flatten.pixel_size, cpr.flatten.focus) == ("ruled", 1.25, None)
+    f = sheet.flatten
+    assert (f.method, f.focus, f.phi, f.pixel_size, f.order, f.slab) == (
+        "parallel",
+        [0.4, 1.1],
+        20.0,
+        1.5,
+        1,
+        "mean",
+    )
+
+    v2 = make_viewer()
+    assert v2.open(path, plugin=PLUGIN) == []  # the reader added the layers itself
+    assert notes["error"] == []
+    assert [ly.name for ly in api.marker_curve_layers(v2)] == ["arc", "rim0", "rim1", "rim2"]
+    for c in doc.curves:
+        assert _bits(world_points(v2.layers[c.name])).tolist() == _bits(c.points).tolist()
+    for name in ("cpr", "sheet"):
+        old, new = built[name], api.get_link(v2.layers[name])
+        assert new.volume_layer is v2.layers["vol"]
+        assert new.params == old.params
+        np.testing.assert_array_equal(new.result.vertices, old.result.vertices)
+        np.testing.assert_array_equal(new.result.faces, old.result.faces)
+        np.testing.assert_array_equal(new.result.values, old.result.values)
+    new_flats = {ctl.surface_layer.name: ctl for ctl in fa.flat_views(v2)}
+    assert set(new_flats) == {"cpr", "sheet"}
+    for name, old in flats.items():
+        new = new_flats[name]
+        assert asdict(new.settings) == asdict(old.settings)
+        assert new.view.focus() == old.view.focus()
+        np.testing.assert_array_equal(new.result.image.data, old.result.image.data)
+        np.testing.assert_array_equal(new.result.image.origin, old.result.image.origin)
+
+    # and back: the second save is the same document, byte for byte
+    again = str(tmp_path / "again.curved.json")
+    assert persistence.save_session(v2, again) == again
+    assert Path(again).read_text() == Path(path).read_text()
+
+
+HOSTILE = {
+    "not json": b'{"format": ',
+    "binary": b"\x00\xff\xfe" * 10,
+    "wrong version": {"format": "napari-curved-sections", "version": 99},
+    "nan": b'{"format": "napari-curved-sections", "version": 1, "curves": '
+    b'[{"name": "c", "points": [[NaN, 0, 0], [1, 1, 1]]}]}',
+    "negative width": {
+        "format": "napari-curved-sections",
+        "version": 1,
+        "curves": [{"name": "c", "points": [[0, 0, 0], [0, 0, 9.0]]}],
+        "surfaces": [{"name": "s", "type": "ruled", "curves": ["c"], "width": -4.0}],
+    },
+    "unknown curve": {
+        "format": "napari-curved-sections",
+        "version": 1,
+        "surfaces": [{"name": "s", "type": "coons", "curves": ["a", "b"]}],
+    },
+    "code": {"format": "napari-curved-sections", "version": 1, "__reduce__": "os.system"},
+    "deep": b"[" * 5000 + b"]" * 5000,
+}
+FIELD = {
+    "wrong version": "version",
+    "nan": "NaN",
+    "negative width": "surfaces[0].width",
+    "unknown curve": "surfaces[0].curves[0]",
+    "code": "__reduce__",
+}
+
+
+def test_bad_files_are_one_notification_and_change_nothing(make_viewer, notes, tmp_path):
+    viewer = make_viewer()
+    api.add_marker_curve(viewer, [[10.0, 1.0, 2.0], [10.0, 8.0, 9.0]], name="mine")
+    before = [(ly.name, type(ly).__name__) for ly in viewer.layers]
+    for case, content in HOSTILE.items():
+        notes["error"].clear()
+        path = tmp_path / f"{case.replace(' ', '_')}.curved.json"
+        path.write_bytes(content if isinstance(content, bytes) else json.dumps(content).encode())
+        assert viewer.open(str(path), plugin=PLUGIN) == [], case
+        assert [(ly.name, type(ly).__name__) for ly in viewer.layers] == before, case
+        assert len(notes["error"]) == 1, (case, notes)
+        assert path.name in notes["error"][0], case
+        assert FIELD.get(case, "") in notes["error"][0], (case, notes["error"][0])
+        with pytest.raises(DocumentError):
+            persistence.open_session(viewer, path)
+    assert [(ly.name, type(ly).__name__) for ly in viewer.layers] == before
+
+    # valid fields whose surface cannot be built: rejected before any layer is added
+    degenerate = {
+        "format": "napari-curved-sections",
+        "version": 1,
+        "curves": [
+            {"name": "a", "points": [[10, 0, 0], [10, 0, 10.0]]},
+            {"name": "b", "points": [[10, 0, 10.0], [10, 0, 0]]},  # the same ends as "a"
+        ],
+        "surfaces": [{"name": "s", "type": "coons", "curves": ["a", "b"]}],
+    }
+    path = tmp_path / "degenerate.curved.json"
+    path.write_text(json.dumps(degenerate))
+    notes["error"].clear()
+    assert viewer.open(str(path), plugin=PLUGIN) == []
+    assert [(ly.name, type(ly).__name__) for ly in viewer.layers] == before
+    assert len(notes["error"]) == 1 and "surfaces[0]" in notes["error"][0], notes
+
+    # a selection with nothing to save: one error, no file
+    notes["error"].clear()
+    viewer.layers.selection = {viewer.layers["vol"]}
+    out = tmp_path / "x.curved.json"
+    with pytest.warns(UserWarning, match="did not return any written paths"):
+        assert viewer.layers.save(str(out), selected=True, plugin=PLUGIN) == []
+    assert not out.exists()
+    assert len(notes["error"]) == 1 and "nothing to save" in notes["error"][0], notes
+
+
+def test_no_volume_adds_curves_and_warns(make_viewer, notes, tmp_path):
+    doc = {
+        "format": "napari-curved-sections",
+        "version": 1,
+        "volume": "vol",
+        "curves": [
+            {
+                "name": "c",
+                "points": [[SLICE_Z, 5.0, 6.0], [SLICE_Z, 20.0, 25.1], [SLICE_Z, 28, 45]],
+            }
+        ],
+        "surfaces": [
+            {"name": "s", "type": "ruled", "curves": ["c"], "width": 9.5, "theta": 12.0},
+        ],
+    }
+    path = tmp_path / "s.curved.json"
+    path.write_text(json.dumps(doc))
+    viewer = make_viewer(volume=False)
+    session = persistence.open_session(viewer, path)
+    assert list(session.curves) == ["c"] and session.surfaces == {}
+    assert [ly.name for ly in api.marker_curve_layers(viewer)] == ["c"]
+    assert any("need a 3D image layer" in w for w in notes["warning"]), notes
+    # with a volume of another name: the first image layer is used, and the user told
+    viewer.add_image(make_volume(), scale=SCALE, translate=TRANSLATE, name="other")
+    session = persistence.open_session(viewer, path)
+    assert session.curves["c"].name == "c [1]"  # napari made the name unique
+    link = session.surfaces["s"]
+    assert link.volume_layer is viewer.layers["other"]
+    assert (link.params["width"], link.params["theta"], link.params["resolution"]) == (
+        9.5,
+        12.0,
+        1.0,
+    )
+    assert any("'vol' of the session is not open" in w for w in notes["warning"]), notes
+    meta = link.metadata()
+    assert _bits(meta.control_points[0]).tolist() == _bits(doc["curves"][0]["points"]).tolist()
+    # the console save appends the suffix; the curve layer's new name is the curve name
+    again = persistence.save_session(viewer, tmp_path / "again")
+    assert again.endswith(".curved.json")
+    saved = load_document(again)
+    assert [c.name for c in saved.curves] == ["c", "c [1]"]
+    assert saved.surface("s").curves == ["c [1]"] and saved.volume == "other"
+
+
+def test_get_reader_claims_only_session_files(tmp_path):
+    (tmp_path / "dir.curved.json").mkdir()
+    assert persistence.get_reader(str(tmp_path / "a.curved.json")) is persistence.read_curved_json
+    assert persistence.get_reader([str(tmp_path / "A.CURVED.JSON")]) is not None
+    assert persistence.get_reader(str(tmp_path / "a.json")) is None
+    assert persistence.get_reader(str(tmp_path / "dir.curved.json")) is None
+    assert persistence.get_reader(["a.curved.json", "b.curved.json"]) is None
+    assert persistence.get_reader(42) is None
+
+
+def test_manifest_contributions():
+    from npe2 import PluginManager, PluginManifest
+
+    pm = PluginManager.instance()
+    readers = [r for r in pm.iter_compatible_readers(["x.curved.json"])]
+    assert any(r.command == f"{PLUGIN}.get_reader" for r in readers)
+    writer, _ = pm.get_writer("x.curved.json", ["points", "surface", "shapes", "image"])
+    assert writer is not None and writer.command == f"{PLUGIN}.write_session"
+    # what `npe2 validate --imports napari-curved-sections` checks, in process
+    manifest = PluginManifest.from_distribution(PLUGIN)
+    manifest.validate_imports()
