@@ -25,6 +25,7 @@ from .._constants import (
     METADATA_KEY,
     METADATA_VERSION,
     ROLE_CURVE_DISPLAY,
+    ROLE_FLAT_VIEW,
     ROLE_MARKER_CURVE,
     ROLE_SLICE_CROSSINGS,
     ROLE_SURFACE,
@@ -170,7 +171,24 @@ _ANY = TypeAdapter(
         Field(discriminator="role"),
     ]
 )
-_ROLES = (ROLE_VOLUME, ROLE_MARKER_CURVE, ROLE_CURVE_DISPLAY, ROLE_SLICE_CROSSINGS, ROLE_SURFACE)
+_ROLES = (
+    ROLE_VOLUME,
+    ROLE_MARKER_CURVE,
+    ROLE_CURVE_DISPLAY,
+    ROLE_SLICE_CROSSINGS,
+    ROLE_SURFACE,
+    ROLE_FLAT_VIEW,
+)
+
+
+def _adapter(role: str):
+    """The model that validates ``role`` (flat views' model lives in ``flat_metadata``,
+    which imports this module, hence imported here on first use)."""
+    if role == ROLE_FLAT_VIEW:
+        from .flat_metadata import FlatViewMeta
+
+        return TypeAdapter(FlatViewMeta)
+    return _ANY
 
 
 def _name(layer) -> str:
@@ -193,7 +211,8 @@ def from_layer(layer):
 
     Returns
     -------
-    VolumeMeta, MarkerCurveMeta, CurveDisplayMeta, SliceCrossingsMeta or SurfaceMeta
+    VolumeMeta, MarkerCurveMeta, CurveDisplayMeta, SliceCrossingsMeta, SurfaceMeta or
+    FlatViewMeta
 
     Raises
     ------
@@ -226,7 +245,7 @@ def from_layer(layer):
             f"{list(_ROLES)}"
         )
     try:
-        return _ANY.validate_python(entry)
+        return _adapter(entry["role"]).validate_python(entry)
     except ValidationError as exc:
         problems = "; ".join(
             f"{'.'.join(str(p) for p in err['loc'][1:]) or 'entry'}: {err['msg']}"
