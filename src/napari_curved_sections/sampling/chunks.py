@@ -361,19 +361,42 @@ def read_chunks(volume: Volume, kz, ky, kx, starts, sizes) -> list:
     from concurrent.futures import ThreadPoolExecutor
 
     arr = volume.array
+    runs = _x_runs(kz, ky, kx)
     slices = [
         (
-            slice(int(starts[0][a]), int(starts[0][a] + sizes[0][a])),
-            slice(int(starts[1][b]), int(starts[1][b] + sizes[1][b])),
-            slice(int(starts[2][c]), int(starts[2][c] + sizes[2][c])),
+            slice(int(starts[0][z]), int(starts[0][z] + sizes[0][z])),
+            slice(int(starts[1][y]), int(starts[1][y] + sizes[1][y])),
+            slice(int(starts[2][x0]), int(starts[2][x1 - 1] + sizes[2][x1 - 1])),
         )
-        for a, b, c in zip(kz, ky, kx, strict=True)
+        for z, y, x0, x1 in runs
     ]
     with ThreadPoolExecutor(max_workers=min(READ_THREADS, max(len(slices), 1))) as pool:
-        blocks = list(pool.map(arr.__getitem__, slices))
-    if volume.channels is None:
-        blocks = [np.asarray(b)[..., None] for b in blocks]
+        run_blocks = list(pool.map(arr.__getitem__, slices))
+    blocks = []
+    for (_, _, x0, x1), block in zip(runs, run_blocks, strict=True):
+        block = np.asarray(block)
+        if volume.channels is None:
+            block = block[..., None]
+        at = 0
+        for x in range(x0, x1):
+            blocks.append(block[:, :, at : at + int(sizes[2][x])])
+            at += int(sizes[2][x])
     return blocks
+
+
+def _x_runs(kz, ky, kx) -> list[tuple[int, int, int, int]]:
+    """Group z-major chunk indices into runs ``(kz, ky, kx_start, kx_stop)`` of adjacent x.
+
+    Each run is read with one aligned slice (fewer store calls); it still covers exactly
+    the listed chunks.
+    """
+    runs = []
+    for z, y, x in zip(kz.tolist(), ky.tolist(), kx.tolist(), strict=True):
+        if runs and runs[-1][0] == z and runs[-1][1] == y and runs[-1][3] == x:
+            runs[-1][3] = x + 1
+        else:
+            runs.append([z, y, x, x + 1])
+    return [tuple(r) for r in runs]
 
 
 def _gather_batch(
