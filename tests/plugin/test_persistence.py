@@ -267,12 +267,15 @@ def test_no_volume_adds_curves_and_warns(make_viewer, notes, tmp_path):
     assert any("'vol' of the session is not open" in w for w in notes["warning"]), notes
     meta = link.metadata()
     assert _bits(meta.control_points[0]).tolist() == _bits(doc["curves"][0]["points"]).tolist()
-    # the console save appends the suffix; the curve layer's new name is the curve name
+    # the console save appends the suffix; a curve layer renamed after the build is saved
+    # under its new name (the live link knows it; the surface metadata is a snapshot)
+    session.curves["c"].name = "renamed"
     again = persistence.save_session(viewer, tmp_path / "again")
     assert again.endswith(".curved.json")
     saved = load_document(again)
-    assert [c.name for c in saved.curves] == ["c", "c [1]"]
-    assert saved.surface("s").curves == ["c [1]"] and saved.volume == "other"
+    assert [c.name for c in saved.curves] == ["c", "renamed"]
+    assert saved.surface("s").curves == ["renamed"] and saved.volume == "other"
+    assert saved.curve("renamed").points == doc["curves"][0]["points"]
 
 
 def test_get_reader_claims_only_session_files(tmp_path):

@@ -473,11 +473,13 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
     surface_specs = []
     volume = None
     for name, meta in surfaces:
-        link = _live_link(viewer, name)
-        for k, cname in enumerate(meta.curve_layers):
+        link = _live_link(viewer, name, meta)
+        # the live link knows the curve layers' current names (renamed since the build)
+        names = [ly.name for ly in link.curve_layers] if link else list(meta.curve_layers)
+        for k, cname in enumerate(names):
             if cname not in curves:
                 curves[cname] = np.asarray(meta.control_points[k], dtype=np.float64)
-        spec = {"name": name, "type": meta.kind, "curves": list(meta.curve_layers)}
+        spec = {"name": name, "type": meta.kind, "curves": names}
         if meta.kind == "ruled":
             spec.update(width=float(meta.width), theta=float(meta.theta or 0.0))
         resolution = _resolution(viewer, meta, link)
@@ -488,7 +490,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
         if flat is not None:
             spec["flatten"] = _flatten_spec(*flat, name)
         surface_specs.append(spec)
-        volume = volume or meta.volume_layer
+        volume = volume or (link.volume_layer.name if link else meta.volume_layer)
     data = {
         "format": "napari-curved-sections",
         "version": 1,
@@ -549,15 +551,20 @@ def _unit(attrs):
     return unit if 0 < len(unit) <= 32 and unit != "px" else None
 
 
-def _live_link(viewer, name):
+def _live_link(viewer, name, meta):
+    """The live link of the Surface layer ``name`` of ``viewer`` described by ``meta``."""
+    from .metadata import SurfaceMeta
     from .viewer_api import get_link
 
     if viewer is None or name not in getattr(viewer, "layers", ()):
         return None
+    layer = viewer.layers[name]
     try:
-        return get_link(viewer.layers[name])
+        link = get_link(layer)
+        same = SurfaceMeta.from_layer(layer) == meta  # not another viewer's namesake
     except ValueError:
         return None
+    return link if same else None
 
 
 def _resolution(viewer, meta, link):
