@@ -299,3 +299,20 @@ def test_manifest_contributions():
     # what `npe2 validate --imports napari-curved-sections` checks, in process
     manifest = PluginManifest.from_distribution(PLUGIN)
     manifest.validate_imports()
+
+
+def test_without_a_viewer_the_reader_returns_the_curves(monkeypatch, notes, tmp_path):
+    import napari
+
+    from napari_curved_sections.io import document_for_phantom, save_document
+
+    path = tmp_path / "phantom.curved.json"
+    save_document(document_for_phantom(), path)
+    monkeypatch.setattr(napari, "current_viewer", lambda: None)
+    out = persistence.read_curved_json([str(path)])
+    doc = load_document(path)
+    assert [meta["name"] for _, meta, _ in out] == [c.name for c in doc.curves]
+    assert all(kind == "points" for _, _, kind in out)
+    assert _bits(out[0][0]).tolist() == _bits(doc.curves[0].points).tolist()
+    assert out[0][1]["metadata"]["napari_curved_sections"]["role"] == "marker_curve"
+    assert len(notes["warning"]) == 1 and "only the curves" in notes["warning"][0]
