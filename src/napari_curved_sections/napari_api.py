@@ -10,6 +10,7 @@ napari. Each function validates its input and raises ``ValueError`` before anyth
 added to the viewer.
 """
 
+from ._plugin.persistence import open_session, save_session
 from ._plugin.viewer_api import (
     add_coons_surface,
     add_marker_curve,
@@ -36,5 +37,7 @@ __all__ = [
     "links",
     "marker_curve_from_shape",
     "marker_curve_layers",
+    "open_session",
+    "save_session",
     "volume_layers",
 ]
