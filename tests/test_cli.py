@@ -292,3 +292,14 @@ def test_ome_zarr_v04_pyramid(tmp_path, small_doc, capsys):
     s = json.loads(capsys.readouterr().out)
     assert s["level"] == 0  # 0.5 mm pixels need the full-resolution level
     _check_linear(out / "sheet")
+
+
+def test_console_script_runs_flatten_without_napari(tmp_path, small_doc, ome_zarr):
+    code = (
+        "import sys; from napari_curved_sections._app import main;"
+        f"rc = main(['flatten', {str(small_doc)!r}, {str(ome_zarr)!r}, '--out', "
+        f"{str(tmp_path / 'o')!r}, '--quiet']);"
+        "print(rc, 'napari' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.split()[-2:] == ["0", "False"], out.stderr

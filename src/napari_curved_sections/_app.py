@@ -1,4 +1,4 @@
-"""The ``napari-curved-sections`` command: the demo viewer (and, later, batch commands).
+"""The ``napari-curved-sections`` command: the demo viewer and the batch ``flatten``.
 
 ``napari-curved-sections`` (or ``napari-curved-sections view``) opens napari on the
 embedded CT phantom with its marker curves, a ruled surface along the aorta and a Coons
@@ -12,8 +12,8 @@ with the curves and surfaces. Shift-drag moves the plane; the plane and the z sl
 the 2D view stay in step, so switching to 2D (to click marker points) shows the same
 slice, with the curves' crossings marked.
 
-Subcommands are argparse sub-parsers (``view`` now; ``flatten`` for batch export comes
-with the flat views).
+Subcommands are argparse sub-parsers: ``view`` (the default) and ``flatten`` (batch
+export without a GUI, :mod:`napari_curved_sections.cli`).
 """
 
 from __future__ import annotations
@@ -49,6 +49,9 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "view", parents=[view], help="open the viewer on the sample (the default command)"
     )
+    from .cli import add_flatten_parser
+
+    add_flatten_parser(sub)
     return parser
 
 
@@ -191,8 +194,8 @@ def main(argv=None) -> int:
         Exit status.
     """
     args = _parser().parse_args(argv)
-    if args.command not in (None, "view"):  # pragma: no cover - future subcommands
-        raise SystemExit(f"unknown command {args.command!r}")
+    if args.command == "flatten":  # batch: no napari import
+        return args.func(args)
     import napari
 
     viewer = napari.Viewer(title="napari-curved-sections — CT phantom", show=True)
