@@ -11,6 +11,7 @@ No napari import.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -93,30 +94,52 @@ class FlatResult:
     flat : FlatMesh
     image : FlatImage
         Texture (from the volume, or from the atlas when ``preview``).
-    distortion : Distortion
-    distortion_map : ndarray, shape (H, W), float64
-        ``D`` of the face under each pixel; 1.0 outside the mesh (black = isometric),
-        never NaN. Flipped faces carry ``+max`` so they stand out; see ``flipped_map``.
-    flipped_map : ndarray of bool, shape (H, W)
-        Pixels on flipped (folded-over) faces.
     settings : FlatSettings
     preview : bool
         True for the coarse, atlas-textured drag frame.
     plane : OptimalPlane or None
+    distortion : Distortion
+        Computed on first access (a drag frame that is not inspected never pays for it).
+    distortion_map : ndarray, shape (H, W), float64
+        ``D`` of the face under each pixel; 1.0 outside the mesh (black = isometric),
+        never NaN. Flipped faces carry twice the maximum so they stand out; see
+        ``flipped_map``.
+    flipped_map : ndarray of bool, shape (H, W)
+        Pixels on flipped (folded-over) faces.
     """
 
     flat: FlatMesh
     image: FlatImage
-    distortion: Distortion
-    distortion_map: np.ndarray
-    flipped_map: np.ndarray
     settings: FlatSettings
     preview: bool = False
     plane: OptimalPlane | None = None
 
+    @cached_property
+    def distortion(self) -> Distortion:
+        return distortion(self.flat)
+
+    @cached_property
+    def _flipped_faces(self) -> np.ndarray:
+        return self.flat.flipped()
+
+    @cached_property
+    def distortion_map(self) -> np.ndarray:
+        dist = self.distortion
+        face = self.image.face
+        inside = face >= 0
+        per_face = np.where(np.isfinite(dist.per_face), dist.per_face, dist.max)
+        per_face = np.where(self._flipped_faces, max(dist.max, 1.0) * 2.0, per_face)
+        return np.where(inside, per_face[np.where(inside, face, 0)], 1.0)
+
+    @cached_property
+    def flipped_map(self) -> np.ndarray:
+        face = self.image.face
+        inside = face >= 0
+        return inside & self._flipped_faces[np.where(inside, face, 0)]
+
     @property
     def n_flipped(self) -> int:
-        return int(self.flat.flipped().sum())
+        return int(self._flipped_faces.sum())
 
 
 @dataclass(eq=False)
@@ -294,7 +317,7 @@ class FlatView:
                 offset=s.offset,
                 memory_budget=self.memory_budget,
             )
-        return _result(flat, image, s, preview, plane)
+        return FlatResult(flat=flat, image=image, settings=s, preview=preview, plane=plane)
 
     def roi_from_flat(self, result: FlatResult, polygon_xy) -> np.ndarray:
         """Map a closed polygon drawn on ``result``'s flat view to a ``(u, v)`` ROI."""
@@ -304,24 +327,3 @@ class FlatView:
         """Mean D inside the ROI and over the whole surface for one result."""
         mask = roi_face_mask(result.flat, roi_uv)
         return {"roi": result.distortion.region(mask), "surface": result.distortion.mean}
-
-
-def _result(flat, image, settings, preview, plane) -> FlatResult:
-    dist = distortion(flat)
-    face = image.face
-    inside = face >= 0
-    fi = np.where(inside, face, 0)
-    per_face = np.where(np.isfinite(dist.per_face), dist.per_face, dist.max)
-    flipped = flat.flipped()
-    per_face = np.where(flipped, max(dist.max, 1.0) * 2.0, per_face)
-    dmap = np.where(inside, per_face[fi], 1.0)
-    return FlatResult(
-        flat=flat,
-        image=image,
-        distortion=dist,
-        distortion_map=dmap,
-        flipped_map=inside & flipped[fi],
-        settings=settings,
-        preview=preview,
-        plane=plane,
-    )

@@ -413,10 +413,13 @@ class FlatViewController:
         px = img.pixel_size
         img_kw = {"scale": (px, px), "translate": tuple(self.anchor + img.origin)}
         data = np.asarray(img.data, dtype=np.float32)
+        first = "image" not in self.layers
+        if r.preview and not first:
+            self._draw_preview(r, data, img_kw)
+            return
         dmap = r.distortion_map.astype(np.float32)
         dmax = float(max(r.distortion.max, 1.0 + 1e-6))
         folded = r.flipped_map.astype(np.float32)
-        first = "image" not in self.layers
         if first:
             vol = self.volume_layer
             self.layers["image"] = fv.add_image(
@@ -458,17 +461,10 @@ class FlatViewController:
                 ly.metadata = {**ly.metadata, **self._md(kind)}
             self.layers["distortion"].contrast_limits = (1.0, dmax)
         self._draw_focus(r, first)
-        overlays = ("directions", "lines", "boundary")
-        if r.preview and not first:
-            for kind in overlays:  # stale until release: hidden meanwhile, then restored
-                ly = self.layers[kind]
-                self._hidden.setdefault(kind, ly.visible)
-                ly.visible = False
-        else:
-            self._draw_overlays(r, first)
-            for kind, shown in self._hidden.items():
-                self.layers[kind].visible = shown
-            self._hidden.clear()
+        self._draw_overlays(r, first)
+        for kind, shown in self._hidden.items():
+            self.layers[kind].visible = shown
+        self._hidden.clear()
         for kind in ("roi", "measure", "pick"):
             if kind in self.layers:
                 self.layers[kind].translate = tuple(self.anchor)
@@ -477,7 +473,23 @@ class FlatViewController:
             self._make_drawing_layers()
             fv.reset_view()
 
-    def _draw_focus(self, r: FlatResult, first: bool) -> None:
+    def _draw_preview(self, r: FlatResult, data, img_kw) -> None:
+        """A drag frame: only the texture and the focus move; the distortion layers and
+        overlays (stale until release) are hidden meanwhile, metadata is written on
+        release (the controller's ``result`` answers hover and picks in between)."""
+        ly = self.layers["image"]
+        ly.data = data
+        ly.scale, ly.translate = img_kw["scale"], img_kw["translate"]
+        for kind in ("distortion", "folded", "directions", "lines", "boundary"):
+            other = self.layers[kind]
+            self._hidden.setdefault(kind, other.visible)
+            other.visible = False
+        self._draw_focus(r, False, metadata=False)
+        for kind in ("roi", "measure", "pick"):
+            if kind in self.layers:
+                self.layers[kind].translate = tuple(self.anchor)
+
+    def _draw_focus(self, r: FlatResult, first: bool, *, metadata: bool = True) -> None:
         pts = np.zeros((0, 2)) if r.flat.focus_xy is None else np.atleast_2d(r.flat.focus_xy)
         if first:
             ly = self.flat_viewer.add_points(
@@ -499,7 +511,8 @@ class FlatViewController:
             with ly.events.data.blocker():
                 ly.data = pts
             ly.translate = tuple(self.anchor)
-            ly.metadata = {**ly.metadata, **self._md("focus")}
+            if metadata:
+                ly.metadata = {**ly.metadata, **self._md("focus")}
 
     def _draw_overlays(self, r: FlatResult, first: bool) -> None:
         flat, img = r.flat, r.image
