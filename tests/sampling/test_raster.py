@@ -61,7 +61,7 @@ def test_delaunay_area_and_partition(rng, ps):
         centres - tri.transform[simplex.ravel(), 2],
     )
     bary = np.c_[bary, 1 - bary.sum(1)].reshape(*r.face.shape, 3)
-    clear = (simplex >= 0) & (bary.min(axis=-1) > 1e-9)
+    clear = (simplex >= 0) & (bary.min(axis=-1) > 1e-5)  # vertices snap by ~1e-6 px
     np.testing.assert_array_equal(r.face[clear], simplex[clear])
     # and nothing clearly outside the mesh is covered
     loose = tri.find_simplex(centres, tol=1e-9).reshape(r.face.shape)

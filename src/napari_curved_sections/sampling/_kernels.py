@@ -375,46 +375,70 @@ def gather_chunks(
 
 
 @njit(cache=True, nogil=True)
-def _edge(xy, i, j, p0, p1):
-    """Edge function of the directed edge i -> j at (p0, p1) and whether the pixel is in.
+def _edge(q, i, j, p0, p1):
+    """Exact integer edge function of the directed edge i -> j at (p0, p1); pixel in?
 
-    Evaluated from the lower vertex index so both triangles of a shared edge get exactly
-    opposite values; a zero value is owned by the edge direction (d0 > 0) or (d0 == 0 and
-    d1 > 0), i.e. the pixel centre shifted by (-eps**2, eps).
+    ``q`` holds integer vertex coordinates (so the value is exact, see :func:`rasterize`).
+    It is evaluated from the lower vertex index and negated for the other direction; a
+    zero value is owned by the edge direction ``d0 > 0`` or ``d0 == 0 and d1 > 0``, i.e.
+    the pixel centre shifted by ``(-eps**2, eps)``.
     """
     u = min(i, j)
     v = max(i, j)
-    d0 = xy[v, 0] - xy[u, 0]
-    d1 = xy[v, 1] - xy[u, 1]
-    ek = d0 * (p1 - xy[u, 1]) - d1 * (p0 - xy[u, 0])
+    d0 = q[v, 0] - q[u, 0]
+    d1 = q[v, 1] - q[u, 1]
+    ek = d0 * (p1 - q[u, 1]) - d1 * (p0 - q[u, 0])
     if u != i:
         ek = -ek
         d0 = -d0
         d1 = -d1
-    if ek > 0.0:
+    if ek > 0:
         return ek, True
-    if ek == 0.0 and (d0 > 0.0 or (d0 == 0.0 and d1 > 0.0)):
+    if ek == 0 and (d0 > 0 or (d0 == 0 and d1 > 0)):
         return ek, True
     return ek, False
 
 
+@njit(cache=True, nogil=True)
+def _edge_f(xy, i, j, p0, p1):
+    """Floating-point edge function of i -> j at (p0, p1) (for barycentric weights)."""
+    return (xy[j, 0] - xy[i, 0]) * (p1 - xy[i, 1]) - (xy[j, 1] - xy[i, 1]) * (p0 - xy[i, 0])
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def rasterize(
-    xy, faces, origin, ps, xyz, uv, normals, normal_mode, face_out, xyz_out, uv_out, nrm_out
+    xy,
+    q,
+    unit,
+    faces,
+    origin,
+    ps,
+    xyz,
+    uv,
+    normals,
+    normal_mode,
+    face_out,
+    xyz_out,
+    uv_out,
+    nrm_out,
 ):
     """Rasterize flat triangles onto pixel centres ``origin + (row, col) * ps``.
 
-    Each pixel centre strictly inside a triangle, or on an edge that the fill rule gives to
-    it, gets the triangle id in ``face_out`` and the barycentric interpolation of ``xyz``
-    and ``uv`` (and of the normals: ``normal_mode`` 1 = per-face ``normals`` (F, 3),
-    2 = per-vertex (V, 3) renormalized, 0 = none). Edge functions are evaluated from the
-    lower to the higher vertex index and negated as needed, so two triangles sharing an
-    edge see exactly opposite values; the tie rule (edge direction ``d`` in the
-    counter-clockwise triangle owns a pixel on it iff ``d0 > 0`` or ``d0 == 0 and d1 > 0``)
-    is a consistent infinitesimal shift of the pixel centre, so shared edges and vertices
-    are covered exactly once. Degenerate triangles cover nothing; where flat triangles
-    overlap, the later one wins. Rows are split in bands rasterized in parallel; each band
-    visits the triangles in order, so the result does not depend on the thread count.
+    Coverage is decided exactly on integer coordinates: ``q`` (V, 2) int64 are the vertex
+    positions in units of ``1 / unit`` pixel relative to ``origin`` (so pixel centre
+    ``(r, c)`` is exactly ``(r * unit, c * unit)``) and every edge function is an exact
+    int64 value. Each pixel centre strictly inside a triangle, or on an edge that the tie
+    rule gives to it, gets the triangle id in ``face_out`` and the barycentric
+    interpolation (computed in floating point from ``xy``) of ``xyz``, ``uv`` and the
+    normals (``normal_mode`` 1 = per-face ``normals`` (F, 3), 2 = per-vertex (V, 3)
+    renormalized, 0 = none). Edge functions are evaluated from the lower to the higher
+    vertex index and negated as needed, so two triangles sharing an edge see exactly
+    opposite values, and the tie rule (edge direction ``d`` in the counter-clockwise
+    triangle owns a pixel on it iff ``d0 > 0`` or ``d0 == 0 and d1 > 0``) is a consistent
+    infinitesimal shift of the pixel centre: shared edges and vertices are covered exactly
+    once. Degenerate triangles cover nothing; where flat triangles overlap, the later one
+    wins. Rows are split in bands rasterized in parallel; each band visits the triangles
+    in order, so the result does not depend on the thread count.
     """
     h = face_out.shape[0]
     n_bands = min(h, RASTER_BANDS)
@@ -423,6 +447,8 @@ def rasterize(
         band_hi = (band + 1) * h // n_bands - 1
         _raster_band(
             xy,
+            q,
+            unit,
             faces,
             origin,
             ps,
@@ -442,6 +468,8 @@ def rasterize(
 @njit(cache=True, nogil=True)
 def _raster_band(
     xy,
+    q,
+    unit,
     faces,
     origin,
     ps,
@@ -456,63 +484,73 @@ def _raster_band(
     band_lo,
     band_hi,
 ):
-    h, w = face_out.shape
+    w = face_out.shape[1]
     for f in range(faces.shape[0]):
         a = faces[f, 0]
         b = faces[f, 1]
         c = faces[f, 2]
-        area2 = (xy[b, 0] - xy[a, 0]) * (xy[c, 1] - xy[a, 1]) - (xy[b, 1] - xy[a, 1]) * (
-            xy[c, 0] - xy[a, 0]
+        area2 = (q[b, 0] - q[a, 0]) * (q[c, 1] - q[a, 1]) - (q[b, 1] - q[a, 1]) * (
+            q[c, 0] - q[a, 0]
         )
-        if area2 == 0.0 or not math.isfinite(area2):
+        if area2 == 0:
             continue
-        if area2 < 0.0:
+        if area2 < 0:
             b, c = c, b
-        lo0 = min(xy[a, 0], xy[b, 0], xy[c, 0])
-        hi0 = max(xy[a, 0], xy[b, 0], xy[c, 0])
-        lo1 = min(xy[a, 1], xy[b, 1], xy[c, 1])
-        hi1 = max(xy[a, 1], xy[b, 1], xy[c, 1])
-        # clamp in floating point first so far-away triangles cannot overflow the ints
-        r0 = max(math.ceil(min(max((lo0 - origin[0]) / ps, -2.0), h + 2.0)) - 1, band_lo)
-        r1 = min(math.floor(min(max((hi0 - origin[0]) / ps, -2.0), h + 2.0)) + 1, band_hi)
+        lo0 = min(q[a, 0], q[b, 0], q[c, 0])
+        hi0 = max(q[a, 0], q[b, 0], q[c, 0])
+        lo1 = min(q[a, 1], q[b, 1], q[c, 1])
+        hi1 = max(q[a, 1], q[b, 1], q[c, 1])
+        r0 = max(-((-lo0) // unit), band_lo)
+        r1 = min(hi0 // unit, band_hi)
         if r0 > r1:
             continue
-        c0 = max(math.ceil(min(max((lo1 - origin[1]) / ps, -2.0), w + 2.0)) - 1, 0)
-        c1 = min(math.floor(min(max((hi1 - origin[1]) / ps, -2.0), w + 2.0)) + 1, w - 1)
+        c0 = max(-((-lo1) // unit), 0)
+        c1 = min(hi1 // unit, w - 1)
         for r in range(r0, r1 + 1):
+            pr = r * unit
             p0 = origin[0] + r * ps
             for col in range(c0, c1 + 1):
-                p1 = origin[1] + col * ps
-                e0, ok0 = _edge(xy, b, c, p0, p1)
+                pc = col * unit
+                e0, ok0 = _edge(q, b, c, pr, pc)
                 if not ok0:
                     continue
-                e1, ok1 = _edge(xy, c, a, p0, p1)
+                e1, ok1 = _edge(q, c, a, pr, pc)
                 if not ok1:
                     continue
-                e2, ok2 = _edge(xy, a, b, p0, p1)
+                e2, ok2 = _edge(q, a, b, pr, pc)
                 if not ok2:
                     continue
-                tot = e0 + e1 + e2
-                la = e0 / tot
-                lb = e1 / tot
-                lc = e2 / tot
+                p1 = origin[1] + col * ps
+                f0 = _edge_f(xy, b, c, p0, p1)
+                f1 = _edge_f(xy, c, a, p0, p1)
+                f2 = _edge_f(xy, a, b, p0, p1)
+                tot = f0 + f1 + f2
+                if tot > 0.0:
+                    la = f0 / tot
+                    lb = f1 / tot
+                    lc = f2 / tot
+                else:  # floating point degenerate: use the exact integer weights
+                    ti = np.float64(e0 + e1 + e2)
+                    la = e0 / ti
+                    lb = e1 / ti
+                    lc = e2 / ti
                 face_out[r, col] = f
-                for q in range(3):
-                    xyz_out[r, col, q] = la * xyz[a, q] + lb * xyz[b, q] + lc * xyz[c, q]
-                for q in range(2):
-                    uv_out[r, col, q] = la * uv[a, q] + lb * uv[b, q] + lc * uv[c, q]
+                for k in range(3):
+                    xyz_out[r, col, k] = la * xyz[a, k] + lb * xyz[b, k] + lc * xyz[c, k]
+                for k in range(2):
+                    uv_out[r, col, k] = la * uv[a, k] + lb * uv[b, k] + lc * uv[c, k]
                 if normal_mode == 1:
-                    for q in range(3):
-                        nrm_out[r, col, q] = normals[f, q]
+                    for k in range(3):
+                        nrm_out[r, col, k] = normals[f, k]
                 elif normal_mode == 2:
                     nn = 0.0
-                    for q in range(3):
-                        t = la * normals[a, q] + lb * normals[b, q] + lc * normals[c, q]
-                        nrm_out[r, col, q] = t
+                    for k in range(3):
+                        t = la * normals[a, k] + lb * normals[b, k] + lc * normals[c, k]
+                        nrm_out[r, col, k] = t
                         nn += t * t
                     nn = math.sqrt(nn)
-                    for q in range(3):
-                        nrm_out[r, col, q] = nrm_out[r, col, q] / nn if nn > 0 else math.nan
+                    for k in range(3):
+                        nrm_out[r, col, k] = nrm_out[r, col, k] / nn if nn > 0 else math.nan
 
 
 @njit(cache=True, nogil=True, parallel=True)

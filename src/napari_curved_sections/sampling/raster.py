@@ -6,7 +6,11 @@ flatten package's ``FlatMesh.xy`` convention). Pixel ``(r, c)`` has its centre a
 a pixel and the grid just covers the mesh. A pixel belongs to the triangle containing its
 centre; centres on a shared edge or vertex go to exactly one triangle (see
 :func:`._kernels.rasterize` for the fill rule), so a mesh's pixel count × pixel area equals
-its area up to a pixel row along the boundary.
+its area up to a pixel row along the boundary. Coverage is decided with exact integer
+arithmetic on vertices snapped to a subpixel grid (about 2**-20 pixel for a 1000-pixel
+image), so the partition holds for any input, including vertices exactly on pixel
+centres; the barycentric weights are computed in floating point from the unsnapped
+vertices.
 """
 
 from __future__ import annotations
@@ -73,6 +77,25 @@ def face_normals(xy: np.ndarray, xyz: np.ndarray, faces: np.ndarray) -> np.ndarr
         return np.where(norm > 0, n / norm, np.nan)
 
 
+def _integer_grid(xy, origin, ps, h, w) -> tuple[np.ndarray, int]:
+    """Vertex positions as int64 in units of ``1 / unit`` pixel from ``origin``.
+
+    ``unit`` is the largest power of two keeping every coordinate below 2**30 (so exact
+    int64 edge functions cannot overflow): about 2**20 subpixel steps for a 1000-pixel
+    image. Vertices move by at most half a step; coverage is then decided exactly.
+    """
+    px = (xy - origin) / ps
+    extent = max(float(np.abs(px).max(initial=0.0)), float(h), float(w)) + 2.0
+    bits = math.floor(math.log2(2.0**30 / extent))
+    if bits < 0:
+        raise ValueError(
+            f"the flat mesh spans {extent:.3g} pixels, too many to rasterize; use a larger "
+            "pixel_size"
+        )
+    unit = 1 << bits
+    return np.rint(px * unit).astype(np.int64), unit
+
+
 def rasterize(
     xy,
     faces,
@@ -128,7 +151,21 @@ def rasterize(
         else:
             mode, nrm = 2, np.ascontiguousarray(normals, dtype=np.float64)
         nrm_out = np.full((h, w, 3), np.nan)
+    q, unit = _integer_grid(xy, origin, float(pixel_size), h, w)
     _kernels.rasterize(
-        xy, faces, origin, float(pixel_size), xyz, uv, nrm, mode, face, xyz_out, uv_out, nrm_out
+        xy,
+        q,
+        unit,
+        faces,
+        origin,
+        float(pixel_size),
+        xyz,
+        uv,
+        nrm,
+        mode,
+        face,
+        xyz_out,
+        uv_out,
+        nrm_out,
     )
     return Raster(face, xyz_out, uv_out, nrm_out if mode else None, origin, float(pixel_size))
