@@ -210,3 +210,17 @@ def test_budget_smaller_than_a_chunk_or_output(rng):
         sample(d, pts, memory_budget=2 * 4**3 * 4 - 1)
     with pytest.raises(ValueError, match="sample fewer points"):
         sample(d, rng.uniform(0, 7, size=(1000, 3)), memory_budget=1000)
+
+
+def test_zarr_chunked_along_channels(rng):
+    vol = random_volume(rng, (5, 6, 7, 3), "uint16")
+    z = zarr.create_array(
+        store=zarr.storage.MemoryStore(), shape=vol.shape, chunks=(2, 3, 2, 1), dtype=vol.dtype
+    )
+    z[...] = vol
+    pts = _special_points((5, 6, 7), (2, 3, 2), rng, 60)
+    for order in (0, 1):
+        values, mask = sample(z, pts, order=order)
+        ref, inside = reference(vol, pts, order)
+        np.testing.assert_array_equal(mask, inside)
+        assert_close(values, ref)
