@@ -32,9 +32,12 @@ from napari_curved_sections import (
     MarkerCurve,
     ParametricSurface,
     RadialFlattener,
+    SurfaceSamples,
     distortion,
+    flatten_parallel,
+    optimal_plane,
 )
-from napari_curved_sections.flatten.radial import default_steps
+from napari_curved_sections.flatten.samples import default_steps
 
 try:
     import igl
@@ -160,4 +163,32 @@ def run(quick: bool) -> list[Row]:
     for n in sizes:
         _compare(f"Coons {n // 1000}k", coons, n, focus, repeat, rows, disc=n == 20_000)
     _compare("hemisphere 20k", hemisphere(), 20_000, (0.0, 0.0), repeat, rows)
+    _compare_parallel("Coons 20k", coons, 20_000, focus, repeat, rows)
+    _compare_parallel("hemisphere 20k", hemisphere(), 20_000, (0.0, 0.0), repeat, rows)
     return rows
+
+
+def _compare_parallel(label, surface, n_tri, focus, repeat, rows):
+    """Optimal parallel planes against LSCM on the same parameter grid's mesh."""
+    samples = SurfaceSamples(surface, default_steps(surface, n_tri))
+    plane = optimal_plane(samples)
+    flat = flatten_parallel(samples, focus, normal=plane)
+    ours_t = median_time(lambda: flatten_parallel(samples, focus, normal=plane), repeat=repeat)
+    verts, faces, uv = surface.mesh_from_grid(samples.u, samples.v)
+    verts, uv, faces = weld(verts, uv, faces)
+    d_ours = distortion(flat)
+    radius = 0.25 * surface_size(surface)
+    focus_xyz = surface(*focus)
+    tree = cKDTree(verts)
+    geo = geodesic_from(verts, faces, int(tree.query(focus_xyz)[1]))
+    ours_disc = d_ours.region(geo[tree.query(flat.xyz[flat.faces].mean(axis=1))[1]] <= radius)
+    note = f"{len(faces)} mesh tri; D whole {d_ours.mean:.4f}, disc r={radius:.1f} {ours_disc:.4f}"
+    peer_t = None
+    if igl is not None:
+        peer_t = median_time(lambda: lscm(verts, faces), repeat=max(repeat // 3, 2))
+        d_l = distortion(scaled_flat(lscm(verts, faces), verts, uv, faces))
+        disc_l = d_l.region(geo[faces].mean(axis=1) <= radius)
+        note += f" / LSCM whole {d_l.mean:.4f}, disc {disc_l:.4f}"
+    rows.append(
+        Row(f"parallel {label} (cached samples)", ours_t, "igl.lscm (same grid)", peer_t, note)
+    )
