@@ -1,6 +1,6 @@
 """Run one large extraction from a lazily generated 64 GiB volume; print RSS figures (JSON).
 
-Executed in a subprocess by test_memory.py so the peak RSS is this process's alone.
+Executed in a subprocess by test_sampling_memory.py so the peak RSS is this process's alone.
 Usage: python _memory_probe.py BUDGET_BYTES SIZE_PIXELS
 """
 

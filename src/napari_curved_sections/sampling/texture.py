@@ -16,7 +16,7 @@ the compiled kernels, about 315 MB here, measured as peak RSS after a warm-up â€
 64 MiB, which bounds what the 2048Â² extraction from a 64 GiB lazily generated volume
 needed beyond budget + output (measured about 21 MB: dask bookkeeping, chunk generation
 temporaries in the worker threads, allocator slack; one byte per volume chunk for the
-touched-chunk table is included). See ``tests/sampling/test_memory.py``.
+touched-chunk table is included). See ``tests/sampling/test_sampling_memory.py``.
 """
 
 from __future__ import annotations
