@@ -142,3 +142,21 @@ def test_bad_atlas_arguments():
         surface_texture(np.zeros((4, 3)), np.zeros(SHAPE))
     with pytest.raises(ValueError, match="pixel_size"):
         texture_from_atlas(flat_plane(), np.zeros((4, 4)), pixel_size=-1)
+
+
+def test_pyramid_levels_follow_mesh_and_texel_size():
+    vol = linear_volume()
+    levels = [vol, vol[::2, ::2, ::2].copy()]
+    surf = PlaneSurface()
+    # 16 x 24 world units: 8 x 12 texels are 2 units apart, so level 1 (2-unit voxels)
+    coarse = surface_texture(surf, levels, atlas_shape=(8, 12))
+    assert coarse.atlas_level == 1 and coarse.level == 0
+    uc, vc = _texel_centres(8, 12)
+    expected = linear(surf(uc[:, None], vc[None, :]))
+    # level-1 voxel j is level-0 voxel 2j; the field is linear, so sampling is exact
+    np.testing.assert_allclose(
+        coarse.atlas[coarse.atlas_mask], expected[coarse.atlas_mask], rtol=1e-12
+    )
+    fine = surface_texture(surf, levels, atlas_shape=(64, 96))
+    assert fine.atlas_level == 0
+    np.testing.assert_allclose(fine.values, linear(fine.vertices), rtol=1e-12)

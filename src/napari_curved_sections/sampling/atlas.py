@@ -21,10 +21,10 @@ import numpy as np
 
 from . import _kernels
 from .chunks import ReadStats, gather
-from .points import sample
+from .levels import as_levels, choose_level, factors
 from .raster import rasterize
 from .texture import FlatImage, _flat_arrays
-from .transforms import WorldToVoxel, check_budget, check_order, check_positive
+from .transforms import WorldToVoxel, as_points, check_budget, check_order, check_positive
 
 #: Fewest parameter samples per direction of the mesh built for a surface.
 MIN_MESH_SAMPLES = 33
@@ -54,6 +54,10 @@ class SurfaceTexture:
     u_range, v_range : (float, float) or None
         The parameter rectangle the atlas covers.
     read_stats : ReadStats or None
+        What the atlas read (None for in-memory volumes or without atlas).
+    level, atlas_level : int
+        Pyramid levels sampled for the vertices (finest level whose voxels are no larger
+        than the median mesh edge) and for the atlas (likewise for the texel spacing).
     """
 
     vertices: np.ndarray
@@ -67,6 +71,8 @@ class SurfaceTexture:
     u_range: tuple[float, float] | None = None
     v_range: tuple[float, float] | None = None
     read_stats: ReadStats | None = None
+    level: int = 0
+    atlas_level: int | None = None
 
     def layer_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(vertices, faces, values)`` for ``napari.layers.Surface`` (scalar volumes)."""
@@ -97,6 +103,25 @@ def _surface_mesh(surface, voxel: float):
     if hasattr(surface, "mesh_from_grid"):
         return surface.mesh_from_grid(u, v)
     return surface.mesh(len(u), len(v))
+
+
+def _median_edge(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Median world length of the mesh edges (inf for a mesh without faces)."""
+    if not len(faces):
+        return np.inf
+    e = vertices[faces] - vertices[np.roll(faces, 1, axis=1)]
+    return float(np.median(np.linalg.norm(e, axis=-1)))
+
+
+def _texel_size(grid: np.ndarray) -> float:
+    """Median world spacing of texel centres ``grid`` (Hu, Hv, 3), the finer direction."""
+    sizes = []
+    for axis in (0, 1):
+        if grid.shape[axis] > 1:
+            d = np.linalg.norm(np.diff(grid, axis=axis), axis=-1)
+            if np.isfinite(d).any():
+                sizes.append(float(np.nanmedian(d)))
+    return min(sizes) if sizes else np.inf
 
 
 def _as_mesh(mesh):
@@ -159,7 +184,9 @@ def surface_texture(
         A surface (``u_range``, ``v_range``, ``__call__(u, v) -> (..., 3)``,
         ``mesh(nu, nv)``; meshed at its optimal steps for the volume's voxel size, at least
         33 samples per direction), or ``(vertices (V, 3), faces (F, 3)[, uv (V, 2)])``.
-    volume : ndarray, dask or zarr array, (Z, Y, X) or (Z, Y, X, C ≤ 4)
+    volume : ndarray, dask or zarr array, (Z, Y, X) or (Z, Y, X, C ≤ 4), or a pyramid
+        A list of levels, largest first, as for :func:`.texture.extract_texture`; levels
+        are chosen by the mesh edge length and the atlas texel spacing.
     order, scale, translate, affine, fill_value, memory_budget
         As for :func:`.points.sample`.
     atlas_shape : (int, int), optional
@@ -187,17 +214,25 @@ def surface_texture(
         if uv is not None:
             u_range = (float(uv[:, 0].min()), float(uv[:, 0].max()))
             v_range = (float(uv[:, 1].min()), float(uv[:, 1].max()))
-    values, mask = sample(
-        volume,
+    levels = as_levels(volume)
+    vertices = as_points(vertices, "mesh vertices")
+    lv = choose_level(levels, w2v, _median_edge(vertices, faces))
+    vol = levels[lv]
+    vals, m = gather(
+        vol,
         vertices,
-        order=order,
-        scale=scale,
-        translate=translate,
-        affine=affine,
-        fill_value=fill_value,
-        memory_budget=budget,
+        np.zeros((1, 3)),
+        np.zeros(1),
+        w2v.downsampled(factors(levels)[lv]),
+        order,
+        fill_value,
+        budget,
     )
-    out = SurfaceTexture(vertices, faces, values, mask, uv=uv, u_range=u_range, v_range=v_range)
+    values = vals[0] if vol.channels is not None else vals[0, :, 0]
+    mask = m[0]
+    out = SurfaceTexture(
+        vertices, faces, values, mask, uv=uv, u_range=u_range, v_range=v_range, level=lv
+    )
     if atlas_shape is None:
         return out
     hu, hv = _atlas_shape(atlas_shape)
@@ -222,18 +257,26 @@ def surface_texture(
         )
         r = rasterize(texel_xy, faces, 1.0, xyz=vertices, origin=(0.5, 0.5), shape=(hu, hv))
         pts = r.xyz.reshape(-1, 3)
-    from .chunks import as_volume
-
-    vol = as_volume(volume)
+    lv_a = choose_level(levels, w2v, _texel_size(pts.reshape(hu, hv, 3)))
+    vol = levels[lv_a]
     stats = None if vol.in_memory else ReadStats()
     vals, m = gather(
-        vol, pts, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget, stats
+        vol,
+        pts,
+        np.zeros((1, 3)),
+        np.zeros(1),
+        w2v.downsampled(factors(levels)[lv_a]),
+        order,
+        fill_value,
+        budget,
+        stats,
     )
     atlas = vals[0].reshape(hu, hv, vol.n_channels)
     out.atlas = atlas[..., 0] if vol.channels is None else atlas
     out.atlas_mask = m[0].reshape(hu, hv)
     out.texcoords = texcoords_for(uv, u_range, v_range)
     out.read_stats = stats
+    out.atlas_level = lv_a
     return out
 
 
