@@ -419,12 +419,17 @@ class CurveManager:
                 )
                 colours.append(np.repeat(colour[None, :4], len(hits), axis=0))
         data = np.vstack(pts) if pts else np.zeros((0, 3))
+        colour = np.vstack(colours) if len(data) else None
+        old = np.asarray(layer.data)
+        if old.shape == data.shape and np.array_equal(old, data):
+            if colour is None or np.array_equal(np.asarray(layer.face_color), colour):
+                return  # unchanged (e.g. in 3D): a data set would refresh every layer list
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             layer.data = data
-            if len(data):
-                layer.face_color = np.vstack(colours)
-                layer.border_color = np.vstack(colours)
+            if colour is not None:
+                layer.face_color = colour
+                layer.border_color = colour
 
 
 def _display_polyline(pts: np.ndarray) -> np.ndarray:

@@ -474,20 +474,25 @@ class FlatViewController:
             fv.reset_view()
 
     def _draw_preview(self, r: FlatResult, data, img_kw) -> None:
-        """A drag frame: only the texture and the focus move; the distortion layers and
-        overlays (stale until release) are hidden meanwhile, metadata is written on
-        release (the controller's ``result`` answers hover and picks in between)."""
+        """A drag frame: only the texture and the focus move.
+
+        The distortion layers, overlays and drawn shapes (stale until release) are hidden
+        for the drag, metadata is written on release (the controller's ``result`` answers
+        hover and picks in between). Every napari setter refreshes the layer and
+        re-emits layer-list events, so only values that changed are set (measured: the
+        redundant setters cost more than the new texture).
+        """
         ly = self.layers["image"]
         ly.data = data
-        ly.scale, ly.translate = img_kw["scale"], img_kw["translate"]
-        for kind in ("distortion", "folded", "directions", "lines", "boundary"):
-            other = self.layers[kind]
-            self._hidden.setdefault(kind, other.visible)
-            other.visible = False
+        _set_changed(ly, "scale", img_kw["scale"])
+        _set_changed(ly, "translate", img_kw["translate"])
+        for kind in ("distortion", "folded", "directions", "lines", "boundary", "roi",
+                     "measure", "pick"):  # fmt: skip
+            other = self.layers.get(kind)
+            if other is not None and other.visible:
+                self._hidden.setdefault(kind, True)
+                other.visible = False
         self._draw_focus(r, False, metadata=False)
-        for kind in ("roi", "measure", "pick"):
-            if kind in self.layers:
-                self.layers[kind].translate = tuple(self.anchor)
 
     def _draw_focus(self, r: FlatResult, first: bool, *, metadata: bool = True) -> None:
         pts = np.zeros((0, 2)) if r.flat.focus_xy is None else np.atleast_2d(r.flat.focus_xy)
@@ -508,9 +513,10 @@ class FlatViewController:
             self.layers["focus"] = ly
         else:
             ly = self.layers["focus"]
-            with ly.events.data.blocker():
-                ly.data = pts
-            ly.translate = tuple(self.anchor)
+            if not np.array_equal(np.asarray(ly.data), pts):
+                with ly.events.data.blocker():
+                    ly.data = pts
+            _set_changed(ly, "translate", tuple(self.anchor))
             if metadata:
                 ly.metadata = {**ly.metadata, **self._md("focus")}
 
@@ -1026,3 +1032,9 @@ def _barycentric_3d(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     v = (d11 * d20 - d01 * d21) / den
     w = (d00 * d21 - d01 * d20) / den
     return np.array([1.0 - v - w, v, w])
+
+
+def _set_changed(layer, attr: str, value) -> None:
+    """Set a layer attribute only when the value differs (each set refreshes the layer)."""
+    if not np.array_equal(np.asarray(getattr(layer, attr), float), np.asarray(value, float)):
+        setattr(layer, attr, value)
