@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..flatten._locate import FaceIndex
 from .chunks import ReadStats, gather, output_dtype
 from .levels import as_levels, choose_level, factors
 from .raster import rasterize
@@ -106,50 +107,20 @@ class FlatImage:
         return out
 
     def _locate(self, pts: np.ndarray) -> np.ndarray:
-        """World positions of flat points (P, 2): barycentric in their flat triangle.
-
-        The triangles of the 3 × 3 pixels around each point are tried first; a point none
-        of them contains is searched among all triangles.
-        """
+        """World positions of flat points (P, 2): barycentric in their flat triangle
+        (the flat mesh's bucket index, built once per image)."""
         m = self._mesh
         xy, xyz, faces = m["xy"], m["xyz"], m["faces"]
+        if "index" not in m:
+            m["index"] = FaceIndex(xy, faces)
+        face, lam = m["index"].query(np.ascontiguousarray(pts, dtype=np.float64))
         out = np.full((len(pts), 3), np.nan)
-        h, w = self.shape
-        rc = np.rint((pts - self.origin) / self.pixel_size).astype(np.int64)
-        for k, p in enumerate(pts):
-            r0, c0 = rc[k]
-            near = self.face[max(r0 - 1, 0) : max(r0 + 2, 0), max(c0 - 1, 0) : max(c0 + 2, 0)]
-            cand = np.unique(near[near >= 0]) if 0 <= r0 < h + 1 and 0 <= c0 < w + 1 else []
-            f, lam = _containing(xy, faces, np.asarray(cand, np.int64), p)
-            if f < 0:
-                f, lam = _containing(xy, faces, np.arange(len(faces)), p)
-            if f < 0:
-                continue
-            pos = lam @ xyz[faces[f]]
-            if m.get("offset", 0.0):
-                pos = pos + m["offset"] * _normal_at(m, f, lam)
-            out[k] = pos
+        hit = face >= 0
+        out[hit] = np.einsum("pk,pki->pi", lam[hit], xyz[faces[face[hit]]])
+        if m.get("offset", 0.0):
+            for k in np.flatnonzero(hit):
+                out[k] += m["offset"] * _normal_at(m, face[k], lam[k])
         return out
-
-
-def _containing(xy, faces, cand, p):
-    """First face among ``cand`` containing flat point ``p`` and its barycentrics."""
-    if not len(cand):
-        return -1, None
-    tri = faces[cand]
-    lam = _barycentric(xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]], p)
-    inside = np.flatnonzero(np.all(lam >= -1e-12, axis=1))
-    if not len(inside):
-        return -1, None
-    return int(cand[inside[0]]), lam[inside[0]]
-
-
-def _barycentric(a, b, c, p):
-    d = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        la = ((b[:, 0] - p[0]) * (c[:, 1] - p[1]) - (b[:, 1] - p[1]) * (c[:, 0] - p[0])) / d
-        lb = ((c[:, 0] - p[0]) * (a[:, 1] - p[1]) - (c[:, 1] - p[1]) * (a[:, 0] - p[0])) / d
-    return np.stack([la, lb, 1 - la - lb], axis=1)
 
 
 def _normal_at(m, f, lam):
