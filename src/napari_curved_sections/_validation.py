@@ -38,6 +38,17 @@ def check_finite(arr: np.ndarray, name: str) -> None:
         )
 
 
+def as_finite(value, name: str) -> float:
+    """Return ``value`` as a finite float or raise ``ValueError``."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(out):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return out
+
+
 def as_positive(value, name: str) -> float:
     """Return ``value`` as a finite float > 0 or raise ``ValueError``."""
     try:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import as_finite
 from . import _kernels
 from .samples import as_samples
 
@@ -62,7 +63,7 @@ class OptimalPlane:
 
     def rotated(self, angle: float) -> np.ndarray:
         """``N_p(φ) = cos φ·u_1 + sin φ·u_2`` for ``angle = φ`` in degrees, shape (3,)."""
-        phi = np.deg2rad(_finite(angle, "angle"))
+        phi = np.deg2rad(as_finite(angle, "angle"))
         n = np.cos(phi) * self.eigenvectors[0] + np.sin(phi) * self.eigenvectors[1]
         return n / np.linalg.norm(n)
 
@@ -190,13 +191,3 @@ def _as_polygon(polygon) -> np.ndarray:
     if len(p) > 3 and np.array_equal(p[0], p[-1]):
         p = p[:-1]
     return np.ascontiguousarray(p)
-
-
-def _finite(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not np.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return out

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import in_range
+from .._validation import as_finite, in_range
 from . import _kernels
 from .flatmesh import FlatMesh
 from .optimal import OptimalPlane, optimal_plane
@@ -84,7 +84,7 @@ def flatten_parallel(
     samples = as_samples(surface, steps)
     surf = samples.surface
     u0, v0 = _check_focus(surf, focus)
-    ang = _finite(angle, "angle")
+    ang = as_finite(angle, "angle")
     u, v, points, normals, iu, iv = samples.with_focus(u0, v0)
     n0 = normals[iu, iv]
     plane = None
@@ -249,13 +249,3 @@ def _rotate(vec: np.ndarray, axis: np.ndarray, phi: float) -> np.ndarray:
     c, s = np.cos(phi), np.sin(phi)
     out = vec * c + np.cross(axis, vec) * s + axis * np.dot(axis, vec) * (1 - c)
     return out / np.linalg.norm(out)
-
-
-def _finite(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not np.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return out
