@@ -97,10 +97,46 @@ def run(quick: bool) -> list[Row]:
                     f"p95 {p95 * 1e3:.1f} ms, {1 / med:.0f} frames/s, {n} frames",
                 )
             )
+        # the floor: napari itself replacing one Image layer of the drag frame's size and
+        # repainting, in the same run (no flattening, no texture lookup)
+        floor = _napari_image_floor(shape, n)
+        rows.append(
+            Row(
+                f"drag frame vs napari floor {shape[0]}×{shape[1]}",
+                float(np.median(drag)),
+                "napari image set + repaint",
+                floor,
+                "speedup < 1: how far above napari's own update cost a frame is",
+            )
+        )
     finally:
         fa.close_flat_views(viewer)
         viewer.close()
     return rows
+
+
+def _napari_image_floor(shape, n: int) -> float:
+    """Median time for napari to take new data for one float32 Image layer and repaint."""
+    import napari
+    from qtpy.QtWidgets import QApplication
+
+    viewer = napari.Viewer(show=True)
+    viewer.window.resize(1600, 1000)
+    data = np.random.default_rng(0).random(shape).astype(np.float32)
+    layer = viewer.add_image(data, contrast_limits=(0, 1))
+    canvas = viewer.window._qt_viewer.canvas._scene_canvas
+    times = []
+    try:
+        for k in range(n // 2 + 3):
+            QApplication.processEvents()
+            t0 = time.perf_counter()
+            layer.data = data + np.float32(1e-3 * k)
+            canvas.native.repaint()
+            QApplication.processEvents()
+            times.append(time.perf_counter() - t0)
+    finally:
+        viewer.close()
+    return float(np.median(times[3:]))
 
 
 if __name__ == "__main__":  # pragma: no cover

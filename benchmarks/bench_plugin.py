@@ -60,6 +60,13 @@ def run(quick: bool) -> list[Row]:
             f"{_WINDOW[0]}x{_WINDOW[1]} window; target ≤ 100 ms",
         ),
         Row(
+            "plugin: edit vs one repaint of the canvas",
+            res["edit"],
+            "canvas repaint (floor)",
+            res["repaint"],
+            "speedup < 1: how many repaints' worth an edit takes",
+        ),
+        Row(
             "plugin: open large sample → first slice",
             res["open_large"],
             "open small sample",
@@ -165,6 +172,17 @@ def _measure(quick: bool) -> dict:
         peer.append(time.perf_counter() - t0)
     res["edit_peer"] = float(np.median(peer))
     link.wait()
+    # the floor: one repaint of the same canvas (an edit needs at least one)
+    canvas = viewer.window._qt_viewer.canvas._scene_canvas
+    paints = []
+    for _ in range(max(5, n // 3)):
+        app.processEvents()
+        t0 = time.perf_counter()
+        canvas.update()
+        canvas.native.repaint()
+        app.processEvents()
+        paints.append(time.perf_counter() - t0)
+    res["repaint"] = float(np.median(paints))
     viewer.close()
     app.processEvents()
     return res
