@@ -49,6 +49,12 @@ case "$verb" in
     ;;
   demo)
     if [ -z "${DISPLAY:-}" ]; then
+      # no screen: an invisible window is of no use, so render the demo to a PNG and exit
+      case " $* " in
+        *" --screenshot "*) ;;
+        *) mkdir -p out; set -- "$@" --screenshot out/demo.png
+           echo "no DISPLAY: rendering the demo to out/demo.png (run with a display to use it)" ;;
+      esac
       exec xvfb-run -a -s "-screen 0 1600x1000x24" "$VENV/bin/napari-curved-sections" "$@"
     fi
     exec "$VENV/bin/napari-curved-sections" "$@"
