@@ -12,8 +12,11 @@ def snippets() -> list[str]:
 
 def test_readme_has_the_two_commands():
     text = README.read_text()
-    assert "    bash scripts/dev.sh demo" in text
-    assert "    bash scripts/dev.sh test" in text
+    assert "```bash\nbash scripts/dev.sh demo\n```" in text
+    assert "```bash\nbash scripts/dev.sh test\n```" in text
+    # CI runs the README's test command verbatim
+    ci = (README.parent / ".ci" / "run").read_text()
+    assert "\nbash scripts/dev.sh test\n" in ci
 
 
 def test_core_snippet_runs(capsys):
