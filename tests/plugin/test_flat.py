@@ -28,16 +28,6 @@ def _volume(shape=(30, 40, 48)):
 
 
 @pytest.fixture
-def notes(monkeypatch):
-    import napari.utils.notifications as nt
-
-    seen = {"error": [], "warning": [], "info": []}
-    for kind in seen:
-        monkeypatch.setattr(nt, f"show_{kind}", lambda msg, _k=kind: seen[_k].append(str(msg)))
-    return seen
-
-
-@pytest.fixture
 def env(make_napari_viewer):
     viewer = make_napari_viewer(show=True)
     vol = viewer.add_image(_volume(), scale=SCALE, translate=TRANSLATE, name="vol")
@@ -244,7 +234,7 @@ def test_roi_reflattens_with_roi_plane_and_reports(env):
     np.testing.assert_allclose(ctl.view.focus(), ref.focus)
 
 
-def test_bad_input_notifies_and_keeps_everything(env, notes):
+def test_bad_input_notifies_and_keeps_everything(env, notifications):
     viewer, vol = env
     link = _coons(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
@@ -253,18 +243,18 @@ def test_bad_input_notifies_and_keeps_everything(env, notes):
     roi = ctl.layers["roi"]
     roi.add_ellipses(np.array([far, [5.0, 5.0]]))  # ROI outside the surface
     assert ctl.wait(30)
-    assert notes["error"] and "ROI" in notes["error"][-1]
+    assert notifications["error"] and "ROI" in notifications["error"][-1]
     assert ctl.result is before and len(roi.data) == 1
     measure = ctl.layers["measure"]
     c = _inner_point(before.flat)
     measure.add_rectangles(np.array([c, c]))  # zero-area shape
-    assert "no area" in notes["error"][-1] or "encloses" in notes["error"][-1]
+    assert "no area" in notifications["error"][-1] or "encloses" in notifications["error"][-1]
     measure.add_lines(np.array([c, far]))  # leaves the surface
-    assert "outside" in notes["error"][-1] or "leaves" in notes["error"][-1]
+    assert "outside" in notifications["error"][-1] or "leaves" in notifications["error"][-1]
     assert ctl.measurements == [] and len(measure.data) == 2
     plain = viewer.add_shapes(np.array([[0, 0], [5, 5]]), shape_type="line", name="plain")
     assert fa.measure_layer(plain) is None
-    assert "not a flat-view layer" in notes["error"][-1]
+    assert "not a flat-view layer" in notifications["error"][-1]
     with pytest.raises(ValueError, match="not a flat-view layer"):
         fa.measure_layer(plain, notify=False)
     with pytest.raises(ValueError, match="no live surface link"):
@@ -272,13 +262,13 @@ def test_bad_input_notifies_and_keeps_everything(env, notes):
     assert ctl.result is before
 
 
-def test_flatten_widget(env, notes):
+def test_flatten_widget(env, notifications):
     viewer, vol = env
     from napari_curved_sections._widgets_flat import FlattenWidget
 
     w = FlattenWidget(viewer)
     w.flatten()  # no surface yet
-    assert notes["error"] and "no surface" in notes["error"][-1]
+    assert notifications["error"] and "no surface" in notifications["error"][-1]
     link = _cylinder(viewer, vol)
     w.surface.reset_choices()
     w.surface.value = link.layer

@@ -27,16 +27,6 @@ def _bits(a):
 
 
 @pytest.fixture
-def notes(monkeypatch):
-    import napari.utils.notifications as nt
-
-    seen = {"error": [], "warning": [], "info": []}
-    for kind in seen:
-        monkeypatch.setattr(nt, f"show_{kind}", lambda msg, _k=kind: seen[_k].append(str(msg)))
-    return seen
-
-
-@pytest.fixture
 def make_viewer(make_napari_viewer):
     made = []
 
@@ -84,7 +74,7 @@ def _build_session(viewer):
     }
 
 
-def test_save_open_round_trip_is_bit_exact(make_viewer, notes, tmp_path):
+def test_save_open_round_trip_is_bit_exact(make_viewer, notifications, tmp_path):
     v1 = make_viewer()
     built, flats = _build_session(v1)
     path = str(tmp_path / "session.curved.json")
@@ -132,7 +122,7 @@ def test_save_open_round_trip_is_bit_exact(make_viewer, notes, tmp_path):
 
     v2 = make_viewer()
     assert v2.open(path, plugin=PLUGIN) == []  # the reader added the layers itself
-    assert notes["error"] == []
+    assert notifications["error"] == []
     assert [ly.name for ly in api.marker_curve_layers(v2)] == ["arc", "rim0", "rim1", "rim2"]
     for c in doc.curves:
         assert _bits(world_points(v2.layers[c.name])).tolist() == _bits(c.points).tolist()
@@ -187,19 +177,19 @@ FIELD = {
 }
 
 
-def test_bad_files_are_one_notification_and_change_nothing(make_viewer, notes, tmp_path):
+def test_bad_files_are_one_notification_and_change_nothing(make_viewer, notifications, tmp_path):
     viewer = make_viewer()
     api.add_marker_curve(viewer, [[10.0, 1.0, 2.0], [10.0, 8.0, 9.0]], name="mine")
     before = [(ly.name, type(ly).__name__) for ly in viewer.layers]
     for case, content in HOSTILE.items():
-        notes["error"].clear()
+        notifications["error"].clear()
         path = tmp_path / f"{case.replace(' ', '_')}.curved.json"
         path.write_bytes(content if isinstance(content, bytes) else json.dumps(content).encode())
         assert viewer.open(str(path), plugin=PLUGIN) == [], case
         assert [(ly.name, type(ly).__name__) for ly in viewer.layers] == before, case
-        assert len(notes["error"]) == 1, (case, notes)
-        assert path.name in notes["error"][0], case
-        assert FIELD.get(case, "") in notes["error"][0], (case, notes["error"][0])
+        assert len(notifications["error"]) == 1, (case, notifications)
+        assert path.name in notifications["error"][0], case
+        assert FIELD.get(case, "") in notifications["error"][0], (case, notifications["error"][0])
         with pytest.raises(DocumentError):
             persistence.open_session(viewer, path)
     assert [(ly.name, type(ly).__name__) for ly in viewer.layers] == before
@@ -216,22 +206,26 @@ def test_bad_files_are_one_notification_and_change_nothing(make_viewer, notes, t
     }
     path = tmp_path / "degenerate.curved.json"
     path.write_text(json.dumps(degenerate))
-    notes["error"].clear()
+    notifications["error"].clear()
     assert viewer.open(str(path), plugin=PLUGIN) == []
     assert [(ly.name, type(ly).__name__) for ly in viewer.layers] == before
-    assert len(notes["error"]) == 1 and "surfaces[0]" in notes["error"][0], notes
+    assert len(notifications["error"]) == 1 and "surfaces[0]" in notifications["error"][0], (
+        notifications
+    )
 
     # a selection with nothing to save: one error, no file
-    notes["error"].clear()
+    notifications["error"].clear()
     viewer.layers.selection = {viewer.layers["vol"]}
     out = tmp_path / "x.curved.json"
     with pytest.warns(UserWarning, match="did not return any written paths"):
         assert viewer.layers.save(str(out), selected=True, plugin=PLUGIN) == []
     assert not out.exists()
-    assert len(notes["error"]) == 1 and "nothing to save" in notes["error"][0], notes
+    assert len(notifications["error"]) == 1 and "nothing to save" in notifications["error"][0], (
+        notifications
+    )
 
 
-def test_no_volume_adds_curves_and_warns(make_viewer, notes, tmp_path):
+def test_no_volume_adds_curves_and_warns(make_viewer, notifications, tmp_path):
     doc = {
         "format": "napari-curved-sections",
         "version": 1,
@@ -252,7 +246,7 @@ def test_no_volume_adds_curves_and_warns(make_viewer, notes, tmp_path):
     session = persistence.open_session(viewer, path)
     assert list(session.curves) == ["c"] and session.surfaces == {}
     assert [ly.name for ly in api.marker_curve_layers(viewer)] == ["c"]
-    assert any("need a 3D image layer" in w for w in notes["warning"]), notes
+    assert any("need a 3D image layer" in w for w in notifications["warning"]), notifications
     # with a volume of another name: the first image layer is used, and the user told
     viewer.add_image(make_volume(), scale=SCALE, translate=TRANSLATE, name="other")
     session = persistence.open_session(viewer, path)
@@ -264,7 +258,9 @@ def test_no_volume_adds_curves_and_warns(make_viewer, notes, tmp_path):
         12.0,
         1.0,
     )
-    assert any("'vol' of the session is not open" in w for w in notes["warning"]), notes
+    assert any("'vol' of the session is not open" in w for w in notifications["warning"]), (
+        notifications
+    )
     meta = link.metadata()
     assert _bits(meta.control_points[0]).tolist() == _bits(doc["curves"][0]["points"]).tolist()
     # the console save appends the suffix; a curve layer renamed after the build is saved
@@ -301,7 +297,7 @@ def test_manifest_contributions():
     manifest.validate_imports()
 
 
-def test_without_a_viewer_the_reader_returns_the_curves(monkeypatch, notes, tmp_path):
+def test_without_a_viewer_the_reader_returns_the_curves(monkeypatch, notifications, tmp_path):
     import napari
 
     from napari_curved_sections.io import document_for_phantom, save_document
@@ -315,4 +311,4 @@ def test_without_a_viewer_the_reader_returns_the_curves(monkeypatch, notes, tmp_
     assert all(kind == "points" for _, _, kind in out)
     assert _bits(out[0][0]).tolist() == _bits(doc.curves[0].points).tolist()
     assert out[0][1]["metadata"]["napari_curved_sections"]["role"] == "marker_curve"
-    assert len(notes["warning"]) == 1 and "only the curves" in notes["warning"][0]
+    assert len(notifications["warning"]) == 1 and "only the curves" in notifications["warning"][0]
