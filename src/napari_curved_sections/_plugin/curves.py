@@ -344,12 +344,14 @@ class CurveManager:
             return
         state["last"] = pts.copy()
         state["polyline"] = _display_polyline(pts)
+        # listeners first: surface rebuilds start in their worker while the UI thread
+        # redraws the spline (napari's tube triangulation is the slow part of an edit)
+        for cb in list(self._listeners):
+            cb(layer)
         display = state["display"]
         if display is not None:
             _set_path(display, state["polyline"])
         self._update_crossings()
-        for cb in list(self._listeners):
-            cb(layer)
 
     # ---- display ----------------------------------------------------------------------
     def _make_display(self, layer):
