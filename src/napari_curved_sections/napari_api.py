@@ -22,7 +22,14 @@ from ._plugin.viewer_api import (
     marker_curve_layers,
     volume_layers,
 )
-from ._plugin.viewer_api_flat import close_flat_views, flat_canvas, flat_views, flatten_surface
+from ._plugin.viewer_api_flat import (
+    close_flat_views,
+    flat_canvas,
+    flat_view_of,
+    flat_views,
+    flatten_surface,
+    measure_layer,
+)
 
 __all__ = [
     "add_coons_surface",
@@ -30,14 +37,46 @@ __all__ = [
     "add_ruled_surface",
     "close_flat_views",
     "curve_manager",
+    "export_flat",
     "flat_canvas",
+    "flat_view_of",
     "flat_views",
     "flatten_surface",
     "get_link",
     "links",
     "marker_curve_from_shape",
     "marker_curve_layers",
+    "measure_layer",
     "open_session",
     "save_session",
     "volume_layers",
 ]
+
+
+def export_flat(layer, directory, *, formats=("tiff",), meshes=("ply", "obj")) -> dict:
+    """Export the flat view behind ``layer`` so a measurement can be redone outside napari.
+
+    Writes the image, mask, distortion map and pixel → 3D coordinate map (pixel size and
+    units in the TIFF tags and a JSON description; ``formats=("zarr",)`` for OME-Zarr)
+    and the surface mesh (PLY with per-vertex (u, v) and flat position, OBJ).
+
+    Parameters
+    ----------
+    layer : napari layer
+        A flat-view layer, or the Surface layer that was flattened.
+    directory : str or os.PathLike
+
+    Returns
+    -------
+    dict
+        Role (``"image"``, ``"coords"``, ``"ply"``…) → path written.
+    """
+    from .io import export_flat_view
+
+    ctl = flat_view_of(layer)
+    unit = str(ctl.volume_layer.units[-1]) if ctl.volume_layer is not None else "mm"
+    unit = {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)
+    r = ctl.result
+    return export_flat_view(
+        directory, r.image, r.flat, dist=r.distortion, units=unit, formats=formats, meshes=meshes
+    )
