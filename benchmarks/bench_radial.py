@@ -90,7 +90,12 @@ def surface_size(surface) -> float:
 def _compare(label, surface, n_tri, focus, repeat, rows, *, disc=True):
     fl = RadialFlattener(surface, default_steps(surface, n_tri))
     flat = fl(focus, 0.5)
-    ours_t = median_time(lambda: fl(focus, 0.5), repeat=repeat, warmup=2)
+    # the interactive case: the focus moves a little between calls
+    du = 1e-3 * (surface.u_range[1] - surface.u_range[0])
+    moves = iter(np.tile(np.arange(8), repeat + 2))
+    ours_t = median_time(
+        lambda: fl((focus[0] + du * next(moves), focus[1]), 0.5), repeat=repeat, warmup=2
+    )
     d_ours = distortion(flat)
     note = f"{fl.n_triangles} mesh tri; D ours {d_ours.mean:.4f}"
     peer_t, d_l = None, None

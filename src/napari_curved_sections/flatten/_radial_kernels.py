@@ -200,7 +200,7 @@ def _trace_one(
     return n, stop
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, parallel=True)
 def trace_rays(
     verts,
     uvs,
@@ -227,9 +227,10 @@ def trace_rays(
 
     ``va``, ``vb`` are the tangent frame at the focus; ``V_θ = cos θ va + sin θ vb`` and
     the plane normal is ``-sin θ va + cos θ vb``. ``on[i]`` receives the sample count,
-    ``ostop[i]`` the stop code.
+    ``ostop[i]`` the stop code. Rays are independent and write disjoint rows, so they
+    run in parallel.
     """
-    for i in range(thetas.shape[0]):
+    for i in nb.prange(thetas.shape[0]):
         c = np.cos(thetas[i])
         s = np.sin(thetas[i])
         d = np.empty(3)
