@@ -305,6 +305,47 @@ def _emit(xy, xyz, a, b, c, min_ratio, out, nf):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, nogil=True)
+def _stitch_wedge(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, i, out, nf):
+    """Triangulate the wedge between ray ``i`` and the next; faces from ``out[nf]`` on."""
+    n_rays = thetas.shape[0]
+    j = i + 1 if i + 1 < n_rays else 0
+    na = on[i]
+    nb_ = on[j]
+    if na == 0 or nb_ == 0 or i == j:
+        return nf
+    wedge = thetas[j] - thetas[i]
+    if wedge <= 0.0:
+        wedge += 2.0 * np.pi
+    oa = offsets[i]
+    ob = offsets[j]
+    nf = _emit(xy, xyz, 0, oa, ob, min_ratio, out, nf)
+    ka = 0
+    kb = 0
+    while ka + 1 < na and kb + 1 < nb_:
+        ra = np.hypot(xy[oa + ka + 1, 0], xy[oa + ka + 1, 1])
+        rb = np.hypot(xy[ob + kb + 1, 0], xy[ob + kb + 1, 1])
+        if ra <= rb:
+            nf = _emit(xy, xyz, oa + ka, oa + ka + 1, ob + kb, min_ratio, out, nf)
+            ka += 1
+        else:
+            nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
+            kb += 1
+    if ka + 1 < na:
+        r_end = np.hypot(xy[ob + kb, 0], xy[ob + kb, 1])
+        limit = r_end + gap_factor * max(dr, r_end * wedge)
+        while ka + 1 < na and np.hypot(xy[oa + ka + 1, 0], xy[oa + ka + 1, 1]) <= limit:
+            nf = _emit(xy, xyz, oa + ka, oa + ka + 1, ob + kb, min_ratio, out, nf)
+            ka += 1
+    elif kb + 1 < nb_:
+        r_end = np.hypot(xy[oa + ka, 0], xy[oa + ka, 1])
+        limit = r_end + gap_factor * max(dr, r_end * wedge)
+        while kb + 1 < nb_ and np.hypot(xy[ob + kb + 1, 0], xy[ob + kb + 1, 1]) <= limit:
+            nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
+            kb += 1
+    return nf
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
 def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, out):  # pragma: no cover
     """Triangulate between consecutive rays at matching radius; return the face count.
 
@@ -318,45 +359,30 @@ def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, out):  # pra
     is below ``min_ratio`` × its flat area is not emitted: it would map flat area onto
     (almost) nothing, as when two rays run along both sides of a seam of the
     parameterization. ``xy`` (V, 2), ``xyz`` (V, 3) are the vertices; ``out``
-    (≥ Σ (n_A + n_B - 1), 3) receives the faces.
+    (≥ Σ (n_A + n_B - 1), 3) receives the faces, wedge by wedge.
+
+    Wedges are independent: each fills its own slot of ``out`` (at most
+    ``n_A + n_B - 1`` faces) in parallel, then the slots are packed in wedge order.
     """
     n_rays = thetas.shape[0]
-    nf = 0
+    base = np.empty(n_rays + 1, dtype=np.int64)
+    base[0] = 0
     for i in range(n_rays):
         j = i + 1 if i + 1 < n_rays else 0
-        na = on[i]
-        nb_ = on[j]
-        if na == 0 or nb_ == 0 or i == j:
-            continue
-        wedge = thetas[j] - thetas[i]
-        if wedge <= 0.0:
-            wedge += 2.0 * np.pi
-        oa = offsets[i]
-        ob = offsets[j]
-        nf = _emit(xy, xyz, 0, oa, ob, min_ratio, out, nf)
-        ka = 0
-        kb = 0
-        while ka + 1 < na and kb + 1 < nb_:
-            ra = np.hypot(xy[oa + ka + 1, 0], xy[oa + ka + 1, 1])
-            rb = np.hypot(xy[ob + kb + 1, 0], xy[ob + kb + 1, 1])
-            if ra <= rb:
-                nf = _emit(xy, xyz, oa + ka, oa + ka + 1, ob + kb, min_ratio, out, nf)
-                ka += 1
-            else:
-                nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
-                kb += 1
-        if ka + 1 < na:
-            r_end = np.hypot(xy[ob + kb, 0], xy[ob + kb, 1])
-            limit = r_end + gap_factor * max(dr, r_end * wedge)
-            while ka + 1 < na and np.hypot(xy[oa + ka + 1, 0], xy[oa + ka + 1, 1]) <= limit:
-                nf = _emit(xy, xyz, oa + ka, oa + ka + 1, ob + kb, min_ratio, out, nf)
-                ka += 1
-        elif kb + 1 < nb_:
-            r_end = np.hypot(xy[oa + ka, 0], xy[oa + ka, 1])
-            limit = r_end + gap_factor * max(dr, r_end * wedge)
-            while kb + 1 < nb_ and np.hypot(xy[ob + kb + 1, 0], xy[ob + kb + 1, 1]) <= limit:
-                nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
-                kb += 1
+        size = on[i] + on[j] - 1 if on[i] > 0 and on[j] > 0 else 0
+        base[i + 1] = base[i] + size
+    count = np.empty(n_rays, dtype=np.int64)
+    for i in nb.prange(n_rays):
+        count[i] = (
+            _stitch_wedge(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, i, out, base[i])
+            - base[i]
+        )
+    # pack: a slot never starts before the packed end, so rows only move forward
+    nf = 0
+    for i in range(n_rays):
+        for r in range(base[i], base[i] + count[i]):
+            out[nf, 0], out[nf, 1], out[nf, 2] = out[r, 0], out[r, 1], out[r, 2]
+            nf += 1
     return nf
 
 
