@@ -213,8 +213,9 @@ def as_points(points, name: str = "points") -> np.ndarray:
         raise ValueError(
             f"{name} must have shape (..., 3) with a last axis (z, y, x); got {arr.shape}"
         )
-    bad = ~np.isfinite(arr)
-    if bad.any():
+    # one sum is far cheaper than an elementwise mask; it is non-finite iff some value is
+    # (or on overflow of huge finite values, which the exact check below then clears)
+    if not np.isfinite(arr.sum()) and (bad := ~np.isfinite(arr)).any():
         where = tuple(np.argwhere(bad)[0].tolist())
         raise ValueError(
             f"{name} contains a non-finite coordinate (NaN or inf) at index {where}; "
