@@ -175,17 +175,13 @@ class Surface(ABC):
         """
         h = as_positive(voxel_size, "voxel_size")
         probe_u, probe_v = self._step_probes()
-        du = min(
-            _halving_step(
-                lambda s, v=v: self._evaluate(s, np.full_like(s, v), 0)[0], self.u_range, h
-            )
-            for v in probe_v
+        probe_u, probe_v = np.asarray(probe_u, float), np.asarray(probe_v, float)
+        # all isocurves of one direction in one evaluation: samples (n+1, probes, 3)
+        du = _halving_step(
+            lambda s: self._evaluate(s[:, None], probe_v[None, :], 0)[0], self.u_range, h
         )
-        dv = min(
-            _halving_step(
-                lambda s, u=u: self._evaluate(np.full_like(s, u), s, 0)[0], self.v_range, h
-            )
-            for u in probe_u
+        dv = _halving_step(
+            lambda s: self._evaluate(probe_u[None, :], s[:, None], 0)[0], self.v_range, h
         )
         return du, dv
 
@@ -225,15 +221,24 @@ def grid_faces(nu: int, nv: int) -> np.ndarray:
     return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
 
 
-def _halving_step(curve, span: tuple[float, float], height: float) -> float:
+def _halving_step(curves, span: tuple[float, float], height: float) -> float:
+    """Smallest over the isocurves of the step at which each first passes the height test.
+
+    ``curves(s)`` evaluates every isocurve at parameters ``s`` (k,) → (k, probes, 3). Each
+    curve's step is the first of span/2, span/4, ... whose sample triangles are all lower
+    than ``height``; all curves are halved together until each has passed once.
+    """
     lo, hi = span
     n = 2
+    first = None  # per curve: the first n that passed
     while n < 2**20:
-        p = curve(np.linspace(lo, hi, n + 1))
-        if _triple_heights(p).max() < height:
+        p = curves(np.linspace(lo, hi, n + 1))
+        ok = _triple_heights(p).max(axis=0) < height
+        first = np.where(ok, n, 0) if first is None else np.where((first == 0) & ok, n, first)
+        if (first > 0).all():
             break
         n *= 2
-    return (hi - lo) / n
+    return float((hi - lo) / (n if first is None or (first == 0).any() else first.max()))
 
 
 def _triple_heights(p: np.ndarray) -> np.ndarray:
