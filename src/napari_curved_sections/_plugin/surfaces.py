@@ -309,8 +309,13 @@ class SurfaceLink:
         timer = self._ensure_timer()
         if timer.isActive():
             return
-        since = (time.perf_counter() - self._last_start) * 1000.0
-        timer.start(int(max(0.0, REBUILD_DEBOUNCE_MS - since)))
+        wait = REBUILD_DEBOUNCE_MS - (time.perf_counter() - self._last_start) * 1000.0
+        if wait <= 0:
+            # an isolated edit starts now: a 0 ms timer would only fire after the repaint
+            # the edit itself triggers (a whole frame on software OpenGL)
+            self._launch()
+            return
+        timer.start(int(wait))
 
     @property
     def busy(self) -> bool:
