@@ -24,6 +24,10 @@ METADATA_VERSION = 1
 #: debounce window of live rebuilds (ms): at most one rebuild starts per window
 REBUILD_DEBOUNCE_MS = 50
 
+#: after an edit redrew its curve, how long (ms) the UI waits for the rebuild that edit
+#: started, so curve and surface reach the screen in the same frame
+SETTLE_WAIT_MS = 60
+
 #: cap on the vertices of a surface mesh (the spacing is coarsened to fit)
 MAX_SURFACE_VERTICES = 400_000
 

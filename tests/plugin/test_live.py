@@ -179,3 +179,31 @@ def test_shapes_path_becomes_planar_curve_and_crossings(viewer, volume_layer):
     np.testing.assert_allclose(crossings.data[0][0], viewer.dims.point[0])
     tilted.data = tilted.data[:, ::1] + [0, 0, 2]
     assert crossings.data[0][2] == pytest.approx(20 + 2 + 20 * 4 / 12)
+
+
+def test_an_edit_and_its_surface_land_in_one_frame(
+    viewer, volume_layer, curve_points, qtbot, monkeypatch
+):
+    """An isolated edit draws its rebuilt surface before returning to the event loop."""
+    from napari_curved_sections._plugin import surfaces
+
+    curve = api.add_marker_curve(viewer, curve_points, name="c")
+    link = api.add_ruled_surface(viewer, curve, volume_layer, width=8.0)
+    qtbot.waitUntil(lambda: not link.busy, timeout=20000)
+    qtbot.wait(surfaces.REBUILD_DEBOUNCE_MS + 10)  # past the throttle window
+    monkeypatch.setattr(surfaces, "SETTLE_WAIT_MS", 20_000)  # never time out in CI
+    data = np.asarray(curve.data).copy()
+    data[1, 1] += 3.0
+    curve.data = data  # no Qt event is processed before the asserts
+    np.testing.assert_allclose(link.result.inputs.curves[0], world_points(curve))
+    np.testing.assert_allclose(link.layer.vertices, link.result.vertices)
+    _texture_matches_core(link, volume_layer)
+    # a second edit inside the throttle window is not waited for: it is drawn later
+    monkeypatch.setattr(surfaces, "REBUILD_DEBOUNCE_MS", 2_000)
+    before = link.result
+    data[1, 1] += 3.0
+    curve.data = data
+    assert link.result is before
+    link.wait()
+    np.testing.assert_allclose(link.result.inputs.curves[0], world_points(curve))
+    np.testing.assert_allclose(link.layer.vertices, link.result.vertices)

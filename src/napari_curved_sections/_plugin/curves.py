@@ -220,6 +220,7 @@ class CurveManager:
         self.viewer = viewer
         self._curves: dict[int, dict] = {}  # id(points layer) -> state
         self._listeners: list = []
+        self._settlers: list = []  # (callback, settle) pairs
         self._busy = False
         self.crossings = None
         viewer.layers.events.inserted.connect(self._on_inserted)
@@ -230,14 +231,21 @@ class CurveManager:
             self._maybe_adopt(layer)
 
     # ---- registry ---------------------------------------------------------------------
-    def connect(self, callback) -> None:
-        """Call ``callback(points_layer)`` after every change of a curve's points."""
+    def connect(self, callback, *, settle=None) -> None:
+        """Call ``callback(points_layer)`` after every change of a curve's points.
+
+        ``callback`` runs before the curve's own display is redrawn (so work it starts in
+        a thread overlaps that redraw); ``settle(points_layer)``, if given, runs after it.
+        """
         self._listeners.append(callback)
+        if settle is not None:
+            self._settlers.append((callback, settle))
 
     def disconnect(self, callback) -> None:
-        """Stop calling ``callback``."""
+        """Stop calling ``callback`` (and its ``settle``)."""
         with contextlib.suppress(ValueError):
             self._listeners.remove(callback)
+        self._settlers = [(cb, st) for cb, st in self._settlers if cb != callback]
 
     def curve_layers(self) -> list:
         """The adopted marker-curve layers, in layer-list order."""
@@ -352,6 +360,8 @@ class CurveManager:
         if display is not None:
             _set_path(display, state["polyline"])
         self._update_crossings()
+        for _, settle in list(self._settlers):
+            settle(layer)
 
     # ---- display ----------------------------------------------------------------------
     def _make_display(self, layer):

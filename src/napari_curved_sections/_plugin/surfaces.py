@@ -24,13 +24,19 @@ surface on screen.
 
 from __future__ import annotations
 
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._constants import MAX_SURFACE_VERTICES, METADATA_KEY, REBUILD_DEBOUNCE_MS
+from .._constants import (
+    MAX_SURFACE_VERTICES,
+    METADATA_KEY,
+    REBUILD_DEBOUNCE_MS,
+    SETTLE_WAIT_MS,
+)
 from ..geometry import CoonsSurface, MarkerCurve, RuledSurface
 from .metadata import SurfaceMeta
 from .volume import VolumeSource
@@ -253,6 +259,9 @@ class SurfaceLink:
         self._last_start = 0.0
         self._last_error: str | None = None
         self._timer = None
+        self._done: threading.Event | None = None  # set when the running compute ends
+        self._box: dict = {}  # its result, under "result"
+        self._fresh = False  # the running rebuild was started by the current edit
 
     # ---- inputs -----------------------------------------------------------------------
     def snapshot(self) -> SurfaceInputs:
@@ -314,6 +323,7 @@ class SurfaceLink:
             # an isolated edit starts now: a 0 ms timer would only fire after the repaint
             # the edit itself triggers (a whole frame on software OpenGL)
             self._launch()
+            self._fresh = self._worker is not None
             return
         timer.start(int(wait))
 
@@ -354,7 +364,17 @@ class SurfaceLink:
         from napari.qt.threading import create_worker
 
         self._last_start = time.perf_counter()
-        worker = create_worker(compute_surface, inputs, self.fill_value(), _start_thread=False)
+        done, box = threading.Event(), {}
+
+        def job(inputs, fill_value):
+            try:
+                box["result"] = compute_surface(inputs, fill_value)
+            finally:
+                done.set()
+            return box["result"]
+
+        self._done, self._box = done, box
+        worker = create_worker(job, inputs, self.fill_value(), _start_thread=False)
         worker.returned.connect(self._apply)
         worker.errored.connect(lambda exc: self._fail(str(exc)))
         worker.finished.connect(self._finished)
@@ -364,6 +384,30 @@ class SurfaceLink:
 
             self._progress = progress(total=0, desc=f"rebuilding {self.layer.name}")
         worker.start()
+
+    def settle(self, curve_layer=None, timeout_ms: float | None = None) -> None:
+        """Draw the rebuild the current edit started, if it ends within ``timeout_ms``.
+
+        Called once the edit has redrawn its curve: instead of a frame with the new curve
+        and the old surface, then another frame (on software OpenGL a frame costs more
+        than a rebuild), both land in one. Only a rebuild launched by this very edit is
+        waited for, so a continuous drag waits at most once per throttle window.
+
+        Parameters
+        ----------
+        curve_layer : napari.layers.Points, optional
+            The edited curve; nothing happens if this surface does not depend on it.
+        timeout_ms : float, optional
+            Longest wait; default :data:`~.._constants.SETTLE_WAIT_MS`.
+        """
+        fresh, self._fresh = self._fresh, False
+        if not fresh or self._worker is None or self._done is None:
+            return
+        if curve_layer is not None and not any(curve_layer is ly for ly in self.curve_layers):
+            return
+        wait = SETTLE_WAIT_MS if timeout_ms is None else timeout_ms
+        if self._done.wait(wait / 1000.0) and "result" in self._box:
+            self._apply(self._box["result"])  # the worker's own delivery is then stale
 
     def _finished(self) -> None:
         self._worker = None

@@ -388,7 +388,7 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     link.layer = layer
     link._apply(result)
     link.connect()
-    mgr.connect(link.on_curve_changed)
+    mgr.connect(link.on_curve_changed, settle=link.settle)
     _LINKS[layer.unique_id] = link
     if result.warnings:
         from napari.utils.notifications import show_info
