@@ -554,24 +554,30 @@ def _raster_band(
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def bilinear_2d(img, valid, rows, cols, fill, out):
-    """Bilinear lookup of ``img`` (H, W, C) at fractional ``rows``/``cols`` (N,).
+def atlas_lookup(img, valid, uv, face, u0, su, v0, sv, fill, out, mask):
+    """Bilinear lookup of an atlas ``img`` (H, W, C) at pixel parameters ``uv`` (N, 2).
 
-    Coordinates are clamped onto ``[0, H-1] × [0, W-1]`` (edge texels extend). Only texels
-    with ``valid`` (H, W) True contribute, with their weights renormalized, so masked
-    texels never bleed into the result; no valid neighbour or a NaN coordinate gives
-    ``fill``. ``out`` is (N, C) float64.
+    Texel coordinates are ``row = (u - u0) su - 1/2``, ``col = (v - v0) sv - 1/2`` (texel
+    centres), clamped onto ``[0, H-1] × [0, W-1]`` (edge texels extend). Only texels with
+    ``valid`` (H, W) True contribute, with their weights renormalized, so masked texels
+    never bleed into the result. ``mask`` (N,) receives True where the pixel is on the
+    mesh (``face >= 0``) and its nearest texel is valid; ``out`` (N, C) float64 is the
+    lookup there and ``fill`` elsewhere.
     """
     h, w, nc = img.shape
-    for p in prange(rows.shape[0]):
-        r = rows[p]
-        q = cols[p]
-        if not (math.isfinite(r) and math.isfinite(q)):
+    for p in prange(uv.shape[0]):
+        r = (uv[p, 0] - u0) * su - 0.5
+        q = (uv[p, 1] - v0) * sv - 0.5
+        ok = face[p] >= 0 and math.isfinite(r) and math.isfinite(q)
+        if ok:
+            r = min(max(r, 0.0), h - 1.0)
+            q = min(max(q, 0.0), w - 1.0)
+            ok = valid[min(math.floor(r + 0.5), h - 1), min(math.floor(q + 0.5), w - 1)]
+        mask[p] = ok
+        if not ok:
             for c in range(nc):
                 out[p, c] = fill
             continue
-        r = min(max(r, 0.0), h - 1.0)
-        q = min(max(q, 0.0), w - 1.0)
         i = min(math.floor(r), h - 1)
         j = min(math.floor(q), w - 1)
         tr = r - i
@@ -582,11 +588,7 @@ def bilinear_2d(img, valid, rows, cols, fill, out):
         w01 = (1.0 - tr) * tq if valid[i, j1] else 0.0
         w10 = tr * (1.0 - tq) if valid[i1, j] else 0.0
         w11 = tr * tq if valid[i1, j1] else 0.0
-        tot = w00 + w01 + w10 + w11
-        if tot <= 0.0:
-            for c in range(nc):
-                out[p, c] = fill
-            continue
+        tot = w00 + w01 + w10 + w11  # > 0: the nearest texel is valid
         for c in range(nc):
             acc = np.float64(img[i, j, c]) * w00 + np.float64(img[i, j1, c]) * w01
             acc += np.float64(img[i1, j, c]) * w10 + np.float64(img[i1, j1, c]) * w11

@@ -328,22 +328,22 @@ def texture_from_atlas(
         raise ValueError(f"u_range and v_range must be increasing, got {u_range}, {v_range}")
     r = rasterize(xy, faces, ps, xyz=xyz, uv=uv)
     h, w = r.face.shape
-    uvp = r.uv.reshape(-1, 2)
-    rows = (uvp[:, 0] - float(u_range[0])) / du * hu - 0.5
-    cols = (uvp[:, 1] - float(v_range[0])) / dv * hv - 0.5
-    out = np.empty((len(rows), img3.shape[2]))
+    out = np.empty((h * w, img3.shape[2]))
+    mask = np.empty(h * w, np.bool_)
     valid = np.ones((hu, hv), np.bool_) if amask is None else np.ascontiguousarray(amask, bool)
-    _kernels.bilinear_2d(
-        img3, valid, np.ascontiguousarray(rows), np.ascontiguousarray(cols), float(fill_value), out
+    _kernels.atlas_lookup(
+        img3,
+        valid,
+        r.uv.reshape(-1, 2),
+        r.face.reshape(-1),
+        float(u_range[0]),
+        hu / du,
+        float(v_range[0]),
+        hv / dv,
+        float(fill_value),
+        out,
+        mask,
     )
-    mask = r.face.reshape(-1) >= 0
-    if amask is not None:
-        ri = np.clip(np.floor(rows + 0.5), 0, hu - 1)
-        ci = np.clip(np.floor(cols + 0.5), 0, hv - 1)
-        ok = np.isfinite(ri) & np.isfinite(ci)
-        mask &= ok
-        mask[ok] &= amask[ri[ok].astype(int), ci[ok].astype(int)]
-    out[~mask] = fill_value
     data = out.reshape(h, w, -1)
     return FlatImage(
         data=data[..., 0] if scalar else data,
