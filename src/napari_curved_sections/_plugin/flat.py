@@ -31,6 +31,7 @@ atlas texture, no volume read); the release frame is the exact render.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import time
 from dataclasses import asdict, replace
@@ -483,16 +484,17 @@ class FlatViewController:
         redundant setters cost more than the new texture).
         """
         ly = self.layers["image"]
-        ly.data = data
-        _set_changed(ly, "scale", img_kw["scale"])
-        _set_changed(ly, "translate", img_kw["translate"])
+        with _dims_frozen(self.flat_viewer, ly, self.layers.get("focus")):
+            ly.data = data
+            _set_changed(ly, "scale", img_kw["scale"])
+            _set_changed(ly, "translate", img_kw["translate"])
+            self._draw_focus(r, False, metadata=False)
         for kind in ("distortion", "folded", "directions", "lines", "boundary", "roi",
                      "measure", "pick"):  # fmt: skip
             other = self.layers.get(kind)
             if other is not None and other.visible:
                 self._hidden.setdefault(kind, True)
                 other.visible = False
-        self._draw_focus(r, False, metadata=False)
 
     def _draw_focus(self, r: FlatResult, first: bool, *, metadata: bool = True) -> None:
         pts = np.zeros((0, 2)) if r.flat.focus_xy is None else np.atleast_2d(r.flat.focus_xy)
@@ -1032,6 +1034,27 @@ def _barycentric_3d(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     v = (d11 * d20 - d01 * d21) / den
     w = (d00 * d21 - d01 * d20) / den
     return np.array([1.0 - v - w, v, w])
+
+
+@contextlib.contextmanager
+def _dims_frozen(viewer, *layers):
+    """Skip the viewer's dims update on these layers' data/transform events for a drag frame.
+
+    Each such event makes napari recompute the dims range over every layer (about 10 ms
+    each here, several per frame). The flat canvas is 2D with both axes displayed, so the
+    range changes nothing on screen while dragging; the release frame sets the layers
+    again and brings it up to date. Drawing is unaffected: only that one callback is
+    blocked.
+    """
+    update = getattr(viewer, "_on_layers_change", None)
+    with contextlib.ExitStack() as stack:
+        if update is not None and viewer.dims.ndisplay == 2 and viewer.dims.ndim == 2:
+            for ly in layers:
+                if ly is None:
+                    continue
+                for name in ("data", "scale", "translate"):
+                    stack.enter_context(getattr(ly.events, name).blocker(update))
+        yield
 
 
 def _set_changed(layer, attr: str, value) -> None:
