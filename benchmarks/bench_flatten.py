@@ -13,8 +13,9 @@ Run: ``python -m benchmarks flatten`` (``--quick``: smaller sizes, fewer repeats
 * ``optimal plane``: from cached samples (the UI keeps them) vs numpy's SVD of ``A`` built
   from the same cached arrays (the textbook way to get the smallest eigenvector).
 * Bennis (numba vs its pure-Python kernels) and the exact ruled unroll (no peer).
-* Distortion notes: the unit hemisphere (sinusoidal figure 1.2290) and the thesis
-  Table 6-1 surfaces (our definitions, see ``tests/flatten/_flatten_surfaces.py``).
+* Distortion notes: the unit hemisphere (sinusoidal figure 1.2290), the thesis
+  Table 6-1 surfaces (our definitions, see ``tests/flatten/_flatten_surfaces.py``) and an
+  ROI on the mix surface (ROI and whole-surface mean D before and after).
 """
 
 from __future__ import annotations
@@ -33,8 +34,10 @@ from napari_curved_sections import (
     distortion,
     flatten_bennis,
     flatten_parallel,
+    flatten_roi,
     flatten_ruled,
     optimal_plane,
+    roi_face_mask,
 )
 from napari_curved_sections.flatten import _kernels
 from napari_curved_sections.flatten.samples import default_steps
@@ -201,4 +204,23 @@ def _distortion_rows(quick: bool) -> list[Row]:
                 f"[{ben.info['n_flipped']} flipped]; thesis {tp} vs {tb}",
             )
         )
+        if name == "mix":
+            rows.append(_roi_row(samples, weighted))
     return rows
+
+
+def _roi_row(samples: SurfaceSamples, whole) -> Row:
+    """ROI-optimal plane and focus (SPEC §4.6) on the mix surface: an ellipse off-centre."""
+    t = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    roi = np.stack([50.0 + 25.0 * np.cos(t), 10.0 + 20.0 * np.sin(t)], 1)  # (u, v)
+    flat = flatten_roi(samples, roi)
+    before = distortion(whole).region(roi_face_mask(whole, roi))
+    after = distortion(flat).region(roi_face_mask(flat, roi))
+    return Row(
+        "ROI ellipse on the mix",
+        median_time(lambda: flatten_roi(samples, roi), repeat=3),
+        "whole-surface optimal",
+        median_time(lambda: flatten_parallel(samples, whole.focus), repeat=3),
+        f"ROI D {before:.4f} -> {after:.4f}; whole D {distortion(whole).mean:.4f} -> "
+        f"{distortion(flat).mean:.4f}; focus -> ({flat.focus[0]:.3g}, {flat.focus[1]:.3g})",
+    )
