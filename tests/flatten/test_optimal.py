@@ -122,6 +122,22 @@ def test_roi_lowers_its_distortion_and_moves_the_focus(table):
         assert after < before
 
 
+def test_roi_plane_does_not_always_lower_the_roi_distortion(table):
+    """A documented counter-example to "the ROI-optimal plane lowers the ROI's mean D".
+
+    The optimal N_p minimises the curvedness-weighted sum of (n · N_p)² over the surface
+    normals n (SPEC §4.5), a proxy for D, not D itself: on the bump half of the mix surface
+    the ROI's own plane is worse for the ROI than the whole surface's plane.
+    """
+    s = table["mix"]
+    whole = flatten_parallel(s, centre(s.surface))
+    roi = _ellipse((-45.0, 0.0), 45.0, 22.5)
+    flat = flatten_roi(s, roi)
+    before = distortion(whole).region(roi_face_mask(whole, roi))
+    after = distortion(flat).region(roi_face_mask(flat, roi))
+    assert after > before + 0.05  # measured 1.1691 -> 1.2769
+
+
 def test_roi_from_a_flat_polygon():
     # a plane z = 0 with (u, v) = (x, y): parallel flattening is an isometry, so the
     # (u, v) polygon is the flat polygon moved rigidly (focus → origin)
