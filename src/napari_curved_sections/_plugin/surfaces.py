@@ -310,6 +310,7 @@ class SurfaceLink:
 
     def schedule(self, *_args) -> None:
         """Ask for a rebuild soon, off the UI thread (throttled, coalesced)."""
+        self._fresh = False  # set again only if this request launches a rebuild now
         if not self.live:
             return
         self._dirty = True
