@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 import napari_curved_sections as ncs
 
 GUI_MODULES = ("napari", "qtpy", "magicgui", "PyQt5", "PyQt6", "PySide2", "PySide6", "vispy")
@@ -52,3 +54,26 @@ def test_test_module_basenames_are_unique():
     # pytest imports test modules by basename (rootdir mode): duplicates fail collection
     names = [p.name for p in Path(__file__).parent.rglob("test_*.py")]
     assert len(names) == len(set(names)), sorted(n for n in names if names.count(n) > 1)
+
+
+def test_parallel_kernels_run_from_several_threads_at_once():
+    """GUI workers call numba-parallel kernels concurrently: that needs a thread-safe layer.
+
+    numba's fallback ("workqueue") aborts the process on concurrent launches; the set-up
+    installs libgomp1 so the OpenMP layer is available.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    import numba
+
+    from napari_curved_sections import sample
+
+    rng = np.random.default_rng(1)
+    vol = rng.random((40, 50, 60)).astype(np.float32)
+    pts = rng.uniform(0, 39, size=(200_000, 3))
+    expected, _ = sample(vol, pts)  # compiles; also initializes the threading layer
+    assert numba.threading_layer() in ("omp", "tbb")
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(lambda _: sample(vol, pts)[0], range(8)))
+    for got in results:
+        np.testing.assert_array_equal(got, expected)
