@@ -26,7 +26,7 @@ REBUILD_DEBOUNCE_MS = 50
 
 #: after an edit redrew its curve, how long (ms) the UI waits for the rebuild that edit
 #: started, so curve and surface reach the screen in the same frame
-SETTLE_WAIT_MS = 60
+SETTLE_WAIT_MS = 100
 
 #: cap on the vertices of a surface mesh (the spacing is coarsened to fit)
 MAX_SURFACE_VERTICES = 400_000

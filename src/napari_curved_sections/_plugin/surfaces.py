@@ -262,6 +262,8 @@ class SurfaceLink:
         self._done: threading.Event | None = None  # set when the running compute ends
         self._box: dict = {}  # its result, under "result"
         self._fresh = False  # the running rebuild was started by the current edit
+        self._compute_ms: float | None = None  # duration of the last finished rebuild
+        self._expect_ms: float | None = None  # ... as known when the running one started
 
     # ---- inputs -----------------------------------------------------------------------
     def snapshot(self) -> SurfaceInputs:
@@ -368,13 +370,16 @@ class SurfaceLink:
         done, box = threading.Event(), {}
 
         def job(inputs, fill_value):
+            t0 = time.perf_counter()
             try:
                 box["result"] = compute_surface(inputs, fill_value)
+                self._compute_ms = (time.perf_counter() - t0) * 1000.0
             finally:
                 done.set()
             return box["result"]
 
         self._done, self._box = done, box
+        self._expect_ms = self._compute_ms
         worker = create_worker(job, inputs, self.fill_value(), _start_thread=False)
         worker.returned.connect(self._apply)
         worker.errored.connect(lambda exc: self._fail(str(exc)))
@@ -392,7 +397,8 @@ class SurfaceLink:
         Called once the edit has redrawn its curve: instead of a frame with the new curve
         and the old surface, then another frame (on software OpenGL a frame costs more
         than a rebuild), both land in one. Only a rebuild launched by this very edit is
-        waited for, so a continuous drag waits at most once per throttle window.
+        waited for, so a continuous drag waits at most once per throttle window, and not
+        at all when the previous rebuild took longer than the wait.
 
         Parameters
         ----------
@@ -407,6 +413,8 @@ class SurfaceLink:
         if curve_layer is not None and not any(curve_layer is ly for ly in self.curve_layers):
             return
         wait = SETTLE_WAIT_MS if timeout_ms is None else timeout_ms
+        if self._expect_ms is not None and self._expect_ms > wait:
+            return  # this surface rebuilds slower than the wait: do not stall the UI
         if self._done.wait(wait / 1000.0) and "result" in self._box:
             self._apply(self._box["result"])  # the worker's own delivery is then stale
 
