@@ -189,9 +189,12 @@ class RadialFlattener:
         return point, np.full(3, face, dtype=np.int64), np.arange(3, dtype=np.int64)
 
     def _reference(self, u0, v0, n0, reference) -> np.ndarray:
-        pu, pv = (np.asarray(x, float) for x in self.surface.derivatives(u0, v0)[:2])
+        s = self.surface
+        pu, pv = (np.asarray(x, float) for x in s._evaluate(*s._check(u0, v0), 1)[1:3])
         base = None
-        for cand in (pu, _nudged_pu(self.surface, u0, v0), pv):
+        # P_u, else P_u just inside the domain (a pole), else P_v; evaluated only as needed
+        candidates = (f() for f in (lambda: pu, lambda: _nudged_pu(s, u0, v0), lambda: pv))
+        for cand in candidates:
             t = cand - (cand @ n0) * n0
             if np.linalg.norm(t) > 1e-9 * max(np.linalg.norm(cand), 1e-300):
                 base = t / np.linalg.norm(t)
