@@ -17,7 +17,9 @@ flat views reuse without reading the volume again.
 rebuild — throttled to one start per :data:`~.._constants.REBUILD_DEBOUNCE_MS` (a
 single-shot ``QTimer``; an isolated edit starts at once), off the UI thread
 (``napari.qt.threading.create_worker``), one worker at a time with later edits coalesced,
-results tagged with a generation number so a stale one is never drawn. A failed live
+results tagged with a generation number so a stale one is never drawn. Once an edit has
+redrawn its curve, the UI waits briefly (:data:`~.._constants.SETTLE_WAIT_MS`) for the
+rebuild that edit started, so curve and surface reach the screen in one frame. A failed live
 rebuild (e.g. a curve edited down to one point) shows a warning and leaves the last good
 surface on screen.
 """
