@@ -330,18 +330,31 @@ def _stitch_wedge(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, i, ou
         else:
             nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
             kb += 1
+    # one ray ended: fan the rest of the other to its last vertex (see ``stitch``)
+    reach = (dr, wedge, gap_factor, min_ratio)
     if ka + 1 < na:
-        r_end = np.hypot(xy[ob + kb, 0], xy[ob + kb, 1])
-        limit = r_end + gap_factor * max(dr, r_end * wedge)
-        while ka + 1 < na and np.hypot(xy[oa + ka + 1, 0], xy[oa + ka + 1, 1]) <= limit:
-            nf = _emit(xy, xyz, oa + ka, oa + ka + 1, ob + kb, min_ratio, out, nf)
-            ka += 1
+        nf = _fan(xy, xyz, ob + kb, oa, ka, na, True, reach, out, nf)
     elif kb + 1 < nb_:
-        r_end = np.hypot(xy[oa + ka, 0], xy[oa + ka, 1])
-        limit = r_end + gap_factor * max(dr, r_end * wedge)
-        while kb + 1 < nb_ and np.hypot(xy[ob + kb + 1, 0], xy[ob + kb + 1, 1]) <= limit:
-            nf = _emit(xy, xyz, oa + ka, ob + kb + 1, ob + kb, min_ratio, out, nf)
-            kb += 1
+        nf = _fan(xy, xyz, oa + ka, ob, kb, nb_, False, reach, out, nf)
+    return nf
+
+
+@nb.njit(cache=True, nogil=True)
+def _fan(xy, xyz, apex, o, k, n, first_ray, reach, out, nf):  # pragma: no cover - compiled
+    """Triangles from ray vertices ``o + k …`` to ``apex`` while within reach of it.
+
+    ``first_ray``: the fanned ray is the wedge's first (counter-clockwise order
+    ``(o+k, o+k+1, apex)``), else its second (``(apex, o+k+1, o+k)``).
+    """
+    dr, wedge, gap_factor, min_ratio = reach
+    r_end = np.hypot(xy[apex, 0], xy[apex, 1])
+    limit = r_end + gap_factor * max(dr, r_end * wedge)
+    while k + 1 < n and np.hypot(xy[o + k + 1, 0], xy[o + k + 1, 1]) <= limit:
+        if first_ray:
+            nf = _emit(xy, xyz, o + k, o + k + 1, apex, min_ratio, out, nf)
+        else:
+            nf = _emit(xy, xyz, apex, o + k + 1, o + k, min_ratio, out, nf)
+        k += 1
     return nf
 
 
