@@ -192,9 +192,10 @@ class RadialFlattener:
         s = self.surface
         pu, pv = (np.asarray(x, float) for x in s._evaluate(*s._check(u0, v0), 1)[1:3])
         base = None
-        # P_u, else P_u just inside the domain (a pole), else P_v; evaluated only as needed
-        candidates = (f() for f in (lambda: pu, lambda: _nudged_pu(s, u0, v0), lambda: pv))
-        for cand in candidates:
+        # P_u, else P_u just inside the domain (a pole; evaluated only then), else P_v
+        for cand in (pu, None, pv):
+            if cand is None:
+                cand = _nudged_pu(s, u0, v0)
             t = cand - (cand @ n0) * n0
             if np.linalg.norm(t) > 1e-9 * max(np.linalg.norm(cand), 1e-300):
                 base = t / np.linalg.norm(t)

@@ -229,16 +229,14 @@ def _halving_step(curves, span: tuple[float, float], height: float) -> float:
     than ``height``; all curves are halved together until each has passed once.
     """
     lo, hi = span
-    n = 2
-    first = None  # per curve: the first n that passed
+    n, first = 2, None  # first: per curve, the first n that passed (0: not yet)
     while n < 2**20:
-        p = curves(np.linspace(lo, hi, n + 1))
-        ok = _triple_heights(p).max(axis=0) < height
+        ok = _triple_heights(curves(np.linspace(lo, hi, n + 1))).max(axis=0) < height
         first = np.where(ok, n, 0) if first is None else np.where((first == 0) & ok, n, first)
         if (first > 0).all():
-            break
+            return float((hi - lo) / first.max())
         n *= 2
-    return float((hi - lo) / (n if first is None or (first == 0).any() else first.max()))
+    return float((hi - lo) / n)
 
 
 def _triple_heights(p: np.ndarray) -> np.ndarray:
