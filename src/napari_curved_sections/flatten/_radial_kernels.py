@@ -359,8 +359,8 @@ def _fan(xy, xyz, apex, o, k, n, first_ray, reach, out, nf):  # pragma: no cover
 
 
 @nb.njit(cache=True, nogil=True, parallel=True)
-def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, out):  # pragma: no cover
-    """Triangulate between consecutive rays at matching radius; return the face count.
+def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio):  # pragma: no cover
+    """Triangulate between consecutive rays at matching radius; return the faces (F, 3).
 
     Between ray ``i`` (A) and ray ``i+1`` (B, the last ray pairs with the first) a zipper
     advances along whichever ray has the smaller next radius, so every triangle has two
@@ -371,10 +371,9 @@ def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, out):  # pra
     open rather than span a region the surface may not cover. A triangle whose 3D area
     is below ``min_ratio`` × its flat area is not emitted: it would map flat area onto
     (almost) nothing, as when two rays run along both sides of a seam of the
-    parameterization. ``xy`` (V, 2), ``xyz`` (V, 3) are the vertices; ``out``
-    (≥ Σ (n_A + n_B - 1), 3) receives the faces, wedge by wedge.
+    parameterization. ``xy`` (V, 2), ``xyz`` (V, 3) are the vertices.
 
-    Wedges are independent: each fills its own slot of ``out`` (at most
+    Wedges are independent: each fills its own slot of a buffer (at most
     ``n_A + n_B - 1`` faces) in parallel, then the slots are packed in wedge order.
     """
     n_rays = thetas.shape[0]
@@ -384,6 +383,7 @@ def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, out):  # pra
         j = i + 1 if i + 1 < n_rays else 0
         size = on[i] + on[j] - 1 if on[i] > 0 and on[j] > 0 else 0
         base[i + 1] = base[i] + size
+    out = np.empty((base[n_rays], 3), dtype=np.int64)
     count = np.empty(n_rays, dtype=np.int64)
     for i in nb.prange(n_rays):
         count[i] = (
@@ -396,7 +396,7 @@ def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, out):  # pra
         for r in range(base[i], base[i] + count[i]):
             out[nf, 0], out[nf, 1], out[nf, 2] = out[r, 0], out[r, 1], out[r, 2]
             nf += 1
-    return nf
+    return out[:nf]
 
 
 @nb.njit(cache=True, nogil=True)

@@ -279,11 +279,8 @@ class RadialFlattener:
         nv = 1 + int(on.sum())
         xy, xyz, uv = np.empty((nv, 2)), np.empty((nv, 3)), np.empty((nv, 2))
         _k.gather(fr.point, fr.uv, thetas, oxyz, ouv, orr, on, offsets, xy, xyz, uv)
-        nxt = np.roll(on, -1)
-        bound = int(np.where((on > 0) & (nxt > 0), on + nxt - 1, 0).sum())
-        faces = np.empty((max(bound, 1), 3), dtype=np.int64)
-        nf = _k.stitch(xy, xyz, on, offsets, thetas, self.dr, _GAP_FACTOR, _MIN_AREA_RATIO, faces)
-        if nf == 0:
+        faces = _k.stitch(xy, xyz, on, offsets, thetas, self.dr, _GAP_FACTOR, _MIN_AREA_RATIO)
+        if len(faces) == 0:
             raise ValueError(
                 "the radial curves around this focus do not span any triangle (only isolated "
                 "rays leave the focus); move the focus inside the surface or use finer steps"
@@ -294,7 +291,7 @@ class RadialFlattener:
             xy=xy,
             xyz=xyz,
             uv=uv,
-            faces=faces[:nf],
+            faces=faces,
             method="radial",
             focus=(float(fr.uv[0]), float(fr.uv[1])),
             focus_xy=np.zeros(2),
