@@ -219,8 +219,7 @@ class CurveManager:
     def __init__(self, viewer):
         self.viewer = viewer
         self._curves: dict[int, dict] = {}  # id(points layer) -> state
-        self._listeners: list = []
-        self._settlers: list = []  # (callback, settle) pairs
+        self._listeners: list = []  # (callback, settle or None) pairs
         self._busy = False
         self.crossings = None
         viewer.layers.events.inserted.connect(self._on_inserted)
@@ -237,15 +236,11 @@ class CurveManager:
         ``callback`` runs before the curve's own display is redrawn (so work it starts in
         a thread overlaps that redraw); ``settle(points_layer)``, if given, runs after it.
         """
-        self._listeners.append(callback)
-        if settle is not None:
-            self._settlers.append((callback, settle))
+        self._listeners.append((callback, settle))
 
     def disconnect(self, callback) -> None:
         """Stop calling ``callback`` (and its ``settle``)."""
-        with contextlib.suppress(ValueError):
-            self._listeners.remove(callback)
-        self._settlers = [(cb, st) for cb, st in self._settlers if cb != callback]
+        self._listeners = [(cb, st) for cb, st in self._listeners if cb != callback]
 
     def curve_layers(self) -> list:
         """The adopted marker-curve layers, in layer-list order."""
@@ -354,14 +349,16 @@ class CurveManager:
         state["polyline"] = _display_polyline(pts)
         # listeners first: surface rebuilds start in their worker while the UI thread
         # redraws the spline (napari's tube triangulation is the slow part of an edit)
-        for cb in list(self._listeners):
+        listeners = list(self._listeners)
+        for cb, _ in listeners:
             cb(layer)
         display = state["display"]
         if display is not None:
             _set_path(display, state["polyline"])
         self._update_crossings()
-        for _, settle in list(self._settlers):
-            settle(layer)
+        for _, settle in listeners:
+            if settle is not None:
+                settle(layer)
 
     # ---- display ----------------------------------------------------------------------
     def _make_display(self, layer):
