@@ -262,10 +262,9 @@ class SurfaceLink:
         self._last_error: str | None = None
         self._timer = None
         self._done: threading.Event | None = None  # set when the running compute ends
-        self._box: dict = {}  # its result, under "result"
+        self._box: dict = {}  # its "result" and its duration "ms"
         self._fresh = False  # the running rebuild was started by the current edit
         self._compute_ms: float | None = None  # duration of the last finished rebuild
-        self._expect_ms: float | None = None  # ... as known when the running one started
 
     # ---- inputs -----------------------------------------------------------------------
     def snapshot(self) -> SurfaceInputs:
@@ -375,13 +374,12 @@ class SurfaceLink:
             t0 = time.perf_counter()
             try:
                 box["result"] = compute_surface(inputs, fill_value)
-                self._compute_ms = (time.perf_counter() - t0) * 1000.0
+                box["ms"] = (time.perf_counter() - t0) * 1000.0
             finally:
                 done.set()
             return box["result"]
 
         self._done, self._box = done, box
-        self._expect_ms = self._compute_ms
         worker = create_worker(job, inputs, self.fill_value(), _start_thread=False)
         worker.returned.connect(self._apply)
         worker.errored.connect(lambda exc: self._fail(str(exc)))
@@ -415,12 +413,14 @@ class SurfaceLink:
         if curve_layer is not None and not any(curve_layer is ly for ly in self.curve_layers):
             return
         wait = SETTLE_WAIT_MS if timeout_ms is None else timeout_ms
-        if self._expect_ms is not None and self._expect_ms > wait:
+        if self._compute_ms is not None and self._compute_ms > wait:
             return  # this surface rebuilds slower than the wait: do not stall the UI
         if self._done.wait(wait / 1000.0) and "result" in self._box:
             self._apply(self._box["result"])  # the worker's own delivery is then stale
 
     def _finished(self) -> None:
+        # recorded here, on the UI thread, so a settle never sees the running one's time
+        self._compute_ms = self._box.get("ms", self._compute_ms)
         self._worker = None
         if self._progress is not None:
             self._progress.close()
