@@ -28,7 +28,7 @@ from benchmarks._harness import Row
 def _setup(size: int):
     import napari
 
-    from napari_curved_sections._plugin import viewer_api as api
+    from napari_curved_sections.plugin import viewer_api as api
 
     z, y, x = np.mgrid[0:128, 0:128, 0:128]
     vol = (np.sin(x / 5.0) + np.cos(y / 7.0) + z / 40.0).astype(np.float32)
@@ -64,13 +64,13 @@ def _replay(ctl, n: int, preview: bool):
 
 
 def _flat_canvas(ctl):
-    from napari_curved_sections._plugin.viewer_api_flat import flat_canvas
+    from napari_curved_sections.plugin.viewer_api_flat import flat_canvas
 
     return flat_canvas(ctl.viewer).qt_viewer.canvas._scene_canvas
 
 
 def run(quick: bool) -> list[Row]:
-    from napari_curved_sections._plugin import viewer_api_flat as fa
+    from napari_curved_sections.plugin import viewer_api_flat as fa
 
     size = 512 if quick else 1024
     n = 20 if quick else 60

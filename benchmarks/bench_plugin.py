@@ -90,8 +90,8 @@ def _measure(quick: bool) -> dict:
     import scipy.ndimage as ndi
     from qtpy.QtWidgets import QApplication
 
-    from napari_curved_sections._plugin import viewer_api as api
-    from napari_curved_sections._plugin.surfaces import build_surface, grid_shape_for_spacing
+    from napari_curved_sections.plugin import viewer_api as api
+    from napari_curved_sections.plugin.surfaces import build_surface, grid_shape_for_spacing
     from napari_curved_sections.sample_data import make_phantom
 
     app = QApplication.instance() or QApplication([])
@@ -151,7 +151,7 @@ def _measure(quick: bool) -> dict:
     res["ready"] = float(np.median(ready))
 
     # -- peer: synchronous rebuild with a full-volume float copy + map_coordinates ----
-    from napari_curved_sections._plugin.curves import world_points
+    from napari_curved_sections.plugin.curves import world_points
 
     scale, translate = np.asarray(ct.scale), np.asarray(ct.translate)
     peer = []

@@ -296,7 +296,7 @@ def test_ome_zarr_v04_pyramid(tmp_path, small_doc, capsys):
 
 def test_console_script_runs_flatten_without_napari(tmp_path, small_doc, ome_zarr):
     code = (
-        "import sys; from napari_curved_sections._app import main;"
+        "import sys; from napari_curved_sections.plugin.app import main;"
         f"rc = main(['flatten', {str(small_doc)!r}, {str(ome_zarr)!r}, '--out', "
         f"{str(tmp_path / 'o')!r}, '--quiet']);"
         "print(rc, 'napari' in sys.modules)"

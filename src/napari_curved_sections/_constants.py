@@ -1,7 +1,7 @@
 """Names shared by the plugin layer: the layer-metadata key, roles and defaults.
 
 Everything the plugin stores on a napari layer lives under one namespaced key,
-``layer.metadata[METADATA_KEY]``, as a versioned model (see ``_plugin.metadata``). The
+``layer.metadata[METADATA_KEY]``, as a versioned model (see ``plugin.metadata``). The
 sample data writes the same key and role strings.
 """
 

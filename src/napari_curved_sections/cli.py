@@ -11,7 +11,7 @@ one summary line per surface on stdout::
 Exit status: 0 on success, 2 on bad input (one ``error: ...`` line on stderr, no
 traceback), 1 on an internal error, 130 when interrupted. ``--scheduler ADDRESS`` runs the
 chunk reads on a dask.distributed cluster; a progress bar is drawn on stderr only when it
-is a terminal. The console script's ``_app.main`` mounts this with
+is a terminal. The console script's ``plugin.app.main`` mounts this with
 :func:`add_flatten_parser`; ``python -m napari_curved_sections.cli flatten ...`` and
 :func:`main` run it directly.
 """

@@ -12,28 +12,28 @@ contributions:
       python_name: napari_curved_sections.sample_data._contrib:large_phantom
     - id: napari-curved-sections.make_marker_curve_widget
       title: New marker curve
-      python_name: napari_curved_sections._widgets:make_marker_curve_widget
+      python_name: napari_curved_sections.plugin.widgets:make_marker_curve_widget
     - id: napari-curved-sections.make_curve_from_shape_widget
       title: Marker curve from a drawn path
-      python_name: napari_curved_sections._widgets:make_curve_from_shape_widget
+      python_name: napari_curved_sections.plugin.widgets:make_curve_from_shape_widget
     - id: napari-curved-sections.make_ruled_widget
       title: Build a ruled surface
-      python_name: napari_curved_sections._widgets:make_ruled_widget
+      python_name: napari_curved_sections.plugin.widgets:make_ruled_widget
     - id: napari-curved-sections.make_coons_widget
       title: Build a Coons surface
-      python_name: napari_curved_sections._widgets:make_coons_widget
+      python_name: napari_curved_sections.plugin.widgets:make_coons_widget
     - id: napari-curved-sections.make_flatten_widget
       title: Flatten a surface (flat view linked to 3D)
-      python_name: napari_curved_sections._widgets_flat:FlattenWidget
+      python_name: napari_curved_sections.plugin.flatten_widget:FlattenWidget
     - id: napari-curved-sections.make_measure_table
       title: Flat-view measurements
-      python_name: napari_curved_sections._plugin.measure_table:MeasureTable
+      python_name: napari_curved_sections.plugin._qt.measure_table:MeasureTable
     - id: napari-curved-sections.get_reader
       title: Open a curved-sections session (*.curved.json)
-      python_name: napari_curved_sections._plugin.persistence:get_reader
+      python_name: napari_curved_sections.plugin.persistence:get_reader
     - id: napari-curved-sections.write_session
       title: Save curves, surfaces and flat views as a session (*.curved.json)
-      python_name: napari_curved_sections._plugin.persistence:write_curved_json
+      python_name: napari_curved_sections.plugin.persistence:write_curved_json
   readers:
     - command: napari-curved-sections.get_reader
       filename_patterns: ["*.curved.json"]

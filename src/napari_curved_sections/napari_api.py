@@ -10,8 +10,8 @@ napari. Each function validates its input and raises ``ValueError`` before anyth
 added to the viewer.
 """
 
-from ._plugin.persistence import open_session, save_session
-from ._plugin.viewer_api import (
+from .plugin.persistence import open_session, save_session
+from .plugin.viewer_api import (
     add_coons_surface,
     add_marker_curve,
     add_ruled_surface,
@@ -22,7 +22,7 @@ from ._plugin.viewer_api import (
     marker_curve_layers,
     volume_layers,
 )
-from ._plugin.viewer_api_flat import (
+from .plugin.viewer_api_flat import (
     close_flat_views,
     flat_canvas,
     flat_view_of,

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from napari_curved_sections._app import _parser, build_demo, main
+from napari_curved_sections.plugin.app import _parser, build_demo, main
 
 
 def test_demo_3d_view_is_not_blank_and_shows_surfaces(viewer):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from napari_curved_sections._plugin.curves import insertion_index, slice_crossings
+from napari_curved_sections.plugin.curves import insertion_index, slice_crossings
 
 
 @pytest.mark.parametrize(

@@ -11,9 +11,9 @@ from napari_curved_sections import (
     optimal_plane,
     sample,
 )
-from napari_curved_sections._plugin import viewer_api as api
-from napari_curved_sections._plugin import viewer_api_flat as fa
-from napari_curved_sections._plugin.flat_metadata import FlatViewMeta
+from napari_curved_sections.plugin import viewer_api as api
+from napari_curved_sections.plugin import viewer_api_flat as fa
+from napari_curved_sections.plugin.flat_metadata import FlatViewMeta
 
 SCALE = (2.0, 1.0, 1.25)
 TRANSLATE = (5.0, -3.0, 2.0)
@@ -185,7 +185,7 @@ def test_measure_cylinder_ruled_two_points_and_area(env):
     assert row["quantity"] == "area"
     assert row["on_surface"] == pytest.approx(analytic, rel=3e-3)
     # the table shows the rows and exports them
-    from napari_curved_sections._plugin.measure_table import MeasureTable
+    from napari_curved_sections.plugin._qt.measure_table import MeasureTable
 
     table = MeasureTable(viewer)
     assert table.table.rowCount() == 2
@@ -209,7 +209,7 @@ def test_radial_circle_radius_is_on_surface_distance(env, tmp_path):
         p3, inside = flat.to_world(seg)
         assert inside.all()
         assert np.linalg.norm(np.diff(p3, axis=0), axis=1).sum() == pytest.approx(rad, rel=2e-3)
-    from napari_curved_sections._plugin.measure_table import MeasureTable
+    from napari_curved_sections.plugin._qt.measure_table import MeasureTable
 
     table = MeasureTable(viewer)
     path = table.export_csv(tmp_path / "m.csv")
@@ -264,7 +264,7 @@ def test_bad_input_notifies_and_keeps_everything(env, notifications):
 
 def test_flatten_widget(env, notifications):
     viewer, vol = env
-    from napari_curved_sections._widgets_flat import FlattenWidget
+    from napari_curved_sections.plugin.flatten_widget import FlattenWidget
 
     w = FlattenWidget(viewer)
     w.flatten()  # no surface yet

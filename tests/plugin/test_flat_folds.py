@@ -3,8 +3,8 @@
 import numpy as np
 
 from napari_curved_sections import CoonsSurface, flatten_bennis
-from napari_curved_sections._plugin import viewer_api as api
-from napari_curved_sections._plugin import viewer_api_flat as fa
+from napari_curved_sections.plugin import viewer_api as api
+from napari_curved_sections.plugin import viewer_api_flat as fa
 
 
 def _mix(x, y):

@@ -11,8 +11,8 @@ from napari.utils.interactions import (
 )
 
 from napari_curved_sections import MarkerCurve, sample
-from napari_curved_sections._plugin import viewer_api as api
-from napari_curved_sections._plugin.curves import world_points
+from napari_curved_sections.plugin import viewer_api as api
+from napari_curved_sections.plugin.curves import world_points
 
 
 def _texture_matches_core(link, volume_layer):
@@ -185,7 +185,7 @@ def test_an_edit_and_its_surface_land_in_one_frame(
     viewer, volume_layer, curve_points, qtbot, monkeypatch
 ):
     """An isolated edit draws its rebuilt surface before returning to the event loop."""
-    from napari_curved_sections._plugin import surfaces
+    from napari_curved_sections.plugin import surfaces
 
     curve = api.add_marker_curve(viewer, curve_points, name="c")
     link = api.add_ruled_surface(viewer, curve, volume_layer, width=8.0)

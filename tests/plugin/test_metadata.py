@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from napari_curved_sections._constants import METADATA_KEY
-from napari_curved_sections._plugin.metadata import (
+from napari_curved_sections.plugin.metadata import (
     MarkerCurveMeta,
     SurfaceMeta,
     VolumeMeta,

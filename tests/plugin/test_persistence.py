@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from _plugin_refs import SCALE, SLICE_Z, TRANSLATE, make_volume
 
-from napari_curved_sections._plugin import persistence
-from napari_curved_sections._plugin import viewer_api as api
-from napari_curved_sections._plugin import viewer_api_flat as fa
-from napari_curved_sections._plugin.curves import world_points
 from napari_curved_sections.io import DocumentError, load_document
+from napari_curved_sections.plugin import persistence
+from napari_curved_sections.plugin import viewer_api as api
+from napari_curved_sections.plugin import viewer_api_flat as fa
+from napari_curved_sections.plugin.curves import world_points
 
 PLUGIN = "napari-curved-sections"
 # a plain Points layer with its own transform, adopted as a Coons curve: data -> world

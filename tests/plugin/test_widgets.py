@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from napari_curved_sections._plugin import viewer_api as api
+from napari_curved_sections.plugin import viewer_api as api
 
 PLUGIN = "napari-curved-sections"
 WIDGETS = ("New marker curve", "Curve from path", "Ruled surface", "Coons surface")

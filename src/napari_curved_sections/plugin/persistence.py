@@ -27,7 +27,7 @@ Examples
 --------
 In napari's console (``viewer`` is in scope)::
 
-    from napari_curved_sections._plugin.persistence import open_session, save_session
+    from napari_curved_sections.plugin.persistence import open_session, save_session
 
     save_session(viewer, "chest.curved.json")          # every curve, surface, flat view
     session = open_session(viewer, "chest.curved.json")

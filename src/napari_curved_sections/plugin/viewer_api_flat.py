@@ -4,7 +4,7 @@ Examples
 --------
 On the demo (``napari-curved-sections``), in napari's console::
 
-    from napari_curved_sections._plugin import viewer_api_flat as flat_api
+    from napari_curved_sections.plugin import viewer_api_flat as flat_api
 
     fv = flat_api.flatten_surface(viewer, "chest wall (Coons)", method="parallel")
     fv.result.distortion.mean                 # whole-surface mean D
@@ -46,7 +46,7 @@ def flat_canvas(viewer, *, dock: bool = True):
     canvas = _CANVASES.get(viewer)
     if canvas is not None and not canvas._closed:
         return canvas
-    from .flat_canvas import FlatCanvas
+    from ._qt.flat_canvas import FlatCanvas
 
     canvas = FlatCanvas(viewer)
     _CANVASES[viewer] = canvas

@@ -49,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "view", parents=[view], help="open the viewer on the sample (the default command)"
     )
-    from .cli import add_flatten_parser
+    from ..cli import add_flatten_parser
 
     add_flatten_parser(sub)
     return parser
@@ -73,7 +73,7 @@ def build_demo(viewer, *, large: bool = False, surfaces: bool = True, wait: bool
     dict
         ``{"ruled": SurfaceLink, "coons": SurfaceLink}`` (empty without surfaces).
     """
-    from ._plugin import viewer_api as api
+    from . import viewer_api as api
 
     viewer.open_sample(_PLUGIN, "phantom_large" if large else "phantom_small")
     ct = viewer.layers["phantom CT"]
@@ -100,7 +100,7 @@ def _open_flat_view(viewer, link) -> None:
     """Dock the flatten widget and the flat view of the Coons surface (parallel planes)."""
     import numpy as np
 
-    from ._plugin.viewer_api_flat import flatten_surface
+    from .viewer_api_flat import flatten_surface
 
     _, widget = viewer.window.add_plugin_dock_widget(_PLUGIN, "Flatten surface", tabify=True)
     widget.surface.reset_choices()

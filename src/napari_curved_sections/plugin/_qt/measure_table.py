@@ -75,7 +75,7 @@ class MeasureTable(QWidget):
 
     def refresh(self) -> None:
         """Re-read every flat view's measurements (and follow new flat views)."""
-        from .viewer_api_flat import flat_views
+        from ..viewer_api_flat import flat_views
 
         rows = []
         for ctl in flat_views(self.viewer):

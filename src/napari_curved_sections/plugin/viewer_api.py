@@ -10,7 +10,7 @@ Examples
 In napari's console (or a script) on the embedded phantom::
 
     import napari
-    from napari_curved_sections._plugin import viewer_api as api
+    from napari_curved_sections.plugin import viewer_api as api
 
     viewer = napari.Viewer(ndisplay=3)
     viewer.open_sample("napari-curved-sections", "phantom_small")

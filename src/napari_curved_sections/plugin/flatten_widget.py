@@ -1,7 +1,7 @@
 """The flatten widget (npe2 ``widgets`` contribution): a surface's flat view, docked.
 
 The handlers read the widget values, call one console-API function
-(:func:`~._plugin.viewer_api_flat.flatten_surface`, or a controller method for the live
+(:func:`~.viewer_api_flat.flatten_surface`, or a controller method for the live
 orientation slider and the ROI) and show what the flat view reports; the math is in the
 core and the controller.
 """
@@ -98,7 +98,7 @@ class FlattenWidget(Container):
         self.viewer.layers.events.removed.connect(lambda e: self.surface.reset_choices())
 
     def _surfaces(self, _widget=None) -> list:
-        from ._plugin.viewer_api import links
+        from .viewer_api import links
 
         return [lk.layer for lk in links(self.viewer)]
 
@@ -119,7 +119,7 @@ class FlattenWidget(Container):
 
     def flatten(self, *_args):
         """Flatten the chosen surface with the widget's values (notification on error)."""
-        from ._plugin.viewer_api_flat import flatten_surface
+        from .viewer_api_flat import flatten_surface
 
         if self.surface.value is None:
             _notify_error(ValueError("no surface: build a ruled or Coons surface first"))

@@ -5,7 +5,7 @@ curve and path pickers are plain combo boxes with their own choices (only marker
 only user Shapes layers): napari's registered choices for layer types would override them.
 
 Each handler reads its values, calls one function of
-:mod:`napari_curved_sections._plugin.viewer_api` (the console API — everything here is one
+:mod:`napari_curved_sections.plugin.viewer_api` (the console API — everything here is one
 call there) and lets the viewer show the layers; bad input becomes an error notification
 and nothing on screen changes. The surface widgets build the first texture in a worker
 thread (``asynchronous=True``) and, once a surface exists, moving θ / width / resolution /
@@ -40,7 +40,7 @@ def _error(exc: Exception) -> None:
 
 
 def _api():
-    from ._plugin import viewer_api
+    from . import viewer_api
 
     return viewer_api
 
@@ -67,7 +67,7 @@ def _curve_choices(widget) -> list:
 
 def _shapes_choices(widget) -> list:
     """Shapes layers a path can come from (not the plugin's own spline displays)."""
-    from ._plugin.metadata import role_of
+    from .metadata import role_of
 
     viewer = _find_viewer(widget)
     if viewer is None:

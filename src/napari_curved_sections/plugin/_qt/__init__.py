@@ -1,0 +1,1 @@
+"""Raw Qt widgets of the plugin (the flat canvas, the measurement table)."""
