@@ -37,9 +37,8 @@ from napari_curved_sections import (
     flatten_roi,
     flatten_ruled,
     optimal_plane,
-    roi_face_mask,
 )
-from napari_curved_sections.flatten import _kernels
+from napari_curved_sections.flatten import _kernels, roi_face_mask
 from napari_curved_sections.flatten.samples import default_steps
 
 

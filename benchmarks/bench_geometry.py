@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks._harness import Row, median_time
-from napari_curved_sections import CoonsSurface, curvature_from_derivatives
+from napari_curved_sections import CoonsSurface
+from napari_curved_sections.geometry import curvature_from_derivatives
 
 
 def wavy_coons(n_curves: int = 7) -> CoonsSurface:

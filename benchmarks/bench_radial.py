@@ -29,12 +29,12 @@ from benchmarks._harness import Row, median_time
 from benchmarks._surfaces import hemisphere, wavy_coons
 from napari_curved_sections import (
     FlatMesh,
-    RadialFlattener,
     SurfaceSamples,
     distortion,
     flatten_parallel,
     optimal_plane,
 )
+from napari_curved_sections.flatten import RadialFlattener
 from napari_curved_sections.flatten.samples import default_steps
 
 try:

@@ -3,6 +3,7 @@ import pytest
 
 from napari_curved_sections import (
     CoonsSurface,
+    FlattenSpec,
     RuledSurface,
     distortion,
     extract_texture,
@@ -10,7 +11,7 @@ from napari_curved_sections import (
     flatten_radial,
     optimal_plane,
 )
-from napari_curved_sections.flatview import FlatSettings, FlatView
+from napari_curved_sections.flatview import FlatView
 
 
 def volume_and_surface():
@@ -27,7 +28,7 @@ def volume_and_surface():
 @pytest.mark.parametrize("method", ["parallel", "radial", "bennis"])
 def test_drag_replay_final_equals_fresh_flatten_and_extract(method):
     vol, scale, surf = volume_and_surface()
-    view = FlatView(surf, vol, scale=scale, settings=FlatSettings(method=method, pixel_size=1.0))
+    view = FlatView(surf, vol, scale=scale, spec=FlattenSpec(method=method, pixel_size=1.0))
     for focus in [(0.3, 1.0), (0.5, 2.0), (0.7, 2.5)]:
         frame = view.render(preview=True, focus=focus)
         assert frame.preview and frame.image.mask.any()
@@ -51,7 +52,7 @@ def test_drag_replay_final_equals_fresh_flatten_and_extract(method):
 
 def test_preview_texture_is_close_to_the_volume():
     vol, scale, surf = volume_and_surface()
-    view = FlatView(surf, vol, scale=scale, settings=FlatSettings(pixel_size=1.0))
+    view = FlatView(surf, vol, scale=scale, spec=FlattenSpec(pixel_size=1.0))
     exact = view.render()
     prev = view.render(preview=True)
     both = exact.image.mask & prev.image.mask
@@ -64,9 +65,7 @@ def test_preview_texture_is_close_to_the_volume():
 def test_ruled_view_is_isometric():
     vol, scale, _ = volume_and_surface()
     curve = np.array([[10, 20, 5], [14, 30, 25], [12, 22, 45], [16, 28, 55]], float)
-    view = FlatView(
-        RuledSurface(curve, 20.0), vol, scale=scale, settings=FlatSettings(method="ruled")
-    )
+    view = FlatView(RuledSurface(curve, 20.0), vol, scale=scale, spec=FlattenSpec(method="ruled"))
     res = view.render()
     assert res.distortion.max == pytest.approx(1.0, abs=1e-6)
     assert res.n_flipped == 0
@@ -75,6 +74,6 @@ def test_ruled_view_is_isometric():
 def test_bad_settings():
     vol, _scale, surf = volume_and_surface()
     with pytest.raises(ValueError, match="method"):
-        FlatSettings(method="mercator")
+        FlattenSpec(method="mercator")
     with pytest.raises(ValueError, match="RuledSurface"):
-        FlatView(surf, vol, settings=FlatSettings(method="ruled"))
+        FlatView(surf, vol, spec=FlattenSpec(method="ruled"))

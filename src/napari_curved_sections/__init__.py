@@ -1,24 +1,92 @@
 """Curved cross-sections and distance-preserving flattening of 3D volumes.
 
 The top-level namespace is the console API. It is pure numpy/scipy/numba/dask: importing it
-never imports napari, Qt or magicgui (the plugin layer lives in ``_widgets``/``_qt`` and is
-only loaded by napari through the manifest).
+never imports napari, Qt or magicgui (all of that lives in :mod:`.plugin`, loaded by napari
+through the manifest; :mod:`.napari_api` is the console facade over it).
 
 Data flow, one subpackage per stage::
 
     geometry  (marker curves, ruled / Coons / parametric surfaces)
-      -> flatten   (flat meshes: ruled unroll, parallel / radial planes, distortion)
+      -> flatten   (flat meshes: ruled unroll, parallel / radial planes, distortion;
+                    FlattenSpec + flatten(): one definition, one dispatcher)
       -> sampling  (rasterize the flat mesh, read only the volume chunks it touches)
       -> measure   (lengths and areas drawn on a flat view, in 3D units)
       -> io        (the *.curved.json document, flat-view and mesh exports)
+
+The names here are the everyday ones; everything else stays importable from its
+subpackage (e.g. ``napari_curved_sections.flatten.coarse_steps``).
 """
 
-from . import flatten, geometry, io, measure, sampling
-from .flatten import *  # noqa: F403
-from .geometry import *  # noqa: F403
-from .io import *  # noqa: F403
-from .measure import *  # noqa: F403
-from .sampling import *  # noqa: F403
+from . import flatten  # the subpackage is callable: flatten(surface, spec)
+from .flatten import (
+    Distortion,
+    FlatMesh,
+    OptimalPlane,
+    SurfaceSamples,
+    default_focus,
+    distortion,
+    flatten_bennis,
+    flatten_parallel,
+    flatten_radial,
+    flatten_roi,
+    flatten_ruled,
+    optimal_plane,
+    roi_to_uv,
+)
+from .flatview import FlatResult, FlatView, texture_from_spec
+from .geometry import CoonsSurface, MarkerCurve, ParametricSurface, RuledSurface, Surface
+from .io import (
+    Document,
+    DocumentError,
+    export_flat_view,
+    load_document,
+    save_document,
+    write_obj,
+    write_ply,
+)
+from .measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
+from .sampling import FlatImage, extract_texture, sample, surface_texture, texture_from_atlas
+from .spec import FlattenSpec
 
 __version__ = "0.1.0"
-__all__ = [*geometry.__all__, *flatten.__all__, *sampling.__all__, *io.__all__, *measure.__all__]
+__all__ = [
+    "CoonsSurface",
+    "Distortion",
+    "Document",
+    "DocumentError",
+    "FlatImage",
+    "FlatMesh",
+    "FlatResult",
+    "FlatView",
+    "FlattenSpec",
+    "MarkerCurve",
+    "MeasurementError",
+    "OptimalPlane",
+    "ParametricSurface",
+    "RuledSurface",
+    "Surface",
+    "SurfaceSamples",
+    "default_focus",
+    "distance_from_focus",
+    "distortion",
+    "enclosed_area",
+    "export_flat_view",
+    "extract_texture",
+    "flatten",
+    "flatten_bennis",
+    "flatten_parallel",
+    "flatten_radial",
+    "flatten_roi",
+    "flatten_ruled",
+    "load_document",
+    "optimal_plane",
+    "polyline_length",
+    "roi_to_uv",
+    "sample",
+    "save_document",
+    "surface_texture",
+    "texture_from_atlas",
+    "texture_from_spec",
+    "write_obj",
+    "write_ply",
+]

@@ -229,6 +229,7 @@ def _select(doc, args) -> list:
 
     from .io import DocumentError
     from .io.document import CoonsSpec, RuledSpec, _from_validation
+    from .spec import FlattenSpec
 
     names = args.surface or [
         s.name for s in doc.surfaces if s.flatten is not None or args.method is not None
@@ -247,22 +248,22 @@ def _select(doc, args) -> list:
             raise UsageError(
                 f"no surface {name!r} in {args.document} (surfaces: {known})"
             ) from None
-        fl = surf.flatten.model_dump(exclude_none=True) if surf.flatten is not None else {}
-        if args.method is not None and args.method != fl.get("method"):
-            keep = ("pixel_size", "focus", "steps", "order", "thickness", "slab", "offset")
-            fl = {k: v for k, v in fl.items() if k in keep}
-            fl["method"] = args.method
-            if args.method == "ruled":
-                fl.pop("focus", None)
-        if args.pixel_size is not None:
-            fl["pixel_size"] = args.pixel_size
-        if args.focus is not None:
-            fl["focus"] = [float(f) for f in args.focus]
-        if "method" not in fl:
+        if surf.flatten is None and args.method is None:
             raise UsageError(f"surface {name!r} has no flattening definition; pass --method")
-        if "pixel_size" not in fl:
+        if surf.flatten is None and args.pixel_size is None:
             raise UsageError(f"surface {name!r} has no pixel size; pass --pixel-size")
-        data = {**surf.model_dump(exclude_none=True), "flatten": fl}
+        # the flags are FlattenSpec fields by name; a new method drops what does not apply
+        changes = {
+            "method": args.method,
+            "pixel_size": args.pixel_size,
+            "focus": None if args.focus is None else [float(f) for f in args.focus],
+        }
+        changes = {k: v for k, v in changes.items() if v is not None}
+        try:
+            fl = (surf.flatten or FlattenSpec(method=args.method)).replace(**changes)
+        except ValueError as exc:
+            raise UsageError(f"surface {name!r} with the command-line options: {exc}") from None
+        data = {**surf.model_dump(exclude_none=True), "flatten": fl.model_dump(exclude_none=True)}
         model = RuledSpec if surf.type == "ruled" else CoonsSpec
         try:
             jobs.append((name, model.model_validate(data).flatten))
@@ -320,12 +321,13 @@ def _status(args, text: str | None) -> None:
 
 
 def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -> dict:
-    from .flatten import distortion
-    from .io import export_flat_view, flatten_from_spec, texture_from_spec
+    from .flatten import distortion, flatten
+    from .flatview import texture_from_spec
+    from .io import export_flat_view
 
     t0 = time.perf_counter()
     _status(args, f"{name}: flattening ({spec.method})...")
-    flat = flatten_from_spec(surface, spec)
+    flat = flatten(surface, spec)
     dist = distortion(flat)
     t1 = time.perf_counter()
     _status(args, f"{name}: sampling the volume...")

@@ -10,7 +10,7 @@ No napari import.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -21,11 +21,9 @@ from .flatten import (
     OptimalPlane,
     SurfaceSamples,
     coarse_steps,
+    default_focus,
     distortion,
-    flatten_bennis,
-    flatten_parallel,
-    flatten_radial,
-    flatten_ruled,
+    flatten,
     optimal_plane,
     roi_face_mask,
     roi_to_uv,
@@ -33,56 +31,14 @@ from .flatten import (
 from .geometry import RuledSurface, Surface
 from .sampling import FlatImage, SurfaceTexture, extract_texture, surface_texture
 from .sampling import texture_from_atlas as _texture_from_atlas
+from .spec import FlattenSpec
 
-METHODS = ("parallel", "radial", "ruled", "bennis")
+__all__ = ["FlatResult", "FlatView", "texture_from_spec"]
+
 # Atlas resolution cap per direction for the interactive (no volume read) path.
 _ATLAS_MAX = 1024
 # Frame budget for the coarse radial flattening while dragging (ms).
 _DRAG_BUDGET_MS = 15.0
-
-
-@dataclass(frozen=True)
-class FlatSettings:
-    """Everything that defines a flat view (serializable; see :mod:`.io`).
-
-    Attributes
-    ----------
-    method : {"parallel", "radial", "ruled", "bennis"}
-    focus : (float, float) or None
-        Surface parameters ``(u, v)``; None: the centre of the parameter rectangle.
-    angle : float
-        Degrees. Parallel planes: ``φ`` rotating ``N_p`` within ``(u_1, u_2)`` of the
-        optimal plane; radial planes: the reference direction's angle about the normal.
-    normal : tuple of 3 floats or None
-        Explicit plane normal for parallel planes (None: optimal plane).
-    dtheta : float
-        Angular step of radial planes, degrees (0.5 = full quality).
-    pixel_size : float
-        Flat image pixel, world units (mm).
-    order : {0, 1}
-        Nearest or trilinear sampling.
-    thickness, slab, offset
-        Thick-slab integration along the normal (see :func:`.extract_texture`).
-    roi : tuple of (u, v) pairs or None
-        Region of interest in surface parameters: the plane is optimal for it, the
-        focus its centroid.
-    """
-
-    method: str = "parallel"
-    focus: tuple[float, float] | None = None
-    angle: float = 0.0
-    normal: tuple[float, float, float] | None = None
-    dtheta: float = 0.5
-    pixel_size: float = 1.0
-    order: int = 1
-    thickness: float = 0.0
-    slab: str = "mean"
-    offset: float = 0.0
-    roi: tuple[tuple[float, float], ...] | None = None
-
-    def __post_init__(self):
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
 
 
 @dataclass(eq=False)
@@ -94,7 +50,7 @@ class FlatResult:
     flat : FlatMesh
     image : FlatImage
         Texture (from the volume, or from the atlas when ``preview``).
-    settings : FlatSettings
+    spec : FlattenSpec
     preview : bool
         True for the coarse, atlas-textured drag frame.
     plane : OptimalPlane or None
@@ -110,7 +66,7 @@ class FlatResult:
 
     flat: FlatMesh
     image: FlatImage
-    settings: FlatSettings
+    spec: FlattenSpec
     preview: bool = False
     plane: OptimalPlane | None = None
 
@@ -154,9 +110,8 @@ class FlatView:
         numpy / dask / zarr ``(Z, Y, X[, C])`` or a multiscale list (largest first).
     scale, translate, affine
         The volume layer's world transform (napari semantics).
-    settings : FlatSettings, optional
-    steps : (float, float), optional
-        Full-quality parameter steps (default: about 20,000 triangles).
+    spec : FlattenSpec, optional
+        What the view shows (default: parallel planes at 1 world unit per pixel).
     fill_value : float
     memory_budget : int, optional
         Bytes for the chunked extraction.
@@ -166,9 +121,16 @@ class FlatView:
 
     Examples
     --------
-    >>> view = FlatView(surface, volume, scale=(2.5, 1.7, 1.7))      # doctest: +SKIP
-    >>> result = view.render()                   # exact: flattening + volume read
+    >>> import numpy as np
+    >>> from napari_curved_sections import CoonsSurface, FlattenSpec
+    >>> rows = [np.array([[z, 20 + 3 * np.sin(x / 9), x] for x in np.linspace(5, 45, 5)])
+    ...         for z in (5.0, 15.0, 25.0)]
+    >>> volume = np.random.default_rng(0).random((32, 40, 50))
+    >>> view = FlatView(CoonsSurface(rows), volume, spec=FlattenSpec(pixel_size=1.0))
+    >>> result = view.render()                  # exact: flattening + volume read
     >>> frame = view.render(focus=(0.4, 1.2), preview=True)  # drag frame: atlas only
+    >>> frame.preview, frame.spec.focus
+    (True, [0.4, 1.2])
     """
 
     surface: Surface
@@ -176,8 +138,7 @@ class FlatView:
     scale: object = None
     translate: object = None
     affine: object = None
-    settings: FlatSettings = field(default_factory=FlatSettings)
-    steps: tuple[float, float] | None = None
+    spec: FlattenSpec = field(default_factory=FlattenSpec)
     fill_value: float = 0.0
     memory_budget: int | None = None
     preview_factor: float = 1.0
@@ -185,7 +146,8 @@ class FlatView:
     def __post_init__(self):
         if not isinstance(self.surface, Surface):
             raise ValueError(f"surface must be a Surface, got {type(self.surface).__name__}")
-        if self.settings.method == "ruled" and not isinstance(self.surface, RuledSurface):
+        self.spec = FlattenSpec.validated(self.spec)
+        if self.spec.method == "ruled" and not isinstance(self.surface, RuledSurface):
             raise ValueError("the ruled unroll needs a RuledSurface; choose another method")
         self._samples: SurfaceSamples | None = None
         self._atlas: SurfaceTexture | None = None
@@ -195,16 +157,19 @@ class FlatView:
     # ---- caches -------------------------------------------------------------------------
     @property
     def samples(self) -> SurfaceSamples:
-        """Surface samples at full steps (cached normals/curvedness)."""
-        if self._samples is None:
-            self._samples = SurfaceSamples(self.surface, self.steps)
+        """Surface samples at the spec's steps (cached normals/curvedness)."""
+        steps = None if self.spec.steps is None else tuple(self.spec.steps)
+        if self._samples is None or (steps is not None and steps != self._samples.steps):
+            self._samples = SurfaceSamples(self.surface, steps)
+            self._planes.clear()
         return self._samples
 
     def plane(self, roi=None) -> OptimalPlane:
         """Optimal plane of the whole surface, or of a ``(u, v)`` ROI polygon (cached)."""
+        samples = self.samples
         key = None if roi is None else tuple(map(tuple, np.asarray(roi, float)))
         if key not in self._planes:
-            self._planes[key] = optimal_plane(self.samples, roi=roi)
+            self._planes[key] = optimal_plane(samples, roi=roi)
         return self._planes[key]
 
     def atlas(self) -> SurfaceTexture:
@@ -213,7 +178,7 @@ class FlatView:
             self._atlas = surface_texture(
                 self.surface,
                 self.volume,
-                order=self.settings.order,
+                order=self.spec.order,
                 scale=self.scale,
                 translate=self.translate,
                 affine=self.affine,
@@ -231,51 +196,36 @@ class FlatView:
         mid_v = 0.5 * sum(self.surface.v_range)
         len_u = np.linalg.norm(np.diff(self.surface(u, mid_v), axis=0), axis=1).sum()
         len_v = np.linalg.norm(np.diff(self.surface(mid_u, v), axis=0), axis=1).sum()
-        px = self.settings.pixel_size
+        px = self.spec.pixel_size
         return (
             int(np.clip(np.ceil(len_u / px), 16, _ATLAS_MAX)),
             int(np.clip(np.ceil(len_v / px), 16, _ATLAS_MAX)),
         )
 
     # ---- flattening ---------------------------------------------------------------------
-    def focus(self, settings: FlatSettings | None = None) -> tuple[float, float]:
-        """The focus in ``(u, v)``: the ROI centroid, the settings' focus, or the centre."""
-        s = settings or self.settings
-        if s.roi is not None:
-            return tuple(self.plane(s.roi).focus)
-        if s.focus is not None:
-            return (float(s.focus[0]), float(s.focus[1]))
-        return (0.5 * sum(self.surface.u_range), 0.5 * sum(self.surface.v_range))
+    def focus(self, spec: FlattenSpec | None = None) -> tuple[float, float]:
+        """The focus in ``(u, v)``: the ROI centroid, the spec's focus, or the centre."""
+        s = spec or self.spec
+        return default_focus(self.surface, s.focus, s.roi)
 
-    def flatten(self, settings: FlatSettings | None = None, *, coarse: bool = False):
-        """Flatten with ``settings`` (default: the view's) -> ``(FlatMesh, plane)``."""
-        s = settings or self.settings
-        focus = self.focus(s)
-        if s.method == "ruled":
-            return flatten_ruled(self.surface), None
-        if s.method == "bennis":
-            return flatten_bennis(self.samples, focus), None
+    def flatten(self, spec: FlattenSpec | None = None, *, coarse: bool = False):
+        """Flatten with ``spec`` (default: the view's) -> ``(FlatMesh, plane)``.
+
+        ``coarse``: the drag frame's cheaper radial flattening (coarser steps and Δθ
+        within a frame budget); other methods are fast enough at full steps.
+        """
+        s = spec or self.spec
         if s.method == "radial":
             if coarse:
                 if self._coarse is None:
-                    self._coarse = coarse_steps(self.surface, _DRAG_BUDGET_MS, focus=focus)
+                    self._coarse = coarse_steps(self.surface, _DRAG_BUDGET_MS, focus=self.focus(s))
                 c = self._coarse
-                flat = flatten_radial(
-                    self.surface,
-                    focus,
-                    dtheta=max(c.dtheta, s.dtheta),
-                    reference=s.angle,
-                    steps=c.steps,
-                )
-            else:
-                flat = flatten_radial(
-                    self.surface, focus, dtheta=s.dtheta, reference=s.angle, steps=self.steps
-                )
-            return flat, None
-        if s.normal is not None:
-            return flatten_parallel(self.samples, focus, normal=s.normal, angle=s.angle), None
-        plane = self.plane(s.roi)
-        return flatten_parallel(self.samples, focus, normal=plane, angle=s.angle), plane
+                s = s.replace(dtheta=max(c.dtheta, s.dtheta_value), steps=list(c.steps))
+            return flatten(self.surface, s), None
+        if s.method == "parallel" and s.normal is None:
+            plane = self.plane(s.roi)
+            return flatten(self.samples, s, plane=plane), plane
+        return flatten(self.samples, s), None
 
     # ---- rendering ----------------------------------------------------------------------
     def render(self, *, preview: bool = False, **changes) -> FlatResult:
@@ -288,12 +238,12 @@ class FlatView:
             positions (what a release shows). True: coarse steps where the method has
             them, texture looked up in the (u, v) atlas — no volume read (a drag frame).
         **changes
-            Fields of :class:`FlatSettings` to change for this and later renders
-            (e.g. ``focus=(u, v)``, ``angle=30``).
+            Fields of :class:`FlattenSpec` to change for this and later renders
+            (e.g. ``focus=(u, v)``, ``phi=30``).
         """
         if changes:
-            self.settings = replace(self.settings, **changes)
-        s = self.settings
+            self.spec = self.spec.replace(**changes)
+        s = self.spec
         flat, plane = self.flatten(s, coarse=preview)
         if preview:
             image = _texture_from_atlas(
@@ -303,21 +253,17 @@ class FlatView:
                 fill_value=self.fill_value,
             )
         else:
-            image = extract_texture(
+            image = texture_from_spec(
                 flat,
                 self.volume,
-                pixel_size=s.pixel_size,
-                order=s.order,
+                s,
                 scale=self.scale,
                 translate=self.translate,
                 affine=self.affine,
                 fill_value=self.fill_value,
-                thickness=s.thickness,
-                slab=s.slab,
-                offset=s.offset,
                 memory_budget=self.memory_budget,
             )
-        return FlatResult(flat=flat, image=image, settings=s, preview=preview, plane=plane)
+        return FlatResult(flat=flat, image=image, spec=s, preview=preview, plane=plane)
 
     def roi_from_flat(self, result: FlatResult, polygon_xy) -> np.ndarray:
         """Map a closed polygon drawn on ``result``'s flat view to a ``(u, v)`` ROI."""
@@ -327,3 +273,55 @@ class FlatView:
         """Mean D inside the ROI and over the whole surface for one result."""
         mask = roi_face_mask(result.flat, roi_uv)
         return {"roi": result.distortion.region(mask), "surface": result.distortion.mean}
+
+
+def texture_from_spec(
+    flat,
+    volume,
+    spec,
+    *,
+    scale=None,
+    translate=None,
+    affine=None,
+    memory_budget=None,
+    level=None,
+    fill_value=0,
+) -> FlatImage:
+    """Sample the flat image of ``flat`` with the pixel size, interpolation and slab of ``spec``.
+
+    Parameters
+    ----------
+    flat : FlatMesh
+    volume : array or list of arrays
+        numpy / dask / zarr volume ``(Z, Y, X[, C])`` or a pyramid (largest first).
+    spec : FlattenSpec or dict
+        ``pixel_size`` (world units), ``order``, ``thickness``, ``slab``, ``offset``.
+    scale, translate, affine
+        The volume's napari world transform (level 0).
+    memory_budget : int, optional
+        Bytes, see :func:`~.sampling.extract_texture`.
+    level : int, optional
+        Pyramid level (default: chosen from the pixel size).
+    fill_value : scalar
+        Value of masked pixels.
+
+    Returns
+    -------
+    FlatImage
+    """
+    spec = FlattenSpec.validated(spec)
+    return extract_texture(
+        flat,
+        volume,
+        pixel_size=spec.pixel_size,
+        order=spec.order,
+        scale=scale,
+        translate=translate,
+        affine=affine,
+        fill_value=fill_value,
+        thickness=spec.thickness,
+        slab=spec.slab,
+        offset=spec.offset,
+        memory_budget=memory_budget,
+        level=level,
+    )

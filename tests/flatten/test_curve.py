@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from napari_curved_sections import flatten_curve
+from napari_curved_sections.flatten import flatten_curve
 
 
 def _great_circle(axis_a, axis_b, t):

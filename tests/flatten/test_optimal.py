@@ -12,10 +12,9 @@ from napari_curved_sections import (
     flatten_parallel,
     flatten_roi,
     optimal_plane,
-    polygon_centroid,
-    roi_face_mask,
     roi_to_uv,
 )
+from napari_curved_sections.flatten import polygon_centroid, roi_face_mask
 
 Y, X = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])  # world (z, y, x)
 

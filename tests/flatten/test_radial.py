@@ -14,11 +14,10 @@ from scipy.integrate import quad
 from napari_curved_sections import (
     FlatMesh,
     ParametricSurface,
-    RadialFlattener,
-    coarse_steps,
     distortion,
     flatten_radial,
 )
+from napari_curved_sections.flatten import RadialFlattener, coarse_steps
 from napari_curved_sections.flatten import _radial_kernels as rk
 from napari_curved_sections.flatten.radial import measured_cost
 

@@ -7,11 +7,11 @@ from hypothesis import strategies as st
 
 from napari_curved_sections import (
     CoonsSurface,
-    DegenerateDirectrixWarning,
     MarkerCurve,
     ParametricSurface,
     RuledSurface,
 )
+from napari_curved_sections.geometry import DegenerateDirectrixWarning
 
 
 def sphere(radius=1.0, derivatives=False):

@@ -259,5 +259,5 @@ def test_build_surfaces_wraps_geometry_errors():
 
 def test_document_is_console_api():
     assert ncs.load_document is load_document
-    for name in ("Document", "DocumentError", "document_for_phantom", "save_document"):
+    for name in ("Document", "DocumentError", "save_document"):
         assert name in ncs.__all__

@@ -123,7 +123,7 @@ def test_drag_replay_final_equals_fresh_flatten(env):
     # the new focus is under the cursor
     np.testing.assert_allclose(ctl.anchor + final.flat.focus_xy, start + [6.0, 8.0])
     surf = link.result.surface
-    fresh = flatten_parallel(surf, final.settings.focus, normal=optimal_plane(surf))
+    fresh = flatten_parallel(surf, final.spec.focus, normal=optimal_plane(surf))
     ref = extract_texture(
         fresh,
         vol.data,
@@ -147,7 +147,7 @@ def test_orientation_ruled_surface_optimal_and_rotated(env):
     ctl.set_angle(40.0)  # slider: preview frame now, exact frame when it settles
     assert ctl.wait(60)
     rot = ctl.result
-    assert not rot.preview and rot.settings.angle == 40.0
+    assert not rot.preview and rot.spec.phi == 40.0
     assert rot.distortion.mean > ctl.result.distortion.mean - 1e-12
     surf = link.result.surface
     fresh = flatten_parallel(
@@ -225,10 +225,10 @@ def test_roi_reflattens_with_roi_plane_and_reports(env):
     ctl.layers["roi"].add_ellipses(np.array([c, [6.0, 8.0]]))  # "added" -> apply_roi
     assert ctl.wait(60)
     rep = ctl.roi_report
-    assert rep is not None and ctl.result.settings.roi is not None
+    assert rep is not None and ctl.result.spec.roi is not None
     assert rep["after"]["roi"] <= rep["before"]["roi"] + 1e-9  # ROI mean D falls
     assert rep["after"]["surface"] == pytest.approx(ctl.result.distortion.mean)
-    roi_uv = np.asarray(ctl.result.settings.roi)
+    roi_uv = np.asarray(ctl.result.spec.roi)
     ref = optimal_plane(ctl.view.samples, roi=roi_uv)
     np.testing.assert_allclose(ctl.result.plane.eigenvalues, ref.eigenvalues)
     np.testing.assert_allclose(ctl.view.focus(), ref.focus)
@@ -275,7 +275,7 @@ def test_flatten_widget(env, notifications):
     w.method.value = "ruled"
     w.pixel_size.value = 0.5
     ctl = w.flatten()
-    assert ctl.result.settings.method == "ruled" and ctl.result.image.pixel_size == 0.5
+    assert ctl.result.spec.method == "ruled" and ctl.result.image.pixel_size == 0.5
     assert "mean 1.0000" in w.report.value
     w.method.value = "parallel"
     ctl = w.flatten()
@@ -283,4 +283,4 @@ def test_flatten_widget(env, notifications):
     w.orient.value = "rotated by φ"
     w.phi.value = 25.0
     assert ctl.wait(60)
-    assert ctl.result.settings.angle == 25.0 and not ctl.result.preview
+    assert ctl.result.spec.phi == 25.0 and not ctl.result.preview

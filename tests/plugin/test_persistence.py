@@ -3,7 +3,6 @@
 bit-exactly; bad files are one notification and leave the viewer as it was."""
 
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +64,7 @@ def _build_session(viewer):
             rims.append(api.add_marker_curve(viewer, pts, name=f"rim{i}", color="cyan"))
     coons = api.add_coons_surface(viewer, rims, vol, resolution=1.25, name="sheet")
     flat_coons = fa.flatten_surface(
-        viewer, coons.layer, method="parallel", focus=(0.4, 1.1), angle=20.0, pixel_size=1.5
+        viewer, coons.layer, method="parallel", focus=(0.4, 1.1), phi=20.0, pixel_size=1.5
     )
     flat_ruled = fa.flatten_surface(viewer, ruled.layer, method="ruled", pixel_size=1.25)
     return {"arc": directrix, "rims": rims, "cpr": ruled, "sheet": coons}, {
@@ -137,7 +136,7 @@ def test_save_open_round_trip_is_bit_exact(make_viewer, notifications, tmp_path)
     assert set(new_flats) == {"cpr", "sheet"}
     for name, old in flats.items():
         new = new_flats[name]
-        assert asdict(new.settings) == asdict(old.settings)
+        assert new.spec == old.spec
         assert new.view.focus() == old.view.focus()
         np.testing.assert_array_equal(new.result.image.data, old.result.image.data)
         np.testing.assert_array_equal(new.result.image.origin, old.result.image.origin)

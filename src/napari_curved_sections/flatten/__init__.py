@@ -1,9 +1,20 @@
-"""Flattening: unroll a surface into one flat mesh, and measure how much it distorts."""
+"""Flattening: unroll a surface into one flat mesh, and measure how much it distorts.
+
+The package is itself callable: ``napari_curved_sections.flatten(surface, spec)`` is
+:func:`.dispatch.flatten`, the one dispatcher over the per-method functions, while
+``napari_curved_sections.flatten.parallel`` and friends stay importable by path (a
+function of that name at the top level would shadow the subpackage).
+"""
+
+import sys
+import types
 
 from .bennis import flatten_bennis
 from .curve import flatten_curve
+from .dispatch import flatten
 from .distortion import Distortion, distortion, points_in_polygon
 from .flatmesh import FlatMesh
+from .focus import default_focus
 from .optimal import OptimalPlane, optimal_plane, polygon_centroid
 from .parallel import flatten_parallel
 from .radial import CoarseSteps, RadialFlattener, coarse_steps, flatten_radial
@@ -19,7 +30,9 @@ __all__ = [
     "RadialFlattener",
     "SurfaceSamples",
     "coarse_steps",
+    "default_focus",
     "distortion",
+    "flatten",
     "flatten_bennis",
     "flatten_curve",
     "flatten_parallel",
@@ -32,3 +45,11 @@ __all__ = [
     "roi_face_mask",
     "roi_to_uv",
 ]
+
+
+class _CallablePackage(types.ModuleType):
+    def __call__(self, surface, spec, **kwargs):
+        return flatten(surface, spec, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallablePackage

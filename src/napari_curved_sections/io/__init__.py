@@ -3,7 +3,6 @@
 * :mod:`.document` — the versioned ``*.curved.json`` document of surface definitions,
   validated on load (:class:`DocumentError` for anything malformed or hostile);
 * :mod:`.convert` — documents from/to live curves and surfaces, the phantom sample session;
-* :mod:`.recipe` — run a document's flattening definition (flat mesh, flat image);
 * :mod:`.export` — flat-view exports (TIFF / OME-Zarr image, distortion and pixel → 3D
   coordinate maps) and :mod:`.mesh` — surface meshes (PLY, OBJ).
 """
@@ -21,7 +20,6 @@ from .document import (
 )
 from .export import distortion_map, export_flat_view, write_ome_zarr, write_tiff
 from .mesh import flat_image_texcoords, read_ply, write_obj, write_ply
-from .recipe import default_focus, flatten_from_spec, texture_from_spec
 
 __all__ = [
     "CoonsSpec",
@@ -30,17 +28,14 @@ __all__ = [
     "DocumentError",
     "FlattenSpec",
     "RuledSpec",
-    "default_focus",
     "distortion_map",
     "document_for_phantom",
     "document_from_objects",
     "export_flat_view",
     "flat_image_texcoords",
-    "flatten_from_spec",
     "load_document",
     "read_ply",
     "save_document",
-    "texture_from_spec",
     "write_obj",
     "write_ome_zarr",
     "write_ply",

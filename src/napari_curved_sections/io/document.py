@@ -38,14 +38,19 @@ import re
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    StringConstraints,
-    ValidationError,
-    model_validator,
+from pydantic import Field, StringConstraints, ValidationError, model_validator
+
+from .._schema import (
+    Color,
+    Degrees,
+    Name,
+    Order,
+    Positive,
+    Steps,
+    StrictModel,
+    Vec3,
 )
+from ..spec import FlattenSpec
 
 FORMAT = "napari-curved-sections"
 VERSION = 1
@@ -53,13 +58,10 @@ VERSION = 1
 MAX_BYTES = 50 * 1024 * 1024
 #: Largest JSON nesting accepted by the parser (the schema itself needs 5 levels).
 MAX_DEPTH = 32
-#: Bound on every coordinate, length and step (world units): far beyond any scanner.
-MAX_ABS = 1e9
 MAX_CURVES = 1000
 MAX_SURFACES = 1000
 MAX_POINTS = 100_000
 MAX_COONS_CURVES = 256
-MAX_NAME = 128
 MAX_ERRORS_SHOWN = 3
 _SURFACE_KEYS = [
     "name",
@@ -105,28 +107,9 @@ class DocumentError(ValueError):
         self.errors = list(errors) if errors is not None else [("", message)]
 
 
-# ---- field types ------------------------------------------------------------------------
-Name = Annotated[
-    str,
-    StringConstraints(
-        strict=True, min_length=1, max_length=MAX_NAME, pattern=r"^[^\x00-\x1f\x7f]+$"
-    ),
-]
-Coord = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-MAX_ABS, le=MAX_ABS)]
-Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0.0, le=MAX_ABS)]
-NonNegative = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0, le=MAX_ABS)]
-Degrees = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-360.0, le=360.0)]
-Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
-Pair = Annotated[list[Coord], Field(min_length=2, max_length=2)]
-Steps = Annotated[list[Positive], Field(min_length=2, max_length=2)]
-Order = Annotated[int, Field(strict=True, ge=0, le=1)]  # 0 nearest, 1 linear; no bool
-Color = Annotated[
-    str, StringConstraints(strict=True, pattern=r"^#[0-9a-fA-F]{6}([0-9a-fA-F]{2})?$")
-]
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+# ---- field types (shared with FlattenSpec) ------------------------------------------
+class _Model(StrictModel):
+    """Base of the document models (strict, no unknown keys)."""
 
 
 class CurveSpec(_Model):
@@ -156,80 +139,6 @@ class CurveSpec(_Model):
             raise ValueError(
                 f"points[{i}] and points[{i + 1}] coincide (a zero-length chord); remove one"
             )
-        return self
-
-
-# which optional flattening fields apply to which method
-_APPLIES = {
-    "focus": ("parallel", "radial", "bennis"),
-    "normal": ("parallel",),
-    "phi": ("parallel",),
-    "reference": ("radial",),
-    "dtheta": ("radial",),
-}
-
-
-class FlattenSpec(_Model):
-    """How a surface is flattened and its flat image sampled.
-
-    Attributes
-    ----------
-    method : {"parallel", "radial", "ruled", "bennis"}
-        ``"ruled"`` (exact unroll) needs a ruled surface.
-    pixel_size : float
-        Flat-image pixel size, world units, > 0.
-    focus : [u, v], optional
-        Surface parameters of the focus point (parallel, radial, bennis); default the
-        centre of the parameter domain. Must lie in the surface's domain.
-    normal : [z, y, x], optional
-        Plane normal ``N_p`` (parallel); default the optimal plane (SPEC §4.5).
-    phi : float, optional
-        Plane rotation, degrees (parallel): without ``normal``,
-        ``N_p(φ) = cos φ·u_1 + sin φ·u_2`` of the optimal plane; with ``normal``, that
-        normal turned by ``φ`` about the surface normal at the focus.
-    reference : float or [z, y, x], optional
-        Radial θ = 0 direction ``V_a``: an angle in degrees from the default, or a vector.
-    dtheta : float, optional
-        Radial angular step, degrees, in ``(0, 45]``.
-    steps : [du, dv], optional
-        Parameter steps of the triangulation (``ruled``: ``du`` is the step in ``t``).
-    order : {0, 1}
-        Texture interpolation: 0 nearest, 1 trilinear.
-    thickness : float
-        Slab thickness along the surface normal, world units (0 = the surface only).
-    slab : {"mean", "max", "min"}
-        How slab samples combine.
-    offset : float
-        Shift of the sampled surface along its normal, world units.
-    """
-
-    method: Literal["parallel", "radial", "ruled", "bennis"]
-    pixel_size: Positive
-    focus: Pair | None = None
-    normal: Vec3 | None = None
-    phi: Degrees | None = None
-    reference: Degrees | Vec3 | None = None
-    dtheta: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0.0, le=45.0)] | None = (
-        None
-    )
-    steps: Steps | None = None
-    order: Order = 1
-    thickness: NonNegative = 0.0
-    slab: Literal["mean", "max", "min"] = "mean"
-    offset: Coord = 0.0
-
-    @model_validator(mode="after")
-    def _consistent(self):
-        for name, methods in _APPLIES.items():
-            if getattr(self, name) is not None and self.method not in methods:
-                raise ValueError(
-                    f"{name} applies to method {' or '.join(map(repr, methods))} only, not "
-                    f"{self.method!r}; remove it"
-                )
-        for name in ("normal", "reference"):
-            vec = getattr(self, name)
-            if isinstance(vec, list) and not np.linalg.norm(vec) > 0:
-                raise ValueError(f"{name} must be a non-zero vector")
         return self
 
 
@@ -349,8 +258,9 @@ class Document(_Model):
     version: Literal[1] = VERSION
     units: Annotated[str, StringConstraints(strict=True, max_length=32)] = "mm"
     volume: Name | None = None
-    curves: Annotated[list[CurveSpec], Field(max_length=MAX_CURVES)] = []
-    surfaces: Annotated[list[SurfaceSpec], Field(max_length=MAX_SURFACES)] = []
+    # pydantic copies defaults per instance (ruff cannot see the base is a pydantic model)
+    curves: Annotated[list[CurveSpec], Field(max_length=MAX_CURVES)] = []  # noqa: RUF012
+    surfaces: Annotated[list[SurfaceSpec], Field(max_length=MAX_SURFACES)] = []  # noqa: RUF012
 
     @model_validator(mode="after")
     def _names(self):

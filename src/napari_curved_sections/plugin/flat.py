@@ -34,14 +34,15 @@ from __future__ import annotations
 import contextlib
 import itertools
 import time
-from dataclasses import asdict, replace
 
 import numpy as np
 
 from .._constants import METADATA_KEY
 from ..flatten import _locate
-from ..flatview import FlatResult, FlatSettings, FlatView
+from ..flatview import FlatResult, FlatView
 from ..measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
+from ..spec import FlattenSpec
+from ._util import unwrap as _unwrap
 from .flat_metadata import FlatViewMeta
 from .volume import VolumeSource
 
@@ -62,10 +63,6 @@ _DIR_GRID = 28
 _ELLIPSE_POINTS = 360
 # full render after an orientation change stops for this long (ms)
 _SETTLE_MS = 250
-
-
-def _unwrap(obj):
-    return getattr(obj, "__wrapped__", obj)
 
 
 def flat_view_of(layer) -> FlatViewController:
@@ -178,12 +175,10 @@ class FlatViewController:
         A textured surface made by this plugin (it has a live ``SurfaceLink``).
     flat_viewer : napari.components.ViewerModel
         The flat canvas's model.
-    settings : FlatSettings, optional
+    spec : FlattenSpec, optional
         Default: parallel planes at the volume's voxel size.
     preview_factor : float
         Drag frames are rasterized at this multiple of the pixel size.
-    steps : (float, float), optional
-        Full-quality parameter steps of the flattening.
 
     Attributes
     ----------
@@ -207,9 +202,8 @@ class FlatViewController:
         surface_layer,
         flat_viewer,
         *,
-        settings: FlatSettings | None = None,
+        spec: FlattenSpec | None = None,
         preview_factor: float = 1.0,
-        steps=None,
     ):
         from napari.utils.events import EmitterGroup
 
@@ -223,15 +217,12 @@ class FlatViewController:
         self.surface_layer = link.layer
         self.volume_layer = link.volume_layer
         self.source = VolumeSource.from_layer(self.volume_layer)
-        if settings is None:
-            settings = FlatSettings(
-                pixel_size=self.source.voxel_size, order=link.result.inputs.order
-            )
+        if spec is None:
+            spec = FlattenSpec(pixel_size=self.source.voxel_size, order=link.result.inputs.order)
         self.view = FlatView(
             link.result.surface,
             self.source.array,
-            settings=settings,
-            steps=steps,
+            spec=spec,
             fill_value=link.fill_value(),
             preview_factor=preview_factor,
             **self.source.transform,
@@ -264,16 +255,18 @@ class FlatViewController:
 
     # ---- rendering --------------------------------------------------------------------
     @property
-    def settings(self) -> FlatSettings:
-        """The settings of the last request (what the next full render uses)."""
-        return self.view.settings
+    def spec(self) -> FlattenSpec:
+        """The spec of the last request (what the next full render uses)."""
+        return self.view.spec
 
     @property
     def busy(self) -> bool:
         """True while a render runs or waits."""
         return self._worker is not None or self._pending is not None
 
-    def render_now(self, preview: bool = False, *, anchor_at=None, **changes) -> FlatResult:
+    def render_now(
+        self, preview: bool = False, *, anchor_at=None, spec=None, **changes
+    ) -> FlatResult:
         """Render on the calling thread and draw (console, tests, benchmarks).
 
         Parameters
@@ -282,19 +275,27 @@ class FlatViewController:
             Drag frame (coarse, atlas texture) or exact render.
         anchor_at : (float, float), optional
             Flat-canvas position where the focus should be drawn.
+        spec : FlattenSpec, optional
+            A whole new spec (default: the current one).
         **changes
-            :class:`FlatSettings` fields.
+            :class:`FlattenSpec` fields to change.
         """
         self._gen += 1
+        if spec is not None:
+            self.view.spec = FlattenSpec.validated(spec)
         result = self.view.render(preview=preview, **changes)
         self._apply(result, self._gen, anchor_at)
         return result
 
-    def request(self, preview: bool = False, *, anchor_at=None, **changes) -> None:
+    def request(self, preview: bool = False, *, anchor_at=None, spec=None, **changes) -> None:
         """Ask for a render off the UI thread (merged with a waiting one, latest wins)."""
-        FlatSettings(**{**asdict(self.view.settings), **changes})  # validate now
+        base = self.view.spec if spec is None else FlattenSpec.validated(spec)
+        base.replace(**changes)  # validate now, on the caller's thread
         self._gen += 1
         job = self._pending or {"changes": {}}
+        if spec is not None:
+            job["spec"] = base
+            job["changes"] = {}
         job["changes"].update(changes)
         job.update(gen=self._gen, preview=preview, anchor_at=anchor_at)
         self._pending = job
@@ -318,10 +319,14 @@ class FlatViewController:
         from napari.qt.threading import create_worker
 
         job, self._pending = self._pending, None
-        settings = replace(self.view.settings, **job["changes"])
-        self.view.settings = settings
+        try:
+            spec = job.get("spec", self.view.spec).replace(**job["changes"])
+        except ValueError as exc:
+            self._fail(str(exc))
+            return
+        self.view.spec = spec
         worker = create_worker(
-            self._compute, job["gen"], job["preview"], settings, _start_thread=False
+            self._compute, job["gen"], job["preview"], spec, _start_thread=False
         )
         worker.returned.connect(lambda out, a=job["anchor_at"]: self._apply(*out, a))
         worker.errored.connect(lambda exc: self._fail(str(exc)))
@@ -329,8 +334,8 @@ class FlatViewController:
         self._worker = worker
         worker.start()
 
-    def _compute(self, gen, preview, settings):
-        return self.view.render(preview=preview, **asdict(settings)), gen
+    def _compute(self, gen, preview, spec):
+        return self.view.render(preview=preview, spec=spec), gen
 
     def _finished(self) -> None:
         self._worker = None
@@ -371,7 +376,7 @@ class FlatViewController:
             from napari.utils.notifications import show_warning
 
             show_warning(
-                f"{self.name}: {n} folded-over triangle(s) in the {result.settings.method} "
+                f"{self.name}: {n} folded-over triangle(s) in the {result.spec.method} "
                 "flat view (red on the distortion map); the surface is too curved for this "
                 "method or focus — try another focus, orientation or the radial method"
             )
@@ -381,14 +386,13 @@ class FlatViewController:
     def meta(self, kind: str) -> FlatViewMeta:
         """The metadata model of the layer of ``kind`` for the current result."""
         r = self.result
-        s = asdict(r.settings)
-        s["focus"] = list(self.view.focus(r.settings))
         return FlatViewMeta(
             kind=kind,
             view_id=self.view_id,
             surface_layer=self.surface_layer.name,
             volume_layer=self.volume_layer.name,
-            settings=s,
+            spec=r.spec,
+            focus=self.view.focus(r.spec),
             pixel_size=r.image.pixel_size,
             origin=tuple(float(x) for x in r.image.origin),
             anchor=tuple(float(x) for x in self.anchor),
@@ -676,7 +680,7 @@ class FlatViewController:
         img, r = self.result.image, self.result
         world = np.asarray(img.to_world(*rc), float)
         values, _ = self.source.sample(
-            world[None], order=r.settings.order, fill_value=self.view.fill_value
+            world[None], order=r.spec.order, fill_value=self.view.fill_value
         )
         voxel = np.asarray(self.volume_layer.world_to_data(world), float)[-3:]
         face = int(img.face[rc])
@@ -885,7 +889,7 @@ class FlatViewController:
         if not inside[0]:
             return False
         focus = (float(uv[0, 0]), float(uv[0, 1]))
-        change = {"focus": focus, "roi": None}
+        change = {"focus": focus, "roi": None}  # a dragged focus replaces the ROI's
         if sync:
             self.render_now(preview, anchor_at=canvas_pos, **change)
         else:
@@ -893,8 +897,10 @@ class FlatViewController:
         return True
 
     def set_angle(self, angle: float) -> None:
-        """Rotate the orientation: a preview frame now, the exact frame once it settles."""
-        self.request(True, angle=float(angle))
+        """Rotate the orientation — ``phi`` of parallel planes, ``reference`` of radial
+        planes (degrees): a preview frame now, the exact frame once it settles."""
+        field = "reference" if self.spec.method == "radial" else "phi"
+        self.request(True, **{field: float(angle)})
         if self._settle is None:
             from qtpy.QtCore import QTimer
 
@@ -992,7 +998,7 @@ class FlatViewController:
         row = {
             "shape": index,
             "type": shape_type,
-            "method": self.result.settings.method,
+            "method": self.result.spec.method,
             "surface": self.name,
         }
         if closed:

@@ -8,7 +8,7 @@ volume layer it comes from, the flattening settings, and the pixel grid of its f
 ``origin + (i, j) * pixel_size``, drawn in the flat canvas at ``anchor + flat``. The live
 pixel → 3D map (:meth:`FlatImage.to_world <napari_curved_sections.FlatImage.to_world>`)
 is the controller's (:func:`~.flat.flat_view_of`); the model alone is enough to rebuild it
-with :meth:`FlatViewMeta.flat_settings` on the surface of ``surface_layer``.
+with :attr:`FlatViewMeta.spec` on the surface of ``surface_layer``.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import Literal
 from pydantic import Field
 
 from .._constants import METADATA_KEY, ROLE_FLAT_VIEW
+from ..spec import FlattenSpec
 from .metadata import _Meta
 
 __all__ = ["FLAT_KINDS", "FlatViewMeta"]
@@ -48,8 +49,12 @@ class FlatViewMeta(_Meta):
         Id of the live flat view (``flat_view_of`` finds it).
     surface_layer, volume_layer : str
         Names of the textured Surface layer and of the sampled Image layer.
-    settings : dict
-        The :class:`~napari_curved_sections.flatview.FlatSettings` fields of the render.
+    spec : FlattenSpec
+        Everything that defines the render (method, focus, plane, ROI, steps, pixel size,
+        slab), the same model a session document stores.
+    focus : (float, float)
+        The focus ``(u, v)`` the render used (``spec.focus``, or the default it resolved
+        to: the ROI's centroid or the centre of the domain).
     pixel_size : float
         Flat image pixel (world units).
     origin : (float, float)
@@ -71,7 +76,8 @@ class FlatViewMeta(_Meta):
     view_id: str
     surface_layer: str
     volume_layer: str
-    settings: dict = Field(default_factory=dict)
+    spec: FlattenSpec = Field(default_factory=FlattenSpec)
+    focus: tuple[float, float] | None = None
     pixel_size: float = Field(gt=0)
     origin: tuple[float, float] = (0.0, 0.0)
     anchor: tuple[float, float] = (0.0, 0.0)
@@ -102,15 +108,3 @@ class FlatViewMeta(_Meta):
                 for e in exc.errors()
             )
             raise ValueError(f"layer {name!r}: invalid flat_view metadata ({problems})") from None
-
-    def flat_settings(self):
-        """The :class:`~napari_curved_sections.flatview.FlatSettings` of this render."""
-        from ..flatview import FlatSettings
-
-        s = dict(self.settings)
-        for key in ("focus", "normal"):
-            if s.get(key) is not None:
-                s[key] = tuple(s[key])
-        if s.get("roi") is not None:
-            s["roi"] = tuple(tuple(p) for p in s["roi"])
-        return FlatSettings(**s)

@@ -103,19 +103,31 @@ class FlattenWidget(Container):
         return [lk.layer for lk in links(self.viewer)]
 
     def values(self) -> dict:
-        """The keyword arguments of ``flatten_surface`` the widget shows."""
+        """The :class:`~napari_curved_sections.FlattenSpec` fields the widget shows.
+
+        Each control carries its field's name; only the fields that apply to the chosen
+        method are given (``phi`` for parallel planes, ``reference``/``dtheta`` for
+        radial planes, no focus for the ruled unroll).
+        """
+        method = self.method.value
         rotated = self.orient.value != "optimal"
-        return {
-            "method": self.method.value,
-            "focus": None if self.centre.value else (self.focus_u.value, self.focus_v.value),
-            "angle": self.phi.value if rotated else 0.0,
-            "dtheta": self.dtheta.value,
-            "pixel_size": self.pixel_size.value or None,
+        out = {
+            "method": method,
+            "pixel_size": self.pixel_size.value or None,  # 0: the volume's voxel size
             "order": self.interpolation.value,
             "thickness": self.thickness.value,
             "slab": self.slab.value,
             "offset": self.offset.value,
         }
+        if method != "ruled" and not self.centre.value:
+            out["focus"] = (self.focus_u.value, self.focus_v.value)
+        if method == "parallel" and rotated:
+            out["phi"] = self.phi.value
+        if method == "radial":
+            out["dtheta"] = self.dtheta.value
+            if rotated:
+                out["reference"] = self.phi.value
+        return out
 
     def flatten(self, *_args):
         """Flatten the chosen surface with the widget's values (notification on error)."""
@@ -125,7 +137,8 @@ class FlattenWidget(Container):
             _notify_error(ValueError("no surface: build a ruled or Coons surface first"))
             return None
         try:
-            ctl = flatten_surface(self.viewer, self.surface.value, **self.values())
+            values = {k: v for k, v in self.values().items() if v is not None}
+            ctl = flatten_surface(self.viewer, self.surface.value, **values)
         except ValueError as exc:
             _notify_error(exc)
             return None

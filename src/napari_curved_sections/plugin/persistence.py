@@ -292,33 +292,8 @@ def _add_surface(viewer, spec, session):
 def _add_flat_view(viewer, spec, link, session):
     from . import viewer_api_flat as flat_api
 
-    f = spec.flatten
-    angle = 0.0
-    if f.method == "parallel" and f.phi is not None:
-        angle = f.phi
-    elif f.method == "radial" and isinstance(f.reference, float):
-        angle = f.reference
-    elif f.method == "radial" and f.reference is not None:
-        session.warnings.append(
-            f"{spec.name}: a reference vector is not supported by the flat view; the "
-            "default reference direction is used"
-        )
-    kwargs = {
-        "method": f.method,
-        "focus": None if f.focus is None else tuple(f.focus),
-        "angle": angle,
-        "normal": None if f.normal is None else tuple(f.normal),
-        "pixel_size": f.pixel_size,
-        "order": f.order,
-        "thickness": f.thickness,
-        "slab": f.slab,
-        "offset": f.offset,
-        "steps": None if f.steps is None else tuple(f.steps),
-    }
-    if f.dtheta is not None:
-        kwargs["dtheta"] = f.dtheta
     try:
-        ctl = flat_api.flatten_surface(viewer, link.layer, **kwargs)
+        ctl = flat_api.flatten_surface(viewer, link.layer, spec.flatten)
     except ValueError as exc:
         session.warnings.append(f"{spec.name}: flat view not made: {exc}")
         return None
@@ -464,7 +439,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
             except ValueError:
                 continue
             if meta.kind == "image" or meta.surface_layer not in flats:
-                flats[meta.surface_layer] = (meta, None)
+                flats[meta.surface_layer] = meta
     if not curves and not surfaces:
         raise DocumentError(
             "nothing to save: select marker-curve Points layers or surfaces made by "
@@ -488,7 +463,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
         spec["order"] = int(meta.order)
         flat = flats.get(name) or _live_flat(viewer, name)
         if flat is not None:
-            spec["flatten"] = _flatten_spec(*flat, name)
+            spec["flatten"] = _flatten_spec(flat)
         surface_specs.append(spec)
         volume = volume or (link.volume_layer.name if link else meta.volume_layer)
     data = {
@@ -590,39 +565,10 @@ def _live_flat(viewer, surface_name):
         return None
     for ctl in reversed(flat_views(viewer)):
         if ctl.surface_layer.name == surface_name and ctl.result is not None:
-            return ctl.meta("image"), ctl.view.steps
+            return ctl.meta("image")
     return None
 
 
-def _flatten_spec(meta, steps, surface_name) -> dict:
-    """A FlattenSpec dict from a flat view's :class:`FlatViewMeta` (and its steps)."""
-    from napari.utils.notifications import show_warning
-
-    s = dict(meta.settings)
-    method = s.get("method", "parallel")
-    spec = {
-        "method": method,
-        "pixel_size": float(s.get("pixel_size", meta.pixel_size)),
-        "order": int(s.get("order", 1)),
-        "thickness": float(s.get("thickness", 0.0)),
-        "slab": s.get("slab", "mean"),
-        "offset": float(s.get("offset", 0.0)),
-    }
-    if method != "ruled" and s.get("focus") is not None:
-        spec["focus"] = [float(x) for x in s["focus"]]
-    angle = float(s.get("angle", 0.0))
-    if method == "parallel":
-        spec["phi"] = angle
-        if s.get("normal") is not None:
-            spec["normal"] = [float(x) for x in s["normal"]]
-    elif method == "radial":
-        spec["reference"] = angle
-        spec["dtheta"] = float(s.get("dtheta", 0.5))
-    if steps is not None:
-        spec["steps"] = [float(x) for x in steps]
-    if s.get("roi") is not None:
-        show_warning(
-            f"{surface_name}: the flat view's ROI is not saved (a document holds the focus "
-            "and plane only); the saved focus is the ROI centroid"
-        )
-    return spec
+def _flatten_spec(meta) -> dict:
+    """The document's ``flatten`` entry of a flat view: its spec, every field kept."""
+    return meta.spec.model_dump(mode="json", exclude_none=True)

@@ -38,6 +38,7 @@ import weakref
 import numpy as np
 
 from .._constants import METADATA_KEY
+from ._util import unwrap as _unwrap
 from .curves import CurveManager, points_from_shape
 from .metadata import MarkerCurveMeta, role_of
 from .surfaces import SurfaceLink, compute_surface, surface_layer_kwargs
@@ -57,11 +58,6 @@ __all__ = [
 
 _MANAGERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _LINKS: dict = {}  # surface layer unique_id -> SurfaceLink
-
-
-def _unwrap(obj):
-    """The object behind napari's ``PublicOnlyProxy`` (what plugin widgets receive)."""
-    return getattr(obj, "__wrapped__", obj)
 
 
 # ---- curves --------------------------------------------------------------------------

@@ -18,9 +18,9 @@ On the demo (``napari-curved-sections``), in napari's console::
 from __future__ import annotations
 
 import weakref
-from dataclasses import asdict
 
-from ..flatview import FlatSettings
+from ..spec import FlattenSpec
+from ._util import unwrap as _unwrap
 from .flat import FlatViewController, flat_view_of, measure_layer
 
 __all__ = [
@@ -34,10 +34,6 @@ __all__ = [
 
 _CANVASES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _CONTROLLERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _unwrap(obj):
-    return getattr(obj, "__wrapped__", obj)
 
 
 def flat_canvas(viewer, *, dock: bool = True):
@@ -65,20 +61,11 @@ def flat_views(viewer) -> list:
 def flatten_surface(
     viewer,
     surface_layer,
+    spec=None,
     *,
-    method: str = "parallel",
-    focus=None,
-    angle: float = 0.0,
-    normal=None,
-    dtheta: float = 0.5,
-    pixel_size: float | None = None,
-    order: int | None = None,
-    thickness: float = 0.0,
-    slab: str = "mean",
-    offset: float = 0.0,
     preview_factor: float = 1.0,
-    steps=None,
     asynchronous: bool = False,
+    **fields,
 ) -> FlatViewController:
     """Flatten a textured surface into the docked flat canvas, linked to the 3D view.
 
@@ -87,28 +74,18 @@ def flatten_surface(
     viewer : napari.Viewer
     surface_layer : napari.layers.Surface or str
         A surface made by this plugin (``add_ruled_surface`` / ``add_coons_surface``).
-    method : {"parallel", "radial", "ruled", "bennis"}
-    focus : (u, v), optional
-        Surface parameters of the focus (default: the parameter centre).
-    angle : float
-        Degrees: φ of the plane normal in ``(u_1, u_2)`` (parallel) or the reference
-        direction (radial).
-    normal : (3,), optional
-        Explicit plane normal (default: the optimal plane).
-    dtheta : float
-        Radial step, degrees.
-    pixel_size : float, optional
-        World units (mm) per flat pixel (default: the volume's smallest voxel spacing).
-    order : {0, 1}, optional
-        Interpolation (default: the surface's).
-    thickness, slab, offset
-        Thick-slab integration along the normal.
+    spec : FlattenSpec or dict, optional
+        What to show; default parallel planes at the volume's smallest voxel spacing
+        with the surface's interpolation.
     preview_factor : float
         Drag frames at this multiple of the pixel size.
-    steps : (float, float), optional
-        Parameter steps of the full flattening.
     asynchronous : bool
         Render the first frame in a worker (the call returns at once).
+    **fields
+        :class:`~napari_curved_sections.FlattenSpec` fields changed from ``spec``, by
+        name: ``method``, ``focus``, ``normal``, ``phi``, ``reference``, ``dtheta``,
+        ``pixel_size``, ``order``, ``thickness``, ``slab``, ``offset``, ``roi``,
+        ``steps``.
 
     Returns
     -------
@@ -119,52 +96,38 @@ def flatten_surface(
     Raises
     ------
     ValueError
-        Not a linked surface, bad settings — nothing is added then.
+        Not a linked surface, bad fields (named) — nothing is added then.
     """
     from .viewer_api import _layer, get_link
+    from .volume import VolumeSource
 
     viewer = _unwrap(viewer)
     layer = _layer(viewer, surface_layer)
     link = get_link(layer)
-    from .volume import VolumeSource
-
-    source = VolumeSource.from_layer(link.volume_layer)
-    settings = FlatSettings(
-        method=method,
-        focus=None if focus is None else (float(focus[0]), float(focus[1])),
-        angle=float(angle),
-        normal=None if normal is None else tuple(float(x) for x in normal),
-        dtheta=float(dtheta),
-        pixel_size=float(pixel_size or source.voxel_size),
-        order=int(link.params.get("order", 1) if order is None else order),
-        thickness=float(thickness),
-        slab=slab,
-        offset=float(offset),
-    )
-    if not settings.pixel_size > 0:
-        raise ValueError(f"pixel_size must be > 0, got {pixel_size!r}")
+    if spec is None:
+        source = VolumeSource.from_layer(link.volume_layer)
+        spec = FlattenSpec(
+            pixel_size=float(source.voxel_size), order=int(link.params.get("order", 1))
+        )
+    spec = FlattenSpec.validated(spec)
+    if fields:
+        spec = spec.replace(**fields)
     canvas = flat_canvas(viewer)
     for old in flat_views(viewer):
-        if old.surface_layer is layer:  # re-flatten in place: same layers, new settings
-            if method == "ruled" or old.settings.method == "ruled":
+        if old.surface_layer is layer:  # re-flatten in place: same layers, new spec
+            if spec.method == "ruled" or old.spec.method == "ruled":
                 _close(viewer, old)
                 continue
             old.view.preview_factor = preview_factor
-            changes = asdict(settings)
             if asynchronous:
-                old.request(False, **changes)
+                old.request(False, spec=spec)
             else:
-                old.render_now(False, **changes)
+                old.render_now(False, spec=spec)
             return old
         for ly in old.layers.values():  # one flat view on screen at a time
             ly.visible = False
     ctl = FlatViewController(
-        viewer,
-        layer,
-        canvas.flat_viewer,
-        settings=settings,
-        preview_factor=preview_factor,
-        steps=steps,
+        viewer, layer, canvas.flat_viewer, spec=spec, preview_factor=preview_factor
     )
     _CONTROLLERS[viewer].append(ctl)
     if asynchronous:

@@ -1,0 +1,81 @@
+"""The one flattening dispatcher: :func:`flatten` runs a :class:`~..spec.FlattenSpec`.
+
+The per-method functions (:func:`flatten_parallel`, :func:`flatten_radial`,
+:func:`flatten_ruled`, :func:`flatten_bennis`) stay the building blocks; this maps the
+spec's fields onto their keywords, so the flat view, the batch CLI and the document all
+flatten the same way.
+"""
+
+from __future__ import annotations
+
+from ..geometry import RuledSurface
+from .bennis import flatten_bennis
+from .flatmesh import FlatMesh
+from .focus import default_focus
+from .optimal import OptimalPlane, optimal_plane
+from .parallel import flatten_parallel
+from .radial import flatten_radial
+from .ruled import flatten_ruled
+from .samples import SurfaceSamples, as_samples
+
+__all__ = ["flatten"]
+
+
+def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
+    """Flatten ``surface`` as ``spec`` says.
+
+    Parameters
+    ----------
+    surface : Surface or SurfaceSamples
+        Ruled, Coons or parametric surface; :class:`SurfaceSamples` reuse their cached
+        grid (then ``spec.steps`` must be None or equal to theirs).
+    spec : FlattenSpec or dict
+        ``method`` picks the flattening; ``focus``/``roi`` (see :func:`default_focus`),
+        ``normal``/``phi`` (parallel), ``reference``/``dtheta`` (radial) and ``steps``
+        are passed on.
+    plane : OptimalPlane, optional
+        A precomputed optimal plane for parallel planes without ``normal`` (the flat
+        view caches one per ROI); default computed here.
+
+    Returns
+    -------
+    FlatMesh
+
+    Raises
+    ------
+    ValueError
+        An invalid spec (naming the field), ``method="ruled"`` on a surface that is not
+        ruled, or what the flattening itself refuses (e.g. a plane tangent at the focus).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from napari_curved_sections import CoonsSurface, FlattenSpec, flatten
+    >>> rows = [np.array([[z, 3 * np.sin(x / 9), x] for x in np.linspace(0, 40, 5)])
+    ...         for z in (0.0, 10.0, 20.0)]
+    >>> flat = flatten(CoonsSurface(rows), FlattenSpec(method="radial", dtheta=5.0))
+    >>> flat.method
+    'radial'
+    """
+    from ..spec import FlattenSpec
+
+    spec = FlattenSpec.validated(spec)
+    steps = None if spec.steps is None else tuple(spec.steps)
+    surf = surface.surface if isinstance(surface, SurfaceSamples) else surface
+    if spec.method == "ruled":
+        if not isinstance(surf, RuledSurface):
+            raise ValueError("method 'ruled' needs a ruled surface; use 'parallel' instead")
+        return flatten_ruled(surf, step=None if steps is None else steps[0])
+    focus = default_focus(surf, spec.focus, spec.roi)
+    if spec.method == "radial":  # traces the surface itself (its own cache per steps)
+        return flatten_radial(
+            surf, focus, dtheta=spec.dtheta_value, reference=spec.reference, steps=steps
+        )
+    samples = as_samples(surface, steps)  # one sampling for the plane and the flattening
+    if spec.method == "bennis":
+        return flatten_bennis(samples, focus)
+    if spec.normal is not None:
+        normal = spec.normal
+    else:
+        normal = plane if plane is not None else optimal_plane(samples, roi=spec.roi)
+    return flatten_parallel(samples, focus, normal=normal, angle=spec.phi_value)
