@@ -90,8 +90,8 @@ def _measure(quick: bool) -> dict:
     import scipy.ndimage as ndi
     from qtpy.QtWidgets import QApplication
 
+    from napari_curved_sections.geometry.meshes import build_surface, grid_shape_for_spacing
     from napari_curved_sections.plugin import viewer_api as api
-    from napari_curved_sections.plugin.surfaces import build_surface, grid_shape_for_spacing
     from napari_curved_sections.sample_data import make_phantom
 
     app = QApplication.instance() or QApplication([])

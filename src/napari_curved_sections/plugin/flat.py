@@ -40,7 +40,9 @@ import numpy as np
 from .._constants import METADATA_KEY
 from ..flatten import _locate
 from ..flatview import FlatResult, FlatView
+from ..geometry.meshes import barycentric_3d, boundary_loops
 from ..measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
+from ..measure.shapes import shape_polygon
 from ..spec import FlattenSpec
 from ._util import unwrap as _unwrap
 from .flat_metadata import FlatViewMeta
@@ -48,10 +50,8 @@ from .volume import VolumeSource
 
 __all__ = [
     "FlatViewController",
-    "boundary_loops",
     "flat_view_of",
     "measure_layer",
-    "shape_polygon",
 ]
 
 _VIEWS: dict = {}  # view_id -> FlatViewController
@@ -60,7 +60,6 @@ _IDS = itertools.count(1)
 _MAX_LINES = 14
 _LINE_POINTS = 120
 _DIR_GRID = 28
-_ELLIPSE_POINTS = 360
 # full render after an orientation change stops for this long (ms)
 _SETTLE_MS = 250
 
@@ -103,58 +102,6 @@ def measure_layer(layer, index: int = -1, *, notify: bool = True) -> dict | None
 
         show_error(f"measurement not made: {exc}")
         return None
-
-
-# ---- geometry helpers (pure numpy) ---------------------------------------------------
-def shape_polygon(shape_type: str, vertices) -> tuple[np.ndarray, bool]:
-    """Vertices of a napari shape as a flat polyline/polygon.
-
-    Parameters
-    ----------
-    shape_type : {"line", "path", "polygon", "rectangle", "ellipse"}
-    vertices : ndarray (m, 2)
-        The shape's data (an ellipse: the 4 corners of its bounding box).
-
-    Returns
-    -------
-    points : ndarray (k, 2)
-    closed : bool
-    """
-    v = np.asarray(vertices, dtype=float)[:, -2:]
-    if shape_type == "ellipse":
-        c = v.mean(axis=0)
-        a, b = (v[1] - v[0]) / 2.0, (v[3] - v[0]) / 2.0
-        t = np.linspace(0.0, 2 * np.pi, _ELLIPSE_POINTS, endpoint=False)[:, None]
-        return c + np.cos(t) * a + np.sin(t) * b, True
-    return v, shape_type in ("polygon", "rectangle")
-
-
-def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
-    """Boundary edges of a triangle mesh chained into vertex-index polylines."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.sort(e, axis=1)
-    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    edges = e[counts[inv.ravel()] == 1]
-    nxt: dict = {}
-    for a, b in edges.tolist():
-        nxt.setdefault(a, []).append(b)
-    loops, seen = [], set()
-    for start in list(nxt):
-        if start in seen:
-            continue
-        loop, cur = [start], start
-        seen.add(start)
-        while True:
-            cand = [n for n in nxt.get(cur, []) if n not in seen]
-            if not cand:
-                break
-            cur = cand[0]
-            seen.add(cur)
-            loop.append(cur)
-        if len(loop) > 1:
-            loop.append(loop[0]) if start in nxt.get(cur, []) else None
-            loops.append(np.asarray(loop))
-    return loops
 
 
 def _decimate(pts: np.ndarray, n: int) -> np.ndarray:
@@ -798,7 +745,7 @@ class FlatViewController:
         if index is None:
             return None
         corners = tri[index]
-        bary = _barycentric_3d(np.asarray(point, float), corners)
+        bary = barycentric_3d(np.asarray(point, float), corners)
         uv = (bary[:, None] * res.uv[res.faces[index]]).sum(axis=0)
         xy = self.uv_to_flat(uv)
         world = np.asarray(layer.data_to_world(point), float)[-3:]
@@ -1029,17 +976,6 @@ class FlatViewController:
         self.measurements.append(row)
         self.events.measured(value=row)
         return row
-
-
-def _barycentric_3d(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    a, b, c = tri
-    v0, v1, v2 = b - a, c - a, p - a
-    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
-    d20, d21 = v2 @ v0, v2 @ v1
-    den = d00 * d11 - d01 * d01
-    v = (d11 * d20 - d01 * d21) / den
-    w = (d00 * d21 - d01 * d20) / den
-    return np.array([1.0 - v - w, v, w])
 
 
 @contextlib.contextmanager

@@ -28,18 +28,16 @@ from __future__ import annotations
 
 import threading
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._constants import (
-    MAX_SURFACE_VERTICES,
     METADATA_KEY,
     REBUILD_DEBOUNCE_MS,
     SETTLE_WAIT_MS,
 )
-from ..geometry import CoonsSurface, MarkerCurve, RuledSurface
+from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from .metadata import SurfaceMeta
 from .volume import VolumeSource
 
@@ -48,11 +46,8 @@ __all__ = [
     "SurfaceLink",
     "SurfaceResult",
     "compute_surface",
-    "grid_shape_for_spacing",
 ]
 
-# parameter samples per direction of the coarse grid that measures isocurve lengths
-_PROBE = 33
 # vertex count above which a rebuild shows a progress bar
 _PROGRESS_VERTICES = 100_000
 
@@ -126,55 +121,6 @@ class SurfaceResult:
     def atlas(self) -> np.ndarray:
         """The per-vertex texture as a ``(nu, nv[, C])`` image over the parameter grid."""
         return self.values.reshape(*self.shape, *self.values.shape[1:])
-
-
-def build_surface(kind: str, curves, *, width: float = 40.0, theta: float = 0.0):
-    """Core surface from world control points; returns ``(surface, warning messages)``.
-
-    Raises
-    ------
-    ValueError
-        From the core constructors (too few points or curves, degenerate input).
-    """
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        splines = [MarkerCurve(c, merge_duplicates=True) for c in curves]
-        if kind == "ruled":
-            if len(splines) != 1:
-                raise ValueError(f"a ruled surface takes 1 curve, got {len(splines)}")
-            surface = RuledSurface(splines[0], width=width, theta=theta)
-        elif kind == "coons":
-            surface = CoonsSurface(splines)
-        else:
-            raise ValueError(f"kind must be 'ruled' or 'coons', got {kind!r}")
-    messages = [str(w.message) for w in caught]
-    if kind == "coons" and surface.reversed.any():
-        flipped = [int(i) for i in np.flatnonzero(surface.reversed)]
-        messages.append(f"curve(s) {flipped} (0-based, in surface order) were reversed")
-    return surface, messages
-
-
-def grid_shape_for_spacing(surface, spacing: float, max_vertices: int = MAX_SURFACE_VERTICES):
-    """``(nu, nv)`` so neighbouring vertices are at most about ``spacing`` apart.
-
-    The longest u- and v-isocurve of a coarse probe grid set the counts, refined so the
-    core's curvature criterion (:meth:`Surface.optimal_steps` at ``spacing``) holds too;
-    both are scaled down together if the mesh would exceed ``max_vertices``.
-    """
-    u = np.linspace(*surface.u_range, _PROBE)
-    v = np.linspace(*surface.v_range, _PROBE)
-    p = surface(u[:, None], v[None, :])
-    len_u = np.linalg.norm(np.diff(p, axis=0), axis=-1).sum(axis=0).max()
-    len_v = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1).max()
-    nu = int(np.ceil(len_u / spacing)) + 1
-    nv = int(np.ceil(len_v / spacing)) + 1
-    du, dv = surface.optimal_steps(spacing)
-    nu = max(nu, int(np.ceil((surface.u_range[1] - surface.u_range[0]) / du)) + 1)
-    nv = max(nv, int(np.ceil((surface.v_range[1] - surface.v_range[0]) / dv)) + 1)
-    if nu * nv > max_vertices:
-        f = np.sqrt(max_vertices / (nu * nv))
-        nu, nv = max(int(nu * f), 2), max(int(nv * f), 2)
-    return max(nu, 2), max(nv, 2)
 
 
 def compute_surface(

@@ -1,9 +1,9 @@
-"""Pure helpers of the curve layer: point insertion and slice crossings."""
+"""Curve-editing geometry: point insertion and slice crossings."""
 
 import numpy as np
 import pytest
 
-from napari_curved_sections.plugin.curves import insertion_index, slice_crossings
+from napari_curved_sections.geometry.editing import insertion_index, slice_crossings
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,112 @@
+"""Surfaces from control points and their display meshes (pure numpy).
+
+:func:`build_surface` makes a ruled or Coons surface from world control points (the live
+surfaces of the plugin), :func:`grid_shape_for_spacing` its display grid at a vertex
+spacing, :func:`boundary_loops` the boundary polylines of a triangle mesh and
+:func:`barycentric_3d` the barycentric coordinates of a point in a 3D triangle.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .._constants import MAX_SURFACE_VERTICES
+from .coons import CoonsSurface
+from .curves import MarkerCurve
+from .ruled import RuledSurface
+
+__all__ = ["barycentric_3d", "boundary_loops", "build_surface", "grid_shape_for_spacing"]
+
+# probe grid of the display-mesh density estimate
+_PROBE = 33
+
+
+def build_surface(kind: str, curves, *, width: float = 40.0, theta: float = 0.0):
+    """Core surface from world control points; returns ``(surface, warning messages)``.
+
+    Raises
+    ------
+    ValueError
+        From the core constructors (too few points or curves, degenerate input).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        splines = [MarkerCurve(c, merge_duplicates=True) for c in curves]
+        if kind == "ruled":
+            if len(splines) != 1:
+                raise ValueError(f"a ruled surface takes 1 curve, got {len(splines)}")
+            surface = RuledSurface(splines[0], width=width, theta=theta)
+        elif kind == "coons":
+            surface = CoonsSurface(splines)
+        else:
+            raise ValueError(f"kind must be 'ruled' or 'coons', got {kind!r}")
+    messages = [str(w.message) for w in caught]
+    if kind == "coons" and surface.reversed.any():
+        flipped = [int(i) for i in np.flatnonzero(surface.reversed)]
+        messages.append(f"curve(s) {flipped} (0-based, in surface order) were reversed")
+    return surface, messages
+
+
+def grid_shape_for_spacing(surface, spacing: float, max_vertices: int = MAX_SURFACE_VERTICES):
+    """``(nu, nv)`` so neighbouring vertices are at most about ``spacing`` apart.
+
+    The longest u- and v-isocurve of a coarse probe grid set the counts, refined so the
+    core's curvature criterion (:meth:`Surface.optimal_steps` at ``spacing``) holds too;
+    both are scaled down together if the mesh would exceed ``max_vertices``.
+    """
+    u = np.linspace(*surface.u_range, _PROBE)
+    v = np.linspace(*surface.v_range, _PROBE)
+    p = surface(u[:, None], v[None, :])
+    len_u = np.linalg.norm(np.diff(p, axis=0), axis=-1).sum(axis=0).max()
+    len_v = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1).max()
+    nu = int(np.ceil(len_u / spacing)) + 1
+    nv = int(np.ceil(len_v / spacing)) + 1
+    du, dv = surface.optimal_steps(spacing)
+    nu = max(nu, int(np.ceil((surface.u_range[1] - surface.u_range[0]) / du)) + 1)
+    nv = max(nv, int(np.ceil((surface.v_range[1] - surface.v_range[0]) / dv)) + 1)
+    if nu * nv > max_vertices:
+        f = np.sqrt(max_vertices / (nu * nv))
+        nu, nv = max(int(nu * f), 2), max(int(nv * f), 2)
+    return max(nu, 2), max(nv, 2)
+
+
+def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
+    """Boundary edges of a triangle mesh chained into vertex-index polylines."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.sort(e, axis=1)
+    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    edges = e[counts[inv.ravel()] == 1]
+    nxt: dict = {}
+    for a, b in edges.tolist():
+        nxt.setdefault(a, []).append(b)
+    loops, seen = [], set()
+    for start in list(nxt):
+        if start in seen:
+            continue
+        loop, cur = [start], start
+        seen.add(start)
+        while True:
+            cand = [n for n in nxt.get(cur, []) if n not in seen]
+            if not cand:
+                break
+            cur = cand[0]
+            seen.add(cur)
+            loop.append(cur)
+        if len(loop) > 1:
+            loop.append(loop[0]) if start in nxt.get(cur, []) else None
+            loops.append(np.asarray(loop))
+    return loops
+
+
+def barycentric_3d(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates ``(3,)`` of point ``p`` in the plane of triangle ``tri`` (3, 3)."""
+    a, b, c = tri
+    v0, v1, v2 = b - a, c - a, p - a
+    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
+    d20, d21 = v2 @ v0, v2 @ v1
+    den = d00 * d11 - d01 * d01
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.array([1.0 - v - w, v, w])
