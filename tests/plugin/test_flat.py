@@ -76,7 +76,7 @@ def test_pick_is_to_world_and_sample_and_links_both_ways(env):
         assert meta.kind == kind and meta.surface_layer == "sheet"
         assert fa.flat_view_of(layer) is ctl
     meta = FlatViewMeta.from_layer(ctl.layers["image"])
-    assert meta.flat_settings().method == "parallel"
+    assert meta.spec.method == "parallel"
     np.testing.assert_allclose(meta.origin, img.origin)
     rows, cols = np.nonzero(img.mask)
     for k in (0, len(rows) // 3, len(rows) // 2, len(rows) - 1):
