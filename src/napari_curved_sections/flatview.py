@@ -228,7 +228,7 @@ class FlatView:
         return flatten(self.samples, s), None
 
     # ---- rendering ----------------------------------------------------------------------
-    def render(self, *, preview: bool = False, **changes) -> FlatResult:
+    def render(self, *, preview: bool = False, spec=None, **changes) -> FlatResult:
         """Flatten and texture.
 
         Parameters
@@ -237,10 +237,14 @@ class FlatView:
             False: full steps and a fresh extraction from the volume at the exact 3D
             positions (what a release shows). True: coarse steps where the method has
             them, texture looked up in the (u, v) atlas — no volume read (a drag frame).
+        spec : FlattenSpec, optional
+            A whole new spec for this and later renders.
         **changes
             Fields of :class:`FlattenSpec` to change for this and later renders
             (e.g. ``focus=(u, v)``, ``phi=30``).
         """
+        if spec is not None:
+            self.spec = FlattenSpec.validated(spec)
         if changes:
             self.spec = self.spec.replace(**changes)
         s = self.spec

@@ -311,3 +311,33 @@ def test_without_a_viewer_the_reader_returns_the_curves(monkeypatch, notificatio
     assert _bits(out[0][0]).tolist() == _bits(doc.curves[0].points).tolist()
     assert out[0][1]["metadata"]["napari_curved_sections"]["role"] == "marker_curve"
     assert len(notifications["warning"]) == 1 and "only the curves" in notifications["warning"][0]
+
+
+def test_round_trip_keeps_roi_and_reference_vector(make_viewer, notifications, tmp_path):
+    """Every FlattenSpec field of every flat view survives save → open, ROI and a vector
+    radial reference included, and the reopened views have the same distortion."""
+    v1 = make_viewer()
+    built, flats = _build_session(v1)
+    sheet = flats["sheet"]
+    roi = [[0.2, 0.5], [0.7, 0.5], [0.7, 1.5], [0.2, 1.5]]
+    sheet.render_now(False, roi=roi)
+    radial = fa.flatten_surface(
+        v1, built["cpr"].layer, method="radial", reference=[1.0, 0.0, 0.0], dtheta=2.0
+    )
+    assert radial.spec.reference == [1.0, 0.0, 0.0] and sheet.spec.roi == roi
+    path = str(tmp_path / "s.curved.json")
+    v1.layers.select_all()
+    assert v1.layers.save(path, selected=True, plugin=PLUGIN) == [path]
+    doc = load_document(path)
+    assert doc.surface("sheet").flatten == sheet.spec
+    assert doc.surface("cpr").flatten == radial.spec
+
+    v2 = make_viewer()
+    assert v2.open(path, plugin=PLUGIN) == []
+    assert notifications["error"] == []
+    reopened = {ctl.surface_layer.name: ctl for ctl in fa.flat_views(v2)}
+    for name, old in (("sheet", sheet), ("cpr", radial)):
+        new = reopened[name]
+        assert new.spec == old.spec
+        assert new.result.distortion.mean == old.result.distortion.mean
+        assert new.result.distortion.max == old.result.distortion.max

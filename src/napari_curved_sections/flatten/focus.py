@@ -32,7 +32,8 @@ def default_focus(surface, focus=None, roi=None) -> tuple[float, float]:
     >>> rows = [np.array([[z, 0.0, x] for x in (0.0, 10.0, 20.0)]) for z in (0.0, 5.0, 10.0)]
     >>> default_focus(CoonsSurface(rows))
     (0.5, 1.0)
-    >>> default_focus(CoonsSurface(rows), roi=[(0, 0), (0.2, 0), (0.2, 0.3), (0, 0.3)])
+    >>> u, v = default_focus(CoonsSurface(rows), roi=[(0, 0), (0.2, 0), (0.2, 0.3), (0, 0.3)])
+    >>> round(u, 12), round(v, 12)
     (0.1, 0.15)
     """
     (u0, u1), (v0, v1) = surface.u_range, surface.v_range

@@ -10,8 +10,8 @@ Roles (``_constants.ROLE_*``): ``volume`` (an image the surfaces sample), ``mark
 (a Points layer of ordered control points, world ``(z, y, x)``), ``curve_display`` (the
 thick 3D spline path of one curve), ``slice_crossings`` (where curves cross the current
 slice) and ``surface`` (a textured Surface layer; its model holds everything needed to
-rebuild the core surface without the viewer — :meth:`SurfaceMeta.to_surface` — which is
-what the flat views plug into).
+rebuild the core surface without the viewer: :meth:`SurfaceMeta.to_surface`, the same
+:func:`~napari_curved_sections.geometry.meshes.build_surface` a live link uses).
 """
 
 from __future__ import annotations
@@ -157,12 +157,12 @@ class SurfaceMeta(_Meta):
 
     def to_surface(self):
         """Rebuild the core surface (``RuledSurface`` or ``CoonsSurface``) from the model."""
-        from ..geometry import CoonsSurface, RuledSurface
+        from ..geometry.meshes import build_surface
 
         pts = [np.asarray(p, dtype=float) for p in self.control_points]
-        if self.kind == "ruled":
-            return RuledSurface(pts[0], width=self.width, theta=self.theta or 0.0)
-        return CoonsSurface(pts)
+        width = 40.0 if self.width is None else self.width
+        surface, _ = build_surface(self.kind, pts, width=width, theta=self.theta or 0.0)
+        return surface
 
 
 _ANY = TypeAdapter(

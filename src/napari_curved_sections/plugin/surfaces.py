@@ -26,7 +26,6 @@ surface on screen.
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -40,6 +39,7 @@ from .._constants import (
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from .metadata import SurfaceMeta
 from .volume import VolumeSource
+from .worker import SingleWorker
 
 __all__ = [
     "SurfaceInputs",
@@ -202,15 +202,11 @@ class SurfaceLink:
         self._generation = 0
         self._applied = -1
         self._dirty = False
-        self._worker = None
-        self._progress = None
+        self._jobs = SingleWorker(self._apply, self._fail, self._finished)
         self._last_start = 0.0
         self._last_error: str | None = None
         self._timer = None
-        self._done: threading.Event | None = None  # set when the running compute ends
-        self._box: dict = {}  # its "result" and its duration "ms"
         self._fresh = False  # the running rebuild was started by the current edit
-        self._compute_ms: float | None = None  # duration of the last finished rebuild
 
     # ---- inputs -----------------------------------------------------------------------
     def snapshot(self) -> SurfaceInputs:
@@ -263,7 +259,7 @@ class SurfaceLink:
         if not self.live:
             return
         self._dirty = True
-        if self._worker is not None:
+        if self._jobs.running:
             return  # started again when the running one finishes
         timer = self._ensure_timer()
         if timer.isActive():
@@ -273,7 +269,7 @@ class SurfaceLink:
             # an isolated edit starts now: a 0 ms timer would only fire after the repaint
             # the edit itself triggers (a whole frame on software OpenGL)
             self._launch()
-            self._fresh = self._worker is not None
+            self._fresh = self._jobs.running
             return
         timer.start(int(wait))
 
@@ -281,7 +277,7 @@ class SurfaceLink:
     def busy(self) -> bool:
         """True while a rebuild is pending or running."""
         timer_on = self._timer is not None and self._timer.isActive()
-        return bool(self._dirty or self._worker is not None or timer_on)
+        return bool(self._dirty or self._jobs.running or timer_on)
 
     def wait(self, timeout: float = 30.0) -> bool:
         """Process Qt events until no rebuild is pending (console/tests); True if idle."""
@@ -303,7 +299,7 @@ class SurfaceLink:
         return self._timer
 
     def _launch(self) -> None:
-        if not self._dirty or self._worker is not None or not self.live:
+        if not self._dirty or self._jobs.running or not self.live:
             return
         self._dirty = False
         try:
@@ -311,31 +307,14 @@ class SurfaceLink:
         except ValueError as exc:
             self._fail(str(exc))
             return
-        from napari.qt.threading import create_worker
-
         self._last_start = time.perf_counter()
-        done, box = threading.Event(), {}
-
-        def job(inputs, fill_value):
-            t0 = time.perf_counter()
-            try:
-                box["result"] = compute_surface(inputs, fill_value)
-                box["ms"] = (time.perf_counter() - t0) * 1000.0
-            finally:
-                done.set()
-            return box["result"]
-
-        self._done, self._box = done, box
-        worker = create_worker(job, inputs, self.fill_value(), _start_thread=False)
-        worker.returned.connect(self._apply)
-        worker.errored.connect(lambda exc: self._fail(str(exc)))
-        worker.finished.connect(self._finished)
-        self._worker = worker
-        if self.result is not None and self.result.vertices.shape[0] > _PROGRESS_VERTICES:
-            from napari.utils import progress
-
-            self._progress = progress(total=0, desc=f"rebuilding {self.layer.name}")
-        worker.start()
+        big = self.result is not None and self.result.vertices.shape[0] > _PROGRESS_VERTICES
+        self._jobs.start(
+            compute_surface,
+            inputs,
+            self.fill_value(),
+            progress=f"rebuilding {self.layer.name}" if big else None,
+        )
 
     def settle(self, curve_layer=None, timeout_ms: float | None = None) -> None:
         """Draw the rebuild the current edit started, if it ends within ``timeout_ms``.
@@ -354,23 +333,18 @@ class SurfaceLink:
             Longest wait; default :data:`~.._constants.SETTLE_WAIT_MS`.
         """
         fresh, self._fresh = self._fresh, False
-        if not fresh or self._worker is None or self._done is None:
+        if not fresh or not self._jobs.running:
             return
         if curve_layer is not None and not any(curve_layer is ly for ly in self.curve_layers):
             return
         wait = SETTLE_WAIT_MS if timeout_ms is None else timeout_ms
-        if self._compute_ms is not None and self._compute_ms > wait:
+        if self._jobs.last_ms is not None and self._jobs.last_ms > wait:
             return  # this surface rebuilds slower than the wait: do not stall the UI
-        if self._done.wait(wait / 1000.0) and "result" in self._box:
-            self._apply(self._box["result"])  # the worker's own delivery is then stale
+        result = self._jobs.wait_result(wait / 1000.0)
+        if result is not None:
+            self._apply(result)  # the worker's own delivery is then stale
 
     def _finished(self) -> None:
-        # recorded here, on the UI thread, so a settle never sees the running one's time
-        self._compute_ms = self._box.get("ms", self._compute_ms)
-        self._worker = None
-        if self._progress is not None:
-            self._progress.close()
-            self._progress = None
         if self._dirty:
             self.schedule()
 

@@ -1,0 +1,341 @@
+"""The controller of a flat view: renders off the UI thread, drags, the live registry."""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import numpy as np
+
+from ...flatview import FlatResult, FlatView
+from ...spec import FlattenSpec
+from .._util import unwrap as _unwrap
+from ..flat_metadata import FlatViewMeta
+from ..volume import VolumeSource
+from ..worker import SingleWorker
+from .drawing import Drawing
+from .picking import Picking
+from .tools import Tools
+
+_VIEWS: dict = {}  # view_id -> FlatViewController
+_IDS = itertools.count(1)
+# full render after an orientation change stops for this long (ms)
+_SETTLE_MS = 250
+
+
+def flat_view_of(layer) -> FlatViewController:
+    """The live controller behind a flat-view layer (or a Surface layer it flattens).
+
+    Raises
+    ------
+    ValueError
+        The layer is not a flat-view layer, or its view was closed.
+    """
+    layer = _unwrap(layer)
+    for ctl in _VIEWS.values():
+        if ctl.surface_layer is layer:
+            return ctl
+    meta = FlatViewMeta.from_layer(layer)
+    ctl = _VIEWS.get(meta.view_id)
+    if ctl is None:
+        raise ValueError(
+            f"layer {layer.name!r}: its flat view ({meta.view_id}) is closed; flatten the "
+            f"surface {meta.surface_layer!r} again"
+        )
+    return ctl
+
+
+def measure_layer(layer, index: int = -1, *, notify: bool = True) -> dict | None:
+    """Measure shape ``index`` of a Shapes layer drawn on a flat view.
+
+    With ``notify`` (the default) a layer with no flat-view link, a degenerate shape or
+    one off the surface gives an error notification and None (nothing is changed);
+    otherwise the ``ValueError`` is raised.
+    """
+    try:
+        return flat_view_of(layer).measure(layer, index)
+    except ValueError as exc:  # MeasurementError is a ValueError
+        if not notify:
+            raise
+        from napari.utils.notifications import show_error
+
+        show_error(f"measurement not made: {exc}")
+        return None
+
+
+class FlatViewController(Drawing, Picking, Tools):
+    """A surface's flat view in the flat canvas, linked both ways to the 3D viewer.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+        The main viewer (volume, slice, 3D).
+    surface_layer : napari.layers.Surface
+        A textured surface made by this plugin (it has a live ``SurfaceLink``).
+    flat_viewer : napari.components.ViewerModel
+        The flat canvas's model.
+    spec : FlattenSpec, optional
+        Default: parallel planes at the volume's voxel size.
+    preview_factor : float
+        Drag frames are rasterized at this multiple of the pixel size.
+
+    Attributes
+    ----------
+    view : FlatView
+    result : FlatResult or None
+        What the layers show.
+    layers : dict
+        ``kind -> layer`` in the flat viewer (see the module docstring).
+    anchor : ndarray (2,)
+        Flat canvas position of flat ``(0, 0)``.
+    measurements : list of dict
+        Rows of the measurement table.
+    events : EmitterGroup
+        ``rendered(value=FlatResult)``, ``roi(value=dict)``, ``measured(value=dict)``,
+        ``picked(value=dict)``, ``failed(value=str)``.
+    """
+
+    def __init__(
+        self,
+        viewer,
+        surface_layer,
+        flat_viewer,
+        *,
+        spec: FlattenSpec | None = None,
+        preview_factor: float = 1.0,
+    ):
+        from napari.utils.events import EmitterGroup
+
+        from .viewer_api import get_link
+
+        self.viewer = _unwrap(viewer)
+        link = get_link(surface_layer)
+        if link.result is None:
+            raise ValueError(f"surface {link.layer.name!r} has not been built yet")
+        self.link = link
+        self.surface_layer = link.layer
+        self.volume_layer = link.volume_layer
+        self.source = VolumeSource.from_layer(self.volume_layer)
+        if spec is None:
+            spec = FlattenSpec(pixel_size=self.source.voxel_size, order=link.result.inputs.order)
+        self.view = FlatView(
+            link.result.surface,
+            self.source.array,
+            spec=spec,
+            fill_value=link.fill_value(),
+            preview_factor=preview_factor,
+            **self.source.transform,
+        )
+        self.flat_viewer = flat_viewer
+        self.view_id = f"flat-{next(_IDS)}"
+        self.name = self.surface_layer.name
+        self.result: FlatResult | None = None
+        self.layers: dict = {}
+        self.anchor = np.zeros(2)
+        self.measurements: list[dict] = []
+        self.roi_report: dict | None = None
+        self.events = EmitterGroup(
+            source=self, rendered=None, roi=None, measured=None, picked=None, failed=None
+        )
+        self.frame_times: list[float] = []
+        self._gen = 0
+        self._applied = -1
+        self._jobs = SingleWorker(lambda out: self._apply(*out), self._fail, self._finished)
+        self._pending: dict | None = None
+        self._roi_pending = None
+        self._uv_index = None
+        self._last_flipped = -1
+        self._settle = None
+        self._pick_layer = None
+        self._hidden: dict = {}
+        _VIEWS[self.view_id] = self
+        self._connect_main()
+
+    # ---- rendering --------------------------------------------------------------------
+    @property
+    def spec(self) -> FlattenSpec:
+        """The spec of the last request (what the next full render uses)."""
+        return self.view.spec
+
+    @property
+    def busy(self) -> bool:
+        """True while a render runs or waits."""
+        return self._jobs.running or self._pending is not None
+
+    def render_now(
+        self, preview: bool = False, *, anchor_at=None, spec=None, **changes
+    ) -> FlatResult:
+        """Render on the calling thread and draw (console, tests, benchmarks).
+
+        Parameters
+        ----------
+        preview : bool
+            Drag frame (coarse, atlas texture) or exact render.
+        anchor_at : (float, float), optional
+            Flat-canvas position where the focus should be drawn.
+        spec : FlattenSpec, optional
+            A whole new spec (default: the current one).
+        **changes
+            :class:`FlattenSpec` fields to change.
+        """
+        self._gen += 1
+        if spec is not None:
+            self.view.spec = FlattenSpec.validated(spec)
+        result = self.view.render(preview=preview, **changes)
+        self._apply(result, self._gen, anchor_at)
+        return result
+
+    def request(self, preview: bool = False, *, anchor_at=None, spec=None, **changes) -> None:
+        """Ask for a render off the UI thread (merged with a waiting one, latest wins)."""
+        base = self.view.spec if spec is None else FlattenSpec.validated(spec)
+        base.replace(**changes)  # validate now, on the caller's thread
+        self._gen += 1
+        job = self._pending or {"changes": {}}
+        if spec is not None:
+            job["spec"] = base
+            job["changes"] = {}
+        job["changes"].update(changes)
+        job.update(gen=self._gen, preview=preview, anchor_at=anchor_at)
+        self._pending = job
+        if not self._jobs.running:
+            self._start()
+
+    def wait(self, timeout: float = 60.0) -> bool:
+        """Process Qt events until no render is running or waiting; True if idle."""
+        from qtpy.QtWidgets import QApplication
+
+        end = time.perf_counter() + timeout
+        while (self.busy or self._settle_active()) and time.perf_counter() < end:
+            QApplication.processEvents()
+            time.sleep(0.002)
+        return not self.busy
+
+    def _settle_active(self) -> bool:
+        return self._settle is not None and self._settle.isActive()
+
+    def _start(self) -> None:
+        job, self._pending = self._pending, None
+        try:
+            spec = job.get("spec", self.view.spec).replace(**job["changes"])
+        except ValueError as exc:
+            self._fail(str(exc))
+            return
+        self.view.spec = spec
+        self._jobs.start(self._compute, job["gen"], job["preview"], spec, job["anchor_at"])
+
+    def _compute(self, gen, preview, spec, anchor_at):
+        return self.view.render(preview=preview, spec=spec), gen, anchor_at
+
+    def _finished(self) -> None:
+        if self._pending is not None:
+            self._start()
+
+    def _fail(self, message: str) -> None:
+        from napari.utils.notifications import show_error
+
+        self._roi_pending = None
+        show_error(f"{self.name} flat view: not updated — {message}")
+        self.events.failed(value=message)
+
+    def _apply(self, result: FlatResult, gen: int, anchor_at=None) -> None:
+        if gen <= self._applied:
+            return  # stale: a newer result is on screen
+        self._applied = gen
+        t0 = time.perf_counter()
+        if anchor_at is not None and result.flat.focus_xy is not None:
+            self.anchor = np.asarray(anchor_at, float)[-2:] - np.asarray(result.flat.focus_xy)
+        self.result = result
+        self._uv_index = None
+        self._draw(result)
+        if not result.preview:
+            self._check_flipped(result)
+            if self._roi_pending is not None:
+                roi_uv, before = self._roi_pending
+                self._roi_pending = None
+                after = self.view.roi_report(result, roi_uv)
+                self.roi_report = {"before": before, "after": after}
+                self.events.roi(value=self.roi_report)
+        self.frame_times.append(time.perf_counter() - t0)
+        self.events.rendered(value=result)
+
+    def _check_flipped(self, result: FlatResult) -> None:
+        n = result.n_flipped
+        if n and n != self._last_flipped:
+            from napari.utils.notifications import show_warning
+
+            show_warning(
+                f"{self.name}: {n} folded-over triangle(s) in the {result.spec.method} "
+                "flat view (red on the distortion map); the surface is too curved for this "
+                "method or focus — try another focus, orientation or the radial method"
+            )
+        self._last_flipped = n
+
+    # ---- events -----------------------------------------------------------------------
+    def _connect_main(self) -> None:
+        self.viewer.mouse_drag_callbacks.append(self._on_main_click)
+
+    def close(self, *, remove_layers: bool = True) -> None:
+        """Stop following the 3D viewer and remove the flat layers (unless the whole
+        canvas is being cleared anyway: ``remove_layers=False``)."""
+        if self._on_main_click in self.viewer.mouse_drag_callbacks:
+            self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
+        fv = self.flat_viewer
+        for cb, lst in (
+            (self._on_flat_move, fv.mouse_move_callbacks),
+            (self._on_flat_click, fv.mouse_drag_callbacks),
+        ):
+            if cb in lst:
+                lst.remove(cb)
+        for ly in self.layers.values() if remove_layers else ():
+            if ly in fv.layers:
+                fv.layers.remove(ly)
+        if self._pick_layer is not None and self._pick_layer in self.viewer.layers:
+            self.viewer.layers.remove(self._pick_layer)
+        self.layers.clear()
+        _VIEWS.pop(self.view_id, None)
+
+    def _on_focus_drag(self, layer, event):
+        """Drag near the focus point: preview frames while moving, exact on release."""
+        if self.result is None or len(layer.data) == 0:
+            return
+        focus_canvas = layer.data[0] + self.anchor
+        grab = 4 * self.result.image.pixel_size + layer.size.max() if len(layer.size) else 0
+        if np.hypot(*(np.asarray(event.position)[-2:] - focus_canvas)) > grab:
+            return
+        yield
+        last = None
+        while event.type == "mouse_move":
+            last = np.asarray(event.position)[-2:]
+            self.drag_to(last, preview=True)
+            yield
+        if last is not None:
+            self.drag_to(last, preview=False)
+
+    def drag_to(self, canvas_pos, *, preview: bool, sync: bool = False) -> bool:
+        """Move the focus to the surface point under a flat-canvas position.
+
+        Returns False (and keeps the view) when the position is off the surface.
+        """
+        uv, inside = self.result.flat.to_uv(self.flat_point(canvas_pos)[None])
+        if not inside[0]:
+            return False
+        focus = (float(uv[0, 0]), float(uv[0, 1]))
+        change = {"focus": focus, "roi": None}  # a dragged focus replaces the ROI's
+        if sync:
+            self.render_now(preview, anchor_at=canvas_pos, **change)
+        else:
+            self.request(preview, anchor_at=canvas_pos, **change)
+        return True
+
+    def set_angle(self, angle: float) -> None:
+        """Rotate the orientation — ``phi`` of parallel planes, ``reference`` of radial
+        planes (degrees): a preview frame now, the exact frame once it settles."""
+        field = "reference" if self.spec.method == "radial" else "phi"
+        self.request(True, **{field: float(angle)})
+        if self._settle is None:
+            from qtpy.QtCore import QTimer
+
+            self._settle = QTimer()
+            self._settle.setSingleShot(True)
+            self._settle.timeout.connect(lambda: self.request(False))
+        self._settle.start(_SETTLE_MS)

@@ -1,0 +1,205 @@
+"""Picking both ways between a flat view and 3D: inspect, mark, ray casts, hover."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...flatten import _locate
+from ...geometry.meshes import barycentric_3d
+
+
+class Picking:
+    """Flat → 3D (hover, click) and 3D → flat (a ray on the surface) for a controller."""
+
+    # ---- flat → 3D --------------------------------------------------------------------
+    def flat_point(self, canvas_pos) -> np.ndarray:
+        """Flat ``(row, col)`` of a flat-canvas position."""
+        return np.asarray(canvas_pos, float)[-2:] - self.anchor
+
+    def pixel_at(self, canvas_pos) -> tuple[int, int] | None:
+        """Flat-image pixel ``(row, col)`` under a flat-canvas position (None outside)."""
+        img = self.result.image
+        rc = np.round((self.flat_point(canvas_pos) - img.origin) / img.pixel_size).astype(int)
+        h, w = img.shape
+        if not (0 <= rc[0] < h and 0 <= rc[1] < w) or not img.mask[rc[0], rc[1]]:
+            return None
+        return int(rc[0]), int(rc[1])
+
+    def inspect(self, canvas_pos) -> dict | None:
+        """What is under a flat-canvas position (None off the surface).
+
+        Returns
+        -------
+        dict
+            ``pixel`` (row, col), ``world`` (3,) = ``FlatImage.to_world(row, col)``,
+            ``voxel`` (3,) data coordinates of the volume, ``value`` (the volume sampled
+            there with the view's interpolation), ``labels`` (list of ``(layer name,
+            label, structure name or None)``), ``D`` of the face and ``D_mean``.
+        """
+        if self.result is None:
+            return None
+        rc = self.pixel_at(canvas_pos)
+        if rc is None:
+            return None
+        img, r = self.result.image, self.result
+        world = np.asarray(img.to_world(*rc), float)
+        values, _ = self.source.sample(
+            world[None], order=r.spec.order, fill_value=self.view.fill_value
+        )
+        voxel = np.asarray(self.volume_layer.world_to_data(world), float)[-3:]
+        face = int(img.face[rc])
+        return {
+            "pixel": rc,
+            "world": world,
+            "voxel": voxel,
+            "value": np.asarray(values)[0],
+            "labels": self._labels_at(world),
+            "D": float(r.distortion.per_face[face]),
+            "D_mean": float(r.distortion.mean),
+        }
+
+    def _labels_at(self, world) -> list:
+        out = []
+        for ly in self.viewer.layers:
+            if type(ly).__name__ != "Labels":
+                continue
+            data = ly.data[0] if ly.multiscale else ly.data
+            idx = np.round(np.asarray(ly.world_to_data(world), float)[-3:]).astype(int)
+            if np.any(idx < 0) or np.any(idx >= np.asarray(data.shape[-3:])):
+                continue
+            value = int(np.asarray(data[tuple(idx)]))
+            name = None
+            feats = getattr(ly, "features", None)
+            if feats is not None and "index" in feats and len(feats):
+                hit = feats[feats["index"] == value]
+                col = next((c for c in ("structure", "name", "label") if c in feats), None)
+                if len(hit) and col is not None:
+                    name = str(hit[col].iloc[0])
+            out.append((ly.name, value, name))
+        return out
+
+    def status_at(self, canvas_pos) -> str:
+        """The status-bar text for a flat-canvas position."""
+        info = self.inspect(canvas_pos)
+        if info is None:
+            return f"{self.name} flat view: off the surface"
+        w, v = info["world"], info["voxel"]
+        value = np.atleast_1d(info["value"])
+        vals = ", ".join(f"{x:.4g}" for x in value)
+        text = (
+            f"{self.name} [{info['pixel'][0]}, {info['pixel'][1]}] → world "
+            f"({w[0]:.2f}, {w[1]:.2f}, {w[2]:.2f}) voxel ({v[0]:.1f}, {v[1]:.1f}, "
+            f"{v[2]:.1f}) {self.volume_layer.name}: {vals}"
+        )
+        for lname, lab, sname in info["labels"]:
+            text += f"; {lname}: {lab}" + (f" ({sname})" if sname else "")
+        return text + f"; D {info['D']:.3f} (surface mean {info['D_mean']:.3f})"
+
+    def mark_world(self, world) -> None:
+        """Mark a 3D point in the main viewer and move the slice there."""
+        world = np.asarray(world, float)[-3:]
+        vw = self.viewer
+        if self._pick_layer is None or self._pick_layer not in vw.layers:
+            self._pick_layer = vw.add_points(
+                world[None],
+                ndim=3,
+                name=f"{self.name} pick",
+                size=max(3 * self.source.voxel_size, 1e-3),
+                face_color="magenta",
+                border_color="white",
+                units=self.volume_layer.units,  # mixed units disable napari's scale bar
+                metadata={},
+            )
+            vw.layers.selection.active = self.surface_layer
+        else:
+            self._pick_layer.data = world[None]
+        nd = vw.dims.ndim
+        vw.dims.set_point(list(range(nd - 3, nd)), tuple(world))
+        vol = self.volume_layer
+        if getattr(vol, "depiction", "volume") == "plane":
+            vol.plane.position = tuple(np.asarray(vol.world_to_data(world), float)[-3:])
+
+    def mark_flat(self, flat_xy) -> None:
+        """Mark a flat ``(row, col)`` point on the flat view."""
+        ly = self.layers.get("pick")
+        if ly is not None:
+            ly.data = np.atleast_2d(np.asarray(flat_xy, float))
+
+    def pick_flat(self, canvas_pos) -> dict | None:
+        """Click on the flat view: mark the 3D point in 3D and the slice; returns inspect()."""
+        info = self.inspect(canvas_pos)
+        if info is None:
+            return None
+        self.mark_world(info["world"])
+        self.mark_flat(self.flat_point(canvas_pos))
+        self.events.picked(value=info)
+        return info
+
+    # ---- 3D → flat --------------------------------------------------------------------
+    def uv_to_flat(self, uv) -> np.ndarray | None:
+        """Flat ``(row, col)`` of surface parameters ``(u, v)`` (None off the flat mesh)."""
+        flat = self.result.flat
+        if self._uv_index is None:
+            self._uv_index = _locate.FaceIndex(np.ascontiguousarray(flat.uv), flat.faces)
+        face, bary = self._uv_index.query(np.atleast_2d(np.asarray(uv, float)))
+        if face[0] < 0:
+            return None
+        return flat.interpolate(flat.xy, face, bary)[0]
+
+    def pick_ray(self, position, view_direction) -> np.ndarray | None:
+        """Intersect a 3D view ray with the surface; mark the hit on both views.
+
+        Returns the hit's flat ``(row, col)`` (None when the ray misses).
+        """
+        from napari.utils.geometry import find_nearest_triangle_intersection
+
+        res = self.link.result
+        layer = self.surface_layer
+        start = np.asarray(layer.world_to_data(position), float)[-3:]
+        direction = np.asarray(layer._world_to_data_ray(view_direction), float)[-3:]
+        tri = res.vertices[res.faces].astype(float)
+        index, point = find_nearest_triangle_intersection(start, direction, tri)
+        if index is None:
+            return None
+        corners = tri[index]
+        bary = barycentric_3d(np.asarray(point, float), corners)
+        uv = (bary[:, None] * res.uv[res.faces[index]]).sum(axis=0)
+        xy = self.uv_to_flat(uv)
+        world = np.asarray(layer.data_to_world(point), float)[-3:]
+        self.mark_world(world)
+        if xy is not None:
+            self.mark_flat(xy)
+        return xy
+
+    # ---- mouse ------------------------------------------------------------------------
+    def _on_main_click(self, viewer, event):
+        if viewer.dims.ndisplay != 3 or self.surface_layer not in viewer.layers:
+            return
+        pos, direction = np.asarray(event.position), event.view_direction
+        yield
+        moved = False
+        while event.type == "mouse_move":
+            moved = True
+            yield
+        if not moved and direction is not None:
+            self.pick_ray(pos, direction)
+
+    def _on_flat_move(self, viewer, event):
+        if self.result is None:
+            return
+        text = self.status_at(event.position)
+        self.viewer.status = text
+        self.flat_viewer.status = text
+
+    def _on_flat_click(self, viewer, event):
+        active = viewer.layers.selection.active
+        if active is not None and getattr(active, "mode", "pan_zoom") != "pan_zoom":
+            return
+        pos = np.asarray(event.position)
+        yield
+        moved = False
+        while event.type == "mouse_move":
+            moved = True
+            yield
+        if not moved and self.result is not None:
+            self.pick_flat(pos)
