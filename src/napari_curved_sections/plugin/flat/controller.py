@@ -106,7 +106,7 @@ class FlatViewController(Drawing, Picking, Tools):
     ):
         from napari.utils.events import EmitterGroup
 
-        from .viewer_api import get_link
+        from ..viewer_api import get_link
 
         self.viewer = _unwrap(viewer)
         link = get_link(surface_layer)
