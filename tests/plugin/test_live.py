@@ -210,7 +210,7 @@ def test_an_edit_and_its_surface_land_in_one_frame(
     # a surface whose rebuilds take longer than the wait is never waited for
     monkeypatch.setattr(surfaces, "REBUILD_DEBOUNCE_MS", 0)
     monkeypatch.setattr(surfaces, "SETTLE_WAIT_MS", 1_000)
-    link._compute_ms = 5_000.0  # as if the last rebuild had taken 5 s
+    link._jobs.last_ms = 5_000.0  # as if the last rebuild had taken 5 s
     before = link.result
     data[1, 1] += 3.0
     curve.data = data
