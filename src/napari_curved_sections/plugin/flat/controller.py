@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from ...flatview import FlatResult, FlatView
-from ...spec import FlattenSpec
+from ...spec import APPLIES, FlattenSpec
 from .._util import unwrap as _unwrap
 from ..flat_metadata import FlatViewMeta
 from ..volume import VolumeSource
@@ -314,8 +314,11 @@ class FlatViewController(Drawing, Picking, Tools):
     def drag_to(self, canvas_pos, *, preview: bool, sync: bool = False) -> bool:
         """Move the focus to the surface point under a flat-canvas position.
 
-        Returns False (and keeps the view) when the position is off the surface.
+        Returns False (and keeps the view) when the position is off the surface or the
+        method has no focus (the ruled unroll is exact everywhere).
         """
+        if self.spec.method not in APPLIES["focus"]:
+            return False
         uv, inside = self.result.flat.to_uv(self.flat_point(canvas_pos)[None])
         if not inside[0]:
             return False
