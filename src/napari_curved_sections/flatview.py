@@ -29,6 +29,7 @@ from .flatten import (
     roi_to_uv,
 )
 from .geometry import RuledSurface, Surface
+from .geometry.meshes import isocurve_lengths
 from .sampling import FlatImage, SurfaceTexture, extract_texture, surface_texture
 from .sampling import texture_from_atlas as _texture_from_atlas
 from .spec import FlattenSpec
@@ -190,12 +191,7 @@ class FlatView:
 
     def _atlas_shape(self) -> tuple[int, int]:
         # about one texel per pixel of the flat image along each parameter direction
-        u = np.linspace(*self.surface.u_range, 65)
-        v = np.linspace(*self.surface.v_range, 65)
-        mid_u = 0.5 * sum(self.surface.u_range)
-        mid_v = 0.5 * sum(self.surface.v_range)
-        len_u = np.linalg.norm(np.diff(self.surface(u, mid_v), axis=0), axis=1).sum()
-        len_v = np.linalg.norm(np.diff(self.surface(mid_u, v), axis=0), axis=1).sum()
+        (len_u,), (len_v,) = isocurve_lengths(self.surface, samples=65, lines=1)
         px = self.spec.pixel_size
         return (
             int(np.clip(np.ceil(len_u / px), 16, _ATLAS_MAX)),

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.meshes import isocurve_lengths
 from ..geometry.surface import Surface, curvature_from_derivatives
 
 # Default resolution of every flattening: about this many triangles over the surface.
@@ -50,12 +51,8 @@ def default_steps(surface: Surface, n_triangles: int = DEFAULT_TRIANGLES) -> tup
     if n < 2:
         raise ValueError(f"n_triangles must be >= 2, got {n_triangles!r}")
     (u0, u1), (v0, v1) = surface.u_range, surface.v_range
-    s = np.linspace(0.0, 1.0, _PROBE_SAMPLES)
-    p = np.linspace(0.0, 1.0, 5)
-    along_u = surface(u0 + s[None, :] * (u1 - u0), v0 + p[:, None] * (v1 - v0))
-    along_v = surface(u0 + p[:, None] * (u1 - u0), v0 + s[None, :] * (v1 - v0))
-    lu = float(np.linalg.norm(np.diff(along_u, axis=1), axis=-1).sum(axis=1).mean())
-    lv = float(np.linalg.norm(np.diff(along_v, axis=1), axis=-1).sum(axis=1).mean())
+    along_u, along_v = isocurve_lengths(surface, samples=_PROBE_SAMPLES, lines=5)
+    lu, lv = float(along_u.mean()), float(along_v.mean())
     cells = 0.5 * n
     if lu <= 0 or lv <= 0:
         ratio = 1.0

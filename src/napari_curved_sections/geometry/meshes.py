@@ -4,6 +4,8 @@
 surfaces of the plugin), :func:`grid_shape_for_spacing` its display grid at a vertex
 spacing, :func:`boundary_loops` the boundary polylines of a triangle mesh and
 :func:`barycentric_3d` the barycentric coordinates of a point in a 3D triangle.
+:func:`isocurve_lengths` is the one probe of a surface's extent in world units that every
+mesh density (flattening steps, display grid, texture atlas) is derived from.
 """
 
 from __future__ import annotations
@@ -17,7 +19,13 @@ from .coons import CoonsSurface
 from .curves import MarkerCurve
 from .ruled import RuledSurface
 
-__all__ = ["barycentric_3d", "boundary_loops", "build_surface", "grid_shape_for_spacing"]
+__all__ = [
+    "barycentric_3d",
+    "boundary_loops",
+    "build_surface",
+    "grid_shape_for_spacing",
+    "isocurve_lengths",
+]
 
 # probe grid of the display-mesh density estimate
 _PROBE = 33
@@ -49,6 +57,44 @@ def build_surface(kind: str, curves, *, width: float = 40.0, theta: float = 0.0)
     return surface, messages
 
 
+def isocurve_lengths(surface, *, samples: int, lines: int) -> tuple[np.ndarray, np.ndarray]:
+    """World lengths of isoparametric curves, measured as polylines.
+
+    Parameters
+    ----------
+    surface : Surface
+    samples : int
+        Points per curve (>= 2), evenly spaced in the parameter.
+    lines : int
+        Curves per family, evenly spaced over the other parameter's range including both
+        ends; ``1``: the middle curve only.
+
+    Returns
+    -------
+    along_u : ndarray, shape (lines,)
+        Lengths of the curves running along ``u`` (``v`` fixed), world units.
+    along_v : ndarray, shape (lines,)
+        Lengths of the curves running along ``v`` (``u`` fixed).
+
+    Examples
+    --------
+    >>> from napari_curved_sections import MarkerCurve, RuledSurface
+    >>> flat = RuledSurface(MarkerCurve([[0, 0, 0], [0, 30.0, 0], [0, 30.0, 40.0]]), 10.0)
+    >>> along_u, along_v = isocurve_lengths(flat, samples=2, lines=3)
+    >>> along_v.round(6).tolist()
+    [10.0, 10.0, 10.0]
+    """
+    (u0, u1), (v0, v1) = surface.u_range, surface.v_range
+    s = np.linspace(0.0, 1.0, int(samples))
+    at = np.linspace(0.0, 1.0, int(lines)) if lines > 1 else np.array([0.5])
+    along_u = surface(u0 + s[None, :] * (u1 - u0), v0 + at[:, None] * (v1 - v0))
+    along_v = surface(u0 + at[:, None] * (u1 - u0), v0 + s[None, :] * (v1 - v0))
+    return (
+        np.linalg.norm(np.diff(along_u, axis=1), axis=-1).sum(axis=1),
+        np.linalg.norm(np.diff(along_v, axis=1), axis=-1).sum(axis=1),
+    )
+
+
 def grid_shape_for_spacing(surface, spacing: float, max_vertices: int = MAX_SURFACE_VERTICES):
     """``(nu, nv)`` so neighbouring vertices are at most about ``spacing`` apart.
 
@@ -56,11 +102,8 @@ def grid_shape_for_spacing(surface, spacing: float, max_vertices: int = MAX_SURF
     core's curvature criterion (:meth:`Surface.optimal_steps` at ``spacing``) holds too;
     both are scaled down together if the mesh would exceed ``max_vertices``.
     """
-    u = np.linspace(*surface.u_range, _PROBE)
-    v = np.linspace(*surface.v_range, _PROBE)
-    p = surface(u[:, None], v[None, :])
-    len_u = np.linalg.norm(np.diff(p, axis=0), axis=-1).sum(axis=0).max()
-    len_v = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1).max()
+    along_u, along_v = isocurve_lengths(surface, samples=_PROBE, lines=_PROBE)
+    len_u, len_v = along_u.max(), along_v.max()
     nu = int(np.ceil(len_u / spacing)) + 1
     nv = int(np.ceil(len_v / spacing)) + 1
     du, dv = surface.optimal_steps(spacing)
