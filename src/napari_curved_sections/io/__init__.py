@@ -4,6 +4,9 @@
   validated on load (:class:`DocumentError` for anything malformed or hostile);
 * :mod:`.convert` — documents from/to live curves and surfaces, the phantom sample session;
 * :mod:`.recipe` — run a document's flattening definition (flat mesh, flat image);
+* :mod:`.volumes` — :func:`open_volume`: NIfTI, DICOM series, OME-Zarr, zarr, TIFF, ``.npy``
+  opened lazily with their data index → world ``(z, y, x)`` affine (:mod:`.nifti`,
+  :mod:`.dicom`, :mod:`.geometry`: world = RAS reversed, ``(S, A, R)`` mm);
 * :mod:`.export` — flat-view exports (TIFF / OME-Zarr image, distortion and pixel → 3D
   coordinate maps) and :mod:`.mesh` — surface meshes (PLY, OBJ).
 """
@@ -22,6 +25,7 @@ from .document import (
 from .export import distortion_map, export_flat_view, write_ome_zarr, write_tiff
 from .mesh import flat_image_texcoords, read_ply, write_obj, write_ply
 from .recipe import default_focus, flatten_from_spec, texture_from_spec
+from .volumes import OpenedVolume, open_volume
 
 __all__ = [
     "CoonsSpec",
@@ -29,6 +33,7 @@ __all__ = [
     "Document",
     "DocumentError",
     "FlattenSpec",
+    "OpenedVolume",
     "RuledSpec",
     "default_focus",
     "distortion_map",
@@ -38,6 +43,7 @@ __all__ = [
     "flat_image_texcoords",
     "flatten_from_spec",
     "load_document",
+    "open_volume",
     "read_ply",
     "save_document",
     "texture_from_spec",

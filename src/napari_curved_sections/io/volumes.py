@@ -1,43 +1,68 @@
-"""Open a volume for batch processing, lazily, with its world transform.
+"""Open a volume for batch processing and the napari readers, lazily, with its geometry.
 
-``open_volume(spec)`` accepts a zarr array or OME-Zarr group (``.zarr`` directory, read
-with :func:`dask.array.from_zarr`; OME-NGFF 0.4 and 0.5 ``multiscales`` give the pyramid
-levels, the ``scale`` and the ``translation`` of level 0), a TIFF (read through
-``tifffile.imread(aszarr=True)``: chunk-wise, never loaded whole; ImageJ ``spacing`` and
-the resolution tags give the scale), a ``.npy`` file (memory-mapped, no pickles) or a
-built-in sample ``sample:phantom_small`` / ``sample:phantom_large``. World axes are
-napari ``(z, y, x)``; the returned transform is what a napari layer of it would have.
+``open_volume(path)`` accepts
+
+* NIfTI ``.nii`` / ``.nii.gz`` (:mod:`.nifti`: nibabel, lazy, sform/qform, 4D frames);
+* a DICOM series folder (:mod:`.dicom`: pydicom, sorted along the slice normal, LPS → RAS);
+* a zarr array or OME-Zarr group (``.zarr`` directory, read with
+  :func:`dask.array.from_zarr`; OME-NGFF 0.4 and 0.5 ``multiscales`` give the pyramid
+  levels, the ``scale``, the ``translation`` and the axis units of level 0);
+* a TIFF (read through ``tifffile.imread(aszarr=True)``: chunk-wise, never loaded whole;
+  ImageJ ``spacing`` and the resolution tags give the scale);
+* a ``.npy`` file (memory-mapped, no pickles) or a built-in sample ``sample:phantom_small``
+  / ``sample:phantom_large``.
+
+World coordinates are millimetres (or the file's unit) in napari's ``(z, y, x)`` order,
+equal to RAS+ reversed, ``world = (S, A, R)`` (see :mod:`.geometry`). The returned
+:class:`OpenedVolume` carries the full data index → world ``affine`` (oblique scans keep
+their direction matrix) and :meth:`OpenedVolume.layer_kwargs` is what a napari layer of it
+needs. Nothing here imports napari; nibabel and pydicom are imported only when such a file
+is opened.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .geometry import check_affine, world_affine_summary
+
 __all__ = ["SAMPLES", "OpenedVolume", "open_volume"]
 
 SAMPLES = ("sample:phantom_small", "sample:phantom_large")
+_NIFTI = (".nii", ".nii.gz")
 
 
 @dataclass
 class OpenedVolume:
-    """A lazily opened volume and its world transform.
+    """A lazily opened volume and its world geometry.
 
     Attributes
     ----------
     levels : list of dask.array.Array
-        ``(Z, Y, X)`` or ``(Z, Y, X, C)`` arrays, largest first (one for a plain array).
+        ``(Z, Y, X)`` or ``(Z, Y, X, C)`` arrays, largest first (one for a plain array),
+        laid out for napari (a NIfTI ``(i, j, k)`` array is transposed to ``(k, j, i)``).
     scale : ndarray, shape (3,)
-        World units per voxel of level 0, ``(z, y, x)``.
+        World length of one voxel step along each data axis (``z, y, x``) of level 0; with
+        :attr:`translate` it is the whole geometry only when :attr:`axis_aligned`.
     translate : ndarray, shape (3,)
         World position of voxel ``(0, 0, 0)``.
     units : str or None
         World unit when the file says (``"mm"`` …).
     source : str
         What was opened, for messages.
+    affine : ndarray, shape (4, 4)
+        Data index → world ``(z, y, x)``: ``world = affine @ (index, 1)``. Default: the
+        diagonal matrix of ``scale`` and ``translate``.
+    metadata : dict
+        Header facts: ``format``, ``path``, ``modality``, ``series_description``,
+        ``voxel_size``, ``frame`` … (JSON-serialisable values).
+    has_geometry : bool
+        False when the file holds no geometry (``.npy``, plain zarr, TIFF without spacing):
+        ``affine`` is then the identity and a caller may supply one.
     """
 
     levels: list
@@ -45,41 +70,124 @@ class OpenedVolume:
     translate: np.ndarray
     units: str | None
     source: str
+    affine: np.ndarray | None = None
+    metadata: dict = field(default_factory=dict)
+    has_geometry: bool = True
+
+    def __post_init__(self):
+        if self.affine is None:
+            m = np.eye(4)
+            m[:3, :3] = np.diag(np.asarray(self.scale, float))
+            m[:3, 3] = np.asarray(self.translate, float)
+            self.affine = m
+        self.affine = check_affine(self.affine, self.source)
+        self.metadata.setdefault("source", self.source)
+        self.metadata.update(world_affine_summary(self.affine))
+
+    @classmethod
+    def from_affine(cls, levels, affine, units, source, metadata=None) -> OpenedVolume:
+        """Build from a full data index → world affine (scale = its column lengths)."""
+        m = check_affine(affine, source)
+        return cls(
+            levels,
+            np.linalg.norm(m[:3, :3], axis=0),
+            m[:3, 3].copy(),
+            units,
+            source,
+            affine=m,
+            metadata=dict(metadata or {}),
+        )
 
     @property
     def nbytes(self) -> int:
         """Virtual size of level 0, bytes."""
         return int(self.levels[0].nbytes)
 
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Shape of level 0."""
+        return tuple(int(n) for n in self.levels[0].shape)
 
-def open_volume(spec: str) -> OpenedVolume:
-    """Open ``spec`` lazily (see the module docstring for what it can be).
+    @property
+    def axis_aligned(self) -> bool:
+        """True when the affine is ``diag(scale)`` plus ``translate`` (no rotation, no flip)."""
+        lin = self.affine[:3, :3]
+        return bool(np.allclose(lin, np.diag(np.asarray(self.scale, float)), rtol=0, atol=1e-9))
+
+    def layer_kwargs(self) -> dict:
+        """``scale``, ``translate``, ``affine`` and ``units`` for a napari layer of level 0.
+
+        Axis-aligned volumes get ``scale`` and ``translate`` only; others get the voxel
+        size as ``scale`` and the direction matrix (with the origin) as ``affine``, so the
+        layer's data → world map equals :attr:`affine` either way.
+        """
+        out = {"units": self.units or "pixel"}
+        if self.axis_aligned:
+            out.update(
+                scale=tuple(map(float, self.scale)), translate=tuple(map(float, self.translate))
+            )
+            return out
+        voxel = np.linalg.norm(self.affine[:3, :3], axis=0)
+        direction = self.affine.copy()
+        direction[:3, :3] = self.affine[:3, :3] / voxel
+        out.update(scale=tuple(map(float, voxel)), translate=(0.0, 0.0, 0.0), affine=direction)
+        return out
+
+
+def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
+    """Open a volume lazily with its geometry (see the module docstring for what it can be).
 
     Parameters
     ----------
-    spec : str or os.PathLike
-        Path or ``sample:NAME``.
+    path : str or os.PathLike
+        A file, a folder (OME-Zarr / zarr, or DICOM files) or ``sample:NAME``.
+    frame : int, optional
+        Frame of a 4D NIfTI (default 0; the number of frames is in ``metadata``).
+    series : str or int, optional
+        DICOM series of a folder holding several: its SeriesInstanceUID, its
+        SeriesDescription, or its index in :func:`~.dicom.list_dicom_series`.
+
+    Returns
+    -------
+    OpenedVolume
 
     Raises
     ------
     ValueError
-        Unknown sample, a path that does not exist or is not a readable volume, or an
-        array that is not 3D (after dropping leading axes of length 1) or 3D + channels.
+        One clear message for every bad input: a path that does not exist, an unknown
+        extension, a corrupt or truncated file, a folder with no DICOM, a series with
+        missing slices, several series and no ``series``, an affine with zero determinant,
+        a 2D image, or an array that is not 3D (after dropping leading axes of length 1)
+        or 3D + channels.
     """
-    spec = os.fspath(spec)
+    spec = os.fspath(path)
+    name = Path(spec).name.lower()
+    if frame is not None and not name.endswith(_NIFTI):
+        raise ValueError(f"frame applies to 4D NIfTI files only, not {spec!r}; remove it")
     if spec.startswith("sample:"):
+        if series is not None:
+            raise ValueError(f"series applies to DICOM folders only, not {spec!r}; remove it")
         return _sample(spec)
     path = Path(spec)
     if not path.exists():
         raise ValueError(
-            f"volume {spec!r} does not exist (give a zarr, TIFF or .npy path, or one of "
-            f"{', '.join(SAMPLES)})"
+            f"volume {spec!r} does not exist (give a NIfTI, DICOM folder, zarr / OME-Zarr, "
+            f"TIFF or .npy path, or one of {', '.join(SAMPLES)})"
         )
-    suffix = path.name.lower()
     try:
-        if suffix.endswith((".tif", ".tiff")):
+        if name.endswith(_NIFTI) and not path.is_dir():
+            from .nifti import open_nifti
+
+            return open_nifti(path, frame=frame)
+        if path.is_dir() and not _is_zarr(path):
+            from .dicom import open_dicom
+
+            return open_dicom(path, series=series)
+        if series is not None:
+            raise ValueError(f"series applies to DICOM folders only, not {spec!r}; remove it")
+        if name.endswith((".tif", ".tiff")):
             return _tiff(path)
-        if suffix.endswith(".npy"):
+        if name.endswith(".npy"):
             return _npy(path)
         if path.is_dir():
             return _zarr(path)
@@ -87,7 +195,14 @@ def open_volume(spec: str) -> OpenedVolume:
         raise
     except Exception as exc:  # a corrupt or foreign file: one clear message
         raise ValueError(f"cannot read volume {spec!r}: {type(exc).__name__}: {exc}") from None
-    raise ValueError(f"volume {spec!r}: not a zarr directory, TIFF (.tif) or .npy file")
+    raise ValueError(
+        f"volume {spec!r}: unknown kind of file; give a NIfTI (.nii, .nii.gz), a DICOM "
+        "folder, a zarr / OME-Zarr directory, a TIFF (.tif) or a .npy file"
+    )
+
+
+def _is_zarr(path: Path) -> bool:
+    return any((path / m).exists() for m in ("zarr.json", ".zarray", ".zgroup", ".zattrs"))
 
 
 def _sample(spec: str) -> OpenedVolume:
@@ -97,7 +212,12 @@ def _sample(spec: str) -> OpenedVolume:
         raise ValueError(f"unknown sample {spec!r}; choose one of {', '.join(SAMPLES)}")
     ph = make_phantom(spec.split("_")[-1])
     return OpenedVolume(
-        list(ph.levels), np.asarray(ph.scale, float), np.asarray(ph.translate, float), "mm", spec
+        list(ph.levels),
+        np.asarray(ph.scale, float),
+        np.asarray(ph.translate, float),
+        "mm",
+        spec,
+        metadata={"format": "sample", "sample": spec.removeprefix("sample:"), "modality": "CT"},
     )
 
 
@@ -119,7 +239,13 @@ def _zarr(path: Path) -> OpenedVolume:
     node = zarr.open(str(path), mode="r")
     if isinstance(node, zarr.Array):
         return OpenedVolume(
-            [_spatial(da.from_zarr(node), str(path))], np.ones(3), np.zeros(3), None, str(path)
+            [_spatial(da.from_zarr(node), str(path))],
+            np.ones(3),
+            np.zeros(3),
+            None,
+            str(path),
+            metadata={"format": "zarr", "path": str(path)},
+            has_geometry=False,
         )
     attrs = dict(node.attrs)
     ms = attrs.get("ome", {}).get("multiscales") or attrs.get("multiscales")
@@ -132,6 +258,8 @@ def _zarr(path: Path) -> OpenedVolume:
                 np.zeros(3),
                 None,
                 str(path),
+                metadata={"format": "zarr", "path": str(path)},
+                has_geometry=False,
             )
         raise ValueError(
             f"volume {str(path)!r}: a zarr group without OME multiscales metadata; give the "
@@ -151,8 +279,10 @@ def _zarr(path: Path) -> OpenedVolume:
     for t in m["datasets"][0].get("coordinateTransformations", []) + m.get(
         "coordinateTransformations", []
     ):
+        # in order: the dataset's, then the multiscale's (applied after it)
         if t.get("type") == "scale":
-            scale = scale * np.asarray(t["scale"][-3:], float)
+            s = np.asarray(t["scale"][-3:], float)
+            scale, shift = scale * s, shift * s
         elif t.get("type") == "translation":
             shift = shift + np.asarray(t["translation"][-3:], float)
     unit = units.pop() if len(units) == 1 else None
@@ -163,7 +293,18 @@ def _zarr(path: Path) -> OpenedVolume:
         "centimeter": "cm",
         "meter": "m",
     }
-    return OpenedVolume(levels, scale, shift, short.get(unit, unit), str(path))
+    return OpenedVolume(
+        levels,
+        scale,
+        shift,
+        short.get(unit, unit),
+        str(path),
+        metadata={"format": "ome-zarr", "path": str(path), "ngff_version": _ngff(attrs, m)},
+    )
+
+
+def _ngff(attrs: dict, multiscale: dict):
+    return attrs.get("ome", {}).get("version") or multiscale.get("version")
 
 
 def _tiff(path: Path) -> OpenedVolume:
@@ -196,7 +337,15 @@ def _tiff(path: Path) -> OpenedVolume:
     scale = np.array([float(ij.get("spacing", 1.0)), *yx])
     store = tifffile.imread(str(path), aszarr=True)
     arr = da.from_zarr(zarr.open(store, mode="r"))
-    return OpenedVolume([_spatial(arr, str(path))], scale, np.zeros(3), units, str(path))
+    return OpenedVolume(
+        [_spatial(arr, str(path))],
+        scale,
+        np.zeros(3),
+        units,
+        str(path),
+        metadata={"format": "tiff", "path": str(path)},
+        has_geometry=units is not None or "spacing" in ij,
+    )
 
 
 def _npy(path: Path) -> OpenedVolume:
@@ -209,4 +358,6 @@ def _npy(path: Path) -> OpenedVolume:
         np.zeros(3),
         None,
         str(path),
+        metadata={"format": "npy", "path": str(path)},
+        has_geometry=False,
     )
