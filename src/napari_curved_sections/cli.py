@@ -8,10 +8,17 @@ one summary line per surface on stdout::
     chest_wall: parallel 121x719 px 0.5 mm  D mean 1.0808 max 1.2150  inside 66.5%
       read 6.0 MiB (6 chunks)  0.61 s  -> out/chest_wall            (one line)
 
+The volume's geometry comes from the file (NIfTI, DICOM, OME-Zarr: the full data index →
+world affine, so oblique scans sample correctly); for files without geometry (``.npy``,
+plain zarr) the document's recorded volume affine is used; ``--scale`` / ``--translate``
+override both. ``inside`` is the share of the surface's pixels that lie inside the volume.
+
 Exit status: 0 on success, 2 on bad input (one ``error: ...`` line on stderr, no
-traceback), 1 on an internal error, 130 when interrupted. ``--scheduler ADDRESS`` runs the
-chunk reads on a dask.distributed cluster; a progress bar is drawn on stderr only when it
-is a terminal. The console script's ``_app.main`` mounts this with
+traceback), 3 when a surface lies mostly outside the volume (inside fraction below
+``--min-inside``, default 0.5: one ``error:`` line per such surface, naming it and how much
+misses, after every surface is written), 1 on an internal error, 130 when interrupted.
+``--scheduler ADDRESS`` runs the chunk reads on a dask.distributed cluster; a progress bar
+is drawn on stderr only when it is a terminal. The console script's ``_app.main`` mounts this with
 :func:`add_flatten_parser`; ``python -m napari_curved_sections.cli flatten ...`` and
 :func:`main` run it directly.
 """
@@ -29,7 +36,7 @@ from pathlib import Path
 
 __all__ = ["add_flatten_parser", "main", "run_flatten"]
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_OUTSIDE, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 _SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]i?b?|b)?\s*$", re.IGNORECASE)
 _FACTOR = {"": 1, "b": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
 
@@ -75,6 +82,14 @@ def finite_float(text: str) -> float:
     return value
 
 
+def _fraction(text: str) -> float:
+    """A number in [0, 1] (argparse type)."""
+    value = finite_float(text)
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text!r}")
+    return value
+
+
 def _one_line_error(self, message):
     """argparse error without the usage block: one line, exit status 2."""
     sys.stderr.write(f"error: {message} (see {self.prog} --help)\n")
@@ -109,8 +124,20 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "volume",
         metavar="VOLUME",
-        help="zarr / OME-Zarr directory, TIFF, .npy, or sample:phantom_small / "
-        "sample:phantom_large",
+        help="NIfTI (.nii, .nii.gz), DICOM series folder, zarr / OME-Zarr directory, TIFF, "
+        ".npy, or sample:phantom_small / sample:phantom_large",
+    )
+    p.add_argument("--frame", type=int, metavar="K", help="frame of a 4D NIfTI (default 0)")
+    p.add_argument(
+        "--series", metavar="UID|DESCRIPTION|INDEX", help="series of a multi-series DICOM folder"
+    )
+    p.add_argument(
+        "--min-inside",
+        type=_fraction,
+        default=0.5,
+        metavar="F",
+        help="least share of a surface's pixels inside the volume (default 0.5); below it "
+        "the surface is reported and the exit status is 3",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument(
@@ -161,7 +188,7 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
 def run_flatten(args: argparse.Namespace) -> int:
     """Run ``flatten`` for parsed arguments; returns the exit status (0, 1, 2 or 130)."""
     try:
-        _flatten(args)
+        missed = _flatten(args)
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted\n")
         return EXIT_INTERRUPTED
@@ -179,14 +206,15 @@ def run_flatten(args: argparse.Namespace) -> int:
             "and report it\n"
         )
         return EXIT_INTERNAL
-    return EXIT_OK
+    return EXIT_OUTSIDE if missed else EXIT_OK
 
 
 def _line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _flatten(args) -> None:
+def _flatten(args) -> list:
+    """Flatten every selected surface; returns the summaries of those mostly outside."""
     from .io import DocumentError, load_document
     from .io.volumes import open_volume
 
@@ -196,9 +224,8 @@ def _flatten(args) -> None:
         raise UsageError(f"--format must list tiff and/or zarr, got {args.format!r}")
     doc = load_document(args.document)
     jobs = _select(doc, args)
-    vol = open_volume(args.volume)
-    scale = args.scale if args.scale is not None else vol.scale
-    translate = args.translate if args.translate is not None else vol.translate
+    vol = open_volume(args.volume, frame=args.frame, series=args.series)
+    affine = _geometry(vol, doc, args)
     units = doc.units or vol.units or ""
     if vol.units and doc.units and vol.units != doc.units:
         raise UsageError(
@@ -207,12 +234,11 @@ def _flatten(args) -> None:
         )
     surfaces = doc.build_surfaces()
     out = Path(args.out)
+    missed = []
     with _scheduler(args.scheduler) as client:
         for name, spec in jobs:
             try:
-                summary = _one(
-                    name, surfaces[name], spec, vol, scale, translate, units, out, args, client
-                )
+                summary = _one(name, surfaces[name], spec, vol, affine, units, out, args, client)
             except DocumentError:
                 raise
             except ValueError as exc:
@@ -221,6 +247,50 @@ def _flatten(args) -> None:
                 print(json.dumps(summary), flush=True)
             else:
                 print(_format(summary), flush=True)
+            if summary["inside"] < args.min_inside:
+                missed.append(summary)
+    for s in missed:
+        sys.stderr.write(
+            f"error: surface {s['surface']!r} misses the volume: {100 * (1 - s['inside']):.1f}% "
+            f"of its pixels lie outside {vol.source} (inside {100 * s['inside']:.1f}%, "
+            f"--min-inside {100 * args.min_inside:g}%); check the volume and its geometry "
+            "(--scale / --translate)\n"
+        )
+    return missed
+
+
+def _geometry(vol, doc, args):
+    """The data index → world affine to sample with (file, document record or flags)."""
+    import numpy as np
+
+    from .io.provenance import geometry_differences
+
+    rec = doc.source_volume
+    if args.scale is not None or args.translate is not None:
+        m = np.eye(4)
+        m[:3, :3] = np.diag(args.scale if args.scale is not None else vol.scale)
+        m[:3, 3] = args.translate if args.translate is not None else vol.translate
+        return m
+    if vol.has_geometry:
+        if rec is not None:
+            diff = geometry_differences(
+                rec, affine=vol.affine, shape=vol.shape, dtype=vol.levels[0].dtype
+            )
+            if diff:
+                sys.stderr.write(
+                    f"warning: {vol.source} differs from the document's volume "
+                    f"{rec.source!r}: {'; '.join(diff)}\n"
+                )
+        return vol.affine
+    if rec is not None and tuple(rec.shape[:3]) == vol.shape[:3]:
+        return np.asarray(rec.affine, dtype=float)
+    if rec is not None:
+        sys.stderr.write(
+            f"warning: {vol.source} has no geometry and its shape {vol.shape[:3]} is not the "
+            f"document's volume's {tuple(rec.shape[:3])}; sampling with 1 voxel = 1 unit "
+            "(pass --scale / --translate)\n"
+        )
+    return vol.affine
 
 
 def _select(doc, args) -> list:
@@ -319,7 +389,7 @@ def _status(args, text: str | None) -> None:
         sys.stderr.flush()
 
 
-def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -> dict:
+def _one(name, surface, spec, vol, affine, units, out, args, client) -> dict:
     from .flatten import distortion
     from .io import export_flat_view, flatten_from_spec, texture_from_spec
 
@@ -334,8 +404,7 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
             flat,
             vol.levels,
             spec,
-            scale=scale,
-            translate=translate,
+            affine=affine,
             memory_budget=args.memory_budget,
             level=args.level,
         )
@@ -367,7 +436,7 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
         "level": int(image.level),
         "d_mean": float(dist.mean),
         "d_max": float(dist.max),
-        "inside": float(image.mask.mean()),
+        "inside": float(image.mask.sum() / max(1, int((image.face >= 0).sum()))),
         "bytes_read": None if stats is None else int(stats.bytes),
         "chunks_read": None if stats is None else int(stats.chunks),
         "seconds": round(t3 - t0, 3),

@@ -82,6 +82,7 @@ __all__ = [
     "DocumentError",
     "FlattenSpec",
     "RuledSpec",
+    "VolumeSpec",
     "load_document",
     "save_document",
 ]
@@ -319,6 +320,49 @@ class CoonsSpec(_SurfaceSpec):
 
 SurfaceSpec = Annotated[RuledSpec | CoonsSpec, Field(discriminator="type")]
 
+Row4 = Annotated[list[Coord], Field(min_length=4, max_length=4)]
+
+
+class VolumeSpec(_Model):
+    """The volume a session was made on (see :mod:`.provenance`).
+
+    Attributes
+    ----------
+    source : str
+        The file or folder, relative to the document's folder when it is below it (else
+        absolute), with ``/`` separators; or a sample name ``sample:phantom_small``.
+    affine : 4 x 4 list of float
+        Data index → world ``(z, y, x)`` matrix of level 0 (last row ``[0, 0, 0, 1]``).
+    shape : list of int
+        Level-0 shape, 3 spatial entries (and channels).
+    dtype : str
+        numpy dtype name, e.g. ``"uint8"``.
+    units : str, optional
+        World unit of the affine.
+    """
+
+    source: Annotated[
+        str,
+        StringConstraints(
+            strict=True, min_length=1, max_length=4096, pattern=r"^[^\x00-\x1f\x7f]+$"
+        ),
+    ]
+    affine: Annotated[list[Row4], Field(min_length=4, max_length=4)]
+    shape: Annotated[
+        list[Annotated[int, Field(strict=True, ge=1, le=10**9)]], Field(min_length=3, max_length=4)
+    ]
+    dtype: Annotated[str, StringConstraints(strict=True, pattern=r"^[a-z]+[0-9]*$", max_length=16)]
+    units: Annotated[str, StringConstraints(strict=True, max_length=32)] | None = None
+
+    @model_validator(mode="after")
+    def _invertible(self):
+        m = np.asarray(self.affine, dtype=np.float64)
+        if not np.allclose(m[3], [0, 0, 0, 1]):
+            raise ValueError(f"affine: the last row must be [0, 0, 0, 1], got {m[3].tolist()}")
+        if abs(np.linalg.det(m[:3, :3])) < 1e-12:
+            raise ValueError("affine: zero determinant (the voxel axes collapse)")
+        return self
+
 
 class Document(_Model):
     """A session of surface definitions (the ``*.curved.json`` file).
@@ -333,6 +377,10 @@ class Document(_Model):
         Name of the image (layer) the surfaces were built on: a hint for the napari
         reader, which links the surfaces to the viewer's layer of that name if there is
         one (otherwise to the first image layer).
+    source_volume : VolumeSpec, optional
+        The volume's file (or sample), geometry, shape, dtype and units: the napari reader
+        opens it when the viewer lacks it and warns when the open volume differs; the CLI
+        uses its affine for files without geometry.
     curves : list of CurveSpec
     surfaces : list of RuledSpec or CoonsSpec
         Each refers to curves by name.
@@ -349,6 +397,7 @@ class Document(_Model):
     version: Literal[1] = VERSION
     units: Annotated[str, StringConstraints(strict=True, max_length=32)] = "mm"
     volume: Name | None = None
+    source_volume: VolumeSpec | None = None
     curves: Annotated[list[CurveSpec], Field(max_length=MAX_CURVES)] = []
     surfaces: Annotated[list[SurfaceSpec], Field(max_length=MAX_SURFACES)] = []
 
