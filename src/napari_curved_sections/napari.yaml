@@ -31,6 +31,9 @@ contributions:
     - id: napari-curved-sections.get_reader
       title: Open a curved-sections session (*.curved.json)
       python_name: napari_curved_sections._plugin.persistence:get_reader
+    - id: napari-curved-sections.get_scan_reader
+      title: Open a NIfTI volume (*.nii, *.nii.gz) or a DICOM series folder
+      python_name: napari_curved_sections._plugin.readers:get_reader
     - id: napari-curved-sections.write_session
       title: Save curves, surfaces and flat views as a session (*.curved.json)
       python_name: napari_curved_sections._plugin.persistence:write_curved_json
@@ -38,6 +41,9 @@ contributions:
     - command: napari-curved-sections.get_reader
       filename_patterns: ["*.curved.json"]
       accepts_directories: false
+    - command: napari-curved-sections.get_scan_reader
+      filename_patterns: ["*.nii", "*.nii.gz"]
+      accepts_directories: true
   writers:
     - command: napari-curved-sections.write_session
       display_name: Curved sections session

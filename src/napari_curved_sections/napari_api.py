@@ -11,6 +11,7 @@ added to the viewer.
 """
 
 from ._plugin.persistence import open_session, save_session
+from ._plugin.readers import set_display_convention
 from ._plugin.viewer_api import (
     add_coons_surface,
     add_marker_curve,
@@ -49,6 +50,7 @@ __all__ = [
     "measure_layer",
     "open_session",
     "save_session",
+    "set_display_convention",
     "volume_layers",
 ]
 

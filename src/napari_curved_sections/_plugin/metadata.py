@@ -77,6 +77,7 @@ class VolumeMeta(_Meta):
 
     role: Literal["volume"] = ROLE_VOLUME
     source: str | None = None
+    header: dict[str, Any] | None = None  # a scan's header facts (the scan readers)
 
 
 class MarkerCurveMeta(_Meta):

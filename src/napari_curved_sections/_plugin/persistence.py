@@ -44,6 +44,7 @@ import numpy as np
 
 from .._constants import METADATA_KEY, ROLE_FLAT_VIEW, ROLE_MARKER_CURVE, ROLE_SURFACE
 from ..io import Document, DocumentError, load_document, save_document
+from ..io.provenance import with_document_path
 
 __all__ = [
     "SUFFIX",
@@ -155,7 +156,7 @@ def read_curved_json(path):
             )
         return _curve_layer_data(doc)
     try:
-        add_document(viewer, doc)
+        add_document(viewer, doc, document_path=path)
     except DocumentError as exc:
         show_error(f"Cannot open session: {exc}")
     return [(None,)]
@@ -182,10 +183,10 @@ def open_session(viewer, path, *, volume_layer=None) -> Session:
         The file is not a valid session, or its geometry cannot be built (nothing is
         added then).
     """
-    return add_document(viewer, load_document(path), volume_layer=volume_layer)
+    return add_document(viewer, load_document(path), volume_layer=volume_layer, document_path=path)
 
 
-def add_document(viewer, doc: Document, *, volume_layer=None) -> Session:
+def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None) -> Session:
     """Add a document's curves, surfaces and flat views to ``viewer``.
 
     The surfaces are checked (built in the core) before anything is added. Surfaces need
@@ -199,6 +200,11 @@ def add_document(viewer, doc: Document, *, volume_layer=None) -> Session:
     doc : Document
     volume_layer : napari.layers.Image or str, optional
         See :func:`open_session`.
+    document_path : str or os.PathLike, optional
+        Where the document was read from: the recorded volume's relative path is resolved
+        against its folder. A viewer without the recorded volume gets it opened from
+        there (a warning says so, or that the file is gone); an open volume whose
+        geometry differs from the recorded one gives a warning naming the difference.
 
     Returns
     -------
@@ -219,6 +225,17 @@ def add_document(viewer, doc: Document, *, volume_layer=None) -> Session:
         doc.build_surfaces()
     session = Session()
     session.volume_layer = _pick_volume(viewer, doc, volume_layer, session.warnings)
+    if doc.source_volume is not None:
+        from .readers import check_recorded_volume
+
+        session.volume_layer = check_recorded_volume(
+            viewer,
+            doc,
+            session.volume_layer,
+            document_path,
+            session.warnings,
+            explicit=volume_layer is not None,
+        )
     for c in doc.curves:
         layer = api.add_marker_curve(
             viewer,
@@ -370,7 +387,7 @@ def write_curved_json(path: str, layer_data: list) -> list[str]:
     except DocumentError as exc:
         show_error(f"Cannot save session: {exc}")
         return []
-    save_document(doc, path)
+    save_document(with_document_path(doc, path), path)
     return [os.fspath(path)]
 
 
@@ -403,7 +420,7 @@ def save_session(viewer, path, layers=None) -> str:
         path += SUFFIX
     layers = viewer.layers if layers is None else [api._unwrap(ly) for ly in layers]
     doc = document_from_layer_data([ly.as_layer_data_tuple() for ly in layers], viewer=viewer)
-    save_document(doc, path)
+    save_document(with_document_path(doc, path), path)
     return path
 
 
@@ -503,7 +520,26 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
     }
     if volume is not None:
         data["volume"] = volume
+        record = _volume_record(viewer, surfaces, volume)
+        if record is not None:
+            data["source_volume"] = record
     return Document.from_data(data, source="session")
+
+
+def _volume_record(viewer, surfaces, volume):
+    """The recorded volume (file or sample, geometry) of the surfaces' volume layer."""
+    from .readers import volume_record
+
+    layer = None
+    for name, meta in surfaces:
+        link = _live_link(viewer, name, meta)
+        if link is not None and link.volume_layer.name == volume:
+            layer = link.volume_layer
+            break
+    if layer is None and viewer is not None and volume in viewer.layers:
+        layer = viewer.layers[volume]
+    record = volume_record(layer) if layer is not None else None
+    return None if record is None else record.model_dump(exclude_none=True)
 
 
 def _world_points(data, attrs) -> np.ndarray:

@@ -1,0 +1,370 @@
+"""napari readers of real scans (NIfTI, DICOM series folders), display convention, and the
+volume a session records.
+
+* :func:`get_reader` (npe2 reader hook, ``File ▸ Open``): :func:`read_scan` for a ``.nii``
+  / ``.nii.gz`` file or a folder holding DICOM files, else ``None``. Both go through the
+  core :func:`napari_curved_sections.io.open_volume`, so napari and the batch CLI see the
+  same array and geometry.
+* Layers: lazy (dask) images with the scan's full geometry — ``scale`` = voxel size and,
+  for oblique or flipped grids, ``affine`` = the direction matrix with the origin — and
+  ``units="mm"``, so the scale bar says mm. One layer per DICOM series, named by its
+  SeriesDescription. ``metadata["napari_curved_sections"]`` holds the role ``volume``, the
+  source path and the header facts (modality, series description, voxel size, …).
+* World convention: millimetres in napari's ``(z, y, x)`` order = RAS+ reversed,
+  ``(S, A, R)``; a world point read backwards is the RAS point nibabel / 3D Slicer report.
+  Axial display follows the radiological convention by default — anterior up, the
+  patient's right on the screen's left — through the camera orientation
+  (:func:`set_display_convention`, ``"neurological"`` puts the patient's right on the
+  right).
+* A bad file shows one error notification and adds no layer.
+
+Self-contained: it imports the core and napari only (the plugin package may move).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .._constants import METADATA_KEY, ROLE_VOLUME
+
+__all__ = [
+    "CONVENTIONS",
+    "DISPLAY_CONVENTION",
+    "check_recorded_volume",
+    "get_reader",
+    "layer_geometry",
+    "open_recorded_volume",
+    "open_scan",
+    "read_scan",
+    "scan_layer_data",
+    "set_display_convention",
+    "volume_record",
+]
+
+#: camera orientation ``(depth, vertical, horizontal)`` of each display convention for the
+#: ``(z, y, x) = (S, A, R)`` world: A up; R to the left (radiological, seen from the feet)
+#: or to the right (neurological, seen from above)
+CONVENTIONS = {
+    "radiological": ("away", "up", "left"),
+    "neurological": ("towards", "up", "right"),
+}
+#: applied by the reader to the current viewer when it opens a scan
+DISPLAY_CONVENTION = "radiological"
+_NIFTI = (".nii", ".nii.gz")
+_SNIFF_FILES = 64
+
+
+# ---- reader ---------------------------------------------------------------------------
+def get_reader(path):
+    """npe2 reader hook: :func:`read_scan` for a NIfTI file or a DICOM folder, else None.
+
+    Parameters
+    ----------
+    path : str or list of str
+        One path (a one-element list is accepted).
+    """
+    if isinstance(path, (list, tuple)):
+        if len(path) != 1:
+            return None
+        path = path[0]
+    try:
+        p = Path(os.fspath(path))
+    except TypeError:
+        return None
+    name = p.name.lower()
+    if name.endswith(_NIFTI) and not p.is_dir():
+        return read_scan
+    if p.is_dir() and _has_dicom(p):
+        return read_scan
+    return None
+
+
+def _has_dicom(folder: Path) -> bool:
+    """True when one of the first files (recursively) has the DICOM ``DICM`` preamble."""
+    if any((folder / m).exists() for m in ("zarr.json", ".zarray", ".zgroup", ".zattrs")):
+        return False
+    seen = 0
+    for dirpath, _, names in os.walk(folder):
+        for n in sorted(names):
+            seen += 1
+            if seen > _SNIFF_FILES:
+                return False
+            try:
+                with open(os.path.join(dirpath, n), "rb") as fh:
+                    head = fh.read(132)
+            except OSError:
+                continue
+            if head[128:132] == b"DICM":
+                return True
+    return False
+
+
+def read_scan(path):
+    """Read a NIfTI file or every series of a DICOM folder as image layer data.
+
+    Returns
+    -------
+    list of (data, kwargs, "image")
+        One tuple per volume (per DICOM series); ``[(None,)]`` (napari's null layer)
+        when nothing could be read — an error notification says why then.
+    """
+    from napari.utils.notifications import show_error, show_info, show_warning
+
+    if isinstance(path, (list, tuple)):
+        path = path[0]
+    try:
+        volumes = open_scan(path)
+    except ValueError as exc:
+        show_error(f"Cannot open {os.path.basename(os.fspath(path))}: {exc}")
+        return [(None,)]
+    out, notes = [], []
+    for vol, problem in volumes:
+        if problem is not None:
+            notes.append(problem)
+            continue
+        out.append(scan_layer_data(vol))
+        n = vol.metadata.get("n_frames", 1)
+        if n > 1:
+            show_info(
+                f"{os.path.basename(vol.source)}: frame {vol.metadata['frame']} of {n} "
+                "opened; open_volume(path, frame=k) gives another"
+            )
+    for note in notes:
+        (show_warning if out else show_error)(note)
+    if not out:
+        return [(None,)]
+    _apply_convention()
+    return out
+
+
+def open_scan(path) -> list:
+    """``[(OpenedVolume or None, problem or None)]`` for a NIfTI file or each DICOM series.
+
+    Raises
+    ------
+    ValueError
+        The file (or the folder as a whole) cannot be read.
+    """
+    from ..io import open_volume
+    from ..io.volumes import _is_zarr
+
+    p = Path(os.fspath(path))
+    if not p.is_dir() or _is_zarr(p):
+        return [(open_volume(p), None)]
+    from ..io.dicom import list_dicom_series
+
+    found = list_dicom_series(p)
+    if len(found) <= 1:
+        return [(open_volume(p), None)]
+    out = []
+    for s in found:
+        try:
+            out.append((open_volume(p, series=s.uid), None))
+        except ValueError as exc:
+            out.append((None, f"DICOM series {s.label!r} not opened: {exc}"))
+    return out
+
+
+def scan_layer_data(vol) -> tuple:
+    """The image layer-data tuple of an :class:`~napari_curved_sections.io.OpenedVolume`."""
+    meta = vol.metadata
+    if meta.get("format") == "dicom":
+        name = meta.get("series_description") or f"series {meta.get('series_number')}"
+    else:
+        name = Path(vol.source).name
+        for ext in (".nii.gz", ".nii"):
+            name = name.removesuffix(ext)
+    kwargs = vol.layer_kwargs()
+    data = vol.levels[0] if len(vol.levels) == 1 else vol.levels
+    header = {k: _jsonable(v) for k, v in meta.items() if k not in ("source", "ras_affine")}
+    kwargs.update(
+        name=name,
+        colormap="gray",
+        multiscale=len(vol.levels) > 1,
+        axis_labels=("z (S)", "y (A)", "x (R)"),
+        metadata={
+            METADATA_KEY: {
+                "role": ROLE_VOLUME,
+                "source": meta.get("path", vol.source),
+                "header": header,
+            }
+        },
+    )
+    limits = _contrast(vol)
+    if limits is not None:
+        kwargs["contrast_limits"] = limits
+    return data, kwargs, "image"
+
+
+def _contrast(vol):
+    """Contrast limits from the integer dtype range actually used (cheap: the coarsest level)."""
+    arr = vol.levels[-1]
+    if arr.nbytes > 64 * 2**20:
+        return None
+    lo, hi = (float(v) for v in (arr.min().compute(), arr.max().compute()))
+    return (lo, hi) if hi > lo else None
+
+
+def _jsonable(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+# ---- display convention -------------------------------------------------------------------
+def set_display_convention(viewer, convention: str = "radiological") -> None:
+    """Orient ``viewer``'s camera for the ``(S, A, R)`` world.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    convention : {"radiological", "neurological"}
+        Radiological: anterior up and the patient's right on the screen's left (an axial
+        slice seen from the feet); neurological: the patient's right on the right (seen
+        from above). Coronal and sagittal slices keep superior up.
+    """
+    if convention not in CONVENTIONS:
+        raise ValueError(f"convention must be one of {tuple(CONVENTIONS)}, got {convention!r}")
+    scene = getattr(viewer, "scene", None)  # napari >= 0.9; older: viewer.camera
+    camera = scene.camera if scene is not None else viewer.camera
+    camera.orientation = CONVENTIONS[convention]
+
+
+def _apply_convention() -> None:
+    import napari
+
+    viewer = napari.current_viewer()
+    if viewer is not None and DISPLAY_CONVENTION in CONVENTIONS:
+        set_display_convention(viewer, DISPLAY_CONVENTION)
+
+
+# ---- sessions: the volume they record ----------------------------------------------------------
+def layer_geometry(layer) -> np.ndarray:
+    """The full data → world ``(z, y, x)`` 4 x 4 affine of a 3D image layer."""
+    from .volume import VolumeSource
+
+    t = VolumeSource.from_layer(layer).transform
+    m = np.eye(4)
+    if t["scale"] is not None:
+        m[:3, :3] = np.diag(t["scale"])
+        m[:3, 3] = t["translate"]
+    if t["affine"] is not None:
+        a = np.asarray(t["affine"], dtype=float)
+        if a.shape == (3, 3):
+            a = np.block([[a, np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]])
+        m = a @ m
+    return m
+
+
+def volume_record(layer, document=None):
+    """The :class:`~napari_curved_sections.io.document.VolumeSpec` of a volume layer, or None.
+
+    The source is the layer's file (reader metadata or napari's ``layer.source.path``) or
+    its sample (``layer.source.sample``); None when neither is known.
+    """
+    from ..io.provenance import volume_spec
+
+    entry = (layer.metadata or {}).get(METADATA_KEY) or {}
+    src = entry.get("source") if isinstance(entry, dict) else None
+    sample = getattr(layer.source, "sample", None)
+    if sample:
+        src = f"sample:{sample[1]}"
+    elif not (src and (src.startswith("sample:") or os.path.exists(src))):
+        src = getattr(layer.source, "path", None)
+    if not src:
+        return None
+    data = layer.data[0] if layer.multiscale else layer.data
+    unit = _unit(layer)
+    return volume_spec(src, layer_geometry(layer), data.shape, data.dtype, unit, document=document)
+
+
+def _unit(layer):
+    try:
+        u = f"{layer.units[-1]:~}"
+    except (TypeError, IndexError, ValueError, AttributeError):
+        return None
+    return None if u in ("", "px", "pixel") else u
+
+
+def open_recorded_volume(viewer, spec, document=None, notes=None):
+    """Add the recorded volume of a session to ``viewer``; returns its layer or None.
+
+    ``notes`` (a list) receives what happened: opened from the path, or the path is gone.
+    """
+    from ..io.provenance import resolve_source
+
+    notes = [] if notes is None else notes
+    src = resolve_source(spec, document)
+    if src.startswith("sample:"):
+        try:
+            layers = viewer.open_sample("napari-curved-sections", src.removeprefix("sample:"))
+        except Exception as exc:  # an unknown sample of another version
+            notes.append(f"the session's volume {src!r} could not be opened: {exc}")
+            return None
+        notes.append(f"opened the session's volume {src!r}")
+        return next((ly for ly in layers if type(ly).__name__ == "Image"), None)
+    if not os.path.exists(src):
+        notes.append(
+            f"the session's volume {spec.source!r} is gone (looked for {src}); open it (or "
+            "its copy) and the session again to rebuild the surfaces"
+        )
+        return None
+    try:
+        volumes = open_scan(src)
+    except ValueError as exc:
+        notes.append(f"the session's volume {src!r} could not be opened: {exc}")
+        return None
+    vol = next((v for v, _ in volumes if v is not None), None)
+    if vol is None:
+        notes.append(f"the session's volume {src!r} could not be opened")
+        return None
+    data, kwargs, _ = scan_layer_data(vol)
+    layer = viewer.add_image(data, **kwargs)
+    notes.append(f"opened the session's volume from {src}")
+    return layer
+
+
+def check_recorded_volume(viewer, doc, layer, document=None, notes=None, *, explicit=False):
+    """The volume layer a session's surfaces should use, given its recorded volume.
+
+    ``layer`` is the one picked by name (or given, ``explicit``). A layer of the recorded
+    name, or given explicitly, is kept and a warning names every geometry difference from
+    the record. Otherwise (no layer, or a fallback layer of another name) the recorded
+    volume is opened from its path or sample; if it is gone, the fallback is kept with a
+    warning naming its differences.
+    """
+    from ..io.provenance import geometry_differences
+
+    notes = [] if notes is None else notes
+    spec = doc.source_volume
+
+    def differences(ly):
+        data = ly.data[0] if ly.multiscale else ly.data
+        return geometry_differences(
+            spec, affine=layer_geometry(ly), shape=data.shape, dtype=data.dtype, units=_unit(ly)
+        )
+
+    def warn(ly):
+        diff = differences(ly)
+        if diff:
+            notes.append(
+                f"volume {ly.name!r} differs from the session's volume {spec.source!r}: "
+                + "; ".join(diff)
+            )
+        return ly
+
+    if layer is not None and (explicit or layer.name == doc.volume):
+        return warn(layer)
+    if layer is not None and not differences(layer):
+        return layer
+    opened = open_recorded_volume(viewer, spec, document, notes)
+    if opened is not None:
+        # the fallback note of the name lookup no longer applies
+        notes[:] = [n for n in notes if "of the session is not open" not in n]
+        return opened
+    return warn(layer) if layer is not None else None
