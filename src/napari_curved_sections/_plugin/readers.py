@@ -193,19 +193,7 @@ def scan_layer_data(vol) -> tuple:
             }
         },
     )
-    limits = _contrast(vol)
-    if limits is not None:
-        kwargs["contrast_limits"] = limits
     return data, kwargs, "image"
-
-
-def _contrast(vol):
-    """Contrast limits from the integer dtype range actually used (cheap: the coarsest level)."""
-    arr = vol.levels[-1]
-    if arr.nbytes > 64 * 2**20:
-        return None
-    lo, hi = (float(v) for v in (arr.min().compute(), arr.max().compute()))
-    return (lo, hi) if hi > lo else None
 
 
 def _jsonable(v):

@@ -99,7 +99,12 @@ def list_dicom_series(folder) -> list[DicomSeries]:
     ValueError
         ``folder`` is not a directory or holds more than :data:`MAX_FILES` files.
     """
-    import pydicom
+    try:
+        import pydicom
+    except ImportError:
+        raise ValueError(
+            "reading DICOM needs pydicom: pip install pydicom (or napari-curved-sections[scans])"
+        ) from None
 
     root = Path(os.fspath(folder))
     if not root.is_dir():

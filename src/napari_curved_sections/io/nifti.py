@@ -54,7 +54,12 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
         dimensions, a frame out of range, a non-numeric data type, or a zero-determinant
         affine.
     """
-    import nibabel as nib
+    try:
+        import nibabel as nib
+    except ImportError:
+        raise ValueError(
+            "reading NIfTI needs nibabel: pip install nibabel (or napari-curved-sections[scans])"
+        ) from None
 
     path = Path(os.fspath(path))
     src = str(path)
