@@ -178,3 +178,26 @@ def test_bad_scans_give_one_error_line_and_status_2(tmp_path, capsys):
         capsys, ["flatten", doc, EXAMPLE4D, "--frame", "5", "--out", o]
     )
     assert "--min-inside" in _error(capsys, ["flatten", doc, MNI, "--out", o, "--min-inside", "2"])
+
+
+def test_a_dicom_folder_with_two_series_needs_series(tmp_path, capsys):
+    vol = open_volume(EXAMPLE4D)
+    data = vol.levels[0].compute()
+    write_series(tmp_path / "f" / "a", data, vol.affine, description="frame0")
+    write_series(tmp_path / "f" / "b", data // 2, vol.affine, description="half")
+    c = vol.affine @ np.r_[(np.asarray(vol.shape) - 1) / 2, 1.0]
+    sheet = ([list(c[:3] + [0, -20, -30]), list(c[:3] + [2, 20, -30])],
+             [list(c[:3] + [0, -20, 30]), list(c[:3] + [2, 20, 30])])  # fmt: skip
+    doc = _doc(tmp_path / "d.curved.json", [sheet])
+    line = _error(capsys, ["flatten", doc, tmp_path / "f", "--out", tmp_path / "o"])
+    assert "holds 2 DICOM series" in line and "'half'" in line and "--series" in line
+    for name in ("frame0", "half"):
+        out = tmp_path / name
+        assert main(["flatten", str(doc), str(tmp_path / "f"), "--series", name,
+                     "--out", str(out)]) == 0  # fmt: skip
+    full = tifffile.imread(tmp_path / "frame0" / "sheet0" / "image.tif")
+    half = tifffile.imread(tmp_path / "half" / "sheet0" / "image.tif")
+    mask = tifffile.imread(tmp_path / "half" / "sheet0" / "mask.tif").astype(bool)
+    assert mask.mean() > 0.5
+    # trilinear sampling is linear in the data: floor(v / 2) differs from v / 2 by < 0.5
+    np.testing.assert_allclose(half[mask], full[mask] / 2, atol=0.5)

@@ -387,3 +387,44 @@ def test_files_without_geometry_say_so(tmp_path):
     assert not open_volume(tmp_path / "v.npy").has_geometry
     assert open_volume(MNI).has_geometry
     assert Path(open_volume(MNI).metadata["path"]).name == "mni152_gm_1mm.nii.gz"
+
+
+_SERIES = {}
+
+
+def _series_bytes():
+    """The files of a small valid 3-slice series (written once)."""
+    if not _SERIES:
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp())
+        vol = np.arange(3 * 6 * 7, dtype=np.int16).reshape(3, 6, 7)
+        for p in write_series(folder, vol, np.diag([2.0, 0.5, 0.5, 1.0])):
+            _SERIES[p.name] = p.read_bytes()
+    return _SERIES
+
+
+@settings(
+    max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    which=st.integers(0, 2),
+    edits=st.lists(st.tuples(st.integers(132, 900), st.integers(0, 255)), min_size=1, max_size=6),
+    cut=st.one_of(st.none(), st.integers(132, 1200)),
+)
+def test_fuzzed_dicom_files_only_raise_value_error(tmp_path, which, edits, cut):
+    folder = tmp_path / "fz"
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir()
+    for k, (name, data) in enumerate(sorted(_series_bytes().items())):
+        if k == which:
+            data = bytearray(data)
+            for pos, byte in edits:
+                if pos < len(data):
+                    data[pos] = byte
+            data = bytes(data[:cut] if cut is not None else data)
+        (folder / name).write_bytes(data)
+    try:
+        open_volume(folder).levels[0].compute()
+    except ValueError:
+        pass

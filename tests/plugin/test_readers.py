@@ -89,14 +89,19 @@ def test_bad_scans_add_no_layer_and_say_why(make_napari_viewer, notifications, t
     raw = Path(ANATOMICAL).read_bytes()
     (tmp_path / "short.nii").write_bytes(raw[: len(raw) // 2])
     write_series(tmp_path / "gap", np.zeros((6, 8, 8)), np.eye(4), skip=(3,))
-    for name in ("bad.nii", "short.nii", "gap"):
+    gz = Path(MNI).read_bytes()
+    (tmp_path / "short.nii.gz").write_bytes(gz[: len(gz) // 2])
+    (tmp_path / "damaged.nii.gz").write_bytes(gz[:5000] + bytes(3000) + gz[8000:])
+    names = ("bad.nii", "short.nii", "gap", "short.nii.gz", "damaged.nii.gz")
+    for name in names:
         out = readers.read_scan(str(tmp_path / name))
         assert out == [(None,)]
     assert len(viewer.layers) == 0
     errs = notifications["error"]
-    assert len(errs) == 3
+    assert len(errs) == len(names)
     assert "not a readable NIfTI" in errs[0] and "truncated NIfTI" in errs[1]
     assert "missing slice" in errs[2]
+    assert "truncated .nii.gz" in errs[3] and "corrupt gzip" in errs[4]
 
 
 def _screen_side(viewer, layer):

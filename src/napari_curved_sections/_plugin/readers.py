@@ -152,6 +152,10 @@ def open_scan(path) -> list:
     from ..io.volumes import _is_zarr
 
     p = Path(os.fspath(path))
+    if p.name.lower().endswith(".gz") and not p.is_dir():
+        from ..io.nifti import check_gzip
+
+        check_gzip(p)  # a damaged stream is one message now, not a failed draw later
     if not p.is_dir() or _is_zarr(p):
         return [(open_volume(p), None)]
     from ..io.dicom import list_dicom_series

@@ -23,7 +23,7 @@ import numpy as np
 from .geometry import check_affine, ras_to_world_affine
 from .volumes import OpenedVolume
 
-__all__ = ["open_nifti"]
+__all__ = ["check_gzip", "open_nifti"]
 
 _BLOCK = 64
 _SLAB_BYTES = 2 * 2**20
@@ -112,6 +112,35 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
         "units_in_header": xyz_unit,
     }
     return OpenedVolume.from_affine([arr], affine, units, src, meta)
+
+
+def check_gzip(path, *, max_bytes=64 * 2**20) -> None:
+    """Decompress a ``.gz`` file once (constant memory) to find truncation or corruption.
+
+    A lazily opened ``.nii.gz`` otherwise reports a damaged stream only when a read reaches
+    it. Files larger than ``max_bytes`` (compressed) are not checked.
+
+    Raises
+    ------
+    ValueError
+        The stream is truncated or corrupt.
+    """
+    import zlib
+
+    path = Path(os.fspath(path))
+    if path.stat().st_size > max_bytes:
+        return
+    d = zlib.decompressobj(16 + zlib.MAX_WBITS)
+    try:
+        with open(path, "rb") as fh:
+            while not d.eof and (data := fh.read(2**20)):
+                while data and not d.eof:
+                    d.decompress(data, 2**22)  # bounded output: a zip bomb stays small
+                    data = d.unconsumed_tail
+    except zlib.error as exc:
+        raise ValueError(f"{path}: corrupt gzip stream ({exc}); the file is damaged") from None
+    if not d.eof:
+        raise ValueError(f"{path}: truncated .nii.gz (the gzip stream ends early)")
 
 
 def _dims(shape, frame, src):
