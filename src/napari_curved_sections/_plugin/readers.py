@@ -188,7 +188,7 @@ def scan_layer_data(vol) -> tuple:
         name=name,
         colormap="gray",
         multiscale=len(vol.levels) > 1,
-        axis_labels=("z (S)", "y (A)", "x (R)"),
+        axis_labels=("z", "y", "x"),  # = (S, A, R), as every layer of the plugin
         metadata={
             METADATA_KEY: {
                 "role": ROLE_VOLUME,
