@@ -66,3 +66,12 @@ def cortex_document(volume, *, pixel_size=0.5, source=None):
         spec = volume_spec(source, volume.affine, volume.shape, volume.levels[0].dtype, "mm")
         data["source_volume"] = spec.model_dump(exclude_none=True)
     return Document.from_data(data)
+
+
+if __name__ == "__main__":  # python -m benchmarks._cortex OUT.curved.json
+    import sys
+
+    from napari_curved_sections.io import open_volume, save_document
+
+    save_document(cortex_document(open_volume(MNI), source=MNI), sys.argv[1])
+    print(f"written {sys.argv[1]}")
