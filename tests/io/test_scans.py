@@ -428,3 +428,16 @@ def test_fuzzed_dicom_files_only_raise_value_error(tmp_path, which, edits, cut):
         open_volume(folder).levels[0].compute()
     except ValueError:
         pass
+
+
+def test_the_core_imports_without_nibabel_or_pydicom():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, napari_curved_sections.io, napari_curved_sections.io.nifti, "
+        "napari_curved_sections.io.dicom, napari_curved_sections.cli;"
+        "print([m for m in ('nibabel', 'pydicom') if m in sys.modules])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"
