@@ -21,7 +21,7 @@ def test_public_names_exported_at_top_level():
     import napari_curved_sections as top
     from napari_curved_sections import sampling
 
-    assert set(sampling.__all__) <= set(top.__all__)
+    # the top level is curated (issue 10): the everyday names, the rest by subpackage
     for name in (
         "sample",
         "extract_texture",
