@@ -1,0 +1,29 @@
+"""Vessel tools (no GUI imports): frames along a curve, straightened CPR, cross-sections,
+lumen profiles and centerlines from segmentations.
+
+Curves are :class:`~napari_curved_sections.geometry.MarkerCurve` in napari world ``(z, y,
+x)`` (mm, ``(S, A, R)``); positions along them are arc lengths ``s`` in ``[0, length]``.
+Every image is a :class:`~napari_curved_sections.sampling.FlatImage` with its pixel → 3D
+map, read through the chunked sampling path (only the chunks touched are read).
+"""
+
+from .cross_section import CrossSection, cross_section
+from .frames import rotation_minimizing_frames
+from .straighten import (
+    FoldedSectionWarning,
+    StraightenedImage,
+    StraightenedVolume,
+    straighten,
+    straighten_volume,
+)
+
+__all__ = [
+    "CrossSection",
+    "FoldedSectionWarning",
+    "StraightenedImage",
+    "StraightenedVolume",
+    "cross_section",
+    "rotation_minimizing_frames",
+    "straighten",
+    "straighten_volume",
+]

@@ -1,0 +1,134 @@
+"""Arc-length parameterization of a marker curve: points, tangents and curvature at ``s``.
+
+A :class:`~napari_curved_sections.geometry.MarkerCurve` is parameterized by chord length
+``u`` (``t = u / knots[-1]``); the vessel tools work in arc length ``s`` (world units, 0 at
+the first control point, ``curve.length`` at the last). :class:`ArcLength` inverts
+``s(u) = ∫ |α'(u)| du`` with a composite Gauss-Legendre table and a few Newton steps,
+exact to rounding (the same quadrature as ``MarkerCurve.length``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.curves import MarkerCurve
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+# Sub-intervals per spline piece: the same quadrature as MarkerCurve._arc_length.
+_SUB = 16
+_NEWTON = 5
+
+
+def check_curve(curve, name: str = "curve") -> MarkerCurve:
+    """Return ``curve`` if it is a :class:`MarkerCurve`, else raise ``TypeError``."""
+    if not isinstance(curve, MarkerCurve):
+        raise TypeError(
+            f"{name} must be a MarkerCurve (e.g. MarkerCurve(points) from a Points layer's "
+            f"data), got {type(curve).__name__}"
+        )
+    return curve
+
+
+def check_arc(s, length: float, name: str = "s") -> np.ndarray:
+    """``s`` as float64 inside ``[0, length]`` (rounding errors clipped), else ``ValueError``."""
+    try:
+        arr = np.asarray(s, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be arc lengths (numbers, world units)") from None
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} contains NaN or inf; pass arc lengths in [0, {length:g}]")
+    tol = 1e-9 * max(length, 1.0)
+    if arr.size and (arr.min() < -tol or arr.max() > length + tol):
+        raise ValueError(
+            f"{name} must lie in [0, curve.length] = [0, {length:g}] (world units along the "
+            f"curve); got values in [{arr.min():g}, {arr.max():g}]"
+        )
+    return np.clip(arr, 0.0, length)
+
+
+class ArcLength:
+    """Evaluate a marker curve by arc length.
+
+    Parameters
+    ----------
+    curve : MarkerCurve
+
+    Attributes
+    ----------
+    length : float
+        ``curve.length``.
+    """
+
+    def __init__(self, curve: MarkerCurve):
+        self.curve = check_curve(curve)
+        spline = curve._spline
+        self._spline = spline
+        knots = curve.knots
+        edges = np.linspace(knots[:-1], knots[1:], _SUB + 1, axis=1)
+        a, b = edges[:, :-1].ravel(), edges[:, 1:].ravel()
+        self._a = a
+        self._b = b
+        pieces = self._integral(a, b)
+        self._cum = np.concatenate([[0.0], np.cumsum(pieces)])
+        self.length = float(curve.length)
+
+    def _speed(self, u):
+        return np.linalg.norm(self._spline(u, 1), axis=-1)
+
+    def _integral(self, a, b):
+        u = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * _GL_X
+        return 0.5 * (b - a) * (self._speed(u) @ _GL_W)
+
+    def u_at(self, s) -> np.ndarray:
+        """Chord parameters ``u`` (``t * knots[-1]``) of arc lengths ``s`` (any shape)."""
+        s = np.asarray(s, dtype=np.float64)
+        flat = s.ravel()
+        # the table's total can differ from curve.length by rounding only
+        flat = flat * (self._cum[-1] / self.length) if self.length > 0 else flat
+        j = np.clip(np.searchsorted(self._cum, flat, side="right") - 1, 0, len(self._a) - 1)
+        a, b, s0 = self._a[j], self._b[j], self._cum[j]
+        span = self._cum[j + 1] - s0
+        frac = np.where(span > 0, (flat - s0) / np.where(span > 0, span, 1.0), 0.0)
+        u = a + np.clip(frac, 0.0, 1.0) * (b - a)
+        for _ in range(_NEWTON):
+            f = s0 + self._integral(a, u) - flat
+            speed = self._speed(u)
+            step = np.where(speed > 0, f / np.where(speed > 0, speed, 1.0), 0.0)
+            u = np.clip(u - step, a, b)
+        return u.reshape(s.shape)
+
+    def point(self, u) -> np.ndarray:
+        """Points ``(..., 3)`` at chord parameters ``u``."""
+        return self._spline(u)
+
+    def tangent(self, u) -> np.ndarray:
+        """Unit tangents ``(..., 3)`` at chord parameters ``u``.
+
+        At a cusp (zero speed) the tangent is the limit direction of the second derivative.
+        """
+        d1 = self._spline(u, 1)
+        n = np.linalg.norm(d1, axis=-1, keepdims=True)
+        scale = max(float(np.abs(d1).max(initial=0.0)), 1e-300)
+        cusp = n[..., 0] <= 1e-12 * scale
+        if np.any(cusp):
+            d2 = self._spline(u, 2)
+            d1 = np.where(cusp[..., None], d2, d1)
+            n = np.linalg.norm(d1, axis=-1, keepdims=True)
+        return d1 / np.where(n > 0, n, 1.0)
+
+    def curvature_vector(self, u) -> np.ndarray:
+        """``dT/ds`` ``(..., 3)`` at chord parameters ``u`` (length = curvature κ)."""
+        d1 = self._spline(u, 1)
+        d2 = self._spline(u, 2)
+        sp2 = np.einsum("...i,...i", d1, d1)
+        ok = sp2 > 0
+        safe = np.where(ok, sp2, 1.0)
+        perp = d2 - (np.einsum("...i,...i", d2, d1) / safe)[..., None] * d1
+        return np.where(ok[..., None], perp / safe[..., None], 0.0)
+
+    def max_curvature(self, per_piece: int = 32) -> float:
+        """Largest curvature on a dense sample (``per_piece`` points per spline piece)."""
+        knots = self.curve.knots
+        u = np.linspace(knots[:-1], knots[1:], per_piece + 1, axis=1).ravel()
+        k = np.linalg.norm(self.curvature_vector(u), axis=-1)
+        return float(k.max(initial=0.0))

@@ -1,0 +1,180 @@
+"""Rotation-minimizing frames along a marker curve (double reflection, SPEC §8.2).
+
+A frame ``(T, N, B)`` at arc length ``s`` is right-handed and orthonormal: ``T`` the unit
+tangent, ``N`` the normal carried along the curve with no rotation about ``T`` (the
+rotation-minimizing frame of Bishop), ``B = T × N``. Unlike the Frenet frame it is defined
+on straight pieces and never flips at inflections. The normal is propagated over a fixed
+fine arc-length grid of the curve (so a frame does not depend on which other ``s`` are
+asked for) and carried from the grid node below each ``s`` by one more reflection step.
+
+World vectors are napari ``(z, y, x)`` = ``(S, A, R)``; the default start normal is the
+anterior direction ``(0, 1, 0)`` projected onto the plane normal to ``T(0)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernels
+from .arclength import ArcLength, check_arc, check_curve
+
+#: Default start normal: world anterior, napari (z, y, x) = (S, A, R).
+ANTERIOR = np.array([0.0, 1.0, 0.0])
+# Propagation grid: at least this many steps, each turning T by at most _MAX_TURN radians.
+_MIN_STEPS = 256
+_MAX_TURN = 0.02
+_MAX_STEPS = 1 << 20
+# |up × T| / |up| below this: up is taken as parallel to T (the fallback rule applies).
+_PARALLEL = 1e-6
+
+
+def check_up(up) -> np.ndarray:
+    """``up`` as a unit (3,) world vector (default anterior), else ``ValueError``."""
+    if up is None:
+        return ANTERIOR.copy()
+    try:
+        v = np.asarray(up, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"up must be a world direction (z, y, x), got {up!r}") from None
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise ValueError(f"up must be 3 finite numbers (z, y, x), got {up!r}")
+    n = float(np.linalg.norm(v))
+    if n == 0:
+        raise ValueError("up must be a non-zero direction (z, y, x), e.g. (0, 1, 0) = anterior")
+    return v / n
+
+
+def start_normal(t0: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """``up`` projected onto the plane normal to ``t0``, normalized.
+
+    When ``up`` is parallel to ``t0`` the world axis least aligned with ``t0`` (first of
+    z, y, x on ties) is projected instead: a fixed, deterministic rule.
+    """
+    r = up - (up @ t0) * t0
+    if np.linalg.norm(r) <= _PARALLEL:
+        axis = np.eye(3)[int(np.argmin(np.abs(t0)))]
+        r = axis - (axis @ t0) * t0
+    return r / np.linalg.norm(r)
+
+
+def reflect_step(x0, t0, r0, x1, t1) -> np.ndarray:
+    """One double-reflection step ``(x0, t0, r0) → r1`` at ``(x1, t1)``, rows broadcast."""
+    v1 = x1 - x0
+    c1 = np.einsum("...i,...i", v1, v1)[..., None]
+    ok = c1 > 0
+    c1 = np.where(ok, c1, 1.0)
+    rl = r0 - (2.0 / c1) * np.einsum("...i,...i", v1, r0)[..., None] * v1
+    tl = t0 - (2.0 / c1) * np.einsum("...i,...i", v1, t0)[..., None] * v1
+    v2 = t1 - tl
+    c2 = np.einsum("...i,...i", v2, v2)[..., None]
+    big = c2 > 1e-30
+    r1 = rl - np.where(big, 2.0 / np.where(big, c2, 1.0), 0.0) * (
+        np.einsum("...i,...i", v2, rl)[..., None] * v2
+    )
+    r1 = np.where(ok, r1, r0)
+    r1 = r1 - np.einsum("...i,...i", r1, t1)[..., None] * t1
+    return r1 / np.linalg.norm(r1, axis=-1, keepdims=True)
+
+
+class CurveFrames:
+    """Rotation-minimizing frames of one curve, precomputed on a fine arc-length grid.
+
+    Parameters
+    ----------
+    curve : MarkerCurve
+    up : array_like (3,), optional
+        World direction the start normal is taken from (projected onto the plane normal
+        to ``T(0)``); default anterior ``(0, 1, 0)``.
+
+    Attributes
+    ----------
+    arc : ArcLength
+    length : float
+    grid : ndarray (n,)
+        Arc lengths of the propagation grid.
+    """
+
+    def __init__(self, curve, up=None):
+        self.arc = ArcLength(check_curve(curve))
+        self.length = self.arc.length
+        up = check_up(up)
+        kmax = self.arc.max_curvature()
+        steps = _MIN_STEPS
+        if kmax > 0:
+            steps = max(steps, math.ceil(self.length * kmax / _MAX_TURN))
+        steps = min(steps, _MAX_STEPS)
+        self.grid = np.linspace(0.0, self.length, steps + 1)
+        u = self.arc.u_at(self.grid)
+        self._x = np.ascontiguousarray(self.arc.point(u))
+        self._t = np.ascontiguousarray(self.arc.tangent(u))
+        self._r = np.empty_like(self._x)
+        _kernels.double_reflection(self._x, self._t, start_normal(self._t[0], up), self._r)
+
+    def at(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(points, T, N, B, u)`` at arc lengths ``s`` (validated, any shape)."""
+        s = check_arc(s, self.length)
+        flat = s.ravel()
+        u = self.arc.u_at(flat)
+        x = self.arc.point(u)
+        t = self.arc.tangent(u)
+        k = np.clip(np.searchsorted(self.grid, flat, side="right") - 1, 0, len(self.grid) - 1)
+        r = reflect_step(self._x[k], self._t[k], self._r[k], x, t)
+        b = np.cross(t, r)
+        shape = (*s.shape, 3)
+        return (
+            x.reshape(shape),
+            t.reshape(shape),
+            r.reshape(shape),
+            b.reshape(shape),
+            u.reshape(s.shape),
+        )
+
+
+def rotation_minimizing_frames(curve, s, *, up=None):
+    """Rotation-minimizing frames ``(T, N, B)`` at arc lengths ``s`` of a marker curve.
+
+    Parameters
+    ----------
+    curve : MarkerCurve
+    s : float or array_like
+        Arc lengths in ``[0, curve.length]`` (world units from the first control point).
+    up : array_like (3,), optional
+        World direction ``(z, y, x)`` the start normal ``N(0)`` is taken from, projected
+        onto the plane normal to ``T(0)``. Default: the anterior direction ``(0, 1, 0)``.
+        If it is parallel to ``T(0)``, the world axis least aligned with ``T(0)`` is
+        projected instead.
+
+    Returns
+    -------
+    T, N, B : ndarray, shape ``s.shape + (3,)``
+        Unit tangent, rotation-minimizing normal and ``B = T × N`` (right-handed,
+        orthonormal). ``N`` does not rotate about ``T``: ``N' = -(T'·N) T`` (double
+        reflection, Wang et al. 2008, fourth order in the grid step, which turns ``T`` by at
+        most 0.02 rad).
+
+    Raises
+    ------
+    TypeError
+        ``curve`` is not a MarkerCurve.
+    ValueError
+        ``s`` outside ``[0, curve.length]`` or not finite, ``up`` zero or malformed.
+
+    Examples
+    --------
+    >>> from napari_curved_sections import MarkerCurve
+    >>> c = MarkerCurve([[0, 0, 0], [10, 0, 0]])
+    >>> T, N, B = rotation_minimizing_frames(c, [0.0, 5.0])
+    >>> T[1].tolist(), N[1].tolist(), B[1].tolist()
+    ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
+    """
+    _, t, n, b, _ = CurveFrames(curve, up).at(s)
+    return t, n, b
+
+
+def turn(n: np.ndarray, b: np.ndarray, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, B)`` turned by ``angle`` degrees about ``T`` (N towards B)."""
+    a = math.radians(angle)
+    ca, sa = math.cos(a), math.sin(a)
+    return ca * n + sa * b, ca * b - sa * n
