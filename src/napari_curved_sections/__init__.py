@@ -11,14 +11,23 @@ Data flow, one subpackage per stage::
       -> sampling  (rasterize the flat mesh, read only the volume chunks it touches)
       -> measure   (lengths and areas drawn on a flat view, in 3D units)
       -> io        (the *.curved.json document, flat-view and mesh exports)
+    vessel    (frames along a curve, straightened CPR, cross-sections, lumen, centerlines)
 """
 
-from . import flatten, geometry, io, measure, sampling
+from . import flatten, geometry, io, measure, sampling, vessel
 from .flatten import *  # noqa: F403
 from .geometry import *  # noqa: F403
 from .io import *  # noqa: F403
 from .measure import *  # noqa: F403
 from .sampling import *  # noqa: F403
+from .vessel import *  # noqa: F403
 
 __version__ = "0.1.0"
-__all__ = [*geometry.__all__, *flatten.__all__, *sampling.__all__, *io.__all__, *measure.__all__]
+__all__ = [
+    *geometry.__all__,
+    *flatten.__all__,
+    *sampling.__all__,
+    *io.__all__,
+    *measure.__all__,
+    *vessel.__all__,
+]

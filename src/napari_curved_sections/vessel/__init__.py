@@ -7,8 +7,10 @@ Every image is a :class:`~napari_curved_sections.sampling.FlatImage` with its pi
 map, read through the chunked sampling path (only the chunks touched are read).
 """
 
+from .centerline import centerline_from_labels
 from .cross_section import CrossSection, cross_section
 from .frames import rotation_minimizing_frames
+from .lumen import lumen_profile
 from .straighten import (
     FoldedSectionWarning,
     StraightenedImage,
@@ -22,7 +24,9 @@ __all__ = [
     "FoldedSectionWarning",
     "StraightenedImage",
     "StraightenedVolume",
+    "centerline_from_labels",
     "cross_section",
+    "lumen_profile",
     "rotation_minimizing_frames",
     "straighten",
     "straighten_volume",
