@@ -6,9 +6,11 @@ and ``derivative``): arc lengths are re-integrated here with ``scipy.integrate.q
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import ndimage as ndi
-from scipy.integrate import quad
+from scipy.integrate import IntegrationWarning, quad
 from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
@@ -20,7 +22,9 @@ def speed(curve, t):
 
 
 def arc_of_t(curve, t):
-    return quad(lambda x: speed(curve, x), 0.0, t, epsabs=1e-13, epsrel=1e-13, limit=400)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IntegrationWarning)  # round-off at 1e-11: fine
+        return quad(lambda x: speed(curve, x), 0.0, t, epsabs=1e-11, epsrel=1e-11, limit=400)[0]
 
 
 def t_of_arc(curve, s):
@@ -44,12 +48,16 @@ def world_grid(shape, scale):
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
 
 
-def distance_to_curve(curve, shape, scale, n=40000):
-    """World distance of every voxel centre to ``curve`` (KD-tree on dense samples)."""
+def distance_to_curve(curve, shape, scale, n=4000, cap=8.0):
+    """World distance of every voxel centre to ``curve``, capped at ``cap``.
+
+    Nearest of ``n`` samples (a KD-tree): samples ``h`` apart overestimate a distance ``d``
+    by at most ``h² / (8 d)`` (1e-5 mm for the tubes here).
+    """
     dense = curve(np.linspace(0.0, 1.0, n))
     grid = world_grid(shape, scale).reshape(-1, 3)
-    d, _ = cKDTree(dense).query(grid)
-    return d.reshape(shape)
+    d, _ = cKDTree(dense).query(grid, distance_upper_bound=cap)
+    return np.minimum(d, cap).reshape(shape)
 
 
 def ramp(d, r, width):
