@@ -53,7 +53,6 @@ def _smooth(path: np.ndarray, spacing: float) -> np.ndarray:
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     total = float(arc[-1])
     n_pts = max(2, math.ceil(total / spacing - 1e-9) + 1)
-    s_out = np.linspace(0.0, total, n_pts)
     n_inner = n_pts - 2
     # Schoenberg-Whitney needs enough distinct samples per knot span; fall back to fewer
     # knots (a smoother spline) when the path is short
@@ -62,9 +61,16 @@ def _smooth(path: np.ndarray, spacing: float) -> np.ndarray:
         knots = np.concatenate([[0.0] * 4, inner, [total] * 4])
         try:
             spline = make_lsq_spline(arc, path, knots, k=3)
-            return spline(s_out)
         except (ValueError, np.linalg.LinAlgError):
             n_inner -= 1
+            continue
+        # the voxel staircase is longer than the smooth curve: space the control points by
+        # the smoothed curve's own arc length
+        u = np.linspace(0.0, total, 16 * n_pts + 1)
+        dense = spline(u)
+        arc_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+        n_out = max(2, math.ceil(arc_s[-1] / spacing - 1e-9) + 1)
+        return spline(np.interp(np.linspace(0.0, arc_s[-1], n_out), arc_s, u))
     return path[[0, -1]]
 
 
