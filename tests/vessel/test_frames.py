@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _vessel_refs import arc_of_t, helix, t_of_arc
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import cumulative_trapezoid
 
@@ -109,6 +109,7 @@ points3 = st.lists(
 )
 
 
+@settings(max_examples=30)  # each example integrates its own reference (quad + brentq)
 @given(pts=points3, frac=st.floats(0.0, 1.0), up=st.sampled_from([None, (1, 0, 0), (1, 2, 3)]))
 def test_frames_are_orthonormal_and_follow_the_derivative(pts, frac, up):
     pts = np.asarray(pts)

@@ -17,6 +17,7 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 # Sub-intervals per spline piece: the same quadrature as MarkerCurve._arc_length.
 _SUB = 16
 _NEWTON = 5
+_MAX_SPLITS = 40
 
 
 def check_curve(curve, name: str = "curve") -> MarkerCurve:
@@ -66,10 +67,21 @@ class ArcLength:
         knots = curve.knots
         edges = np.linspace(knots[:-1], knots[1:], _SUB + 1, axis=1)
         a, b = edges[:, :-1].ravel(), edges[:, 1:].ravel()
+        # near a cusp the speed is nearly kinked: bisect sub-intervals until 8-node
+        # Gauss-Legendre agrees with its two halves (the table then resolves it)
+        tol = 1e-13 * max(float(curve.length), 1e-300)
+        for _ in range(_MAX_SPLITS):
+            mid = 0.5 * (a + b)
+            whole = self._integral(a, b)
+            halves = self._integral(a, mid) + self._integral(mid, b)
+            bad = np.abs(whole - halves) > tol
+            if not bad.any():
+                break
+            a = np.sort(np.concatenate([a, mid[bad]]))
+            b = np.concatenate([a[1:], knots[-1:]])
         self._a = a
         self._b = b
-        pieces = self._integral(a, b)
-        self._cum = np.concatenate([[0.0], np.cumsum(pieces)])
+        self._cum = np.concatenate([[0.0], np.cumsum(self._integral(a, b))])
         self.length = float(curve.length)
 
     def _speed(self, u):
@@ -126,9 +138,28 @@ class ArcLength:
         perp = d2 - (np.einsum("...i,...i", d2, d1) / safe)[..., None] * d1
         return np.where(ok[..., None], perp / safe[..., None], 0.0)
 
-    def max_curvature(self, per_piece: int = 32) -> float:
-        """Largest curvature on a dense sample (``per_piece`` points per spline piece)."""
+    def grid(self, max_turn: float, min_steps: int, max_steps: int):
+        """A fine sampling ``(u, s)`` whose steps turn ``T`` by at most about ``max_turn``.
+
+        Uniform in ``u`` within each spline piece (the step count from the piece's largest
+        curvature on 32 samples), at least ``min_steps`` in all, at most ``max_steps``;
+        ``s`` by the same quadrature as the table (no inversion needed).
+        """
         knots = self.curve.knots
-        u = np.linspace(knots[:-1], knots[1:], per_piece + 1, axis=1).ravel()
-        k = np.linalg.norm(self.curvature_vector(u), axis=-1)
-        return float(k.max(initial=0.0))
+        probe = np.linspace(knots[:-1], knots[1:], 33, axis=1)  # (pieces, 33)
+        kappa = np.linalg.norm(self.curvature_vector(probe), axis=-1).max(axis=1)
+        at_knots = self._cum[np.searchsorted(self._a, knots[:-1])]
+        piece_len = np.diff(np.concatenate([at_knots, self._cum[-1:]]))
+        # a cusp (the curve doubling back) has unbounded curvature: the cap applies
+        steps = np.ceil(np.minimum(piece_len * kappa / max_turn, max_steps))
+        steps = np.where(np.isfinite(steps), steps, max_steps)
+        share = np.ceil(min_steps * piece_len / max(self.length, 1e-300))
+        steps = np.maximum(np.maximum(steps, share), 1).astype(np.int64)
+        if steps.sum() > max_steps:
+            steps = np.maximum(1, (steps * (max_steps / steps.sum())).astype(np.int64))
+        pieces = zip(knots[:-1], knots[1:], steps, strict=True)
+        u = np.concatenate(
+            [np.linspace(a, b, k, endpoint=False) for a, b, k in pieces] + [knots[-1:]]
+        )
+        s = np.concatenate([[0.0], np.cumsum(self._integral(u[:-1], u[1:]))])
+        return u, s * (self.length / s[-1])

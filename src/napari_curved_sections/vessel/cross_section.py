@@ -19,7 +19,7 @@ from ..sampling.texture import FlatImage
 from ..sampling.transforms import check_finite_float, check_positive
 from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_arc, check_curve
-from .frames import CurveFrames, turn
+from .frames import frames_of, turn
 
 
 def section_grid(size: float, pixel_size: float) -> np.ndarray:
@@ -183,7 +183,7 @@ def cross_section(
     offsets = section_grid(size, ps)
     m = len(offsets)
     smp.check_output(m, m, "cross-section")
-    x, t, n, b, _ = CurveFrames(curve, up).at(s_val)
+    x, t, n, b, _ = frames_of(curve, up).at(s_val)
     n, b = turn(n, b, angle)
     coords = section_points(x, n, b, offsets)
     dirs = np.broadcast_to(t, coords.shape) if smp.n_layers > 1 else None

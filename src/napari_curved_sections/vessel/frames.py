@@ -4,8 +4,10 @@ A frame ``(T, N, B)`` at arc length ``s`` is right-handed and orthonormal: ``T``
 tangent, ``N`` the normal carried along the curve with no rotation about ``T`` (the
 rotation-minimizing frame of Bishop), ``B = T × N``. Unlike the Frenet frame it is defined
 on straight pieces and never flips at inflections. The normal is propagated over a fixed
-fine arc-length grid of the curve (so a frame does not depend on which other ``s`` are
-asked for) and carried from the grid node below each ``s`` by one more reflection step.
+fine grid of the curve (so a frame does not depend on which other ``s`` are asked for) and
+carried from the grid node below each ``s`` by one more reflection step. The grid of a
+curve and start direction is built once and cached with the curve (a slider moving a
+cross-section along the curve does not rebuild it).
 
 World vectors are napari ``(z, y, x)`` = ``(S, A, R)``; the default start normal is the
 anterior direction ``(0, 1, 0)`` projected onto the plane normal to ``T(0)``.
@@ -14,6 +16,7 @@ anterior direction ``(0, 1, 0)`` projected onto the plane normal to ``T(0)``.
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 
@@ -93,20 +96,15 @@ class CurveFrames:
     arc : ArcLength
     length : float
     grid : ndarray (n,)
-        Arc lengths of the propagation grid.
+        Arc lengths of the propagation grid (uniform in the chord parameter within each
+        spline piece; steps turn ``T`` by at most about 0.02 rad).
     """
 
     def __init__(self, curve, up=None):
         self.arc = ArcLength(check_curve(curve))
         self.length = self.arc.length
         up = check_up(up)
-        kmax = self.arc.max_curvature()
-        steps = _MIN_STEPS
-        if kmax > 0:
-            steps = max(steps, math.ceil(self.length * kmax / _MAX_TURN))
-        steps = min(steps, _MAX_STEPS)
-        self.grid = np.linspace(0.0, self.length, steps + 1)
-        u = self.arc.u_at(self.grid)
+        u, self.grid = self.arc.grid(_MAX_TURN, _MIN_STEPS, _MAX_STEPS)
         self._x = np.ascontiguousarray(self.arc.point(u))
         self._t = np.ascontiguousarray(self.arc.tangent(u))
         self._r = np.empty_like(self._x)
@@ -130,6 +128,20 @@ class CurveFrames:
             b.reshape(shape),
             u.reshape(s.shape),
         )
+
+
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def frames_of(curve, up=None) -> CurveFrames:
+    """The (cached) :class:`CurveFrames` of ``curve`` for start direction ``up``."""
+    key = tuple(check_up(up).tolist())
+    per_curve = _CACHE.setdefault(check_curve(curve), {})
+    if key not in per_curve:
+        if len(per_curve) >= 8:  # a few directions per curve, not an unbounded history
+            per_curve.pop(next(iter(per_curve)))
+        per_curve[key] = CurveFrames(curve, up)
+    return per_curve[key]
 
 
 def rotation_minimizing_frames(curve, s, *, up=None):
@@ -169,7 +181,7 @@ def rotation_minimizing_frames(curve, s, *, up=None):
     >>> T[1].tolist(), N[1].tolist(), B[1].tolist()
     ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
     """
-    _, t, n, b, _ = CurveFrames(curve, up).at(s)
+    _, t, n, b, _ = frames_of(curve, up).at(s)
     return t, n, b
 
 

@@ -25,7 +25,7 @@ from ..sampling.transforms import WorldToVoxel, check_finite_float, check_positi
 from ._sections import Sampler
 from .arclength import check_curve
 from .cross_section import section_grid, section_points
-from .frames import CurveFrames
+from .frames import frames_of
 
 # Section side without ``size``: this many voxels, doubled while the lumen touches the edge.
 _START_VOXELS = 24
@@ -211,7 +211,7 @@ def lumen_profile(
     fixed = size is not None
     side = check_positive(size, "size") if fixed else _START_VOXELS * float(voxel.max())
     s = np.arange(0.0, curve.length + 1e-9 * max(curve.length, 1.0), step)
-    frames = CurveFrames(curve, up)
+    frames = frames_of(curve, up)
     x, _, n, b, _ = frames.at(np.clip(s, 0.0, curve.length))
     k = len(s)
     out = {

@@ -29,7 +29,7 @@ from ..sampling.texture import FlatImage
 from ..sampling.transforms import check_finite_float, check_positive
 from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_curve
-from .frames import CurveFrames, turn
+from .frames import CurveFrames, frames_of, turn
 
 #: Output bytes per block of a straightened volume (rows per chunk follow from it).
 VOLUME_BLOCK_BYTES = 16 << 20
@@ -307,7 +307,7 @@ def straighten(
     )
     h, w = len(grid.s), len(grid.lateral)
     smp.check_output(h, w, "straightened CPR")
-    frames = CurveFrames(curve, up)
+    frames = frames_of(curve, up)
     x, t, n, b, u = frames.at(grid.s)
     n, b = turn(n, b, angle)
     kv = frames.arc.curvature_vector(u)
@@ -465,7 +465,7 @@ def straighten_volume(
         slab="mean",
         memory_budget=memory_budget,
     )
-    frames = CurveFrames(curve, up)
+    frames = frames_of(curve, up)
     x, t, n, b, u = frames.at(grid.s)
     n, b = turn(n, b, angle)
     kv = frames.arc.curvature_vector(u)

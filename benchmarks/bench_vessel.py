@@ -1,0 +1,144 @@
+"""Vessel benchmarks (issue 13): straightened CPR and cross-sections vs scipy.
+
+Rows (ratios against ``scipy.ndimage.map_coordinates(order=1)`` on the same points, i.e.
+the peer is given the sample positions our call computes; ours includes computing them —
+arc-length inversion, rotation-minimizing frames — so the ratio is conservative):
+
+* ``straighten`` — a CPR of 2001 rows × 161 columns (501 × 81 with ``--quick``) along a
+  helix (radius of curvature 62 voxels, band 40 voxels wide) through a 256³ float32 numpy
+  volume.
+* ``cross_section`` — one 257² section (129² quick) perpendicular to that helix, the unit of
+  work of a slider step (a new section on screen).
+* ``straighten zarr`` — the CPR from a 512³ uint8 zarr volume on disk (64³ chunks): ours
+  reads only the chunks the band touches (the note counts them against all chunks), the peer
+  is ``dask_image.ndinterp.map_coordinates`` (benchmark-only; n/a when missing).
+
+The note gives the largest difference from scipy (float64 trilinear at the same points).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks._harness import Row, median_time
+
+
+def _helix(center=128.0, a=60.0, c=12.0, turns=2.5):
+    from napari_curved_sections import MarkerCurve
+
+    th = np.linspace(0, 2 * np.pi * turns, 60)
+    z = center - c * np.pi * turns + c * th
+    return MarkerCurve(np.stack([z, center + a * np.sin(th), center + a * np.cos(th)], 1))
+
+
+def _scipy(vol, world):
+    from scipy import ndimage as ndi
+
+    v = np.moveaxis(world, -1, 0).reshape(3, -1)
+    return ndi.map_coordinates(vol, v, order=1, mode="constant", output=np.float64)
+
+
+def run(quick: bool) -> list[Row]:
+    return [_row_straighten(quick), _row_section(quick), _row_zarr(quick)]
+
+
+def _volume():
+    rng = np.random.default_rng(0)
+    return rng.random((256, 256, 256), dtype=np.float32)
+
+
+def _row_straighten(quick: bool) -> Row:
+    from napari_curved_sections import straighten
+
+    vol = _volume()
+    curve = _helix()
+    ps = curve.length / (500 if quick else 2000)
+    width = 40.0
+    repeat = 3 if quick else 7
+    img = straighten(curve, vol, width=width, pixel_size=ps)
+    ours = median_time(lambda: straighten(curve, vol, width=width, pixel_size=ps), repeat)
+    peer = median_time(lambda: _scipy(vol, img.coords), repeat)
+    err = float(np.max(np.abs(img.data.ravel() - _scipy(vol, img.coords))))
+    h, w = img.shape
+    folded = " (folds!)" if img.folded.any() else ""
+    return Row(
+        f"straighten {h}x{w} (numpy 256³ f32)",
+        ours,
+        "scipy map_coordinates o1",
+        peer,
+        f"same points; max |diff| {err:.1e}{folded}",
+    )
+
+
+def _row_section(quick: bool) -> Row:
+    from napari_curved_sections import cross_section
+
+    vol = _volume()
+    curve = _helix()
+    n = 128 if quick else 256
+    size, ps = 64.0, 64.0 / n
+    s = 0.37 * curve.length
+    repeat = 5 if quick else 21
+    sec = cross_section(curve, vol, s, size=size, pixel_size=ps)
+    ours = median_time(lambda: cross_section(curve, vol, s, size=size, pixel_size=ps), repeat)
+    peer = median_time(lambda: _scipy(vol, sec.coords), repeat)
+    err = float(np.max(np.abs(sec.data.ravel() - _scipy(vol, sec.coords))))
+    return Row(
+        f"cross_section {sec.shape[0]}² (numpy 256³ f32)",
+        ours,
+        "scipy map_coordinates o1",
+        peer,
+        f"one slider step; same points; max |diff| {err:.1e}",
+    )
+
+
+def _row_zarr(quick: bool) -> Row:
+    import zarr
+
+    from napari_curved_sections import straighten
+
+    shape, chunk = (512, 512, 512), 64
+    tmp = Path(tempfile.mkdtemp(prefix="bench_vessel_"))
+    try:
+        path = str(tmp / "vol.zarr")
+        z = zarr.create_array(store=path, shape=shape, chunks=(chunk,) * 3, dtype="uint8")
+        zz = np.arange(chunk)
+        for k in range(0, shape[0], chunk):
+            slab = np.add.outer(np.add.outer(zz + k, np.arange(512) // 3), np.arange(512) // 5)
+            z[k : k + chunk] = slab.astype(np.uint8)
+        arr = zarr.open_array(path, mode="r")
+        curve = _helix(center=256.0, a=120.0, c=24.0)
+        ps = curve.length / (500 if quick else 2000)
+        width = 80.0
+        repeat = 3 if quick else 5
+        img = straighten(curve, arr, width=width, pixel_size=ps)
+        ours = median_time(lambda: straighten(curve, arr, width=width, pixel_size=ps), repeat)
+        n_chunks = (shape[0] // chunk) ** 3
+        err = float(np.max(np.abs(img.data.ravel() - _scipy(np.asarray(arr), img.coords))))
+        note = f"read {img.read_stats.chunks} of {n_chunks} chunks; max |diff| {err:.1e}"
+        try:
+            import dask.array as da
+            from dask_image.ndinterp import map_coordinates as dmc
+        except ImportError:
+            return Row("straighten zarr 512³ u8", ours, "dask_image map_coordinates", None, note)
+        lazy = da.from_zarr(arr)
+        coords = np.moveaxis(img.coords, -1, 0).reshape(3, -1)
+
+        def peer_fn():
+            return np.asarray(dmc(lazy, coords, order=1))
+
+        peer = median_time(peer_fn, repeat=1 if quick else 3, warmup=0)
+        h, w = img.shape
+        return Row(
+            f"straighten zarr {h}x{w} (512³ u8, 64³ chunks)",
+            ours,
+            "dask_image map_coordinates",
+            peer,
+            f"{note} (peer: uint8 out)",
+        )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
