@@ -16,7 +16,7 @@ from ..geometry.curves import MarkerCurve
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 # Sub-intervals per spline piece: the same quadrature as MarkerCurve._arc_length.
 _SUB = 16
-_NEWTON = 5
+_NEWTON = 8
 _MAX_SPLITS = 40
 
 
@@ -102,11 +102,14 @@ class ArcLength:
         span = self._cum[j + 1] - s0
         frac = np.where(span > 0, (flat - s0) / np.where(span > 0, span, 1.0), 0.0)
         u = a + np.clip(frac, 0.0, 1.0) * (b - a)
+        done = 1e-15 * max(float(self._b[-1]), 1.0)
         for _ in range(_NEWTON):
             f = s0 + self._integral(a, u) - flat
             speed = self._speed(u)
             step = np.where(speed > 0, f / np.where(speed > 0, speed, 1.0), 0.0)
             u = np.clip(u - step, a, b)
+            if np.abs(step).max(initial=0.0) <= done:  # quadratic convergence: 2-3 steps
+                break
         return u.reshape(s.shape)
 
     def point(self, u) -> np.ndarray:

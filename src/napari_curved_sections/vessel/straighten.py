@@ -27,6 +27,7 @@ from ..flatten.flatmesh import FlatMesh
 from ..sampling.chunks import output_dtype
 from ..sampling.texture import FlatImage
 from ..sampling.transforms import check_finite_float, check_positive
+from . import _kernels
 from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_curve
 from .frames import CurveFrames, frames_of, turn
@@ -66,11 +67,6 @@ class ArcGrid:
         return float(self.lateral[-1] - self.lateral[0])
 
 
-def _folding(kn, kb, lateral, half_depth):
-    """``1 − l k_N − |b| |k_B| <= 0``: pixels (rows × lateral) whose sections cross."""
-    return 1.0 - lateral[None, :] * kn[:, None] - half_depth * np.abs(kb)[:, None] <= 0.0
-
-
 def _max_width(kn, kb, half_depth) -> float:
     """Widest band (centred) that folds nowhere: ``min 2 (1 − h |k_B|) / |k_N|``."""
     room = 1.0 - half_depth * np.abs(kb)
@@ -98,15 +94,6 @@ def _grid_faces(h: int, w: int) -> np.ndarray:
     a = np.stack([v, v + w, v + 1], axis=1)
     b = np.stack([v + 1, v + w, v + w + 1], axis=1)
     return np.stack([a, b], axis=1).reshape(-1, 3)
-
-
-def _pixel_faces(h: int, w: int) -> np.ndarray:
-    """The grid triangle holding each pixel centre (a vertex): the first of its cell."""
-    r = np.minimum(np.arange(h), h - 2)[:, None]
-    c = np.minimum(np.arange(w), w - 2)[None, :]
-    face = 2 * (r * (w - 1) + c)
-    face[-1, -1] += 1  # the last vertex is only in the second triangle of its cell
-    return face.astype(np.int32)
 
 
 @dataclass(eq=False)
@@ -312,18 +299,20 @@ def straighten(
     n, b = turn(n, b, angle)
     kv = frames.arc.curvature_vector(u)
     kn, kb = np.einsum("ij,ij->i", kv, n), np.einsum("ij,ij->i", kv, b)
-    folded = _folding(kn, kb, grid.lateral, smp.thickness / 2)
+    coords, uv = np.empty((h, w, 3)), np.empty((h, w, 2))
+    folded, face = np.empty((h, w), np.bool_), np.empty((h, w), np.int32)
+    _kernels.cpr_grid(
+        x, n, kn, kb, grid.s, grid.lateral, smp.thickness / 2, coords, uv, folded, face
+    )
     _warn_folding(folded.any(axis=1), h, kn, kb, smp.thickness / 2, grid.width, "CPR")
-    coords = x[:, None, :] + grid.lateral[None, :, None] * n[:, None, :]
     dirs = np.repeat(b, w, axis=0) if smp.n_layers > 1 else None
     data, mask, stats = smp.sample(coords, dirs)
-    uv = np.stack(np.broadcast_arrays(grid.s[:, None], grid.lateral[None, :]), axis=-1)
     return StraightenedImage(
         data=data,
         coords=coords,
         mask=mask,
-        uv=np.ascontiguousarray(uv),
-        face=_pixel_faces(h, w),
+        uv=uv,
+        face=face,
         pixel_size=grid.pixel_size,
         origin=np.array([0.0, grid.lateral[0]]),
         level=smp.level,
