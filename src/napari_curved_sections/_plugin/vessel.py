@@ -1,0 +1,522 @@
+"""Console API of the vessel workflow: a straightened CPR in the flat canvas, cross-sections
+that follow a slider, the mouse over the CPR and the keyboard, the lumen profile, and a
+centerline from a labels layer.
+
+Examples
+--------
+In napari's console, with a marker curve ``"aorta curve"`` on the volume ``"phantom CT"``::
+
+    from napari_curved_sections._plugin import vessel
+
+    cpr = vessel.add_straightened_cpr(viewer, "aorta curve", "phantom CT", width=40)
+    cpr.set_angle(30)                       # rotate the CPR about the centerline
+    xs = vessel.add_cross_sections(viewer, "aorta curve", "phantom CT", cpr=cpr)
+    xs.set_position(55.0)                   # section at s = 55 mm; marker and CPR line move
+    xs.step(+1)                             # one step further (also: the ] and [ keys)
+    vessel.centerline_from_labels_layer(viewer, "vessel labels", label=1)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..vessel import centerline_from_labels, cross_section, lumen_profile, straighten
+from .curves import curve_from_layer
+from .volume import VolumeSource, _world_transform
+
+__all__ = [
+    "CPRView",
+    "CrossSectionView",
+    "add_cross_sections",
+    "add_straightened_cpr",
+    "centerline_from_labels_layer",
+]
+
+
+def _layer(viewer, layer):
+    from .viewer_api import _layer as by_name
+
+    return by_name(viewer, layer)
+
+
+def _unwrap(obj):
+    return getattr(obj, "__wrapped__", obj)
+
+
+def _labels_source(layer):
+    if type(layer).__name__ != "Labels":
+        raise ValueError(
+            f"layer {layer.name!r} is a {type(layer).__name__} layer; pick a Labels layer"
+        )
+    data = layer.data[0] if layer.multiscale else layer.data
+    if data.ndim != 3:
+        raise ValueError(f"labels layer {layer.name!r} must be 3D (z, y, x), got {data.ndim}D")
+    transform, _ = _world_transform(layer)
+    return data, transform
+
+
+class CPRView:
+    """A straightened CPR of a marker curve in the flat canvas, rebuilt when the curve moves.
+
+    Attributes
+    ----------
+    image : StraightenedImage
+        The current core result (``to_world``, ``folded``, ``s`` …).
+    layer : napari.layers.Image
+        In the flat canvas (``scale = pixel_size``, ``translate = origin``: the canvas's
+        world is the flat ``(s, l)`` plane, mm).
+    folded_layer : napari.layers.Image
+        Folded pixels in red (empty when nothing folds).
+    cursor_layer : napari.layers.Shapes
+        The line across the band at the cross-section's ``s``.
+    """
+
+    def __init__(self, viewer, curve_layer, volume_layer, *, width, pixel_size, **options):
+        self.viewer = viewer
+        self.curve_layer = curve_layer
+        self.volume_layer = volume_layer
+        self.source = VolumeSource.from_layer(volume_layer)
+        self.width = float(width)
+        self.pixel_size = float(pixel_size or self.source.voxel_size)
+        self.options = dict(options)
+        self.curve = curve_from_layer(curve_layer)
+        self.image = self._compute()
+        from .viewer_api_flat import flat_canvas
+
+        self.canvas = flat_canvas(viewer)
+        fv = self.canvas.flat_viewer
+        for ly in fv.layers:  # one flat view on screen at a time
+            ly.visible = False
+        name = f"{curve_layer.name} CPR"
+        self.layer = fv.add_image(self.image.data, name=name, colormap="gray", **self._place())
+        self.folded_layer = fv.add_image(
+            self.image.folded.astype(np.float32),
+            name=f"{name} folded",
+            colormap="red",
+            blending="additive",
+            opacity=0.6,
+            **self._place(),
+        )
+        self.cursor_layer = fv.add_shapes(
+            [self._cursor_line(0.0)],
+            shape_type="line",
+            edge_color="yellow",
+            edge_width=max(self.image.pixel_size, 0.5),
+            name=f"{name} position",
+        )
+        fv.reset_view()
+        curve_layer.events.data.connect(self._on_curve)
+
+    def _compute(self):
+        return straighten(
+            self.curve,
+            self.source.array,
+            width=self.width,
+            pixel_size=self.pixel_size,
+            **self.options,
+            **self.source.transform,
+        )
+
+    def _place(self) -> dict:
+        ps = self.image.pixel_size
+        return {"scale": (ps, ps), "translate": tuple(self.image.origin)}
+
+    def _cursor_line(self, s: float) -> np.ndarray:
+        half = self.image.width / 2
+        return np.array([[s, -half], [s, half]])
+
+    def update(self, **changes) -> None:
+        """Re-straighten with new ``width``, ``pixel_size`` or core options (``angle`` …)."""
+        for key in ("width", "pixel_size"):
+            if key in changes:
+                setattr(self, key, float(changes.pop(key)))
+        new = dict(self.options, **changes)
+        old, self.options = self.options, new
+        try:
+            image = self._compute()
+        except (TypeError, ValueError):
+            self.options = old
+            raise
+        self._show(image)
+
+    def set_angle(self, angle: float) -> None:
+        """Rotate the CPR about the centerline (degrees)."""
+        self.update(angle=float(angle))
+
+    def set_cursor(self, s: float) -> None:
+        """Move the position line to arc length ``s``."""
+        self.cursor_layer.data = [self._cursor_line(float(s))]
+
+    def world_at(self, canvas_pos) -> np.ndarray:
+        """World ``(z, y, x)`` under a flat-canvas position (NaN off the band)."""
+        rc = (np.asarray(canvas_pos, float)[-2:] - self.image.origin) / self.image.pixel_size
+        return self.image.to_world(rc[0], rc[1])
+
+    def _show(self, image) -> None:
+        self.image = image
+        place = self._place()
+        for ly, data in ((self.layer, image.data), (self.folded_layer, image.folded)):
+            ly.data = np.asarray(data, dtype=np.float32 if ly is self.folded_layer else None)
+            ly.scale, ly.translate = place["scale"], place["translate"]
+
+    def _on_curve(self, event=None) -> None:
+        try:
+            self.curve = curve_from_layer(self.curve_layer)
+            self._show(self._compute())
+        except ValueError:  # fewer than 2 points while editing: keep the last CPR
+            pass
+
+
+def add_straightened_cpr(
+    viewer,
+    curve_layer,
+    volume_layer,
+    *,
+    width: float = 40.0,
+    pixel_size: float | None = None,
+    angle: float = 0.0,
+    thickness: float = 0.0,
+    slab: str = "mean",
+    up=None,
+    order: int = 1,
+) -> CPRView:
+    """Show the straightened CPR of a marker curve in the docked flat canvas.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curve_layer : napari.layers.Points or str
+        A marker-curve layer.
+    volume_layer : napari.layers.Image or str
+        The 3D volume.
+    width : float
+        Band width across the curve, mm.
+    pixel_size : float, optional
+        Default: the volume's smallest voxel spacing.
+    angle, thickness, slab, up, order
+        As in :func:`napari_curved_sections.straighten`.
+
+    Returns
+    -------
+    CPRView
+
+    Raises
+    ------
+    ValueError
+        A layer of the wrong kind, a curve of fewer than 2 points, bad options — before
+        anything is added.
+    """
+    viewer = _unwrap(viewer)
+    return CPRView(
+        viewer,
+        _layer(viewer, curve_layer),
+        _layer(viewer, volume_layer),
+        width=width,
+        pixel_size=pixel_size,
+        angle=float(angle),
+        thickness=float(thickness),
+        slab=slab,
+        up=up,
+        order=order,
+    )
+
+
+class CrossSectionView:
+    """Cross-sections of a volume perpendicular to a curve, at a position ``s``.
+
+    Attributes
+    ----------
+    s : float
+        Current arc length (mm).
+    section : CrossSection
+        The current core section.
+    widget : QWidget
+        The docked panel: section canvas (calibrated, scale bar on), slider, label and,
+        with labels, the lumen profile plot.
+    layer : napari.layers.Image
+        The section, in the panel's canvas (flat ``(a, b)`` world, mm).
+    lumen_layer : napari.layers.Labels or None
+        The lumen's section (contour) when a labels layer is given.
+    marker_layer : napari.layers.Points
+        ``curve(s)`` in the main viewer (3D and slices).
+    profile : dict or None
+        :func:`napari_curved_sections.lumen_profile` of the labels along the curve.
+    """
+
+    _SLIDER_STEPS = 1000
+
+    def __init__(
+        self,
+        viewer,
+        curve_layer,
+        volume_layer,
+        *,
+        size,
+        pixel_size,
+        up,
+        angle,
+        labels_layer,
+        label,
+        cpr,
+        step,
+    ):
+        self.viewer = viewer
+        self.curve_layer = curve_layer
+        self.source = VolumeSource.from_layer(volume_layer)
+        self.curve = curve_from_layer(curve_layer)
+        self.size = float(size)
+        self.pixel_size = float(pixel_size or self.source.voxel_size)
+        self.up, self.angle = up, float(angle)
+        self.cpr = cpr
+        self.step_size = float(step or self.pixel_size)
+        self.labels = None if labels_layer is None else _labels_source(labels_layer)
+        self.label = label
+        self.profile = self._indicator = None
+        if self.labels is not None:
+            data, transform = self.labels
+            self._indicator = np.asarray(data) == label  # once, not per slider step
+            self.profile = lumen_profile(
+                self.curve, data, label, step=self.step_size * 4, size=self.size, **transform
+            )
+        self.s = 0.0
+        self.section = self._section(0.0)
+        self._build_widget()
+        self.marker_layer = viewer.add_points(
+            self.section.point[None],
+            name=f"{curve_layer.name} section",
+            size=max(3.0 * self.source.voxel_size, 1.0),
+            face_color="red",
+            ndim=3,
+        )
+        if cpr is not None:
+            cpr.layer.mouse_move_callbacks.append(self._on_cpr_move)
+        self.set_position(0.0)
+
+    # ---- model -------------------------------------------------------------------------
+    def _section(self, s: float):
+        return cross_section(
+            self.curve,
+            self.source.array,
+            s,
+            size=self.size,
+            pixel_size=self.pixel_size,
+            up=self.up,
+            angle=self.angle,
+            **self.source.transform,
+        )
+
+    def _lumen(self, s: float):
+        sec = cross_section(
+            self.curve,
+            self._indicator,
+            s,
+            size=self.size,
+            pixel_size=self.pixel_size,
+            up=self.up,
+            angle=self.angle,
+            **self.labels[1],
+        )
+        return (sec.data >= 0.5).astype(np.uint8)
+
+    def set_position(self, s: float) -> None:
+        """Show the section at arc length ``s`` (clipped to ``[0, curve.length]``).
+
+        Moves the marker to ``curve(s)``, the CPR's position line and the profile cursor.
+        """
+        s = float(np.clip(float(s), 0.0, self.curve.length))
+        self.s = s
+        self.section = sec = self._section(s)
+        place = {"scale": (sec.pixel_size,) * 2, "translate": tuple(sec.origin)}
+        self.layer.data = sec.data
+        self.layer.scale, self.layer.translate = place["scale"], place["translate"]
+        if self.lumen_layer is not None:
+            self.lumen_layer.data = self._lumen(s)
+            self.lumen_layer.scale = place["scale"]
+            self.lumen_layer.translate = place["translate"]
+        if hasattr(self, "marker_layer"):
+            self.marker_layer.data = sec.point[None]
+        if self.cpr is not None:
+            self.cpr.set_cursor(s)
+        if self._cursor is not None:
+            self._cursor.set_xdata([s, s])
+            self._figure.canvas.draw_idle()
+        self._sync_slider()
+        self.label_widget.setText(f"s = {s:.2f} of {self.curve.length:.2f} mm")
+
+    def step(self, k: int = 1) -> None:
+        """Move ``k`` steps along the curve (negative: backwards)."""
+        self.set_position(self.s + k * self.step_size)
+
+    # ---- widgets -----------------------------------------------------------------------
+    def _build_widget(self) -> None:
+        from qtpy.QtCore import Qt
+        from qtpy.QtWidgets import QLabel, QSlider, QVBoxLayout, QWidget
+
+        from .flat_canvas import FlatCanvas
+
+        self.canvas = FlatCanvas(self.viewer)
+        fv = self.canvas.flat_viewer
+        sec = self.section
+        self.layer = fv.add_image(
+            sec.data, name="cross-section", colormap="gray",
+            scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
+        )  # fmt: skip
+        self.lumen_layer = None
+        if self.labels is not None:
+            self.lumen_layer = fv.add_labels(
+                self._lumen(0.0), name="lumen", opacity=0.8,
+                scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
+            )  # fmt: skip
+            self.lumen_layer.contour = 1
+        fv.reset_view()
+        fv.bind_key("]", lambda _v: self.step(+1), overwrite=True)
+        fv.bind_key("[", lambda _v: self.step(-1), overwrite=True)
+        self.widget = QWidget()
+        layout = QVBoxLayout(self.widget)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.canvas, 1)
+        self.slider = QSlider(Qt.Orientation.Horizontal, self.widget)
+        self.slider.setRange(0, self._SLIDER_STEPS)
+        self.slider.valueChanged.connect(self._on_slider)
+        layout.addWidget(self.slider)
+        self.label_widget = QLabel("", self.widget)
+        layout.addWidget(self.label_widget)
+        self._figure = self._cursor = None
+        if self.profile is not None:
+            layout.addWidget(self._profile_plot(), 1)
+        self.dock = self.viewer.window.add_dock_widget(
+            self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
+        )
+
+    def _profile_plot(self):
+        from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
+        from matplotlib.figure import Figure
+
+        p = self.profile
+        self._figure = fig = Figure(figsize=(4, 2.4), tight_layout=True)
+        ax = fig.add_subplot(111)
+        ax.plot(p["s"], p["area"], label="area (mm²)")
+        ax.set_xlabel("s (mm)")
+        ax2 = ax.twinx()
+        ax2.plot(p["s"], p["d_min"], "g--", label="d min (mm)")
+        ax2.plot(p["s"], p["d_max"], "r--", label="d max (mm)")
+        ax.legend(loc="upper left", fontsize=7)
+        ax2.legend(loc="upper right", fontsize=7)
+        self._cursor = ax.axvline(0.0, color="k")
+        return FigureCanvasQTAgg(fig)
+
+    def _sync_slider(self) -> None:
+        value = round(self.s / max(self.curve.length, 1e-300) * self._SLIDER_STEPS)
+        if self.slider.value() != value:
+            self.slider.blockSignals(True)
+            self.slider.setValue(value)
+            self.slider.blockSignals(False)
+
+    def _on_slider(self, value: int) -> None:
+        self.set_position(value / self._SLIDER_STEPS * self.curve.length)
+
+    def _on_cpr_move(self, layer, event) -> None:
+        # the flat canvas's world is (s, l): the row coordinate is the arc length
+        s = float(np.asarray(event.position, float)[-2])
+        if 0.0 <= s <= self.curve.length and s != self.s:
+            self.set_position(s)
+
+    def close(self) -> None:
+        """Remove the marker, unhook the CPR and close the panel."""
+        if self.cpr is not None and self._on_cpr_move in self.cpr.layer.mouse_move_callbacks:
+            self.cpr.layer.mouse_move_callbacks.remove(self._on_cpr_move)
+        if self.marker_layer in self.viewer.layers:
+            self.viewer.layers.remove(self.marker_layer)
+        self.canvas.close_canvas()
+        self.viewer.window.remove_dock_widget(self.dock)
+
+
+def add_cross_sections(
+    viewer,
+    curve_layer,
+    volume_layer,
+    *,
+    size: float = 30.0,
+    pixel_size: float | None = None,
+    up=None,
+    angle: float = 0.0,
+    labels_layer=None,
+    label: int = 1,
+    cpr: CPRView | None = None,
+    step: float | None = None,
+) -> CrossSectionView:
+    """Dock a cross-section panel whose position follows a slider, the CPR and keys.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curve_layer, volume_layer : layer or str
+    size : float
+        Side of the square section, mm.
+    pixel_size : float, optional
+        Default: the volume's smallest voxel spacing.
+    up, angle
+        Frame of the sections (use the CPR's to keep them consistent).
+    labels_layer : napari.layers.Labels or str, optional
+        Shows the lumen contour on the section and the lumen profile plot.
+    label : int
+        The lumen's label.
+    cpr : CPRView, optional
+        The mouse over this CPR moves the section; the CPR shows a position line.
+    step : float, optional
+        Keyboard step (``]`` / ``[`` in the section canvas), mm; default one pixel.
+
+    Returns
+    -------
+    CrossSectionView
+    """
+    viewer = _unwrap(viewer)
+    labels = None if labels_layer is None else _layer(viewer, labels_layer)
+    if cpr is not None:
+        up = cpr.options.get("up") if up is None else up
+        angle = cpr.options.get("angle", 0.0) if angle == 0.0 else angle
+    return CrossSectionView(
+        viewer,
+        _layer(viewer, curve_layer),
+        _layer(viewer, volume_layer),
+        size=size,
+        pixel_size=pixel_size,
+        up=up,
+        angle=angle,
+        labels_layer=labels,
+        label=label,
+        cpr=cpr,
+        step=step,
+    )
+
+
+def centerline_from_labels_layer(
+    viewer, labels_layer, label: int = 1, *, start=None, end=None, spacing=None, name=None
+):
+    """A new marker-curve layer along the centerline of ``label`` (editable like any other).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    labels_layer : napari.layers.Labels or str
+    label : int
+    start, end : (3,) world points, optional
+        Path between them (snapped to the skeleton); default the longest path.
+    spacing : float, optional
+        Control-point spacing, mm (default 4 voxels).
+    name : str, optional
+        Default ``"<labels> centerline"``.
+
+    Returns
+    -------
+    napari.layers.Points
+    """
+    from .viewer_api import add_marker_curve
+
+    viewer = _unwrap(viewer)
+    layer = _layer(viewer, labels_layer)
+    data, transform = _labels_source(layer)
+    curve = centerline_from_labels(data, label, start=start, end=end, spacing=spacing, **transform)
+    out = add_marker_curve(viewer, curve.points, name=name or f"{layer.name} centerline")
+    out.mode = "select"
+    return out

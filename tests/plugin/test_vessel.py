@@ -1,0 +1,122 @@
+"""The vessel workflow in a real (shown, Xvfb) viewer: CPR in the flat canvas, cross-sections
+following slider / CPR / steps, lumen profile, centerline layer. Answers from the core run
+independently on the same arrays and transforms."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from napari_curved_sections import (
+    MarkerCurve,
+    cross_section,
+    lumen_profile,
+    straighten,
+)
+from napari_curved_sections._plugin import vessel
+from napari_curved_sections._plugin import viewer_api as api
+from napari_curved_sections._plugin import viewer_api_flat as fa
+from napari_curved_sections._plugin.metadata import role_of
+
+SCALE = np.array([1.0, 0.8, 0.9])
+AXIS = np.array([[12.0, 8.0, 6.0], [14.0, 16.0, 20.0], [16.0, 20.0, 36.0], [18.0, 18.0, 44.0]])
+R = 4.0
+
+
+def _tube(shape=(32, 40, 56)):
+    curve = MarkerCurve(AXIS)
+    axes = [np.arange(n) * s for n, s in zip(shape, SCALE, strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
+    d, _ = cKDTree(curve(np.linspace(0, 1, 3000))).query(
+        grid.reshape(-1, 3), distance_upper_bound=9
+    )
+    d = np.minimum(d, 9.0).reshape(shape)
+    image = (100.0 * np.clip(R + 1.0 - d, 0, 2) + grid[..., 2]).astype(np.float32)
+    return curve, image, (d <= R).astype(np.uint8)
+
+
+@pytest.fixture
+def env(make_napari_viewer):
+    viewer = make_napari_viewer(show=True)
+    curve, image, labels = _tube()
+    vol = viewer.add_image(image, scale=SCALE, name="vol")
+    lab = viewer.add_labels(labels, scale=SCALE, name="lumen labels")
+    cl = api.add_marker_curve(viewer, AXIS, name="axis")
+    yield SimpleNamespace(viewer=viewer, vol=vol, lab=lab, cl=cl, curve=curve, image=image,
+                          labels=labels)  # fmt: skip
+    fa.close_flat_views(viewer)
+
+
+def test_cpr_in_the_flat_canvas_matches_the_core_and_follows_edits(env):
+    cpr = vessel.add_straightened_cpr(env.viewer, "axis", "vol", width=16.0, pixel_size=0.5)
+    ref = straighten(env.curve, env.image, width=16.0, pixel_size=0.5, scale=SCALE)
+    np.testing.assert_allclose(cpr.layer.data, ref.data)
+    np.testing.assert_allclose(cpr.layer.scale, [ref.pixel_size] * 2)
+    np.testing.assert_allclose(cpr.layer.translate, ref.origin)
+    assert cpr.layer in fa.flat_canvas(env.viewer).flat_viewer.layers
+    cpr.set_angle(45.0)
+    turned = straighten(env.curve, env.image, width=16.0, pixel_size=0.5, scale=SCALE, angle=45)
+    np.testing.assert_allclose(cpr.layer.data, turned.data)
+    # canvas position (s, l) -> world on the curve's frame
+    ref_world = turned.to_world(10.0 / turned.pixel_size, turned.shape[1] // 2)
+    np.testing.assert_allclose(cpr.world_at((10.0, 0.0)), ref_world, atol=1e-9)
+    # moving a control point re-straightens
+    env.cl.data = AXIS[:3]
+    short = straighten(MarkerCurve(AXIS[:3]), env.image, width=16.0, pixel_size=0.5,
+                       scale=SCALE, angle=45)  # fmt: skip
+    assert cpr.layer.data.shape == short.data.shape
+    np.testing.assert_allclose(cpr.layer.data, short.data)
+
+
+def test_cross_sections_follow_slider_steps_and_the_cpr(env):
+    cpr = vessel.add_straightened_cpr(env.viewer, "axis", "vol", width=16.0, pixel_size=0.5)
+    xs = vessel.add_cross_sections(
+        env.viewer, "axis", "vol", size=14.0, pixel_size=0.4, labels_layer="lumen labels",
+        cpr=cpr, step=0.5,
+    )  # fmt: skip
+    s = 0.4 * env.curve.length
+    xs.set_position(s)
+    ref = cross_section(env.curve, env.image, s, size=14.0, pixel_size=0.4, scale=SCALE)
+    np.testing.assert_allclose(xs.layer.data, ref.data)
+    np.testing.assert_allclose(xs.layer.translate, ref.origin)
+    np.testing.assert_allclose(xs.marker_layer.data[0], ref.point, atol=1e-9)
+    np.testing.assert_allclose(cpr.cursor_layer.data[0][:, 0], [s, s])
+    assert xs.slider.value() == round(0.4 * xs._SLIDER_STEPS)
+    # the lumen contour is the labels' disk: about πR² at 0.4 mm pixels
+    area = xs.lumen_layer.data.sum() * 0.4**2
+    assert area == pytest.approx(np.pi * R**2, rel=0.15)
+    xs.step(+2)
+    assert xs.s == pytest.approx(s + 1.0)
+    xs.slider.setValue(250)
+    assert xs.s == pytest.approx(0.25 * env.curve.length)
+    # the mouse over the CPR at canvas row s' moves the section there
+    event = SimpleNamespace(position=(7.5, 1.0))
+    xs._on_cpr_move(cpr.layer, event)
+    assert xs.s == pytest.approx(7.5)
+    # profile: the core's lumen_profile on the labels, with its cursor at s
+    p = lumen_profile(env.curve, env.labels, 1, step=2.0, size=14.0, scale=SCALE)
+    np.testing.assert_allclose(xs.profile["area"], p["area"])
+    assert list(xs._cursor.get_xdata()) == [7.5, 7.5]
+    n_layers = len(env.viewer.layers)
+    xs.close()
+    assert len(env.viewer.layers) == n_layers - 1
+
+
+def test_centerline_layer_is_an_editable_marker_curve(env):
+    layer = vessel.centerline_from_labels_layer(env.viewer, "lumen labels", 1)
+    assert role_of(layer) == "marker_curve"
+    pts = MarkerCurve(layer.data)(np.linspace(0, 1, 500))
+    d, _ = cKDTree(env.curve(np.linspace(0, 1, 5000))).query(pts)
+    assert d.max() <= SCALE.max() * 1.5
+
+
+def test_bad_layers_are_refused_before_anything_is_added(env):
+    n = len(env.viewer.layers)
+    with pytest.raises(ValueError, match="pick a Labels layer"):
+        vessel.add_cross_sections(env.viewer, "axis", "vol", labels_layer="vol")
+    with pytest.raises(ValueError, match="Points layer"):
+        vessel.add_straightened_cpr(env.viewer, "vol", "vol")
+    with pytest.raises(ValueError, match="label 5 does not occur"):
+        vessel.centerline_from_labels_layer(env.viewer, "lumen labels", 5)
+    assert len(env.viewer.layers) == n
