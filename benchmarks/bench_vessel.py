@@ -13,13 +13,24 @@ arc-length inversion, rotation-minimizing frames — so the ratio is conservativ
   reads only the chunks the band touches (the note counts them against all chunks), the peer
   is ``dask_image.ndinterp.map_coordinates`` (benchmark-only; n/a when missing).
 
+* ``slider step`` — in a shown viewer (Xvfb), one step of the cross-section panel
+  (``CrossSectionView.set_position``: new section sampled, layer updated, marker moved,
+  canvas repainted) on a 256³ volume, 201² section (101² quick) vs napari's floor in the
+  same run: the same canvas taking new data of that shape for its Image layer and
+  repainting. Without ``DISPLAY`` the measurement re-runs itself under ``xvfb-run -a``.
+
 The note gives the largest difference from scipy (float64 trilinear at the same points).
 """
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +54,76 @@ def _scipy(vol, world):
 
 
 def run(quick: bool) -> list[Row]:
-    return [_row_straighten(quick), _row_section(quick), _row_zarr(quick)]
+    return [_row_straighten(quick), _row_section(quick), _row_zarr(quick), _row_slider(quick)]
+
+
+def _row_slider(quick: bool) -> Row:
+    if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
+        code = f"import json, benchmarks.bench_vessel as b; print(json.dumps(b._slider({quick})))"
+        out = subprocess.run(
+            ["xvfb-run", "-a", sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+        ).stdout
+        res = json.loads(out.strip().splitlines()[-1])
+    else:
+        res = _slider(quick)
+    n = res["shape"][0]
+    return Row(
+        f"slider step: cross-section {n}² on screen",
+        res["step"],
+        "napari image set + repaint",
+        res["floor"],
+        f"median of {res['n']}; p95 {res['p95'] * 1e3:.0f} ms; speedup < 1: how many "
+        "repaints' worth a step takes",
+    )
+
+
+def _slider(quick: bool) -> dict:
+    """Median seconds of a section step and of napari's floor on the same canvas."""
+    import napari
+    from qtpy.QtWidgets import QApplication
+
+    from napari_curved_sections._plugin import vessel
+    from napari_curved_sections._plugin.viewer_api import add_marker_curve
+
+    viewer = napari.Viewer(show=True)
+    try:
+        viewer.window.resize(1600, 1000)
+        viewer.add_image(_volume(), name="vol")
+        curve = _helix()
+        add_marker_curve(viewer, curve.points, name="helix")
+        n = 100 if quick else 200
+        xs = vessel.add_cross_sections(viewer, "helix", "vol", size=n * 0.5, pixel_size=0.5)
+        canvas = xs.canvas.qt_viewer.canvas._scene_canvas
+        steps = 20 if quick else 60
+
+        def timed(action):
+            times = []
+            for k in range(steps + 3):
+                QApplication.processEvents()
+                t0 = time.perf_counter()
+                action(k)
+                canvas.native.repaint()
+                QApplication.processEvents()
+                times.append(time.perf_counter() - t0)
+            return np.asarray(times[3:])
+
+        ds = curve.length / (steps + 4)
+        step = timed(lambda k: xs.set_position((k + 1) * ds))
+        data = np.asarray(xs.layer.data, dtype=np.float64)
+        floor = timed(lambda k: setattr(xs.layer, "data", data + 1e-3 * k))
+        return {
+            "step": float(np.median(step)),
+            "p95": float(np.percentile(step, 95)),
+            "floor": float(np.median(floor)),
+            "n": steps,
+            "shape": list(data.shape),
+        }
+    finally:
+        viewer.close()
 
 
 def _volume():
