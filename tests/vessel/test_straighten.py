@@ -188,3 +188,21 @@ def test_straightened_volume_is_lazy_and_matches_the_cpr(tube):
     w2 = data.shape[1] // 2
     rel = coords - coords[:, w2 : w2 + 1, mid : mid + 1]
     np.testing.assert_allclose(np.einsum("hwdi,hi->hwd", rel, vol.tangent), 0, atol=1e-9)
+
+
+def test_straightened_volume_exports_block_by_block(tube, tmp_path):
+    import zarr
+
+    from napari_curved_sections import export_straightened_volume
+
+    vol = straighten_volume(
+        tube.curve, tube.field, width=4, depth=2, pixel_size=0.5, scale=tube.scale, chunk_rows=32
+    )
+    path = export_straightened_volume(tmp_path / "cpr.ome.zarr", vol)
+    root = zarr.open_group(str(path), mode="r")
+    np.testing.assert_allclose(root["image/0"][...], vol.data.compute())
+    np.testing.assert_allclose(np.moveaxis(root["coords/0"][...], 0, -1), vol.coords.compute())
+    meta = root.attrs["napari-curved-sections"]
+    assert meta["pixel_size"] == vol.pixel_size and meta["origin"] == list(vol.origin)
+    ms = root["image"].attrs["ome"]["multiscales"][0]
+    assert ms["datasets"][0]["coordinateTransformations"][0]["scale"] == [vol.pixel_size] * 3

@@ -9,6 +9,7 @@ map, read through the chunked sampling path (only the chunks touched are read).
 
 from .centerline import centerline_from_labels
 from .cross_section import CrossSection, cross_section
+from .export import export_straightened_volume
 from .frames import rotation_minimizing_frames
 from .lumen import lumen_profile
 from .straighten import (
@@ -26,6 +27,7 @@ __all__ = [
     "StraightenedVolume",
     "centerline_from_labels",
     "cross_section",
+    "export_straightened_volume",
     "lumen_profile",
     "rotation_minimizing_frames",
     "straighten",

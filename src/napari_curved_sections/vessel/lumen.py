@@ -187,7 +187,11 @@ def lumen_profile(
     step = check_positive(step, "step")
     w2v = WorldToVoxel.from_layer(scale, translate, affine)
     voxel = w2v.voxel_edges()
-    px = 0.5 * float(voxel.min()) if pixel_size is None else check_positive(pixel_size, "px")
+    px = (
+        0.5 * float(voxel.min())
+        if pixel_size is None
+        else check_positive(pixel_size, "pixel_size")
+    )
     if threshold is None:
         if isinstance(labels, np.ndarray) and not np.any(labels == label):
             raise ValueError(_absent(labels, label))

@@ -1,0 +1,97 @@
+"""Export a straightened volume with its voxel → 3D map, block by block.
+
+One OME-Zarr (zarr v3, OME-NGFF 0.5): the group ``image`` holds the straightened volume
+(axes ``s, l, d`` — arc length, lateral, depth — plus ``c`` for channels), the group
+``coords`` the world ``(z, y, x)`` of every voxel (axes ``c, s, l, d`` with 3 channels), both
+with ``scale`` = pixel size and ``translation`` = origin, and the root attribute
+``"napari-curved-sections"`` the pixel size, units, origin and the per-row frames. The dask
+arrays are written chunk by chunk (row blocks along the arc): never whole in memory.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..io.export import OME_UNITS
+
+
+def _axes(unit: str, channels: bool) -> list[dict]:
+    space = [{"name": n, "type": "space", "unit": unit} for n in ("s", "l", "d")]
+    return ([{"name": "c", "type": "channel"}] if channels else []) + space
+
+
+def export_straightened_volume(path, volume, *, units: str = "mm", metadata=None):
+    """Write a :class:`StraightenedVolume` (data and coords) to one OME-Zarr.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Directory to create (e.g. ``straightened.ome.zarr``); replaced if it exists.
+    volume : StraightenedVolume
+        From :func:`straighten_volume`.
+    units : str
+        World unit.
+    metadata : dict, optional
+        Extra JSON-serializable entries for the root attribute.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import dask.array as da
+    import zarr
+
+    unit = OME_UNITS.get(units, units)
+    root = zarr.open_group(os.fspath(path), mode="w", zarr_format=3)
+    px, origin = float(volume.pixel_size), [float(o) for o in volume.origin]
+    data = volume.data
+    maps = {
+        "image": data if data.ndim == 3 else da.moveaxis(data, -1, 0),
+        "coords": da.moveaxis(volume.coords, -1, 0),
+    }
+    for name, arr in maps.items():
+        channels = arr.ndim == 4
+        group = root.create_group(name)
+        z = group.create_array("0", shape=arr.shape, dtype=arr.dtype, chunks=arr.chunksize)
+        da.store(arr, z, lock=False)
+        scale = ([1.0] if channels else []) + [px] * 3
+        shift = ([0.0] if channels else []) + origin
+        group.attrs["ome"] = {
+            "version": "0.5",
+            "multiscales": [
+                {
+                    "name": name,
+                    "axes": _axes(unit, channels),
+                    "datasets": [
+                        {
+                            "path": "0",
+                            "coordinateTransformations": [
+                                {"type": "scale", "scale": scale},
+                                {"type": "translation", "translation": shift},
+                            ],
+                        }
+                    ],
+                }
+            ],
+        }
+    root.attrs["napari-curved-sections"] = {
+        "format": "napari-curved-sections straightened volume",
+        "version": 1,
+        "pixel_size": px,
+        "units": units,
+        "origin": origin,
+        "s": np.asarray(volume.s).tolist(),
+        "points": np.asarray(volume.points).tolist(),
+        "normal": np.asarray(volume.normal).tolist(),
+        "binormal": np.asarray(volume.binormal).tolist(),
+        "conventions": (
+            "voxel (r, c, k) = world points[r] + lateral[c] normal[r] + depth[k] binormal[r]; "
+            "lateral = origin[1] + c pixel_size, depth = origin[2] + k pixel_size; coords "
+            "holds that world (z, y, x) for every voxel"
+        ),
+        **(metadata or {}),
+    }
+    return Path(path)
