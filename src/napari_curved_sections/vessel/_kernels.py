@@ -63,3 +63,16 @@ def cpr_grid(x, n, kn, kb, s, lateral, half_depth, coords, uv, folded, face):
             folded[r, c] = room - lc * kn[r] <= 0.0
             face[r, c] = 2 * (rr * (w - 1) + min(c, w - 2))
     face[h - 1, w - 1] += 1
+
+
+@njit(cache=True, nogil=True)
+def section_grid(points, normal, binormal, offsets, coords):
+    """``coords[k, i, j] = points[k] + offsets[i] normal[k] + offsets[j] binormal[k]``."""
+    m = offsets.shape[0]
+    for k in range(points.shape[0]):
+        for i in range(m):
+            a = offsets[i]
+            for j in range(m):
+                b = offsets[j]
+                for d in range(3):
+                    coords[k, i, j, d] = points[k, d] + a * normal[k, d] + b * binormal[k, d]

@@ -17,6 +17,7 @@ import numpy as np
 from ..flatten.flatmesh import FlatMesh
 from ..sampling.texture import FlatImage
 from ..sampling.transforms import check_finite_float, check_positive
+from . import _kernels
 from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_arc, check_curve
 from .frames import frames_of, turn
@@ -30,13 +31,15 @@ def section_grid(size: float, pixel_size: float) -> np.ndarray:
 
 def section_points(points, normal, binormal, offsets) -> np.ndarray:
     """World positions ``(..., n, n, 3)`` of sections centred on ``points`` (..., 3)."""
-    a = offsets[:, None, None]
-    b = offsets[None, :, None]
-    return (
-        points[..., None, None, :]
-        + a * normal[..., None, None, :]
-        + b * binormal[..., None, None, :]
-    )
+    lead = np.shape(points)[:-1]
+    flat = [
+        np.ascontiguousarray(np.reshape(v, (-1, 3)), np.float64)
+        for v in (points, normal, binormal)
+    ]
+    offsets = np.ascontiguousarray(offsets, np.float64)
+    out = np.empty((len(flat[0]), len(offsets), len(offsets), 3))
+    _kernels.section_grid(*flat, offsets, out)
+    return out.reshape((*lead, len(offsets), len(offsets), 3))
 
 
 @dataclass(eq=False)
@@ -188,14 +191,16 @@ def cross_section(
     coords = section_points(x, n, b, offsets)
     dirs = np.broadcast_to(t, coords.shape) if smp.n_layers > 1 else None
     data, mask, stats = smp.sample(coords, dirs)
-    uv = np.stack(np.broadcast_arrays(offsets[:, None], offsets[None, :]), axis=-1)
-    i, j = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    uv = np.empty((m, m, 2))
+    uv[..., 0] = offsets[:, None]
+    uv[..., 1] = offsets[None, :]
+    idx = np.arange(m, dtype=np.int32)
     return CrossSection(
         data=data,
         coords=coords,
         mask=mask,
-        uv=np.ascontiguousarray(uv),
-        face=(i + j > m - 1).astype(np.int32),
+        uv=uv,
+        face=(np.add.outer(idx, idx) > m - 1).astype(np.int32),
         pixel_size=ps,
         origin=np.array([offsets[0], offsets[0]]),
         level=smp.level,
