@@ -8,6 +8,8 @@ import dask.array as da
 import numpy as np
 import pytest
 from _vessel_refs import crossings, map_coords, t_of_arc
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from napari_curved_sections import (
     FoldedSectionWarning,
@@ -206,3 +208,36 @@ def test_straightened_volume_exports_block_by_block(tube, tmp_path):
     assert meta["pixel_size"] == vol.pixel_size and meta["origin"] == list(vol.origin)
     ms = root["image"].attrs["ome"]["multiscales"][0]
     assert ms["datasets"][0]["coordinateTransformations"][0]["scale"] == [vol.pixel_size] * 3
+
+
+@settings(max_examples=25)
+@given(
+    pts=st.lists(st.tuples(*[st.floats(-15, 15)] * 3), min_size=2, max_size=5),
+    ps=st.floats(0.2, 2.0),
+    angle=st.floats(-180, 180),
+)
+def test_cpr_grid_invariants(pts, ps, angle):
+    pts = np.asarray(pts)
+    if np.linalg.norm(np.diff(pts, axis=0), axis=1).min() < 1.0:
+        return  # near-duplicate points: not what this tests
+    curve = MarkerCurve(pts)
+    if curve.length < ps:
+        return
+    vol = np.zeros((4, 4, 4), np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FoldedSectionWarning)
+        img = straighten(curve, vol, width=4 * ps, pixel_size=ps, angle=angle)
+    h, w = img.shape
+    assert (h - 1) * img.pixel_size == pytest.approx(curve.length, rel=1e-12)
+    assert abs(img.pixel_size - ps) <= ps / 2
+    frame = np.stack([img.tangent, img.normal, img.binormal], axis=1)  # (H, 3, 3)
+    eye = np.broadcast_to(np.eye(3), frame.shape)
+    np.testing.assert_allclose(frame @ np.swapaxes(frame, 1, 2), eye, atol=1e-9)
+    rel = img.coords - img.coords[:, w // 2 : w // 2 + 1]
+    np.testing.assert_allclose(np.einsum("hwi,hi->hw", rel, img.tangent), 0, atol=1e-9)
+    np.testing.assert_allclose(
+        np.einsum("hwi,hi->hw", rel, img.normal), np.broadcast_to(img.lateral, (h, w)), atol=1e-9
+    )
+    np.testing.assert_allclose(img.coords[[0, -1], w // 2], curve(np.array([0.0, 1.0])), atol=1e-9)
+    # folded exactly where 1 − l κ_N <= 0
+    np.testing.assert_array_equal(img.folded, img.lateral[None, :] * img.curvature[:, :1] >= 1)
