@@ -132,7 +132,7 @@ def _volume():
 
 
 def _row_straighten(quick: bool) -> Row:
-    from napari_curved_sections import straighten
+    from napari_curved_sections.vessel import straighten
 
     vol = _volume()
     curve = _helix()
@@ -155,7 +155,7 @@ def _row_straighten(quick: bool) -> Row:
 
 
 def _row_section(quick: bool) -> Row:
-    from napari_curved_sections import cross_section
+    from napari_curved_sections.vessel import cross_section
 
     vol = _volume()
     curve = _helix()
@@ -179,7 +179,7 @@ def _row_section(quick: bool) -> Row:
 def _row_zarr(quick: bool) -> Row:
     import zarr
 
-    from napari_curved_sections import straighten
+    from napari_curved_sections.vessel import straighten
 
     shape, chunk = (512, 512, 512), 64
     tmp = Path(tempfile.mkdtemp(prefix="bench_vessel_"))

@@ -8,16 +8,12 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from napari_curved_sections import (
-    MarkerCurve,
-    cross_section,
-    lumen_profile,
-    straighten,
-)
+from napari_curved_sections import MarkerCurve
 from napari_curved_sections.plugin import vessel
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin import viewer_api_flat as fa
 from napari_curved_sections.plugin.metadata import role_of
+from napari_curved_sections.vessel import cross_section, lumen_profile, straighten
 
 SCALE = np.array([1.0, 0.8, 0.9])
 AXIS = np.array([[12.0, 8.0, 6.0], [14.0, 16.0, 20.0], [16.0, 20.0, 36.0], [18.0, 18.0, 44.0]])

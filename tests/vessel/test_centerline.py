@@ -7,7 +7,8 @@ import pytest
 from _vessel_refs import world_grid
 from scipy.spatial import cKDTree
 
-from napari_curved_sections import MarkerCurve, centerline_from_labels
+from napari_curved_sections import MarkerCurve
+from napari_curved_sections.vessel import centerline_from_labels
 
 
 def _dist_to(curve_pts, ref_pts):

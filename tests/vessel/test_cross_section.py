@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from _vessel_refs import crossings, map_coords, t_of_arc
 
-from napari_curved_sections import CrossSection, cross_section, straighten
+from napari_curved_sections.vessel import CrossSection, cross_section, straighten
 
 
 @pytest.mark.parametrize("frac", [0.0, 0.3, 0.71, 1.0])

@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import cumulative_trapezoid
 
-from napari_curved_sections import MarkerCurve, rotation_minimizing_frames
+from napari_curved_sections import MarkerCurve
+from napari_curved_sections.vessel import rotation_minimizing_frames
 
 
 def _dense_reference(curve, n, r0):

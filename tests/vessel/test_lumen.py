@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from _vessel_refs import world_grid
 
-from napari_curved_sections import MarkerCurve, lumen_profile
+from napari_curved_sections import MarkerCurve
+from napari_curved_sections.vessel import lumen_profile
 
 
 def test_smooth_tube_gives_pi_r2_and_2r(tube):

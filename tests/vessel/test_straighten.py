@@ -11,11 +11,10 @@ from _vessel_refs import crossings, map_coords, t_of_arc
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from napari_curved_sections import (
+from napari_curved_sections import MarkerCurve, export_flat_view
+from napari_curved_sections.vessel import (
     FoldedSectionWarning,
-    MarkerCurve,
     StraightenedImage,
-    export_flat_view,
     straighten,
     straighten_volume,
 )
@@ -195,7 +194,7 @@ def test_straightened_volume_is_lazy_and_matches_the_cpr(tube):
 def test_straightened_volume_exports_block_by_block(tube, tmp_path):
     import zarr
 
-    from napari_curved_sections import export_straightened_volume
+    from napari_curved_sections.vessel import export_straightened_volume
 
     vol = straighten_volume(
         tube.curve, tube.field, width=4, depth=2, pixel_size=0.5, scale=tube.scale, chunk_rows=32
