@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.surface import Surface, curvature_from_derivatives
+from ..geometry._kernels import curvedness as _curvedness
+from ..geometry._kernels import unit_normals as _unit_normals
+from ..geometry.surface import Surface
 
 # Default resolution of every flattening: about this many triangles over the surface.
 DEFAULT_TRIANGLES = 20_000
@@ -102,7 +104,9 @@ class SurfaceSamples:
         self.surface = surface
         self.steps = tuple(default_steps(surface) if steps is None else steps)
         self.u, self.v = surface.grid(self.steps)
-        self.points, self.normals, self._size = self._evaluate(self.u[:, None], self.v[None, :])
+        self.points, self.normals, self._size, self._bad = self._evaluate(
+            self.u[:, None], self.v[None, :]
+        )
         self._curvedness = self._area = None
 
     @property
@@ -111,31 +115,40 @@ class SurfaceSamples:
         return len(self.u), len(self.v)
 
     def _evaluate(self, u, v):
-        """Points, unit normals and ``|P_u × P_v|`` at broadcast parameters (one evaluation).
+        """Points, unit normals, ``|P_u × P_v|`` and the degenerate-point mask at broadcast
+        parameters (one evaluation).
 
         Degenerate points (a pole) take the surface's regularized normal.
         """
         u, v = self.surface._check(u, v)
         p, pu, pv = self.surface._evaluate(u, v, 1)
-        cross = np.cross(pu, pv)
-        size = np.linalg.norm(cross, axis=-1)
-        scale = np.einsum("...i,...i", pu, pu) + np.einsum("...i,...i", pv, pv)
-        bad = size <= _DEGENERATE * scale
-        normals = cross / np.where(bad, 1.0, size)[..., None]
+        shape = p.shape[:-1]
+        normals = np.empty(p.shape)
+        size = np.empty(shape)
+        bad = np.empty(shape, dtype=np.bool_)
+        _unit_normals(
+            *(np.ascontiguousarray(d.reshape(-1, 3), dtype=np.float64) for d in (pu, pv)),
+            _DEGENERATE,
+            normals.reshape(-1, 3),
+            size.reshape(-1),
+            bad.reshape(-1),
+        )
         if bad.any():
             uu, vv = np.broadcast_arrays(u, v)
             normals[bad] = self.surface.normal(uu[bad], vv[bad])
-        return np.ascontiguousarray(p), normals, size
+        return np.ascontiguousarray(p), normals, size, bad
 
     def _second_order(self) -> None:
-        u, v = np.broadcast_arrays(self.u[:, None], self.v[None, :])
-        pu, pv, puu, puv, pvv = self.surface.derivatives(u, v)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            curved = curvature_from_derivatives(pu, pv, puu, puv, pvv).curvedness
-        bad = self._size <= _DEGENERATE * (
-            np.einsum("...i,...i", pu, pu) + np.einsum("...i,...i", pv, pv)
+        # u, v broadcast (not a full grid each): a surface evaluates its curves once per line
+        derivs = self.surface.derivatives(self.u[:, None], self.v[None, :])
+        curved = np.empty(self.shape)
+        _curvedness(
+            *(np.ascontiguousarray(d.reshape(-1, 3), dtype=np.float64) for d in derivs),
+            curved.reshape(-1),
         )
+        bad = self._bad | ~np.isfinite(curved)
         if bad.any():
+            u, v = np.broadcast_arrays(self.u[:, None], self.v[None, :])
             curved[bad] = self.surface.curvature(u[bad], v[bad]).curvedness
         self._curvedness = np.nan_to_num(curved, nan=0.0, posinf=0.0)
 
@@ -188,7 +201,7 @@ class SurfaceSamples:
         if mode_v is not None:
             pu.append(u)
             pv.append(np.full(len(u), v[iv]))
-        p_new, n_new, _ = self._evaluate(np.concatenate(pu), np.concatenate(pv))
+        p_new, n_new, _, _ = self._evaluate(np.concatenate(pu), np.concatenate(pv))
         if mode_u is not None:
             points[iu], normals[iu] = p_new[: len(v)], n_new[: len(v)]
             p_new, n_new = p_new[len(v) :], n_new[len(v) :]

@@ -25,9 +25,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ._kernels import coons_combine
+from ._kernels import coons_combine, cubic_splines, hermite_blends
 from .curves import MarkerCurve
 from .surface import Surface
+
+_NO_PATCH = np.empty(0, dtype=np.int64)  # hermite_blends over [0, 1] itself
 
 
 class CoonsSurface(Surface):
@@ -57,7 +59,8 @@ class CoonsSurface(Surface):
     Notes
     -----
     Parameters: ``u ∈ [0, 1]`` along the curves, ``v ∈ [0, n-1]`` across them.
-    Derivatives are analytic (spline and blend derivatives).
+    Derivatives are analytic (spline and blend derivatives), evaluated by numba kernels
+    over the splines' coefficients.
     """
 
     def __init__(self, curves):
@@ -101,6 +104,9 @@ class CoonsSurface(Surface):
             CubicSpline(self.patch_knots, c1, bc_type="natural"),
         )
         self._corners = np.stack([c0, c1])  # (2, n, 3): [start/end, curve]
+        # the splines' coefficients for the evaluation kernels (curves in normalized u)
+        self._curve_coef = _packed([c._spline for c in items], [c.knots[-1] for c in items])
+        self._side_coef = _packed(self.sides, [1.0, 1.0])
         self.u_range = (0.0, 1.0)
         self.v_range = (0.0, float(self.n_patches))
 
@@ -116,19 +122,20 @@ class CoonsSurface(Surface):
 
     def _evaluate(self, u, v, order):
         shape = np.broadcast_shapes(u.shape, v.shape)
-        uf, vf = u.ravel(), v.ravel()
-        k, w = self.patch_of(vf)
-        width = self.patch_knots[k + 1] - self.patch_knots[k]
+        uf = np.ascontiguousarray(u, dtype=np.float64).ravel()
+        vf = np.ascontiguousarray(v, dtype=np.float64).ravel()
+        k, _ = self.patch_of(vf)
+        k = np.ascontiguousarray(k, dtype=np.int64)
         # every boundary curve once per u sample, every side once per v sample
-        curve_d = np.stack(
-            [
-                np.stack([c._spline(uf * c.knots[-1], d) * c.knots[-1] ** d for c in self.curves])
-                for d in range(3)
-            ]
-        )
-        side_d = np.stack([np.stack([s(vf, d) for d in range(3)]) for s in self.sides])
-        fu = np.stack(_blends(uf, 2, 1.0))
-        fw = np.stack(_blends(w, 2, width))
+        n_d = order + 1
+        curve_d = np.empty((n_d, len(self.curves), uf.size, 3))
+        cubic_splines(*self._curve_coef, uf, order, curve_d)
+        side_d = np.empty((n_d, 2, vf.size, 3))
+        cubic_splines(*self._side_coef, vf, order, side_d)
+        fu = np.empty((n_d, 2, uf.size))
+        hermite_blends(uf, _NO_PATCH, self.patch_knots, order, fu)
+        fw = np.empty((n_d, 2, vf.size))
+        hermite_blends(vf, k, self.patch_knots, order, fw)
         # which u / v sample each output point uses (the broadcast as index maps)
         iu = np.broadcast_to(np.arange(uf.size).reshape(u.shape), shape).ravel()
         iv = np.broadcast_to(np.arange(vf.size).reshape(v.shape), shape).ravel()
@@ -142,15 +149,10 @@ class CoonsSurface(Surface):
         return np.array([0.0, 1.0]), self.patch_knots.copy()
 
 
-def _blends(t: np.ndarray, order: int, width) -> list[np.ndarray]:
-    """Hermite blends ``(f0, f1)`` and their derivatives w.r.t. ``t·width``, each (2, ...)."""
-    t2 = t * t
-    f0 = 1.0 - 3.0 * t2 + 2.0 * t2 * t
-    out = [np.stack([f0, 1.0 - f0])]
-    if order >= 1:
-        d1 = (-6.0 * t + 6.0 * t2) / width
-        out.append(np.stack([d1, -d1]))
-    if order >= 2:
-        d2 = (-6.0 + 12.0 * t) / width**2
-        out.append(np.stack([d2, -d2]))
-    return out
+def _packed(splines, scales) -> tuple[np.ndarray, ...]:
+    """Breakpoints, coefficients, offsets and parameter scales of ``CubicSpline`` objects
+    in the layout of :func:`._kernels.cubic_splines`."""
+    knots = np.concatenate([s.x for s in splines])
+    coef = np.ascontiguousarray(np.concatenate([s.c for s in splines], axis=1), dtype=np.float64)
+    starts = np.concatenate([[0], np.cumsum([len(s.x) for s in splines])]).astype(np.int64)
+    return knots, coef, starts, np.asarray(scales, dtype=np.float64)
