@@ -2,7 +2,9 @@
 
 import numpy as np
 import pytest
-from _flatten_surfaces import bump, centre, height_field, mix, saddle
+from _flatten_surfaces import bump, centre, coons, height_field, hemisphere, mix, saddle
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from napari_curved_sections import (
     RuledSurface,
@@ -45,7 +47,7 @@ def test_bump_and_saddle_planes_are_along_the_thesis_axes(table):
     # thesis §6.4.1: Gaussian surface u_1 ≈ (0, −1, 0) (y axis), saddle u_1 ≈ (−1, 0, 0) (x)
     for name, axis in (("bump", Y), ("saddle", X)):
         for weighted in (True, False):
-            plane = optimal_plane(table[name], weighted=weighted)
+            plane = optimal_plane(table[name], objective="curvedness", weighted=weighted)
             assert abs(np.dot(plane.normal, axis)) == pytest.approx(1.0, abs=1e-9), name
             assert np.all(np.diff(plane.eigenvalues) >= 0)
             np.testing.assert_allclose(
@@ -58,10 +60,10 @@ def test_eigen_decomposition_matches_an_svd_of_a(table):
     s = table["mix"]
     rows = (s.curvedness * np.sqrt(s.area_weights))[..., None] * s.normals
     _, sv, vt = np.linalg.svd(rows.reshape(-1, 3), full_matrices=False)
-    plane = optimal_plane(s)
+    plane = optimal_plane(s, objective="curvedness")
     np.testing.assert_allclose(plane.eigenvalues, np.sort(sv**2), rtol=1e-9)
     assert abs(np.dot(plane.normal, vt[-1])) == pytest.approx(1.0, abs=1e-9)
-    unit = optimal_plane(s, weighted=False, area_weighted=False)
+    unit = optimal_plane(s, objective="curvedness", weighted=False, area_weighted=False)
     a = s.normals.reshape(-1, 3)
     np.testing.assert_allclose(unit.eigenvalues, np.linalg.eigvalsh(a.T @ a), rtol=1e-9)
 
@@ -72,8 +74,11 @@ def _d(flat):
 
 def test_curvedness_weighting_lowers_distortion_on_the_mix(table):
     s = table["mix"]
-    weighted = flatten_parallel(s, centre(s.surface), normal=optimal_plane(s))
-    unit = flatten_parallel(s, centre(s.surface), normal=optimal_plane(s, weighted=False))
+    heuristic = {"objective": "curvedness"}
+    weighted = flatten_parallel(s, centre(s.surface), normal=optimal_plane(s, **heuristic))
+    unit = flatten_parallel(
+        s, centre(s.surface), normal=optimal_plane(s, weighted=False, **heuristic)
+    )
     assert _d(weighted) < _d(unit)
 
 
@@ -87,7 +92,9 @@ def test_optimal_parallel_planes_beat_bennis(table, name):
 
 
 def test_flat_surface_falls_back_to_unit_weights():
-    plane = optimal_plane(height_field(lambda x, y: 0 * x, (0, 10), (0, 5)))
+    plane = optimal_plane(
+        height_field(lambda x, y: 0 * x, (0, 10), (0, 5)), objective="curvedness"
+    )
     assert plane.info["weight_fallback"] and not plane.weighted
     assert plane.eigenvalues[1] <= 1e-12 * plane.eigenvalues[2]
     assert abs(plane.normal[0]) < 1e-12  # in the surface's plane (⟂ its normal z)
@@ -122,20 +129,127 @@ def test_roi_lowers_its_distortion_and_moves_the_focus(table):
         assert after < before
 
 
-def test_roi_plane_does_not_always_lower_the_roi_distortion(table):
-    """A documented counter-example to "the ROI-optimal plane lowers the ROI's mean D".
+_ROIS = [  # (centre, semi-axes) in (u, v) of the mix surface: bump, saddle, both, edges
+    ((-45.0, 0.0), (45.0, 22.5)),  # the former counter-example (curvedness: 1.169 -> 1.277)
+    ((50.0, 10.0), (25.0, 20.0)),
+    ((0.0, 0.0), (25.0, 20.0)),
+    ((-60.0, 20.0), (20.0, 15.0)),
+    ((40.0, -20.0), (30.0, 15.0)),
+    ((-20.0, -25.0), (35.0, 12.0)),
+    ((70.0, 25.0), (15.0, 15.0)),
+    ((-75.0, -30.0), (12.0, 10.0)),
+    ((10.0, 30.0), (60.0, 10.0)),
+    ((25.0, 0.0), (10.0, 40.0)),
+    ((-30.0, 15.0), (50.0, 25.0)),
+    ((0.0, 0.0), (85.0, 42.0)),
+]
 
-    The optimal N_p minimises the curvedness-weighted sum of (n · N_p)² over the surface
-    normals n (SPEC §4.5), a proxy for D, not D itself: on the bump half of the mix surface
-    the ROI's own plane is worse for the ROI than the whole surface's plane.
-    """
+
+@pytest.fixture(scope="module")
+def mix_whole(table):
     s = table["mix"]
-    whole = flatten_parallel(s, centre(s.surface))
-    roi = _ellipse((-45.0, 0.0), 45.0, 22.5)
+    return s, flatten_parallel(s, centre(s.surface))
+
+
+@pytest.mark.parametrize("c, axes", _ROIS)
+def test_roi_plane_never_raises_the_roi_distortion(mix_whole, c, axes):
+    """The ROI tool never gives the ROI a higher mean D than the whole-surface plane does.
+
+    With the measured objective the ROI's plane minimizes D over the ROI's faces, and the
+    plane that the whole surface's flattening uses is one of its candidates.
+    """
+    s, whole = mix_whole
+    roi = _ellipse(c, *axes)
     flat = flatten_roi(s, roi)
     before = distortion(whole).region(roi_face_mask(whole, roi))
     after = distortion(flat).region(roi_face_mask(flat, roi))
-    assert after > before + 0.05  # measured 1.1691 -> 1.2769
+    assert after <= before + 1e-12
+    plane = flat.info["plane"]
+    assert after == pytest.approx(plane.mean_distortion, rel=1e-12)  # what the search reached
+    assert plane.mean_distortion <= plane.info["heuristic_distortion"]
+    # the ROI's faces cover at least what the heuristic's (curvedness) plane covers there
+    heur = flatten_parallel(s, flat.focus, normal=plane.info["heuristic_normal"])
+    area = distortion(flat).area_3d[roi_face_mask(flat, roi)].sum()
+    assert area >= (1 - 3e-3) * distortion(heur).area_3d[roi_face_mask(heur, roi)].sum()
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    st.floats(-80, 80),
+    st.floats(-40, 40),
+    st.floats(8, 60),
+    st.floats(6, 30),
+    st.floats(0, np.pi),
+)
+def test_random_roi_planes_never_raise_the_roi_distortion(mix_whole, cu, cv, a, b, rot):
+    s, whole = mix_whole
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    x, y = a * np.cos(t), b * np.sin(t)
+    roi = np.stack(
+        [cu + x * np.cos(rot) - y * np.sin(rot), cv + x * np.sin(rot) + y * np.cos(rot)], 1
+    )
+    flat = flatten_roi(s, roi)
+    before = distortion(whole).region(roi_face_mask(whole, roi))
+    assert distortion(flat).region(roi_face_mask(flat, roi)) <= before + 1e-12
+
+
+def _surfaces():
+    return {
+        "bump": bump(),
+        "saddle": saddle(),
+        "mix": mix(),
+        "hemisphere": hemisphere(),
+        "coons": coons(),
+    }
+
+
+@pytest.mark.parametrize("name", ["bump", "saddle", "mix", "hemisphere", "coons"])
+def test_measured_plane_reaches_its_reported_distortion_and_beats_the_heuristic(name):
+    s = SurfaceSamples(_surfaces()[name])
+    focus = centre(s.surface)
+    plane = optimal_plane(s)
+    assert plane.info["objective"] == "distortion" and plane.info["evaluations"] > 10
+    assert plane.focus == pytest.approx(focus)
+    heur = optimal_plane(s, objective="curvedness")
+    assert heur.mean_distortion is None and heur.info["evaluations"] == 0
+    np.testing.assert_allclose(plane.eigenvalues, heur.eigenvalues, rtol=1e-12)
+    np.testing.assert_allclose(plane.info["heuristic_normal"], heur.normal, atol=1e-15)
+    ours = distortion(flatten_parallel(s, focus, normal=plane))
+    theirs = distortion(flatten_parallel(s, focus, normal=heur))
+    # the search's own measurement is the public one (same faces, same D)
+    assert plane.mean_distortion == pytest.approx(ours.mean, rel=1e-12)
+    assert plane.info["heuristic_distortion"] == pytest.approx(theirs.mean, rel=1e-12)
+    assert ours.mean <= theirs.mean
+    assert ours.area_3d.sum() >= (1 - 3e-3) * theirs.area_3d.sum()
+    assert np.linalg.norm(plane.normal) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_measured_plane_beats_a_phi_sweep_on_the_symmetric_bump(table):
+    """On the bump the two smallest eigenvalues nearly tie and the heuristic's φ is the worst
+    of the admissible ones; the search must do at least as well as a plain 5° φ sweep."""
+    s = table["bump"]
+    focus = centre(s.surface)
+    heur = optimal_plane(s, objective="curvedness")
+    ref = distortion(flatten_parallel(s, focus, normal=heur))
+    best = ref.mean
+    for phi in np.arange(5.0, 180.0, 5.0):
+        d = distortion(flatten_parallel(s, focus, normal=heur, angle=phi))
+        if d.area_3d.sum() >= ref.area_3d.sum():
+            best = min(best, d.mean)
+    assert best < ref.mean - 0.02  # the sweep finds a clearly better plane (φ = 90°)
+    assert optimal_plane(s).mean_distortion <= best + 1e-4
+
+
+def test_focus_and_objective_are_checked(table):
+    s = table["bump"]
+    with pytest.raises(ValueError, match="objective"):
+        optimal_plane(s, objective="thesis")
+    with pytest.raises(ValueError, match="focus u"):
+        optimal_plane(s, focus=(500.0, 0.0))
+    off = optimal_plane(s, focus=(20.0, 10.0))
+    assert off.focus == (20.0, 10.0)
+    d = distortion(flatten_parallel(s, (20.0, 10.0), normal=off)).mean
+    assert d == pytest.approx(off.mean_distortion, rel=1e-12)
 
 
 def test_roi_from_a_flat_polygon():

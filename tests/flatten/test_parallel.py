@@ -118,12 +118,18 @@ def test_angle_rotates_the_lines():
         for a in (0, 10, 20)
     ]
     np.testing.assert_allclose(np.abs(np.diff(angles)), 10.0, atol=1e-6)
-    plane = optimal_plane(samples)
+    plane = optimal_plane(samples, objective="curvedness")
     flat = flatten_parallel(samples, focus, normal=plane, angle=30.0)
     expect = np.cos(np.pi / 6) * plane.eigenvectors[0] + np.sin(np.pi / 6) * plane.eigenvectors[1]
     np.testing.assert_allclose(flat.normal, expect, atol=1e-12)
+    # the default plane is the measured one at this focus, turned by φ about u_3
+    measured = optimal_plane(samples, focus=focus)
     default = flatten_parallel(samples, focus, angle=30.0)
-    np.testing.assert_allclose(default.normal, expect, atol=1e-12)
+    u3, n = measured.eigenvectors[2], measured.normal
+    turned = np.cos(np.pi / 6) * n + np.sin(np.pi / 6) * np.cross(u3, n)
+    turned += (1 - np.cos(np.pi / 6)) * np.dot(u3, n) * u3
+    np.testing.assert_allclose(default.normal, turned, atol=1e-12)
+    assert np.dot(default.normal, u3) == pytest.approx(np.dot(n, u3), abs=1e-12)
 
 
 def test_fold_keeps_the_branch_connected_to_the_reference():

@@ -374,3 +374,180 @@ def count_flipped(xy, faces, rel_eps):
         if -s <= tol:
             small_neg += 1
     return small_pos if pos >= neg else small_neg
+
+
+@njit(cache=True, nogil=True)
+def _in_polygon(x, y, polygon):
+    m = polygon.shape[0]
+    inside = False
+    for e in range(m):
+        ax, ay = polygon[e, 0], polygon[e, 1]
+        bx, by = polygon[(e + 1) % m, 0], polygon[(e + 1) % m, 1]
+        if (ay > y) != (by > y):
+            if x < ax + (y - ay) * (bx - ax) / (by - ay):
+                inside = not inside
+    return inside
+
+
+@njit(cache=True, nogil=True)
+def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, out):
+    """Area-weighted distortion of the faces ``quad_faces`` would build, without building them.
+
+    Per face, ``D = max(γ_max, 1/γ_min)`` of the flat → 3D affine map (as ``distortion``).
+    With a non-empty ``polygon`` (m, 2) only faces whose ``(u, v)`` centroid lies inside
+    count (as ``roi_face_mask``; vertex ``(i, j)`` has ``(a, b) = (agrid[i], bout[i, j])``,
+    ``(u, v) = (b, a)`` when ``flip``). ``out`` (4,) receives ``Σ D·A`` and ``Σ A`` over faces
+    with finite D, the 3D area of all faces counted, and the 3D area of the faces against
+    the dominant flat orientation.
+    """
+    na, nb = valid.shape[0], valid.shape[1]
+    roi = polygon.shape[0] >= 3
+    lo_u, hi_u, lo_v, hi_v = 0.0, 0.0, 0.0, 0.0
+    if roi:
+        lo_u, hi_u = polygon[0, 0], polygon[0, 0]
+        lo_v, hi_v = polygon[0, 1], polygon[0, 1]
+        for e in range(polygon.shape[0]):
+            lo_u = min(lo_u, polygon[e, 0])
+            hi_u = max(hi_u, polygon[e, 0])
+            lo_v = min(lo_v, polygon[e, 1])
+            hi_v = max(hi_v, polygon[e, 1])
+    sum_da, sum_a, total, pos, neg = 0.0, 0.0, 0.0, 0.0, 0.0
+    for i in range(na - 1):
+        for j in range(nb - 1):
+            if not (valid[i, j] and valid[i + 1, j] and valid[i + 1, j + 1] and valid[i, j + 1]):
+                continue
+            for t in range(2):
+                # (a, b, c) = ((i, j), (i+1, j), (i+1, j+1)) or ((i, j), (i+1, j+1), (i, j+1))
+                i1, j1 = i + 1, j + t
+                i2, j2 = i + 1 - t, j + 1
+                e1x = pts[i1, j1, 0] - pts[i, j, 0]
+                e1y = pts[i1, j1, 1] - pts[i, j, 1]
+                e1z = pts[i1, j1, 2] - pts[i, j, 2]
+                e2x = pts[i2, j2, 0] - pts[i, j, 0]
+                e2y = pts[i2, j2, 1] - pts[i, j, 1]
+                e2z = pts[i2, j2, 2] - pts[i, j, 2]
+                cx = e1y * e2z - e1z * e2y
+                cy = e1z * e2x - e1x * e2z
+                cz = e1x * e2y - e1y * e2x
+                area2 = math.sqrt(cx * cx + cy * cy + cz * cz)
+                e3x, e3y, e3z = e2x - e1x, e2y - e1y, e2z - e1z
+                longest = max(
+                    e1x * e1x + e1y * e1y + e1z * e1z,
+                    e2x * e2x + e2y * e2y + e2z * e2z,
+                    e3x * e3x + e3y * e3y + e3z * e3z,
+                )
+                if area2 <= _AREA_EPS * longest or area2 == 0.0:
+                    continue  # quad_faces skips it
+                if roi:
+                    ca = (agrid[i] + agrid[i1] + agrid[i2]) / 3.0
+                    cb = (bout[i, j] + bout[i1, j1] + bout[i2, j2]) / 3.0
+                    cu, cv = (cb, ca) if flip else (ca, cb)
+                    if cu < lo_u or cu > hi_u or cv < lo_v or cv > hi_v:
+                        continue
+                    if not _in_polygon(cu, cv, polygon):
+                        continue
+                area = 0.5 * area2
+                total += area
+                # flat edges (columns) and the first fundamental form of flat → 3D
+                f00 = xy[i1, j1, 0] - xy[i, j, 0]
+                f10 = xy[i1, j1, 1] - xy[i, j, 1]
+                f01 = xy[i2, j2, 0] - xy[i, j, 0]
+                f11 = xy[i2, j2, 1] - xy[i, j, 1]
+                det = f00 * f11 - f01 * f10
+                if det > 0.0:
+                    pos += area
+                elif det < 0.0:
+                    neg += area
+                if abs(det) <= 1e-300:
+                    continue  # infinite D: left out of the mean, as in ``distortion``
+                i00, i11 = f11 / det, f00 / det
+                i01, i10 = -f01 / det, -f10 / det
+                # J = E3 · F⁻¹ with E3 = [e1 e2] (3 × 2)
+                j0x, j0y, j0z = e1x * i00 + e2x * i10, e1y * i00 + e2y * i10, e1z * i00 + e2z * i10
+                j1x, j1y, j1z = e1x * i01 + e2x * i11, e1y * i01 + e2y * i11, e1z * i01 + e2z * i11
+                ga = j0x * j0x + j0y * j0y + j0z * j0z
+                gb = j0x * j1x + j0y * j1y + j0z * j1z
+                gc = j1x * j1x + j1y * j1y + j1z * j1z
+                half = 0.5 * (ga + gc)
+                root = math.sqrt(max(0.25 * (ga - gc) * (ga - gc) + gb * gb, 0.0))
+                lam_min = max(half - root, 0.0)
+                if lam_min <= 0.0:
+                    continue
+                d = max(math.sqrt(half + root), 1.0 / math.sqrt(lam_min))
+                sum_da += d * area
+                sum_a += area
+    out[0] = sum_da
+    out[1] = sum_a
+    out[2] = total
+    out[3] = min(pos, neg)
+
+
+@njit(cache=True, nogil=True)
+def chord_alignment(points, axis, n_p, s0, s1):
+    """Mean ``|cos|`` between ``n_p`` and the chords along ``axis`` of ``points[::s0, ::s1]``."""
+    na, nb = points.shape[0], points.shape[1]
+    dot, length = 0.0, 0.0
+    for i in range(0, na, s0):
+        for j in range(0, nb, s1):
+            i2, j2 = (i + s0, j) if axis == 0 else (i, j + s1)
+            if i2 >= na or j2 >= nb:
+                continue
+            dx = points[i2, j2, 0] - points[i, j, 0]
+            dy = points[i2, j2, 1] - points[i, j, 1]
+            dz = points[i2, j2, 2] - points[i, j, 2]
+            seg = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if seg > 0.0:
+                dot += abs(dx * n_p[0] + dy * n_p[1] + dz * n_p[2])
+                length += seg
+    return dot / length if length > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def section_frame(ref, ref_xy, j0, n0, n_p, flip, grazing, out):
+    """Lay the flat reference so the focus is at the origin and the lines run along +y.
+
+    The tangent plane at the focus maps to the flat plane by the rotation taking the
+    reference's central chord at ``j0`` (one-sided at an end) to its flat image; the
+    section direction ``n_p × n0`` (oriented towards increasing a) keeps its crossing
+    angle with it. ``ref_xy`` (nb, 2) is turned and shifted in place; ``out`` (3,)
+    receives ``status`` (0 ok, 1 the reference runs along the normal, 2 the plane
+    contains the reference: ``|sin| < grazing``), ``cos`` and ``sin`` of the crossing.
+    """
+    nb = ref.shape[0]
+    k0, k1 = max(j0 - 1, 0), min(j0 + 1, nb - 1)
+    cx, cy, cz = ref[k1, 0] - ref[k0, 0], ref[k1, 1] - ref[k0, 1], ref[k1, 2] - ref[k0, 2]
+    fx, fy = ref_xy[k1, 0] - ref_xy[k0, 0], ref_xy[k1, 1] - ref_xy[k0, 1]
+    nx, ny, nz = n0[0], n0[1], n0[2]
+    cn = cx * nx + cy * ny + cz * nz
+    ax, ay, az = cx - cn * nx, cy - cn * ny, cz - cn * nz
+    la = math.sqrt(ax * ax + ay * ay + az * az)
+    if la <= 1e-12 * max(math.sqrt(cx * cx + cy * cy + cz * cz), 1e-300):
+        out[0] = 1.0
+        return
+    ax, ay, az = ax / la, ay / la, az / la  # e1
+    bx, by, bz = ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax  # e2 = n0 × e1
+    px, py, pz = n_p[0], n_p[1], n_p[2]
+    tx, ty, tz = py * nz - pz * ny, pz * nx - px * nz, px * ny - py * nx  # n_p × n0
+    lt = math.sqrt(tx * tx + ty * ty + tz * tz)
+    tx, ty, tz = tx / lt, ty / lt, tz / lt
+    # orient the section towards increasing a, i.e. keep (section, reference) as (a, b)
+    qx, qy, qz = ty * az - tz * ay, tz * ax - tx * az, tx * ay - ty * ax  # t × e1
+    sense = -1.0 if flip else 1.0
+    if (qx * nx + qy * ny + qz * nz) * sense < 0:
+        tx, ty, tz = -tx, -ty, -tz
+    cos_c = tx * ax + ty * ay + tz * az
+    sin_c = tx * bx + ty * by + tz * bz
+    out[1] = cos_c
+    out[2] = sin_c
+    if abs(sin_c) < grazing:
+        out[0] = 2.0
+        return
+    out[0] = 0.0
+    line_angle = math.atan2(fy, fx) + math.atan2(sin_c, cos_c)
+    turn = 0.5 * math.pi - line_angle
+    c, s = math.cos(turn), math.sin(turn)
+    x0, y0 = ref_xy[j0, 0], ref_xy[j0, 1]
+    for j in range(nb):
+        x, y = ref_xy[j, 0] - x0, ref_xy[j, 1] - y0
+        ref_xy[j, 0] = x * c - y * s
+        ref_xy[j, 1] = x * s + y * c

@@ -1,7 +1,15 @@
 """Optimal plane orientation for parallel-planes flattening (SPEC §4.5, thesis §6.2–6.3).
 
-Minimizing ``F = Σ p_i² (N_p · N_i)²`` over unit ``N_p`` (the squared geodesic curvature
-bound of the sections, summed over surface samples) is a principal component problem:
+Two objectives. ``"distortion"`` (the default, issue 14) measures: the ``N_p`` whose
+flattening at the focus has the least area-weighted mean distortion ``D``, searched from
+the heuristic's eigenvectors (see ``_plane_search``); the heuristic's plane is one of the
+candidates, so the result is never worse than it. ``"curvedness"`` is the thesis's
+heuristic alone, below — a proxy for ``D`` that on symmetric surfaces (equal smallest
+eigenvalues) can land on the worst φ.
+
+The heuristic: minimizing ``F = Σ p_i² (N_p · N_i)²`` over unit ``N_p`` (the squared
+geodesic curvature bound of the sections, summed over surface samples) is a principal
+component problem:
 ``N_p`` is the eigenvector of ``AᵀA`` (rows of ``A``: ``p_i N_i``) with the smallest
 eigenvalue. ``p_i`` is the curvedness ``sqrt(k1² + k2²)`` (or 1 without weighting).
 
@@ -17,8 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_finite
+from .._validation import as_finite, in_range
 from . import _kernels
+from ._plane_search import Objective, measured_normal
 from .samples import as_samples
 
 # Total weight below this fraction of the unweighted total: the surface is (numerically)
@@ -33,14 +42,16 @@ class OptimalPlane:
     Attributes
     ----------
     normal : ndarray, shape (3,)
-        ``N_p = u_1``, world ``(z, y, x)``, unit.
+        ``N_p``, world ``(z, y, x)``, unit: the measured optimum (``objective="distortion"``)
+        or ``u_1`` (``"curvedness"``).
     eigenvalues : ndarray, shape (3,)
         ``λ_1 <= λ_2 <= λ_3`` of ``AᵀA`` (curvedness² × area when weighted).
     eigenvectors : ndarray, shape (3, 3)
         Row ``i`` is ``u_{i+1}``; each ``u_1``, ``u_2`` has its largest-magnitude component
         positive and ``u_3 = u_1 × u_2``.
     focus : (float, float)
-        The ROI's ``(u, v)`` area centroid, or the centre of the parameter rectangle.
+        The focus the distortion was measured at: the ``focus`` given, else the ROI's
+        ``(u, v)`` area centroid, else the centre of the parameter rectangle.
     weighted : bool
         Whether curvedness weights were used (False also when they were requested but
         the surface is flat everywhere).
@@ -48,8 +59,16 @@ class OptimalPlane:
         Samples that entered ``AᵀA``.
     roi : ndarray (m, 2) or None
         The ``(u, v)`` polygon used.
+    mean_distortion : float or None
+        The objective reached: area-weighted mean ``D`` of ``flatten_parallel`` at ``focus``
+        with ``normal`` (over the ROI's faces with a ROI); None for ``"curvedness"``
+        (not measured).
     info : dict
-        ``area_weighted``, ``steps``, ``weight_fallback``.
+        ``objective``, ``area_weighted``, ``steps``, ``weight_fallback``, ``evaluations``
+        (flattenings measured, 0 for ``"curvedness"``); with ``"distortion"`` also
+        ``heuristic_normal`` (``u_1``), ``heuristic_distortion`` (its mean D), ``phi``,
+        ``psi`` (degrees: ``N_p = cos ψ (cos φ u_1 + sin φ u_2) + sin ψ u_3``) and
+        ``levels`` (the search grids' shapes, coarse to full).
     """
 
     normal: np.ndarray
@@ -60,28 +79,54 @@ class OptimalPlane:
     n_samples: int
     roi: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    mean_distortion: float | None = None
 
     def rotated(self, angle: float) -> np.ndarray:
-        """``N_p(φ) = cos φ·u_1 + sin φ·u_2`` for ``angle = φ`` in degrees, shape (3,)."""
+        """``normal`` turned by ``angle = φ`` degrees about ``u_3``, shape (3,).
+
+        For the heuristic (``normal = u_1``) this is ``N_p(φ) = cos φ·u_1 + sin φ·u_2``
+        (SPEC §4.5); a measured normal turns about the same axis.
+        """
         phi = np.deg2rad(as_finite(angle, "angle"))
-        n = np.cos(phi) * self.eigenvectors[0] + np.sin(phi) * self.eigenvectors[1]
-        return n / np.linalg.norm(n)
+        if phi == 0:
+            return self.normal.copy()
+        axis, n = self.eigenvectors[2], self.normal
+        out = np.cos(phi) * n + np.sin(phi) * np.cross(axis, n)
+        out = out + (1.0 - np.cos(phi)) * np.dot(axis, n) * axis
+        return out / np.linalg.norm(out)
 
 
 def optimal_plane(
-    surface, *, roi=None, weighted: bool = True, steps=None, area_weighted: bool = True
+    surface,
+    *,
+    objective: str = "distortion",
+    focus=None,
+    roi=None,
+    weighted: bool = True,
+    steps=None,
+    area_weighted: bool = True,
 ) -> OptimalPlane:
-    """Plane normal minimizing the summed geodesic curvature of parallel sections.
+    """Plane normal for parallel-planes flattening: least measured distortion, or the thesis's.
 
     Parameters
     ----------
     surface : Surface or SurfaceSamples
         Pass the :class:`SurfaceSamples` the UI keeps to reuse cached normals and
-        curvedness (then this is a 3 × 3 accumulation, well under a millisecond).
+        curvedness (the heuristic is then a 3 × 3 accumulation, well under a millisecond).
+    objective : {"distortion", "curvedness"}, default "distortion"
+        ``"distortion"``: the ``N_p`` minimizing the measured area-weighted mean ``D`` of
+        :func:`flatten_parallel` at ``focus`` (over the ROI's faces when ``roi`` is given),
+        searched from the heuristic's eigenvectors on coarse grids first and the full
+        ``steps`` last; never worse than the heuristic's plane, which is a candidate.
+        ``"curvedness"``: the thesis's heuristic, the smallest eigenvector of the
+        curvedness-weighted normals (SPEC §4.5).
+    focus : (float, float), optional
+        ``(u, v)`` where the distortion is measured (``"distortion"`` only). Default: the
+        ROI's area centroid, else the centre of the parameter rectangle.
     roi : array_like, shape (m, 2), optional
         Closed polygon in ``(u, v)`` (``m >= 3``, last vertex joined to the first): only
-        samples inside count, and ``focus`` is the polygon's area centroid. From a polygon
-        drawn on a flat view, get it with :func:`roi_to_uv`.
+        samples (for the heuristic) and faces (for the distortion) inside count. From a
+        polygon drawn on a flat view, get it with :func:`roi_to_uv`.
     weighted : bool, default True
         Weight normals by curvedness (thesis §6.4.1); False gives unit weights.
     steps : (float, float), optional
@@ -97,9 +142,32 @@ def optimal_plane(
     Raises
     ------
     ValueError
-        For a malformed or degenerate ROI, or one that holds no sample.
+        For an unknown objective, a focus outside the parameter range, a malformed or
+        degenerate ROI, or one that holds no sample.
     """
+    if objective not in ("distortion", "curvedness"):
+        raise ValueError(f'objective must be "distortion" or "curvedness", got {objective!r}')
     samples = as_samples(surface, steps)
+    plane = _heuristic(samples, roi, weighted, area_weighted)
+    plane.info["objective"] = objective
+    plane.info["evaluations"] = 0
+    if objective == "curvedness":
+        return plane
+    if focus is not None:
+        plane.focus = _check_focus(samples.surface, focus)
+    seeds = ()
+    if plane.roi is not None:  # the whole surface's plane is a candidate for the ROI too
+        seeds = (_heuristic(samples, None, weighted, area_weighted).normal,)
+    search = Objective(samples, plane.focus, plane.roi)
+    normal, mean, info = measured_normal(search, plane.eigenvectors, seeds)
+    plane.info.update(info, heuristic_normal=plane.normal)
+    plane.normal = normal
+    plane.mean_distortion = mean
+    return plane
+
+
+def _heuristic(samples, roi, weighted: bool, area_weighted: bool) -> OptimalPlane:
+    """The thesis's plane: smallest eigenvector of the weighted normals' ``AᵀA``."""
     normals = samples.normals.reshape(-1, 3)
     base = np.sqrt(samples.area_weights.reshape(-1)) if area_weighted else None
     n_all = len(normals)
@@ -191,3 +259,15 @@ def _as_polygon(polygon) -> np.ndarray:
     if len(p) > 3 and np.array_equal(p[0], p[-1]):
         p = p[:-1]
     return np.ascontiguousarray(p)
+
+
+def _check_focus(surface, focus) -> tuple[float, float]:
+    try:
+        f = np.asarray(focus, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"focus must be (u, v) surface parameters, got {focus!r}") from None
+    if f.shape != (2,):
+        raise ValueError(f"focus must be (u, v) surface parameters, got shape {f.shape}")
+    u0 = float(in_range(f[0], *surface.u_range, "focus u"))
+    v0 = float(in_range(f[1], *surface.v_range, "focus v"))
+    return u0, v0

@@ -24,17 +24,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_finite, in_range
+from .._validation import as_finite
 from . import _kernels
+from ._sections import FocusGrid, parallel_sections
 from .flatmesh import FlatMesh
-from .optimal import OptimalPlane, optimal_plane
+from .optimal import OptimalPlane, _check_focus, optimal_plane
 from .samples import as_samples
-
-# |N_p × N_0| below this: the plane through the focus is tangent to the surface there.
-_TANGENT = 1e-6
-# |sin| of the crossing angle between section and reference below this: the plane contains
-# the reference curve at the focus, so the sections cannot be laid across it.
-_GRAZING = 1e-3
 
 
 def flatten_parallel(
@@ -89,79 +84,16 @@ def flatten_parallel(
     n0 = normals[iu, iv]
     plane = None
     if normal is None:
-        normal = optimal_plane(samples)
+        normal = optimal_plane(samples, focus=(u0, v0))
     if isinstance(normal, OptimalPlane):
         plane = normal
         n_p = plane.rotated(ang)
     else:
         n_p = _rotate(_check_vector(normal), n0, np.deg2rad(ang))
-    if np.linalg.norm(np.cross(n_p, n0)) < _TANGENT:
-        raise ValueError(
-            "the plane through the focus is tangent to the surface there (N_p is parallel "
-            "to the surface normal); choose another plane normal or angle, or move the focus"
-        )
-    if reference not in ("auto", "u", "v"):
-        raise ValueError(f'reference must be "auto", "u" or "v", got {reference!r}')
-    if reference == "auto":
-        reference = "u" if _alignment(points, 1, n_p) >= _alignment(points, 0, n_p) else "v"
-
-    if reference == "u":  # C_{u0}: runs along v; the planes cut the curves u = const
-        grid, agrid, bgrid, a0, j0, flip = points, u, v, iu, iv, False
-        ref_normals = normals[iu]
-    else:
-        grid = np.ascontiguousarray(points.transpose(1, 0, 2))
-        agrid, bgrid, a0, j0, flip = v, u, iv, iu, True
-        ref_normals = normals[:, iv]
-    grid = np.ascontiguousarray(grid, dtype=np.float64)
-    na, nb = grid.shape[:2]
-    if nb < 2:
-        raise ValueError("the reference curve needs at least 2 samples; use a smaller step")
-
-    # (1) the reference curve by curve flattening
-    ref = grid[a0]
-    ref_xy = np.empty((nb, 2))
-    _kernels.flatten_polyline(
-        ref, np.ascontiguousarray(ref_normals), 0.0, 0.0, 0.0, ref[1] - ref[0], ref_xy
-    )
-    # (2) the tangent plane at the focus → flat plane: the rotation taking the reference's
-    # central chord at the focus (its tangent to second order; one-sided at an end) to its
-    # flat image — the in and out chords map exactly, their turning angle being preserved
-    k0, k1 = max(j0 - 1, 0), min(j0 + 1, nb - 1)
-    chord3 = ref[k1] - ref[k0]
-    chord2 = ref_xy[k1] - ref_xy[k0]
-    e1 = chord3 - np.dot(chord3, n0) * n0
-    if np.linalg.norm(e1) <= 1e-12 * max(np.linalg.norm(chord3), 1e-300):
-        raise ValueError(
-            "the reference curve runs along the surface normal at the focus; move the focus"
-        )
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n0, e1)
-    t_sec = np.cross(n_p, n0)
-    t_sec /= np.linalg.norm(t_sec)
-    # orient the section towards increasing a, i.e. keep (section, reference) as (a, b)
-    sense = -1.0 if flip else 1.0
-    if np.dot(np.cross(t_sec, e1), n0) * sense < 0:
-        t_sec = -t_sec
-    cos_c, sin_c = np.dot(t_sec, e1), np.dot(t_sec, e2)
-    if abs(sin_c) < _GRAZING:
-        raise ValueError(
-            "the plane through the focus (nearly) contains the reference curve, so sections "
-            "cannot be laid across it; choose another plane normal or angle"
-        )
-    line_angle = np.arctan2(chord2[1], chord2[0]) + np.arctan2(sin_c, cos_c)
-    # rotate the flat frame so the focus is at the origin and the lines run along +xy[:, 1]
-    turn = 0.5 * np.pi - line_angle
-    c, s = np.cos(turn), np.sin(turn)
-    ref_xy = (ref_xy - ref_xy[j0]) @ np.array([[c, s], [-s, c]])
-
-    # (3) sections by plane marching, laid out along parallel lines
-    pts = np.empty_like(grid)
-    bout = np.empty((na, nb))
-    valid = np.empty((na, nb), dtype=np.uint8)
-    _kernels.trace_planes(grid, np.ascontiguousarray(bgrid), a0, n_p, pts, bout, valid)
-    xy = np.empty((na, nb, 2))
-    arc = np.empty((na, nb))
-    _kernels.layout_lines(pts, valid, a0, ref_xy, 0.0, 1.0, xy, arc)
+    sec = parallel_sections(FocusGrid(u, v, points, normals, iu, iv), n_p, reference)
+    pts, xy, arc, valid, bout = sec.pts, sec.xy, sec.arc, sec.valid, sec.bout
+    agrid, a0, flip, reference = sec.agrid, sec.a0, sec.flip, sec.reference
+    na, nb = valid.shape
 
     mask = valid.astype(bool)
     index = np.full((na, nb), -1, dtype=np.int64)
@@ -197,36 +129,12 @@ def flatten_parallel(
             "reference": reference,
             "angle": ang,
             "plane": plane,
-            "crossing_angle": float(np.degrees(np.arctan2(abs(sin_c), cos_c))),
+            "crossing_angle": sec.crossing_angle,
             "n_dropped": int(na * nb - n_vert),
         },
     )
     flat.info["n_flipped"] = int(_kernels.count_flipped(flat.xy, flat.faces, 1e-14))
     return flat
-
-
-def _alignment(points: np.ndarray, axis: int, n_p: np.ndarray) -> float:
-    """Mean ``|cos|`` between the chords along ``axis`` of the grid and ``n_p``."""
-    # a strided subset of a few hundred chords estimates the mean well at a fraction of the cost
-    sub = tuple(slice(None, None, max(n // 16, 1)) for n in points.shape[:2])
-    d = np.diff(points[sub], axis=axis)
-    length = np.linalg.norm(d, axis=-1)
-    ok = length > 0
-    if not ok.any():
-        return 0.0
-    return float(np.abs(d[ok] @ n_p).sum() / length[ok].sum())
-
-
-def _check_focus(surface, focus) -> tuple[float, float]:
-    try:
-        f = np.asarray(focus, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"focus must be (u, v) surface parameters, got {focus!r}") from None
-    if f.shape != (2,):
-        raise ValueError(f"focus must be (u, v) surface parameters, got shape {f.shape}")
-    u0 = float(in_range(f[0], *surface.u_range, "focus u"))
-    v0 = float(in_range(f[1], *surface.v_range, "focus v"))
-    return u0, v0
 
 
 def _check_vector(normal) -> np.ndarray:
