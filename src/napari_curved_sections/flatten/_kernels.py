@@ -551,3 +551,45 @@ def section_frame(ref, ref_xy, j0, n0, n_p, flip, grazing, out):
         x, y = ref_xy[j, 0] - x0, ref_xy[j, 1] - y0
         ref_xy[j, 0] = x * c - y * s
         ref_xy[j, 1] = x * s + y * c
+
+
+@njit(cache=True, nogil=True)
+def gather_vertices(
+    pts, xy, arc, valid, agrid, bout, flip, index, xyz, xy_out, uv, ordered, extent
+):
+    """The flat mesh's vertices: the valid grid points in row-major order.
+
+    ``index`` (na, nb) receives vertex ids (-1 where not valid); ``xyz``, ``xy_out``,
+    ``uv`` (V, ·) the positions and ``(u, v)`` (``(b, a)`` when ``flip``); ``ordered`` (V,)
+    the ids section by section (column ``j``), each in order of ``i``; ``extent`` (nb,) the
+    arc-length span of each section.
+    """
+    na, nb = valid.shape[0], valid.shape[1]
+    k = 0
+    for i in range(na):
+        for j in range(nb):
+            if not valid[i, j]:
+                index[i, j] = -1
+                continue
+            index[i, j] = k
+            for c in range(3):
+                xyz[k, c] = pts[i, j, c]
+            xy_out[k, 0] = xy[i, j, 0]
+            xy_out[k, 1] = xy[i, j, 1]
+            if flip:
+                uv[k, 0] = bout[i, j]
+                uv[k, 1] = agrid[i]
+            else:
+                uv[k, 0] = agrid[i]
+                uv[k, 1] = bout[i, j]
+            k += 1
+    m = 0
+    for j in range(nb):
+        lo, hi = 0.0, 0.0
+        for i in range(na):
+            if valid[i, j]:
+                ordered[m] = index[i, j]
+                m += 1
+                lo = min(lo, arc[i, j])
+                hi = max(hi, arc[i, j])
+        extent[j] = hi - lo

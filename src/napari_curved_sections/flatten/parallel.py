@@ -95,26 +95,24 @@ def flatten_parallel(
     agrid, a0, flip, reference = sec.agrid, sec.a0, sec.flip, sec.reference
     na, nb = valid.shape
 
-    mask = valid.astype(bool)
-    index = np.full((na, nb), -1, dtype=np.int64)
-    n_vert = int(mask.sum())
-    index[mask] = np.arange(n_vert)
-    xyz = pts[mask]
-    a_par = np.broadcast_to(agrid[:, None], (na, nb))[mask]
-    b_par = bout[mask]
-    uv = np.stack([a_par, b_par] if not flip else [b_par, a_par], axis=-1)
+    counts = valid.sum(axis=0, dtype=np.int64)
+    n_vert = int(counts.sum())
+    index = np.empty((na, nb), dtype=np.int64)
+    xyz, xy_v, uv = np.empty((n_vert, 3)), np.empty((n_vert, 2)), np.empty((n_vert, 2))
+    ordered = np.empty(n_vert, dtype=np.int64)  # vertex ids section by section
+    extent = np.empty(nb)
+    _kernels.gather_vertices(
+        pts, xy, arc, valid, agrid, bout, flip, index, xyz, xy_v, uv, ordered, extent
+    )
     faces = np.empty((2 * max(na - 1, 0) * max(nb - 1, 0), 3), dtype=np.int64)
     n_faces = _kernels.quad_faces(xyz, index, valid, flip, faces)
     # sections with no length (collapsed at a pole) are no lines of distance preservation
-    span = np.where(mask, arc, 0.0)
-    extent = span.max(axis=0) - span.min(axis=0)
     keep = extent > 1e-12 * max(float(extent.max()), 1e-300)
-    ordered = index.T[mask.T]  # valid vertices section by section, each in order of a
-    ends = np.cumsum(mask.sum(axis=0)).tolist()
+    ends = np.cumsum(counts).tolist()
     starts = [0, *ends[:-1]]
     lines = [ordered[starts[j] : ends[j]] for j in np.flatnonzero(keep).tolist()]
     flat = FlatMesh(
-        xy=xy[mask],
+        xy=xy_v,
         xyz=xyz,
         uv=uv,
         faces=faces[:n_faces],

@@ -1,10 +1,11 @@
 """Region of interest for optimal parallel-planes flattening (SPEC §4.6, thesis §7.4.3).
 
 A closed curve drawn on the flat view → :func:`roi_to_uv` (flat → surface parameters
-through the flat mesh) → :func:`flatten_roi`: the optimal plane from the samples inside
-the ``(u, v)`` polygon only, the focus at the polygon's ``(u, v)`` area centroid, and a
-re-flattening. :func:`roi_face_mask` selects the faces inside, for
-``distortion(flat).region(mask)`` (mean ``D`` inside the ROI before and after).
+through the flat mesh) → :func:`flatten_roi`: the focus at the polygon's ``(u, v)`` area
+centroid, the plane of least measured distortion over the faces inside the polygon (or
+the thesis's heuristic from the samples inside), and a re-flattening.
+:func:`roi_face_mask` selects the faces inside, for ``distortion(flat).region(mask)``
+(mean ``D`` inside the ROI before and after).
 """
 
 from __future__ import annotations
@@ -83,7 +84,13 @@ def roi_face_mask(flat: FlatMesh, roi_uv) -> np.ndarray:
 
 
 def flatten_roi(
-    surface, roi, *, angle: float = 0.0, weighted: bool = True, steps=None
+    surface,
+    roi,
+    *,
+    angle: float = 0.0,
+    weighted: bool = True,
+    steps=None,
+    objective: str = "distortion",
 ) -> FlatMesh:
     """Optimal parallel-planes flattening for a region of interest.
 
@@ -93,11 +100,14 @@ def flatten_roi(
     roi : array_like, shape (m, 2)
         Closed polygon in ``(u, v)`` (e.g. from :func:`roi_to_uv`).
     angle : float, default 0
-        Degrees, rotates ``N_p`` within ``(u_1, u_2)`` of the ROI's optimal plane.
+        Degrees, turns the ROI's ``N_p`` about its ``u_3`` (see :meth:`OptimalPlane.rotated`).
     weighted : bool, default True
-        Curvedness weights in the optimal plane.
+        Curvedness weights in the heuristic (the search's seed).
     steps : (float, float), optional
         As for :func:`flatten_parallel`.
+    objective : {"distortion", "curvedness"}, default "distortion"
+        As for :func:`optimal_plane`: the least mean D over the ROI's faces (so the ROI's
+        mean D is never above what the heuristic's plane gives it), or the heuristic.
 
     Returns
     -------
@@ -106,7 +116,7 @@ def flatten_roi(
         ``info["plane"]`` the ROI's :class:`OptimalPlane` and ``info["roi"]`` the polygon.
     """
     samples = as_samples(surface, steps)
-    plane = optimal_plane(samples, roi=roi, weighted=weighted)
+    plane = optimal_plane(samples, objective=objective, roi=roi, weighted=weighted)
     flat = flatten_parallel(samples, plane.focus, normal=plane, angle=angle)
     flat.info["roi"] = plane.roi
     return flat
