@@ -30,22 +30,22 @@ from . import _kernels
 from ._sections import FocusGrid, parallel_sections
 
 # Triangles of the coarse and the middle search grids (the last level is the full grid).
-_LEVEL_FACES = (1_500, 6_000)
+_LEVEL_FACES = (1_000, 4_000)
 # φ sweep step on the coarse grid (degrees, over [0°, 180°): N_p and -N_p give one plane).
-_SWEEP = 12.0
+_SWEEP = 15.0
 # Compass steps (degrees) per level (the full grid only picks among the carried
 # candidates), and the local minima of the sweep refined.
-_STEPS = ((6.0, 3.0, 1.5), (1.0, 0.5, 0.25), ())
+_STEPS = ((6.0, 3.0, 1.5), (0.75, 0.25), ())
 _N_MINIMA = 2
 # Candidates carried from one level to the next.
-_CARRY = 3
+_CARRY = 2
 # Moves per compass step before it is halved anyway.
 _MAX_MOVES = 6
 # |ψ| limit (degrees): near u_3 (the mean normal) the planes turn tangent to the surface.
 _PSI_MAX = 80.0
 # Admissible: covered area >= (1 - _COVER_TOL) × the heuristic's and folded area <= the
 # heuristic's + _FOLD_TOL × its covered area; the search adds _PENALTY × the shortfall (as
-# a fraction of the surface area) to the mean D of a plane that is not.
+# a fraction of the heuristic's covered area) to the mean D of a plane that is not.
 _PENALTY = 2.0
 # A plane replaces the heuristic's only if it lowers the mean D by more than this fraction
 # (rounding does not move an already isometric flattening).
@@ -88,16 +88,6 @@ class Objective:
         )
         self.evaluations = 0
         self._out = np.empty(4)
-        self.areas = [self._grid_area(g) for g in self.levels]
-
-    def _grid_area(self, g: FocusGrid) -> float:
-        """3D area of the grid's own triangles (inside the ROI)."""
-        uu, vv = np.broadcast_arrays(g.u[:, None], g.v[None, :])
-        vv = np.ascontiguousarray(vv)
-        uv = np.ascontiguousarray(np.stack([uu, vv], -1))
-        ones = np.ones(uu.shape, dtype=np.uint8)
-        _kernels.grid_distortion(g.points, uv, ones, g.u, vv, False, self.polygon, self._out)
-        return float(self._out[2])
 
     def measure(self, level: int, n_p: np.ndarray) -> tuple[float, float, float]:
         """``(mean D, covered 3D area, folded 3D area)``; mean ``inf`` where no flattening."""
@@ -135,11 +125,11 @@ class _Search:
         return self.memo[key]
 
     def deficit(self, level: int, x) -> float:
-        """Area (fraction of the grid's) covered less or folded more than by the heuristic."""
+        """Area covered less or folded more than by the heuristic, as a fraction of its area."""
         _, rc, rf = self.measured(level, (0.0, 0.0))
         _, cover, fold = self.measured(level, x)
         short = max((1 - _COVER_TOL) * rc - cover, 0.0) + max(fold - rf - _FOLD_TOL * rc, 0.0)
-        return short / max(self.obj.areas[level], 1e-300)
+        return short / max(rc, 1e-300)
 
     def score(self, level: int, x) -> float:
         """Mean D, plus ``_PENALTY`` per unit deficit (0 for an admissible plane)."""
