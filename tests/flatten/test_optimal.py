@@ -168,7 +168,8 @@ def test_roi_plane_never_raises_the_roi_distortion(mix_whole, c, axes):
     assert after == pytest.approx(plane.mean_distortion, rel=1e-12)  # what the search reached
     assert plane.mean_distortion <= plane.info["heuristic_distortion"]
     # the ROI's faces cover at least what the heuristic's (curvedness) plane covers there
-    heur = flatten_parallel(s, flat.focus, normal=plane.info["heuristic_normal"])
+    heur = flatten_roi(s, roi, objective="curvedness")
+    np.testing.assert_allclose(heur.normal, plane.info["heuristic_normal"], atol=1e-15)
     area = distortion(flat).area_3d[roi_face_mask(flat, roi)].sum()
     assert area >= (1 - 3e-3) * distortion(heur).area_3d[roi_face_mask(heur, roi)].sum()
 
