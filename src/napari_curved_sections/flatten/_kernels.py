@@ -448,7 +448,9 @@ def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, out):
                         continue
                 area = 0.5 * area2
                 total += area
-                # flat edges (columns) and the first fundamental form of flat → 3D
+                # flat edges f0, f1 of the face; with M = E3ᵀE3 (3D edge Gram matrix) and
+                # P = FᵀF, the map's first fundamental form F⁻ᵀ M F⁻¹ has eigenvalue sum
+                # tr(M adj P) / det² and product det M / det² (det = det F)
                 f00 = xy[i1, j1, 0] - xy[i, j, 0]
                 f10 = xy[i1, j1, 1] - xy[i, j, 1]
                 f01 = xy[i2, j2, 0] - xy[i, j, 0]
@@ -460,20 +462,20 @@ def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, out):
                     neg += area
                 if abs(det) <= 1e-300:
                     continue  # infinite D: left out of the mean, as in ``distortion``
-                i00, i11 = f11 / det, f00 / det
-                i01, i10 = -f01 / det, -f10 / det
-                # J = E3 · F⁻¹ with E3 = [e1 e2] (3 × 2)
-                j0x, j0y, j0z = e1x * i00 + e2x * i10, e1y * i00 + e2y * i10, e1z * i00 + e2z * i10
-                j1x, j1y, j1z = e1x * i01 + e2x * i11, e1y * i01 + e2y * i11, e1z * i01 + e2z * i11
-                ga = j0x * j0x + j0y * j0y + j0z * j0z
-                gb = j0x * j1x + j0y * j1y + j0z * j1z
-                gc = j1x * j1x + j1y * j1y + j1z * j1z
-                half = 0.5 * (ga + gc)
-                root = math.sqrt(max(0.25 * (ga - gc) * (ga - gc) + gb * gb, 0.0))
-                lam_min = max(half - root, 0.0)
+                ma = e1x * e1x + e1y * e1y + e1z * e1z
+                mb = e1x * e2x + e1y * e2y + e1z * e2z
+                mc = e2x * e2x + e2y * e2y + e2z * e2z
+                pa = f00 * f00 + f10 * f10
+                pb = f00 * f01 + f10 * f11
+                pc = f01 * f01 + f11 * f11
+                d2 = det * det
+                half = 0.5 * (ma * pc - 2.0 * mb * pb + mc * pa) / d2
+                prod = area2 * area2 / d2  # det M = |e1 × e2|²
+                lam_max = half + math.sqrt(max(half * half - prod, 0.0))
+                lam_min = prod / lam_max  # not half - root: no cancellation
                 if lam_min <= 0.0:
                     continue
-                d = max(math.sqrt(half + root), 1.0 / math.sqrt(lam_min))
+                d = max(math.sqrt(lam_max), 1.0 / math.sqrt(lam_min))
                 sum_da += d * area
                 sum_a += area
     out[0] = sum_da
@@ -593,3 +595,31 @@ def gather_vertices(
                 lo = min(lo, arc[i, j])
                 hi = max(hi, arc[i, j])
         extent[j] = hi - lo
+
+
+@njit(cache=True, nogil=True)
+def lay_sections(grid, bpar, ref_normals, a0, j0, n_p, n0, flip, grazing, frame):
+    """The parallel-planes layout on one grid (SPEC §4.2) in one call.
+
+    The reference ``grid[a0]`` by curve flattening (``flatten_polyline``), laid so the
+    focus ``j0`` is at the origin and the sections run along +y (``section_frame``, whose
+    status lands in ``frame``), then the sections (``trace_planes``) on parallel lines
+    (``layout_lines``). Returns ``pts, bout, valid, xy, arc`` (unset if ``frame[0] != 0``).
+    """
+    na, nb = grid.shape[0], grid.shape[1]
+    pts = np.empty((na, nb, 3))
+    bout = np.empty((na, nb))
+    valid = np.zeros((na, nb), dtype=np.uint8)
+    xy = np.empty((na, nb, 2))
+    arc = np.empty((na, nb))
+    ref = grid[a0]
+    ref_xy = np.empty((nb, 2))
+    din = np.empty(3)
+    for c in range(3):
+        din[c] = ref[1, c] - ref[0, c]
+    flatten_polyline(ref, ref_normals, 0.0, 0.0, 0.0, din, ref_xy)
+    section_frame(ref, ref_xy, j0, n0, n_p, flip, grazing, frame)
+    if frame[0] == 0.0:
+        trace_planes(grid, bpar, a0, n_p, pts, bout, valid)
+        layout_lines(pts, valid, a0, ref_xy, 0.0, 1.0, xy, arc)
+    return pts, bout, valid, xy, arc

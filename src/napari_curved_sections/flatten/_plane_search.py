@@ -108,13 +108,18 @@ class _Search:
     def __init__(self, objective: Objective, basis: np.ndarray):
         self.obj = objective
         self.basis = basis  # rows u_1, u_2, u_3
+        self._rows = basis.tolist()
         self.memo: dict = {}
 
     def normal(self, x) -> np.ndarray:
-        phi, psi = np.deg2rad(x[0]), np.deg2rad(x[1])
-        n = np.cos(psi) * (np.cos(phi) * self.basis[0] + np.sin(phi) * self.basis[1])
-        n = n + np.sin(psi) * self.basis[2]
-        return n / np.linalg.norm(n)
+        phi, psi = math.radians(x[0]), math.radians(x[1])
+        a = math.cos(psi) * math.cos(phi)
+        b = math.cos(psi) * math.sin(phi)
+        c = math.sin(psi)
+        (u1, u2, u3) = self._rows
+        n = [a * u1[k] + b * u2[k] + c * u3[k] for k in range(3)]
+        size = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        return np.array([n[0] / size, n[1] / size, n[2] / size])
 
     def measured(self, level: int, x) -> tuple[float, float, float]:
         """``Objective.measure`` at ``N_p(φ, ψ)``, remembered."""
@@ -144,7 +149,7 @@ class _Search:
             for _ in range(_MAX_MOVES):
                 best = None
                 for dp, ds in ((d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)):
-                    y = (x[0] + dp, float(np.clip(x[1] + ds, -_PSI_MAX, _PSI_MAX)))
+                    y = (x[0] + dp, min(max(x[1] + ds, -_PSI_MAX), _PSI_MAX))
                     fy = self.score(level, y)
                     if fy < fx:
                         best, fx = y, fy

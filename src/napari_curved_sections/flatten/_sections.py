@@ -30,11 +30,12 @@ class FocusGrid:
     """
 
     def __init__(self, u, v, points, normals, iu, iv):
-        self.u, self.v = u, v
+        self.u = np.ascontiguousarray(u, dtype=np.float64)
+        self.v = np.ascontiguousarray(v, dtype=np.float64)
         self.points = np.ascontiguousarray(points, dtype=np.float64)
         self.normals = normals
         self.iu, self.iv = int(iu), int(iv)
-        self._transposed = None
+        self._oriented = {}
 
     @classmethod
     def of(cls, samples, focus) -> FocusGrid:
@@ -46,12 +47,18 @@ class FocusGrid:
         return self.normals[self.iu, self.iv]
 
     def oriented(self, flip: bool):
-        """``(grid, a params, b params, a0, j0)``: curves ``grid[i]`` run along b."""
-        if not flip:
-            return self.points, self.u, self.v, self.iu, self.iv
-        if self._transposed is None:
-            self._transposed = np.ascontiguousarray(self.points.transpose(1, 0, 2))
-        return self._transposed, self.v, self.u, self.iv, self.iu
+        """``(grid, a params, b params, a0, j0, reference normals)``: curves ``grid[i]``
+        run along b; the reference is ``grid[a0]``, the focus at ``j0`` on it."""
+        if flip not in self._oriented:
+            if flip:
+                grid = np.ascontiguousarray(self.points.transpose(1, 0, 2))
+                ref_n = self.normals[:, self.iv]
+                out = (grid, self.v, self.u, self.iv, self.iu)
+            else:
+                ref_n = self.normals[self.iu]
+                out = (self.points, self.u, self.v, self.iu, self.iv)
+            self._oriented[flip] = (*out, np.ascontiguousarray(ref_n, dtype=np.float64))
+        return self._oriented[flip]
 
 
 @dataclass(eq=False)
@@ -99,23 +106,18 @@ def parallel_sections(g: FocusGrid, n_p: np.ndarray, reference: str = "auto") ->
         reference = "u" if _alignment(g.points, 1, n_p) >= _alignment(g.points, 0, n_p) else "v"
 
     flip = reference == "v"
-    grid, agrid, bgrid, a0, j0 = g.oriented(flip)
-    ref_normals = g.normals[:, g.iv] if flip else g.normals[g.iu]
-    na, nb = grid.shape[:2]
-    if nb < 2:
+    grid, agrid, bgrid, a0, j0, ref_normals = g.oriented(flip)
+    if grid.shape[1] < 2:
         raise ValueError("the reference curve needs at least 2 samples; use a smaller step")
-
-    # (1) the reference curve by curve flattening
-    ref = grid[a0]
-    ref_xy = np.empty((nb, 2))
-    _kernels.flatten_polyline(
-        ref, np.ascontiguousarray(ref_normals), 0.0, 0.0, 0.0, ref[1] - ref[0], ref_xy
-    )
-    # (2) the tangent plane at the focus → flat plane: the rotation taking the reference's
-    # central chord at the focus (its tangent to second order; one-sided at an end) to its
-    # flat image — the in and out chords map exactly, their turning angle being preserved
+    # the reference by curve flattening; the tangent plane at the focus → flat plane by the
+    # rotation taking the reference's central chord at the focus (its tangent to second
+    # order; one-sided at an end) to its flat image — the in and out chords map exactly,
+    # their turning angle being preserved; the sections by plane marching, laid out along
+    # parallel lines
     frame = np.empty(3)
-    _kernels.section_frame(ref, ref_xy, j0, n0, n_p, flip, _GRAZING, frame)
+    pts, bout, valid, xy, arc = _kernels.lay_sections(
+        grid, bgrid, ref_normals, a0, j0, n_p, n0, flip, _GRAZING, frame
+    )
     if frame[0] == 1:
         raise ValueError(
             "the reference curve runs along the surface normal at the focus; move the focus"
@@ -126,16 +128,6 @@ def parallel_sections(g: FocusGrid, n_p: np.ndarray, reference: str = "auto") ->
             "the plane through the focus (nearly) contains the reference curve, so sections "
             "cannot be laid across it; choose another plane normal or angle"
         )
-
-    # (3) sections by plane marching, laid out along parallel lines
-    pts = np.empty_like(grid)
-    bout = np.empty((na, nb))
-    valid = np.empty((na, nb), dtype=np.uint8)
-    _kernels.trace_planes(grid, np.ascontiguousarray(bgrid), a0, n_p, pts, bout, valid)
-    xy = np.empty((na, nb, 2))
-    arc = np.empty((na, nb))
-    _kernels.layout_lines(pts, valid, a0, ref_xy, 0.0, 1.0, xy, arc)
-
     return Sections(
         pts=pts,
         xy=xy,
@@ -146,7 +138,7 @@ def parallel_sections(g: FocusGrid, n_p: np.ndarray, reference: str = "auto") ->
         a0=a0,
         flip=flip,
         reference=reference,
-        crossing_angle=float(np.degrees(np.arctan2(abs(sin_c), cos_c))),
+        crossing_angle=math.degrees(math.atan2(abs(sin_c), cos_c)),
     )
 
 
