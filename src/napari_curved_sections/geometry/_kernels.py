@@ -50,6 +50,35 @@ _combine_serial = nb.njit(cache=True, nogil=True)(_combine)
 _combine_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_combine)
 
 
+def coons_combine_grid(curve_d, side_d, fu, fw, patch, corners, n_out, out):
+    """``coons_combine`` on the full grid of the u and v samples (point ``a·Nv + b``)."""
+    n = fu.shape[2] * fw.shape[2]
+    kernel = _grid_parallel if n >= _PARALLEL_MIN else _grid_serial
+    kernel(curve_d, side_d, fu, fw, patch, corners, n_out, out)
+
+
+def _combine_grid(curve_d, side_d, fu, fw, patch, corners, n_out, out):
+    nu, nv = fu.shape[2], fw.shape[2]
+    for a in nb.prange(nu):
+        for b in range(nv):
+            p = a * nv + b
+            k = patch[b]
+            for o in range(n_out):
+                du, dv = _ORDERS[o, 0], _ORDERS[o, 1]
+                g0, g1 = fw[dv, 0, b], fw[dv, 1, b]
+                h0, h1 = fu[du, 0, a], fu[du, 1, a]
+                for c in range(3):
+                    val = curve_d[du, k, a, c] * g0 + curve_d[du, k + 1, a, c] * g1
+                    val += side_d[dv, 0, b, c] * h0 + side_d[dv, 1, b, c] * h1
+                    val -= h0 * (g0 * corners[0, k, c] + g1 * corners[0, k + 1, c])
+                    val -= h1 * (g0 * corners[1, k, c] + g1 * corners[1, k + 1, c])
+                    out[o, p, c] = val
+
+
+_grid_serial = nb.njit(cache=True, nogil=True)(_combine_grid)
+_grid_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_combine_grid)
+
+
 @nb.njit(cache=True, nogil=True)
 def cubic_splines(knots, coef, starts, scales, t, n_der, out):
     """Values and derivatives of several piecewise cubics (scipy ``CubicSpline`` layout).

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ._kernels import coons_combine, cubic_splines, hermite_blends
+from ._kernels import coons_combine, coons_combine_grid, cubic_splines, hermite_blends
 from .curves import MarkerCurve
 from .surface import Surface
 
@@ -136,12 +136,14 @@ class CoonsSurface(Surface):
         hermite_blends(uf, _NO_PATCH, self.patch_knots, order, fu)
         fw = np.empty((n_d, 2, vf.size))
         hermite_blends(vf, k, self.patch_knots, order, fw)
-        # which u / v sample each output point uses (the broadcast as index maps)
-        iu = np.broadcast_to(np.arange(uf.size).reshape(u.shape), shape).ravel()
-        iv = np.broadcast_to(np.arange(vf.size).reshape(v.shape), shape).ravel()
         n_out = (1, 3, 6)[order]
-        out = np.empty((n_out, iu.size, 3))
-        coons_combine(curve_d, side_d, fu, fw, k, self._corners, iu, iv, n_out, out)
+        out = np.empty((n_out, int(np.prod(shape)), 3))
+        if u.shape == (uf.size, 1) and v.shape == (1, vf.size):  # a grid u[:, None], v[None]
+            coons_combine_grid(curve_d, side_d, fu, fw, k, self._corners, n_out, out)
+        else:  # which u / v sample each output point uses (the broadcast as index maps)
+            iu = np.broadcast_to(np.arange(uf.size).reshape(u.shape), shape).ravel()
+            iv = np.broadcast_to(np.arange(vf.size).reshape(v.shape), shape).ravel()
+            coons_combine(curve_d, side_d, fu, fw, k, self._corners, iu, iv, n_out, out)
         return [o.reshape(shape + (3,)) for o in out]
 
     def _step_probes(self):
