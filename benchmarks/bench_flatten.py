@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -193,17 +194,33 @@ def _speed_rows(surface, samples, steps, plane, focus, tag, n_pts, repeat) -> li
     )
     search = median_time(lambda: optimal_plane(samples, focus=focus), repeat=max(repeat // 2, 3))
     m = optimal_plane(samples, focus=focus)
+    # on a shared machine wall time inflates the longer call more (it is preempted more
+    # often): the least CPU time of each, same run, is the load-free ratio
+    cpu_s = _least_cpu(lambda: optimal_plane(samples, focus=focus), repeat)
+    cpu_d = _least_cpu(lambda: flatten_parallel(samples, focus, normal=plane), 3 * repeat)
     rows.append(
         Row(
             f"measured plane search ({tag})",
             search,
             "one flattening, given plane",
             drag,
-            f"{search / drag:.1f}x one flattening, {m.info['evaluations']} evaluations; D "
-            f"{m.info['heuristic_distortion']:.4f} -> {m.mean_distortion:.4f}",
+            f"{search / drag:.1f}x one flattening (least CPU time: {cpu_s * 1e3:.1f} / "
+            f"{cpu_d * 1e3:.2f} ms = {cpu_s / cpu_d:.1f}x), {m.info['evaluations']} "
+            f"evaluations; D {m.info['heuristic_distortion']:.4f} -> {m.mean_distortion:.4f}",
         )
     )
     return rows
+
+
+def _least_cpu(fn, repeat: int) -> float:
+    """Least thread CPU time of ``fn()`` over ``repeat`` calls (after one warm-up call)."""
+    fn()
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.thread_time()
+        fn()
+        best = min(best, time.thread_time() - t0)
+    return best
 
 
 def _pre14_coons(s: CoonsSurface, u, v, order):
@@ -385,12 +402,10 @@ def _table_rows(ts) -> list[Row]:
             return d.region(mask), d.area_3d[mask & np.isfinite(d.per_face)].sum() / total
 
         (dh, ch), (dm, cm), (db, cb) = (mean_cover(f) for f in (f_h, f_m, ben))
-        search = median_time(
-            lambda s=samples, f=focus, r=roi: optimal_plane(s, focus=f, roi=r), repeat=3
-        )
-        one = median_time(
-            lambda s=samples, f=focus, n=meas: flatten_parallel(s, f, normal=n), repeat=3
-        )
+        find = lambda s=samples, f=focus, r=roi: optimal_plane(s, focus=f, roi=r)  # noqa: E731
+        lay = lambda s=samples, f=focus, n=meas: flatten_parallel(s, f, normal=n)  # noqa: E731
+        search, one = median_time(find, repeat=3), median_time(lay, repeat=3)
+        cpu = _least_cpu(find, 5) / _least_cpu(lay, 15)
         rows.append(
             Row(
                 f"D table: {name}",
@@ -399,7 +414,7 @@ def _table_rows(ts) -> list[Row]:
                 one,
                 f"D heuristic {dh:.4f} (cover {ch:.2f}) | measured {dm:.4f} ({cm:.2f}, "
                 f"phi {meas.info['phi']:.1f} psi {meas.info['psi']:.1f}) | Bennis {db:.4f} "
-                f"({cb:.2f}) | LSCM {_lscm_d(samples, roi):.4f}",
+                f"({cb:.2f}) | LSCM {_lscm_d(samples, roi):.4f}; search/one CPU {cpu:.1f}x",
             )
         )
     return rows
