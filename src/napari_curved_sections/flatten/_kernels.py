@@ -448,9 +448,9 @@ def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, out):
                         continue
                 area = 0.5 * area2
                 total += area
-                # flat edges f0, f1 of the face; with M = E3ᵀE3 (3D edge Gram matrix) and
-                # P = FᵀF, the map's first fundamental form F⁻ᵀ M F⁻¹ has eigenvalue sum
-                # tr(M adj P) / det² and product det M / det² (det = det F)
+                # flat edges (f00, f10), (f01, f11) as the columns of F; the map's first
+                # fundamental form is G = F⁻ᵀ M F⁻¹ = adj(F)ᵀ M adj(F) / det² with
+                # M = E3ᵀE3 the 3D edges' Gram matrix (no inverse, no E3·F⁻¹ product)
                 f00 = xy[i1, j1, 0] - xy[i, j, 0]
                 f10 = xy[i1, j1, 1] - xy[i, j, 1]
                 f01 = xy[i2, j2, 0] - xy[i, j, 0]
@@ -465,17 +465,17 @@ def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, out):
                 ma = e1x * e1x + e1y * e1y + e1z * e1z
                 mb = e1x * e2x + e1y * e2y + e1z * e2z
                 mc = e2x * e2x + e2y * e2y + e2z * e2z
-                pa = f00 * f00 + f10 * f10
-                pb = f00 * f01 + f10 * f11
-                pc = f01 * f01 + f11 * f11
                 d2 = det * det
-                half = 0.5 * (ma * pc - 2.0 * mb * pb + mc * pa) / d2
-                prod = area2 * area2 / d2  # det M = |e1 × e2|²
-                lam_max = half + math.sqrt(max(half * half - prod, 0.0))
-                lam_min = prod / lam_max  # not half - root: no cancellation
+                ga = (ma * f11 * f11 - 2.0 * mb * f11 * f10 + mc * f10 * f10) / d2
+                gc = (ma * f01 * f01 - 2.0 * mb * f01 * f00 + mc * f00 * f00) / d2
+                gb = (mb * (f11 * f00 + f10 * f01) - ma * f11 * f01 - mc * f10 * f00) / d2
+                # eigenvalues as in ``distortion`` (no cancellation when G is near isotropic)
+                half = 0.5 * (ga + gc)
+                root = math.sqrt(max(0.25 * (ga - gc) * (ga - gc) + gb * gb, 0.0))
+                lam_min = max(half - root, 0.0)
                 if lam_min <= 0.0:
                     continue
-                d = max(math.sqrt(lam_max), 1.0 / math.sqrt(lam_min))
+                d = max(math.sqrt(half + root), 1.0 / math.sqrt(lam_min))
                 sum_da += d * area
                 sum_a += area
     out[0] = sum_da
