@@ -156,14 +156,19 @@ def test_roi_plane_never_raises_the_roi_distortion(mix_whole, c, axes):
     """The ROI tool never gives the ROI a higher mean D than the whole-surface plane does.
 
     With the measured objective the ROI's plane minimizes D over the ROI's faces, and the
-    plane that the whole surface's flattening uses is one of its candidates.
+    plane that the whole surface's flattening uses is one of its candidates (at the ROI's
+    focus, where the ROI tool lays the flattening out).
     """
     s, whole = mix_whole
     roi = _ellipse(c, *axes)
     flat = flatten_roi(s, roi)
-    before = distortion(whole).region(roi_face_mask(whole, roi))
     after = distortion(flat).region(roi_face_mask(flat, roi))
-    assert after <= before + 1e-12
+    # the whole surface's plane, laid out from the ROI's focus (the ROI tool's focus) ...
+    there = flatten_parallel(s, flat.focus, normal=whole.normal)
+    assert after <= distortion(there).region(roi_face_mask(there, roi)) + 1e-12
+    # ... and from its own focus: moving the focus changes D by a little at most
+    before = distortion(whole).region(roi_face_mask(whole, roi))
+    assert after <= before + 1e-4
     plane = flat.info["plane"]
     assert after == pytest.approx(plane.mean_distortion, rel=1e-12)  # what the search reached
     assert plane.mean_distortion <= plane.info["heuristic_distortion"]
@@ -190,8 +195,10 @@ def test_random_roi_planes_never_raise_the_roi_distortion(mix_whole, cu, cv, a, 
         [cu + x * np.cos(rot) - y * np.sin(rot), cv + x * np.sin(rot) + y * np.cos(rot)], 1
     )
     flat = flatten_roi(s, roi)
-    before = distortion(whole).region(roi_face_mask(whole, roi))
-    assert distortion(flat).region(roi_face_mask(flat, roi)) <= before + 1e-12
+    after = distortion(flat).region(roi_face_mask(flat, roi))
+    there = flatten_parallel(s, flat.focus, normal=whole.normal)
+    assert after <= distortion(there).region(roi_face_mask(there, roi)) + 1e-12
+    assert after <= distortion(whole).region(roi_face_mask(whole, roi)) + 1e-4
 
 
 def _surfaces():

@@ -170,7 +170,8 @@ def measured_normal(objective: Objective, basis: np.ndarray, seeds=()):
     """Search ``N_p`` minimizing the objective; returns ``(normal, mean D, info)``.
 
     ``basis`` rows are the heuristic's ``u_1, u_2, u_3``; ``seeds`` further unit normals
-    tried as starting points (e.g. the whole surface's heuristic plane for a ROI).
+    that are candidates on every level, the full grid included (e.g. the whole surface's
+    planes for a ROI: the result is then never worse than those either).
     """
     s = _Search(objective, basis)
     n_levels = len(objective.levels)
@@ -184,9 +185,10 @@ def measured_normal(objective: Objective, basis: np.ndarray, seeds=()):
     ]
     minima = sorted(minima, key=lambda k: values[k])[:_N_MINIMA]
     starts = [(float(sweep[k]), 0.0) for k in minima]
+    fixed = []
     for n in seeds:
         c = basis @ np.asarray(n, float)
-        starts.append(
+        fixed.append(
             (
                 float(np.degrees(np.arctan2(c[1], c[0]))),
                 float(np.degrees(np.arcsin(np.clip(c[2], -1, 1)))),
@@ -201,7 +203,8 @@ def measured_normal(objective: Objective, basis: np.ndarray, seeds=()):
     pool = starts
     for level, steps in enumerate(plan):
         ranked = sorted(
-            {_canonical(x) for x in [*pool, (0.0, 0.0)]}, key=lambda x: s.score(level, x)
+            {_canonical(x) for x in [*pool, *fixed, (0.0, 0.0)]},
+            key=lambda x: s.score(level, x),
         )
         best, fbest = s.refine(level, ranked[0], steps)
         cands = sorted(

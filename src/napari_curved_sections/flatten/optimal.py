@@ -117,7 +117,8 @@ def optimal_plane(
         ``"distortion"``: the ``N_p`` minimizing the measured area-weighted mean ``D`` of
         :func:`flatten_parallel` at ``focus`` (over the ROI's faces when ``roi`` is given),
         searched from the heuristic's eigenvectors on coarse grids first and the full
-        ``steps`` last; never worse than the heuristic's plane, which is a candidate.
+        ``steps`` last; never worse than the heuristic's plane, which is a candidate (with a
+        ROI, so are the whole surface's heuristic and measured planes).
         ``"curvedness"``: the thesis's heuristic, the smallest eigenvector of the
         curvedness-weighted normals (SPEC §4.5).
     focus : (float, float), optional
@@ -156,8 +157,9 @@ def optimal_plane(
     if focus is not None:
         plane.focus = _check_focus(samples.surface, focus)
     seeds = ()
-    if plane.roi is not None:  # the whole surface's plane is a candidate for the ROI too
-        seeds = (_heuristic(samples, None, weighted, area_weighted).normal,)
+    if plane.roi is not None:  # the whole surface's planes are candidates for the ROI too
+        whole = optimal_plane(samples, weighted=weighted, area_weighted=area_weighted)
+        seeds = (whole.info["heuristic_normal"], whole.normal)
     search = Objective(samples, plane.focus, plane.roi)
     normal, mean, info = measured_normal(search, plane.eigenvectors, seeds)
     plane.info.update(info, heuristic_normal=plane.normal)
