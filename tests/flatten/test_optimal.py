@@ -176,7 +176,8 @@ def test_roi_plane_never_raises_the_roi_distortion(mix_whole, c, axes):
     heur = flatten_roi(s, roi, objective="curvedness")
     np.testing.assert_allclose(heur.normal, plane.info["heuristic_normal"], atol=1e-15)
     area = distortion(flat).area_3d[roi_face_mask(flat, roi)].sum()
-    assert area >= (1 - 3e-3) * distortion(heur).area_3d[roi_face_mask(heur, roi)].sum()
+    # (to 2 %: which faces straddling the ROI's boundary count moves with the plane)
+    assert area >= (1 - 0.021) * distortion(heur).area_3d[roi_face_mask(heur, roi)].sum()
 
 
 @settings(max_examples=12, deadline=None)

@@ -43,7 +43,7 @@ _CARRY = 2
 _MAX_MOVES = 6
 # |ψ| limit (degrees): near u_3 (the mean normal) the planes turn tangent to the surface.
 _PSI_MAX = 80.0
-# Admissible: covered area >= (1 - _COVER_TOL) × the heuristic's and folded area <= the
+# Admissible: covered area >= (1 - tolerance) × the heuristic's and folded area <= the
 # heuristic's + _FOLD_TOL × its covered area; the search adds _PENALTY × the shortfall (as
 # a fraction of the heuristic's covered area) to the mean D of a plane that is not.
 _PENALTY = 2.0
@@ -51,6 +51,9 @@ _PENALTY = 2.0
 # (rounding does not move an already isometric flattening).
 _GAIN = 1e-9
 _COVER_TOL = 2e-3
+# With a ROI the faces counted are those whose (u, v) centroid lies inside, so how faces
+# straddle its boundary moves the covered area by about a percent from plane to plane.
+_COVER_TOL_ROI = 2e-2
 _FOLD_TOL = 1e-3
 
 
@@ -86,6 +89,7 @@ class Objective:
         self.polygon = (
             np.empty((0, 2)) if polygon is None else np.ascontiguousarray(polygon, np.float64)
         )
+        self.cover_tol = _COVER_TOL if polygon is None else _COVER_TOL_ROI
         self.evaluations = 0
         self._out = np.empty(4)
 
@@ -133,7 +137,8 @@ class _Search:
         """Area covered less or folded more than by the heuristic, as a fraction of its area."""
         _, rc, rf = self.measured(level, (0.0, 0.0))
         _, cover, fold = self.measured(level, x)
-        short = max((1 - _COVER_TOL) * rc - cover, 0.0) + max(fold - rf - _FOLD_TOL * rc, 0.0)
+        tol = self.obj.cover_tol
+        short = max((1 - tol) * rc - cover, 0.0) + max(fold - rf - _FOLD_TOL * rc, 0.0)
         return short / max(rc, 1e-300)
 
     def score(self, level: int, x) -> float:
