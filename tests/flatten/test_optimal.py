@@ -296,3 +296,21 @@ def test_roi_from_a_flat_polygon():
 def test_bad_roi(table, roi, match):
     with pytest.raises(ValueError, match=match):
         optimal_plane(table["bump"], roi=roi)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.integers(3, 300))
+def test_slab_point_in_polygon_matches_matplotlib(seed, m):
+    """The ROI test of the search (edges binned in slabs) against matplotlib's Path."""
+    from matplotlib.path import Path
+
+    from napari_curved_sections.flatten import _kernels
+
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0, 2 * np.pi, m))
+    r = rng.uniform(0.3, 1.0, m)  # a star-shaped, generally non-convex polygon
+    poly = np.ascontiguousarray(np.stack([r * np.cos(t), r * np.sin(t)], 1))
+    slabs = _kernels.polygon_slabs(poly, max(m // 2, 1))
+    pts = rng.uniform(-1.1, 1.1, (500, 2))
+    got = np.array([_kernels._in_polygon(x, y, poly, *slabs) for x, y in pts])
+    np.testing.assert_array_equal(got, Path(poly).contains_points(pts))

@@ -376,11 +376,34 @@ def count_flipped(xy, faces, rel_eps):
     return small_pos if pos >= neg else small_neg
 
 
+def polygon_slabs(polygon: np.ndarray, n_slabs: int):
+    """Edges of a closed ``polygon`` (m, 2) binned by the horizontal slabs they span.
+
+    Returns ``(lo, inv_h, start, edge)``: slab ``k`` covers ``y`` in
+    ``[lo + k/inv_h, lo + (k+1)/inv_h]`` and holds edges ``edge[start[k]:start[k+1]]``
+    (edge ``e`` joins vertices ``e`` and ``e + 1``). For :func:`grid_distortion`.
+    """
+    y0, y1 = polygon[:, 1], np.roll(polygon[:, 1], -1)
+    lo, hi = float(polygon[:, 1].min()), float(polygon[:, 1].max())
+    inv_h = n_slabs / max(hi - lo, 1e-300)
+    k0 = np.clip(np.floor((np.minimum(y0, y1) - lo) * inv_h), 0, n_slabs - 1).astype(np.int64)
+    k1 = np.clip(np.floor((np.maximum(y0, y1) - lo) * inv_h), 0, n_slabs - 1).astype(np.int64)
+    span = k1 - k0 + 1
+    edge = np.repeat(np.arange(len(polygon)), span)
+    slab = np.repeat(k0, span) + np.arange(span.sum()) - np.repeat(np.cumsum(span) - span, span)
+    order = np.argsort(slab, kind="stable")
+    start = np.searchsorted(slab[order], np.arange(n_slabs + 1)).astype(np.int64)
+    return lo, inv_h, start, np.ascontiguousarray(edge[order], dtype=np.int64)
+
+
 @njit(cache=True, nogil=True)
-def _in_polygon(x, y, polygon):
+def _in_polygon(x, y, polygon, lo, inv_h, start, edge):
+    """Even-odd rule as ``inside_polygon``, over the edges of ``y``'s slab only."""
     m = polygon.shape[0]
+    k = min(max(math.floor((y - lo) * inv_h), 0), start.shape[0] - 2)
     inside = False
-    for e in range(m):
+    for q in range(start[k], start[k + 1]):
+        e = edge[q]
         ax, ay = polygon[e, 0], polygon[e, 1]
         bx, by = polygon[(e + 1) % m, 0], polygon[(e + 1) % m, 1]
         if (ay > y) != (by > y):
@@ -390,13 +413,14 @@ def _in_polygon(x, y, polygon):
 
 
 @njit(cache=True, nogil=True)
-def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, out):
+def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, slabs, out):
     """Area-weighted distortion of the faces ``quad_faces`` would build, without building them.
 
     Per face, ``D = max(γ_max, 1/γ_min)`` of the flat → 3D affine map (as ``distortion``).
     With a non-empty ``polygon`` (m, 2) only faces whose ``(u, v)`` centroid lies inside
     count (as ``roi_face_mask``; vertex ``(i, j)`` has ``(a, b) = (agrid[i], bout[i, j])``,
-    ``(u, v) = (b, a)`` when ``flip``). ``out`` (4,) receives ``Σ D·A`` and ``Σ A`` over faces
+    ``(u, v) = (b, a)`` when ``flip``; ``slabs`` = ``polygon_slabs(polygon, ·)``, any tuple
+    of the same types without one). ``out`` (4,) receives ``Σ D·A`` and ``Σ A`` over faces
     with finite D, the 3D area of all faces counted, and the 3D area of the faces against
     the dominant flat orientation.
     """
@@ -444,7 +468,7 @@ def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, out):
                     cu, cv = (cb, ca) if flip else (ca, cb)
                     if cu < lo_u or cu > hi_u or cv < lo_v or cv > hi_v:
                         continue
-                    if not _in_polygon(cu, cv, polygon):
+                    if not _in_polygon(cu, cv, polygon, slabs[0], slabs[1], slabs[2], slabs[3]):
                         continue
                 area = 0.5 * area2
                 total += area

@@ -86,9 +86,12 @@ class Objective:
                 )
                 self.levels.append((stride, sub))
         self.levels = [g for _, g in self.levels] + [full]
-        self.polygon = (
-            np.empty((0, 2)) if polygon is None else np.ascontiguousarray(polygon, np.float64)
-        )
+        if polygon is None:
+            self.polygon = np.empty((0, 2))
+            self.slabs = (0.0, 1.0, np.zeros(2, dtype=np.int64), np.empty(0, dtype=np.int64))
+        else:
+            self.polygon = np.ascontiguousarray(polygon, np.float64)
+            self.slabs = _kernels.polygon_slabs(self.polygon, max(len(self.polygon) // 2, 1))
         self.cover_tol = _COVER_TOL if polygon is None else _COVER_TOL_ROI
         self.evaluations = 0
         self._out = np.empty(4)
@@ -102,7 +105,15 @@ class Objective:
             return math.inf, 0.0, 0.0
         out = self._out
         _kernels.grid_distortion(
-            sec.pts, sec.xy, sec.valid, sec.agrid, sec.bout, sec.flip, self.polygon, out
+            sec.pts,
+            sec.xy,
+            sec.valid,
+            sec.agrid,
+            sec.bout,
+            sec.flip,
+            self.polygon,
+            self.slabs,
+            out,
         )
         mean = out[0] / out[1] if out[1] > 0 else math.inf
         return float(mean), float(out[2]), float(out[3])
