@@ -65,7 +65,8 @@ class OptimalPlane:
         (not measured).
     info : dict
         ``objective``, ``area_weighted``, ``steps``, ``weight_fallback``, ``evaluations``
-        (flattenings measured, 0 for ``"curvedness"``); with ``"distortion"`` also
+        (flattenings measured, the whole surface's search included with a ROI; 0 for
+        ``"curvedness"``); with ``"distortion"`` also
         ``heuristic_normal`` (``u_1``), ``heuristic_distortion`` (its mean D), ``phi``,
         ``psi`` (degrees: ``N_p = cos ψ (cos φ u_1 + sin φ u_2) + sin ψ u_3``) and
         ``levels`` (the search grids' shapes, coarse to full).
@@ -162,6 +163,8 @@ def optimal_plane(
         seeds = (whole.info["heuristic_normal"], whole.normal)
     search = Objective(samples, plane.focus, plane.roi)
     normal, mean, info = measured_normal(search, plane.eigenvectors, seeds)
+    if plane.roi is not None:  # the whole surface's search counts too
+        info["evaluations"] += whole.info["evaluations"]
     plane.info.update(info, heuristic_normal=plane.normal)
     plane.normal = normal
     plane.mean_distortion = mean
