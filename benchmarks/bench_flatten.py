@@ -183,13 +183,16 @@ def _speed_rows(surface, samples, steps, plane, focus, tag, n_pts, repeat) -> li
     old = median_time(lambda: _pre14_heuristic(surface, steps), repeat=max(repeat // 2, 3))
     new_n = optimal_plane(surface, steps=steps, **_HEURISTIC).normal
     same = abs(float(np.dot(new_n, _pre14_heuristic(surface, steps))))
+    cpu_new = _least_cpu(lambda: optimal_plane(surface, steps=steps, **_HEURISTIC), 2 * repeat)
+    cpu_old = _least_cpu(lambda: _pre14_heuristic(surface, steps), repeat)
     rows.append(
         Row(
             f"heuristic plane from a Surface ({n_pts} pts)",
             fresh,
             "pre-issue-14 path (scipy)",
             old,
-            f"samples, normals, curvedness; |N·N_peer| = {same:.12f}",
+            f"samples, normals, curvedness; least CPU time {cpu_new * 1e3:.2f} / "
+            f"{cpu_old * 1e3:.2f} ms; |N·N_peer| = {same:.12f}",
         )
     )
     search = median_time(lambda: optimal_plane(samples, focus=focus), repeat=max(repeat // 2, 3))
