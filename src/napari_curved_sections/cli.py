@@ -159,6 +159,12 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         "--focus", type=finite_float, nargs=2, metavar=("U", "V"), help="focus parameters"
     )
     p.add_argument(
+        "--objective",
+        choices=("distortion", "curvedness"),
+        help="parallel planes without a normal: least measured distortion (default) or the "
+        "thesis's curvedness heuristic",
+    )
+    p.add_argument(
         "--scheduler", metavar="ADDRESS", help="dask.distributed scheduler, e.g. tcp://host:8786"
     )
     p.add_argument(
@@ -327,6 +333,7 @@ def _select(doc, args) -> list:
             "method": args.method,
             "pixel_size": args.pixel_size,
             "focus": None if args.focus is None else [float(f) for f in args.focus],
+            "objective": args.objective,
         }
         changes = {k: v for k, v in changes.items() if v is not None}
         try:

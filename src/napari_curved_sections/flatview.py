@@ -165,12 +165,13 @@ class FlatView:
             self._planes.clear()
         return self._samples
 
-    def plane(self, roi=None) -> OptimalPlane:
-        """Optimal plane of the whole surface, or of a ``(u, v)`` ROI polygon (cached)."""
+    def plane(self, roi=None, objective: str = "distortion") -> OptimalPlane:
+        """Optimal plane of the whole surface, or of a ``(u, v)`` ROI polygon (cached per
+        ROI and objective; measured at the default focus, so a drag reuses it)."""
         samples = self.samples
-        key = None if roi is None else tuple(map(tuple, np.asarray(roi, float)))
+        key = (None if roi is None else tuple(map(tuple, np.asarray(roi, float))), objective)
         if key not in self._planes:
-            self._planes[key] = optimal_plane(samples, roi=roi)
+            self._planes[key] = optimal_plane(samples, roi=roi, objective=objective)
         return self._planes[key]
 
     def atlas(self) -> SurfaceTexture:
@@ -219,7 +220,7 @@ class FlatView:
                 s = s.replace(dtheta=max(c.dtheta, s.dtheta_value), steps=list(c.steps))
             return flatten(self.surface, s), None
         if s.method == "parallel" and s.normal is None:
-            plane = self.plane(s.roi)
+            plane = self.plane(s.roi, s.objective_value)
             return flatten(self.samples, s, plane=plane), plane
         return flatten(self.samples, s), None
 

@@ -44,6 +44,7 @@ APPLIES = {
     "focus": ("parallel", "radial", "bennis"),
     "roi": ("parallel", "radial", "bennis"),
     "normal": ("parallel",),
+    "objective": ("parallel",),
     "phi": ("parallel",),
     "reference": ("radial",),
     "dtheta": ("radial",),
@@ -67,6 +68,10 @@ class FlattenSpec(StrictModel):
         (:func:`~.flatten.default_focus`).
     normal : [z, y, x], optional
         Plane normal ``N_p`` (parallel); default the optimal plane (SPEC §4.5).
+    objective : {"distortion", "curvedness"}, optional
+        How the optimal plane is chosen when ``normal`` is not given (parallel):
+        ``"distortion"`` (default) the plane with the least measured mean ``D``,
+        ``"curvedness"`` the thesis's heuristic (see :func:`~.flatten.optimal_plane`).
     phi : float, optional
         Plane rotation, degrees (parallel; default 0): without ``normal``,
         ``N_p(φ) = cos φ·u_1 + sin φ·u_2`` of the optimal plane; with ``normal``, that
@@ -105,6 +110,7 @@ class FlattenSpec(StrictModel):
     pixel_size: Positive = 1.0
     focus: Pair | None = None
     normal: Vec3 | None = None
+    objective: Literal["distortion", "curvedness"] | None = None
     phi: Degrees | None = None
     reference: Degrees | Vec3 | None = None
     dtheta: Dtheta | None = None
@@ -134,6 +140,11 @@ class FlattenSpec(StrictModel):
     def phi_value(self) -> float:
         """``phi`` in degrees, 0 when unset."""
         return 0.0 if self.phi is None else float(self.phi)
+
+    @property
+    def objective_value(self) -> str:
+        """``objective``, ``"distortion"`` when unset."""
+        return self.objective or "distortion"
 
     @property
     def dtheta_value(self) -> float:

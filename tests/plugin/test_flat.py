@@ -280,7 +280,7 @@ def test_flatten_widget(env, notifications):
     w.method.value = "parallel"
     ctl = w.flatten()
     assert "," in w.eigen.value  # three eigenvalues shown
-    w.orient.value = "rotated by φ"
+    w.orient.value = "φ-rotated"
     w.phi.value = 25.0
     assert ctl.wait(60)
     assert ctl.result.spec.phi == 25.0 and not ctl.result.preview

@@ -77,5 +77,9 @@ def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
     if spec.normal is not None:
         normal = spec.normal
     else:
-        normal = plane if plane is not None else optimal_plane(samples, roi=spec.roi)
+        # the plane belongs to the surface (and ROI), not to the focus: measured at the
+        # default focus, so a drag reuses one cached plane (the flat view's cache)
+        normal = plane
+        if normal is None:
+            normal = optimal_plane(samples, roi=spec.roi, objective=spec.objective_value)
     return flatten_parallel(samples, focus, normal=normal, angle=spec.phi_value)
