@@ -349,7 +349,7 @@ class CrossSectionView:
         from qtpy.QtCore import Qt
         from qtpy.QtWidgets import QLabel, QSlider, QVBoxLayout, QWidget
 
-        from .flat_canvas import FlatCanvas
+        from ._qt.flat_canvas import FlatCanvas
 
         self.canvas = FlatCanvas(self.viewer)
         fv = self.canvas.flat_viewer
