@@ -28,6 +28,15 @@ contributions:
     - id: napari-curved-sections.make_measure_table
       title: Flat-view measurements
       python_name: napari_curved_sections.plugin._qt.measure_table:MeasureTable
+    - id: napari-curved-sections.make_cpr_widget
+      title: Straightened CPR of a curve (flat view linked to 3D)
+      python_name: napari_curved_sections.plugin.vessel_widgets:make_cpr_widget
+    - id: napari-curved-sections.make_cross_sections_widget
+      title: Cross-sections along a curve (with the lumen profile)
+      python_name: napari_curved_sections.plugin.vessel_widgets:make_cross_sections_widget
+    - id: napari-curved-sections.make_centerline_widget
+      title: Centerline from labels (a new marker curve)
+      python_name: napari_curved_sections.plugin.vessel_widgets:make_centerline_widget
     - id: napari-curved-sections.get_reader
       title: Open a curved-sections session (*.curved.json)
       python_name: napari_curved_sections.plugin.persistence:get_reader
@@ -69,3 +78,9 @@ contributions:
       display_name: Flatten surface
     - command: napari-curved-sections.make_measure_table
       display_name: Flat measurements
+    - command: napari-curved-sections.make_cpr_widget
+      display_name: Straightened CPR
+    - command: napari-curved-sections.make_cross_sections_widget
+      display_name: Cross-sections
+    - command: napari-curved-sections.make_centerline_widget
+      display_name: Centerline from labels

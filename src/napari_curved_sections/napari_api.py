@@ -69,7 +69,8 @@ def export_flat(layer, directory, *, formats=("tiff",), meshes=("ply", "obj")) -
     Parameters
     ----------
     layer : napari layer
-        A flat-view layer, or the Surface layer that was flattened.
+        A flat-view layer, the Surface layer that was flattened, or a layer of a
+        straightened CPR (:func:`add_straightened_cpr`; its grid mesh is the surface).
     directory : str or os.PathLike
 
     Returns
@@ -78,7 +79,12 @@ def export_flat(layer, directory, *, formats=("tiff",), meshes=("ply", "obj")) -
         Role (``"image"``, ``"coords"``, ``"ply"``…) → path written.
     """
     from .io import export_flat_view
+    from .plugin.cpr_link import cpr_of
 
+    try:
+        return cpr_of(layer).export(directory, formats=formats, meshes=meshes)
+    except ValueError:
+        pass  # not a CPR layer: a flat view's
     ctl = flat_view_of(layer)
     unit = str(ctl.volume_layer.units[-1]) if ctl.volume_layer is not None else "mm"
     unit = {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)

@@ -38,6 +38,7 @@ from .metadata import (
 __all__ = [
     "CurveManager",
     "curve_from_layer",
+    "curve_label",
     "points_from_shape",
     "world_points",
 ]
@@ -83,6 +84,17 @@ def curve_from_layer(layer) -> MarkerCurve:
         return MarkerCurve(pts, merge_duplicates=True)
     except ValueError as exc:
         raise ValueError(f"curve {layer.name!r}: {exc}") from None
+
+
+def curve_label(layer) -> str:
+    """``"name (L mm)"``: a curve layer's name and its :attr:`MarkerCurve.length`."""
+    try:
+        length = curve_from_layer(layer).length
+    except ValueError:
+        return f"{layer.name} ({len(layer.data)} point(s))"
+    unit = str(layer.units[-1]) if len(layer.units) else "mm"
+    unit = {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)
+    return f"{layer.name} ({length:.1f} {unit})"
 
 
 def points_from_shape(shapes_layer, index: int = -1, *, slice_point=None) -> np.ndarray:
@@ -162,6 +174,7 @@ class CurveManager:
         viewer.layers.events.removed.connect(self._on_removed)
         viewer.dims.events.current_step.connect(self._update_crossings)
         viewer.dims.events.ndisplay.connect(self._update_crossings)
+        viewer.layers.selection.events.active.connect(self._show_length)
         for layer in list(viewer.layers):
             self._maybe_adopt(layer)
 
@@ -233,6 +246,12 @@ class CurveManager:
             if st["display"] is layer:
                 st["display"] = None
 
+    def _show_length(self, event=None) -> None:
+        """The selected curve's length in the status bar."""
+        layer = self.viewer.layers.selection.active
+        if layer is not None and id(layer) in self._curves:
+            self.viewer.status = f"curve {curve_label(layer)}"
+
     # ---- edits ------------------------------------------------------------------------
     def _on_data(self, event) -> None:
         if self._busy:
@@ -292,6 +311,8 @@ class CurveManager:
         if display is not None:
             _set_path(display, state["polyline"])
         self._update_crossings()
+        if self.viewer.layers.selection.active is layer:
+            self._show_length()
         for _, settle in listeners:
             if settle is not None:
                 settle(layer)

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..vessel import centerline_from_labels, cross_section, lumen_profile, straighten
 from ._util import unwrap as _unwrap
+from .cpr_link import CPRLinking, straighten_noting_folds
 from .curves import curve_from_layer
 from .volume import VolumeSource, _world_transform
 
@@ -52,8 +53,14 @@ def _labels_source(layer):
     return data, transform
 
 
-class CPRView:
+class CPRView(CPRLinking):
     """A straightened CPR of a marker curve in the flat canvas, rebuilt when the curve moves.
+
+    Linked like the other flat views (:class:`~.cpr_link.CPRLinking`): hover shows world,
+    voxel and value in the status bar, a click marks the 3D point and moves the slice,
+    shapes drawn on :attr:`measure_layer` are measured in 3D (:attr:`measurements`),
+    :meth:`export` writes it like a flat view. Folded rows are red and announced by a
+    warning notification when they appear.
 
     Attributes
     ----------
@@ -66,6 +73,10 @@ class CPRView:
         Folded pixels in red (empty when nothing folds).
     cursor_layer : napari.layers.Shapes
         The line across the band at the cross-section's ``s``.
+    measure_layer : napari.layers.Shapes
+        Draw lines, paths or closed shapes: measured in 3D.
+    pick_layer : napari.layers.Points
+        The last clicked CPR point.
     """
 
     def __init__(self, viewer, curve_layer, volume_layer, *, width, pixel_size, **options):
@@ -77,6 +88,8 @@ class CPRView:
         self.pixel_size = float(pixel_size or self.source.voxel_size)
         self.options = dict(options)
         self.curve = curve_from_layer(curve_layer)
+        self.name = f"{curve_layer.name} CPR"
+        self._folds_shown = False
         self.image = self._compute()
         from .viewer_api_flat import flat_canvas
 
@@ -84,12 +97,13 @@ class CPRView:
         fv = self.canvas.flat_viewer
         for ly in fv.layers:  # one flat view on screen at a time
             ly.visible = False
-        name = f"{curve_layer.name} CPR"
+        name = self.name
         self.layer = fv.add_image(self.image.data, name=name, colormap="gray", **self._place())
         self.folded_layer = fv.add_image(
             self.image.folded.astype(np.float32),
             name=f"{name} folded",
             colormap="red",
+            contrast_limits=(0.0, 1.0),
             blending="additive",
             opacity=0.6,
             **self._place(),
@@ -101,11 +115,14 @@ class CPRView:
             edge_width=max(self.image.pixel_size, 0.5),
             name=f"{name} position",
         )
+        self._link()
         fv.reset_view()
         curve_layer.events.data.connect(self._on_curve)
 
     def _compute(self):
-        return straighten(
+        image, folds = straighten_noting_folds(
+            self.name,
+            straighten,
             self.curve,
             self.source.array,
             width=self.width,
@@ -113,6 +130,12 @@ class CPRView:
             **self.options,
             **self.source.transform,
         )
+        if folds is not None and not self._folds_shown:  # once per appearance, not per step
+            from napari.utils.notifications import show_warning
+
+            show_warning(folds)
+        self._folds_shown = folds is not None
+        return image
 
     def _place(self) -> dict:
         ps = self.image.pixel_size
@@ -123,16 +146,26 @@ class CPRView:
         return np.array([[s, -half], [s, half]])
 
     def update(self, **changes) -> None:
-        """Re-straighten with new ``width``, ``pixel_size`` or core options (``angle`` …)."""
+        """Re-straighten with new ``width``, ``pixel_size`` or core options (``angle`` …).
+
+        Raises
+        ------
+        ValueError, TypeError
+            Bad values (from :func:`~napari_curved_sections.vessel.straighten`); the CPR
+            on screen and the settings are unchanged then.
+        """
+        old = (self.width, self.pixel_size, self.options)
         for key in ("width", "pixel_size"):
             if key in changes:
-                setattr(self, key, float(changes.pop(key)))
-        new = dict(self.options, **changes)
-        old, self.options = self.options, new
+                value = changes.pop(key)
+                if key == "pixel_size" and value is None:
+                    value = self.source.voxel_size
+                setattr(self, key, float(value))
+        self.options = dict(self.options, **changes)
         try:
             image = self._compute()
         except (TypeError, ValueError):
-            self.options = old
+            self.width, self.pixel_size, self.options = old
             raise
         self._show(image)
 
@@ -158,10 +191,17 @@ class CPRView:
 
     def _on_curve(self, event=None) -> None:
         try:
-            self.curve = curve_from_layer(self.curve_layer)
-            self._show(self._compute())
+            curve = curve_from_layer(self.curve_layer)
         except ValueError:  # fewer than 2 points while editing: keep the last CPR
-            pass
+            return
+        old, self.curve = self.curve, curve
+        try:
+            self._show(self._compute())
+        except ValueError as exc:  # e.g. shorter than a pixel: say so, keep the last CPR
+            from napari.utils.notifications import show_error
+
+            self.curve = old
+            show_error(f"{self.name} not updated: {exc}")
 
 
 def add_straightened_cpr(
@@ -241,6 +281,7 @@ class CrossSectionView:
     """
 
     _SLIDER_STEPS = 1000
+    closed = False
 
     def __init__(
         self,
@@ -285,8 +326,8 @@ class CrossSectionView:
             face_color="red",
             ndim=3,
         )
-        if cpr is not None:
-            cpr.layer.mouse_move_callbacks.append(self._on_cpr_move)
+        if cpr is not None:  # the canvas's callbacks run whichever layer is selected
+            cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
         self.set_position(0.0)
 
     # ---- model -------------------------------------------------------------------------
@@ -315,14 +356,26 @@ class CrossSectionView:
         )
         return (sec.data >= 0.5).astype(np.uint8)
 
-    def set_position(self, s: float) -> None:
-        """Show the section at arc length ``s`` (clipped to ``[0, curve.length]``).
+    def set_position(self, s: float, *, clip: bool = True) -> None:
+        """Show the section at arc length ``s``.
 
         Moves the marker to ``curve(s)``, the CPR's position line and the profile cursor.
+
+        Parameters
+        ----------
+        s : float
+            Arc length, world units.
+        clip : bool
+            Clip ``s`` to ``[0, curve.length]``; otherwise an ``s`` outside raises.
+
+        Raises
+        ------
+        ValueError
+            ``s`` outside ``[0, curve.length]`` with ``clip=False`` (nothing changes).
         """
-        s = float(np.clip(float(s), 0.0, self.curve.length))
-        self.s = s
-        self.section = sec = self._section(s)
+        s = float(np.clip(float(s), 0.0, self.curve.length)) if clip else float(s)
+        sec = self._section(s)
+        self.s, self.section = s, sec
         place = {"scale": (sec.pixel_size,) * 2, "translate": tuple(sec.origin)}
         self.layer.data = sec.data
         self.layer.scale, self.layer.translate = place["scale"], place["translate"]
@@ -414,18 +467,23 @@ class CrossSectionView:
 
     def _on_cpr_move(self, layer, event) -> None:
         # the flat canvas's world is (s, l): the row coordinate is the arc length
+        if self.cpr.closed or not self.cpr.layer.visible:
+            return
         s = float(np.asarray(event.position, float)[-2])
         if 0.0 <= s <= self.curve.length and s != self.s:
             self.set_position(s)
 
     def close(self) -> None:
         """Remove the marker, unhook the CPR and close the panel."""
-        if self.cpr is not None and self._on_cpr_move in self.cpr.layer.mouse_move_callbacks:
-            self.cpr.layer.mouse_move_callbacks.remove(self._on_cpr_move)
+        if self.cpr is not None:
+            callbacks = self.cpr.canvas.flat_viewer.mouse_move_callbacks
+            if self._on_cpr_move in callbacks:
+                callbacks.remove(self._on_cpr_move)
         if self.marker_layer in self.viewer.layers:
             self.viewer.layers.remove(self.marker_layer)
         self.canvas.close_canvas()
         self.viewer.window.remove_dock_widget(self.dock)
+        self.closed = True
 
 
 def add_cross_sections(

@@ -60,9 +60,12 @@ def _live_links(viewer, kind, curves, volume):
 
 
 def _curve_choices(widget) -> list:
-    """Choices of a curve combo box: the viewer's marker-curve layers."""
+    """Choices of a curve combo box: the viewer's marker-curve layers, labelled with length."""
+    from .curves import curve_label
+
     viewer = _find_viewer(widget)
-    return [] if viewer is None else _api().marker_curve_layers(viewer)
+    layers = [] if viewer is None else _api().marker_curve_layers(viewer)
+    return [(curve_label(ly), ly) for ly in layers]
 
 
 def _shapes_choices(widget) -> list:

@@ -1,0 +1,333 @@
+"""Docked magicgui widgets of the vessel workflow (npe2 ``widgets`` contributions).
+
+"Straightened CPR", "Cross-sections" and "Centerline from labels": each handler calls one
+function of :mod:`napari_curved_sections.plugin.vessel` and turns a ``ValueError`` into an
+error notification (nothing on screen changes then). Once a CPR or a cross-section panel
+exists for the chosen curve and volume, its controls update it live (the CPR's rotation
+angle, width, slab; the section's position). Curves are listed with their length.
+
+Each factory is self-contained, so a tabbed panel can hold them as tabs::
+
+    for factory in (make_cpr_widget, make_cross_sections_widget, make_centerline_widget):
+        tabs.addTab(factory().native, ...)
+"""
+
+from enum import Enum
+from typing import Optional
+
+import napari
+from magicgui import magic_factory
+
+from .widgets import _curve_choices, _error, _find_viewer
+
+__all__ = [
+    "Slab",
+    "make_centerline_widget",
+    "make_cpr_widget",
+    "make_cross_sections_widget",
+]
+
+
+class Slab(Enum):
+    """How the layers of a thick CPR combine (the core ``slab``)."""
+
+    mean = "mean"
+    MIP = "max"
+    MinIP = "min"
+
+
+def _vessel():
+    from . import vessel
+
+    return vessel
+
+
+def _live_cpr(viewer, curve, volume):
+    """The newest live CPR of exactly this curve and volume layer, or None."""
+    from .cpr_link import cpr_views
+
+    if viewer is None or curve is None or volume is None:
+        return None
+    views = [v for v in cpr_views(viewer) if v.curve_layer is curve and v.volume_layer is volume]
+    return views[-1] if views else None
+
+
+_SECTIONS: dict = {}  # id(curve layer) -> CrossSectionView (the widget's live panels)
+
+
+def _live_sections(curve):
+    view = None if curve is None else _SECTIONS.get(id(curve))
+    if view is not None and view.curve_layer is curve and not view.closed:
+        return view
+    return None
+
+
+# ---- straightened CPR ----------------------------------------------------------------
+def _cpr_init(widget) -> None:
+    def update(*_):
+        cpr = _live_cpr(_find_viewer(widget), widget.curve.value, widget.volume.value)
+        if cpr is None:
+            return
+        try:
+            cpr.update(**_cpr_options(widget))
+        except (TypeError, ValueError) as exc:
+            _error(exc)
+
+    for name in ("width", "angle", "thickness", "slab", "pixel_size"):
+        widget[name].changed.connect(update)
+
+
+def _cpr_options(widget) -> dict:
+    return {
+        "width": float(widget.width.value),
+        "angle": float(widget.angle.value),
+        "thickness": float(widget.thickness.value),
+        "slab": widget.slab.value.value,
+        "pixel_size": float(widget.pixel_size.value) or None,
+    }
+
+
+@magic_factory(
+    call_button="Show straightened CPR",
+    widget_init=_cpr_init,
+    curve={
+        "widget_type": "ComboBox",
+        "choices": _curve_choices,
+        "tooltip": "the centerline: a marker curve (its length is shown)",
+    },
+    volume={"tooltip": "the 3D volume to sample"},
+    width={
+        "min": 0.1,
+        "max": 2000.0,
+        "step": 1.0,
+        "tooltip": "band width across the curve, world units (mm); wider than twice the "
+        "radius of curvature folds (red rows)",
+    },
+    angle={
+        "widget_type": "FloatSlider",
+        "min": -180.0,
+        "max": 180.0,
+        "step": 1.0,
+        "tooltip": "rotation of the CPR about the centerline, degrees (updates live)",
+    },
+    thickness={
+        "min": 0.0,
+        "max": 200.0,
+        "step": 0.5,
+        "tooltip": "slab thickness perpendicular to the CPR, mm (0: a single layer)",
+    },
+    slab={"tooltip": "how slab layers combine: mean, MIP (max) or MinIP (min)"},
+    pixel_size={
+        "min": 0.0,
+        "max": 20.0,
+        "step": 0.05,
+        "tooltip": "CPR pixel size, mm (0: the volume's smallest voxel spacing)",
+    },
+)
+def make_cpr_widget(
+    viewer: napari.Viewer,
+    curve=None,
+    volume: napari.layers.Image = None,
+    width: float = 40.0,
+    angle: float = 0.0,
+    thickness: float = 0.0,
+    slab: Slab = Slab.mean,
+    pixel_size: float = 0.0,
+) -> None:
+    """Show the straightened CPR of a marker curve in the flat canvas.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curve : napari.layers.Points
+        A marker curve.
+    volume : napari.layers.Image
+    width : float
+        Band width, mm.
+    angle : float
+        Rotation about the centerline, degrees.
+    thickness : float
+        Slab thickness, mm.
+    slab : Slab
+    pixel_size : float
+        mm; 0 = the volume's voxel spacing.
+    """
+    try:
+        if curve is None or volume is None:
+            raise ValueError("pick a curve (marker curve layer) and a volume (Image layer)")
+        opts = {
+            "width": width,
+            "angle": angle,
+            "thickness": thickness,
+            "slab": slab.value,
+            "pixel_size": pixel_size or None,
+        }
+        cpr = _live_cpr(viewer, curve, volume)
+        if cpr is not None:
+            cpr.update(**opts)
+            for ly in cpr.canvas.flat_viewer.layers:  # bring it back on screen
+                ly.visible = ly in cpr.flat_layers()
+        else:
+            _vessel().add_straightened_cpr(viewer, curve, volume, **opts)
+    except (TypeError, ValueError) as exc:
+        _error(exc)
+
+
+# ---- cross-sections ------------------------------------------------------------------
+def _sections_init(widget) -> None:
+    def set_range(*_):
+        from .curves import curve_from_layer
+
+        try:
+            length = curve_from_layer(widget.curve.value).length
+        except (AttributeError, ValueError):
+            return
+        widget.position.max = max(length, 1e-3)
+
+    def move(*_):
+        view = _live_sections(widget.curve.value)
+        if view is None:
+            return
+        try:
+            view.set_position(float(widget.position.value), clip=False)
+        except ValueError as exc:
+            _error(exc)
+
+    widget.curve.changed.connect(set_range)
+    widget.position.changed.connect(move)
+    set_range()
+
+
+@magic_factory(
+    call_button="Show cross-sections",
+    widget_init=_sections_init,
+    curve={
+        "widget_type": "ComboBox",
+        "choices": _curve_choices,
+        "tooltip": "the centerline: a marker curve (its length is shown)",
+    },
+    volume={"tooltip": "the 3D volume to sample"},
+    labels={"tooltip": "optional segmentation: lumen contour and area/diameter profile"},
+    label={"min": 1, "max": 2**31 - 1, "tooltip": "the lumen's label value"},
+    size={"min": 0.5, "max": 1000.0, "step": 1.0, "tooltip": "side of the square section, mm"},
+    pixel_size={
+        "min": 0.0,
+        "max": 20.0,
+        "step": 0.05,
+        "tooltip": "section pixel size, mm (0: the volume's smallest voxel spacing)",
+    },
+    position={
+        "widget_type": "FloatSlider",
+        "min": 0.0,
+        "max": 100.0,
+        "step": 0.5,
+        "tooltip": "arc length s of the section along the curve, mm (0 … curve length)",
+    },
+)
+def make_cross_sections_widget(
+    viewer: napari.Viewer,
+    curve=None,
+    volume: napari.layers.Image = None,
+    labels: Optional[napari.layers.Labels] = None,  # noqa: UP045 - magicgui resolves it
+    label: int = 1,
+    size: float = 30.0,
+    pixel_size: float = 0.0,
+    position: float = 0.0,
+) -> None:
+    """Dock a cross-section panel of a curve (slider, ``[`` ``]`` keys, mouse over its CPR).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curve : napari.layers.Points
+    volume : napari.layers.Image
+    labels : napari.layers.Labels, optional
+    label : int
+    size : float
+        mm.
+    pixel_size : float
+        mm; 0 = the volume's voxel spacing.
+    position : float
+        Arc length of the first section, mm.
+    """
+    try:
+        if curve is None or volume is None:
+            raise ValueError("pick a curve (marker curve layer) and a volume (Image layer)")
+        vessel = _vessel()
+        new = vessel.add_cross_sections(
+            viewer,
+            curve,
+            volume,
+            size=size,
+            pixel_size=pixel_size or None,
+            labels_layer=labels,
+            label=label,
+            cpr=_live_cpr(viewer, curve, volume),
+        )
+        try:
+            new.set_position(float(position), clip=False)
+        except ValueError:
+            new.close()
+            raise
+        old = _live_sections(curve)
+        if old is not None:  # one panel per curve: the new one replaces it
+            old.close()
+        _SECTIONS[id(curve)] = new
+    except (TypeError, ValueError) as exc:
+        _error(exc)
+
+
+# ---- centerline from labels ----------------------------------------------------------
+@magic_factory(
+    call_button="Centerline from labels",
+    labels={"tooltip": "the segmentation (Labels layer)"},
+    label={"min": 1, "max": 2**31 - 1, "tooltip": "the vessel's label value"},
+    points={
+        "tooltip": "optional Points layer with exactly 2 points (start, end): the path "
+        "between them; none: the longest path of the skeleton"
+    },
+    spacing={
+        "min": 0.0,
+        "max": 1000.0,
+        "step": 0.5,
+        "tooltip": "control-point spacing, mm (0: about 4 voxels)",
+    },
+)
+def make_centerline_widget(
+    viewer: napari.Viewer,
+    labels: napari.layers.Labels = None,
+    label: int = 1,
+    points: Optional[napari.layers.Points] = None,  # noqa: UP045 - magicgui resolves it
+    spacing: float = 0.0,
+) -> None:
+    """A new (editable) marker curve along the centerline of a label.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    labels : napari.layers.Labels
+    label : int
+    points : napari.layers.Points, optional
+        Start and end (2 points).
+    spacing : float
+        mm; 0 = the default.
+    """
+    try:
+        if labels is None:
+            raise ValueError("pick a Labels layer")
+        start = end = None
+        if points is not None:
+            from .curves import world_points
+
+            pts = world_points(points)
+            if len(pts) != 2:
+                raise ValueError(
+                    f"points layer {points.name!r} has {len(pts)} point(s); place exactly 2 "
+                    "(start and end) or pick no points layer for the longest path"
+                )
+            start, end = pts
+        _vessel().centerline_from_labels_layer(
+            viewer, labels, int(label), start=start, end=end, spacing=spacing or None
+        )
+    except (TypeError, ValueError) as exc:
+        _error(exc)
