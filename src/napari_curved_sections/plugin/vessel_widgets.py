@@ -65,7 +65,7 @@ def _live_sections(curve):
 # ---- straightened CPR ----------------------------------------------------------------
 def _cpr_init(widget) -> None:
     def update(*_):
-        cpr = _live_cpr(_find_viewer(widget), widget.curve.value, widget.volume.value)
+        cpr = _live_cpr(_find_viewer(widget), widget["curve"].value, widget["volume"].value)
         if cpr is None:
             return
         try:
@@ -79,11 +79,11 @@ def _cpr_init(widget) -> None:
 
 def _cpr_options(widget) -> dict:
     return {
-        "width": float(widget.width.value),
-        "angle": float(widget.angle.value),
-        "thickness": float(widget.thickness.value),
-        "slab": widget.slab.value.value,
-        "pixel_size": float(widget.pixel_size.value) or None,
+        "width": float(widget["width"].value),
+        "angle": float(widget["angle"].value),
+        "thickness": float(widget["thickness"].value),
+        "slab": widget["slab"].value.value,
+        "pixel_size": float(widget["pixel_size"].value) or None,
     }
 
 
@@ -179,22 +179,22 @@ def _sections_init(widget) -> None:
         from .curves import curve_from_layer
 
         try:
-            length = curve_from_layer(widget.curve.value).length
+            length = curve_from_layer(widget["curve"].value).length
         except (AttributeError, ValueError):
             return
-        widget.position.max = max(length, 1e-3)
+        widget["position"].max = max(length, 1e-3)
 
     def move(*_):
-        view = _live_sections(widget.curve.value)
+        view = _live_sections(widget["curve"].value)
         if view is None:
             return
         try:
-            view.set_position(float(widget.position.value), clip=False)
+            view.set_position(float(widget["position"].value), clip=False)
         except ValueError as exc:
             _error(exc)
 
-    widget.curve.changed.connect(set_range)
-    widget.position.changed.connect(move)
+    widget["curve"].changed.connect(set_range)
+    widget["position"].changed.connect(move)
     set_range()
 
 
