@@ -13,6 +13,7 @@ from test_vessel import AXIS, SCALE, _tube
 from napari_curved_sections import MarkerCurve, napari_api
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin import viewer_api_flat as fa
+from napari_curved_sections.plugin._qt.measure_table import MeasureTable
 from napari_curved_sections.plugin.cpr_link import cpr_of, cpr_views
 from napari_curved_sections.plugin.metadata import role_of
 from napari_curved_sections.plugin.vessel_widgets import _SECTIONS
@@ -87,6 +88,8 @@ def test_cpr_widget_live_angle_hover_click_measure_export(env, notifications, tm
     assert along["on_surface"] == pytest.approx(arc, rel=2e-3)
     cpr.measure_layer.add([[2.0, 0.0], [2.0, 50.0]], shape_type="line")  # leaves the band
     assert len(cpr.measurements) == 2 and notifications["error"]
+    table = MeasureTable(v)  # the flat measurement table lists the CPR's rows
+    assert [r["on_surface"] for r in table.rows] == [across["on_surface"], along["on_surface"]]
 
     # export like a flat view: the coordinate map is the core's pixel -> 3D map
     files = napari_api.export_flat(cpr.layer, tmp_path)

@@ -61,11 +61,18 @@ def straighten_noting_folds(name: str, fn, *args, **kwargs):
 
 
 class CPRLinking:
-    """Status-bar hover, click-to-3D, measurement and export of a :class:`~.vessel.CPRView`."""
+    """Status-bar hover, click-to-3D, measurement and export of a :class:`~.vessel.CPRView`.
+
+    ``events``: ``measured(value=row)`` (rows also in the flat measurement table) and
+    ``picked(value=inspect dict)``.
+    """
 
     closed = False
 
     def _link(self) -> None:
+        from napari.utils.events import EmitterGroup
+
+        self.events = EmitterGroup(source=self, measured=None, picked=None)
         fv = self.canvas.flat_viewer
         lw = max(self.image.pixel_size * 1.5, 1e-3)
         units = self._units()
@@ -187,6 +194,7 @@ class CPRLinking:
             return None
         self.mark_world(info["world"])
         self.pick_layer.data = np.asarray(canvas_pos, float)[-2:][None]
+        self.events.picked(value=info)
         return info
 
     def _on_flat_move(self, viewer, event) -> None:
@@ -257,6 +265,7 @@ class CPRLinking:
             row.update(quantity="length", flat=length.length_flat,
                        on_surface=length.length_3d, unit=unit)  # fmt: skip
         self.measurements.append(row)
+        self.events.measured(value=row)
         return row
 
     # ---- export -----------------------------------------------------------------------

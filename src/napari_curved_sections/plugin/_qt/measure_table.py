@@ -49,7 +49,8 @@ class MeasureTable(QWidget):
     Parameters
     ----------
     napari_viewer : napari.Viewer
-        Rows come from the viewer's flat views (``viewer_api_flat.flat_views``).
+        Rows come from the viewer's flat views (``viewer_api_flat.flat_views``) and
+        straightened CPRs (``cpr_link.cpr_views``).
     """
 
     def __init__(self, napari_viewer, parent=None):
@@ -74,11 +75,12 @@ class MeasureTable(QWidget):
         self.refresh()
 
     def refresh(self) -> None:
-        """Re-read every flat view's measurements (and follow new flat views)."""
+        """Re-read every flat view's and CPR's measurements (and follow new ones)."""
+        from ..cpr_link import cpr_views
         from ..viewer_api_flat import flat_views
 
         rows = []
-        for ctl in flat_views(self.viewer):
+        for ctl in [*flat_views(self.viewer), *cpr_views(self.viewer)]:
             if id(ctl) not in self._followed:
                 ctl.events.measured.connect(lambda e: self.refresh())
                 self._followed.add(id(ctl))
