@@ -18,6 +18,10 @@ arc-length inversion, rotation-minimizing frames — so the ratio is conservativ
   canvas repainted) on a 256³ volume, 201² section (101² quick) vs napari's floor in the
   same run: the same canvas taking new data of that shape for its Image layer and
   repainting. Without ``DISPLAY`` the measurement re-runs itself under ``xvfb-run -a``.
+* ``CPR angle step`` — in the same viewer, one step of the CPR's rotation slider
+  (``CPRView.set_angle``: the CPR re-straightened, its layers updated, the flat canvas
+  repainted; the ``helix`` CPR, 40 voxels wide) vs the same canvas taking new data of that
+  shape and repainting.
 
 The note gives the largest difference from scipy (float64 trilinear at the same points).
 """
@@ -54,10 +58,10 @@ def _scipy(vol, world):
 
 
 def run(quick: bool) -> list[Row]:
-    return [_row_straighten(quick), _row_section(quick), _row_zarr(quick), _row_slider(quick)]
+    return [_row_straighten(quick), _row_section(quick), _row_zarr(quick), *_rows_slider(quick)]
 
 
-def _row_slider(quick: bool) -> Row:
+def _rows_slider(quick: bool) -> list[Row]:
     if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
         code = f"import json, benchmarks.bench_vessel as b; print(json.dumps(b._slider({quick})))"
         out = subprocess.run(
@@ -71,14 +75,24 @@ def _row_slider(quick: bool) -> Row:
     else:
         res = _slider(quick)
     n = res["shape"][0]
-    return Row(
-        f"slider step: cross-section {n}² on screen",
-        res["step"],
-        "napari image set + repaint",
-        res["floor"],
-        f"median of {res['n']}; p95 {res['p95'] * 1e3:.0f} ms; speedup < 1: how many "
-        "repaints' worth a step takes",
-    )
+    h, w = res["cpr_shape"]
+    return [
+        Row(
+            f"slider step: cross-section {n}² on screen",
+            res["step"],
+            "napari image set + repaint",
+            res["floor"],
+            f"median of {res['n']}; p95 {res['p95'] * 1e3:.0f} ms; speedup < 1: how many "
+            "repaints' worth a step takes",
+        ),
+        Row(
+            f"CPR angle step: {h}x{w} CPR on screen",
+            res["angle_step"],
+            "napari image set + repaint",
+            res["angle_floor"],
+            f"median of {res['n']}; re-straightened each step",
+        ),
+    ]
 
 
 def _slider(quick: bool) -> dict:
@@ -97,10 +111,9 @@ def _slider(quick: bool) -> dict:
         add_marker_curve(viewer, curve.points, name="helix")
         n = 100 if quick else 200
         xs = vessel.add_cross_sections(viewer, "helix", "vol", size=n * 0.5, pixel_size=0.5)
-        canvas = xs.canvas.qt_viewer.canvas._scene_canvas
         steps = 20 if quick else 60
 
-        def timed(action):
+        def timed(action, canvas=xs.canvas.qt_viewer.canvas._scene_canvas):
             times = []
             for k in range(steps + 3):
                 QApplication.processEvents()
@@ -115,7 +128,15 @@ def _slider(quick: bool) -> dict:
         step = timed(lambda k: xs.set_position((k + 1) * ds))
         data = np.asarray(xs.layer.data, dtype=np.float64)
         floor = timed(lambda k: setattr(xs.layer, "data", data + 1e-3 * k))
+        cpr = vessel.add_straightened_cpr(viewer, "helix", "vol", width=40.0, pixel_size=1.0)
+        flat_canvas = cpr.canvas.qt_viewer.canvas._scene_canvas
+        angle = timed(lambda k: cpr.set_angle(5.0 * (k + 1)), flat_canvas)
+        cpr_data = np.asarray(cpr.layer.data, dtype=np.float64)
+        angle_floor = timed(lambda k: setattr(cpr.layer, "data", cpr_data + 1e-3 * k), flat_canvas)
         return {
+            "angle_step": float(np.median(angle)),
+            "angle_floor": float(np.median(angle_floor)),
+            "cpr_shape": list(cpr_data.shape),
             "step": float(np.median(step)),
             "p95": float(np.percentile(step, 95)),
             "floor": float(np.median(floor)),
