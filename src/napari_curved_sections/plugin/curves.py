@@ -89,7 +89,9 @@ def curve_from_layer(layer) -> MarkerCurve:
 def curve_label(layer) -> str:
     """``"name (L mm)"``: a curve layer's name and its :attr:`MarkerCurve.length`."""
     try:
-        length = curve_from_layer(layer).length
+        with warnings.catch_warnings():  # a listing is no place to warn about duplicates
+            warnings.simplefilter("ignore", UserWarning)
+            length = curve_from_layer(layer).length
     except ValueError:
         return f"{layer.name} ({len(layer.data)} point(s))"
     unit = str(layer.units[-1]) if len(layer.units) else "mm"
