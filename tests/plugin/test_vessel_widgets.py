@@ -133,6 +133,12 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     assert w["position"].max == pytest.approx(length)
     s = round(0.4 * length)
     w["position"].value = s
+    n_docks = len(v.window.dock_widgets)
+    w["label"].value = 9  # absent from the labels: refused before a panel is docked
+    w()
+    assert "label 9 does not occur" in notifications["error"][-1]
+    assert len(v.window.dock_widgets) == n_docks and id(env.cl) not in _SECTIONS
+    w["label"].value = 1
     w()
     xs = _SECTIONS[id(env.cl)]
     ref = cross_section(env.curve, env.image, s, size=14.0, pixel_size=0.4, scale=SCALE)

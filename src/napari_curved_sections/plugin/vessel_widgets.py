@@ -12,6 +12,7 @@ Each factory is self-contained, so a tabbed panel can hold them as tabs::
         tabs.addTab(factory().native, ...)
 """
 
+import weakref
 from enum import Enum
 from typing import Optional
 
@@ -52,7 +53,8 @@ def _live_cpr(viewer, curve, volume):
     return views[-1] if views else None
 
 
-_SECTIONS: dict = {}  # id(curve layer) -> CrossSectionView (the widget's live panels)
+# id(curve layer) -> CrossSectionView: the widget's live panels (the panel keeps it alive)
+_SECTIONS: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
 def _live_sections(curve):
