@@ -45,6 +45,9 @@ def test_cpr_widget_live_angle_hover_click_measure_export(env, notifications, tm
     # curves are listed with their length
     # (layers without units are in napari's "pixel": the label says px)
     assert _labels_of(w["curve"])[1:] == [f"axis ({env.curve.length:.1f} px)"]
+    env.cl.data = AXIS[:3]  # an edit relabels the list
+    assert _labels_of(w["curve"])[1:] == [f"axis ({MarkerCurve(AXIS[:3]).length:.1f} px)"]
+    env.cl.data = AXIS
     w["curve"].value, w["volume"].value = env.cl, env.vol
     w["width"].value, w["pixel_size"].value = 16.0, 0.5
     w()

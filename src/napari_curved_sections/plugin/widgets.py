@@ -65,7 +65,29 @@ def _curve_choices(widget) -> list:
 
     viewer = _find_viewer(widget)
     layers = [] if viewer is None else _api().marker_curve_layers(viewer)
+    if viewer is not None and not getattr(widget, "_follows_curves", False):
+        _relabel_on_edits(viewer, widget)
     return [(curve_label(ly), ly) for ly in layers]
+
+
+def _relabel_on_edits(viewer, combo) -> None:
+    """Re-read a curve combo's choices (their lengths) after every curve edit."""
+    import weakref
+
+    ref = weakref.ref(combo)
+
+    def relabel(_layer) -> None:
+        live = ref()
+        try:
+            if live is not None:
+                live.reset_choices()
+                return
+        except RuntimeError:  # its Qt widget was deleted
+            pass
+        _api().curve_manager(viewer).disconnect(relabel)
+
+    combo._follows_curves = True
+    _api().curve_manager(viewer).connect(relabel)
 
 
 def _shapes_choices(widget) -> list:
