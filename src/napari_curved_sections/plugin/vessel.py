@@ -97,8 +97,10 @@ class CPRView(CPRLinking):
         fv = self.canvas.flat_viewer
         for ly in fv.layers:  # one flat view on screen at a time
             ly.visible = False
-        name = self.name
-        self.layer = fv.add_image(self.image.data, name=name, colormap="gray", **self._place())
+        name, units = self.name, (self._units(),) * 2  # one unit on the canvas: scale bar
+        self.layer = fv.add_image(
+            self.image.data, name=name, colormap="gray", units=units, **self._place()
+        )
         self.folded_layer = fv.add_image(
             self.image.folded.astype(np.float32),
             name=f"{name} folded",
@@ -106,6 +108,7 @@ class CPRView(CPRLinking):
             contrast_limits=(0.0, 1.0),
             blending="additive",
             opacity=0.6,
+            units=units,
             **self._place(),
         )
         self.cursor_layer = fv.add_shapes(
@@ -114,6 +117,7 @@ class CPRView(CPRLinking):
             edge_color="yellow",
             edge_width=max(self.image.pixel_size, 0.5),
             name=f"{name} position",
+            units=units,
         )
         self._link()
         fv.reset_view()
@@ -300,6 +304,7 @@ class CrossSectionView:
     ):
         self.viewer = viewer
         self.curve_layer = curve_layer
+        self.volume_layer = volume_layer
         self.source = VolumeSource.from_layer(volume_layer)
         self.curve = curve_from_layer(curve_layer)
         self.size = float(size)
@@ -325,6 +330,7 @@ class CrossSectionView:
             size=max(3.0 * self.source.voxel_size, 1.0),
             face_color="red",
             ndim=3,
+            units=volume_layer.units,  # mixed units disable napari's scale bar
         )
         if cpr is not None:  # the canvas's callbacks run whichever layer is selected
             cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
@@ -407,14 +413,15 @@ class CrossSectionView:
         self.canvas = FlatCanvas(self.viewer)
         fv = self.canvas.flat_viewer
         sec = self.section
+        units = tuple(self.volume_layer.units[-2:])  # the mm scale bar
         self.layer = fv.add_image(
-            sec.data, name="cross-section", colormap="gray",
+            sec.data, name="cross-section", colormap="gray", units=units,
             scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
         )  # fmt: skip
         self.lumen_layer = None
         if self.labels is not None:
             self.lumen_layer = fv.add_labels(
-                self._lumen(0.0), name="lumen", opacity=0.8,
+                self._lumen(0.0), name="lumen", opacity=0.8, units=units,
                 scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
             )  # fmt: skip
             self.lumen_layer.contour = 1
