@@ -12,22 +12,22 @@ contributions:
       python_name: napari_curved_sections.sample_data._contrib:large_phantom
     - id: napari-curved-sections.make_marker_curve_widget
       title: New marker curve
-      python_name: napari_curved_sections.plugin.widgets:make_marker_curve_widget
+      python_name: napari_curved_sections.plugin.panel:OpenMarker
     - id: napari-curved-sections.make_curve_from_shape_widget
       title: Marker curve from a drawn path
-      python_name: napari_curved_sections.plugin.widgets:make_curve_from_shape_widget
+      python_name: napari_curved_sections.plugin.panel:OpenFromPath
     - id: napari-curved-sections.make_ruled_widget
       title: Build a ruled surface
-      python_name: napari_curved_sections.plugin.widgets:make_ruled_widget
+      python_name: napari_curved_sections.plugin.panel:OpenRuled
     - id: napari-curved-sections.make_coons_widget
       title: Build a Coons surface
-      python_name: napari_curved_sections.plugin.widgets:make_coons_widget
+      python_name: napari_curved_sections.plugin.panel:OpenCoons
     - id: napari-curved-sections.make_flatten_widget
       title: Flatten a surface (flat view linked to 3D)
-      python_name: napari_curved_sections.plugin.flatten_widget:FlattenWidget
+      python_name: napari_curved_sections.plugin.panel:OpenFlatten
     - id: napari-curved-sections.make_measure_table
       title: Flat-view measurements
-      python_name: napari_curved_sections.plugin._qt.measure_table:MeasureTable
+      python_name: napari_curved_sections.plugin.panel:OpenMeasure
     - id: napari-curved-sections.get_reader
       title: Open a curved-sections session (*.curved.json)
       python_name: napari_curved_sections.plugin.persistence:get_reader

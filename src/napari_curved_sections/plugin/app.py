@@ -97,19 +97,14 @@ def build_demo(viewer, *, large: bool = False, surfaces: bool = True, wait: bool
 
 
 def _open_flat_view(viewer, link) -> None:
-    """Dock the flatten widget and the flat view of the Coons surface (parallel planes)."""
+    """Show the Coons surface's flat view (parallel planes) from the panel's Flatten tab."""
     import numpy as np
 
-    from .viewer_api_flat import flatten_surface
-
-    _, widget = viewer.window.add_plugin_dock_widget(_PLUGIN, "Flatten surface", tabify=True)
+    _, panel = viewer.window.add_plugin_dock_widget(_PLUGIN, "Flatten surface")
+    widget = panel.flatten_widget
     widget.surface.reset_choices()
     widget.surface.value = link.layer
-    ctl = flatten_surface(viewer, link.layer, method="parallel", preview_factor=2.0)
-    widget.controller = ctl
-    ctl.events.rendered.connect(widget._on_rendered)
-    ctl.events.roi.connect(widget._on_roi)
-    widget._on_rendered()
+    ctl = widget.flatten()
     img = ctl.result.image
     centre = ctl.anchor + img.origin + 0.5 * np.asarray(img.shape) * img.pixel_size
     ctl.pick_flat(centre)
@@ -117,22 +112,23 @@ def _open_flat_view(viewer, link) -> None:
 
 
 def _dock_widgets(viewer, ct, links) -> None:
-    _, ruled = viewer.window.add_plugin_dock_widget(_PLUGIN, "Ruled surface")
+    _, panel = viewer.window.add_plugin_dock_widget(_PLUGIN, "Ruled surface")
+    ruled, coons = panel.ruled, panel.coons
     ruled["curve"].value = viewer.layers["aorta curve"]
     ruled["volume"].value = ct
     ruled["width"].value = 50.0
-    _, coons = viewer.window.add_plugin_dock_widget(_PLUGIN, "Coons surface", tabify=True)
     coons["curves"].value = [viewer.layers[n] for n in _COONS]
     coons["volume"].value = ct
     link = links.get("coons")
-    if link is not None and getattr(coons, "_result_widget", None) is not None:
+    if link is not None:
         flipped = [
             c.name
             for c, r in zip(link.curve_layers, link.result.surface.reversed, strict=True)
             if r
         ]
-        coons._result_widget.value = f"{link.result.surface.n_patches} patch(es); " + (
-            f"reversed {', '.join(flipped)}" if flipped else "no curve reversed"
+        panel.coons_report.setText(
+            f"{link.result.surface.n_patches} patch(es); "
+            + (f"reversed {', '.join(flipped)}" if flipped else "no curve reversed")
         )
 
 

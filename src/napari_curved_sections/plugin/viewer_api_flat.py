@@ -49,6 +49,9 @@ def flat_canvas(viewer, *, dock: bool = True):
     _CONTROLLERS[viewer] = []
     if dock:
         viewer.window.add_dock_widget(canvas, name="Flat view", area="right")
+        from .panel import arrange
+
+        arrange(viewer)
     _watch_close(viewer)
     return canvas
 

@@ -154,6 +154,13 @@ def _ruled_init(widget) -> None:
 
 
 def _find_viewer(widget):
+    # the Curved Sections panel knows its viewer before it is docked
+    parent = widget.native
+    while parent is not None:
+        viewer = getattr(parent, "_napari_viewer", None)
+        if viewer is not None:
+            return viewer
+        parent = parent.parent()
     try:
         from napari.utils._magicgui import find_viewer_ancestor
 

@@ -53,8 +53,8 @@ class FlatCanvas(QWidget):
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(split, 1)
         layout.addWidget(self.status, 0)
-        self.setMinimumWidth(560)
-        self.setMinimumHeight(520)
+        self.setMinimumWidth(380)
+        self.setMinimumHeight(420)
         self._closed = False
 
     def close_canvas(self) -> None:

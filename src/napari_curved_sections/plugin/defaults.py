@@ -1,0 +1,190 @@
+"""Defaults of the panel that follow the data, and the tooltips of its inputs.
+
+Volume boxes take the only (or the active) 3D image; the ruled curve takes the selected
+marker curve; the Coons list fills with the curves of one sheet in order across
+(:func:`~napari_curved_sections.geometry.ordering.coons_order`) until the user edits it.
+Every input has a tooltip; lengths carry the volume layer's unit (mm, µm, px).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+__all__ = ["TOOLTIPS", "Defaults", "default_volume", "volume_unit"]
+
+#: tooltip of each input, by page and control name; ``{u}`` is the volume's length unit
+TOOLTIPS = {
+    "marker": {
+        "call_button": "Add an empty curve layer in add mode: click its points on slices.",
+        "name": "Name of the new marker-curve layer.",
+        "color": "Colour of the curve's points and spline (a name or #rrggbb).",
+        "size": "Point size, {u}.",
+    },
+    "from_path": {
+        "call_button": "Make a marker curve from the last path of the Shapes layer.",
+        "shapes": "Shapes layer whose last path (polyline) becomes the curve's points.",
+        "name": "Name of the new curve (empty: '<shapes> path').",
+        "color": "Colour of the new curve.",
+    },
+    "ruled": {
+        "call_button": "Build the textured ruled surface (it then follows the curve and sliders).",
+        "curve": "Marker curve the surface follows (its directrix, ≥ 2 points).",
+        "volume": "3D image the surface is textured from.",
+        "width": "Extent of the surface along its rulings, {u}.",
+        "theta": "Rotation of the rulings about the curve, degrees (0 = the PCA default).",
+        "resolution": "Surface vertices per voxel (1 = the volume's own resolution).",
+        "interpolation": "Texture sampling: nearest voxel or trilinear.",
+    },
+    "coons": {
+        "call_button": "Build the textured Coons surface through the listed curves.",
+        "curves": "Boundary curves in order across the surface; each row picks one.",
+        "volume": "3D image the surface is textured from.",
+        "resolution": "Surface vertices per voxel (1 = the volume's own resolution).",
+        "interpolation": "Texture sampling: nearest voxel or trilinear.",
+        "reverse_order": "Use the curve rows bottom to top.",
+    },
+    "flatten_widget": {
+        "surface": "Ruled or Coons surface to flatten.",
+        "method": "Parallel planes (optimal plane), radial planes around the focus, the "
+        "exact unroll of a ruled surface, or the Bennis baseline.",
+        "centre": "Put the focus (the point kept free of distortion) at the surface centre.",
+        "focus_u": "Focus position along the surface's u parameter (0 to 1 per patch "
+        "range); drag the focus on the flat view instead.",
+        "focus_v": "Focus position along the surface's v parameter (0 to the number of patches).",
+        "orient": "Plane orientation: optimal (least distortion) or turned by φ.",
+        "phi": "Rotation of the plane (parallel) or of the reference (radial), degrees.",
+        "dtheta": "Angle between radial planes, degrees (smaller: finer, slower).",
+        "pixel_size": "Flat image pixel size, {u} (0: the volume's voxel size).",
+        "interpolation": "Texture sampling: nearest voxel or trilinear.",
+        "thickness": "Slab thickness along the surface normal, {u} (0: the surface only).",
+        "slab": "How the slab's samples combine: mean, maximum or minimum intensity.",
+        "offset": "Shift of the surface along its normal, {u}.",
+        "run": "Flatten the chosen surface into the flat canvas.",
+        "clear_roi": "Back to the plane optimal for the whole surface.",
+    },
+}
+
+
+def volume_layers(viewer) -> list:
+    from .viewer_api import volume_layers as _volumes
+
+    return _volumes(viewer)
+
+
+def default_volume(viewer):
+    """The active 3D image, else the only one (None when there is no single choice)."""
+    vols = volume_layers(viewer)
+    active = viewer.layers.selection.active
+    if active is not None and any(v is active for v in vols):
+        return active
+    return vols[0] if len(vols) == 1 else None
+
+
+def volume_unit(layer) -> str:
+    """Length unit of a volume layer's last axis as a short string (mm, µm, px)."""
+    if layer is None:
+        return "world units"
+    try:
+        unit = layer.units[-1]
+    except (AttributeError, IndexError):
+        return "world units"
+    text = f"{unit:~}" if hasattr(unit, "dimensionality") else str(unit)
+    return {"pixel": "px", "um": "µm", "": "px"}.get(text, text)
+
+
+class Defaults:
+    """Keeps a :class:`~.panel.CurvedSectionsPanel`'s defaults in step with the viewer."""
+
+    def __init__(self, panel):
+        self.panel = panel
+        self.viewer = panel.viewer
+        self._coons_auto: list = []  # the curve list last filled in automatically
+        self.viewer.layers.selection.events.active.connect(self._on_active)
+        for page in (panel.ruled, panel.coons):
+            page.volume.changed.connect(lambda *_: self.tooltips())
+
+    def apply(self) -> None:
+        """Fill empty choices, refresh the curve lengths and the tooltips."""
+        p = self.panel
+        vol = default_volume(self.viewer)
+        for page in (p.ruled, p.coons):
+            if page.volume.value is None and vol is not None:
+                page.volume.value = vol
+        if p.ruled.curve.value is None:
+            active = self.viewer.layers.selection.active
+            if active is not None and active in p.ruled.curve.choices:
+                p.ruled.curve.value = active
+        self._fill_coons()
+        self.show_lengths()
+        self.tooltips()
+
+    def _on_active(self, event=None) -> None:
+        layer = self.viewer.layers.selection.active
+        if layer is None:
+            return
+        p = self.panel
+        if layer in p.ruled.curve.choices:
+            p.ruled.curve.value = layer
+        if any(layer is v for v in volume_layers(self.viewer)):
+            for page in (p.ruled, p.coons):
+                if page.volume.value is None:
+                    page.volume.value = layer
+
+    def _fill_coons(self) -> None:
+        from ..geometry.ordering import coons_order
+        from .curves import curve_from_layer
+        from .viewer_api import marker_curve_layers
+
+        current = [c for c in self.panel.coons.curves.value if c is not None]
+        if current and not _same(current, self._coons_auto):
+            return  # the user's list
+        layers, curves = [], []
+        for ly in marker_curve_layers(self.viewer):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    curves.append(curve_from_layer(ly))
+            except ValueError:
+                continue
+            layers.append(ly)
+        order = coons_order(curves) if len(curves) >= 2 else np.zeros(0, int)
+        auto = [layers[i] for i in order]
+        if len(auto) >= 2 and not _same(auto, current):
+            self.panel.coons.curves.value = auto
+        self._coons_auto = auto
+
+    def show_lengths(self) -> None:
+        """Write each marker curve's length in the Curves tab."""
+        from .curves import curve_from_layer
+        from .viewer_api import marker_curve_layers
+
+        lines = []
+        for ly in marker_curve_layers(self.viewer):
+            unit = volume_unit(ly)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    length = curve_from_layer(ly).length
+                lines.append(f"{ly.name}: {length:.1f} {unit} ({len(ly.data)} points)")
+            except ValueError:
+                lines.append(f"{ly.name}: {len(ly.data)} point(s), no length yet")
+        self.panel.lengths.setText("\n".join(lines) or "no marker curve yet")
+
+    def tooltips(self) -> None:
+        """Set the tooltip of every input, lengths in the chosen volume's unit."""
+        p = self.panel
+        vol = p.ruled.volume.value or p.coons.volume.value or default_volume(self.viewer)
+        unit = volume_unit(vol)
+        for page_name, tips in TOOLTIPS.items():
+            page = getattr(p, page_name)
+            for name, tip in tips.items():
+                widget = getattr(page, name, None) if page_name == "flatten_widget" else page[name]
+                if widget is not None:
+                    widget.tooltip = tip.format(u=unit)
+        p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
+
+
+def _same(a, b) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))

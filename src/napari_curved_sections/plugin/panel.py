@@ -1,0 +1,269 @@
+"""The one dock of the plugin, "Curved Sections": its widgets as tabs in workflow order.
+
+Tabs: **Curves** (new marker curve, curve from a path, the curve lengths), **Surfaces**
+(ruled, Coons), **Flatten**, **Measure**. Every Plugins-menu entry of the manifest opens
+this one panel at its own tab (:func:`open_panel`): the panel moves into the dock napari
+makes for the entry and the previous dock is removed, so there is always one. The flat
+canvas docks to the left of the panel, beside the main canvas.
+
+Each page scrolls, so the dock asks for little height and the window keeps the screen's
+size. The panel forwards item access, calls and unknown attributes to the page of the
+entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
+"""
+
+from __future__ import annotations
+
+import weakref
+
+from qtpy.QtCore import Qt
+from qtpy.QtWidgets import QLabel, QScrollArea, QTabWidget, QVBoxLayout, QWidget
+
+from ._util import unwrap as _unwrap
+
+__all__ = ["ENTRIES", "CurvedSectionsPanel", "open_panel"]
+
+#: manifest widget display name -> (tab, page attribute)
+ENTRIES = {
+    "New marker curve": ("Curves", "marker"),
+    "Curve from path": ("Curves", "from_path"),
+    "Ruled surface": ("Surfaces", "ruled"),
+    "Coons surface": ("Surfaces", "coons"),
+    "Flatten surface": ("Flatten", "flatten_widget"),
+    "Flat measurements": ("Measure", "measure_table"),
+}
+TABS = ("Curves", "Surfaces", "Flatten", "Measure")
+
+_PANELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _scrolled(*widgets) -> QScrollArea:
+    inner = QWidget()
+    layout = QVBoxLayout(inner)
+    layout.setContentsMargins(2, 2, 2, 2)
+    for w in widgets:
+        layout.addWidget(w)
+    layout.addStretch(1)
+    area = QScrollArea()
+    area.setWidgetResizable(True)
+    area.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+    area.setWidget(inner)
+    return area
+
+
+def _titled(title: str, widget) -> QWidget:
+    box = QWidget()
+    layout = QVBoxLayout(box)
+    layout.setContentsMargins(0, 4, 0, 4)
+    head = QLabel(f"<b>{title}</b>")
+    layout.addWidget(head)
+    layout.addWidget(getattr(widget, "native", widget))
+    return box
+
+
+class CurvedSectionsPanel(QWidget):
+    """The plugin's widgets in one tabbed dock.
+
+    Parameters
+    ----------
+    napari_viewer : napari.Viewer
+
+    Attributes
+    ----------
+    marker, from_path, ruled, coons : magicgui FunctionGui
+    flatten_widget : FlattenWidget
+    measure_table : MeasureTable
+    lengths : QLabel
+        The length of every marker curve (also in the status bar after an edit).
+    tabs : QTabWidget
+    current : object
+        The page of the entry last opened.
+    """
+
+    def __init__(self, napari_viewer, parent=None):
+        from ._qt.measure_table import MeasureTable
+        from .flatten_widget import FlattenWidget
+        from .widgets import (
+            make_coons_widget,
+            make_curve_from_shape_widget,
+            make_marker_curve_widget,
+            make_ruled_widget,
+        )
+
+        super().__init__(parent)
+        self.viewer = _unwrap(napari_viewer)
+        self._napari_viewer = self.viewer  # found by the magicgui pages' choice callbacks
+        self.marker = make_marker_curve_widget()
+        self.from_path = make_curve_from_shape_widget()
+        self.ruled = make_ruled_widget()
+        self.coons = make_coons_widget()
+        self.flatten_widget = FlattenWidget(napari_viewer)
+        self.measure_table = MeasureTable(napari_viewer)
+        self.lengths = QLabel("–")
+        self.lengths.setWordWrap(True)
+        self.tabs = QTabWidget(self)
+        self.tabs.addTab(
+            _scrolled(
+                _titled("New marker curve", self.marker),
+                _titled("Curve from a drawn path", self.from_path),
+                _titled("Curve lengths", self.lengths),
+            ),
+            "Curves",
+        )
+        self.tabs.addTab(
+            _scrolled(_titled("Ruled surface", self.ruled), _titled("Coons surface", self.coons)),
+            "Surfaces",
+        )
+        self.tabs.addTab(_scrolled(self.flatten_widget.native), "Flatten")
+        self.tabs.addTab(self.measure_table, "Measure")
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.tabs)
+        self.setMinimumWidth(300)
+        self.current = self.marker
+        self._wrap_results()
+        from .defaults import Defaults
+
+        self.defaults = Defaults(self)
+        self.reset_choices()
+
+    def _wrap_results(self) -> None:
+        """Result texts wrap (a one-line box cut them): the Coons report, the flat view's."""
+        self.coons_report = QLabel("")
+        self.coons_report.setWordWrap(True)
+        result = getattr(self.coons, "_result_widget", None)
+        if result is not None:
+            result.visible = False
+        self.coons.native.layout().addWidget(self.coons_report)
+        self.coons.called.connect(lambda value: self.coons_report.setText(str(value or "")))
+        fw = self.flatten_widget
+        for label in (fw.report, fw.roi, fw.eigen):
+            label.native.setWordWrap(True)
+
+    # ---- the entry last opened --------------------------------------------------------
+    def show_entry(self, name: str):
+        """Show the tab of manifest entry ``name``; returns its page."""
+        tab, attr = ENTRIES[name]
+        self.tabs.setCurrentIndex(TABS.index(tab))
+        self.current = getattr(self, attr)
+        return self.current
+
+    def page(self, name: str):
+        """The page of manifest entry ``name`` (without switching tabs)."""
+        return getattr(self, ENTRIES[name][1])
+
+    def __getitem__(self, key):
+        return self.current[key]
+
+    def __call__(self, *args, **kwargs):
+        return self.current(*args, **kwargs)
+
+    def __getattr__(self, name):
+        current = self.__dict__.get("current")
+        if current is None or name.startswith("_") or name == "native":
+            raise AttributeError(name)
+        return getattr(current, name)
+
+    def reset_choices(self, *_args) -> None:
+        """Refresh every page's layer choices, then the defaults that follow the data."""
+        for page in (self.marker, self.from_path, self.ruled, self.coons, self.flatten_widget):
+            page.reset_choices()
+        self.defaults.apply()
+
+
+def open_panel(napari_viewer, entry: str) -> CurvedSectionsPanel:
+    """The viewer's panel at ``entry``'s tab, taken out of any previous dock.
+
+    napari docks what a manifest widget command returns; the panel is one object per
+    viewer, so the dock of the entry opened before is removed first.
+    """
+    viewer = _unwrap(napari_viewer)
+    panel = _PANELS.get(viewer)
+    if panel is None:
+        panel = CurvedSectionsPanel(napari_viewer)
+        _PANELS[viewer] = panel
+    else:
+        try:
+            viewer.window.remove_dock_widget(panel)
+        except LookupError:
+            pass
+    panel.show_entry(entry)
+    from qtpy.QtCore import QTimer
+
+    QTimer.singleShot(0, lambda: arrange(viewer))  # once napari has docked it
+    return panel
+
+
+def _dock_of(widget):
+    from qtpy.QtWidgets import QDockWidget
+
+    w = widget
+    while w is not None and not isinstance(w, QDockWidget):
+        w = w.parent()
+    return w
+
+
+def arrange(viewer) -> None:
+    """Flat canvas beside the main canvas, the panel to its right (not stacked under it).
+
+    Both dock on the right; stacked, their minimum heights add up and the window grows
+    past the screen. Split side by side, the widths share the screen instead.
+    """
+    from .viewer_api_flat import _CANVASES
+
+    viewer = _unwrap(viewer)
+    panel, canvas = _PANELS.get(viewer), _CANVASES.get(viewer)
+    if panel is None or canvas is None or canvas._closed:
+        return
+    pdock, cdock = _dock_of(panel), _dock_of(canvas)
+    if pdock is None or cdock is None or pdock is cdock:
+        return
+    win = viewer.window._qt_window
+    win.splitDockWidget(cdock, pdock, Qt.Orientation.Horizontal)
+    total = max(win.width(), 1200)
+    sizes = [int(total * 0.3), int(total * 0.22)]
+    win.resizeDocks([cdock, pdock], sizes, Qt.Orientation.Horizontal)
+
+
+def panel_of(viewer) -> CurvedSectionsPanel | None:
+    """The viewer's panel, if one was opened."""
+    return _PANELS.get(_unwrap(viewer))
+
+
+class _Entry:
+    """A manifest widget command: "instantiating" it opens the panel at :attr:`entry`.
+
+    napari calls the command with ``napari_viewer`` when its ``__init__`` asks for it;
+    ``__new__`` returns the viewer's one panel instead of a new widget.
+    """
+
+    entry = ""
+
+    def __new__(cls, napari_viewer):
+        return open_panel(napari_viewer, cls.entry)
+
+    def __init__(self, napari_viewer):  # pragma: no cover - never runs: __new__ returns a panel
+        pass
+
+
+class OpenMarker(_Entry):
+    entry = "New marker curve"
+
+
+class OpenFromPath(_Entry):
+    entry = "Curve from path"
+
+
+class OpenRuled(_Entry):
+    entry = "Ruled surface"
+
+
+class OpenCoons(_Entry):
+    entry = "Coons surface"
+
+
+class OpenFlatten(_Entry):
+    entry = "Flatten surface"
+
+
+class OpenMeasure(_Entry):
+    entry = "Flat measurements"
