@@ -49,9 +49,12 @@ def flat_canvas(viewer, *, dock: bool = True):
     _CONTROLLERS[viewer] = []
     if dock:
         viewer.window.add_dock_widget(canvas, name="Flat view", area="right")
+        from qtpy.QtWidgets import QApplication
+
         from .panel import arrange
 
         arrange(viewer)
+        QApplication.processEvents()  # lay the dock out: the first fit needs its size
     _watch_close(viewer)
     return canvas
 
@@ -122,6 +125,9 @@ def flatten_surface(
                 _close(viewer, old)
                 continue
             old.view.preview_factor = preview_factor
+            for ly in old.layers.values():
+                ly.visible = True
+            canvas.show_controller(old)
             if asynchronous:
                 old.request(False, spec=spec)
             else:
@@ -133,6 +139,7 @@ def flatten_surface(
         viewer, layer, canvas.flat_viewer, spec=spec, preview_factor=preview_factor
     )
     _CONTROLLERS[viewer].append(ctl)
+    canvas.show_controller(ctl)
     if asynchronous:
         ctl.request(False)
     else:

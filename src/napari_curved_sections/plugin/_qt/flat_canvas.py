@@ -29,6 +29,9 @@ class FlatCanvas(QWidget):
         Model of the flat world; its scale bar is on (layer scale = pixel size).
     qt_viewer : napari.qt.QtViewer
     status : QLabel
+    toolbar : FlatToolbar
+    controller : FlatViewController or None
+        The flat view on screen (the toolbar acts on it).
     """
 
     def __init__(self, viewer, parent=None):
@@ -49,13 +52,24 @@ class FlatCanvas(QWidget):
         split.addWidget(self.qt_viewer.layers)
         split.setStretchFactor(0, 5)
         split.setSizes([640, 110])
+        from .flat_toolbar import FlatToolbar
+
+        self.controller = None  # the flat view on screen (set by flatten_surface)
+        self.toolbar = FlatToolbar(self, self)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.toolbar, 0)
         layout.addWidget(split, 1)
         layout.addWidget(self.status, 0)
         self.setMinimumWidth(380)
         self.setMinimumHeight(420)
         self._closed = False
+
+    def show_controller(self, ctl) -> None:
+        """Make ``ctl`` the flat view the toolbar acts on; its overlays follow the toggles."""
+        self.controller = ctl
+        for name, shown in self.toolbar.overlay_states().items():
+            ctl.set_overlay(name, shown)
 
     def close_canvas(self) -> None:
         """Close the embedded QtViewer (its canvas and layer list)."""

@@ -148,6 +148,8 @@ class FlatViewController(Drawing, Picking, Tools):
         self._settle = None
         self._pick_layer = None
         self._hidden: dict = {}
+        # overlays off except the boundary (the flat canvas's toggles change them)
+        self.overlay_shown = {"directions": False, "lines": False, "boundary": True}
         _VIEWS[self.view_id] = self
         self._connect_main()
 
@@ -156,6 +158,25 @@ class FlatViewController(Drawing, Picking, Tools):
     def spec(self) -> FlattenSpec:
         """The spec of the last request (what the next full render uses)."""
         return self.view.spec
+
+    @property
+    def orientation(self) -> dict:
+        """Anatomical directions of the flat image's axes at the focus.
+
+        ``{"row": (3,), "col": (3,), "labels": (str, str)}``: unit world ``(z, y, x)``
+        vectors of +row and +col (flat -> 3D Jacobian of the focus face) and the letter of
+        each one's dominant direction (S/I, A/P, R/L; world is (S, A, R)).
+
+        Raises
+        ------
+        ValueError
+            Nothing rendered yet, or the focus is off the flat mesh.
+        """
+        from ...flatten.orientation import flat_axes
+
+        if self.result is None:
+            raise ValueError(f"{self.name}: the flat view has not been rendered yet")
+        return flat_axes(self.result.flat)
 
     @property
     def busy(self) -> bool:

@@ -114,7 +114,34 @@ class Drawing:
                 self.layers[kind].metadata = {**self.layers[kind].metadata, **self._md(kind)}
         if first:
             self._make_drawing_layers()
-            fv.reset_view()
+        key = (r.spec.method, float(img.pixel_size))
+        if first or key != getattr(self, "_fit_key", None):
+            self._fit_key = key
+            self.fit()
+        self._show_orientation()
+
+    def fit(self) -> None:
+        """Fit the whole flat image in the flat canvas (centre and zoom)."""
+        self.flat_viewer.fit_to_view(layers=[self.layers["image"]])
+
+    def set_overlay(self, kind: str, shown: bool) -> None:
+        """Show or hide an overlay (``directions``, ``lines``, ``boundary``); it stays so."""
+        self.overlay_shown[kind] = bool(shown)
+        layer = self.layers.get(kind)
+        if layer is not None:
+            layer.visible = bool(shown)
+        self._hidden.pop(kind, None)
+
+    def _show_orientation(self) -> None:
+        """Write the anatomical directions of +row (down) and +col (right) on the canvas."""
+        try:
+            o = self.orientation
+        except ValueError:
+            return
+        overlay = self.flat_viewer.text_overlay
+        overlay.text = f"{self.name}: ↓ {o['labels'][0]}   → {o['labels'][1]}"
+        overlay.position = "top_left"
+        overlay.visible = True
 
     def _draw_preview(self, r: FlatResult, data, img_kw) -> None:
         """A drag frame: only the texture and the focus move.
@@ -229,6 +256,8 @@ class Drawing:
             )
             self.layers["lines"].editable = False
             self.layers["boundary"].editable = False
+            for kind in ("directions", "lines", "boundary"):
+                self.layers[kind].visible = self.overlay_shown[kind]
             return
         vl = self.layers["directions"]
         vl.data = vectors

@@ -1,0 +1,131 @@
+"""The flat canvas's toolbar: fit, drawing tools, pick, export, screenshot, overlays.
+
+Each action works on the flat view on screen (``FlatCanvas.controller``). The drawing
+tools put that view's measure (line, path, polygon, ellipse) or ROI layer in the matching
+add mode, so nobody needs to know the layer or napari's keys; *Pick* goes back to
+clicking (a click marks the point in 3D).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from qtpy.QtWidgets import QFileDialog, QMenu, QToolBar, QToolButton
+
+__all__ = ["OVERLAYS", "TOOLS", "FlatToolbar"]
+
+#: tool -> (layer kind, napari mode, tooltip)
+TOOLS = {
+    "line": ("measure", "add_line", "Measure a length: drag a line on the flat view"),
+    "path": ("measure", "add_path", "Measure along a path: click vertices, double-click ends"),
+    "polygon": ("measure", "add_polygon", "Measure an area: click a polygon, double-click ends"),
+    "ellipse": ("measure", "add_ellipse", "Measure an area (and radius around the focus)"),
+    "ROI": ("roi", "add_polygon", "Draw a region: re-flatten with the plane optimal for it"),
+    "pick": ("focus", "pan_zoom", "Click to mark the point in 3D; drag the focus to re-flatten"),
+}
+#: overlay toggle -> (overlay kind, shown by default)
+OVERLAYS = {
+    "directions": ("directions", False),
+    "lines": ("lines", False),
+    "boundary": ("boundary", True),
+}
+
+
+class FlatToolbar(QToolBar):
+    """Actions on the flat view shown in a :class:`~.flat_canvas.FlatCanvas`."""
+
+    def __init__(self, canvas, parent=None):
+        super().__init__("flat view", parent)
+        self.canvas = canvas
+        self.actions_by_name = {}
+        self._add("fit", "Fit the whole flat image in the canvas", self.fit)
+        self.addSeparator()
+        for name, (_, _, tip) in TOOLS.items():
+            act = self._add(name, tip, lambda *_, n=name: self.use_tool(n))
+            act.setCheckable(True)
+        self.addSeparator()
+        export = QMenu(self)
+        formats = (("TIFF…", "tiff"), ("OME-Zarr…", "zarr"), ("Mesh (PLY, OBJ)…", "mesh"))
+        for label, kind in formats:
+            export.addAction(label, lambda k=kind: self.export(k))
+        button = QToolButton(self)
+        button.setText("export")
+        button.setToolTip("Export the flat view like the CLI: TIFF, OME-Zarr or the mesh")
+        button.setMenu(export)
+        button.setPopupMode(QToolButton.ToolButtonPopupMode.InstantPopup)
+        self.addWidget(button)
+        self._add("screenshot", "Save a PNG of the flat canvas", lambda *_: self.screenshot())
+        self.addSeparator()
+        for name, (_, shown) in OVERLAYS.items():
+            tip = f"Show the {name} overlay"
+            act = self._add(name, tip, lambda on, n=name: self.toggle(n, on))
+            act.setCheckable(True)
+            act.setChecked(shown)
+
+    def _add(self, name, tip, slot):
+        act = self.addAction(name)
+        act.setToolTip(tip)
+        act.triggered.connect(slot)
+        self.actions_by_name[name] = act
+        return act
+
+    @property
+    def controller(self):
+        return self.canvas.controller
+
+    def fit(self, *_args) -> None:
+        """Fit the flat image on screen into the canvas."""
+        if self.controller is not None:
+            self.controller.fit()
+
+    def use_tool(self, name: str) -> None:
+        """Select the layer of tool ``name`` and put it in its add mode."""
+        for other, act in self.actions_by_name.items():
+            if other in TOOLS:
+                act.setChecked(other == name)
+        ctl = self.controller
+        if ctl is None:
+            return
+        kind, mode, _ = TOOLS[name]
+        layer = ctl.layers[kind]
+        self.canvas.flat_viewer.layers.selection.active = layer
+        layer.mode = mode
+
+    def toggle(self, name: str, shown: bool) -> None:
+        """Show or hide one overlay of the flat view."""
+        if self.controller is not None:
+            self.controller.set_overlay(OVERLAYS[name][0], bool(shown))
+
+    def overlay_states(self) -> dict:
+        """``overlay -> shown`` as the toggles say."""
+        return {n: self.actions_by_name[n].isChecked() for n in OVERLAYS}
+
+    def export(self, kind: str, directory=None) -> dict | None:
+        """Export like the CLI: ``kind`` "tiff", "zarr" or "mesh" into ``directory``."""
+        from ...napari_api import export_flat
+
+        ctl = self.controller
+        if ctl is None:
+            return None
+        if directory is None:
+            directory = QFileDialog.getExistingDirectory(self, f"Export the flat view ({kind})")
+            if not directory:
+                return None
+        formats = {"tiff": ("tiff",), "zarr": ("zarr",), "mesh": ()}[kind]
+        meshes = ("ply", "obj") if kind == "mesh" else ()
+        try:
+            return export_flat(ctl.surface_layer, directory, formats=formats, meshes=meshes)
+        except (ValueError, OSError) as exc:
+            from napari.utils.notifications import show_error
+
+            show_error(f"export failed: {exc}")
+            return None
+
+    def screenshot(self, path=None) -> str | None:
+        """Save a PNG of the flat canvas (asks for a file when ``path`` is None)."""
+        if path is None:
+            path, _ = QFileDialog.getSaveFileName(self, "Flat view screenshot", "", "PNG (*.png)")
+            if not path:
+                return None
+        self.canvas.qt_viewer.screenshot(str(path), flash=False)
+        return str(Path(path))
