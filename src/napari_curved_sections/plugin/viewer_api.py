@@ -70,7 +70,10 @@ def curve_manager(viewer) -> CurveManager:
     viewer = _unwrap(viewer)
     mgr = _MANAGERS.get(viewer)
     if mgr is None:
+        from .undo import CurveHistory
+
         mgr = CurveManager(viewer)
+        mgr.history = CurveHistory(viewer, mgr)  # Ctrl+Z / Ctrl+Shift+Z
         _MANAGERS[viewer] = mgr
         viewer.layers.events.removed.connect(_on_layer_removed)
     return mgr
