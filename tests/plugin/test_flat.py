@@ -189,7 +189,7 @@ def test_measure_cylinder_ruled_two_points_and_area(env):
 
     table = MeasureTable(viewer)
     assert table.table.rowCount() == 2
-    assert table.copy().splitlines()[0].startswith("surface,method")
+    assert table.copy().splitlines()[0].startswith("on_surface,unit")  # 3D value first
 
 
 def test_radial_circle_radius_is_on_surface_distance(env, tmp_path):
@@ -251,7 +251,7 @@ def test_bad_input_notifies_and_keeps_everything(env, notifications):
     assert "no area" in notifications["error"][-1] or "encloses" in notifications["error"][-1]
     measure.add_lines(np.array([c, far]))  # leaves the surface
     assert "outside" in notifications["error"][-1] or "leaves" in notifications["error"][-1]
-    assert ctl.measurements == [] and len(measure.data) == 2
+    assert ctl.measurements == [] and len(measure.data) == 0  # unmeasurable: removed
     plain = viewer.add_shapes(np.array([[0, 0], [5, 5]]), shape_type="line", name="plain")
     assert fa.measure_layer(plain) is None
     assert "not a flat-view layer" in notifications["error"][-1]

@@ -86,6 +86,8 @@ def test_defaults_follow_the_data(sized, volume_layer, qtbot):
     assert list(panel.coons.curves.value) == [c2, c0]
     # a straight 5-point curve: length sqrt(40² + 12²) = 41.76, unitless volume: px
     assert f"mid: {np.hypot(40, 12):.1f} px" in panel.lengths.text()
+    c1.data = np.asarray(c1.data)[:2]  # an edit: the status bar gives the new length
+    assert sized.status.startswith(f"curve mid: {np.hypot(10, 3):.1f} px")
 
 
 def test_every_input_has_a_tooltip_with_units(sized, volume_layer, qtbot):

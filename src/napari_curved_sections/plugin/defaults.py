@@ -104,6 +104,19 @@ class Defaults:
         self.viewer.layers.selection.events.active.connect(self._on_active)
         for page in (panel.ruled, panel.coons):
             page.volume.changed.connect(lambda *_: self.tooltips())
+        from .viewer_api import curve_manager
+
+        curve_manager(self.viewer).connect(self._on_curve_edit)
+
+    def _on_curve_edit(self, layer) -> None:
+        """After every curve edit: the lengths in the Curves tab and the status bar."""
+        self.show_lengths()
+        line = next(
+            (t for t in self.panel.lengths.text().splitlines() if t.startswith(f"{layer.name}:")),
+            None,
+        )
+        if line is not None:
+            self.viewer.status = f"curve {line}"
 
     def apply(self) -> None:
         """Fill empty choices, refresh the curve lengths and the tooltips."""

@@ -19,18 +19,20 @@ from qtpy.QtWidgets import (
 __all__ = ["COLUMNS", "MeasureTable", "rows_to_csv"]
 
 #: table columns (keys of a measurement row)
+#: the 3D (on-surface) value first, with its unit
 COLUMNS = (
-    "surface",
-    "method",
-    "shape",
-    "type",
-    "quantity",
-    "flat",
     "on_surface",
     "unit",
+    "quantity",
+    "type",
+    "shape",
+    "flat",
     "perimeter",
     "radius",
+    "surface",
+    "method",
 )
+_HEADERS = {"on_surface": "3D (on surface)", "flat": "flat (2D)"}
 
 
 def rows_to_csv(rows) -> str:
@@ -57,7 +59,7 @@ class MeasureTable(QWidget):
         self.viewer = getattr(napari_viewer, "__wrapped__", napari_viewer)
         self.rows: list[dict] = []
         self.table = QTableWidget(0, len(COLUMNS), self)
-        self.table.setHorizontalHeaderLabels(list(COLUMNS))
+        self.table.setHorizontalHeaderLabels([_HEADERS.get(c, c) for c in COLUMNS])
         copy = QPushButton("Copy", self)
         copy.clicked.connect(self.copy)
         export = QPushButton("Export CSV…", self)

@@ -59,8 +59,11 @@ class Tools:
         if getattr(event, "action", None) != "added":
             return
         layer = self.layers["measure"]
-        if len(layer.data):
-            self._notify(self.measure, layer, len(layer.data) - 1)
+        if len(layer.data) and self._notify(self.measure, layer, len(layer.data) - 1) is None:
+            # not measurable (degenerate, leaves the surface): a drawn shape without a row
+            # would read as measured, so it goes (the notification said why)
+            layer.selected_data = {len(layer.data) - 1}
+            layer.remove_selected()
 
     def _notify(self, fn, *args):
         from napari.utils.notifications import show_error
