@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from napari_curved_sections.plugin.metadata import role_of
 from napari_curved_sections.sample_data import make_phantom
 from napari_curved_sections.sample_data._contrib import (
     MARKER_ROLE,
@@ -17,14 +18,22 @@ def test_small_layer_data_tuples():
     p = make_phantom("small")
     kinds = [t[2] for t in tuples]
     assert kinds[:2] == ["image", "labels"]
-    assert kinds[2:] == ["points"] * len(p.curves)
+    # per curve: its spline display (shown at once), then its points
+    assert kinds[2:] == ["shapes", "points"] * len(p.curves)
     data, kw, _ = tuples[0]
     assert data.shape == p.levels[0].shape and not kw["multiscale"]
     np.testing.assert_allclose(kw["scale"], p.scale)
-    for data, kw, _ in tuples[2:]:
+    points = tuples[3::2]
+    for data, kw, _ in points:
         assert data.shape[1] == 3 and kw["ndim"] == 3
         assert kw["metadata"][METADATA_KEY]["role"] == MARKER_ROLE
-    colours = [kw["face_color"] for _, kw, _ in tuples[2:]]
+    for (spline, skw, _), (pts, kw, _) in zip(tuples[2::2], points, strict=True):
+        assert skw["metadata"][METADATA_KEY]["curve_layer"] == kw["name"]
+        (path,) = spline
+        # the spline interpolates the points: each lies on the path within its tolerance
+        d = np.linalg.norm(pts[:, None, :] - path[None], axis=-1).min(axis=1)
+        assert d.max() < 1.0
+    colours = [kw["face_color"] for _, kw, _ in points]
     assert len(set(colours)) == len(colours)
 
 
@@ -60,6 +69,18 @@ def test_open_sample_through_manifest(viewer):
         layer = viewer.layers[f"{name} curve"]
         np.testing.assert_allclose(layer.data, pts)
         assert layer.metadata[METADATA_KEY]["role"] == MARKER_ROLE
+    # the splines show at once; adopted by the plugin, no extra layer per curve
+    n_layers = len(viewer.layers)
+    assert sum(role_of(ly) == "curve_display" for ly in viewer.layers) == len(p.curves)
+    from napari_curved_sections.plugin.viewer_api import curve_manager
+
+    mgr = curve_manager(viewer)
+    assert len(viewer.layers) == n_layers + 1  # the shared slice-crossings layer only
+    for name in p.curves:
+        assert (
+            mgr.display_layer(viewer.layers[f"{name} curve"])
+            is viewer.layers[f"{name} curve · spline"]
+        )
     # the value under a curve point is the phantom's value there (world → voxel mapping)
     point = p.curves["aorta"][3]
     idx = tuple(np.round((point - p.translate) / p.scale).astype(int))

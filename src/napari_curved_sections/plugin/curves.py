@@ -303,6 +303,10 @@ class CurveManager:
     def _make_display(self, layer):
         colour = _curve_colour(layer)
         poly = _display_polyline(world_points(layer))
+        existing = self._existing_display(layer)
+        if existing is not None:  # drawn by the sample already: adopt it
+            self._move_below(existing, layer)
+            return existing
         shapes = self.viewer.add_shapes(
             [poly if len(poly) >= 2 else np.zeros((2, 3))],
             shape_type="path",
@@ -317,6 +321,17 @@ class CurveManager:
         # keep the curve's points on top of (after) its display in the layer list
         self._move_below(shapes, layer)
         return shapes
+
+    def _existing_display(self, layer):
+        """A spline display of ``layer`` already in the viewer and not yet adopted."""
+        used = {id(st["display"]) for st in self._curves.values() if st["display"] is not None}
+        for ly in self.viewer.layers:
+            if type(ly).__name__ != "Shapes" or role_of(ly) != "curve_display":
+                continue
+            entry = ly.metadata.get(METADATA_KEY, {})
+            if entry.get("curve_layer") == layer.name and id(ly) not in used:
+                return ly
+        return None
 
     def _move_below(self, moving, anchor) -> None:
         layers = self.viewer.layers

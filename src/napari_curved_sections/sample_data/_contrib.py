@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import MarkerCurve
 from .phantom import Phantom, make_phantom
 
 #: metadata key and role shared with the marker-curve code
 METADATA_KEY = "napari_curved_sections"
 MARKER_ROLE = "marker_curve"
+DISPLAY_ROLE = "curve_display"
 
 _CURVE_COLOURS = {
     "aorta": "#ff4040",
@@ -25,7 +27,8 @@ _CURVE_COLOURS = {
 
 
 def phantom_layer_data(phantom: Phantom, *, multiscale: bool) -> list[tuple]:
-    """LayerDataTuples of a phantom: CT image, hidden labels, one Points layer per curve.
+    """LayerDataTuples of a phantom: CT image, hidden labels, per curve its Points layer
+    and the Shapes layer drawing its spline.
 
     Parameters
     ----------
@@ -80,6 +83,30 @@ def phantom_layer_data(phantom: Phantom, *, multiscale: bool) -> list[tuple]:
         ),
     ]
     for name, pts in phantom.curves.items():
+        # the spline display, so the curves show at once (the plugin adopts it later)
+        spline = MarkerCurve(np.asarray(pts, dtype=float)).polyline(0.2).points
+        out.append(
+            (
+                [spline],
+                {
+                    "name": f"{name} curve · spline",
+                    "shape_type": "path",
+                    "ndim": 3,
+                    "edge_width": 2.0,
+                    "edge_color": _CURVE_COLOURS.get(name, "white"),
+                    "units": "mm",
+                    "axis_labels": ("z", "y", "x"),
+                    "metadata": {
+                        METADATA_KEY: {
+                            "version": 1,
+                            "role": DISPLAY_ROLE,
+                            "curve_layer": f"{name} curve",
+                        }
+                    },
+                },
+                "shapes",
+            )
+        )
         out.append(
             (
                 np.asarray(pts, dtype=float),
