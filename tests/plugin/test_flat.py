@@ -103,7 +103,7 @@ def test_pick_is_to_world_and_sample_and_links_both_ways(env):
     direction = np.array([0.0, 1.0, 0.0])
     xy = ctl.pick_ray(info["world"] - 30 * direction, direction)
     np.testing.assert_allclose(xy, ctl.flat_point(canvas), atol=0.05 * img.pixel_size + 0.05)
-    np.testing.assert_allclose(ctl.layers["pick"].data[0], xy)
+    np.testing.assert_allclose(ctl.layers["focus"].data[1], xy)  # the pick, after the focus
 
 
 def test_drag_replay_final_equals_fresh_flatten(env):

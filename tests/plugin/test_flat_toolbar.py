@@ -55,10 +55,14 @@ def test_toolbar_tools_overlays_export_and_screenshot(cyl, qtbot, tmp_path):
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
     bar = fa.flat_canvas(viewer).toolbar
     # overlays: off except the boundary
-    assert not ctl.layers["directions"].visible and not ctl.layers["lines"].visible
-    assert ctl.layers["boundary"].visible
+    assert ctl.overlay_shown == {"directions": False, "lines": False, "boundary": True}
+    overlays = ctl.layers["overlays"]
+    n_edge = len(overlays.data)
+    assert n_edge >= 1  # the boundary loop
     bar.actions_by_name["lines"].trigger()
-    assert ctl.layers["lines"].visible
+    assert ctl.overlay_shown["lines"] and len(overlays.data) > n_edge
+    bar.actions_by_name["lines"].trigger()
+    assert len(overlays.data) == n_edge
     for tool, (kind, mode) in {
         "line": ("measure", "add_line"),
         "ellipse": ("measure", "add_ellipse"),
@@ -93,3 +97,20 @@ def test_orientation_of_the_cylinder_view(cyl):
     text = ctl.flat_viewer.text_overlay.text
     assert ctl.flat_viewer.text_overlay.visible
     assert o["labels"][0] in text and o["labels"][1] in text
+
+
+def test_at_most_six_layers_per_flat_view(cyl, qtbot):
+    viewer, link = cyl
+    n_main = len(viewer.layers)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
+    fv = ctl.flat_viewer
+    assert len(fv.layers) <= 6 and set(ctl.layers.values()) == set(fv.layers)
+    ctl.pick_flat(ctl.anchor + np.asarray(ctl.result.flat.focus_xy) + 0.5)
+    assert len(fv.layers) <= 6  # the pick is drawn with the focus
+    assert len(ctl.layers["focus"].data) == 2
+    for name in ("directions", "lines"):
+        fa.flat_canvas(viewer).toolbar.actions_by_name[name].trigger()
+    assert len(fv.layers) <= 6
+    kinds = {tuple(np.round(c, 2)) for c in np.asarray(ctl.layers["overlays"].edge_color)}
+    assert len(kinds) >= 3  # boundary, directions and lines in one layer, own colours
+    assert len(viewer.layers) == n_main + 1  # the 3D pick marker only

@@ -5,6 +5,7 @@ import pytest
 
 from napari_curved_sections._constants import METADATA_KEY
 from napari_curved_sections.plugin.metadata import (
+    CurveDisplayMeta,
     MarkerCurveMeta,
     SurfaceMeta,
     VolumeMeta,
@@ -42,7 +43,9 @@ def test_sample_data_entries_parse():
     for _data, kw, kind in small_phantom():
         if METADATA_KEY in kw.get("metadata", {}):
             model = from_layer(kw["metadata"])
-            assert isinstance(model, MarkerCurveMeta if kind == "points" else VolumeMeta)
+            by_kind = {"points": MarkerCurveMeta, "shapes": CurveDisplayMeta}
+            expected = by_kind.get(kind, VolumeMeta)
+            assert isinstance(model, expected)
 
 
 @pytest.mark.parametrize(

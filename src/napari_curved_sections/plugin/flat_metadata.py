@@ -35,6 +35,7 @@ FLAT_KINDS = (
     "roi",
     "measure",
     "pick",
+    "overlays",
 )
 
 

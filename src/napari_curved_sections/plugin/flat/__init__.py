@@ -8,19 +8,17 @@ One controller owns a core :class:`~napari_curved_sections.flatview.FlatView` (s
 a :class:`~.surfaces.SurfaceLink`, the volume of its Image layer) and the layers that
 show it in a *flat* ``ViewerModel`` (the docked flat canvas, :mod:`.flat_canvas`):
 
-==============  ==========  ==========================================================
-layer           type        content
-==============  ==========  ==========================================================
-``<s> flat``    Image       the flattened texture, ``scale = pixel size`` (true scale bar)
-``<s> D``       Image       distortion map, grayscale, black = 1, contrast ``[1, max]``
-``<s> folded``  Image       flipped (folded-over) triangles, red, additive
-``<s> D dir``   Vectors     main distortion direction on a regular subsample
-``<s> lines``   Shapes      lines of distance preservation (subsampled paths)
-``<s> edge``    Shapes      boundary of the flat mesh and the reference curve
-``<s> focus``   Points      the focus: drag it to re-flatten
-``<s> ROI``     Shapes      draw a closed shape: re-flatten with the ROI-optimal plane
-``<s> measure`` Shapes      draw lines/paths/shapes: lengths and areas on the surface
-==============  ==========  ==========================================================
+===============  ==========  =========================================================
+layer            type        content
+===============  ==========  =========================================================
+``<s> flat``     Image       the flattened texture, ``scale = pixel size`` (true scale bar)
+``<s> D``        Image RGBA  distortion, gray (black = 1, white = max), folds in red
+``<s> overlays`` Shapes      boundary and reference curve; distortion directions and
+                             lines of distance preservation when toggled on
+``<s> focus``    Points      the focus (drag it to re-flatten) and the last pick
+``<s> ROI``      Shapes      draw a closed shape: re-flatten with the ROI-optimal plane
+``<s> measure``  Shapes      draw lines/paths/shapes: lengths and areas on the surface
+===============  ==========  =========================================================
 
 Coordinates: flat ``(row, col)`` world units (the flat mesh's ``xy``); the flat canvas
 shows flat point ``p`` at ``anchor + p`` (every layer is translated by ``anchor``), so

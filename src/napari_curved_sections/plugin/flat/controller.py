@@ -147,6 +147,7 @@ class FlatViewController(Drawing, Picking, Tools):
         self._last_flipped = -1
         self._settle = None
         self._pick_layer = None
+        self.pick_xy = None  # flat (row, col) of the last pick, drawn with the focus
         self._hidden: dict = {}
         # overlays off except the boundary (the flat canvas's toggles change them)
         self.overlay_shown = {"directions": False, "lines": False, "boundary": True}

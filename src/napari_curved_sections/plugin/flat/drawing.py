@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import warnings
 
 import numpy as np
 
@@ -15,6 +16,9 @@ from ..flat_metadata import FlatViewMeta
 _MAX_LINES = 14
 _LINE_POINTS = 120
 _DIR_GRID = 28
+# overlay colours (RGBA: the alpha keeps the dense overlays faint)
+_CYAN, _LIME = (0.0, 1.0, 1.0, 0.5), (0.0, 1.0, 0.0, 0.35)
+_WHITE, _ORANGE = (1.0, 1.0, 1.0, 1.0), (1.0, 0.65, 0.0, 1.0)
 
 
 class Drawing:
@@ -60,9 +64,7 @@ class Drawing:
         if r.preview and not first:
             self._draw_preview(r, data, img_kw)
             return
-        dmap = r.distortion_map.astype(np.float32)
-        dmax = float(max(r.distortion.max, 1.0 + 1e-6))
-        folded = r.flipped_map.astype(np.float32)
+        dmap = _distortion_rgba(r)
         if first:
             vol = self.volume_layer
             self.layers["image"] = fv.add_image(
@@ -77,8 +79,8 @@ class Drawing:
             self.layers["distortion"] = fv.add_image(
                 dmap,
                 name=f"{n} D",
-                colormap="gray",
-                contrast_limits=(1.0, dmax),
+                rgb=True,
+                contrast_limits=(0.0, 1.0),
                 # additive: black (D = 1) leaves the texture as it is, distortion brightens
                 opacity=0.6,
                 blending="additive",
@@ -86,23 +88,12 @@ class Drawing:
                 metadata=self._md("distortion"),
                 **img_kw,
             )
-            self.layers["folded"] = fv.add_image(
-                folded,
-                name=f"{n} folded",
-                colormap="red",
-                contrast_limits=(0.0, 1.0),
-                blending="additive",
-                units=self._units(),
-                metadata=self._md("folded"),
-                **img_kw,
-            )
         else:
-            for kind, arr in (("image", data), ("distortion", dmap), ("folded", folded)):
+            for kind, arr in (("image", data), ("distortion", dmap)):
                 ly = self.layers[kind]
                 ly.data = arr
                 ly.scale, ly.translate = img_kw["scale"], img_kw["translate"]
                 ly.metadata = {**ly.metadata, **self._md(kind)}
-            self.layers["distortion"].contrast_limits = (1.0, dmax)
         self._draw_focus(r, first)
         self._draw_overlays(r, first)
         for kind, shown in self._hidden.items():
@@ -126,11 +117,11 @@ class Drawing:
 
     def set_overlay(self, kind: str, shown: bool) -> None:
         """Show or hide an overlay (``directions``, ``lines``, ``boundary``); it stays so."""
-        self.overlay_shown[kind] = bool(shown)
-        layer = self.layers.get(kind)
-        if layer is not None:
-            layer.visible = bool(shown)
-        self._hidden.pop(kind, None)
+        if kind not in self.overlay_shown:
+            raise ValueError(f"overlay must be one of {sorted(self.overlay_shown)}, got {kind!r}")
+        if self.overlay_shown[kind] != bool(shown):
+            self.overlay_shown[kind] = bool(shown)
+            self._show_overlays()
 
     def _show_orientation(self) -> None:
         """Write the anatomical directions of +row (down) and +col (right) on the canvas."""
@@ -159,14 +150,18 @@ class Drawing:
             _set_changed(ly, "translate", img_kw["translate"])
             self._draw_focus(r, False, metadata=False)
         for kind in ("distortion", "folded", "directions", "lines", "boundary", "roi",
-                     "measure", "pick"):  # fmt: skip
+                     "measure", "pick", "overlays"):  # fmt: skip
             other = self.layers.get(kind)
             if other is not None and other.visible:
                 self._hidden.setdefault(kind, True)
                 other.visible = False
 
     def _draw_focus(self, r: FlatResult, first: bool, *, metadata: bool = True) -> None:
+        """The focus (yellow cross, point 0) and the last picked point (magenta disc)."""
         pts = np.zeros((0, 2)) if r.flat.focus_xy is None else np.atleast_2d(r.flat.focus_xy)
+        pick = self.pick_xy
+        if pick is not None and len(pts):
+            pts = np.vstack([pts, pick])
         if first:
             ly = self.flat_viewer.add_points(
                 pts,
@@ -187,13 +182,17 @@ class Drawing:
             if not np.array_equal(np.asarray(ly.data), pts):
                 with ly.events.data.blocker():
                     ly.data = pts
+                if len(pts) == 2:
+                    ly.face_color = ["yellow", "magenta"]
+                    ly.symbol = ["cross", "disc"]
             _set_changed(ly, "translate", tuple(self.anchor))
             if metadata:
                 ly.metadata = {**ly.metadata, **self._md("focus")}
 
     def _draw_overlays(self, r: FlatResult, first: bool) -> None:
+        """One Shapes layer: distortion directions, lines of distance preservation, the
+        boundary and the reference curve, each shown as :attr:`overlay_shown` says."""
         flat, img = r.flat, r.image
-        tr = tuple(self.anchor)
         # distortion directions on a regular grid of the image's extent
         h, w = img.shape
         step = max(h, w) * img.pixel_size / _DIR_GRID
@@ -209,70 +208,53 @@ class Drawing:
         span = max(d.max - 1.0, 1e-9)
         length = step * 0.9 * np.clip((fd - 1.0) / span, 0.15, 1.0)
         vec = d.direction[f] * length[:, None]
-        vectors = np.stack([pos - vec / 2, vec], axis=1) if len(pos) else np.zeros((0, 2, 2))
+        directions = [np.stack([p - v / 2, p + v / 2]) for p, v in zip(pos, vec, strict=True)]
         lines = [flat.xy[ix] for ix in flat.lines if len(ix) > 1]
         if len(lines) > _MAX_LINES:
             lines = [lines[i] for i in np.linspace(0, len(lines) - 1, _MAX_LINES).astype(int)]
         lines = [_decimate(p, _LINE_POINTS) for p in lines]
         edge = [_decimate(flat.xy[lp], 4 * _LINE_POINTS) for lp in boundary_loops(flat.faces)]
-        edge_colors = ["white"] * len(edge)
+        edge_colors = [_WHITE] * len(edge)
         if flat.reference is not None and len(flat.reference) > 1:
             edge.append(_decimate(flat.xy[flat.reference], 4 * _LINE_POINTS))
-            edge_colors.append("orange")
+            edge_colors.append(_ORANGE)
         lw = max(img.pixel_size * 1.5, 1e-3)
+        self._overlay_parts = {
+            "directions": (directions, [_CYAN] * len(directions), lw),
+            "lines": (lines, [_LIME] * len(lines), lw * 0.4),
+            "boundary": (edge, edge_colors, lw * 1.5),
+        }
         if first:
-            fv = self.flat_viewer
-            self.layers["directions"] = fv.add_vectors(
-                vectors,
-                name=f"{self.name} D dir",
-                edge_color="cyan",
-                edge_width=lw,
-                opacity=0.5,
-                vector_style="line",
-                translate=tr,
-                metadata=self._md("directions"),
+            ly = self.flat_viewer.add_shapes(
+                name=f"{self.name} overlays",
+                ndim=2,
+                translate=tuple(self.anchor),
+                metadata=self._md("overlays"),
                 units=self._units(),
             )
-            self.layers["lines"] = fv.add_shapes(
-                lines,
-                shape_type="path",
-                name=f"{self.name} lines",
-                edge_color="lime",
-                edge_width=lw * 0.4,
-                opacity=0.35,
-                translate=tr,
-                metadata=self._md("lines"),
-                units=self._units(),
-            )
-            self.layers["boundary"] = fv.add_shapes(
-                edge,
-                shape_type="path",
-                name=f"{self.name} edge",
-                edge_color=edge_colors or "white",
-                edge_width=lw * 1.5,
-                translate=tr,
-                metadata=self._md("boundary"),
-                units=self._units(),
-            )
-            self.layers["lines"].editable = False
-            self.layers["boundary"].editable = False
-            for kind in ("directions", "lines", "boundary"):
-                self.layers[kind].visible = self.overlay_shown[kind]
+            ly.editable = False
+            self.layers["overlays"] = ly
+        else:
+            ly = self.layers["overlays"]
+            ly.translate = tuple(self.anchor)
+            ly.metadata = {**ly.metadata, **self._md("overlays")}
+        self._show_overlays()
+
+    def _show_overlays(self) -> None:
+        ly = self.layers.get("overlays")
+        if ly is None or not hasattr(self, "_overlay_parts"):
             return
-        vl = self.layers["directions"]
-        vl.data = vectors
-        ll = self.layers["lines"]
-        ll.data = lines
-        ll.shape_type = "path"
-        bl = self.layers["boundary"]
-        bl.data = edge
-        bl.shape_type = "path"
-        if edge:
-            bl.edge_color = edge_colors
-        for kind in ("directions", "lines", "boundary"):
-            ly = self.layers[kind]
-            ly.translate = tr
-            ly.metadata = {**ly.metadata, **self._md(kind)}
+        paths, colours, widths = [], [], []
+        for kind, (parts, cols, width) in self._overlay_parts.items():
+            if self.overlay_shown.get(kind):
+                paths += parts
+                colours += cols
+                widths += [width] * len(parts)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ly.data = []
+            if paths:
+                ly.add_paths(paths, edge_width=widths, edge_color=np.asarray(colours))
 
     def _make_drawing_layers(self) -> None:
         fv, lw = self.flat_viewer, max(self.result.image.pixel_size * 1.5, 1e-3)
@@ -298,21 +280,23 @@ class Drawing:
             units=self._units(),
         )
         measure.events.data.connect(self._on_measure_data)
-        pick = fv.add_points(
-            np.zeros((0, 2)),
-            ndim=2,
-            name=f"{self.name} pick",
-            size=max(self.result.image.pixel_size * 6, 1e-3),
-            face_color="magenta",
-            translate=tuple(self.anchor),
-            metadata=self._md("pick"),
-            units=self._units(),
-        )
-        self.layers.update(roi=roi, measure=measure, pick=pick)
+        self.layers.update(roi=roi, measure=measure)
         fv.layers.selection.active = self.layers["focus"]
         self.layers["focus"].mode = "pan_zoom"
         fv.mouse_move_callbacks.append(self._on_flat_move)
         fv.mouse_drag_callbacks.append(self._on_flat_click)
+
+
+def _distortion_rgba(r: FlatResult) -> np.ndarray:
+    """Distortion map and folds in one RGBA image: gray ``(D - 1) / (D_max - 1)``
+    (black = no distortion), folded-over triangles pure red; NaN-free."""
+    dmax = float(max(r.distortion.max, 1.0 + 1e-6))
+    level = np.nan_to_num((r.distortion_map.astype(np.float32) - 1.0) / (dmax - 1.0))
+    rgba = np.repeat(np.clip(level, 0.0, 1.0)[..., None], 4, axis=-1)
+    rgba[..., 3] = 1.0
+    folded = r.flipped_map.astype(bool)
+    rgba[folded, :3] = (1.0, 0.0, 0.0)
+    return rgba
 
 
 def _decimate(pts: np.ndarray, n: int) -> np.ndarray:

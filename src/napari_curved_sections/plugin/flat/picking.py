@@ -120,10 +120,10 @@ class Picking:
             vol.plane.position = tuple(np.asarray(vol.world_to_data(world), float)[-3:])
 
     def mark_flat(self, flat_xy) -> None:
-        """Mark a flat ``(row, col)`` point on the flat view."""
-        ly = self.layers.get("pick")
-        if ly is not None:
-            ly.data = np.atleast_2d(np.asarray(flat_xy, float))
+        """Mark a flat ``(row, col)`` point on the flat view (the focus layer's point 1)."""
+        self.pick_xy = np.asarray(flat_xy, float)[-2:]
+        if self.result is not None and "focus" in self.layers:
+            self._draw_focus(self.result, False)
 
     def pick_flat(self, canvas_pos) -> dict | None:
         """Click on the flat view: mark the 3D point in 3D and the slice; returns inspect()."""
