@@ -111,3 +111,37 @@ def test_every_input_has_a_tooltip_with_units(sized, volume_layer, qtbot):
     assert "µm" in panel.ruled["width"].tooltip
     assert "µm" in panel.flatten_widget.pixel_size.tooltip
     assert "µm" in panel.flatten_widget.thickness.tooltip
+
+
+def test_build_and_flatten_show_progress_and_say_what_runs(
+    sized, volume_layer, curve_points, qtbot, monkeypatch
+):
+    import napari.utils
+
+    bars = []
+
+    class Recording(napari.utils.progress):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            bars.append(self)
+            self.closed = False
+
+        def close(self):
+            self.closed = True
+            super().close()
+
+    monkeypatch.setattr(napari.utils, "progress", Recording)
+    curve = api.add_marker_curve(sized, curve_points, name="c")
+    _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Ruled surface")
+    _settle(qtbot)
+    panel.ruled["curve"].value = curve
+    panel.ruled["width"].value = 8.0
+    panel.ruled()
+    assert bars and "ruled surface" in bars[0].desc
+    (link,) = api.links(sized)
+    qtbot.waitUntil(lambda: bars[0].closed, timeout=20000)
+    assert panel.activity.text() == f"{link.layer.name}: built"
+    panel.flatten_widget.surface.value = link.layer
+    assert panel.flatten_widget.flatten() is not None
+    assert "flattening" in bars[-1].desc and bars[-1].closed
+    assert panel.activity.text().endswith("flat view ready (parallel)")

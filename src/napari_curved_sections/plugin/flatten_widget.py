@@ -136,12 +136,18 @@ class FlattenWidget(Container):
         if self.surface.value is None:
             _notify_error(ValueError("no surface: build a ruled or Coons surface first"))
             return None
+        from .feedback import say, working
+
+        name = self.surface.value.name
         try:
             values = {k: v for k, v in self.values().items() if v is not None}
-            ctl = flatten_surface(self.viewer, self.surface.value, **values)
+            with working(self.viewer, f"flattening {name} ({values['method']})…"):
+                ctl = flatten_surface(self.viewer, self.surface.value, **values)
         except ValueError as exc:
+            say(self.viewer, f"{name}: not flattened — {exc}")
             _notify_error(exc)
             return None
+        say(self.viewer, f"{name}: flat view ready ({values['method']})")
         if ctl is not self.controller:
             ctl.events.rendered.connect(self._on_rendered)
             ctl.events.roi.connect(self._on_roi)

@@ -74,6 +74,8 @@ class CurvedSectionsPanel(QWidget):
     measure_table : MeasureTable
     lengths : QLabel
         The length of every marker curve (also in the status bar after an edit).
+    activity : QLabel
+        What the plugin is doing (a build, a flattening) or has just done.
     tabs : QTabWidget
     current : object
         The page of the entry last opened.
@@ -115,9 +117,12 @@ class CurvedSectionsPanel(QWidget):
         )
         self.tabs.addTab(_scrolled(self.flatten_widget.native), "Flatten")
         self.tabs.addTab(self.measure_table, "Measure")
+        self.activity = QLabel("", self)  # what runs now (see .feedback)
+        self.activity.setWordWrap(True)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.tabs)
+        layout.addWidget(self.activity)
         self.setMinimumWidth(300)
         self.current = self.marker
         self._wrap_results()

@@ -206,7 +206,7 @@ def make_ruled_widget(
     try:
         if curve is None or volume is None:
             raise ValueError("pick a curve (Points) layer and a volume (Image) layer")
-        _api().add_ruled_surface(
+        link = _api().add_ruled_surface(
             viewer,
             curve,
             volume,
@@ -218,6 +218,10 @@ def make_ruled_widget(
         )
     except ValueError as exc:
         _error(exc)
+        return
+    from .feedback import follow_build
+
+    follow_build(viewer, link, f"building the ruled surface along {curve.name}…")
 
 
 # ---- Coons surface -------------------------------------------------------------------
@@ -288,6 +292,9 @@ def make_coons_widget(
     except ValueError as exc:
         _error(exc)
         return f"error: {exc}"
+    from .feedback import follow_build
+
+    follow_build(viewer, link, f"building the Coons surface through {len(layers)} curves…")
     surf = link.result.surface
     flipped = [layers[i].name for i in range(len(layers)) if surf.reversed[i]]
     report = f"{surf.n_patches} patch(es); " + (
