@@ -151,8 +151,8 @@ def _show_slice_in_3d(viewer, ct) -> None:
     viewer.layers["aorta curve"].mode = "select"
     camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera
     # from the front (small y), a little from above (small z) and the right; head up
+    viewer.reset_view()
     camera.set_view_direction((0.6, 1.0, -0.35), (-1.0, 0.0, 0.0))
-    camera.zoom = camera.zoom * 1.5
 
 
 def _link_plane_and_slider(viewer, ct) -> None:

@@ -3,8 +3,9 @@
 Tabs: **Curves** (new marker curve, curve from a path, the curve lengths), **Surfaces**
 (ruled, Coons), **Flatten**, **Measure**. Every Plugins-menu entry of the manifest opens
 this one panel at its own tab (:func:`open_panel`): the panel moves into the dock napari
-makes for the entry and the previous dock is removed, so there is always one. The flat
-canvas docks to the left of the panel, beside the main canvas.
+makes for the entry and the previous dock is removed, so there is always one. That dock
+goes to the left, tabbed with napari's layer controls; the flat canvas docks on the right,
+beside the main canvas (:func:`arrange`).
 
 Each page scrolls, so the dock asks for little height and the window keeps the screen's
 size. The panel forwards item access, calls and unknown attributes to the page of the
@@ -45,7 +46,7 @@ def _scrolled(*widgets) -> QScrollArea:
     layout.addStretch(1)
     area = QScrollArea()
     area.setWidgetResizable(True)
-    area.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+    area.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAsNeeded)
     area.setWidget(inner)
     return area
 
@@ -208,25 +209,36 @@ def _dock_of(widget):
 
 
 def arrange(viewer) -> None:
-    """Flat canvas beside the main canvas, the panel to its right (not stacked under it).
+    """The panel on the left, tabbed with napari's layer controls; the flat canvas alone
+    on the right, beside the main canvas.
 
-    Both dock on the right; stacked, their minimum heights add up and the window grows
-    past the screen. Split side by side, the widths share the screen instead.
+    Stacked in one column, the docks' minimum heights add up and the window grows past
+    the screen; side by side on the right, three columns leave the main canvas too
+    narrow. Tabbed on the left, the panel costs no width of its own.
     """
+    from qtpy.QtWidgets import QApplication
+
     from .viewer_api_flat import _CANVASES
 
     viewer = _unwrap(viewer)
-    panel, canvas = _PANELS.get(viewer), _CANVASES.get(viewer)
-    if panel is None or canvas is None or canvas._closed:
-        return
-    pdock, cdock = _dock_of(panel), _dock_of(canvas)
-    if pdock is None or cdock is None or pdock is cdock:
-        return
+    panel = _PANELS.get(viewer)
+    pdock = None if panel is None else _dock_of(panel)
     win = viewer.window._qt_window
-    win.splitDockWidget(cdock, pdock, Qt.Orientation.Horizontal)
-    total = max(win.width(), 1200)
-    sizes = [int(total * 0.3), int(total * 0.22)]
-    win.resizeDocks([cdock, pdock], sizes, Qt.Orientation.Horizontal)
+    if pdock is not None and win.dockWidgetArea(pdock) != Qt.DockWidgetArea.LeftDockWidgetArea:
+        controls = viewer.window._qt_viewer.dockLayerControls
+        win.addDockWidget(Qt.DockWidgetArea.LeftDockWidgetArea, pdock)
+        win.tabifyDockWidget(controls, pdock)
+        pdock.show()
+        pdock.raise_()
+        QApplication.processEvents()
+        win.resizeDocks([pdock], [340], Qt.Orientation.Horizontal)
+    canvas = _CANVASES.get(viewer)
+    cdock = None if canvas is None or canvas._closed else _dock_of(canvas)
+    if cdock is not None:
+        QApplication.processEvents()
+        main = viewer.window._qt_viewer.canvas.native
+        share = (main.width() + cdock.width()) // 2  # the main and flat canvases share
+        win.resizeDocks([cdock], [max(share, 380)], Qt.Orientation.Horizontal)
 
 
 def panel_of(viewer) -> CurvedSectionsPanel | None:

@@ -46,7 +46,10 @@ class FlatCanvas(QWidget):
         self.qt_viewer.setParent(self)
         self.status = QLabel("", self)
         self.status.setWordWrap(True)
-        self.flat_viewer.events.status.connect(lambda e: self.status.setText(str(e.value)))
+        # napari's own hover status is a dict; the flat views write text
+        self.flat_viewer.events.status.connect(
+            lambda e: self.status.setText(e.value) if isinstance(e.value, str) else None
+        )
         split = QSplitter(Qt.Orientation.Vertical, self)
         split.addWidget(self.qt_viewer)
         split.addWidget(self.qt_viewer.layers)
