@@ -25,8 +25,10 @@ def _shot(viewer, prefix, name):
     path = OUT / f"{prefix}_{name}.png"
     viewer.screenshot(str(path), canvas_only=False, flash=False)
     win = viewer.window._qt_window
-    print(f"{path.name}: window {win.width()}x{win.height()}, "
-          f"canvas {viewer.window._qt_viewer.canvas.native.width()} px wide")
+    print(
+        f"{path.name}: window {win.width()}x{win.height()}, "
+        f"canvas {viewer.window._qt_viewer.canvas.native.width()} px wide"
+    )
 
 
 def main(prefix: str) -> None:

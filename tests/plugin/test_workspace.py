@@ -6,6 +6,7 @@ from qtpy.QtWidgets import QApplication
 
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin.panel import ENTRIES, CurvedSectionsPanel
+from napari_curved_sections.plugin.viewer_api_flat import flat_views
 
 PLUGIN = "napari-curved-sections"
 
@@ -142,6 +143,13 @@ def test_build_and_flatten_show_progress_and_say_what_runs(
     qtbot.waitUntil(lambda: bars[0].closed, timeout=20000)
     assert panel.activity.text() == f"{link.layer.name}: built"
     panel.flatten_widget.surface.value = link.layer
-    assert panel.flatten_widget.flatten() is not None
+    panel.flatten_widget.run.native.click()  # the Flatten button
     assert "flattening" in bars[-1].desc and bars[-1].closed
     assert panel.activity.text().endswith("flat view ready (parallel)")
+    # the Measure tab (made with the panel, before the view) follows the new view
+    (ctl,) = flat_views(sized)
+    flat = ctl.result.flat
+    lo, hi = flat.xy.min(axis=0), flat.xy.max(axis=0)
+    a, b = lo + 0.4 * (hi - lo), lo + 0.6 * (hi - lo)
+    ctl.layers["measure"].add_lines(np.array([a, b]))
+    assert panel.measure_table.table.rowCount() == len(ctl.measurements) == 1

@@ -127,6 +127,11 @@ class CurvedSectionsPanel(QWidget):
         self.setMinimumWidth(300)
         self.current = self.marker
         self._wrap_results()
+        # the table follows flat views made after it (by the Flatten tab or the console)
+        self.flatten_widget.run.changed.connect(lambda *_: self.measure_table.refresh())
+        self.tabs.currentChanged.connect(
+            lambda i: self.measure_table.refresh() if TABS[i] == "Measure" else None
+        )
         from .defaults import Defaults
 
         self.defaults = Defaults(self)
