@@ -153,3 +153,4 @@ def test_build_and_flatten_show_progress_and_say_what_runs(
     a, b = lo + 0.4 * (hi - lo), lo + 0.6 * (hi - lo)
     ctl.layers["measure"].add_lines(np.array([a, b]))
     assert panel.measure_table.table.rowCount() == len(ctl.measurements) == 1
+    assert ctl.measurements[0]["unit"] == "px"  # a unit symbol (the volume has none)

@@ -8,6 +8,9 @@ from ...measure import MeasurementError, distance_from_focus, enclosed_area, pol
 from ...measure.shapes import shape_polygon
 from ..flat_metadata import FlatViewMeta
 
+# the table shows unit symbols (napari's layer units are long names)
+_SHORT = {"millimeter": "mm", "micrometer": "µm", "nanometer": "nm", "pixel": "px"}
+
 
 class Tools:
     """ROI re-flattening and on-surface measurement for a controller."""
@@ -100,7 +103,7 @@ class Tools:
         pts, closed = shape_polygon(shape_type, shapes_layer.data[index])
         pts = pts + np.asarray(shapes_layer.translate)[-2:] - self.anchor
         flat = self.result.flat
-        unit = self._units()[0]
+        unit = _SHORT.get(self._units()[0], self._units()[0])
         row = {
             "shape": index,
             "type": shape_type,
