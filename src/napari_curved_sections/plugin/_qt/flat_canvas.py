@@ -29,6 +29,9 @@ class FlatCanvas(QWidget):
         Model of the flat world; its scale bar is on (layer scale = pixel size).
     qt_viewer : napari.qt.QtViewer
     status : QLabel
+    toolbar : FlatToolbar
+    controller : FlatViewController or None
+        The flat view on screen (the toolbar acts on it).
     """
 
     def __init__(self, viewer, parent=None):
@@ -43,19 +46,33 @@ class FlatCanvas(QWidget):
         self.qt_viewer.setParent(self)
         self.status = QLabel("", self)
         self.status.setWordWrap(True)
-        self.flat_viewer.events.status.connect(lambda e: self.status.setText(str(e.value)))
+        # napari's own hover status is a dict; the flat views write text
+        self.flat_viewer.events.status.connect(
+            lambda e: self.status.setText(e.value) if isinstance(e.value, str) else None
+        )
         split = QSplitter(Qt.Orientation.Vertical, self)
         split.addWidget(self.qt_viewer)
         split.addWidget(self.qt_viewer.layers)
         split.setStretchFactor(0, 5)
         split.setSizes([640, 110])
+        from .flat_toolbar import FlatToolbar
+
+        self.controller = None  # the flat view on screen (set by flatten_surface)
+        self.toolbar = FlatToolbar(self, self)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.toolbar, 0)
         layout.addWidget(split, 1)
         layout.addWidget(self.status, 0)
-        self.setMinimumWidth(560)
-        self.setMinimumHeight(520)
+        self.setMinimumWidth(380)
+        self.setMinimumHeight(420)
         self._closed = False
+
+    def show_controller(self, ctl) -> None:
+        """Make ``ctl`` the flat view the toolbar acts on; its overlays follow the toggles."""
+        self.controller = ctl
+        for name, shown in self.toolbar.overlay_states().items():
+            ctl.set_overlay(name, shown)
 
     def close_canvas(self) -> None:
         """Close the embedded QtViewer (its canvas and layer list)."""

@@ -1,0 +1,324 @@
+"""The one dock of the plugin, "Curved Sections": its widgets as tabs in workflow order.
+
+Tabs: **Curves** (new marker curve, curve from a path, the curve lengths), **Surfaces**
+(ruled, Coons), **Flatten**, **Measure**, **Vessels** (straightened CPR, cross-sections,
+centerline from labels). Every Plugins-menu entry of the manifest opens
+this one panel at its own tab (:func:`open_panel`): the panel moves into the dock napari
+makes for the entry and the previous dock is removed, so there is always one. That dock
+goes to the left, tabbed with napari's layer controls; the flat canvas docks on the right,
+beside the main canvas (:func:`arrange`).
+
+Each page scrolls, so the dock asks for little height and the window keeps the screen's
+size. The panel forwards item access, calls and unknown attributes to the page of the
+entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
+"""
+
+from __future__ import annotations
+
+import weakref
+
+from qtpy.QtCore import Qt
+from qtpy.QtWidgets import QLabel, QScrollArea, QTabWidget, QVBoxLayout, QWidget
+
+from ._util import unwrap as _unwrap
+
+__all__ = ["ENTRIES", "CurvedSectionsPanel", "open_panel"]
+
+#: manifest widget display name -> (tab, page attribute)
+ENTRIES = {
+    "New marker curve": ("Curves", "marker"),
+    "Curve from path": ("Curves", "from_path"),
+    "Ruled surface": ("Surfaces", "ruled"),
+    "Coons surface": ("Surfaces", "coons"),
+    "Flatten surface": ("Flatten", "flatten_widget"),
+    "Flat measurements": ("Measure", "measure_table"),
+    "Straightened CPR": ("Vessels", "cpr"),
+    "Cross-sections": ("Vessels", "sections"),
+    "Centerline from labels": ("Vessels", "centerline"),
+}
+TABS = ("Curves", "Surfaces", "Flatten", "Measure", "Vessels")
+
+_PANELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _scrolled(*widgets) -> QScrollArea:
+    inner = QWidget()
+    layout = QVBoxLayout(inner)
+    layout.setContentsMargins(2, 2, 2, 2)
+    for w in widgets:
+        layout.addWidget(w)
+    layout.addStretch(1)
+    area = QScrollArea()
+    area.setWidgetResizable(True)
+    area.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAsNeeded)
+    area.setWidget(inner)
+    return area
+
+
+def _titled(title: str, widget) -> QWidget:
+    box = QWidget()
+    layout = QVBoxLayout(box)
+    layout.setContentsMargins(0, 4, 0, 4)
+    head = QLabel(f"<b>{title}</b>")
+    layout.addWidget(head)
+    layout.addWidget(getattr(widget, "native", widget))
+    return box
+
+
+class CurvedSectionsPanel(QWidget):
+    """The plugin's widgets in one tabbed dock.
+
+    Parameters
+    ----------
+    napari_viewer : napari.Viewer
+
+    Attributes
+    ----------
+    marker, from_path, ruled, coons : magicgui FunctionGui
+    flatten_widget : FlattenWidget
+    measure_table : MeasureTable
+    lengths : QLabel
+        The length of every marker curve (also in the status bar after an edit).
+    activity : QLabel
+        What the plugin is doing (a build, a flattening) or has just done.
+    tabs : QTabWidget
+    current : object
+        The page of the entry last opened.
+    """
+
+    def __init__(self, napari_viewer, parent=None):
+        from ._qt.measure_table import MeasureTable
+        from .flatten_widget import FlattenWidget
+        from .vessel_widgets import (
+            make_centerline_widget,
+            make_cpr_widget,
+            make_cross_sections_widget,
+        )
+        from .widgets import (
+            make_coons_widget,
+            make_curve_from_shape_widget,
+            make_marker_curve_widget,
+            make_ruled_widget,
+        )
+
+        super().__init__(parent)
+        self.viewer = _unwrap(napari_viewer)
+        self._napari_viewer = self.viewer  # found by the magicgui pages' choice callbacks
+        self.marker = make_marker_curve_widget()
+        self.from_path = make_curve_from_shape_widget()
+        self.ruled = make_ruled_widget()
+        self.coons = make_coons_widget()
+        self.flatten_widget = FlattenWidget(napari_viewer)
+        self.measure_table = MeasureTable(napari_viewer)
+        self.cpr = make_cpr_widget()
+        self.sections = make_cross_sections_widget()
+        self.centerline = make_centerline_widget()
+        self.lengths = QLabel("–")
+        self.lengths.setWordWrap(True)
+        self.tabs = QTabWidget(self)
+        self.tabs.addTab(
+            _scrolled(
+                _titled("New marker curve", self.marker),
+                _titled("Curve from a drawn path", self.from_path),
+                _titled("Curve lengths", self.lengths),
+            ),
+            "Curves",
+        )
+        self.tabs.addTab(
+            _scrolled(_titled("Ruled surface", self.ruled), _titled("Coons surface", self.coons)),
+            "Surfaces",
+        )
+        self.tabs.addTab(_scrolled(self.flatten_widget.native), "Flatten")
+        self.tabs.addTab(self.measure_table, "Measure")
+        self.tabs.addTab(
+            _scrolled(
+                _titled("Straightened CPR", self.cpr),
+                _titled("Cross-sections", self.sections),
+                _titled("Centerline from labels", self.centerline),
+            ),
+            "Vessels",
+        )
+        self.activity = QLabel("", self)  # what runs now (see .feedback)
+        self.activity.setWordWrap(True)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addWidget(self.tabs)
+        layout.addWidget(self.activity)
+        self.setMinimumWidth(300)
+        self.current = self.marker
+        self._wrap_results()
+        # the table follows flat views made after it (by the Flatten tab or the console)
+        self.flatten_widget.run.changed.connect(lambda *_: self.measure_table.refresh())
+        self.tabs.currentChanged.connect(
+            lambda i: self.measure_table.refresh() if TABS[i] == "Measure" else None
+        )
+        from .defaults import Defaults
+
+        self.defaults = Defaults(self)
+        self.reset_choices()
+
+    def _wrap_results(self) -> None:
+        """Result texts wrap (a one-line box cut them): the Coons report, the flat view's."""
+        self.coons_report = QLabel("")
+        self.coons_report.setWordWrap(True)
+        result = getattr(self.coons, "_result_widget", None)
+        if result is not None:
+            result.visible = False
+        self.coons.native.layout().addWidget(self.coons_report)
+        self.coons.called.connect(lambda value: self.coons_report.setText(str(value or "")))
+        fw = self.flatten_widget
+        for label in (fw.report, fw.roi, fw.eigen):
+            label.native.setWordWrap(True)
+
+    # ---- the entry last opened --------------------------------------------------------
+    def show_entry(self, name: str):
+        """Show the tab of manifest entry ``name``; returns its page."""
+        tab, attr = ENTRIES[name]
+        self.tabs.setCurrentIndex(TABS.index(tab))
+        self.current = getattr(self, attr)
+        return self.current
+
+    def page(self, name: str):
+        """The page of manifest entry ``name`` (without switching tabs)."""
+        return getattr(self, ENTRIES[name][1])
+
+    def __getitem__(self, key):
+        return self.current[key]
+
+    def __call__(self, *args, **kwargs):
+        return self.current(*args, **kwargs)
+
+    def __getattr__(self, name):
+        current = self.__dict__.get("current")
+        if current is None or name.startswith("_") or name == "native":
+            raise AttributeError(name)
+        return getattr(current, name)
+
+    def reset_choices(self, *_args) -> None:
+        """Refresh every page's layer choices, then the defaults that follow the data."""
+        pages = (self.marker, self.from_path, self.ruled, self.coons, self.flatten_widget)
+        for page in (*pages, self.cpr, self.sections, self.centerline):
+            page.reset_choices()
+        self.defaults.apply()
+
+
+def open_panel(napari_viewer, entry: str) -> CurvedSectionsPanel:
+    """The viewer's panel at ``entry``'s tab, taken out of any previous dock.
+
+    napari docks what a manifest widget command returns; the panel is one object per
+    viewer, so the dock of the entry opened before is removed first.
+    """
+    viewer = _unwrap(napari_viewer)
+    panel = _PANELS.get(viewer)
+    if panel is None:
+        panel = CurvedSectionsPanel(napari_viewer)
+        _PANELS[viewer] = panel
+    else:
+        try:
+            viewer.window.remove_dock_widget(panel)
+        except LookupError:
+            pass
+    panel.show_entry(entry)
+    from qtpy.QtCore import QTimer
+
+    QTimer.singleShot(0, lambda: arrange(viewer))  # once napari has docked it
+    return panel
+
+
+def _dock_of(widget):
+    from qtpy.QtWidgets import QDockWidget
+
+    w = widget
+    while w is not None and not isinstance(w, QDockWidget):
+        w = w.parent()
+    return w
+
+
+def arrange(viewer) -> None:
+    """The panel on the left, tabbed with napari's layer controls; the flat canvas alone
+    on the right, beside the main canvas.
+
+    Stacked in one column, the docks' minimum heights add up and the window grows past
+    the screen; side by side on the right, three columns leave the main canvas too
+    narrow. Tabbed on the left, the panel costs no width of its own.
+    """
+    from qtpy.QtWidgets import QApplication
+
+    from .viewer_api_flat import _CANVASES
+
+    viewer = _unwrap(viewer)
+    panel = _PANELS.get(viewer)
+    pdock = None if panel is None else _dock_of(panel)
+    win = viewer.window._qt_window
+    if pdock is not None and win.dockWidgetArea(pdock) != Qt.DockWidgetArea.LeftDockWidgetArea:
+        controls = viewer.window._qt_viewer.dockLayerControls
+        win.addDockWidget(Qt.DockWidgetArea.LeftDockWidgetArea, pdock)
+        win.tabifyDockWidget(controls, pdock)
+        pdock.show()
+        pdock.raise_()
+        QApplication.processEvents()
+        win.resizeDocks([pdock], [340], Qt.Orientation.Horizontal)
+    canvas = _CANVASES.get(viewer)
+    cdock = None if canvas is None or canvas._closed else _dock_of(canvas)
+    if cdock is not None:
+        QApplication.processEvents()
+        main = viewer.window._qt_viewer.canvas.native
+        share = (main.width() + cdock.width()) // 2  # the main and flat canvases share
+        win.resizeDocks([cdock], [max(share, 380)], Qt.Orientation.Horizontal)
+
+
+def panel_of(viewer) -> CurvedSectionsPanel | None:
+    """The viewer's panel, if one was opened."""
+    return _PANELS.get(_unwrap(viewer))
+
+
+class _Entry:
+    """A manifest widget command: "instantiating" it opens the panel at :attr:`entry`.
+
+    napari calls the command with ``napari_viewer`` when its ``__init__`` asks for it;
+    ``__new__`` returns the viewer's one panel instead of a new widget.
+    """
+
+    entry = ""
+
+    def __new__(cls, napari_viewer):
+        return open_panel(napari_viewer, cls.entry)
+
+    def __init__(self, napari_viewer):  # pragma: no cover - never runs: __new__ returns a panel
+        pass
+
+
+class OpenMarker(_Entry):
+    entry = "New marker curve"
+
+
+class OpenFromPath(_Entry):
+    entry = "Curve from path"
+
+
+class OpenRuled(_Entry):
+    entry = "Ruled surface"
+
+
+class OpenCoons(_Entry):
+    entry = "Coons surface"
+
+
+class OpenFlatten(_Entry):
+    entry = "Flatten surface"
+
+
+class OpenMeasure(_Entry):
+    entry = "Flat measurements"
+
+
+class OpenCPR(_Entry):
+    entry = "Straightened CPR"
+
+
+class OpenSections(_Entry):
+    entry = "Cross-sections"
+
+
+class OpenCenterline(_Entry):
+    entry = "Centerline from labels"
