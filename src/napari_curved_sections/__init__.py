@@ -13,6 +13,8 @@ Data flow, one subpackage per stage::
       -> io        (the *.curved.json document, flat-view and mesh exports)
 """
 
+# first: picks a writable numba cache directory before any kernel module is imported
+from . import _numba_cache  # noqa: F401, I001
 from . import flatten, geometry, io, measure, sampling
 from .flatten import *  # noqa: F403
 from .geometry import *  # noqa: F403

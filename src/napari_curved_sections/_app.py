@@ -19,7 +19,9 @@ export without a GUI, :mod:`napari_curved_sections.cli`).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import types
 
 __all__ = ["build_demo", "main"]
 
@@ -40,15 +42,19 @@ def _parser() -> argparse.ArgumentParser:
         help="window size for the screenshot (default 1600x1000)",
     )
     view.add_argument("--no-surfaces", action="store_true", help="open the sample only")
+    from .cli import _one_line_error
+
     parser = argparse.ArgumentParser(
         prog=_PLUGIN,
         description="Curved sections and surface flattening in napari: the demo viewer.",
         parents=[view],
     )
+    parser.error = types.MethodType(_one_line_error, parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.add_parser(
+    view_cmd = sub.add_parser(
         "view", parents=[view], help="open the viewer on the sample (the default command)"
     )
+    view_cmd.error = types.MethodType(_one_line_error, view_cmd)
     from .cli import add_flatten_parser
 
     add_flatten_parser(sub)
@@ -193,9 +199,21 @@ def main(argv=None) -> int:
     int
         Exit status.
     """
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # e.g. Ctrl-C while napari is still importing
+        sys.stderr.write("error: interrupted\n")
+        return 130
+
+
+def _main(argv) -> int:
     args = _parser().parse_args(argv)
     if args.command == "flatten":  # batch: no napari import
         return args.func(args)
+    missing = no_display()
+    if missing:
+        sys.stderr.write(f"error: {missing}\n")
+        return 2
     import napari
 
     viewer = napari.Viewer(title="napari-curved-sections — CT phantom", show=True)
@@ -216,6 +234,25 @@ def main(argv=None) -> int:
         return 0
     napari.run()
     return 0
+
+
+def no_display(environ=None) -> str | None:
+    """Why no window can open here (one line), or None when a display is available.
+
+    On Linux/BSD Qt needs an X11 or Wayland display (or an offscreen platform plugin set
+    with ``QT_QPA_PLATFORM``); without one it aborts the process (SIGABRT).
+    """
+    env = os.environ if environ is None else environ
+    if not sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
+        return None
+    if env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
+        return None
+    if env.get("QT_QPA_PLATFORM", "").split(":")[0] in ("offscreen", "minimal", "vnc", "eglfs"):
+        return None
+    return (
+        "no display (DISPLAY is not set); run under xvfb-run -a with --screenshot PATH, or "
+        "`bash scripts/dev.sh demo`"
+    )
 
 
 if __name__ == "__main__":  # pragma: no cover

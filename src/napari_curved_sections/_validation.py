@@ -75,3 +75,41 @@ def in_range(values, lo: float, hi: float, name: str) -> np.ndarray:
             f"got values in [{arr.min():g}, {arr.max():g}]"
         )
     return np.clip(arr, lo, hi)
+
+
+def as_faces(faces, n_vertices: int, name: str = "faces") -> np.ndarray:
+    """Return ``faces`` as a C-contiguous int64 ``(F, 3)`` array indexing ``n_vertices``.
+
+    The one guard every kernel taking triangle indices relies on: a negative or too-large
+    index would read outside the vertex arrays (memory corruption, not an exception).
+    """
+    arr = np.asarray(faces)
+    if arr.dtype.kind not in "iub" and arr.size:
+        if arr.dtype.kind != "f" or not np.array_equal(arr, np.round(arr)):
+            raise ValueError(f"{name} must hold integer vertex indices, got dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (F, 3), got {arr.shape}")
+    if arr.size and (arr.min() < 0 or arr.max() >= n_vertices):
+        bad = int(arr.min()) if arr.min() < 0 else int(arr.max())
+        raise ValueError(
+            f"{name} index vertex {bad}, but there are {n_vertices} vertices (valid: 0 to "
+            f"{n_vertices - 1}); fix the triangle indices"
+        )
+    return arr
+
+
+def as_vertex_array(values, n_vertices: int, columns: int, name: str) -> np.ndarray:
+    """Return per-vertex ``values`` as a C-contiguous float64 ``(n_vertices, columns)``."""
+    if np.iscomplexobj(values):
+        raise ValueError(f"{name} must be real numbers, got a complex array")
+    try:
+        arr = np.ascontiguousarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric, shape ({n_vertices}, {columns})") from None
+    if arr.shape != (n_vertices, columns):
+        raise ValueError(
+            f"{name} must have shape ({n_vertices}, {columns}) (one row per vertex), got "
+            f"{arr.shape}"
+        )
+    return arr

@@ -368,8 +368,9 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
         "d_mean": float(dist.mean),
         "d_max": float(dist.max),
         "inside": float(image.mask.mean()),
-        "bytes_read": None if stats is None else int(stats.bytes),
-        "chunks_read": None if stats is None else int(stats.chunks),
+        "bytes_read": None if stats is None or stats.in_memory else int(stats.bytes),
+        "chunks_read": None if stats is None or stats.in_memory else int(stats.chunks),
+        "nonfinite": 0 if stats is None else int(stats.nonfinite),
         "seconds": round(t3 - t0, 3),
         "seconds_flatten": round(t1 - t0, 3),
         "seconds_sample": round(t2 - t1, 3),
@@ -383,10 +384,11 @@ def _format(s: dict) -> str:
         if s["bytes_read"] is not None
         else "read in memory"
     )
+    nan = f"  {s['nonfinite']} px NaN/inf voxels masked" if s.get("nonfinite") else ""
     return (
         f"{s['surface']}: {s['method']} {s['height']}x{s['width']} px {s['pixel_size']:g} "
         f"{s['units']}  D mean {s['d_mean']:.4f} max {s['d_max']:.4f}  "
-        f"inside {100 * s['inside']:.1f}%  {read}  {s['seconds']:.2f} s  -> {s['out']}"
+        f"inside {100 * s['inside']:.1f}%{nan}  {read}  {s['seconds']:.2f} s  -> {s['out']}"
     )
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .._validation import as_faces
+
 # barycentric tolerance: points on a shared edge are claimed by one of its faces
 _EPS = 1e-12
 
@@ -13,7 +15,14 @@ class FaceIndex:
     """Bucket grid over the flat mesh's bounding box, built once, queried many times."""
 
     def __init__(self, xy: np.ndarray, faces: np.ndarray):
-        self.xy, self.faces = xy, faces
+        xy = np.ascontiguousarray(xy, dtype=np.float64)
+        if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) == 0:
+            raise ValueError(f"xy must have shape (V, 2) with V > 0, got {xy.shape}")
+        if not np.isfinite(xy).all():
+            raise ValueError("xy contains NaN or inf; fix the flat mesh")
+        faces = as_faces(faces, len(xy))
+        # private read-only copies: the query kernel indexes xy by these faces
+        self.xy, self.faces = _frozen(xy), _frozen(faces)
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         span = np.maximum(hi - lo, 1e-12)
         # about two faces per cell on average
@@ -24,6 +33,9 @@ class FaceIndex:
         self.start, self.items = _build(xy, faces, lo, self.cell, self.shape)
 
     def query(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"points must have shape (P, 2), got {pts.shape}")
         face = np.empty(len(pts), dtype=np.int64)
         bary = np.zeros((len(pts), 3))
         _query(
@@ -39,6 +51,12 @@ class FaceIndex:
             bary,
         )
         return face, bary
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = a.copy()
+    a.setflags(write=False)
+    return a
 
 
 @nb.njit(cache=True, nogil=True)

@@ -11,7 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import as_faces
 from . import _locate
+
+_ARRAYS = ("xy", "xyz", "uv", "faces")
 
 
 @dataclass(eq=False)
@@ -28,6 +31,9 @@ class FlatMesh:
         Surface parameters of each vertex.
     faces : ndarray, shape (F, 3), int
         Triangles, indices into the vertex arrays.
+
+        ``xy``, ``xyz``, ``uv`` and ``faces`` are read-only copies; assigning a new array
+        re-validates it.
     method : str
         ``"ruled"``, ``"parallel"``, ``"radial"``, ``"bennis"``…
     focus : (float, float) or None
@@ -58,24 +64,41 @@ class FlatMesh:
     info: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        self.xy = np.ascontiguousarray(self.xy, dtype=np.float64)
-        self.xyz = np.ascontiguousarray(self.xyz, dtype=np.float64)
-        self.uv = np.ascontiguousarray(self.uv, dtype=np.float64)
-        self.faces = np.ascontiguousarray(self.faces, dtype=np.int64)
-        n = len(self.xy)
-        if self.xy.shape != (n, 2) or self.xyz.shape != (n, 3) or self.uv.shape != (n, 2):
-            raise ValueError(
-                f"xy, xyz, uv must be (V, 2), (V, 3), (V, 2); got {self.xy.shape}, "
-                f"{self.xyz.shape}, {self.uv.shape}"
-            )
-        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
-            raise ValueError(f"faces must be (F, 3), got {self.faces.shape}")
-        if self.faces.size and (self.faces.min() < 0 or self.faces.max() >= n):
-            raise ValueError("faces index vertices that do not exist")
+        self._validate()
+
+    def __setattr__(self, name, value):
+        # the kernels trust these arrays' shapes and indices: a replaced array is
+        # validated (and frozen) again, and the point-location index rebuilt
+        object.__setattr__(self, name, value)
+        if name in _ARRAYS and "_index" in self.__dict__:
+            self._validate()
+
+    def _validate(self) -> None:
+        """Convert, check and freeze ``xy``, ``xyz``, ``uv``, ``faces`` (read-only arrays).
+
+        Frozen so that no in-place edit can put an out-of-range index under a kernel;
+        build a new FlatMesh (``dataclasses.replace``) to change the geometry.
+        """
+        arrays = {k: self.__dict__[k] for k in _ARRAYS}
         for name in ("xy", "xyz", "uv"):
-            if not np.isfinite(getattr(self, name)).all():
+            if np.iscomplexobj(arrays[name]):
+                raise ValueError(f"{name} must be real numbers, got a complex array")
+            arrays[name] = np.array(arrays[name], dtype=np.float64, order="C")
+        n = len(arrays["xy"])
+        xy, xyz, uv = arrays["xy"], arrays["xyz"], arrays["uv"]
+        if xy.shape != (n, 2) or xyz.shape != (n, 3) or uv.shape != (n, 2):
+            raise ValueError(
+                f"xy, xyz, uv must be (V, 2), (V, 3), (V, 2); got {xy.shape}, "
+                f"{xyz.shape}, {uv.shape}"
+            )
+        arrays["faces"] = np.array(as_faces(arrays["faces"], n), order="C")
+        for name in ("xy", "xyz", "uv"):
+            if not np.isfinite(arrays[name]).all():
                 raise ValueError(f"flattening produced non-finite {name}; this is a bug")
-        self._index = None
+        for name, arr in arrays.items():
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "_index", None)
 
     # ---- geometry of the flat embedding ------------------------------------------------
     @property

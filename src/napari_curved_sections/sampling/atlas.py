@@ -54,7 +54,7 @@ class SurfaceTexture:
     u_range, v_range : (float, float) or None
         The parameter rectangle the atlas covers.
     read_stats : ReadStats or None
-        What the atlas read (None for in-memory volumes or without atlas).
+        What the atlas read (``in_memory`` True for a numpy volume; None without atlas).
     level, atlas_level : int
         Pyramid levels sampled for the vertices (finest level whose voxels are no larger
         than the median mesh edge) and for the atlas (likewise for the texel spacing).
@@ -259,7 +259,7 @@ def surface_texture(
         pts = r.xyz.reshape(-1, 3)
     lv_a = choose_level(levels, w2v, _texel_size(pts.reshape(hu, hv, 3)))
     vol = levels[lv_a]
-    stats = None if vol.in_memory else ReadStats()
+    stats = ReadStats(in_memory=vol.in_memory)
     vals, m = gather(
         vol,
         pts,

@@ -43,12 +43,19 @@ MAX_CHUNK_COUNT = 1 << 26
 
 @dataclass
 class ReadStats:
-    """What a gather read: chunk count, bytes and batches (for notes and benchmarks)."""
+    """What a gather read: chunk count, bytes and batches (for notes and benchmarks).
+
+    ``nonfinite`` counts samples that fell inside the volume but interpolated a NaN or
+    infinite voxel: they are treated as outside (mask False, ``fill_value``).
+    ``in_memory`` is True when the volume was a numpy array (nothing was read).
+    """
 
     chunks: int = 0
     bytes: int = 0
     batches: int = 0
     chunk_ids: list = field(default_factory=list)
+    nonfinite: int = 0
+    in_memory: bool = False
 
     def add(self, ids, nbytes: int) -> None:
         self.chunks += len(ids)
@@ -64,9 +71,11 @@ class Volume:
     Attributes
     ----------
     array : ndarray, dask.array.Array, or zarr-like array
-        numpy and dask arrays are 4D ``(Z, Y, X, C)`` views (C = 1 for a scalar volume;
-        dask with a single chunk along C). A zarr (or other chunked, sliceable) array is
-        kept as given, 3D or 4D, and read chunk by chunk by slicing.
+        numpy arrays are 4D ``(Z, Y, X, C)`` views (C = 1 for a scalar volume) of the
+        kernels' dtype (see :func:`kernel_dtype`). dask arrays are kept 3D or 4D (a single
+        chunk along C), so a block key maps to a chunk without an extra graph layer. A zarr
+        (or other chunked, sliceable) array is kept as given, 3D or 4D, and read chunk by
+        chunk by slicing.
     channels : int or None
         Number of channels, or None for a scalar volume.
     kind : {"numpy", "dask", "sliced"}
@@ -75,13 +84,6 @@ class Volume:
     array: object
     channels: int | None
     kind: str = "numpy"
-    _graph: dict | None = field(default=None, repr=False)
-
-    def graph(self) -> dict:
-        """The dask array's task graph as a dict (materialized once)."""
-        if self._graph is None:
-            self._graph = dict(self.array.__dask_graph__())
-        return self._graph
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -90,6 +92,11 @@ class Volume:
     @property
     def dtype(self) -> np.dtype:
         return np.dtype(self.array.dtype)
+
+    @property
+    def kernel_dtype(self) -> np.dtype:
+        """The dtype chunks are packed in for the kernels: :func:`kernel_dtype`."""
+        return kernel_dtype(self.dtype)
 
     @property
     def n_channels(self) -> int:
@@ -108,6 +115,18 @@ class Volume:
         import dask.array as da
 
         return da.core.normalize_chunks(tuple(self.array.chunks[:3]), self.shape)
+
+
+def kernel_dtype(dtype) -> np.dtype:
+    """The native-byte-order dtype the kernels read (float16 widened to float32).
+
+    Big-endian volumes (common in NIfTI) and float16 ones are sampled like their native
+    (float32) copies: values are converted chunk by chunk as they are packed.
+    """
+    dt = np.dtype(dtype)
+    if dt == np.float16:
+        return np.dtype(np.float32)
+    return dt.newbyteorder("=") if not dt.isnative else dt
 
 
 def as_volume(volume, name: str = "volume") -> Volume:
@@ -171,16 +190,20 @@ def as_volume(volume, name: str = "volume") -> Volume:
         raise ValueError(f"{name} is empty (shape {tuple(arr.shape)})")
     if kind == "sliced":
         return Volume(arr, channels, kind)
-    if ndim == 3:
-        arr = arr[..., None]
+    if kind == "numpy" and kernel_dtype(dt) != dt:
+        # read (and convert) chunk by chunk instead of copying the whole volume
+        arr, kind = da.from_array(arr, chunks=(128, 128, 128, -1)[:ndim]), "dask"
     if kind == "dask":
         if any(np.isnan(c) for ax in arr.chunks for c in ax):
             raise ValueError(
                 f"{name} is a dask array with unknown chunk sizes; call "
                 "volume.compute_chunk_sizes() first"
             )
-        if arr.numblocks[3] != 1:
+        if ndim == 4 and arr.numblocks[3] != 1:
             arr = arr.rechunk({3: -1})
+        return Volume(arr, channels, kind)
+    if ndim == 3:
+        arr = arr[..., None]
     return Volume(arr, channels, kind)
 
 
@@ -210,8 +233,12 @@ def fill_scalar(fill_value, dtype: np.dtype):
 
 
 def output_dtype(volume: Volume, order: int) -> np.dtype:
-    """float64 for trilinear samples, the volume's own dtype for nearest."""
-    return np.dtype(np.float64) if order == 1 else volume.dtype
+    """float64 for trilinear samples, the volume's kernel dtype for nearest.
+
+    The kernel dtype is the volume dtype in native byte order, float16 read as float32
+    (:func:`kernel_dtype`).
+    """
+    return np.dtype(np.float64) if order == 1 else volume.kernel_dtype
 
 
 def gather(
@@ -261,11 +288,51 @@ def gather(
         _kernels.gather_scalar(
             volume.array[..., 0], base, xf, has_aff, order, fill, out[0, :, 0], mask[0]
         )
-        return out, mask
-    if volume.in_memory:
+    elif volume.in_memory:
         _kernels.gather_single(volume.array, base, dirs, offs, xf, has_aff, order, fill, out, mask)
-        return out, mask
+    else:
+        _gather_chunked(
+            volume,
+            base,
+            dirs,
+            offs,
+            xf,
+            has_aff,
+            order,
+            fill,
+            memory_budget,
+            stats,
+            shape,
+            out,
+            mask,
+        )
+    _mask_nonfinite(out, mask, fill, stats)
+    return out, mask
 
+
+def _mask_nonfinite(out, mask, fill, stats) -> None:
+    """Treat samples that interpolated a NaN/inf voxel as outside (mask False, ``fill``).
+
+    NaN must never reach an image silently: such samples are counted in
+    ``stats.nonfinite``.
+    """
+    if out.dtype.kind != "f" or not out.size:
+        return
+    # one sum per sample row is cheaper than a full mask when (as usual) all is finite
+    bad = ~np.isfinite(out.sum(axis=-1))
+    if not bad.any():
+        return
+    bad &= mask
+    mask[bad] = False
+    out[bad] = fill
+    if stats is not None:
+        stats.nonfinite += int(bad.sum())
+
+
+def _gather_chunked(
+    volume, base, dirs, offs, xf, has_aff, order, fill, memory_budget, stats, shape, out, mask
+) -> None:
+    """The chunked path of :func:`gather`: mark touched chunks, read them in batches."""
     chunks = volume.chunks
     grid = tuple(len(ax) for ax in chunks)
     n_chunks = int(np.prod(grid, dtype=np.int64))
@@ -284,14 +351,15 @@ def gather(
     del marks
     out[...] = 0 if order == 1 else fill
     kz, ky, kx = np.unravel_index(ids, grid)
-    per_chunk = sizes[0][kz] * sizes[1][ky] * sizes[2][kx] * volume.n_channels
-    per_chunk *= volume.dtype.itemsize
+    expect = np.stack([sizes[0][kz], sizes[1][ky], sizes[2][kx]], axis=1)
+    per_chunk = expect.prod(axis=1) * volume.n_channels * volume.dtype.itemsize
     budget = DEFAULT_CHUNK_BUDGET if memory_budget is None else int(memory_budget)
     for lo, hi in plan_batches(per_chunk, budget):
         batch = ids[lo:hi]
         arrays = read_chunks(volume, kz[lo:hi], ky[lo:hi], kx[lo:hi], starts, sizes)
         if stats is not None:
             stats.add(batch, per_chunk[lo:hi].sum())
+        check_blocks(volume, arrays, expect[lo:hi], (kz[lo:hi], ky[lo:hi], kx[lo:hi]))
         _gather_batch(
             arrays,
             batch,
@@ -307,13 +375,48 @@ def gather(
             sizes,
             gy,
             gx,
-            volume.dtype,
+            volume.kernel_dtype,
             out,
         )
         del arrays
     if order == 1:
         out[~mask] = fill
-    return out, mask
+
+
+def check_blocks(volume: Volume, arrays: list, expect: np.ndarray, index) -> None:
+    """Raise ``ValueError`` unless every read block has its chunk's shape and the dtype.
+
+    A dask array whose blocks do not match its declared chunks (e.g. a ``map_blocks``
+    function returning another shape or dtype) would make the kernels read past a
+    chunk's end: it is refused here, before anything is packed.
+    """
+    nc = volume.n_channels
+    what = _describe(volume)
+    for i, a in enumerate(arrays):
+        want = (*(int(v) for v in expect[i]), nc)
+        got = tuple(int(v) for v in np.shape(a))
+        if len(got) == 3:
+            got = (*got, 1)
+        at = tuple(int(k[i]) for k in index)
+        if got != want:
+            raise ValueError(
+                f"{what}: chunk {at} computed to shape {got[:3] if nc == 1 else got}, but the "
+                f"array declares {want[:3] if nc == 1 else want}; fix the function that "
+                "builds the array (e.g. map_blocks chunks=) so its blocks match its chunks"
+            )
+        dt = np.dtype(getattr(a, "dtype", None) or np.asarray(a).dtype)
+        if dt != volume.dtype:
+            raise ValueError(
+                f"{what}: chunk {at} computed to dtype {dt}, but the array declares "
+                f"{volume.dtype}; fix the function that builds the array (e.g. map_blocks "
+                "dtype=) or cast it with .astype"
+            )
+
+
+def _describe(volume: Volume) -> str:
+    name = getattr(volume.array, "name", None)
+    kind = {"dask": "dask array", "sliced": "chunked array"}.get(volume.kind, "array")
+    return f"volume ({kind} {name!r})" if isinstance(name, str) else f"volume ({kind})"
 
 
 def plan_batches(per_chunk: np.ndarray, budget: int) -> list[tuple[int, int]]:
@@ -345,19 +448,26 @@ def read_chunks(volume: Volume, kz, ky, kx, starts, sizes) -> list:
     """Read the listed chunks (chunk indices along z, y, x), each exactly once.
 
     dask arrays: the blocks' keys are computed in one call of the active scheduler (the
-    threaded default or a ``dask.distributed`` client), from the array's graph culled to
-    those keys. Sliceable stores (zarr): one aligned slice per chunk, in a small thread
-    pool (the store's own codecs release the GIL).
+    threaded default or a ``dask.distributed`` client), from the array's high-level graph
+    culled to those keys (never materialized whole). Sliceable stores (zarr): one aligned
+    slice per chunk, in a small thread pool (the store's own codecs release the GIL).
     """
     if volume.kind == "dask":
         from dask.base import get_scheduler
-        from dask.optimization import cull
 
         arr = volume.array
-        keys = [(arr.name, int(a), int(b), int(c), 0) for a, b, c in zip(kz, ky, kx, strict=True)]
-        graph, _ = cull(volume.graph(), keys)
+        tail = (0,) if arr.ndim == 4 else ()
+        keys = [
+            (arr.name, int(a), int(b), int(c), *tail) for a, b, c in zip(kz, ky, kx, strict=True)
+        ]
+        # cull the high-level graph layer by layer: cost follows the touched chunks, never
+        # the whole (possibly millions of chunks) graph
+        graph = dict(arr.__dask_graph__().cull(set(keys)))
         get = get_scheduler(collections=[arr])
-        return list(get(graph, keys))
+        blocks = list(get(graph, keys))
+        if not tail:
+            blocks = [b[..., None] if np.ndim(b) == 3 else b for b in blocks]
+        return blocks
     from concurrent.futures import ThreadPoolExecutor
 
     arr = volume.array

@@ -16,11 +16,17 @@ vertices.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._budget import check_output_size
+from .._validation import as_faces, as_positive, as_vertex_array, check_finite
 from . import _kernels
+
+#: Bytes per pixel of a raster with normals (face int32, xyz, uv, normals float64).
+RASTER_BYTES_PER_PIXEL = 4 + 24 + 16 + 24
 
 
 @dataclass(eq=False)
@@ -132,14 +138,9 @@ def rasterize(
     -------
     Raster
     """
-    xy = np.ascontiguousarray(xy, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
-    n_v = len(xy)
-    xyz = np.zeros((n_v, 3)) if xyz is None else np.ascontiguousarray(xyz, dtype=np.float64)
-    uv = np.zeros((n_v, 2)) if uv is None else np.ascontiguousarray(uv, dtype=np.float64)
-    g_origin, g_shape = grid_for(xy, pixel_size)
-    origin = g_origin if origin is None else np.asarray(origin, dtype=np.float64)
-    h, w = g_shape if shape is None else (int(shape[0]), int(shape[1]))
+    xy, faces, xyz, uv, origin, (h, w), ps = _checked(
+        xy, faces, xyz, uv, origin, shape, pixel_size
+    )
     face = np.full((h, w), -1, np.int32)
     xyz_out = np.full((h, w, 3), np.nan)
     uv_out = np.full((h, w, 2), np.nan)
@@ -147,18 +148,22 @@ def rasterize(
         mode, nrm, nrm_out = 0, np.zeros((1, 3)), np.zeros((1, 1, 3))
     else:
         if isinstance(normals, str):
+            if normals != "face":
+                raise ValueError(
+                    f'normals must be None, "face" or a (V, 3) array, got {normals!r}'
+                )
             mode, nrm = 1, face_normals(xy, xyz, faces)
         else:
-            mode, nrm = 2, np.ascontiguousarray(normals, dtype=np.float64)
+            mode, nrm = 2, as_vertex_array(normals, len(xy), 3, "normals")
         nrm_out = np.full((h, w, 3), np.nan)
-    q, unit = _integer_grid(xy, origin, float(pixel_size), h, w)
+    q, unit = _integer_grid(xy, origin, ps, h, w)
     _kernels.rasterize(
         xy,
         q,
         unit,
         faces,
         origin,
-        float(pixel_size),
+        ps,
         xyz,
         uv,
         nrm,
@@ -168,4 +173,37 @@ def rasterize(
         uv_out,
         nrm_out,
     )
-    return Raster(face, xyz_out, uv_out, nrm_out if mode else None, origin, float(pixel_size))
+    return Raster(face, xyz_out, uv_out, nrm_out if mode else None, origin, ps)
+
+
+def _checked(xy, faces, xyz, uv, origin, shape, pixel_size):
+    """Validate :func:`rasterize`'s arrays at the kernel boundary (lengths and indices)."""
+    ps = as_positive(pixel_size, "pixel_size")
+    if np.iscomplexobj(xy):
+        raise ValueError("xy must be real numbers, got a complex array")
+    xy = np.ascontiguousarray(xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) == 0:
+        raise ValueError(f"xy must have shape (V, 2) with V > 0, got {xy.shape}")
+    check_finite(xy, "xy")
+    n_v = len(xy)
+    faces = as_faces(faces, n_v)
+    xyz = np.zeros((n_v, 3)) if xyz is None else as_vertex_array(xyz, n_v, 3, "xyz")
+    uv = np.zeros((n_v, 2)) if uv is None else as_vertex_array(uv, n_v, 2, "uv")
+    g_origin, g_shape = grid_for(xy, ps)
+    if origin is None:
+        origin = g_origin
+    else:
+        origin = np.asarray(origin, dtype=np.float64)
+        if origin.shape != (2,) or not np.isfinite(origin).all():
+            raise ValueError(f"origin must be 2 finite numbers (row, col), got {origin!r}")
+    if shape is None:
+        h, w = g_shape
+    else:
+        try:
+            h, w = (operator.index(v) for v in shape)
+        except (TypeError, ValueError):
+            raise ValueError(f"shape must be 2 integers (H, W), got {shape!r}") from None
+        if h < 1 or w < 1:
+            raise ValueError(f"shape must be positive (H, W), got {shape!r}")
+    check_output_size(h * w * RASTER_BYTES_PER_PIXEL, "pixel_size", ps, "the raster")
+    return xy, faces, xyz, uv, origin, (int(h), int(w)), ps

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import as_faces, as_vertex_array
 from ..flatten._locate import FaceIndex
 from .chunks import ReadStats, gather, output_dtype
 from .levels import as_levels, choose_level, factors
@@ -67,7 +68,8 @@ class FlatImage:
     level : int
         Pyramid level sampled (0 for a single array).
     read_stats : ReadStats or None
-        Chunks, bytes and batches read (None for in-memory volumes).
+        Chunks, bytes and batches read (``in_memory`` True and no chunks for a numpy
+        volume) and ``nonfinite``: pixels whose sample met a NaN/inf voxel, masked.
     """
 
     data: np.ndarray
@@ -138,22 +140,19 @@ def _flat_arrays(flat):
         raise ValueError(
             "flat must be a flat mesh with xy (V, 2), xyz (V, 3), uv (V, 2) and faces (F, 3)"
         ) from None
+    if np.iscomplexobj(xy):
+        raise ValueError("flat.xy must be real numbers, got a complex array")
     xy = np.ascontiguousarray(xy, dtype=np.float64)
-    xyz = np.ascontiguousarray(xyz, dtype=np.float64)
-    uv = getattr(flat, "uv", None)
-    uv = np.zeros((len(xy), 2)) if uv is None else np.ascontiguousarray(uv, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
-    normals = getattr(flat, "normals", None)
+    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) == 0:
+        raise ValueError(f"flat.xy must be (V, 2) with V > 0; got {xy.shape}")
     n = len(xy)
-    if xy.shape != (n, 2) or xyz.shape != (n, 3) or uv.shape != (n, 2) or n == 0:
-        raise ValueError(
-            f"flat.xy, flat.xyz, flat.uv must be (V, 2), (V, 3), (V, 2) with V > 0; got "
-            f"{xy.shape}, {xyz.shape}, {uv.shape}"
-        )
-    if faces.ndim != 2 or faces.shape[1] != 3 or faces.size == 0:
+    xyz = as_vertex_array(xyz, n, 3, "flat.xyz")
+    uv = getattr(flat, "uv", None)
+    uv = np.zeros((n, 2)) if uv is None else as_vertex_array(uv, n, 2, "flat.uv")
+    faces = as_faces(faces, n, "flat.faces")
+    if faces.size == 0:
         raise ValueError(f"flat.faces must be a non-empty (F, 3) int array, got {faces.shape}")
-    if faces.min() < 0 or faces.max() >= n:
-        raise ValueError("flat.faces index vertices that do not exist")
+    normals = getattr(flat, "normals", None)
     for name, arr in (("xy", xy), ("xyz", xyz), ("uv", uv)):
         if not np.isfinite(arr).all():
             raise ValueError(f"flat.{name} contains NaN or inf; fix the flat mesh")
@@ -282,7 +281,7 @@ def extract_texture(
         offs = np.linspace(-half, half, n_layers) if n_layers > 1 else np.zeros(1)
     else:
         dirs, offs = np.zeros((1, 3)), np.zeros(1)
-    stats = None if vol.in_memory else ReadStats()
+    stats = ReadStats(in_memory=vol.in_memory)
     values, mask = gather(vol, base, dirs, offs, w2v, order, fill_value, budget, stats)
     if n_layers == 1:
         data, valid = values[0], mask[0]

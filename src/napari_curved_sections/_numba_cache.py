@@ -1,0 +1,100 @@
+"""A writable numba cache for every user, chosen before any kernel is compiled.
+
+The kernels are ``@njit(cache=True)``. numba caches next to the source (``__pycache__``),
+else in ``$XDG_CACHE_HOME``/``~/.cache/numba``; a user with no writable home who cannot
+write the installed package (the usual case for a system install) gets ``RuntimeError:
+cannot cache function ...: no locator available`` at import. :func:`ensure_cache_dir`
+runs first in the package ``__init__``: when neither place nor a set ``NUMBA_CACHE_DIR`` is
+writable it points ``NUMBA_CACHE_DIR`` at a private per-user directory in the temp dir
+(created 0700, used only if owned by this user and not writable by others: the cache
+holds pickles), else a fresh ``mkdtemp`` one; if nothing is writable, caching is switched
+off with one warning (kernels then compile on every run).
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+_PKG = Path(__file__).resolve().parent
+#: Package directories holding ``@njit(cache=True)`` kernels.
+_KERNEL_DIRS = ("flatten", "geometry", "measure", "sampling")
+
+
+def _writable_dir(path) -> bool:
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except (OSError, ValueError):
+        return False
+    return True
+
+
+def _private_dir(path: Path) -> bool:
+    """``path`` is (or is made) a directory of ours that no one else can write."""
+    try:
+        path.mkdir(mode=0o700, exist_ok=True)
+        st = path.lstat()
+    except OSError:
+        return False
+    getuid = getattr(os, "getuid", None)
+    mine = getuid is None or st.st_uid == getuid()
+    return stat.S_ISDIR(st.st_mode) and mine and not st.st_mode & 0o022 and _writable_dir(path)
+
+
+def _default_ok() -> bool:
+    """Would numba's own locators (in-tree, then user-wide) find a writable place?"""
+    dirs = [_PKG / sub for sub in _KERNEL_DIRS]
+    if all(_writable_dir(d / "__pycache__") for d in dirs):
+        return True
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return _writable_dir(os.path.join(base, "numba"))
+
+
+def _use(path: str) -> None:
+    os.environ["NUMBA_CACHE_DIR"] = path
+    config = sys.modules.get("numba.core.config")
+    if config is not None:  # numba already imported: its config read the environment
+        config.CACHE_DIR = path
+
+
+def ensure_cache_dir() -> str | None:
+    """Make sure compiled kernels can be cached; return the directory chosen (None: numba's).
+
+    See the module docstring for the order of choices.
+    """
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if (env and _writable_dir(env)) or (not env and _default_ok()):
+        return env or None
+    uid = getattr(os, "getuid", lambda: "user")()
+    fallback = Path(tempfile.gettempdir()) / f"napari-curved-sections-numba-{uid}"
+    if _private_dir(fallback):
+        _use(str(fallback))
+        return str(fallback)
+    try:
+        _use(tempfile.mkdtemp(prefix="napari-curved-sections-numba-"))
+        return os.environ["NUMBA_CACHE_DIR"]
+    except OSError:
+        pass
+    _disable_caching()
+    return None
+
+
+def _disable_caching() -> None:
+    from numba.core import dispatcher
+
+    warnings.warn(
+        "napari-curved-sections: no writable directory for numba's cache (set "
+        "NUMBA_CACHE_DIR to one); kernels are compiled on every run",
+        RuntimeWarning,
+        stacklevel=3,
+    )
+    dispatcher.Dispatcher.enable_caching = lambda self: None
+
+
+#: The directory chosen on import (None: numba's default locations).
+CACHE_DIR = ensure_cache_dir()
