@@ -22,7 +22,7 @@ from pathlib import Path
 
 _PKG = Path(__file__).resolve().parent
 #: Package directories holding ``@njit(cache=True)`` kernels.
-_KERNEL_DIRS = ("flatten", "geometry", "measure", "sampling")
+_KERNEL_DIRS = ("flatten", "geometry", "io", "measure", "sampling")
 
 
 def _writable_dir(path) -> bool:

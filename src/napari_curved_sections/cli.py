@@ -135,6 +135,13 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         "--scheduler", metavar="ADDRESS", help="dask.distributed scheduler, e.g. tcp://host:8786"
     )
     p.add_argument(
+        "--connect-timeout",
+        type=positive_float,
+        default=10.0,
+        metavar="SECONDS",
+        help="hard deadline for connecting to --scheduler, handshake included (default 10)",
+    )
+    p.add_argument(
         "--memory-budget", type=byte_size, metavar="BYTES", help="chunk bytes held at once"
     )
     p.add_argument("--level", type=int, metavar="L", help="pyramid level to sample")
@@ -207,7 +214,7 @@ def _flatten(args) -> None:
         )
     surfaces = doc.build_surfaces()
     out = Path(args.out)
-    with _scheduler(args.scheduler) as client:
+    with _scheduler(args.scheduler, getattr(args, "connect_timeout", 10.0)) as client:
         for name, spec in jobs:
             try:
                 summary = _one(
@@ -273,12 +280,12 @@ def _select(doc, args) -> list:
 
 
 @contextlib.contextmanager
-def _scheduler(address):
+def _scheduler(address, timeout: float = 10.0):
     if address is None:
         yield None
         return
     try:
-        from distributed import Client
+        import distributed  # noqa: F401
     except ImportError:
         raise UsageError(
             "--scheduler needs the 'distributed' package (pip install distributed)"
@@ -287,8 +294,10 @@ def _scheduler(address):
 
     if not logging.getLogger("distributed").handlers:
         logging.getLogger("distributed").setLevel(logging.CRITICAL)  # one error line, no logs
+    from ._scheduler import connect
+
     try:
-        client = Client(address, timeout="10s", set_as_default=True)
+        client = connect(address, timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         raise UsageError(
             f"cannot connect to the dask scheduler at {address!r}: {_line(exc)}"

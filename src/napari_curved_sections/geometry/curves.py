@@ -11,7 +11,6 @@ import warnings
 from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
 from .._validation import as_points, in_range
@@ -19,6 +18,9 @@ from .._validation import as_points, in_range
 # Gauss-Legendre nodes for arc length (|α'| of a cubic is smooth except at cusps).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 _SUB = 16
+# spline pieces integrated per vectorized block; intervals per side of a cusp
+_PIECES_PER_BLOCK = 4096
+_GRADED = 16
 
 
 class Polyline(NamedTuple):
@@ -150,25 +152,62 @@ class MarkerCurve:
         return Polyline(t, self(t))
 
     def _arc_length(self) -> float:
-        # composite Gauss-Legendre: _SUB sub-intervals of 8 nodes per spline piece
-        edges = np.linspace(self.knots[:-1], self.knots[1:], _SUB + 1, axis=1)  # (n-1, SUB+1)
-        a, b = edges[:, :-1, None], edges[:, 1:, None]
-        u = 0.5 * (a + b) + 0.5 * (b - a) * _GL_X
-        speed = np.linalg.norm(self._spline(u, 1), axis=-1)  # (n-1, SUB, 8)
-        pieces = (0.5 * (b - a)[..., 0] * (speed @ _GL_W)).sum(axis=1)
-        speed = speed.reshape(len(pieces), -1)
-        # a cusp (speed through 0, the curve doubling back) makes |α'| kinked, which
-        # Gauss-Legendre integrates poorly: integrate those pieces adaptively
-        for i in np.flatnonzero(speed.min(axis=1) < 0.05 * speed.max(axis=1)):
-            pieces[i] = quad(
-                lambda s: np.linalg.norm(self._spline(s, 1)),
-                self.knots[i],
-                self.knots[i + 1],
-                epsabs=0.0,
-                epsrel=1e-12,
-                limit=200,
-            )[0]
-        return float(pieces.sum())
+        # composite Gauss-Legendre on each piece's own polynomial (local parameter, so
+        # long curves lose no precision), in blocks of pieces: bounded time and memory
+        coef, h = self._spline.c, np.diff(self.knots)
+        frac = ((np.arange(_SUB)[:, None] + 0.5 + 0.5 * _GL_X) / _SUB).ravel()
+        weights = np.tile(_GL_W, _SUB) / (2 * _SUB)
+        total = 0.0
+        for lo in range(0, len(h), _PIECES_PER_BLOCK):
+            c, hb = coef[:, lo : lo + _PIECES_PER_BLOCK], h[lo : lo + _PIECES_PER_BLOCK]
+            speed = _speed(c, frac[None, :] * hb[:, None])
+            pieces = hb * (speed @ weights)
+            # a cusp (speed through 0, the curve doubling back) makes |α'| kinked, which
+            # Gauss-Legendre integrates poorly: integrate on a mesh graded to the kink
+            cusp = np.flatnonzero(speed.min(axis=1) < 0.05 * speed.max(axis=1))
+            if len(cusp):
+                first = frac[np.argmin(speed[cusp], axis=1)] * hb[cusp]
+                pieces[cusp] = _graded(c[:, cusp], hb[cusp], first)
+            total += float(pieces.sum())
+        return total
+
+
+def _speed(c, s):
+    """|α'| at local parameters ``s`` (P, m) of pieces with coefficients ``c`` (4, P, 3)."""
+    c0, c1, c2 = (c[k][:, None, :] for k in range(3))
+    s = s[..., None]
+    d = (3.0 * c0 * s + 2.0 * c1) * s + c2
+    return np.sqrt(np.einsum("...i,...i", d, d))
+
+
+def _graded(c, h, s0) -> np.ndarray:
+    """∫|α'| over pieces (4, P, 3) of lengths ``h`` holding a cusp near ``s0``.
+
+    The slowest point ``m`` (Newton on d|α'|²/ds = 2 α'·α'' from ``s0``) splits the piece;
+    each side is cut into intervals halving ``_GRADED`` times towards both of its ends
+    (``m`` and the piece end, where a zigzag's other slow point sits), so a kink of |α'|
+    lies on an interval end and every interval is smooth relative to its size (8-node
+    Gauss-Legendre converges): fixed work per piece, vectorized.
+    """
+    c0, c1, c2 = c[0], c[1], c[2]
+    m = s0
+    for _ in range(8):
+        sm = m[:, None]
+        d1 = (3.0 * c0 * sm + 2.0 * c1) * sm + c2
+        d2 = 6.0 * c0 * sm + 2.0 * c1
+        g, dg = (d1 * d2).sum(-1), (d2 * d2 + d1 * 6.0 * c0).sum(-1)
+        step = np.divide(g, dg, out=np.zeros_like(g), where=dg > 0)
+        m = np.clip(m - step, 0.0, h)
+    half_grade = np.concatenate([[0.0], 2.0 ** -np.arange(_GRADED, 0, -1)])  # 0 ... 1/2
+    unit = np.concatenate([half_grade, 1.0 - half_grade[-2::-1]])  # 0 ... 1, both ends
+    left = m[:, None] * unit
+    right = m[:, None] + (h - m)[:, None] * unit[1:]
+    ends = np.concatenate([left, right], axis=1)  # 0 ... m ... h
+    a, b = ends[:, :-1], ends[:, 1:]
+    half = 0.5 * (b - a)
+    nodes = (0.5 * (a + b))[..., None] + half[..., None] * _GL_X  # (P, I, 8)
+    speed = _speed(c, nodes.reshape(len(h), -1)).reshape(nodes.shape)
+    return (half * (speed @ _GL_W)).sum(axis=1)
 
 
 def _segment_distance(p, a, b, *, line: bool = False) -> np.ndarray:

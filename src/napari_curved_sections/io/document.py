@@ -47,6 +47,8 @@ from pydantic import (
     model_validator,
 )
 
+from ._files import atomic_write_text, read_regular_file
+
 FORMAT = "napari-curved-sections"
 VERSION = 1
 #: Largest document read, bytes.
@@ -73,7 +75,6 @@ _SURFACE_KEYS = [
     "flatten",
 ]
 _INNER_LIST = re.compile(r"\[\s+([^\[\]{}\"]*?)\s+\]")
-_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
 
 __all__ = [
     "CoonsSpec",
@@ -491,17 +492,14 @@ class Document(_Model):
 def save_document(doc: Document, path) -> None:
     """Write ``doc`` to ``path`` as UTF-8 JSON (conventionally ``*.curved.json``).
 
-    The file is written to a temporary name and renamed, so a crash never leaves half a
-    document behind.
+    Atomic (:func:`._files.atomic_write_text`): the text goes to an unpredictable
+    temporary file in the same directory, then is renamed into place, so a crash never
+    leaves half a document behind. An existing file keeps its permissions; when ``path``
+    is a symlink, the link is kept and the file it points to is replaced.
     """
     if not isinstance(doc, Document):
         raise TypeError(f"doc must be a Document, got {type(doc).__name__}")
-    path = os.fspath(path)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(doc.to_json())
-        fh.write("\n")
-    os.replace(tmp, path)
+    atomic_write_text(path, doc.to_json() + "\n")
 
 
 def load_document(path) -> Document:
@@ -518,13 +516,13 @@ def load_document(path) -> Document:
     Raises
     ------
     DocumentError
-        The file cannot be read, exceeds 50 MB, or is not a valid version-1 document; the
-        message starts with the file name and names the bad field.
+        The file cannot be read, is not a regular file (a FIFO or device would block),
+        exceeds 50 MB, or is not a valid version-1 document; the message starts with the
+        file name and names the bad field.
     """
     name = os.fspath(path)
     try:
-        with open(name, "rb") as fh:
-            raw = fh.read(MAX_BYTES + 1)
+        raw = read_regular_file(name, MAX_BYTES)
     except (OSError, TypeError, ValueError) as exc:
         raise DocumentError(f"{name}: cannot read: {exc}") from None
     return Document.from_json(raw, source=os.path.basename(str(name)) or str(name))
@@ -545,14 +543,12 @@ def _pairs(pairs: list[tuple[str, Any]]) -> dict:
 
 
 def _depth(text: str) -> int:
-    """Largest bracket nesting outside strings (a cheap guard before parsing)."""
+    """Largest bracket nesting outside strings (a cheap, linear guard before parsing)."""
     if text.count("[") + text.count("{") <= MAX_DEPTH:
         return 0
-    code = np.frombuffer(_STRING.sub("0", text).encode("utf-8", "replace"), dtype=np.uint8)
-    step = np.zeros(code.shape, dtype=np.int32)
-    step[(code == 91) | (code == 123)] = 1  # [ {
-    step[(code == 93) | (code == 125)] = -1  # ] }
-    return int(np.cumsum(step, dtype=np.int32).max(initial=0))
+    from ._kernels import json_depth
+
+    return int(json_depth(np.frombuffer(text.encode("utf-8", "replace"), dtype=np.uint8)))
 
 
 def _unique(names: list[str], where: str) -> None:
