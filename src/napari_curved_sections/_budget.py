@@ -21,6 +21,9 @@ import os
 DEFAULT_FRACTION = 0.5
 #: Budget when physical memory cannot be read.
 FALLBACK_BYTES = 8 << 30
+#: Bytes a flattening pipeline holds per mesh vertex (positions, parameters, normals,
+#: faces, flat coordinates and their copies): an order-of-magnitude estimate.
+MESH_BYTES_PER_VERTEX = 256
 
 _override: list[int] = []
 
@@ -77,8 +80,8 @@ def check_output_size(
         Estimated bytes of the allocation (may be astronomically large: float).
     param : str
         The argument that sets the size (e.g. ``"pixel_size"``).
-    value : float
-        Its current value.
+    value : float or tuple of float
+        Its current value (a tuple, e.g. ``steps``, is scaled as a whole).
     what : str
         What is being allocated, for the message ("the flat image", "the grid" …).
     exponent : float
@@ -91,12 +94,17 @@ def check_output_size(
     limit = default_budget() if budget is None else int(budget)
     if not math.isfinite(nbytes) or nbytes > limit:
         hint = ""
-        if math.isfinite(nbytes) and nbytes > 0 and exponent and value:
-            fit = value * (0.95 * limit / nbytes) ** (1.0 / exponent)
-            hint = f"use {param} {'>=' if exponent < 0 else '<='} {_round(fit, exponent < 0)} or "
+        values = value if isinstance(value, tuple) else (value,)
+        shown = ", ".join(f"{v:g}" for v in values)
+        shown = f"({shown})" if isinstance(value, tuple) else shown
+        if math.isfinite(nbytes) and nbytes > 0 and exponent and all(values):
+            factor = (0.95 * limit / nbytes) ** (1.0 / exponent)
+            fit = ", ".join(_round(v * factor, exponent < 0) for v in values)
+            fit = f"({fit})" if isinstance(value, tuple) else fit
+            hint = f"use {param} {'>=' if exponent < 0 else '<='} {fit} or "
         size = format_bytes(nbytes) if math.isfinite(nbytes) else "an unbounded amount"
         raise ValueError(
-            f"{what} at {param}={value:g} needs {size}, more than the memory budget of "
+            f"{what} at {param}={shown} needs {size}, more than the memory budget of "
             f"{format_bytes(limit)}; {hint}raise the memory budget (memory_budget= / "
             "--memory-budget)"
         )

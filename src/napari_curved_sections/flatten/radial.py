@@ -27,18 +27,22 @@ Discretization (all in world units):
 
 from __future__ import annotations
 
+import math
 import time
 import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._budget import check_output_size
 from .._validation import as_positive
 from ..geometry.surface import Surface
 from . import _radial_kernels as _k
 from .flatmesh import FlatMesh
 from .samples import default_steps
 
+#: bytes per ray sample (xyz, uv, radius) and its stitched share
+_RAY_BYTES = 6 * 8 + 64
 #: full-quality angular step (degrees, thesis §5.5)
 FULL_DTHETA = 0.5
 #: coarsest angular step while dragging (degrees, thesis §5.5)
@@ -116,6 +120,14 @@ class RadialFlattener:
         self.dr = self.edge_length if dr is None else as_positive(dr, "dr")
         if self.dr <= 0:
             raise ValueError("the mesh edges have zero length; the surface is degenerate")
+        rays = math.ceil(360.0 / 45.0)  # the fewest rays a call can ask for
+        check_output_size(
+            rays * (8 + 2 * self.scale / self.dr) * _RAY_BYTES,
+            "dr",
+            self.dr,
+            "the ray samples",
+            exponent=-1,
+        )
         self._cap = 8 + int(2 * self.scale / self.dr)
 
     @property
@@ -232,6 +244,13 @@ class RadialFlattener:
             raise ValueError(f"dtheta must be at most 45 degrees, got {dtheta:g}")
         fr = self.frame(focus, reference)
         n_rays = int(np.ceil(360.0 / dtheta - 1e-9))
+        check_output_size(
+            float(n_rays) * self._cap * _RAY_BYTES,
+            "dtheta",
+            dtheta,
+            "the radial rays",
+            exponent=-1,
+        )
         thetas = np.deg2rad(dtheta) * np.arange(n_rays)
         tol = _TOL * self.scale
         while True:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._budget import MESH_BYTES_PER_VERTEX, check_output_size
 from ..geometry.ruled import RuledSurface
 from ..geometry.surface import grid_faces
 from .flatmesh import FlatMesh
@@ -69,6 +70,13 @@ def flatten_ruled(ruled: RuledSurface, *, step: float | None = None) -> FlatMesh
     chord = ruled.curve.length / nt
     half = max(int(np.ceil(0.5 * ruled.width / max(chord, 1e-300))), 1)
     half = min(half, _MAX_ROWS // 2)
+    check_output_size(
+        float(nt + 1) * (2 * half + 1) * MESH_BYTES_PER_VERTEX,
+        "step",
+        step,
+        "the ruled flat mesh",
+        exponent=-1,
+    )
     v = np.linspace(-0.5 * ruled.width, 0.5 * ruled.width, 2 * half + 1)
     v[half] = 0.0
 

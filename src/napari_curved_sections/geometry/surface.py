@@ -9,11 +9,13 @@ meshes, step sizes) is derived here once.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._budget import MESH_BYTES_PER_VERTEX, check_output_size
 from .._validation import as_positive, in_range
 
 # |P_u × P_v| below this fraction of |P_u|² + |P_v|² marks a degenerate parameterization
@@ -131,13 +133,22 @@ class Surface(ABC):
         except (TypeError, ValueError):
             raise ValueError(f"steps must be a pair (du, dv) of numbers, got {steps!r}") from None
         du, dv = as_positive(du, "steps[0] (du)"), as_positive(dv, "steps[1] (dv)")
-        out = []
-        for (lo, hi), d in ((self.u_range, du), (self.v_range, dv)):
-            n = max(int(np.ceil((hi - lo) / d - 1e-9)), 1)
+        counts = [
+            max(math.ceil((hi - lo) / d - 1e-9), 1)
+            for (lo, hi), d in ((self.u_range, du), (self.v_range, dv))
+        ]
+        for n, d in zip(counts, (du, dv), strict=True):
             if n > 1_000_000:
                 raise ValueError(f"step {d:g} gives {n} intervals; use a larger step")
-            out.append(np.linspace(lo, hi, n + 1))
-        return out[0], out[1]
+        # the one size estimate of every flattening built on this grid, before allocating
+        vertices = float(counts[0] + 1) * float(counts[1] + 1)
+        check_output_size(
+            vertices * MESH_BYTES_PER_VERTEX, "steps", (du, dv), "the surface grid", exponent=-2
+        )
+        return tuple(
+            np.linspace(lo, hi, n + 1)
+            for (lo, hi), n in zip((self.u_range, self.v_range), counts, strict=True)
+        )
 
     def mesh(self, nu: int, nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Triangulate a regular ``nu × nv`` grid of parameter samples.

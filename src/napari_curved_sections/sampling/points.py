@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._budget import default_budget
 from .chunks import as_volume, gather, output_dtype
 from .transforms import WorldToVoxel, as_points, check_budget, check_order
 
@@ -47,7 +48,8 @@ def sample(
     memory_budget : int, optional
         Bytes of volume chunks held in memory at once (default 1 GiB; read in batches of
         at most half of it, each batch packed into one buffer). The output ``values`` +
-        ``mask`` must fit too, else ``ValueError``. Ignored for chunk reads of numpy
+        ``mask`` must fit too (without a budget: half the physical memory), else
+        ``ValueError``. Ignored for chunk reads of numpy
         volumes, which are already in memory.
 
     Returns
@@ -84,13 +86,13 @@ def sample(
     lead = pts.shape[:-1]
     base = np.ascontiguousarray(pts.reshape(-1, 3))
     n_c = vol.n_channels
-    if budget is not None:
-        need = base.shape[0] * (n_c * output_dtype(vol, order).itemsize + 1)
-        if need > budget:
-            raise ValueError(
-                f"the output for {base.shape[0]} points needs {need} bytes, more than "
-                f"memory_budget={budget}; sample fewer points per call or raise memory_budget"
-            )
+    need = base.shape[0] * (n_c * output_dtype(vol, order).itemsize + 1)
+    limit = default_budget() if budget is None else budget
+    if need > limit:
+        raise ValueError(
+            f"the output for {base.shape[0]} points needs {need} bytes, more than "
+            f"memory_budget={limit}; sample fewer points per call or raise memory_budget"
+        )
     values, mask = gather(vol, base, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget)
     values = values[0].reshape((*lead, n_c))
     if vol.channels is None:

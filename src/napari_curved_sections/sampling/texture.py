@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._budget import check_output_size, default_budget, format_bytes
 from .._validation import as_faces, as_vertex_array
 from ..flatten._locate import FaceIndex
 from .chunks import ReadStats, gather, output_dtype
@@ -174,6 +175,13 @@ def output_nbytes(h: int, w: int, channels: int, itemsize: int, layers: int, nor
     return total
 
 
+def _pixels(xy, p) -> float:
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    return float(
+        math.prod(max(1, math.ceil((b - a) / p - 1e-9)) for a, b in zip(lo, hi, strict=True))
+    )
+
+
 def _fitting_pixel_size(xy, pixel_size, budget, need_fn) -> float:
     ps = pixel_size * math.sqrt(need_fn(pixel_size) / budget)
     for _ in range(200):
@@ -229,7 +237,8 @@ def extract_texture(
     memory_budget : int, optional
         Bytes of volume chunks in memory at once (batches of at most half of it, see the
         module docstring); the output must fit too, otherwise ``ValueError`` naming a
-        pixel size that fits. Default: 1 GiB of chunks, no output check.
+        pixel size that fits. Default: 1 GiB of chunks, and an output of at most
+        :func:`napari_curved_sections._budget.default_budget` (half the physical memory).
     level : int, optional
         Pyramid level; None picks the coarsest level whose voxels are <= ``pixel_size``.
 
@@ -261,11 +270,17 @@ def extract_texture(
         h, w = (max(1, math.ceil((b - a) / p - 1e-9)) for a, b in zip(lo, hi, strict=True))
         return output_nbytes(h, w, c, dtype.itemsize, n_layers, need_normals)
 
-    if budget is not None and need(ps) > budget:
-        fit = _fitting_pixel_size(xy, ps, budget, need)
+    limit = default_budget() if budget is None else budget
+    one_layer = _pixels(xy, ps) * output_nbytes(1, 1, c, dtype.itemsize, 1, need_normals)
+    if n_layers > 1 and need(ps) > limit and one_layer <= limit:
+        # the image fits, its slab of layers does not: name the thickness
+        check_output_size(need(ps), "thickness", thickness, "the slab", exponent=1, budget=limit)
+    if need(ps) > limit:  # refused before the raster or any sample is allocated
+        fit = _fitting_pixel_size(xy, ps, limit, need)
         raise ValueError(
-            f"the flat image at pixel_size={ps:g} needs {need(ps)} bytes of output, more than "
-            f"memory_budget={budget}; use pixel_size >= {_round_up(fit)} or raise memory_budget"
+            f"the flat image at pixel_size={ps:g} needs {format_bytes(need(ps))} of output "
+            f"({need(ps)} bytes), more than memory_budget={limit}; use pixel_size >= "
+            f"{_round_up(fit)} or raise memory_budget"
         )
 
     normals_arg = None if not need_normals else (vnormals if vnormals is not None else "face")

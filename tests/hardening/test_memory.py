@@ -1,0 +1,113 @@
+"""Issue 16, memory: oversized requests are refused from one estimate, before allocating.
+
+Each case runs in a subprocess whose address space is capped (``RLIMIT_AS``) a little
+above what the interpreter and the kernels need: a request that allocated first would end
+in ``MemoryError`` there (or in the OOM killer without the cap), never in our ValueError.
+"""
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from napari_curved_sections._budget import check_output_size, output_budget
+
+resource = pytest.importorskip("resource")
+SRC = Path(__file__).resolve().parents[2] / "src"
+
+_PRELUDE = textwrap.dedent(
+    """
+    import resource, sys
+    import numpy as np
+    from napari_curved_sections import *
+    from napari_curved_sections._budget import output_budget
+    from napari_curved_sections.flatten.radial import RadialFlattener
+
+    curve_a = MarkerCurve([[10, 10, 5], [20, 22, 12], [30, 15, 20.0]])
+    curve_b = MarkerCurve([[10, 5, 5], [12, 20, 8], [10, 33, 10.0]])
+    curve_c = MarkerCurve([[30, 5, 18], [32, 20, 20], [30, 33, 22.0]])
+    coons = CoonsSurface([curve_b, curve_c])
+    ruled = RuledSurface(curve_a, 8.0, 20.0)
+    flat = flatten_parallel(coons, (0.5, 0.5))  # warm-up: compile before the cap
+    vol = np.zeros((40, 40, 40), np.float32)
+    extract_texture(flat, vol, pixel_size=1.0, thickness=2.0)
+    flatten_radial(coons, (0.5, 0.5))
+    flatten_ruled(ruled)
+    used = int(open("/proc/self/status").read().split("VmSize:")[1].split()[0]) * 1024
+    cap = used + (2 << 30)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+    try:
+        with output_budget(1 << 30):  # below the cap, as the CLI's fraction of RAM would be
+            CALL
+    except ValueError as exc:
+        print("ValueError:", exc)
+    except MemoryError as exc:
+        print("MemoryError:", exc)
+    """
+)
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads VmSize from /proc")
+@pytest.mark.parametrize(
+    "call, param",
+    [
+        ("extract_texture(flat, vol, pixel_size=1e-3)", "pixel_size"),
+        ("extract_texture(flat, vol, pixel_size=2e-3)", "pixel_size"),
+        ("extract_texture(flat, vol, pixel_size=1e-9)", "pixel_size"),
+        ("extract_texture(flat, vol, pixel_size=0.5, thickness=1e9)", "thickness"),
+        ("flatten_parallel(coons, (0.5, 0.5), steps=(1e-4, 1e-4))", "steps"),
+        ("flatten_parallel(coons, (0.5, 0.5), steps=(1e-6, 1e-3))", "step"),
+        ("flatten_radial(coons, (0.5, 0.5), dtheta=1e-9)", "dtheta"),
+        ("RadialFlattener(coons, dr=1e-9)", "dr"),
+        ("flatten_ruled(ruled, step=1e-6)", "step"),
+        ("extract_texture(flatten_ruled(RuledSurface(curve_a, 1e9)), vol, pixel_size=1)",
+         "pixel_size"),
+        ("extract_texture(flatten_parallel(CoonsSurface([MarkerCurve([[0, 0, 0], [0, 5, 1e9]]), "
+         "MarkerCurve([[9, 0, 0], [9, 5, 1e9]])]), (0.5, 0.5)), vol, pixel_size=0.5)",
+         "pixel_size"),
+        ("rasterize([[0, 0], [1e6, 0], [0, 1e6]], [[0, 1, 2]], 1e-3)", "pixel_size"),
+    ],
+)  # fmt: skip
+def test_oversized_requests_are_refused_before_allocating(call, param):
+    proc = subprocess.run(
+        [sys.executable, "-c", _PRELUDE.replace("CALL", call)],
+        env={**os.environ, "PYTHONPATH": str(SRC)},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = proc.stdout.strip().splitlines()[-1]
+    assert out.startswith("ValueError:"), out
+    assert param in out and ("memory" in out or "intervals" in out), out
+
+
+def test_the_suggested_value_fits():
+    budget = 10**6
+    for exponent, value, nbytes in ((-2, 0.01, 4e7), (-1, 1e-6, 3e9), (1, 1e9, 1e12)):
+        with pytest.raises(ValueError, match="use p") as exc:
+            check_output_size(nbytes, "p", value, "x", exponent=exponent, budget=budget)
+        fit = float(str(exc.value).split("use p ")[1].split()[1])
+        assert nbytes * (fit / value) ** exponent <= budget
+
+
+def test_tuple_parameters_are_scaled_together():
+    with pytest.raises(ValueError, match=r"steps=\(0.001, 0.002\).*use steps >= \((\S+), (\S+)\)"):
+        check_output_size(1e9, "steps", (1e-3, 2e-3), "the grid", budget=10**6)
+
+
+def test_output_budget_sets_the_default():
+    with output_budget(1000), pytest.raises(ValueError, match="memory budget of 1000 B"):
+        check_output_size(2000, "p", 1.0, "x")
+    check_output_size(2000, "p", 1.0, "x")  # half the RAM again
+
+
+def test_a_refusal_is_cheap_for_astronomic_requests():
+    # the estimate is a float: 1e-9 mm pixels over 100 mm are 1e22 pixels, no overflow
+    with pytest.raises(ValueError, match="pixel_size"):
+        check_output_size(1e22 * 53, "pixel_size", 1e-9, "the flat image")
+    assert np.isfinite(1e22 * 53)
