@@ -8,9 +8,17 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Largest coordinate magnitude accepted (squared lengths of larger ones overflow).
+MAX_COORDINATE = 1e15
+
 
 def as_points(points, name: str = "points", *, min_count: int = 1) -> np.ndarray:
     """Return ``points`` as a float64 ``(n, 3)`` array or raise ``ValueError``."""
+    if np.iscomplexobj(points):
+        raise ValueError(
+            f"{name} must be real coordinates; got complex numbers (the imaginary part would "
+            "be dropped): pass the real part explicitly if that is what you mean"
+        )
     try:
         arr = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -24,6 +32,13 @@ def as_points(points, name: str = "points", *, min_count: int = 1) -> np.ndarray
             f"{name} needs at least {min_count} points, got {arr.shape[0]}; add more points"
         )
     check_finite(arr, name)
+    big = float(np.abs(arr).max(initial=0.0))
+    if big > MAX_COORDINATE:
+        raise ValueError(
+            f"{name} has a coordinate of {big:g}; coordinates must lie within "
+            f"±{MAX_COORDINATE:g} world units (lengths and areas of larger ones overflow): "
+            "check the units"
+        )
     return arr
 
 

@@ -9,9 +9,13 @@ one summary line per surface on stdout::
       read 6.0 MiB (6 chunks)  0.61 s  -> out/chest_wall            (one line)
 
 Exit status: 0 on success, 2 on bad input (one ``error: ...`` line on stderr, no
-traceback), 1 on an internal error, 130 when interrupted. ``--scheduler ADDRESS`` runs the
-chunk reads on a dask.distributed cluster; a progress bar is drawn on stderr only when it
-is a terminal. The console script's ``_app.main`` mounts this with
+traceback), 1 on an internal error, 130 when interrupted (SIGINT), 143 on SIGTERM. Each
+surface is written to a temporary sibling directory and renamed into place when complete;
+``--out`` is locked for the run (a second run into it refuses); surface names that map to
+one directory name get ``-2``, ``-3`` … suffixes (a ``note:`` line on stderr).
+``--scheduler ADDRESS`` runs the chunk reads on a dask.distributed cluster (connected
+within ``--connect-timeout``); a progress bar is drawn on stderr only when it is a
+terminal. The console script's ``_app.main`` mounts this with
 :func:`add_flatten_parser`; ``python -m napari_curved_sections.cli flatten ...`` and
 :func:`main` run it directly.
 """
@@ -27,9 +31,11 @@ import time
 import types
 from pathlib import Path
 
+from ._outputs import locked, safe_name, staged_dir, unique_dirs
+
 __all__ = ["add_flatten_parser", "main", "run_flatten"]
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 _SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]i?b?|b)?\s*$", re.IGNORECASE)
 _FACTOR = {"": 1, "b": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
 
@@ -167,11 +173,22 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
 
 def run_flatten(args: argparse.Namespace) -> int:
     """Run ``flatten`` for parsed arguments; returns the exit status (0, 1, 2 or 130)."""
+    from ._outputs import Terminated, sigterm_as_interrupt
+
     try:
-        _flatten(args)
+        with sigterm_as_interrupt():
+            _flatten(args)
+    except Terminated:
+        sys.stderr.write("error: terminated\n")
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted\n")
         return EXIT_INTERRUPTED
+    except MemoryError:
+        sys.stderr.write(
+            "error: out of memory; use a larger --pixel-size or a smaller --memory-budget\n"
+        )
+        return EXIT_USAGE
     except UsageError as exc:
         sys.stderr.write(f"error: {_line(exc)}\n")
         return EXIT_USAGE
@@ -213,13 +230,17 @@ def _flatten(args) -> None:
             "(or pass --scale in document units)"
         )
     surfaces = doc.build_surfaces()
-    out = Path(args.out)
-    with _scheduler(args.scheduler, getattr(args, "connect_timeout", 10.0)) as client:
+    out = _out_dir(args.out)
+    dirs, renamed = unique_dirs(name for name, _ in jobs)
+    for name, d in renamed:
+        sys.stderr.write(f"note: surface {name!r} is written to {d!r} (its name collides)\n")
+    with locked(out), _scheduler(args.scheduler, getattr(args, "connect_timeout", 10.0)) as client:
         for name, spec in jobs:
             try:
                 summary = _one(
-                    name, surfaces[name], spec, vol, scale, translate, units, out, args, client
-                )
+                    name, surfaces[name], spec, vol, scale, translate, units, out, args, client,
+                    target=out / dirs[name],
+                )  # fmt: skip
             except DocumentError:
                 raise
             except ValueError as exc:
@@ -328,7 +349,7 @@ def _status(args, text: str | None) -> None:
         sys.stderr.flush()
 
 
-def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -> dict:
+def _one(name, surface, spec, vol, scale, translate, units, out, args, client, target=None):
     from .flatten import distortion
     from .io import export_flat_view, flatten_from_spec, texture_from_spec
 
@@ -349,19 +370,20 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
             level=args.level,
         )
     t2 = time.perf_counter()
-    target = out / _safe(name)
+    target = out / _safe(name) if target is None else target
     _status(args, f"{name}: writing {target}...")
     meta = {"surface": name, "document": str(args.document), "volume": vol.source}
-    export_flat_view(
-        target,
-        image,
-        flat,
-        dist=dist,
-        units=units,
-        formats=tuple(f.strip() for f in args.format.split(",") if f.strip()),
-        meshes=() if args.no_mesh else ("ply", "obj"),
-        metadata=meta,
-    )
+    with staged_dir(target) as staging:  # complete or absent, never half-written
+        export_flat_view(
+            staging,
+            image,
+            flat,
+            dist=dist,
+            units=units,
+            formats=tuple(f.strip() for f in args.format.split(",") if f.strip()),
+            meshes=() if args.no_mesh else ("ply", "obj"),
+            metadata=meta,
+        )
     t3 = time.perf_counter()
     _status(args, None)
     stats = image.read_stats
@@ -403,8 +425,18 @@ def _format(s: dict) -> str:
 
 def _safe(name: str) -> str:
     """A directory name for a surface name (no separators, never '.' or '..')."""
-    safe = re.sub(r"[^A-Za-z0-9_.\-]+", "_", name).strip(".") or "surface"
-    return safe
+    return safe_name(name)
+
+
+def _out_dir(text: str) -> Path:
+    """``--out`` as a path: refuse an empty one (it would write into the current directory)
+    and an existing non-directory."""
+    if not text or not text.strip():
+        raise UsageError("--out is empty; give the output directory, e.g. --out out/")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {text!r} exists and is not a directory")
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:

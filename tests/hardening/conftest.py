@@ -1,3 +1,5 @@
+import copy
+
 import numpy as np
 import pytest
 
@@ -19,6 +21,11 @@ DOC = {
          "flatten": {"method": "parallel", "pixel_size": 0.5, "focus": [0.5, 0.5]}},
     ],
 }  # fmt: skip
+
+
+@pytest.fixture
+def doc_data():
+    return copy.deepcopy(DOC)
 
 
 @pytest.fixture

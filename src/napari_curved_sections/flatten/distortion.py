@@ -78,7 +78,12 @@ class Distortion:
 
 
 def distortion(flat: FlatMesh) -> Distortion:
-    """Per-face distortion of a flat mesh, its 3D-area-weighted mean, max and directions."""
+    """Per-face distortion of a flat mesh, its 3D-area-weighted mean, max and directions.
+
+    ``mean`` and ``max`` are over the faces with a finite ``D``, so they are always finite;
+    a mesh with no such face (no faces at all, or all collapsed) raises ``ValueError``
+    saying it is degenerate.
+    """
     f = flat.faces
     x0, x1, x2 = (flat.xy[f[:, i]] for i in range(3))
     p0, p1, p2 = (flat.xyz[f[:, i]] for i in range(3))
@@ -109,10 +114,16 @@ def distortion(flat: FlatMesh) -> Distortion:
     v_min = np.stack([-v_max[:, 1], v_max[:, 0]], axis=-1)
     direction = np.where((g_max < inv_min)[:, None], v_min, v_max)
     area = flat.areas_3d()
-    fin = np.isfinite(per_face)
+    fin = np.isfinite(per_face) & np.isfinite(area)
     w = area[fin]
-    mean = float((per_face[fin] * w).sum() / w.sum()) if w.sum() > 0 else float("inf")
-    mx = float(per_face[fin].max()) if fin.any() else float("inf")
+    if not fin.any() or not w.sum() > 0:
+        raise ValueError(
+            f"the flat mesh is degenerate: {'it has no faces' if not len(f) else 'no face has'}"
+            f"{'' if not len(f) else ' a finite distortion and a non-zero 3D area'} (e.g. "
+            "crossing Coons curves or a surface collapsed to a line); check the curves"
+        )
+    mean = float((per_face[fin] * w).sum() / w.sum())
+    mx = float(per_face[fin].max())
     return Distortion(
         per_face=per_face,
         mean=mean,

@@ -236,10 +236,11 @@ def _check_vector(normal) -> np.ndarray:
         raise ValueError(f"normal must be a 3-vector (z, y, x), got {normal!r}") from None
     if n.shape != (3,) or not np.isfinite(n).all():
         raise ValueError(f"normal must be a finite 3-vector (z, y, x), got {normal!r}")
-    size = np.linalg.norm(n)
-    if size == 0:
+    big = np.abs(n).max()
+    if big == 0:
         raise ValueError("normal is the zero vector; give the plane normal N_p or None")
-    return n / size
+    n = n / big  # first scaled to <= 1: the norm of a 1e308 vector would overflow
+    return n / np.linalg.norm(n)
 
 
 def _rotate(vec: np.ndarray, axis: np.ndarray, phi: float) -> np.ndarray:

@@ -103,6 +103,13 @@ class SurfaceSamples:
         self.steps = tuple(default_steps(surface) if steps is None else steps)
         self.u, self.v = surface.grid(self.steps)
         self.points, self.normals, self._size = self._evaluate(self.u[:, None], self.v[None, :])
+        if not np.isfinite(self.normals).all(axis=-1).any():
+            # every flattening needs normals somewhere: refuse here, in one place, instead of
+            # a LinAlgError (or 0 faces) deep inside a method
+            raise ValueError(
+                "the surface is degenerate: it has no well-defined normal anywhere (its curves "
+                "are collinear or it collapses to a line); place the curves apart"
+            )
         self._curvedness = self._area = None
 
     @property

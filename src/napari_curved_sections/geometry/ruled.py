@@ -10,7 +10,7 @@ import warnings
 
 import numpy as np
 
-from .._validation import as_positive
+from .._validation import MAX_COORDINATE, as_positive
 from .curves import MarkerCurve
 from .surface import Surface
 
@@ -60,6 +60,13 @@ class RuledSurface(Surface):
     def __init__(self, curve, width: float, theta: float = 0.0):
         self.curve = curve if isinstance(curve, MarkerCurve) else MarkerCurve(curve)
         self.width = as_positive(width, "width")
+        length = self.curve.length
+        if not 1e-9 * length <= self.width <= MAX_COORDINATE:
+            raise ValueError(
+                f"width={self.width:g} is degenerate for a curve {length:g} long: the surface "
+                f"would be {'flat as a line' if self.width < length else 'overflowing'}; use a "
+                f"width between {1e-9 * length:.3g} and {MAX_COORDINATE:g} world units"
+            )
         try:
             self.theta = float(theta)
         except (TypeError, ValueError):

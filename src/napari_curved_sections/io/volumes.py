@@ -78,16 +78,40 @@ def open_volume(spec: str) -> OpenedVolume:
     suffix = path.name.lower()
     try:
         if suffix.endswith((".tif", ".tiff")):
-            return _tiff(path)
+            return _checked(_tiff(path))
         if suffix.endswith(".npy"):
-            return _npy(path)
+            return _checked(_npy(path))
         if path.is_dir():
-            return _zarr(path)
+            return _checked(_zarr(path))
     except ValueError:
         raise
+    except (KeyError, IndexError, TypeError, AttributeError) as exc:
+        if not path.is_dir():
+            raise ValueError(f"cannot read volume {spec!r}: {type(exc).__name__}: {exc}") from None
+        raise ValueError(
+            f"volume {spec!r}: malformed OME-Zarr multiscales metadata (missing or wrong "
+            f"entry {exc}); fix its zarr.json/.zattrs or give the path of the array inside"
+        ) from None
     except Exception as exc:  # a corrupt or foreign file: one clear message
         raise ValueError(f"cannot read volume {spec!r}: {type(exc).__name__}: {exc}") from None
     raise ValueError(f"volume {spec!r}: not a zarr directory, TIFF (.tif) or .npy file")
+
+
+def _checked(vol: OpenedVolume) -> OpenedVolume:
+    """Refuse a voxel size or origin from the file that is not finite and positive: a
+    negative spacing would silently flip the volume (``--scale -2`` is refused too)."""
+    scale, shift = np.asarray(vol.scale, float), np.asarray(vol.translate, float)
+    if scale.shape != (3,) or not (np.isfinite(scale).all() and (scale > 0).all()):
+        raise ValueError(
+            f"volume {vol.source!r}: its metadata gives the voxel size {scale.tolist()}, which "
+            "must be 3 finite numbers > 0 (a negative one would flip the volume); fix the file"
+        )
+    if shift.shape != (3,) or not np.isfinite(shift).all():
+        raise ValueError(
+            f"volume {vol.source!r}: its metadata gives the origin {shift.tolist()}, which must "
+            "be 3 finite numbers; fix the file"
+        )
+    return vol
 
 
 def _sample(spec: str) -> OpenedVolume:

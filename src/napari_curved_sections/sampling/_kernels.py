@@ -103,8 +103,7 @@ def gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask):
 def gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask):
     """Fast path of :func:`gather_single`: 3D scalar ``vol``, one layer, ``out`` (N,).
 
-    Same conventions and results; the upper neighbour index is clamped instead of
-    branched on (its weight is then exactly 0).
+    Same conventions and results.
     """
     nz, ny, nx = vol.shape
     offs = np.zeros(1)
@@ -124,9 +123,10 @@ def gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask):
         tz = vz - iz
         ty = vy - iy
         tx = vx - ix
-        jz = min(iz + 1, nz - 1)
-        jy = min(iy + 1, ny - 1)
-        jx = min(ix + 1, nx - 1)
+        # a neighbour of weight 0 is not read (a NaN there must not poison the sample)
+        jz = iz + 1 if tz > 0.0 else iz
+        jy = iy + 1 if ty > 0.0 else iy
+        jx = ix + 1 if tx > 0.0 else ix
         c00 = np.float64(vol[iz, iy, ix]) * (1.0 - tx) + np.float64(vol[iz, iy, jx]) * tx
         c01 = np.float64(vol[iz, jy, ix]) * (1.0 - tx) + np.float64(vol[iz, jy, jx]) * tx
         c10 = np.float64(vol[jz, iy, ix]) * (1.0 - tx) + np.float64(vol[jz, iy, jx]) * tx

@@ -205,6 +205,11 @@ def check_budget(memory_budget) -> int | None:
 
 def as_points(points, name: str = "points") -> np.ndarray:
     """Return world ``points`` as a float64 ``(..., 3)`` array with finite values, else raise."""
+    if np.iscomplexobj(points):
+        raise ValueError(
+            f"{name} must be real coordinates; got complex numbers (the imaginary part would "
+            "be dropped): pass the real part explicitly if that is what you mean"
+        )
     try:
         arr = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError):
