@@ -198,12 +198,25 @@ def run_flatten(args: argparse.Namespace) -> int:
     except Exception as exc:
         if getattr(args, "debug", False):
             raise
+        if _numeric_failure(exc):
+            sys.stderr.write(
+                f"error: the input is degenerate or unsupported ({type(exc).__name__}: "
+                f"{_line(exc)[:200]}); check the surface's curves and the volume's dtype\n"
+            )
+            return EXIT_USAGE
         sys.stderr.write(
             f"error: internal error ({type(exc).__name__}: {_line(exc)}); rerun with --debug "
             "and report it\n"
         )
         return EXIT_INTERNAL
     return EXIT_OK
+
+
+def _numeric_failure(exc: BaseException) -> bool:
+    """A linear-algebra or numba typing failure: bad input, never shown raw (exit 2)."""
+    import numpy as np
+
+    return isinstance(exc, np.linalg.LinAlgError) or type(exc).__module__.startswith("numba")
 
 
 def _line(exc: BaseException) -> str:
@@ -244,7 +257,8 @@ def _flatten(args) -> None:
             except DocumentError:
                 raise
             except ValueError as exc:
-                raise UsageError(f"surface {name!r}: {_line(exc)}") from None
+                why = "degenerate geometry: " if _numeric_failure(exc) else ""
+                raise UsageError(f"surface {name!r}: {why}{_line(exc)}") from None
             if args.json:
                 print(json.dumps(summary), flush=True)
             else:

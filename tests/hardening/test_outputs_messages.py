@@ -216,3 +216,22 @@ def test_distortion_of_a_mesh_without_faces_is_an_error_not_inf():
     collapsed = FlatMesh([[0, 0], [1, 0], [2, 0]], np.zeros((3, 3)), np.zeros((3, 2)), [[0, 1, 2]])
     with pytest.raises(ValueError, match="no face has a finite distortion"):
         distortion(collapsed)
+
+
+@pytest.mark.parametrize("error", ["linalg", "numba"])
+def test_linalg_and_numba_errors_never_reach_the_user_raw(
+    error, doc_path, npy_volume, tmp_path, capsys, monkeypatch
+):
+    import napari_curved_sections.io as nio
+
+    def broken(*args, **kwargs):
+        if error == "linalg":
+            raise np.linalg.LinAlgError("Eigenvalues did not converge")
+        from numba.core.errors import TypingError
+
+        raise TypingError("No implementation of function\nmany\nlines")
+
+    monkeypatch.setattr(nio, "flatten_from_spec", broken)
+    rc, _, err = _run(capsys, doc_path, npy_volume, "--out", tmp_path / "o")
+    assert rc == 2 and len(err) == 1
+    assert "degenerate" in err[0] and "Traceback" not in err[0], err
