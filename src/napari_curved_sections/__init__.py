@@ -14,13 +14,18 @@ Data flow, one subpackage per stage::
 """
 
 # first: picks a writable numba cache directory before any kernel module is imported
-from . import _numba_cache  # noqa: F401, I001
-from . import flatten, geometry, io, measure, sampling
-from .flatten import *  # noqa: F403
-from .geometry import *  # noqa: F403
-from .io import *  # noqa: F403
-from .measure import *  # noqa: F403
-from .sampling import *  # noqa: F403
+from ._numba_cache import interrupted_command
+
+try:
+    from . import flatten, geometry, io, measure, sampling
+    from .flatten import *  # noqa: F403
+    from .geometry import *  # noqa: F403
+    from .io import *  # noqa: F403
+    from .measure import *  # noqa: F403
+    from .sampling import *  # noqa: F403
+except KeyboardInterrupt:
+    interrupted_command()  # Ctrl-C while the command line tool is still importing
+    raise
 
 __version__ = "0.1.0"
 __all__ = [*geometry.__all__, *flatten.__all__, *sampling.__all__, *io.__all__, *measure.__all__]
