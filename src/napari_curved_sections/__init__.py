@@ -18,39 +18,46 @@ subpackage (e.g. ``napari_curved_sections.flatten.coarse_steps``); the vessel to
 ``napari_curved_sections.vessel`` (``vessel.straighten``, ``vessel.cross_section``, ...).
 """
 
-from . import (
-    flatten,  # the subpackage is callable: flatten(surface, spec)
-    vessel,
-)
-from .flatten import (
-    Distortion,
-    FlatMesh,
-    OptimalPlane,
-    SurfaceSamples,
-    default_focus,
-    distortion,
-    flatten_bennis,
-    flatten_parallel,
-    flatten_radial,
-    flatten_roi,
-    flatten_ruled,
-    optimal_plane,
-    roi_to_uv,
-)
-from .flatview import FlatResult, FlatView, texture_from_spec
-from .geometry import CoonsSurface, MarkerCurve, ParametricSurface, RuledSurface, Surface
-from .io import (
-    Document,
-    DocumentError,
-    export_flat_view,
-    load_document,
-    save_document,
-    write_obj,
-    write_ply,
-)
-from .measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
-from .sampling import FlatImage, extract_texture, sample, surface_texture, texture_from_atlas
-from .spec import FlattenSpec
+# first: picks a writable numba cache directory before any kernel module is imported
+from ._numba_cache import interrupted_command
+
+try:
+    from . import (
+        flatten,  # the subpackage is callable: flatten(surface, spec)
+        vessel,
+    )
+    from .flatten import (
+        Distortion,
+        FlatMesh,
+        OptimalPlane,
+        SurfaceSamples,
+        default_focus,
+        distortion,
+        flatten_bennis,
+        flatten_parallel,
+        flatten_radial,
+        flatten_roi,
+        flatten_ruled,
+        optimal_plane,
+        roi_to_uv,
+    )
+    from .flatview import FlatResult, FlatView, texture_from_spec
+    from .geometry import CoonsSurface, MarkerCurve, ParametricSurface, RuledSurface, Surface
+    from .io import (
+        Document,
+        DocumentError,
+        export_flat_view,
+        load_document,
+        save_document,
+        write_obj,
+        write_ply,
+    )
+    from .measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
+    from .sampling import FlatImage, extract_texture, sample, surface_texture, texture_from_atlas
+    from .spec import FlattenSpec
+except KeyboardInterrupt:
+    interrupted_command()  # Ctrl-C while the command line tool is still importing
+    raise
 
 __version__ = "0.1.0"
 __all__ = [

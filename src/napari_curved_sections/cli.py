@@ -16,11 +16,15 @@ override both. ``inside`` is the share of the surface's pixels that lie inside t
 Exit status: 0 on success, 2 on bad input (one ``error: ...`` line on stderr, no
 traceback), 3 when a surface lies mostly outside the volume (inside fraction below
 ``--min-inside``, default 0.5: one ``error:`` line per such surface, naming it and how much
-misses, after every surface is written), 1 on an internal error, 130 when interrupted.
-``--scheduler ADDRESS`` runs the chunk reads on a dask.distributed cluster; a progress bar
-is drawn on stderr only when it is a terminal. The console script's ``plugin.app.main``
-mounts this with :func:`add_flatten_parser`; ``python -m napari_curved_sections.cli
-flatten ...`` and :func:`main` run it directly.
+misses, after every surface is written), 1 on an internal error, 130 when interrupted
+(SIGINT), 143 on SIGTERM. Each surface is written to a temporary sibling directory and
+renamed into place when complete; ``--out`` is locked for the run (a second run into it
+refuses); surface names that map to one directory name get ``-2``, ``-3`` … suffixes (a
+``note:`` line on stderr). ``--scheduler ADDRESS`` runs the chunk reads on a
+dask.distributed cluster (connected within ``--connect-timeout``); a progress bar is drawn
+on stderr only when it is a terminal. The console script's ``plugin.app.main`` mounts this
+with :func:`add_flatten_parser`; ``python -m napari_curved_sections.cli flatten ...`` and
+:func:`main` run it directly.
 """
 
 from __future__ import annotations
@@ -34,9 +38,12 @@ import time
 import types
 from pathlib import Path
 
+from ._outputs import locked, safe_name, staged_dir, unique_dirs
+
 __all__ = ["add_flatten_parser", "main", "run_flatten"]
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_OUTSIDE, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_OUTSIDE = 0, 1, 2, 3
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 _SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]i?b?|b)?\s*$", re.IGNORECASE)
 _FACTOR = {"": 1, "b": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
 
@@ -168,6 +175,13 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         "--scheduler", metavar="ADDRESS", help="dask.distributed scheduler, e.g. tcp://host:8786"
     )
     p.add_argument(
+        "--connect-timeout",
+        type=positive_float,
+        default=10.0,
+        metavar="SECONDS",
+        help="hard deadline for connecting to --scheduler, handshake included (default 10)",
+    )
+    p.add_argument(
         "--memory-budget", type=byte_size, metavar="BYTES", help="chunk bytes held at once"
     )
     p.add_argument("--level", type=int, metavar="L", help="pyramid level to sample")
@@ -193,11 +207,22 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
 
 def run_flatten(args: argparse.Namespace) -> int:
     """Run ``flatten`` for parsed arguments; returns the exit status (0, 1, 2 or 130)."""
+    from ._outputs import Terminated, sigterm_as_interrupt
+
     try:
-        missed = _flatten(args)
+        with sigterm_as_interrupt():
+            missed = _flatten(args)
+    except Terminated:
+        sys.stderr.write("error: terminated\n")
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted\n")
         return EXIT_INTERRUPTED
+    except MemoryError:
+        sys.stderr.write(
+            "error: out of memory; use a larger --pixel-size or a smaller --memory-budget\n"
+        )
+        return EXIT_USAGE
     except UsageError as exc:
         sys.stderr.write(f"error: {_line(exc)}\n")
         return EXIT_USAGE
@@ -207,12 +232,25 @@ def run_flatten(args: argparse.Namespace) -> int:
     except Exception as exc:
         if getattr(args, "debug", False):
             raise
+        if _numeric_failure(exc):
+            sys.stderr.write(
+                f"error: the input is degenerate or unsupported ({type(exc).__name__}: "
+                f"{_line(exc)[:200]}); check the surface's curves and the volume's dtype\n"
+            )
+            return EXIT_USAGE
         sys.stderr.write(
             f"error: internal error ({type(exc).__name__}: {_line(exc)}); rerun with --debug "
             "and report it\n"
         )
         return EXIT_INTERNAL
     return EXIT_OUTSIDE if missed else EXIT_OK
+
+
+def _numeric_failure(exc: BaseException) -> bool:
+    """A linear-algebra or numba typing failure: bad input, never shown raw (exit 2)."""
+    import numpy as np
+
+    return isinstance(exc, np.linalg.LinAlgError) or type(exc).__module__.startswith("numba")
 
 
 def _line(exc: BaseException) -> str:
@@ -239,16 +277,23 @@ def _flatten(args) -> list:
             "(or pass --scale in document units)"
         )
     surfaces = doc.build_surfaces()
-    out = Path(args.out)
+    out = _out_dir(args.out)
+    dirs, renamed = unique_dirs(name for name, _ in jobs)
+    for name, d in renamed:
+        sys.stderr.write(f"note: surface {name!r} is written to {d!r} (its name collides)\n")
     missed = []
-    with _scheduler(args.scheduler) as client:
+    with locked(out), _scheduler(args.scheduler, getattr(args, "connect_timeout", 10.0)) as client:
         for name, spec in jobs:
             try:
-                summary = _one(name, surfaces[name], spec, vol, affine, units, out, args, client)
+                summary = _one(
+                    name, surfaces[name], spec, vol, affine, units, out, args, client,
+                    target=out / dirs[name],
+                )  # fmt: skip
             except DocumentError:
                 raise
             except ValueError as exc:
-                raise UsageError(f"surface {name!r}: {_line(exc)}") from None
+                why = "degenerate geometry: " if _numeric_failure(exc) else ""
+                raise UsageError(f"surface {name!r}: {why}{_line(exc)}") from None
             if args.json:
                 print(json.dumps(summary), flush=True)
             else:
@@ -351,12 +396,12 @@ def _select(doc, args) -> list:
 
 
 @contextlib.contextmanager
-def _scheduler(address):
+def _scheduler(address, timeout: float = 10.0):
     if address is None:
         yield None
         return
     try:
-        from distributed import Client
+        import distributed  # noqa: F401
     except ImportError:
         raise UsageError(
             "--scheduler needs the 'distributed' package (pip install distributed)"
@@ -365,8 +410,10 @@ def _scheduler(address):
 
     if not logging.getLogger("distributed").handlers:
         logging.getLogger("distributed").setLevel(logging.CRITICAL)  # one error line, no logs
+    from ._scheduler import connect
+
     try:
-        client = Client(address, timeout="10s", set_as_default=True)
+        client = connect(address, timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         raise UsageError(
             f"cannot connect to the dask scheduler at {address!r}: {_line(exc)}"
@@ -397,7 +444,7 @@ def _status(args, text: str | None) -> None:
         sys.stderr.flush()
 
 
-def _one(name, surface, spec, vol, affine, units, out, args, client) -> dict:
+def _one(name, surface, spec, vol, affine, units, out, args, client, target=None) -> dict:
     from .flatten import distortion, flatten
     from .flatview import texture_from_spec
     from .io import export_flat_view
@@ -418,19 +465,20 @@ def _one(name, surface, spec, vol, affine, units, out, args, client) -> dict:
             level=args.level,
         )
     t2 = time.perf_counter()
-    target = out / _safe(name)
+    target = out / _safe(name) if target is None else target
     _status(args, f"{name}: writing {target}...")
     meta = {"surface": name, "document": str(args.document), "volume": vol.source}
-    export_flat_view(
-        target,
-        image,
-        flat,
-        dist=dist,
-        units=units,
-        formats=tuple(f.strip() for f in args.format.split(",") if f.strip()),
-        meshes=() if args.no_mesh else ("ply", "obj"),
-        metadata=meta,
-    )
+    with staged_dir(target) as staging:  # complete or absent, never half-written
+        export_flat_view(
+            staging,
+            image,
+            flat,
+            dist=dist,
+            units=units,
+            formats=tuple(f.strip() for f in args.format.split(",") if f.strip()),
+            meshes=() if args.no_mesh else ("ply", "obj"),
+            metadata=meta,
+        )
     t3 = time.perf_counter()
     _status(args, None)
     stats = image.read_stats
@@ -446,8 +494,9 @@ def _one(name, surface, spec, vol, affine, units, out, args, client) -> dict:
         "d_mean": float(dist.mean),
         "d_max": float(dist.max),
         "inside": float(image.mask.sum() / max(1, int((image.face >= 0).sum()))),
-        "bytes_read": None if stats is None else int(stats.bytes),
-        "chunks_read": None if stats is None else int(stats.chunks),
+        "bytes_read": None if stats is None or stats.in_memory else int(stats.bytes),
+        "chunks_read": None if stats is None or stats.in_memory else int(stats.chunks),
+        "nonfinite": 0 if stats is None else int(stats.nonfinite),
         "seconds": round(t3 - t0, 3),
         "seconds_flatten": round(t1 - t0, 3),
         "seconds_sample": round(t2 - t1, 3),
@@ -461,17 +510,28 @@ def _format(s: dict) -> str:
         if s["bytes_read"] is not None
         else "read in memory"
     )
+    nan = f"  {s['nonfinite']} px NaN/inf voxels masked" if s.get("nonfinite") else ""
     return (
         f"{s['surface']}: {s['method']} {s['height']}x{s['width']} px {s['pixel_size']:g} "
         f"{s['units']}  D mean {s['d_mean']:.4f} max {s['d_max']:.4f}  "
-        f"inside {100 * s['inside']:.1f}%  {read}  {s['seconds']:.2f} s  -> {s['out']}"
+        f"inside {100 * s['inside']:.1f}%{nan}  {read}  {s['seconds']:.2f} s  -> {s['out']}"
     )
 
 
 def _safe(name: str) -> str:
     """A directory name for a surface name (no separators, never '.' or '..')."""
-    safe = re.sub(r"[^A-Za-z0-9_.\-]+", "_", name).strip(".") or "surface"
-    return safe
+    return safe_name(name)
+
+
+def _out_dir(text: str) -> Path:
+    """``--out`` as a path: refuse an empty one (it would write into the current directory)
+    and an existing non-directory."""
+    if not text or not text.strip():
+        raise UsageError("--out is empty; give the output directory, e.g. --out out/")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {text!r} exists and is not a directory")
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:

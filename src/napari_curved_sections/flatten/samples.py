@@ -104,6 +104,13 @@ class SurfaceSamples:
         self.points, self.normals, self._size, self._bad = self._evaluate(
             self.u[:, None], self.v[None, :]
         )
+        if self._bad.all() or not np.isfinite(self.normals).all(axis=-1).any():
+            # every flattening needs normals somewhere: refuse here, in one place, instead of
+            # a LinAlgError (or 0 faces) deep inside a method
+            raise ValueError(
+                "the surface is degenerate: it has no well-defined normal anywhere (its curves "
+                "are collinear or it collapses to a line); place the curves apart"
+            )
         self._curvedness = self._area = None
 
     @property

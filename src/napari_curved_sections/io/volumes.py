@@ -178,21 +178,28 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
         if name.endswith(_NIFTI) and not path.is_dir():
             from .nifti import open_nifti
 
-            return open_nifti(path, frame=frame)
+            return _checked(open_nifti(path, frame=frame))
         if path.is_dir() and not _is_zarr(path):
             from .dicom import open_dicom
 
-            return open_dicom(path, series=series)
+            return _checked(open_dicom(path, series=series))
         if series is not None:
             raise ValueError(f"series applies to DICOM folders only, not {spec!r}; remove it")
         if name.endswith((".tif", ".tiff")):
-            return _tiff(path)
+            return _checked(_tiff(path))
         if name.endswith(".npy"):
-            return _npy(path)
+            return _checked(_npy(path))
         if path.is_dir():
-            return _zarr(path)
+            return _checked(_zarr(path))
     except ValueError:
         raise
+    except (KeyError, IndexError, TypeError, AttributeError) as exc:
+        if not path.is_dir():
+            raise ValueError(f"cannot read volume {spec!r}: {type(exc).__name__}: {exc}") from None
+        raise ValueError(
+            f"volume {spec!r}: malformed OME-Zarr multiscales metadata (missing or wrong "
+            f"entry {exc}); fix its zarr.json/.zattrs or give the path of the array inside"
+        ) from None
     except Exception as exc:  # a corrupt or foreign file: one clear message
         raise ValueError(f"cannot read volume {spec!r}: {type(exc).__name__}: {exc}") from None
     raise ValueError(
@@ -203,6 +210,23 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
 
 def _is_zarr(path: Path) -> bool:
     return any((path / m).exists() for m in ("zarr.json", ".zarray", ".zgroup", ".zattrs"))
+
+
+def _checked(vol: OpenedVolume) -> OpenedVolume:
+    """Refuse a voxel size or origin from the file that is not finite and positive: a
+    negative spacing would silently flip the volume (``--scale -2`` is refused too)."""
+    scale, shift = np.asarray(vol.scale, float), np.asarray(vol.translate, float)
+    if scale.shape != (3,) or not (np.isfinite(scale).all() and (scale > 0).all()):
+        raise ValueError(
+            f"volume {vol.source!r}: its metadata gives the voxel size {scale.tolist()}, which "
+            "must be 3 finite numbers > 0 (a negative one would flip the volume); fix the file"
+        )
+    if shift.shape != (3,) or not np.isfinite(shift).all():
+        raise ValueError(
+            f"volume {vol.source!r}: its metadata gives the origin {shift.tolist()}, which must "
+            "be 3 finite numbers; fix the file"
+        )
+    return vol
 
 
 def _sample(spec: str) -> OpenedVolume:
