@@ -10,8 +10,9 @@ import dask.array as da
 import numpy as np
 import pytest
 
-from napari_curved_sections import FlatMesh, extract_texture, rasterize, sample
+from napari_curved_sections import FlatMesh, extract_texture, sample
 from napari_curved_sections.flatten._locate import FaceIndex
+from napari_curved_sections.sampling import rasterize
 
 SRC = Path(__file__).resolve().parents[2] / "src"
 
