@@ -122,7 +122,8 @@ _FUZZ = textwrap.dedent(
     """
     import numpy as np
     from types import SimpleNamespace
-    from napari_curved_sections import FlatMesh, extract_texture, rasterize
+    from napari_curved_sections import FlatMesh, extract_texture
+    from napari_curved_sections.sampling import rasterize
     from napari_curved_sections.flatten._locate import FaceIndex
 
     rng = np.random.default_rng(SEED)
