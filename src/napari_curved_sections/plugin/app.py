@@ -42,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
         help="window size for the screenshot (default 1600x1000)",
     )
     view.add_argument("--no-surfaces", action="store_true", help="open the sample only")
-    from .cli import _one_line_error
+    from ..cli import _one_line_error
 
     parser = argparse.ArgumentParser(
         prog=_PLUGIN,
