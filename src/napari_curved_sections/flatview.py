@@ -31,6 +31,7 @@ from .flatten import (
 from .geometry import RuledSurface, Surface
 from .sampling import FlatImage, SurfaceTexture, extract_texture, surface_texture
 from .sampling import texture_from_atlas as _texture_from_atlas
+from .sampling.colour import flat_dtype, keep_dtype
 from .spec import FlattenSpec
 
 __all__ = ["FlatResult", "FlatView", "texture_from_spec"]
@@ -256,6 +257,7 @@ class FlatView:
                 pixel_size=s.pixel_size * max(float(self.preview_factor), 1.0),
                 fill_value=self.fill_value,
             )
+            image.data = keep_dtype(image.data, flat_dtype(self.volume))
         else:
             image = texture_from_spec(
                 flat,
@@ -312,9 +314,11 @@ def texture_from_spec(
     Returns
     -------
     FlatImage
+        For an integer channel volume (e.g. uint8 RGB) ``data`` keeps the volume dtype:
+        interpolated values are rounded and clipped (:func:`~.sampling.colour.keep_dtype`).
     """
     spec = FlattenSpec.validated(spec)
-    return extract_texture(
+    image = extract_texture(
         flat,
         volume,
         pixel_size=spec.pixel_size,
@@ -329,3 +333,5 @@ def texture_from_spec(
         memory_budget=memory_budget,
         level=level,
     )
+    image.data = keep_dtype(image.data, flat_dtype(volume))
+    return image
