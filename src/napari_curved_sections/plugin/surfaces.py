@@ -7,7 +7,10 @@ Data flow of one rebuild (:func:`compute_surface`, pure, runs in a worker thread
         ──core ``sample`` with the volume layer's scale/translate/affine──► vertex values
 
 The Surface layer gets ``(vertices, faces, values)`` in world coordinates with the volume
-layer's colormap and contrast limits (kept in sync), so what is drawn *is* the volume at
+layer's colormap and contrast limits (kept in sync); for an RGB volume the sampled colours
+are the layer's ``vertex_colors`` (RGBA, stretched by the volume's contrast limits and
+gamma like napari draws the RGB image, :func:`surface_layer_data`) and the values are the
+inside mask (napari reads (V, 3) values as three time points). What is drawn *is* the volume at
 the surface, at the volume's resolution (vertex spacing = the smallest voxel spacing
 divided by ``resolution``). The mesh is a regular ``nu × nv`` grid, vertex ``i * nv + j``
 at ``(u_i, v_j)``: ``values.reshape(nu, nv)`` is the ``(u, v)`` texture atlas, which the
@@ -37,6 +40,7 @@ from .._constants import (
     SETTLE_WAIT_MS,
 )
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
+from ..sampling.colour import vertex_colours
 from .metadata import SurfaceMeta
 from .volume import VolumeSource
 from .worker import SingleWorker
@@ -46,6 +50,7 @@ __all__ = [
     "SurfaceLink",
     "SurfaceResult",
     "compute_surface",
+    "surface_layer_data",
 ]
 
 # vertex count above which a rebuild shows a progress bar
@@ -151,7 +156,8 @@ def compute_surface(
     if texture:
         values, mask = inputs.volume.sample(verts, order=inputs.order, fill_value=fill_value)
     else:
-        values = np.full(len(verts), fill_value, dtype=float)
+        c = inputs.volume.channels
+        values = np.full((len(verts),) if c is None else (len(verts), c), fill_value, float)
         mask = np.zeros(len(verts), dtype=bool)
     return SurfaceResult(
         surface=surface,
@@ -363,7 +369,13 @@ class SurfaceLink:
         self._applied = gen
         self._last_error = None
         self.result = result
-        self.layer.data = (result.vertices, result.faces, result.values)
+        data, colours = surface_layer_data(result, self.volume_layer)
+        old = self.layer.vertex_colors
+        if old is not None and (colours is None or len(old) != len(colours)):
+            self.layer.vertex_colors = None  # napari slices colours with the new vertices
+        self.layer.data = data
+        if colours is not None:
+            self.layer.vertex_colors = colours
         self.layer.contrast_limits = self.volume_layer.contrast_limits
         self.metadata(result).write(self.layer)
         self.events.rebuilt(value=result)
@@ -412,9 +424,26 @@ class SurfaceLink:
             self.schedule()
 
     def _sync_colormap(self, event=None) -> None:
+        if self.result is not None and self.volume_layer.rgb:
+            self.layer.vertex_colors = surface_layer_data(self.result, self.volume_layer)[1]
+            return
         self.layer.colormap = self.volume_layer.colormap
         self.layer.contrast_limits = self.volume_layer.contrast_limits
         self.layer.gamma = self.volume_layer.gamma
+
+
+def surface_layer_data(result: SurfaceResult, volume_layer) -> tuple[tuple, np.ndarray | None]:
+    """The Surface layer's ``(vertices, faces, values)`` and ``vertex_colors`` of a result.
+
+    A scalar volume gives its samples as values and no colours; an RGB volume gives the
+    inside mask as values and its samples as RGBA colours (see the module docstring).
+    """
+    if not getattr(volume_layer, "rgb", False):
+        return (result.vertices, result.faces, result.values), None
+    colours = vertex_colours(
+        result.values, volume_layer.contrast_limits, volume_layer.gamma, result.mask
+    )
+    return (result.vertices, result.faces, result.mask.astype(np.float32)), colours
 
 
 def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta) -> dict:

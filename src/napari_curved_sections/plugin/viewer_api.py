@@ -41,7 +41,7 @@ from .._constants import METADATA_KEY
 from ._util import unwrap as _unwrap
 from .curves import CurveManager, points_from_shape
 from .metadata import MarkerCurveMeta, role_of
-from .surfaces import SurfaceLink, compute_surface, surface_layer_kwargs
+from .surfaces import SurfaceLink, compute_surface, surface_layer_data, surface_layer_kwargs
 from .volume import VolumeSource
 
 __all__ = [
@@ -377,8 +377,10 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     link = SurfaceLink(viewer, None, kind, curve_layers, volume_layer, params)
     inputs = link.snapshot()
     result = compute_surface(inputs, link.fill_value(), texture=not asynchronous)
+    data, colours = surface_layer_data(result, volume_layer)
     layer = viewer.add_surface(
-        (result.vertices, result.faces, result.values),
+        data,
+        vertex_colors=colours,
         **surface_layer_kwargs(volume_layer, name, link.metadata(result)),
     )
     link.layer = layer

@@ -19,6 +19,7 @@ import numpy as np
 
 from .._constants import IN_MEMORY_VOLUME_BYTES
 from ..sampling import sample
+from ..sampling.colour import check_rgb
 
 __all__ = ["VolumeSource"]
 
@@ -56,7 +57,9 @@ class VolumeSource:
         Raises
         ------
         ValueError
-            Not an Image layer, or not 3 spatial dimensions (a 2D image, a time series).
+            Not an Image layer, or not 3 spatial dimensions (a 2D image, a time series, a
+            multichannel array with the channel axis as a 4th dimension), or an RGB layer
+            without exactly 3 colour channels.
         """
         if type(layer).__name__ != "Image":
             raise ValueError(
@@ -65,6 +68,15 @@ class VolumeSource:
             )
         data = layer.data[0] if layer.multiscale else layer.data
         spatial = data.ndim - (1 if layer.rgb else 0)
+        if layer.rgb and spatial == 3:
+            check_rgb(data.shape, f"layer {layer.name!r}")
+        if spatial == 4 and min(data.shape) <= 4:
+            raise ValueError(
+                f"layer {layer.name!r} has 4 dimensions (shape {tuple(data.shape)}); if one "
+                "axis is channels, open the image with channel_axis=<that axis> (one layer "
+                "per channel) and flatten with channels=[...] to see them all, or pass "
+                "rgb=True for a (z, y, x, 3) colour volume"
+            )
         if spatial != 3:
             raise ValueError(
                 f"layer {layer.name!r} has {spatial} spatial dimension(s) (shape "
@@ -73,6 +85,11 @@ class VolumeSource:
         transform, linear = _world_transform(layer)
         voxel = float(np.min(np.linalg.norm(linear, axis=0)))
         return cls(data=data, layer=layer, transform=transform, voxel_size=voxel, name=layer.name)
+
+    @property
+    def channels(self) -> int | None:
+        """Number of channels sampled (3 for RGB), None for a scalar volume."""
+        return int(self.data.shape[-1]) if len(self.data.shape) == 4 else None
 
     @property
     def array(self):

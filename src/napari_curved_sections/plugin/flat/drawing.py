@@ -55,7 +55,7 @@ class Drawing:
         fv, img, n = self.flat_viewer, r.image, self.name
         px = img.pixel_size
         img_kw = {"scale": (px, px), "translate": tuple(self.anchor + img.origin)}
-        data = np.asarray(img.data, dtype=np.float32)
+        data = _image_data(img.data, self.volume_layer)
         first = "image" not in self.layers
         if r.preview and not first:
             self._draw_preview(r, data, img_kw)
@@ -65,11 +65,12 @@ class Drawing:
         folded = r.flipped_map.astype(np.float32)
         if first:
             vol = self.volume_layer
+            look = {"rgb": True} if vol.rgb else {"colormap": vol.colormap}
             self.layers["image"] = fv.add_image(
                 data,
                 name=f"{n} flat",
-                colormap=vol.colormap,
                 contrast_limits=vol.contrast_limits,
+                **look,
                 units=self._units(),
                 metadata=self._md("image"),
                 **img_kw,
@@ -284,6 +285,15 @@ class Drawing:
         self.layers["focus"].mode = "pan_zoom"
         fv.mouse_move_callbacks.append(self._on_flat_move)
         fv.mouse_drag_callbacks.append(self._on_flat_click)
+
+
+def _image_data(data, volume_layer) -> np.ndarray:
+    """The flat texture as the image layer shows it: colour in its own dtype (uint8 RGB
+    stays uint8 so napari draws it as the volume), scalar values as float32."""
+    arr = np.asarray(data)
+    if volume_layer.rgb and arr.dtype.kind in "uib":
+        return arr
+    return arr.astype(np.float32)
 
 
 def _decimate(pts: np.ndarray, n: int) -> np.ndarray:

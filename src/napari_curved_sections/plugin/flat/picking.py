@@ -85,7 +85,10 @@ class Picking:
             return f"{self.name} flat view: off the surface"
         w, v = info["world"], info["voxel"]
         value = np.atleast_1d(info["value"])
-        vals = ", ".join(f"{x:.4g}" for x in value)
+        if self.volume_layer.rgb:
+            vals = " ".join(f"{c} {x:.4g}" for c, x in zip("RGB", value, strict=False))
+        else:
+            vals = ", ".join(f"{x:.4g}" for x in value)
         text = (
             f"{self.name} [{info['pixel'][0]}, {info['pixel'][1]}] → world "
             f"({w[0]:.2f}, {w[1]:.2f}, {w[2]:.2f}) voxel ({v[0]:.1f}, {v[1]:.1f}, "
