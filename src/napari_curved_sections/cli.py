@@ -150,6 +150,13 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         metavar="LIST",
         help="comma-separated raster formats: tiff, zarr (default tiff)",
     )
+    p.add_argument(
+        "--photometric",
+        choices=("auto", "rgb", "minisblack"),
+        default="auto",
+        help="image.tif of a multichannel volume: rgb (3 channels), minisblack (one sample "
+        "per channel); auto = rgb for 3-channel uint8 (default)",
+    )
     p.add_argument("--no-mesh", action="store_true", help="do not write surface.ply/.obj")
     p.add_argument("--json", action="store_true", help="print each summary as a JSON line")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -197,6 +204,10 @@ def _flatten(args) -> None:
     doc = load_document(args.document)
     jobs = _select(doc, args)
     vol = open_volume(args.volume)
+    if getattr(args, "photometric", "auto") == "rgb":
+        from .sampling.colour import check_rgb
+
+        check_rgb(vol.levels[0].shape, f"volume {vol.source!r} (--photometric rgb)")
     scale = args.scale if args.scale is not None else vol.scale
     translate = args.translate if args.translate is not None else vol.translate
     units = doc.units or vol.units or ""
@@ -354,6 +365,7 @@ def _one(name, surface, spec, vol, scale, translate, units, out, args, client) -
         formats=tuple(f.strip() for f in args.format.split(",") if f.strip()),
         meshes=() if args.no_mesh else ("ply", "obj"),
         metadata=meta,
+        photometric=getattr(args, "photometric", "auto"),
     )
     t3 = time.perf_counter()
     _status(args, None)

@@ -2,8 +2,9 @@
 
 For one :class:`~napari_curved_sections.sampling.FlatImage` (and its flat mesh) this writes
 
-* ``image`` — the sampled values ``(H, W)`` or ``(H, W, C)``, ``mask`` (uint8, 1 inside
-  the mesh and the volume),
+* ``image`` — the sampled values ``(H, W)`` or ``(H, W, C)`` (a TIFF with C samples per
+  pixel: photometric RGB for 3-channel uint8 colour, else minisblack with extra samples;
+  an OME-Zarr with a ``c`` axis), ``mask`` (uint8, 1 inside the mesh and the volume),
 * ``distortion`` — per-pixel ``D`` of the pixel's flat triangle ``(H, W)`` float64, NaN
   off the mesh,
 * ``coords`` — the pixel → 3D map ``(H, W, 3)`` float64: world ``(z, y, x)`` of each pixel
@@ -86,7 +87,14 @@ def distortion_map(image, face_distortion) -> np.ndarray:
 
 
 def write_tiff(
-    path, data, *, pixel_size: float, units: str = "mm", origin=(0.0, 0.0), metadata=None
+    path,
+    data,
+    *,
+    pixel_size: float,
+    units: str = "mm",
+    origin=(0.0, 0.0),
+    metadata=None,
+    photometric: str = "minisblack",
 ):
     """Write one 2D map as TIFF with its pixel size.
 
@@ -94,7 +102,7 @@ def write_tiff(
     ----------
     path : str or os.PathLike
     data : ndarray, shape (H, W) or (H, W, S)
-        Written as is (``S`` samples per pixel, ``minisblack``); bool is written as uint8.
+        Written as is (``S`` samples per pixel); bool is written as uint8.
     pixel_size : float
         World units per pixel.
     units : str
@@ -104,6 +112,9 @@ def write_tiff(
         Flat ``(row, col)`` position of pixel (0, 0)'s centre, world units.
     metadata : dict, optional
         Extra JSON-serializable entries for the description.
+    photometric : {"minisblack", "rgb", "auto"}
+        ``"rgb"`` needs ``(H, W, 3)``; ``"auto"`` is RGB for ``(H, W, 3)`` uint8 data, else
+        minisblack.
 
     Notes
     -----
@@ -115,6 +126,7 @@ def write_tiff(
     arr = np.asarray(data)
     if arr.dtype == bool:
         arr = arr.astype(np.uint8)
+    photometric = _photometric(photometric, arr)
     cm = UNIT_CM.get(units)
     if cm is not None:
         res = 1.0 / (pixel_size * cm)
@@ -131,12 +143,27 @@ def write_tiff(
     tifffile.imwrite(
         os.fspath(path),
         arr,
-        photometric="minisblack",
+        photometric=photometric,
         planarconfig="contig" if arr.ndim == 3 else None,
         resolution=(res, res),
         resolutionunit=unit,
         metadata=meta,
     )
+
+
+def _photometric(photometric: str, arr: np.ndarray) -> str:
+    rgb_like = arr.ndim == 3 and arr.shape[-1] == 3
+    if photometric == "auto":
+        return "rgb" if rgb_like and arr.dtype == np.uint8 else "minisblack"
+    if photometric == "rgb" and not rgb_like:
+        raise ValueError(
+            f"an RGB TIFF needs (H, W, 3) data, got shape {arr.shape}; a volume with "
+            f"{arr.shape[-1] if arr.ndim == 3 else 1} channel(s) is not RGB (write it "
+            "minisblack: one sample per channel)"
+        )
+    if photometric not in ("rgb", "minisblack"):
+        raise ValueError(f"photometric must be 'auto', 'rgb' or 'minisblack', got {photometric!r}")
+    return photometric
 
 
 def write_ome_zarr(
@@ -217,6 +244,7 @@ def export_flat_view(
     formats=("tiff",),
     meshes=MESHES,
     metadata=None,
+    photometric: str = "auto",
 ) -> dict:
     """Write a flat view's image, distortion and coordinate maps and its 3D mesh.
 
@@ -240,6 +268,8 @@ def export_flat_view(
         ``surface.obj`` (``vt`` = position in the flat image).
     metadata : dict, optional
         Extra JSON-serializable entries for ``flat.json`` and the file metadata.
+    photometric : {"auto", "rgb", "minisblack"}
+        Of ``image.tif`` (see :func:`write_tiff`; "auto": RGB for 3-channel uint8).
 
     Returns
     -------
@@ -250,6 +280,7 @@ def export_flat_view(
     bad = set(formats) - set(FORMATS) | set(meshes) - set(MESHES)
     if bad:
         raise ValueError(f"unknown export formats {sorted(bad)}; choose from {FORMATS + MESHES}")
+    _photometric(photometric, np.asarray(image.data))  # refuse before writing anything
     if dist is None:
         from ..flatten import distortion
 
@@ -286,7 +317,13 @@ def export_flat_view(
         for name, arr in maps.items():
             path = out_dir / f"{name}.tif"
             write_tiff(
-                path, arr, pixel_size=px, units=units, origin=origin, metadata={"map": name}
+                path,
+                arr,
+                pixel_size=px,
+                units=units,
+                origin=origin,
+                metadata={"map": name},
+                photometric=photometric if name == "image" else "minisblack",
             )
             written[name] = path
     if "zarr" in formats:

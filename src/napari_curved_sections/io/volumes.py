@@ -107,6 +107,13 @@ def _spatial(arr, source: str):
         arr = arr[0]
     if arr.ndim == 3 or (arr.ndim == 4 and arr.shape[-1] <= 4):
         return arr
+    if arr.ndim == 4 and min(arr.shape[:3]) <= 4:
+        axis = int(np.argmin(arr.shape[:3]))
+        raise ValueError(
+            f"volume {source!r} has shape {tuple(arr.shape)}: axis {axis} looks like channels "
+            "but channels must be the last axis; save it as (Z, Y, X, C), e.g. "
+            f"np.moveaxis(volume, {axis}, -1)"
+        )
     raise ValueError(
         f"volume {source!r} has shape {tuple(arr.shape)}; need (Z, Y, X) or (Z, Y, X, C<=4)"
     )
