@@ -10,6 +10,9 @@ contributions:
     - id: napari-curved-sections.large_phantom
       title: Load the large thorax/head CT phantom (11 GB virtual)
       python_name: napari_curved_sections.sample_data._contrib:large_phantom
+    - id: napari-curved-sections.colour_phantom
+      title: Load the colour (cryosection-like) phantom
+      python_name: napari_curved_sections.sample_data._contrib:colour_phantom
     - id: napari-curved-sections.make_marker_curve_widget
       title: New marker curve
       python_name: napari_curved_sections.plugin.widgets:make_marker_curve_widget
@@ -50,6 +53,9 @@ contributions:
     - key: phantom_large
       display_name: Thorax/head CT phantom (large, 11 GB virtual)
       command: napari-curved-sections.large_phantom
+    - key: phantom_colour
+      display_name: Thorax/head phantom in cryosection colours (RGB)
+      command: napari-curved-sections.colour_phantom
   widgets:
     - command: napari-curved-sections.make_marker_curve_widget
       display_name: New marker curve

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .colour import colour_levels
 from .phantom import Phantom, make_phantom
 
 #: metadata key and role shared with the marker-curve code
@@ -119,3 +120,28 @@ def large_phantom() -> list[tuple]:
         LayerDataTuples, see :func:`phantom_layer_data`.
     """
     return phantom_layer_data(make_phantom("large"), multiscale=True)
+
+
+def colour_phantom() -> list[tuple]:
+    """Sample data: the small phantom coloured like a cryosection (uint8 RGB), with curves.
+
+    The RGB image (``rgb=True``) replaces the CT; labels and example curves are those of
+    :func:`small_phantom` (see :mod:`.colour` for the colours).
+
+    Returns
+    -------
+    list of tuple
+        LayerDataTuples, image first.
+    """
+    phantom = make_phantom("small")
+    out = phantom_layer_data(phantom, multiscale=False)
+    _, kwargs, _ = out[0]
+    kwargs = {k: v for k, v in kwargs.items() if k != "colormap"}
+    kwargs.update(
+        name="phantom colour",
+        rgb=True,
+        contrast_limits=(0.0, 255.0),
+        metadata={METADATA_KEY: {"role": "volume", "source": "colour phantom"}},
+    )
+    out[0] = (colour_levels(phantom)[0], kwargs, "image")
+    return out
