@@ -159,3 +159,62 @@ def test_bad_colour_layers_are_refused_and_nothing_is_added(env):
     with pytest.raises(ValueError, match="channel_axis"):
         api.add_ruled_surface(viewer, curve, stack)
     assert len(viewer.layers) == n
+
+
+def two_channels(shape=(30, 40, 48)):
+    z, y, x = np.indices(shape, dtype=float)
+    a = 1000 + 800 * np.sin(z / 4.0) * np.cos(x / 7.0)
+    b = 300 + 20 * y + 5 * x
+    return np.rint(np.stack([a, b])).astype(np.uint16)
+
+
+def test_channel_axis_layers_flatten_together_and_stay_aligned(env):
+    viewer, _ = env
+    data = two_channels()
+    ch0, ch1 = viewer.add_image(
+        data, channel_axis=0, name=["nuclei", "actin"], colormap=["cyan", "magenta"],
+        scale=SCALE, translate=TRANSLATE,
+    )  # fmt: skip
+    link = _coons(viewer, ch0)
+    n = len(fa.flat_canvas(viewer).flat_viewer.layers)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel", channels=["actin"])
+    assert len(ctl.flat_viewer.layers) > n
+    img = ctl.result.image
+    assert img.data.shape == (*img.shape, 2) and img.data.dtype == np.uint16
+    shown = {"image": ctl.layers["image"], "channel 1": ctl.layers["channel 1"]}
+    assert shown["channel 1"].colormap.name == ch1.colormap.name
+    assert shown["channel 1"].blending == "additive"
+    vox = ((img.coords[img.mask] - TRANSLATE) / SCALE).T
+    for c, ly in enumerate(shown.values()):
+        ref = ndi.map_coordinates(data[c].astype(float), vox, order=1)
+        assert np.abs(np.asarray(ly.data)[img.mask] - ref).max() <= 0.5 + 1e-6
+    rows, cols = np.nonzero(img.mask)
+    rc = (int(rows[len(rows) // 2]), int(cols[len(rows) // 2]))
+    text = ctl.status_at(ctl.anchor + img.origin + np.asarray(rc) * img.pixel_size)
+    assert "nuclei " in text and "actin " in text
+    # a drag frame moves both channels together
+    ctl.render_now(True, focus=(0.4, 0.6))
+    assert ctl.layers["channel 1"].data.shape == ctl.layers["image"].data.shape
+    np.testing.assert_array_equal(ctl.layers["channel 1"].scale, ctl.layers["image"].scale)
+
+
+def test_bad_channels_are_refused_and_nothing_is_added(env):
+    viewer, _ = env
+    data = two_channels()
+    ch0, _ = viewer.add_image(
+        data, channel_axis=0, name=["a", "b"], scale=SCALE, translate=TRANSLATE
+    )
+    viewer.add_image(data[1].astype(np.float32), scale=SCALE, translate=TRANSLATE, name="float")
+    viewer.add_image(data[1], scale=SCALE * 2, translate=TRANSLATE, name="moved")
+    link = _coons(viewer, ch0)
+    fv = fa.flat_canvas(viewer).flat_viewer
+    for bad, msg in (
+        ("float", r"same dtype.*'float' float32"),
+        ("moved", "placed differently"),
+        ("colour", "RGB"),
+        ("a", "listed twice"),
+    ):
+        n = len(fv.layers)
+        with pytest.raises(ValueError, match=msg):
+            fa.flatten_surface(viewer, link.layer, channels=[bad])
+        assert len(fv.layers) == n and not fa.flat_views(viewer)

@@ -26,6 +26,7 @@ __all__ = ["FLAT_KINDS", "FlatViewMeta"]
 #: what a flat-view layer shows
 FLAT_KINDS = (
     "image",
+    "channel",
     "distortion",
     "folded",
     "directions",

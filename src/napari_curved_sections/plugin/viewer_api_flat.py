@@ -65,6 +65,7 @@ def flatten_surface(
     *,
     preview_factor: float = 1.0,
     asynchronous: bool = False,
+    channels=None,
     **fields,
 ) -> FlatViewController:
     """Flatten a textured surface into the docked flat canvas, linked to the 3D view.
@@ -81,6 +82,11 @@ def flatten_surface(
         Drag frames at this multiple of the pixel size.
     asynchronous : bool
         Render the first frame in a worker (the call returns at once).
+    channels : sequence of napari.layers.Image or str, optional
+        Other channels of the surface's volume (e.g. the layers napari made with
+        ``channel_axis``: same shape, dtype and transform) to flatten with it, each drawn
+        as its own flat layer with its colormap; the status bar lists every channel.
+        A different list re-creates the flat view.
     **fields
         :class:`~napari_curved_sections.FlattenSpec` fields changed from ``spec``, by
         name: ``method``, ``focus``, ``normal``, ``phi``, ``reference``, ``dtheta``,
@@ -112,10 +118,16 @@ def flatten_surface(
     spec = FlattenSpec.validated(spec)
     if fields:
         spec = spec.replace(**fields)
+    channels = [_layer(viewer, c) for c in (channels or ())]
+    if channels:
+        from .flat.channels import channel_source
+
+        channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
     canvas = flat_canvas(viewer)
     for old in flat_views(viewer):
         if old.surface_layer is layer:  # re-flatten in place: same layers, new spec
-            if spec.method == "ruled" or old.spec.method == "ruled":
+            same = [id(c) for c in old.channel_layers] == [id(c) for c in channels]
+            if spec.method == "ruled" or old.spec.method == "ruled" or not same:
                 _close(viewer, old)
                 continue
             old.view.preview_factor = preview_factor
@@ -127,7 +139,12 @@ def flatten_surface(
         for ly in old.layers.values():  # one flat view on screen at a time
             ly.visible = False
     ctl = FlatViewController(
-        viewer, layer, canvas.flat_viewer, spec=spec, preview_factor=preview_factor
+        viewer,
+        layer,
+        canvas.flat_viewer,
+        spec=spec,
+        preview_factor=preview_factor,
+        channels=channels,
     )
     _CONTROLLERS[viewer].append(ctl)
     if asynchronous:

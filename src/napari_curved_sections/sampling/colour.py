@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "check_channels",
     "check_rgb",
     "flat_dtype",
     "keep_dtype",
@@ -156,6 +157,20 @@ def stack_channels(arrays, names=None):
         Fewer than 1 or more than 4 channels, a channel that is not 3D, different shapes
         or different dtypes.
     """
+    arrays = list(arrays)
+    check_channels(arrays, names)
+    if all(isinstance(a, np.ndarray) for a in arrays):
+        return np.stack(arrays, axis=-1)
+    import dask.array as da
+
+    return da.stack([da.asarray(a) for a in arrays], axis=-1)
+
+
+def check_channels(arrays, names=None) -> None:
+    """Raise ``ValueError`` unless ``arrays`` can be stacked by :func:`stack_channels`.
+
+    Only shapes and dtypes are read (nothing is computed).
+    """
     from .chunks import MAX_CHANNELS
 
     arrays = list(arrays)
@@ -179,8 +194,3 @@ def stack_channels(arrays, names=None):
         raise ValueError(
             f"channels must have the same dtype; got {desc}; cast them to one dtype first"
         )
-    if all(isinstance(a, np.ndarray) for a in arrays):
-        return np.stack(arrays, axis=-1)
-    import dask.array as da
-
-    return da.stack([da.asarray(a) for a in arrays], axis=-1)

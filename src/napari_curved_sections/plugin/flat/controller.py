@@ -13,6 +13,7 @@ from .._util import unwrap as _unwrap
 from ..flat_metadata import FlatViewMeta
 from ..volume import VolumeSource
 from ..worker import SingleWorker
+from .channels import Channels, channel_source
 from .drawing import Drawing
 from .picking import Picking
 from .tools import Tools
@@ -63,7 +64,7 @@ def measure_layer(layer, index: int = -1, *, notify: bool = True) -> dict | None
         return None
 
 
-class FlatViewController(Drawing, Picking, Tools):
+class FlatViewController(Drawing, Channels, Picking, Tools):
     """A surface's flat view in the flat canvas, linked both ways to the 3D viewer.
 
     Parameters
@@ -78,6 +79,10 @@ class FlatViewController(Drawing, Picking, Tools):
         Default: parallel planes at the volume's voxel size.
     preview_factor : float
         Drag frames are rasterized at this multiple of the pixel size.
+    channels : sequence of napari.layers.Image, optional
+        Other channels of the surface's volume (napari ``channel_axis`` layers: same
+        shape, dtype and transform), sampled with it and drawn as ``"channel <k>"``
+        layers (see :mod:`.channels`).
 
     Attributes
     ----------
@@ -103,6 +108,7 @@ class FlatViewController(Drawing, Picking, Tools):
         *,
         spec: FlattenSpec | None = None,
         preview_factor: float = 1.0,
+        channels=(),
     ):
         from napari.utils.events import EmitterGroup
 
@@ -115,7 +121,11 @@ class FlatViewController(Drawing, Picking, Tools):
         self.link = link
         self.surface_layer = link.layer
         self.volume_layer = link.volume_layer
-        self.source = VolumeSource.from_layer(self.volume_layer)
+        self.channel_layers = list(channels)
+        if self.channel_layers:
+            self.source = channel_source(self.volume_layer, self.channel_layers)
+        else:
+            self.source = VolumeSource.from_layer(self.volume_layer)
         if spec is None:
             spec = FlattenSpec(pixel_size=self.source.voxel_size, order=link.result.inputs.order)
         self.view = FlatView(

@@ -57,6 +57,9 @@ class Drawing:
         img_kw = {"scale": (px, px), "translate": tuple(self.anchor + img.origin)}
         data = _image_data(img.data, self.volume_layer)
         first = "image" not in self.layers
+        if self.channel_layers:  # the surface's channel here, the others in their layers
+            data, others = data[..., 0], data[..., 1:]
+            self._draw_channels(others, img_kw, first)
         if r.preview and not first:
             self._draw_preview(r, data, img_kw)
             return

@@ -85,18 +85,25 @@ class Picking:
             return f"{self.name} flat view: off the surface"
         w, v = info["world"], info["voxel"]
         value = np.atleast_1d(info["value"])
-        if self.volume_layer.rgb:
-            vals = " ".join(f"{c} {x:.4g}" for c, x in zip("RGB", value, strict=False))
-        else:
-            vals = ", ".join(f"{x:.4g}" for x in value)
         text = (
             f"{self.name} [{info['pixel'][0]}, {info['pixel'][1]}] → world "
             f"({w[0]:.2f}, {w[1]:.2f}, {w[2]:.2f}) voxel ({v[0]:.1f}, {v[1]:.1f}, "
-            f"{v[2]:.1f}) {self.volume_layer.name}: {vals}"
+            f"{v[2]:.1f}) {self._values_text(value)}"
         )
         for lname, lab, sname in info["labels"]:
             text += f"; {lname}: {lab}" + (f" ({sname})" if sname else "")
         return text + f"; D {info['D']:.3f} (surface mean {info['D_mean']:.3f})"
+
+    def _values_text(self, value) -> str:
+        """``vol: 12`` / ``vol: R 1 G 2 B 3`` (colour) / ``ch1 12, ch2 40`` (channels)."""
+        vol = self.volume_layer
+        if vol.rgb:
+            rgb = zip("RGB", value, strict=True)
+            return f"{vol.name}: " + " ".join(f"{c} {x:.4g}" for c, x in rgb)
+        if self.channel_layers:
+            names = [vol.name] + [ly.name for ly in self.channel_layers]
+            return ", ".join(f"{n} {x:.4g}" for n, x in zip(names, value, strict=True))
+        return f"{vol.name}: " + ", ".join(f"{x:.4g}" for x in value)
 
     def mark_world(self, world) -> None:
         """Mark a 3D point in the main viewer and move the slice there."""
