@@ -218,3 +218,25 @@ def test_bad_channels_are_refused_and_nothing_is_added(env):
         with pytest.raises(ValueError, match=msg):
             fa.flatten_surface(viewer, link.layer, channels=[bad])
         assert len(fv.layers) == n and not fa.flat_views(viewer)
+
+
+def test_flatten_widget_channel_choice(env):
+    from napari_curved_sections.plugin.flatten_widget import FlattenWidget
+
+    viewer, _ = env
+    ch0, ch1 = viewer.add_image(
+        two_channels(), channel_axis=0, name=["c0", "c1"], scale=SCALE, translate=TRANSLATE
+    )
+    w = FlattenWidget(viewer)
+    link = _coons(viewer, ch0)
+    w.surface.reset_choices()
+    w.surface.value = link.layer
+    choices = list(w.channels.choices)
+    assert ch1 in choices and ch0 not in choices  # the RGB layer is no channel either
+    assert viewer.layers["colour"] not in choices
+    w.channels.value = [ch1]
+    ctl = w.flatten()
+    assert ctl.channel_layers == [ch1] and "channel 1" in ctl.layers
+    w.channels.value = []
+    ctl2 = w.flatten()
+    assert ctl2 is not ctl and "channel 1" not in ctl2.layers

@@ -16,6 +16,7 @@ from magicgui.widgets import (
     FloatSpinBox,
     Label,
     PushButton,
+    Select,
 )
 
 __all__ = ["FlattenWidget"]
@@ -35,7 +36,8 @@ def _notify_error(exc: Exception) -> None:
 
 
 class FlattenWidget(Container):
-    """Method, focus, orientation (optimal or φ), Δθ, pixel size, interpolation, slab.
+    """Method, focus, orientation (optimal or φ), Δθ, pixel size, interpolation, slab, and
+    the other channels of a multichannel volume to flatten with the surface's.
 
     Parameters
     ----------
@@ -65,6 +67,7 @@ class FlattenWidget(Container):
         self.thickness = FloatSpinBox(label="slab thickness", min=0.0, max=1e3, value=0.0)
         self.slab = ComboBox(label="slab mode", choices=["mean", "max", "min"], value="mean")
         self.offset = FloatSpinBox(label="offset", min=-1e3, max=1e3, value=0.0)
+        self.channels = Select(label="other channels", choices=self._channels, value=[])
         self.run = PushButton(text="Flatten")
         self.clear_roi = PushButton(text="Clear ROI")
         self.report = Label(label="D", value="–")
@@ -85,6 +88,7 @@ class FlattenWidget(Container):
                 self.thickness,
                 self.slab,
                 self.offset,
+                self.channels,
                 self.run,
                 self.report,
                 self.roi,
@@ -94,13 +98,28 @@ class FlattenWidget(Container):
         self.run.changed.connect(self.flatten)
         self.phi.changed.connect(self._on_phi)
         self.clear_roi.changed.connect(self._on_clear_roi)
-        self.viewer.layers.events.inserted.connect(lambda e: self.surface.reset_choices())
-        self.viewer.layers.events.removed.connect(lambda e: self.surface.reset_choices())
+        self.surface.changed.connect(lambda *_: self.channels.reset_choices())
+        for ev in (self.viewer.layers.events.inserted, self.viewer.layers.events.removed):
+            ev.connect(lambda e: self.surface.reset_choices())
+            ev.connect(lambda e: self.channels.reset_choices())
 
     def _surfaces(self, _widget=None) -> list:
         from .viewer_api import links
 
         return [lk.layer for lk in links(self.viewer)]
+
+    def _channels(self, _widget=None) -> list:
+        """Single-channel 3D image layers other than the chosen surface's volume."""
+        from .viewer_api import get_link
+
+        own = None
+        if getattr(self, "surface", None) is not None and self.surface.value is not None:
+            own = get_link(self.surface.value).volume_layer
+        return [
+            (ly.name, ly)
+            for ly in self.viewer.layers
+            if type(ly).__name__ == "Image" and not ly.rgb and ly.ndim == 3 and ly is not own
+        ]
 
     def values(self) -> dict:
         """The :class:`~napari_curved_sections.FlattenSpec` fields the widget shows.
@@ -138,7 +157,8 @@ class FlattenWidget(Container):
             return None
         try:
             values = {k: v for k, v in self.values().items() if v is not None}
-            ctl = flatten_surface(self.viewer, self.surface.value, **values)
+            channels = list(self.channels.value)
+            ctl = flatten_surface(self.viewer, self.surface.value, channels=channels, **values)
         except ValueError as exc:
             _notify_error(exc)
             return None
