@@ -145,3 +145,29 @@ def test_bad_channel_layouts_are_refused_before_writing(tmp_path, doc, capsys):
     err = _error(capsys, _run(doc, tmp_path / "czyx.npy", out))
     assert "channels must be the last axis" in err and "np.moveaxis(volume, 0, -1)" in err
     assert not out.exists()
+
+
+def test_colour_phantom_sample_flattens_to_rgb(tmp_path, capsys):
+    from napari_curved_sections.io import document_for_phantom
+    from napari_curved_sections.sample_data import make_phantom
+    from napari_curved_sections.sample_data.colour import colour_levels
+
+    doc = tmp_path / "phantom.curved.json"
+    save_document(document_for_phantom(), doc)
+    argv = ["flatten", doc, "sample:phantom_colour", "--out", tmp_path / "o", "--no-mesh",
+            "--surface", "chest_wall", "--pixel-size", "2.0"]  # fmt: skip
+    assert main([str(a) for a in argv]) == 0, capsys.readouterr().err
+    out = tmp_path / "o" / "chest_wall"
+    with tifffile.TiffFile(out / "image.tif") as tif:
+        assert tif.pages[0].photometric == tifffile.PHOTOMETRIC.RGB
+        image = tif.pages[0].asarray()
+    mask = tifffile.imread(out / "mask.tif").astype(bool)
+    coords = tifffile.imread(out / "coords.tif")[mask]
+    # the colour volume (its chunks equal evaluate_rgb: tests/sample_data) sampled by scipy
+    p = make_phantom("small")
+    vol = np.asarray(colour_levels(p)[0])
+    vox = ((coords - p.translate) / p.scale).T
+    ref = np.stack(
+        [ndi.map_coordinates(vol[..., c].astype(float), vox, order=1) for c in range(3)], -1
+    )
+    assert np.abs(image[mask].astype(float) - ref).max() <= 0.5 + 1e-9

@@ -110,7 +110,7 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         "volume",
         metavar="VOLUME",
         help="zarr / OME-Zarr directory, TIFF, .npy, or sample:phantom_small / "
-        "sample:phantom_large",
+        "sample:phantom_large / sample:phantom_colour",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument(

@@ -5,8 +5,9 @@ with :func:`dask.array.from_zarr`; OME-NGFF 0.4 and 0.5 ``multiscales`` give the
 levels, the ``scale`` and the ``translation`` of level 0), a TIFF (read through
 ``tifffile.imread(aszarr=True)``: chunk-wise, never loaded whole; ImageJ ``spacing`` and
 the resolution tags give the scale), a ``.npy`` file (memory-mapped, no pickles) or a
-built-in sample ``sample:phantom_small`` / ``sample:phantom_large``. World axes are
-napari ``(z, y, x)``; the returned transform is what a napari layer of it would have.
+built-in sample ``sample:phantom_small`` / ``sample:phantom_large`` /
+``sample:phantom_colour`` (the small phantom in RGB). World axes are napari ``(z, y, x)``;
+the returned transform is what a napari layer of it would have.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 
 __all__ = ["SAMPLES", "OpenedVolume", "open_volume"]
 
-SAMPLES = ("sample:phantom_small", "sample:phantom_large")
+SAMPLES = ("sample:phantom_small", "sample:phantom_large", "sample:phantom_colour")
 
 
 @dataclass
@@ -95,9 +96,16 @@ def _sample(spec: str) -> OpenedVolume:
 
     if spec not in SAMPLES:
         raise ValueError(f"unknown sample {spec!r}; choose one of {', '.join(SAMPLES)}")
-    ph = make_phantom(spec.split("_")[-1])
+    colour = spec == "sample:phantom_colour"
+    ph = make_phantom("small" if colour else spec.split("_")[-1])
+    if colour:
+        from ..sample_data.colour import colour_levels
+
+        levels = colour_levels(ph)
+    else:
+        levels = list(ph.levels)
     return OpenedVolume(
-        list(ph.levels), np.asarray(ph.scale, float), np.asarray(ph.translate, float), "mm", spec
+        levels, np.asarray(ph.scale, float), np.asarray(ph.translate, float), "mm", spec
     )
 
 
