@@ -1,0 +1,106 @@
+"""Cost of colour: RGB against the grey phantom, same surfaces, same process.
+
+Rows:
+
+* ``colour: flat view render, RGB phantom`` — ``FlatView.render()`` (exact: flattening +
+  extraction + rounding back to uint8) of the chest-wall Coons surface on the colour
+  phantom (in memory, uint8 (160, 256, 256, 3)). Peer: the same render on the grey CT
+  phantom (int16), i.e. the speedup is grey time / colour time (< 1: colour costs more).
+* ``colour: surface rebuild, RGB phantom`` — ``SurfaceLink.rebuild()`` (geometry,
+  sampling, vertex colours and the layer update) of the aorta ruled surface in a shown 3D
+  viewer, volumes hidden, without the repaint (here, on software OpenGL under load, one
+  window repaint took 3-6 s whatever was drawn). Peer: the same on the grey CT layer
+  (vertex values + colormap).
+
+Needs a display for the second row: without ``DISPLAY`` it re-runs itself under
+``xvfb-run -a``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+
+from benchmarks._harness import Row, median_time
+
+_PLUGIN = "napari-curved-sections"
+
+
+def run(quick: bool) -> list[Row]:
+    """Benchmark rows (see the module docstring)."""
+    if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
+        code = f"import json, benchmarks.bench_colour as b; print(json.dumps(b._measure({quick})))"
+        out = subprocess.run(
+            ["xvfb-run", "-a", sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+        ).stdout
+        res = json.loads(out.strip().splitlines()[-1])
+    else:
+        res = _measure(quick)
+    return [
+        Row(
+            "colour: flat view render, RGB phantom",
+            res["flat_rgb"],
+            "same render, grey CT",
+            res["flat_grey"],
+            f"{res['flat_pixels']} pixels; uint8 RGB out",
+        ),
+        Row(
+            "colour: surface rebuild, RGB phantom",
+            res["surface_rgb"],
+            "same rebuild, grey CT",
+            res["surface_grey"],
+            f"{res['n_vertices']} vertices; vertex_colors vs values",
+        ),
+    ]
+
+
+def _measure(quick: bool) -> dict:
+    import napari
+    from qtpy.QtWidgets import QApplication
+
+    from napari_curved_sections import CoonsSurface, FlattenSpec
+    from napari_curved_sections.flatview import FlatView
+    from napari_curved_sections.plugin import viewer_api as api
+    from napari_curved_sections.sample_data import make_phantom
+    from napari_curved_sections.sample_data.colour import colour_levels
+
+    repeat = 3 if quick else 7
+    p = make_phantom("small")
+    grey = np.asarray(p.levels[0])
+    rgb = np.asarray(colour_levels(p)[0])
+    surf = CoonsSurface([np.asarray(p.curves[f"coons_{i}"], float) for i in range(1, 5)])
+    spec = FlattenSpec(pixel_size=float(p.scale.min()))
+    views = {
+        k: FlatView(surf, v, scale=p.scale, translate=p.translate, spec=spec)
+        for k, v in (("grey", grey), ("rgb", rgb))
+    }
+    res = {f"flat_{k}": median_time(v.render, repeat=repeat) for k, v in views.items()}
+    res["flat_pixels"] = int(np.prod(views["rgb"].render().image.shape))
+
+    app = QApplication.instance() or QApplication([])
+    viewer = napari.Viewer(show=True)
+    viewer.window.resize(1024, 768)
+    viewer.open_sample(_PLUGIN, "phantom_small")
+    viewer.open_sample(_PLUGIN, "phantom_colour")
+    viewer.dims.ndisplay = 3
+    for ly in viewer.layers:  # software OpenGL: 3D volume rendering would dominate
+        ly.visible = type(ly).__name__ != "Image"
+    for key, name in (("grey", "phantom CT"), ("rgb", "phantom colour")):
+        link = api.add_ruled_surface(viewer, "aorta curve", name, width=40.0, name=key)
+        app.processEvents()
+
+        res[f"surface_{key}"] = median_time(link.rebuild, repeat=repeat)
+        res["n_vertices"] = len(link.layer.data[0])
+        viewer.layers.remove(link.layer)
+    viewer.close()
+    app.processEvents()
+    return res
