@@ -370,11 +370,15 @@ class SurfaceLink:
         self._last_error = None
         self.result = result
         data, colours = surface_layer_data(result, self.volume_layer)
-        old = self.layer.vertex_colors
-        if old is not None and (colours is None or len(old) != len(colours)):
-            self.layer.vertex_colors = None  # napari slices colours with the new vertices
-        self.layer.data = data
-        if colours is not None:
+        if colours is None:
+            if self.layer.vertex_colors is not None:
+                self.layer.vertex_colors = None
+            self.layer.data = data
+        else:
+            # one slice and redraw for the mesh and its colours (napari would otherwise
+            # slice the new mesh with the old colours, whose length may differ)
+            with self.layer._block_refresh():
+                self.layer.data = data
             self.layer.vertex_colors = colours
         self.layer.contrast_limits = self.volume_layer.contrast_limits
         self.metadata(result).write(self.layer)
