@@ -12,6 +12,8 @@ Rows:
   window repaint took 3-6 s whatever was drawn). Peer: the same on the grey CT layer
   (vertex values + colormap).
 
+Ours and peer are timed alternately (median of each), so both see the same machine load.
+
 Needs a display for the second row: without ``DISPLAY`` it re-runs itself under
 ``xvfb-run -a``.
 """
@@ -23,10 +25,11 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 
 import numpy as np
 
-from benchmarks._harness import Row, median_time
+from benchmarks._harness import Row
 
 _PLUGIN = "napari-curved-sections"
 
@@ -83,7 +86,8 @@ def _measure(quick: bool) -> dict:
         k: FlatView(surf, v, scale=p.scale, translate=p.translate, spec=spec)
         for k, v in (("grey", grey), ("rgb", rgb))
     }
-    res = {f"flat_{k}": median_time(v.render, repeat=repeat) for k, v in views.items()}
+    flat = _interleaved({k: v.render for k, v in views.items()}, repeat)
+    res = {f"flat_{k}": t for k, t in flat.items()}
     res["flat_pixels"] = int(np.prod(views["rgb"].render().image.shape))
 
     app = QApplication.instance() or QApplication([])
@@ -94,13 +98,27 @@ def _measure(quick: bool) -> dict:
     viewer.dims.ndisplay = 3
     for ly in viewer.layers:  # software OpenGL: 3D volume rendering would dominate
         ly.visible = type(ly).__name__ != "Image"
-    for key, name in (("grey", "phantom CT"), ("rgb", "phantom colour")):
-        link = api.add_ruled_surface(viewer, "aorta curve", name, width=40.0, name=key)
-        app.processEvents()
-
-        res[f"surface_{key}"] = median_time(link.rebuild, repeat=repeat)
-        res["n_vertices"] = len(link.layer.data[0])
-        viewer.layers.remove(link.layer)
+    links = {
+        key: api.add_ruled_surface(viewer, "aorta curve", name, width=40.0, name=key)
+        for key, name in (("grey", "phantom CT"), ("rgb", "phantom colour"))
+    }
+    app.processEvents()
+    for key, t in _interleaved({k: lk.rebuild for k, lk in links.items()}, 3 * repeat).items():
+        res[f"surface_{key}"] = t
+    res["n_vertices"] = len(links["rgb"].layer.data[0])
     viewer.close()
     app.processEvents()
     return res
+
+
+def _interleaved(fns: dict, repeat: int) -> dict:
+    """Median seconds of each ``fns[key]()``, timed alternately (same machine load)."""
+    for fn in fns.values():
+        fn()  # warm-up
+    times = {key: [] for key in fns}
+    for _ in range(repeat):
+        for key, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[key].append(time.perf_counter() - t0)
+    return {key: float(np.median(ts)) for key, ts in times.items()}
