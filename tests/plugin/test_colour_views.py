@@ -73,7 +73,7 @@ def test_rgb_surface_vertex_colours_equal_scipy_and_follow_edits(env):
     assert link.wait(30)
     verts2 = np.asarray(layer.data[0], float)
     colours2 = np.asarray(layer.vertex_colors)
-    assert len(colours2) == len(verts2)
+    assert len(colours2) == len(verts2) != len(verts)  # the mesh size changed
     m = link.result.mask
     ref2 = per_channel(vol.data, verts2[m])
     np.testing.assert_allclose(colours2[m, :3] * 255.0, ref2, atol=1e-3)
