@@ -14,10 +14,14 @@ Data flow, one subpackage per stage::
       -> io        (the *.curved.json document, flat-view and mesh exports)
 
 The names here are the everyday ones; everything else stays importable from its
-subpackage (e.g. ``napari_curved_sections.flatten.coarse_steps``).
+subpackage (e.g. ``napari_curved_sections.flatten.coarse_steps``); the vessel tools are
+``napari_curved_sections.vessel`` (``vessel.straighten``, ``vessel.cross_section``, ...).
 """
 
-from . import flatten  # the subpackage is callable: flatten(surface, spec)
+from . import (
+    flatten,  # the subpackage is callable: flatten(surface, spec)
+    vessel,
+)
 from .flatten import (
     Distortion,
     FlatMesh,
@@ -87,6 +91,7 @@ __all__ = [
     "surface_texture",
     "texture_from_atlas",
     "texture_from_spec",
+    "vessel",
     "write_obj",
     "write_ply",
 ]

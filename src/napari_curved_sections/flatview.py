@@ -29,6 +29,7 @@ from .flatten import (
     roi_to_uv,
 )
 from .geometry import RuledSurface, Surface
+from .geometry.meshes import isocurve_lengths
 from .sampling import FlatImage, SurfaceTexture, extract_texture, surface_texture
 from .sampling import texture_from_atlas as _texture_from_atlas
 from .sampling.colour import flat_dtype, keep_dtype
@@ -165,12 +166,13 @@ class FlatView:
             self._planes.clear()
         return self._samples
 
-    def plane(self, roi=None) -> OptimalPlane:
-        """Optimal plane of the whole surface, or of a ``(u, v)`` ROI polygon (cached)."""
+    def plane(self, roi=None, objective: str = "distortion") -> OptimalPlane:
+        """Optimal plane of the whole surface, or of a ``(u, v)`` ROI polygon (cached per
+        ROI and objective; measured at the default focus, so a drag reuses it)."""
         samples = self.samples
-        key = None if roi is None else tuple(map(tuple, np.asarray(roi, float)))
+        key = (None if roi is None else tuple(map(tuple, np.asarray(roi, float))), objective)
         if key not in self._planes:
-            self._planes[key] = optimal_plane(samples, roi=roi)
+            self._planes[key] = optimal_plane(samples, roi=roi, objective=objective)
         return self._planes[key]
 
     def atlas(self) -> SurfaceTexture:
@@ -191,12 +193,7 @@ class FlatView:
 
     def _atlas_shape(self) -> tuple[int, int]:
         # about one texel per pixel of the flat image along each parameter direction
-        u = np.linspace(*self.surface.u_range, 65)
-        v = np.linspace(*self.surface.v_range, 65)
-        mid_u = 0.5 * sum(self.surface.u_range)
-        mid_v = 0.5 * sum(self.surface.v_range)
-        len_u = np.linalg.norm(np.diff(self.surface(u, mid_v), axis=0), axis=1).sum()
-        len_v = np.linalg.norm(np.diff(self.surface(mid_u, v), axis=0), axis=1).sum()
+        (len_u,), (len_v,) = isocurve_lengths(self.surface, samples=65, lines=1)
         px = self.spec.pixel_size
         return (
             int(np.clip(np.ceil(len_u / px), 16, _ATLAS_MAX)),
@@ -224,7 +221,7 @@ class FlatView:
                 s = s.replace(dtheta=max(c.dtheta, s.dtheta_value), steps=list(c.steps))
             return flatten(self.surface, s), None
         if s.method == "parallel" and s.normal is None:
-            plane = self.plane(s.roi)
+            plane = self.plane(s.roi, s.objective_value)
             return flatten(self.samples, s, plane=plane), plane
         return flatten(self.samples, s), None
 

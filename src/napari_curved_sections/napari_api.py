@@ -11,6 +11,8 @@ added to the viewer.
 """
 
 from .plugin.persistence import open_session, save_session
+from .plugin.readers import set_display_convention
+from .plugin.vessel import add_cross_sections, add_straightened_cpr, centerline_from_labels_layer
 from .plugin.viewer_api import (
     add_coons_surface,
     add_marker_curve,
@@ -33,8 +35,11 @@ from .plugin.viewer_api_flat import (
 
 __all__ = [
     "add_coons_surface",
+    "add_cross_sections",
     "add_marker_curve",
     "add_ruled_surface",
+    "add_straightened_cpr",
+    "centerline_from_labels_layer",
     "close_flat_views",
     "curve_manager",
     "export_flat",
@@ -49,6 +54,7 @@ __all__ = [
     "measure_layer",
     "open_session",
     "save_session",
+    "set_display_convention",
     "volume_layers",
 ]
 

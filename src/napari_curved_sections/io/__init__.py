@@ -3,6 +3,9 @@
 * :mod:`.document` — the versioned ``*.curved.json`` document of surface definitions,
   validated on load (:class:`DocumentError` for anything malformed or hostile);
 * :mod:`.convert` — documents from/to live curves and surfaces, the phantom sample session;
+* :mod:`.volumes` — :func:`open_volume`: NIfTI, DICOM series, OME-Zarr, zarr, TIFF, ``.npy``
+  opened lazily with their data index → world ``(z, y, x)`` affine (:mod:`.nifti`,
+  :mod:`.dicom`, :mod:`.geometry`: world = RAS reversed, ``(S, A, R)`` mm);
 * :mod:`.export` — flat-view exports (TIFF / OME-Zarr image, distortion and pixel → 3D
   coordinate maps) and :mod:`.mesh` — surface meshes (PLY, OBJ).
 """
@@ -20,6 +23,7 @@ from .document import (
 )
 from .export import distortion_map, export_flat_view, write_ome_zarr, write_tiff
 from .mesh import flat_image_texcoords, read_ply, write_obj, write_ply
+from .volumes import OpenedVolume, open_volume
 
 __all__ = [
     "CoonsSpec",
@@ -27,6 +31,7 @@ __all__ = [
     "Document",
     "DocumentError",
     "FlattenSpec",
+    "OpenedVolume",
     "RuledSpec",
     "distortion_map",
     "document_for_phantom",
@@ -34,6 +39,7 @@ __all__ = [
     "export_flat_view",
     "flat_image_texcoords",
     "load_document",
+    "open_volume",
     "read_ply",
     "save_document",
     "write_obj",

@@ -29,6 +29,11 @@ _METHODS = [
 ]
 
 
+# orientation choice -> FlattenSpec.objective (φ-rotated turns the least-distortion plane)
+_LEAST, _THESIS, _ROTATED = "least distortion", "curvedness (thesis)", "φ-rotated"
+_ORIENTATIONS = {_LEAST: "distortion", _THESIS: "curvedness", _ROTATED: "distortion"}
+
+
 def _notify_error(exc: Exception) -> None:
     from napari.utils.notifications import show_error
 
@@ -52,9 +57,7 @@ class FlattenWidget(Container):
         self.centre = CheckBox(label="focus at centre", value=True)
         self.focus_u = FloatSpinBox(label="focus u", min=-1e6, max=1e6, step=0.01)
         self.focus_v = FloatSpinBox(label="focus v", min=-1e6, max=1e6, step=0.01)
-        self.orient = ComboBox(
-            label="orientation", choices=["optimal", "rotated by φ"], value="optimal"
-        )
+        self.orient = ComboBox(label="orientation", choices=list(_ORIENTATIONS), value=_LEAST)
         self.phi = FloatSlider(label="φ (deg)", min=-90.0, max=90.0, value=0.0, step=1.0)
         self.eigen = Label(label="eigenvalues", value="–")
         self.dtheta = FloatSpinBox(label="Δθ (deg)", min=0.05, max=10.0, step=0.05, value=0.5)
@@ -129,7 +132,7 @@ class FlattenWidget(Container):
         radial planes, no focus for the ruled unroll).
         """
         method = self.method.value
-        rotated = self.orient.value != "optimal"
+        rotated = self.orient.value == _ROTATED
         out = {
             "method": method,
             "pixel_size": self.pixel_size.value or None,  # 0: the volume's voxel size
@@ -140,8 +143,10 @@ class FlattenWidget(Container):
         }
         if method != "ruled" and not self.centre.value:
             out["focus"] = (self.focus_u.value, self.focus_v.value)
-        if method == "parallel" and rotated:
-            out["phi"] = self.phi.value
+        if method == "parallel":
+            out["objective"] = _ORIENTATIONS[self.orient.value]
+            if rotated:
+                out["phi"] = self.phi.value
         if method == "radial":
             out["dtheta"] = self.dtheta.value
             if rotated:
@@ -171,7 +176,7 @@ class FlattenWidget(Container):
 
     def _on_phi(self, value) -> None:
         ctl = self.controller
-        if ctl is None or self.orient.value == "optimal":
+        if ctl is None or self.orient.value != _ROTATED:
             return
         try:
             ctl.set_angle(value)
