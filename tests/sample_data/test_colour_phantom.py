@@ -66,3 +66,27 @@ def test_colour_sample_through_manifest_gives_a_red_aorta_surface(viewer):
     aorta = np.array(LABEL_COLOURS[6]) / 255.0
     near = np.abs(colours[in_aorta, :3] - aorta).max(axis=1) < 0.12
     assert near.mean() > 0.7
+
+
+def test_colour_session_round_trip(make_napari_viewer, tmp_path):
+    from napari_curved_sections.plugin import viewer_api as api
+    from napari_curved_sections.plugin import viewer_api_flat as fa
+
+    v1 = make_napari_viewer(show=True)
+    v1.open_sample("napari-curved-sections", "phantom_colour")
+    link = api.add_ruled_surface(v1, "aorta curve", "phantom colour", width=30.0, name="cpr")
+    ctl = fa.flatten_surface(v1, link.layer, method="ruled", pixel_size=1.5)
+    path = str(tmp_path / "colour.curved.json")
+    v1.layers.selection = {link.layer, v1.layers["aorta curve"]}
+    assert v1.layers.save(path, selected=True, plugin="napari-curved-sections") == [path]
+    v2 = make_napari_viewer(show=True)
+    assert v2.open(path, plugin="napari-curved-sections") == []
+    vol = v2.layers["phantom colour"]  # reopened from the sample: RGB again
+    assert vol.rgb
+    new = api.get_link(v2.layers["cpr"])
+    np.testing.assert_array_equal(new.layer.vertex_colors, link.layer.vertex_colors)
+    ctl2 = fa.flat_views(v2)[0]
+    assert ctl2.layers["image"].rgb
+    np.testing.assert_array_equal(ctl2.layers["image"].data, ctl.layers["image"].data)
+    fa.close_flat_views(v1)
+    fa.close_flat_views(v2)
