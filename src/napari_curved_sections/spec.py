@@ -88,7 +88,9 @@ class FlattenSpec(StrictModel):
     thickness : float
         Slab thickness along the surface normal, world units (0 = the surface only).
     slab : {"mean", "max", "min"}
-        How slab samples combine.
+        How slab samples combine; per channel for colour and multichannel volumes (a
+        colour MIP takes the brightest R, G and B independently, see
+        :mod:`~napari_curved_sections.sampling.colour`).
     offset : float
         Shift of the sampled surface along its normal, world units.
     roi : list of [u, v], optional
