@@ -132,7 +132,7 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         "volume",
         metavar="VOLUME",
         help="NIfTI (.nii, .nii.gz), DICOM series folder, zarr / OME-Zarr directory, TIFF, "
-        ".npy, or sample:phantom_small / sample:phantom_large",
+        ".npy, or sample:phantom_small / sample:phantom_large / sample:phantom_colour",
     )
     p.add_argument("--frame", type=int, metavar="K", help="frame of a 4D NIfTI (default 0)")
     p.add_argument(
@@ -196,6 +196,13 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         default="tiff",
         metavar="LIST",
         help="comma-separated raster formats: tiff, zarr (default tiff)",
+    )
+    p.add_argument(
+        "--photometric",
+        choices=("auto", "rgb", "minisblack"),
+        default="auto",
+        help="image.tif of a multichannel volume: rgb (3 channels), minisblack (one sample "
+        "per channel); auto = rgb for 3-channel uint8 (default)",
     )
     p.add_argument("--no-mesh", action="store_true", help="do not write surface.ply/.obj")
     p.add_argument("--json", action="store_true", help="print each summary as a JSON line")
@@ -269,6 +276,10 @@ def _flatten(args) -> list:
     doc = load_document(args.document)
     jobs = _select(doc, args)
     vol = open_volume(args.volume, frame=args.frame, series=args.series)
+    if getattr(args, "photometric", "auto") == "rgb":
+        from .sampling.colour import check_rgb
+
+        check_rgb(vol.levels[0].shape, f"volume {vol.source!r} (--photometric rgb)")
     affine = _geometry(vol, doc, args)
     units = doc.units or vol.units or ""
     if vol.units and doc.units and vol.units != doc.units:
@@ -478,6 +489,7 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
             formats=tuple(f.strip() for f in args.format.split(",") if f.strip()),
             meshes=() if args.no_mesh else ("ply", "obj"),
             metadata=meta,
+            photometric=getattr(args, "photometric", "auto"),
         )
     t3 = time.perf_counter()
     _status(args, None)

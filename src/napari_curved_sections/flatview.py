@@ -32,6 +32,7 @@ from .geometry import RuledSurface, Surface
 from .geometry.meshes import isocurve_lengths
 from .sampling import FlatImage, SurfaceTexture, extract_texture, surface_texture
 from .sampling import texture_from_atlas as _texture_from_atlas
+from .sampling.colour import flat_dtype, keep_dtype
 from .spec import FlattenSpec
 
 __all__ = ["FlatResult", "FlatView", "texture_from_spec"]
@@ -253,6 +254,7 @@ class FlatView:
                 pixel_size=s.pixel_size * max(float(self.preview_factor), 1.0),
                 fill_value=self.fill_value,
             )
+            image.data = keep_dtype(image.data, flat_dtype(self.volume))
         else:
             image = texture_from_spec(
                 flat,
@@ -309,9 +311,11 @@ def texture_from_spec(
     Returns
     -------
     FlatImage
+        For an integer channel volume (e.g. uint8 RGB) ``data`` keeps the volume dtype:
+        interpolated values are rounded and clipped (:func:`~.sampling.colour.keep_dtype`).
     """
     spec = FlattenSpec.validated(spec)
-    return extract_texture(
+    image = extract_texture(
         flat,
         volume,
         pixel_size=spec.pixel_size,
@@ -326,3 +330,5 @@ def texture_from_spec(
         memory_budget=memory_budget,
         level=level,
     )
+    image.data = keep_dtype(image.data, flat_dtype(volume))
+    return image

@@ -10,7 +10,7 @@
 * a TIFF (read through ``tifffile.imread(aszarr=True)``: chunk-wise, never loaded whole;
   ImageJ ``spacing`` and the resolution tags give the scale);
 * a ``.npy`` file (memory-mapped, no pickles) or a built-in sample ``sample:phantom_small``
-  / ``sample:phantom_large``.
+  / ``sample:phantom_large`` / ``sample:phantom_colour`` (the small phantom in RGB).
 
 World coordinates are millimetres (or the file's unit) in napari's ``(z, y, x)`` order,
 equal to RAS+ reversed, ``world = (S, A, R)`` (see :mod:`.geometry`). The returned
@@ -32,7 +32,7 @@ from .geometry import check_affine, world_affine_summary
 
 __all__ = ["SAMPLES", "OpenedVolume", "open_volume"]
 
-SAMPLES = ("sample:phantom_small", "sample:phantom_large")
+SAMPLES = ("sample:phantom_small", "sample:phantom_large", "sample:phantom_colour")
 _NIFTI = (".nii", ".nii.gz")
 
 
@@ -234,14 +234,25 @@ def _sample(spec: str) -> OpenedVolume:
 
     if spec not in SAMPLES:
         raise ValueError(f"unknown sample {spec!r}; choose one of {', '.join(SAMPLES)}")
-    ph = make_phantom(spec.split("_")[-1])
+    colour = spec == "sample:phantom_colour"
+    ph = make_phantom("small" if colour else spec.split("_")[-1])
+    if colour:
+        from ..sample_data.colour import colour_levels
+
+        levels = colour_levels(ph)
+    else:
+        levels = list(ph.levels)
     return OpenedVolume(
-        list(ph.levels),
+        levels,
         np.asarray(ph.scale, float),
         np.asarray(ph.translate, float),
         "mm",
         spec,
-        metadata={"format": "sample", "sample": spec.removeprefix("sample:"), "modality": "CT"},
+        metadata={
+            "format": "sample",
+            "sample": spec.removeprefix("sample:"),
+            "modality": "cryosection-like RGB" if colour else "CT",
+        },
     )
 
 
@@ -251,6 +262,13 @@ def _spatial(arr, source: str):
         arr = arr[0]
     if arr.ndim == 3 or (arr.ndim == 4 and arr.shape[-1] <= 4):
         return arr
+    if arr.ndim == 4 and min(arr.shape[:3]) <= 4:
+        axis = int(np.argmin(arr.shape[:3]))
+        raise ValueError(
+            f"volume {source!r} has shape {tuple(arr.shape)}: axis {axis} looks like channels "
+            "but channels must be the last axis; save it as (Z, Y, X, C), e.g. "
+            f"np.moveaxis(volume, {axis}, -1)"
+        )
     raise ValueError(
         f"volume {source!r} has shape {tuple(arr.shape)}; need (Z, Y, X) or (Z, Y, X, C<=4)"
     )

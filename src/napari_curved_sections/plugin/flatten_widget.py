@@ -16,6 +16,7 @@ from magicgui.widgets import (
     FloatSpinBox,
     Label,
     PushButton,
+    Select,
 )
 
 __all__ = ["FlattenWidget"]
@@ -40,7 +41,8 @@ def _notify_error(exc: Exception) -> None:
 
 
 class FlattenWidget(Container):
-    """Method, focus, orientation (optimal or φ), Δθ, pixel size, interpolation, slab.
+    """Method, focus, orientation (optimal or φ), Δθ, pixel size, interpolation, slab, and
+    the other channels of a multichannel volume to flatten with the surface's.
 
     Parameters
     ----------
@@ -68,6 +70,7 @@ class FlattenWidget(Container):
         self.thickness = FloatSpinBox(label="slab thickness", min=0.0, max=1e3, value=0.0)
         self.slab = ComboBox(label="slab mode", choices=["mean", "max", "min"], value="mean")
         self.offset = FloatSpinBox(label="offset", min=-1e3, max=1e3, value=0.0)
+        self.channels = Select(label="other channels", choices=self._channels, value=[])
         self.run = PushButton(text="Flatten")
         self.clear_roi = PushButton(text="Clear ROI")
         self.report = Label(label="D", value="–")
@@ -88,6 +91,7 @@ class FlattenWidget(Container):
                 self.thickness,
                 self.slab,
                 self.offset,
+                self.channels,
                 self.run,
                 self.report,
                 self.roi,
@@ -97,13 +101,28 @@ class FlattenWidget(Container):
         self.run.changed.connect(self.flatten)
         self.phi.changed.connect(self._on_phi)
         self.clear_roi.changed.connect(self._on_clear_roi)
-        self.viewer.layers.events.inserted.connect(lambda e: self.surface.reset_choices())
-        self.viewer.layers.events.removed.connect(lambda e: self.surface.reset_choices())
+        self.surface.changed.connect(lambda *_: self.channels.reset_choices())
+        for ev in (self.viewer.layers.events.inserted, self.viewer.layers.events.removed):
+            ev.connect(lambda e: self.surface.reset_choices())
+            ev.connect(lambda e: self.channels.reset_choices())
 
     def _surfaces(self, _widget=None) -> list:
         from .viewer_api import links
 
         return [lk.layer for lk in links(self.viewer)]
+
+    def _channels(self, _widget=None) -> list:
+        """Single-channel 3D image layers other than the chosen surface's volume."""
+        from .viewer_api import get_link
+
+        own = None
+        if getattr(self, "surface", None) is not None and self.surface.value is not None:
+            own = get_link(self.surface.value).volume_layer
+        return [
+            (ly.name, ly)
+            for ly in self.viewer.layers
+            if type(ly).__name__ == "Image" and not ly.rgb and ly.ndim == 3 and ly is not own
+        ]
 
     def values(self) -> dict:
         """The :class:`~napari_curved_sections.FlattenSpec` fields the widget shows.
@@ -146,8 +165,9 @@ class FlattenWidget(Container):
         name = self.surface.value.name
         try:
             values = {k: v for k, v in self.values().items() if v is not None}
+            channels = list(self.channels.value)
             with working(self.viewer, f"flattening {name} ({values['method']})…"):
-                ctl = flatten_surface(self.viewer, self.surface.value, **values)
+                ctl = flatten_surface(self.viewer, self.surface.value, channels=channels, **values)
         except ValueError as exc:
             say(self.viewer, f"{name}: not flattened — {exc}")
             _notify_error(exc)

@@ -59,19 +59,23 @@ class Drawing:
         fv, img, n = self.flat_viewer, r.image, self.name
         px = img.pixel_size
         img_kw = {"scale": (px, px), "translate": tuple(self.anchor + img.origin)}
-        data = np.asarray(img.data, dtype=np.float32)
+        data = _image_data(img.data, self.volume_layer)
         first = "image" not in self.layers
+        if self.channel_layers:  # the surface's channel here, the others in their layers
+            data, others = data[..., 0], data[..., 1:]
+            self._draw_channels(others, img_kw, first)
         if r.preview and not first:
             self._draw_preview(r, data, img_kw)
             return
         dmap = _distortion_rgba(r)
         if first:
             vol = self.volume_layer
+            look = {"rgb": True} if vol.rgb else {"colormap": vol.colormap}
             self.layers["image"] = fv.add_image(
                 data,
                 name=f"{n} flat",
-                colormap=vol.colormap,
                 contrast_limits=vol.contrast_limits,
+                **look,
                 units=self._units(),
                 metadata=self._md("image"),
                 **img_kw,
@@ -297,6 +301,15 @@ def _distortion_rgba(r: FlatResult) -> np.ndarray:
     folded = r.flipped_map.astype(bool)
     rgba[folded, :3] = (1.0, 0.0, 0.0)
     return rgba
+
+
+def _image_data(data, volume_layer) -> np.ndarray:
+    """The flat texture as the image layer shows it: colour in its own dtype (uint8 RGB
+    stays uint8 so napari draws it as the volume), scalar values as float32."""
+    arr = np.asarray(data)
+    if volume_layer.rgb and arr.dtype.kind in "uib":
+        return arr
+    return arr.astype(np.float32)
 
 
 def _decimate(pts: np.ndarray, n: int) -> np.ndarray:
