@@ -6,23 +6,41 @@ user or a GUI notification can show the message as it is.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+SLAB_MODES = ("mean", "max", "min")
 #: Largest coordinate magnitude accepted (squared lengths of larger ones overflow).
 MAX_COORDINATE = 1e15
 
 
-def as_points(points, name: str = "points", *, min_count: int = 1) -> np.ndarray:
-    """Return ``points`` as a float64 ``(n, 3)`` array or raise ``ValueError``."""
+def as_points(points, name: str = "points", *, min_count: int | None = None) -> np.ndarray:
+    """Return world ``points`` as float64 with finite values, or raise ``ValueError``.
+
+    Without ``min_count`` any ``(..., 3)`` array (sampling positions); with it an ``(n, 3)``
+    array of at least ``min_count`` points (control points, polylines).
+    """
     if np.iscomplexobj(points):
         raise ValueError(
             f"{name} must be real coordinates; got complex numbers (the imaginary part would "
             "be dropped): pass the real part explicitly if that is what you mean"
         )
+    shape = "(..., 3)" if min_count is None else "(n, 3)"
     try:
         arr = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be numeric (n, 3) coordinates (z, y, x): {exc}") from None
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric {shape} world coordinates (z, y, x)") from None
+    if min_count is None:
+        if arr.ndim < 1 or arr.shape[-1] != 3:
+            raise ValueError(
+                f"{name} must have shape (..., 3) with a last axis (z, y, x); got {arr.shape}"
+            )
+        # one sum is far cheaper than an elementwise mask; it is non-finite iff some value
+        # is (or on overflow of huge finite values, which the exact check then clears)
+        if not np.isfinite(arr.sum()):
+            check_finite(arr, name)
+        return arr
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(
             f"{name} must have shape (n, 3) with columns (z, y, x); got shape {arr.shape}"
@@ -128,3 +146,45 @@ def as_vertex_array(values, n_vertices: int, columns: int, name: str) -> np.ndar
             f"{arr.shape}"
         )
     return arr
+
+
+def check_order(order) -> int:
+    """Return ``order`` if it is 0 (nearest) or 1 (trilinear), else raise."""
+    if isinstance(order, bool) or order not in (0, 1):
+        raise ValueError(f"order must be 0 (nearest) or 1 (trilinear), got {order!r}")
+    return int(order)
+
+
+def check_slab(slab) -> str:
+    """Return ``slab`` if it is a known slab mode, else raise."""
+    if slab not in SLAB_MODES:
+        raise ValueError(f"slab must be one of {SLAB_MODES}, got {slab!r}")
+    return slab
+
+
+def check_nonnegative(value, name: str) -> float:
+    """Return ``value`` as a finite float >= 0, else raise."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number >= 0, got {value!r}") from None
+    if not math.isfinite(out) or out < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return out
+
+
+def check_budget(memory_budget) -> int | None:
+    """Return ``memory_budget`` as a positive int of bytes (or None), else raise."""
+    if memory_budget is None:
+        return None
+    try:
+        b = float(memory_budget)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"memory_budget must be a number of bytes, got {memory_budget!r}"
+        ) from None
+    if not math.isfinite(b) or b <= 0:
+        raise ValueError(
+            f"memory_budget must be a positive number of bytes, got {memory_budget!r}"
+        )
+    return int(b)

@@ -50,8 +50,8 @@ def flatten_curve(points, normals, *, start=(0.0, 0.0), direction=(1.0, 0.0)) ->
     >>> flatten_curve(p, p).round(6)[:, 1].tolist()
     [0.0, 0.0, 0.0, 0.0, 0.0]
     """
-    pts = as_points(points, "points")
-    nrm = as_points(normals, "normals")
+    pts = as_points(points, "points", min_count=1)
+    nrm = as_points(normals, "normals", min_count=1)
     if nrm.shape != pts.shape:
         raise ValueError(
             f"normals must have the shape of points {pts.shape}, got {nrm.shape}; give one "

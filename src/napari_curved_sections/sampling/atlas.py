@@ -19,12 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import as_points, as_positive, check_budget, check_order
 from . import _kernels
 from .chunks import ReadStats, gather
 from .levels import as_levels, choose_level, factors
 from .raster import rasterize
 from .texture import FlatImage, _flat_arrays
-from .transforms import WorldToVoxel, as_points, check_budget, check_order, check_positive
+from .transforms import WorldToVoxel
 
 #: Fewest parameter samples per direction of the mesh built for a surface.
 MIN_MESH_SAMPLES = 33
@@ -306,7 +307,7 @@ def texture_from_atlas(
         over valid texels only (weights renormalized, so fill values never bleed in);
         ``mask`` is inside the mesh and on a valid texel (nearest texel of ``atlas_mask``).
     """
-    ps = check_positive(pixel_size, "pixel_size")
+    ps = as_positive(pixel_size, "pixel_size")
     xy, xyz, uv, faces, _ = _flat_arrays(flat)
     amask = None
     if isinstance(atlas, SurfaceTexture):

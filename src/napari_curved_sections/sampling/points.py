@@ -9,8 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from .._budget import default_budget
+from .._validation import as_points, check_budget, check_order
 from .chunks import as_volume, gather, output_dtype
-from .transforms import WorldToVoxel, as_points, check_budget, check_order
+from .transforms import WorldToVoxel
 
 
 def sample(

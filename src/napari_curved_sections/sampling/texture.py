@@ -27,20 +27,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._budget import check_output_size, default_budget, format_bytes
-from .._validation import as_faces, as_vertex_array
+from .._validation import (
+    as_faces,
+    as_finite,
+    as_positive,
+    as_vertex_array,
+    check_budget,
+    check_nonnegative,
+    check_order,
+    check_slab,
+)
 from ..flatten._locate import FaceIndex
 from .chunks import ReadStats, gather, output_dtype
 from .levels import as_levels, choose_level, factors
 from .raster import rasterize
-from .transforms import (
-    WorldToVoxel,
-    check_budget,
-    check_finite_float,
-    check_nonnegative,
-    check_order,
-    check_positive,
-    check_slab,
-)
+from .transforms import WorldToVoxel
 
 
 @dataclass(eq=False)
@@ -246,11 +247,11 @@ def extract_texture(
     -------
     FlatImage
     """
-    ps = check_positive(pixel_size, "pixel_size")
+    ps = as_positive(pixel_size, "pixel_size")
     order = check_order(order)
     slab = check_slab(slab)
     thickness = check_nonnegative(thickness, "thickness")
-    offset = check_finite_float(offset, "offset")
+    offset = as_finite(offset, "offset")
     budget = check_budget(memory_budget)
     levels = as_levels(volume)
     w2v0 = WorldToVoxel.from_layer(scale, translate, affine)

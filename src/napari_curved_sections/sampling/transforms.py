@@ -7,17 +7,14 @@ napari maps data (voxel) coordinates to world as ``world = A @ (voxel * scale + 
 involved, so ``voxel = (world - translate) / scale`` bit for bit. Axis order is napari's
 ``(z, y, x)`` throughout; rotation and shear are expressed through ``affine``.
 
-Every validator raises ``ValueError`` naming the argument, what is wrong and what to do.
+The argument validators live in :mod:`napari_curved_sections._validation`.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-
-SLAB_MODES = ("mean", "max", "min")
 
 
 @dataclass(frozen=True)
@@ -137,93 +134,3 @@ def _vector(value, name: str, default: float) -> np.ndarray:
     if not np.isfinite(v).all():
         raise ValueError(f"{name} must be finite, got {v.tolist()}")
     return v
-
-
-def check_order(order) -> int:
-    """Return ``order`` if it is 0 (nearest) or 1 (trilinear), else raise."""
-    if isinstance(order, bool) or order not in (0, 1):
-        raise ValueError(f"order must be 0 (nearest) or 1 (trilinear), got {order!r}")
-    return int(order)
-
-
-def check_slab(slab) -> str:
-    """Return ``slab`` if it is a known slab mode, else raise."""
-    if slab not in SLAB_MODES:
-        raise ValueError(f"slab must be one of {SLAB_MODES}, got {slab!r}")
-    return slab
-
-
-def check_positive(value, name: str) -> float:
-    """Return ``value`` as a finite float > 0, else raise."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(out) or out <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return out
-
-
-def check_nonnegative(value, name: str) -> float:
-    """Return ``value`` as a finite float >= 0, else raise."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number >= 0, got {value!r}") from None
-    if not math.isfinite(out) or out < 0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return out
-
-
-def check_finite_float(value, name: str) -> float:
-    """Return ``value`` as a finite float, else raise."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return out
-
-
-def check_budget(memory_budget) -> int | None:
-    """Return ``memory_budget`` as a positive int of bytes (or None), else raise."""
-    if memory_budget is None:
-        return None
-    try:
-        b = float(memory_budget)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"memory_budget must be a number of bytes, got {memory_budget!r}"
-        ) from None
-    if not math.isfinite(b) or b <= 0:
-        raise ValueError(
-            f"memory_budget must be a positive number of bytes, got {memory_budget!r}"
-        )
-    return int(b)
-
-
-def as_points(points, name: str = "points") -> np.ndarray:
-    """Return world ``points`` as a float64 ``(..., 3)`` array with finite values, else raise."""
-    if np.iscomplexobj(points):
-        raise ValueError(
-            f"{name} must be real coordinates; got complex numbers (the imaginary part would "
-            "be dropped): pass the real part explicitly if that is what you mean"
-        )
-    try:
-        arr = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric (..., 3) world coordinates (z, y, x)") from None
-    if arr.ndim < 1 or arr.shape[-1] != 3:
-        raise ValueError(
-            f"{name} must have shape (..., 3) with a last axis (z, y, x); got {arr.shape}"
-        )
-    # one sum is far cheaper than an elementwise mask; it is non-finite iff some value is
-    # (or on overflow of huge finite values, which the exact check below then clears)
-    if not np.isfinite(arr.sum()) and (bad := ~np.isfinite(arr)).any():
-        where = tuple(np.argwhere(bad)[0].tolist())
-        raise ValueError(
-            f"{name} contains a non-finite coordinate (NaN or inf) at index {where}; "
-            "remove or fix it (points outside the volume are fine, non-finite ones are not)"
-        )
-    return arr

@@ -6,17 +6,11 @@ import math
 
 import numpy as np
 
+from .._validation import as_positive, check_budget, check_nonnegative, check_order, check_slab
 from ..sampling.chunks import ReadStats, gather, output_dtype
 from ..sampling.levels import as_levels, choose_level, factors
 from ..sampling.texture import _reduce, output_nbytes
-from ..sampling.transforms import (
-    WorldToVoxel,
-    check_budget,
-    check_nonnegative,
-    check_order,
-    check_positive,
-    check_slab,
-)
+from ..sampling.transforms import WorldToVoxel
 
 
 class Sampler:
@@ -37,7 +31,7 @@ class Sampler:
         memory_budget,
         level=None,
     ):
-        self.pixel_size = check_positive(pixel_size, "pixel_size")
+        self.pixel_size = as_positive(pixel_size, "pixel_size")
         self.order = check_order(order)
         self.slab = check_slab(slab)
         self.thickness = check_nonnegative(thickness, "thickness")

@@ -19,8 +19,9 @@ import math
 
 import numpy as np
 
+from .._validation import as_positive
 from ..geometry.curves import MarkerCurve
-from ..sampling.transforms import WorldToVoxel, check_positive
+from ..sampling.transforms import WorldToVoxel
 from .lumen import _absent
 
 # Default control-point spacing in voxels (of the largest voxel edge).
@@ -131,7 +132,7 @@ def centerline_from_labels(
     spacing = (
         _SPACING_VOXELS * float(w2v.voxel_edges().max())
         if spacing is None
-        else check_positive(spacing, "spacing")
+        else as_positive(spacing, "spacing")
     )
     arr = np.asarray(labels)
     if arr.ndim != 3:

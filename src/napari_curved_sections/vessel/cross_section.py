@@ -14,9 +14,9 @@ from functools import cached_property
 
 import numpy as np
 
+from .._validation import as_finite, as_positive
 from ..flatten.flatmesh import FlatMesh
 from ..sampling.texture import FlatImage
-from ..sampling.transforms import check_finite_float, check_positive
 from . import _kernels
 from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_arc, check_curve
@@ -167,9 +167,9 @@ def cross_section(
     except (TypeError, ValueError):
         raise ValueError(f"s must be one arc length (a number), got {s!r}") from None
     s_val = float(check_arc(s_val, curve.length))
-    ps = check_positive(pixel_size, "pixel_size")
-    size = check_positive(size, "size")
-    angle = check_finite_float(angle, "angle")
+    ps = as_positive(pixel_size, "pixel_size")
+    size = as_positive(size, "size")
+    angle = as_finite(angle, "angle")
     smp = Sampler(
         volume,
         pixel_size=ps,

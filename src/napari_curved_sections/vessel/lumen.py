@@ -21,7 +21,8 @@ import warnings
 import numpy as np
 from scipy import ndimage as ndi
 
-from ..sampling.transforms import WorldToVoxel, check_finite_float, check_positive
+from .._validation import as_finite, as_positive
+from ..sampling.transforms import WorldToVoxel
 from ._sections import Sampler
 from .arclength import check_curve
 from .cross_section import section_grid, section_points
@@ -184,20 +185,16 @@ def lumen_profile(
         When some sections are clipped by the section edge (pass a larger ``size``).
     """
     curve = check_curve(curve)
-    step = check_positive(step, "step")
+    step = as_positive(step, "step")
     w2v = WorldToVoxel.from_layer(scale, translate, affine)
     voxel = w2v.voxel_edges()
-    px = (
-        0.5 * float(voxel.min())
-        if pixel_size is None
-        else check_positive(pixel_size, "pixel_size")
-    )
+    px = 0.5 * float(voxel.min()) if pixel_size is None else as_positive(pixel_size, "pixel_size")
     if threshold is None:
         if isinstance(labels, np.ndarray) and not np.any(labels == label):
             raise ValueError(_absent(labels, label))
         field_volume, level = _indicator(labels, label), 0.5
     else:
-        field_volume, level = labels, check_finite_float(threshold, "threshold")
+        field_volume, level = labels, as_finite(threshold, "threshold")
     smp = Sampler(
         field_volume,
         pixel_size=px,
@@ -213,7 +210,7 @@ def lumen_profile(
     if smp.volume.channels is not None:
         raise ValueError("labels must be a 3D (z, y, x) volume, not multichannel")
     fixed = size is not None
-    side = check_positive(size, "size") if fixed else _START_VOXELS * float(voxel.max())
+    side = as_positive(size, "size") if fixed else _START_VOXELS * float(voxel.max())
     s = np.arange(0.0, curve.length + 1e-9 * max(curve.length, 1.0), step)
     frames = frames_of(curve, up)
     x, _, n, b, _ = frames.at(np.clip(s, 0.0, curve.length))

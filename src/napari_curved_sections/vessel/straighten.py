@@ -23,10 +23,10 @@ from functools import cached_property
 
 import numpy as np
 
+from .._validation import as_finite, as_positive
 from ..flatten.flatmesh import FlatMesh
 from ..sampling.chunks import output_dtype
 from ..sampling.texture import FlatImage
-from ..sampling.transforms import check_finite_float, check_positive
 from . import _kernels
 from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_curve
@@ -275,9 +275,9 @@ def straighten(
         the message gives the widest band that does not fold.
     """
     curve = check_curve(curve)
-    ps = check_positive(pixel_size, "pixel_size")
-    width = check_positive(width, "width")
-    angle = check_finite_float(angle, "angle")
+    ps = as_positive(pixel_size, "pixel_size")
+    width = as_positive(width, "width")
+    angle = as_finite(angle, "angle")
     grid = ArcGrid.build(curve.length, width, ps)
     smp = Sampler(
         volume,
@@ -434,10 +434,10 @@ def straighten_volume(
     import dask.array as da
 
     curve = check_curve(curve)
-    ps = check_positive(pixel_size, "pixel_size")
-    width = check_positive(width, "width")
-    depth = check_positive(depth, "depth")
-    angle = check_finite_float(angle, "angle")
+    ps = as_positive(pixel_size, "pixel_size")
+    width = as_positive(width, "width")
+    depth = as_positive(depth, "depth")
+    angle = as_finite(angle, "angle")
     grid = ArcGrid.build(curve.length, width, ps)
     px = grid.pixel_size
     q = even_pixels(depth, px, "depth")
