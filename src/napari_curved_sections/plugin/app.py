@@ -139,7 +139,7 @@ def _dock_widgets(viewer, ct, links) -> None:
 
 
 def _show_slice_in_3d(viewer, ct) -> None:
-    """3D view with the CT as the current axial slice, camera from the front-left-above."""
+    """3D view with the CT as the current axial slice, camera from above the slice."""
     import numpy as np
 
     viewer.dims.ndisplay = 3
@@ -156,9 +156,11 @@ def _show_slice_in_3d(viewer, ct) -> None:
     viewer.layers.selection.active = viewer.layers["aorta curve"]
     viewer.layers["aorta curve"].mode = "select"
     camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera
-    # from the front (small y), a little from above (small z) and the right; head up
+    # from above (looking down z, about 50° from the axial plane) so the CT slice shows
+    # its anatomy face-on with the surfaces rising out of it (a grazing view hides it)
     viewer.reset_view()
-    camera.set_view_direction((0.6, 1.0, -0.35), (-1.0, 0.0, 0.0))
+    camera.set_view_direction((-1.2, 0.8, -0.25), (0.6, 1.0, 0.0))
+    camera.zoom *= 0.85  # the oblique slice is wider than the box reset_view fits
 
 
 def _link_plane_and_slider(viewer, ct) -> None:
