@@ -63,3 +63,26 @@ def _fmt(seconds: float) -> str:
     if seconds < 1:
         return f"{seconds * 1e3:.2f} ms"
     return f"{seconds:.2f} s"
+
+
+def with_display(module: str, function: str, quick: bool) -> dict:
+    """``module.function(quick)`` — in an ``xvfb-run`` subprocess when there is no display
+    (GUI benchmarks need an X server; the result comes back as JSON)."""
+    import importlib
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    if os.environ.get("DISPLAY") or not shutil.which("xvfb-run"):
+        return getattr(importlib.import_module(module), function)(quick)
+    code = f"import json, {module} as b; print(json.dumps(b.{function}({quick})))"
+    out = subprocess.run(
+        ["xvfb-run", "-a", sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+    ).stdout
+    return json.loads(out.strip().splitlines()[-1])

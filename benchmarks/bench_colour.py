@@ -20,34 +20,18 @@ Needs a display for the second row: without ``DISPLAY`` it re-runs itself under
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import subprocess
-import sys
 import time
 
 import numpy as np
 
-from benchmarks._harness import Row
+from benchmarks._harness import Row, with_display
 
 _PLUGIN = "napari-curved-sections"
 
 
 def run(quick: bool) -> list[Row]:
     """Benchmark rows (see the module docstring)."""
-    if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
-        code = f"import json, benchmarks.bench_colour as b; print(json.dumps(b._measure({quick})))"
-        out = subprocess.run(
-            ["xvfb-run", "-a", sys.executable, "-c", code],
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-        ).stdout
-        res = json.loads(out.strip().splitlines()[-1])
-    else:
-        res = _measure(quick)
+    res = with_display("benchmarks.bench_colour", "_measure", quick)
     return [
         Row(
             "colour: flat view render, RGB phantom",

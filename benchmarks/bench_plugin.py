@@ -19,16 +19,11 @@ Needs a display: without ``DISPLAY`` the measurement re-runs itself under ``xvfb
 from __future__ import annotations
 
 import itertools
-import json
-import os
-import shutil
-import subprocess
-import sys
 import time
 
 import numpy as np
 
-from benchmarks._harness import Row
+from benchmarks._harness import Row, with_display
 
 _PLUGIN = "napari-curved-sections"
 # window of the edit benchmark: software OpenGL (llvmpipe) repaint cost grows with it
@@ -37,18 +32,7 @@ _WINDOW = (1024, 768)
 
 def run(quick: bool) -> list[Row]:
     """Benchmark rows (see the module docstring)."""
-    if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
-        code = f"import json, benchmarks.bench_plugin as b; print(json.dumps(b._measure({quick})))"
-        out = subprocess.run(
-            ["xvfb-run", "-a", sys.executable, "-c", code],
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-        ).stdout
-        res = json.loads(out.strip().splitlines()[-1])
-    else:
-        res = _measure(quick)
+    res = with_display("benchmarks.bench_plugin", "_measure", quick)
     return [
         Row(
             "plugin: 6-patch Coons edit → textured",

@@ -20,11 +20,7 @@ Needs a display for the first row: without ``DISPLAY`` it re-runs itself under
 from __future__ import annotations
 
 import gzip
-import json
-import os
 import shutil
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -32,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks._cortex import MNI, cortex_document
-from benchmarks._harness import Row, median_time
+from benchmarks._harness import Row, median_time, with_display
 
 _PLUGIN = "napari-curved-sections"
 
@@ -40,18 +36,7 @@ _PLUGIN = "napari-curved-sections"
 def run(quick: bool) -> list[Row]:
     """Benchmark rows (see the module docstring)."""
     rows = _flatten_rows(quick)
-    if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
-        code = f"import json, benchmarks.bench_scans as b; print(json.dumps(b._open({quick})))"
-        out = subprocess.run(
-            ["xvfb-run", "-a", sys.executable, "-c", code],
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-        ).stdout
-        res = json.loads(out.strip().splitlines()[-1])
-    else:
-        res = _open(quick)
+    res = with_display("benchmarks.bench_scans", "_open", quick)
     rows.insert(
         0,
         Row(

@@ -28,18 +28,14 @@ The note gives the largest difference from scipy (float64 trilinear at the same 
 
 from __future__ import annotations
 
-import json
-import os
 import shutil
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks._harness import Row, median_time
+from benchmarks._harness import Row, median_time, with_display
 
 
 def _helix(center=128.0, a=60.0, c=12.0, turns=2.5):
@@ -62,18 +58,7 @@ def run(quick: bool) -> list[Row]:
 
 
 def _rows_slider(quick: bool) -> list[Row]:
-    if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
-        code = f"import json, benchmarks.bench_vessel as b; print(json.dumps(b._slider({quick})))"
-        out = subprocess.run(
-            ["xvfb-run", "-a", sys.executable, "-c", code],
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-        ).stdout
-        res = json.loads(out.strip().splitlines()[-1])
-    else:
-        res = _slider(quick)
+    res = with_display("benchmarks.bench_vessel", "_slider", quick)
     n = res["shape"][0]
     h, w = res["cpr_shape"]
     return [
