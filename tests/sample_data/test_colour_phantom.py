@@ -38,7 +38,8 @@ def test_sample_tuples_are_rgb():
     data, kw, kind = tuples[0]
     assert kind == "image" and kw["rgb"] and data.shape[-1] == 3 and data.dtype == np.uint8
     assert "colormap" not in kw
-    assert [t[2] for t in tuples[1:3]] == ["labels", "points"]
+    kinds = [t[2] for t in tuples[1:]]
+    assert kinds[0] == "labels" and "points" in kinds  # the curves (and their splines)
 
 
 @pytest.fixture

@@ -104,7 +104,7 @@ class SurfaceSamples:
         self.points, self.normals, self._size, self._bad = self._evaluate(
             self.u[:, None], self.v[None, :]
         )
-        if self._bad.all() or not np.isfinite(self.normals).all(axis=-1).any():
+        if not np.isfinite(self.normals).all(axis=-1).any():
             # every flattening needs normals somewhere: refuse here, in one place, instead of
             # a LinAlgError (or 0 faces) deep inside a method
             raise ValueError(

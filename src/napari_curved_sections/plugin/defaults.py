@@ -53,7 +53,8 @@ TOOLTIPS = {
         "focus_u": "Focus position along the surface's u parameter (0 to 1 per patch "
         "range); drag the focus on the flat view instead.",
         "focus_v": "Focus position along the surface's v parameter (0 to the number of patches).",
-        "orient": "Plane orientation: optimal (least distortion) or turned by φ.",
+        "orient": "Plane orientation: least measured distortion (default), the thesis's "
+        "curvedness heuristic, or the least-distortion plane turned by φ.",
         "phi": "Rotation of the plane (parallel) or of the reference (radial), degrees.",
         "dtheta": "Angle between radial planes, degrees (smaller: finer, slower).",
         "pixel_size": "Flat image pixel size, {u} (0: the volume's voxel size).",
@@ -61,6 +62,8 @@ TOOLTIPS = {
         "thickness": "Slab thickness along the surface normal, {u} (0: the surface only).",
         "slab": "How the slab's samples combine: mean, maximum or minimum intensity.",
         "offset": "Shift of the surface along its normal, {u}.",
+        "channels": "Other channel layers (napari channel_axis) to flatten at the same 3D "
+        "points as the surface's volume, each drawn as its own flat layer.",
         "run": "Flatten the chosen surface into the flat canvas.",
         "clear_roi": "Back to the plane optimal for the whole surface.",
     },
