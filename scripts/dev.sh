@@ -39,6 +39,8 @@ install_python() {
   fi
 }
 
+# Qt's offscreen platform cannot render napari here: tests and the demo use Xvfb instead
+unset QT_QPA_PLATFORM
 export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$PWD/.numba_cache}
 verb=${1:-test}; shift || true
 install_debian

@@ -1,5 +1,9 @@
 import os
 
+# napari cannot render with Qt's offscreen platform on these machines (HEADLESS.md): the
+# GUI tests always use the X server pytest-xvfb starts, whatever the shell set
+os.environ.pop("QT_QPA_PLATFORM", None)
+
 from hypothesis import HealthCheck, settings
 
 # numba compiles on first call: no per-example deadline; CI gets a fixed, moderate budget.
