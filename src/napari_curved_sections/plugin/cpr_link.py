@@ -115,13 +115,7 @@ class CPRLinking:
     # ---- flat → 3D --------------------------------------------------------------------
     def pixel_at(self, canvas_pos) -> tuple[int, int] | None:
         """CPR pixel ``(row, col)`` under a flat-canvas position (None off the band)."""
-        img = self.image
-        rc = np.asarray(canvas_pos, float)[-2:] - img.origin
-        rc = np.round(rc / img.pixel_size).astype(int)
-        h, w = img.shape
-        if not (0 <= rc[0] < h and 0 <= rc[1] < w) or not img.mask[rc[0], rc[1]]:
-            return None
-        return int(rc[0]), int(rc[1])
+        return self.image.pixel_at(canvas_pos)
 
     def inspect(self, canvas_pos) -> dict | None:
         """What is under a flat-canvas position (None off the band).

@@ -89,6 +89,16 @@ class FlatImage:
     def shape(self) -> tuple[int, int]:
         return self.face.shape
 
+    def pixel_at(self, flat_xy) -> tuple[int, int] | None:
+        """The pixel ``(row, col)`` nearest a flat ``(row, col)`` point in world units, or
+        None outside the image or its mask."""
+        rc = np.round((np.asarray(flat_xy, float)[-2:] - self.origin) / self.pixel_size)
+        r, c = (int(x) for x in rc)
+        h, w = self.shape
+        if not (0 <= r < h and 0 <= c < w) or not self.mask[r, c]:
+            return None
+        return r, c
+
     def to_world(self, rows, cols) -> np.ndarray:
         """World positions ``(..., 3)`` of pixel positions ``(rows, cols)`` (broadcast).
 

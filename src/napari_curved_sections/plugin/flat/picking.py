@@ -18,12 +18,7 @@ class Picking:
 
     def pixel_at(self, canvas_pos) -> tuple[int, int] | None:
         """Flat-image pixel ``(row, col)`` under a flat-canvas position (None outside)."""
-        img = self.result.image
-        rc = np.round((self.flat_point(canvas_pos) - img.origin) / img.pixel_size).astype(int)
-        h, w = img.shape
-        if not (0 <= rc[0] < h and 0 <= rc[1] < w) or not img.mask[rc[0], rc[1]]:
-            return None
-        return int(rc[0]), int(rc[1])
+        return self.result.image.pixel_at(self.flat_point(canvas_pos))
 
     def inspect(self, canvas_pos) -> dict | None:
         """What is under a flat-canvas position (None off the surface).
