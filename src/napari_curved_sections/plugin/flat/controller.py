@@ -15,6 +15,7 @@ from ..volume import VolumeSource
 from ..worker import SingleWorker
 from .channels import Channels, channel_source
 from .drawing import Drawing
+from .gpu_frame import GpuFrame, frame_result
 from .picking import Picking
 from .tools import Tools
 
@@ -95,6 +96,8 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         Flat canvas position of flat ``(0, 0)``.
     measurements : list of dict
         Rows of the measurement table.
+    gpu_frame : GpuFrame
+        Draws drag frames as the textured flat mesh (the image layer is hidden meanwhile).
     events : EmitterGroup
         ``rendered(value=FlatResult)``, ``roi(value=dict)``, ``measured(value=dict)``,
         ``picked(value=dict)``, ``failed(value=str)``.
@@ -161,6 +164,7 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         self._hidden: dict = {}
         # overlays off except the boundary (the flat canvas's toggles change them)
         self.overlay_shown = {"directions": False, "lines": False, "boundary": True}
+        self.gpu_frame = GpuFrame(self)
         _VIEWS[self.view_id] = self
         self._connect_main()
 
@@ -211,9 +215,8 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
             :class:`FlattenSpec` fields to change.
         """
         self._gen += 1
-        if spec is not None:
-            self.view.spec = FlattenSpec.validated(spec)
-        result = self.view.render(preview=preview, **changes)
+        spec = self.view.spec if spec is None else FlattenSpec.validated(spec)
+        result = self._render(preview, spec.replace(**changes))
         self._apply(result, self._gen, anchor_at)
         return result
 
@@ -256,7 +259,13 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         self._jobs.start(self._compute, job["gen"], job["preview"], spec, job["anchor_at"])
 
     def _compute(self, gen, preview, spec, anchor_at):
-        return self.view.render(preview=preview, spec=spec), gen, anchor_at
+        return self._render(preview, spec), gen, anchor_at
+
+    def _render(self, preview: bool, spec: FlattenSpec) -> FlatResult:
+        # a drag frame leaves its pixels to the GPU (gpu_frame), rasterized only on demand
+        if preview:
+            return frame_result(self.view, spec)
+        return self.view.render(spec=spec)
 
     def _finished(self) -> None:
         if self._pending is not None:
@@ -324,6 +333,7 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         if self._pick_layer is not None and self._pick_layer in self.viewer.layers:
             self.viewer.layers.remove(self._pick_layer)
         self.layers.clear()
+        self.gpu_frame.remove()
         _VIEWS.pop(self.view_id, None)
 
     def _on_focus_drag(self, layer, event):

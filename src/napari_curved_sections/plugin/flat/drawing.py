@@ -59,14 +59,17 @@ class Drawing:
         fv, img, n = self.flat_viewer, r.image, self.name
         px = img.pixel_size
         img_kw = {"scale": (px, px), "translate": tuple(self.anchor + img.origin)}
-        data = _image_data(img.data, self.volume_layer)
         first = "image" not in self.layers
+        if r.preview and not first and self._draw_gpu_preview(r):
+            return
+        data = _image_data(img.data, self.volume_layer)
         if self.channel_layers:  # the surface's channel here, the others in their layers
             data, others = data[..., 0], data[..., 1:]
             self._draw_channels(others, img_kw, first)
         if r.preview and not first:
             self._draw_preview(r, data, img_kw)
             return
+        self.gpu_frame.hide()
         dmap = _distortion_rgba(r)
         if first:
             vol = self.volume_layer
@@ -138,8 +141,33 @@ class Drawing:
         overlay.position = "top_left"
         overlay.visible = True
 
+    def _draw_gpu_preview(self, r: FlatResult) -> bool:
+        """A drag frame as the textured flat mesh on the GPU (``gpu_frame``), standing in
+        for the hidden image layer; False (nothing drawn) without a Qt canvas or with
+        extra channel layers, whose frames are then rasterized on the CPU."""
+        ly = self.layers["image"]
+        if self.channel_layers or not (ly.visible or self._hidden.get("image", False)):
+            return False
+        dist = self.layers.get("distortion")
+        shaded = self._hidden.get("distortion", False) or (dist is not None and dist.visible)
+        if not self.gpu_frame.draw(r, distortion=shaded):
+            return False
+        with _dims_frozen(self.flat_viewer, self.layers.get("focus")):
+            self._draw_focus(r, False, metadata=False)
+        self._hide_for_drag(("image",))
+        return True
+
+    def _hide_for_drag(self, extra=()) -> None:
+        """Hide the layers a drag frame leaves stale; the release frame shows them again."""
+        for kind in (*extra, "distortion", "folded", "directions", "lines", "boundary",
+                     "roi", "measure", "pick", "overlays"):  # fmt: skip
+            other = self.layers.get(kind)
+            if other is not None and other.visible:
+                self._hidden.setdefault(kind, True)
+                other.visible = False
+
     def _draw_preview(self, r: FlatResult, data, img_kw) -> None:
-        """A drag frame: only the texture and the focus move.
+        """A drag frame rasterized on the CPU: only the texture and the focus move.
 
         The distortion layers, overlays and drawn shapes (stale until release) are hidden
         for the drag, metadata is written on release (the controller's ``result`` answers
@@ -148,17 +176,15 @@ class Drawing:
         redundant setters cost more than the new texture).
         """
         ly = self.layers["image"]
+        if self._hidden.pop("image", False):  # a GPU frame before this one hid it
+            ly.visible = True
         with _dims_frozen(self.flat_viewer, ly, self.layers.get("focus")):
             ly.data = data
             _set_changed(ly, "scale", img_kw["scale"])
             _set_changed(ly, "translate", img_kw["translate"])
             self._draw_focus(r, False, metadata=False)
-        for kind in ("distortion", "folded", "directions", "lines", "boundary", "roi",
-                     "measure", "pick", "overlays"):  # fmt: skip
-            other = self.layers.get(kind)
-            if other is not None and other.visible:
-                self._hidden.setdefault(kind, True)
-                other.visible = False
+        self.gpu_frame.hide()
+        self._hide_for_drag()
 
     def _draw_focus(self, r: FlatResult, first: bool, *, metadata: bool = True) -> None:
         """The focus (yellow cross, point 0) and the last picked point (magenta disc)."""
