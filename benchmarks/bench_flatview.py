@@ -1,16 +1,19 @@
-"""Interactive flat view (issue 6): a replayed focus drag in a real, shown napari viewer.
+"""Interactive flat view (issues 6, 15): a replayed focus drag in a real, shown napari viewer.
 
 A Coons surface of about 20k triangles through a 128³ volume is flattened (parallel
-planes) into the docked flat canvas at a pixel size giving a flat image of about
-1024 × 1024 (512 × 512 with ``--quick``). The drag is replayed as focus moves along a
-line; one *frame* is ``FlatView.render(preview=True)`` (coarse steps, atlas texture, no
-volume read) + drawing the layers + one canvas repaint. Rows:
+planes) into the docked flat canvas at pixel sizes giving flat images of about 512 × 512
+(~0.25 M px) and 1024 × 1024 (~1 M px), in the same run (``--quick``: 512 only). The drag
+is replayed as focus moves along a line; one *frame* is the controller's drag frame
+(coarse flattening; issue 15: the flat mesh drawn on the GPU textured by the (u, v) atlas)
++ drawing + one canvas repaint. Rows per size:
 
-* ``drag frame`` (preview_factor 1) — the median frame; the note gives the 95th
-  percentile and frames/s. Peer: the release frame (exact render: full steps + fresh
-  extraction from the volume) of the same position, drawn the same way.
-* ``drag frame, preview at 2× pixel`` — drag frames rasterized at twice the pixel size
-  (a quarter of the pixels; the release frame is always at full resolution).
+* ``drag frame (GPU mesh)`` — the median frame; the note gives the 95th percentile and
+  frames/s. Peer: the release frame (exact render: full steps + fresh extraction from
+  the volume) of the same position, drawn the same way.
+* ``drag frame GPU vs CPU raster`` — peer: the same frames rasterized from the atlas on
+  the CPU into the Image layer (the drag frame before issue 15).
+* ``drag frame vs napari floor`` — peer: napari itself replacing one float32 Image layer
+  of the frame's size and repainting, in the same flat canvas (no flattening, no lookup).
 
 Needs a display (run under ``xvfb-run -a`` headless). Run:
 ``python -m benchmarks flatview`` (``--quick`` for the small size).
@@ -25,7 +28,7 @@ import numpy as np
 from benchmarks._harness import Row
 
 
-def _setup(size: int):
+def _setup():
     import napari
 
     from napari_curved_sections.plugin import viewer_api as api
@@ -42,11 +45,15 @@ def _setup(size: int):
         curves.append(api.add_marker_curve(viewer, pts, name=f"c{i}"))
     link = api.add_coons_surface(viewer, curves, layer, name="sheet")
     extent = 130.0  # about the flat extent of this sheet (world units)
-    return viewer, link, extent / size
+    return viewer, link, extent
 
 
-def _replay(ctl, n: int, preview: bool):
+def _replay(ctl, n: int, preview: bool, *, cpu: bool = False):
     from qtpy.QtWidgets import QApplication
+
+    gpu_draw = ctl.gpu_frame.draw
+    if cpu:  # the CPU route: the image layer takes the frame rasterized from the atlas
+        ctl.gpu_frame.draw = lambda *a, **k: False
 
     start = ctl.anchor + ctl.result.flat.focus_xy
     times = []
@@ -60,6 +67,8 @@ def _replay(ctl, n: int, preview: bool):
         canvas.native.repaint()  # draw the frame now
         QApplication.processEvents()
         times.append(time.perf_counter() - t0)
+    ctl.gpu_frame.draw = gpu_draw
+    ctl.drag_to(ctl.anchor + ctl.result.flat.focus_xy, preview=False, sync=True)
     return np.asarray(times)
 
 
@@ -72,59 +81,66 @@ def _flat_canvas(ctl):
 def run(quick: bool) -> list[Row]:
     from napari_curved_sections.plugin import viewer_api_flat as fa
 
-    size = 512 if quick else 1024
-    n = 20 if quick else 60
-    viewer, link, px = _setup(size)
+    sizes = (512,) if quick else (512, 1024)
+    n = 20 if quick else 40
+    viewer, link, extent = _setup()
     rows = []
     try:
-        for factor in (1.0, 2.0):
-            ctl = fa.flatten_surface(
-                viewer, link.layer, method="parallel", pixel_size=px, preview_factor=factor
-            )
+        for size in sizes:
+            px = extent / size
+            ctl = fa.flatten_surface(viewer, link.layer, method="parallel", pixel_size=px)
             shape = ctl.result.image.shape
             faces = ctl.result.flat.n_faces
-            _replay(ctl, 3, True)  # warm up (atlas, compiled kernels)
+            label = f"{shape[0]}×{shape[1]} px"
+            _replay(ctl, 3, True)  # warm up (atlas, compiled kernels, the GPU mesh)
             drag = _replay(ctl, n, True)
+            cpu = _replay(ctl, max(n // 2, 3), True, cpu=True)
             release = _replay(ctl, max(n // 6, 3), False)
+            floor = _napari_image_floor(ctl, shape, n)
             med, p95 = float(np.median(drag)), float(np.percentile(drag, 95))
-            rows.append(
+            rows += [
                 Row(
-                    f"drag frame {shape[0]}×{shape[1]} px, {faces} tri"
-                    + ("" if factor == 1 else f", preview at {factor:g}× pixel"),
+                    f"drag frame (GPU mesh) {label}, {faces} tri",
                     med,
                     "release frame (exact)",
                     float(np.median(release)),
                     f"p95 {p95 * 1e3:.1f} ms, {1 / med:.0f} frames/s, {n} frames",
-                )
-            )
-        # the floor: napari itself replacing one Image layer of the drag frame's size and
-        # repainting, in the same run (no flattening, no texture lookup)
-        floor = _napari_image_floor(shape, n)
-        rows.append(
-            Row(
-                f"drag frame vs napari floor {shape[0]}×{shape[1]}",
-                float(np.median(drag)),
-                "napari image set + repaint",
-                floor,
-                "speedup < 1: how far above napari's own update cost a frame is",
-            )
-        )
+                ),
+                Row(
+                    f"drag frame GPU vs CPU raster {label}",
+                    med,
+                    "CPU-rasterized atlas frame",
+                    float(np.median(cpu)),
+                    "the drag frame before issue 15 (atlas lookup per pixel + Image update)",
+                ),
+                Row(
+                    f"drag frame vs napari floor {label}",
+                    med,
+                    "napari image set + repaint",
+                    floor,
+                    f"ratio frame/floor {med / floor:.2f} (goal <= 1.3); same flat canvas",
+                ),
+            ]
     finally:
         fa.close_flat_views(viewer)
         viewer.close()
     return rows
 
 
-def _napari_image_floor(shape, n: int) -> float:
-    """Median time for napari to take new data for one float32 Image layer and repaint."""
-    import napari
+def _napari_image_floor(ctl, shape, n: int) -> float:
+    """Median time for napari to take new data for one float32 Image layer and repaint.
+
+    In the same flat canvas (same size, same OpenGL), with the flat view's layers hidden.
+    """
     from qtpy.QtWidgets import QApplication
 
-    viewer = napari.Viewer(show=True)
-    viewer.window.resize(1600, 1000)
+    fv = ctl.flat_viewer
+    shown = {ly: ly.visible for ly in fv.layers}
+    for ly in fv.layers:
+        ly.visible = False
     data = np.random.default_rng(0).random(shape).astype(np.float32)
-    layer = viewer.add_image(data, contrast_limits=(0, 1))
-    canvas = viewer.window._qt_viewer.canvas._scene_canvas
+    layer = fv.add_image(data, contrast_limits=(0, 1), scale=(ctl.result.image.pixel_size,) * 2)
+    canvas = _flat_canvas(ctl)
     times = []
     try:
         for k in range(n // 2 + 3):
@@ -135,7 +151,9 @@ def _napari_image_floor(shape, n: int) -> float:
             QApplication.processEvents()
             times.append(time.perf_counter() - t0)
     finally:
-        viewer.close()
+        fv.layers.remove(layer)
+        for ly, vis in shown.items():
+            ly.visible = vis
     return float(np.median(times[3:]))
 
 

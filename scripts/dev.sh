@@ -45,6 +45,9 @@ export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$PWD/.numba_cache}
 verb=${1:-test}; shift || true
 install_debian
 install_python
+# compile the numba kernels into the cache now, so the first Build/Flatten/drag in napari
+# loads them instead of compiling (a no-op when the cache is already warm)
+"$VENV/bin/python" -m napari_curved_sections._warmup
 case "$verb" in
   test)
     "$VENV/bin/ruff" check src tests benchmarks

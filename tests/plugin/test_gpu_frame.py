@@ -97,6 +97,10 @@ def test_drag_frame_is_the_textured_mesh_then_the_exact_raster(ctl):
 
 
 def test_distortion_colours_follow_the_faces_when_shown(ctl):
+    ctl.render_now(True)
+    assert not ctl.gpu_frame.shading.visible  # off by default: D is not computed per frame
+    ctl.render_now(False)
+    ctl.gpu_frame.distortion = True
     ctl.layers["distortion"].visible = True
     ctl.render_now(True, phi=35.0)  # off the optimal plane: distortion appears
     r = ctl.result

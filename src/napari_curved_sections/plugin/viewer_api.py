@@ -40,6 +40,7 @@ import numpy as np
 from .._constants import METADATA_KEY
 from ._util import unwrap as _unwrap
 from .curves import CurveManager, points_from_shape
+from .first_use import wait_responsive
 from .metadata import MarkerCurveMeta, role_of
 from .surfaces import SurfaceLink, compute_surface, surface_layer_data, surface_layer_kwargs
 from .volume import VolumeSource
@@ -379,6 +380,8 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     mgr = curve_manager(viewer)
     link = SurfaceLink(viewer, None, kind, curve_layers, volume_layer, params)
     inputs = link.snapshot()
+    if asynchronous:
+        wait_responsive()  # first use: the geometry below loads compiled kernels
     result = compute_surface(inputs, link.fill_value(), texture=not asynchronous)
     data, colours = surface_layer_data(result, volume_layer)
     layer = viewer.add_surface(

@@ -17,6 +17,8 @@ from enum import Enum
 import napari
 from magicgui import magic_factory
 
+from .first_use import start_warmup
+
 __all__ = [
     "Interpolation",
     "make_coons_widget",
@@ -160,6 +162,8 @@ def make_curve_from_shape_widget(
 
 # ---- ruled surface -------------------------------------------------------------------
 def _ruled_init(widget) -> None:
+    start_warmup()
+
     def update(*_):
         viewer = _find_viewer(widget)
         links = _live_links(viewer, "ruled", [widget["curve"].value], widget["volume"].value)
@@ -251,6 +255,8 @@ def make_ruled_widget(
 
 # ---- Coons surface -------------------------------------------------------------------
 def _coons_init(widget) -> None:
+    start_warmup()
+
     def update(*_):
         viewer = _find_viewer(widget)
         curves = list(widget.curves.value)

@@ -14,6 +14,9 @@ from __future__ import annotations
 import threading
 import time
 
+from .. import _warmup
+from .first_use import start_warmup
+
 __all__ = ["SingleWorker"]
 
 
@@ -65,7 +68,10 @@ class SingleWorker:
             raise RuntimeError("a job is already running")
         done, box = threading.Event(), {}
 
+        start_warmup()
+
         def job(*job_args):
+            _warmup.wait()  # first use: the kernels compile in another process, not here
             t0 = time.perf_counter()
             try:
                 box["result"] = fn(*job_args)

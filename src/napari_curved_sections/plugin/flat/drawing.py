@@ -149,7 +149,8 @@ class Drawing:
         if self.channel_layers or not (ly.visible or self._hidden.get("image", False)):
             return False
         dist = self.layers.get("distortion")
-        shaded = self._hidden.get("distortion", False) or (dist is not None and dist.visible)
+        shown = self._hidden.get("distortion", False) or (dist is not None and dist.visible)
+        shaded = self.gpu_frame.distortion and shown
         if not self.gpu_frame.draw(r, distortion=shaded):
             return False
         with _dims_frozen(self.flat_viewer, self.layers.get("focus")):

@@ -106,10 +106,15 @@ class GpuFrame:
         vertical flip for OpenGL).
     texcoords : ndarray (V, 2) or None
         Texture coordinates of the frame's vertices (``texcoords_for`` of their (u, v)).
+    distortion : bool
+        Colour drag frames by the faces' distortion while the distortion layer is shown
+        (default False: as before, the distortion hides during a drag; computing ``D``
+        per frame costs about as much as the rest of the frame on llvmpipe).
     """
 
-    def __init__(self, controller):
+    def __init__(self, controller, *, distortion: bool = False):
         self.ctl = controller
+        self.distortion = bool(distortion)
         self.mesh = None
         self.shading = None
         self.texture = None
