@@ -90,6 +90,8 @@ def is_warm() -> bool:
 
 def run() -> None:
     """The workload: every kernel once with the plugin's argument types (this process)."""
+    import dask.array as da
+
     from .flatten import distortion
     from .flatview import FlatView
     from .geometry.meshes import build_surface
@@ -102,6 +104,7 @@ def run() -> None:
             enumerate((4.0, 10.0, 16.0))]  # fmt: skip
     coons, _ = build_surface("coons", rows)
     ruled, _ = build_surface("ruled", [rows[1]], width=8.0, theta=10.0)
+    coons.mesh(150, 150)  # >= 20k points: the parallel Coons kernel (geometry._kernels)
     base = np.random.default_rng(0).random((24, 24, 24)) * 100
     for dtype in DTYPES:
         vol = base.astype(dtype)
@@ -115,6 +118,12 @@ def run() -> None:
         view.render()
         view.render(preview=True)
         view.render(thickness=2.0, slab="max")
+        # chunked reads (dask / zarr volumes and pyramids) go through other kernels
+        lazy = da.from_array(vol, chunks=12)
+        for order in (0, 1):
+            sample(lazy, verts, order=order)
+        surface_texture(coons, [lazy, lazy[::2, ::2, ::2]], atlas_shape=(16, 16))
+        FlatView(coons, [lazy, lazy[::2, ::2, ::2]], spec=FlattenSpec(pixel_size=1.0)).render()
     methods = (
         ("parallel", coons),
         ("radial", coons),

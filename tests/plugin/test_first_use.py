@@ -67,8 +67,9 @@ def test_first_use_loads_kernels_compiled_by_the_warmup_process(tmp_path):
     assert compiled_here == {}  # nothing compiled in the napari process
     loaded = {name for name, (h, _m) in stats.items() if h}
     # the Build (Coons geometry, sampling), Flatten and drag kernels came from the cache
-    assert {"geometry._kernels.coons_combine", "sampling._kernels.rasterize"} <= loaded
-    assert any(name.startswith("flatten._kernels") for name in loaded)
+    assert "sampling._kernels.rasterize" in loaded
+    for module in ("geometry._kernels", "flatten._kernels", "sampling._kernels"):
+        assert any(name.startswith(module) for name in loaded), module
 
 
 def test_worker_jobs_wait_for_the_warmup_off_the_ui_thread(monkeypatch, qtbot):

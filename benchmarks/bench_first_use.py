@@ -1,0 +1,201 @@
+"""First use and live edits at napari's floor (issue 15), in a real viewer (Xvfb).
+
+Rows:
+
+* ``first use: longest event-loop stall`` — on an EMPTY numba cache (a fresh temporary
+  ``NUMBA_CACHE_DIR``, a fresh process), the first Build (asynchronous Coons surface, as
+  the widget does) until the textured surface is drawn, while a 20 ms QTimer records
+  its ticks: the longest gap between ticks. Ours: the plugin as shipped (the kernels
+  compile in the background warm-up process). Peer: the same with the warm-up disabled
+  (the kernels compile in the napari process, as before issue 15).
+* ``first use: time to first surface`` — the same runs, from the Build to the textured
+  surface drawn.
+* ``θ change → textured surface`` — a ruled surface on the small phantom: set θ, until
+  the Surface layer holds the new mesh and texture and the canvas has repainted. Peer:
+  napari's floor, one mesh update of the same size (``layer.data = ...``) + repaint.
+
+Needs a display: without ``DISPLAY`` the measurement re-runs itself under ``xvfb-run -a``.
+Run: ``python -m benchmarks first_use``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+
+import numpy as np
+
+from benchmarks._harness import Row
+
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+_FIRST_BUILD = textwrap.dedent(
+    """
+    import json, sys, time
+    import numpy as np
+    import napari
+    from qtpy.QtCore import QTimer
+    from qtpy.QtWidgets import QApplication
+    from napari_curved_sections.plugin import first_use
+    from napari_curved_sections.plugin import viewer_api as api
+
+    warm = sys.argv[1] == "warmup"
+    if not warm:
+        first_use._state["started"] = True  # as before issue 15: no warm-up process
+    app = QApplication.instance() or QApplication([])
+    viewer = napari.Viewer(show=True)
+    z, y, x = np.mgrid[0:64, 0:64, 0:64]
+    vol = viewer.add_image((np.sin(x / 5.0) + y / 9.0 + z / 7.0).astype(np.float32))
+    curves = []
+    for i, zz in enumerate((5.0, 22.0, 39.0, 56.0)):
+        xs = np.linspace(5.0, 58.0, 6)
+        pts = np.stack([np.full_like(xs, zz), 30 + 6 * np.sin(xs / 8 + i), xs], 1)
+        curves.append(api.add_marker_curve(viewer, pts, name=f"c{i}"))
+    for _ in range(20):
+        app.processEvents()
+    if warm:
+        first_use.start_warmup()  # the plugin's first widget
+    ticks = []
+    timer = QTimer()
+    timer.timeout.connect(lambda: ticks.append(time.perf_counter()))
+    timer.start(20)
+    t0 = time.perf_counter()
+    ticks.append(t0)
+    link = api.add_coons_surface(viewer, curves, vol, asynchronous=True)
+    while link.busy and time.perf_counter() - t0 < 1800:
+        app.processEvents()
+        time.sleep(0.002)
+    viewer.window._qt_viewer.canvas._scene_canvas.native.repaint()
+    t1 = time.perf_counter()
+    app.processEvents()
+    ticks.append(time.perf_counter())
+    gaps = np.diff(ticks)
+    print(json.dumps({"stall": float(gaps.max()), "first": t1 - t0}))
+    """
+)
+
+
+def run(quick: bool) -> list[Row]:
+    """Benchmark rows (see the module docstring)."""
+    after = _first_build("warmup")
+    before = _first_build("none")
+    theta = _theta(quick)
+    return [
+        Row(
+            "first use: longest event-loop stall",
+            after["stall"],
+            "kernels compiled in-process",
+            before["stall"],
+            "empty numba cache; first async Build of a Coons surface; 20 ms timer",
+        ),
+        Row(
+            "first use: time to first surface",
+            after["first"],
+            "kernels compiled in-process",
+            before["first"],
+            "empty numba cache; ours waits for the warm-up process (all kernels)",
+        ),
+        Row(
+            "θ change → textured surface",
+            theta["edit"],
+            "napari mesh update + repaint",
+            theta["floor"],
+            f"ratio {theta['edit'] / theta['floor']:.2f} (goal <= 2); "
+            f"{theta['n_vertices']} vertices; median of {theta['n']}",
+        ),
+    ]
+
+
+def _display_cmd() -> list[str]:
+    if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
+        return ["xvfb-run", "-a"]
+    return []
+
+
+def _first_build(mode: str) -> dict:
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in (os.path.join(_ROOT, "src"), env.get("PYTHONPATH")) if p
+        )
+        out = subprocess.run(
+            [*_display_cmd(), sys.executable, "-c", _FIRST_BUILD, mode],
+            capture_output=True,
+            text=True,
+            check=True,
+            env=env,
+            cwd=_ROOT,
+        ).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _theta(quick: bool) -> dict:
+    if _display_cmd():
+        code = (
+            f"import json, benchmarks.bench_first_use as b; print(json.dumps(b._theta({quick})))"
+        )
+        out = subprocess.run(
+            [*_display_cmd(), sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=_ROOT,
+        ).stdout
+        return json.loads(out.strip().splitlines()[-1])
+    import napari
+    from qtpy.QtWidgets import QApplication
+
+    from napari_curved_sections.plugin import viewer_api as api
+    from napari_curved_sections.sample_data import make_phantom
+
+    app = QApplication.instance() or QApplication([])
+    viewer = napari.Viewer(show=True)
+    viewer.window.resize(1024, 768)
+    viewer.open_sample("napari-curved-sections", "phantom_small")
+    ct = viewer.layers["phantom CT"]
+    ph = make_phantom("small")
+    curve = api.add_marker_curve(viewer, np.asarray(ph.curves["aorta"], float), name="aorta")
+    viewer.dims.ndisplay = 3
+    link = api.add_ruled_surface(viewer, curve, ct, width=50.0)
+    canvas = viewer.window._qt_viewer.canvas._scene_canvas
+    done = []
+    link.events.rebuilt.connect(lambda e: done.append(1))
+    n = 8 if quick else 20
+    edits = []
+    for i in range(n + 2):
+        time.sleep(0.06)
+        app.processEvents()
+        done.clear()
+        t0 = time.perf_counter()
+        link.set_params(theta=10.0 * (i % 2))
+        while not done and time.perf_counter() - t0 < 30:
+            app.processEvents()
+            time.sleep(0.0005)
+        canvas.native.repaint()
+        app.processEvents()
+        if i >= 2:
+            edits.append(time.perf_counter() - t0)
+    layer = link.layer
+    verts, faces, values = (np.asarray(a) for a in layer.data[:3])
+    floor = []
+    for i in range(n + 2):
+        app.processEvents()
+        t0 = time.perf_counter()
+        layer.data = (verts + np.float32(0.01 * (i % 2)), faces, values)
+        canvas.native.repaint()
+        app.processEvents()
+        if i >= 2:
+            floor.append(time.perf_counter() - t0)
+    viewer.close()
+    return {
+        "edit": float(np.median(edits)),
+        "floor": float(np.median(floor)),
+        "n": n,
+        "n_vertices": len(verts),
+    }
