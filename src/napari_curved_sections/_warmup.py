@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -88,8 +89,12 @@ def is_warm() -> bool:
         return False
 
 
-def run() -> None:
-    """The workload: every kernel once with the plugin's argument types (this process)."""
+def run(on_stage=None) -> None:
+    """The workload: every kernel once with the plugin's argument types (this process).
+
+    ``on_stage(name)`` is called once the kernels of a Build (stage ``"build"``:
+    geometry and sampling) are compiled, before the flattening ones.
+    """
     import dask.array as da
 
     from .flatten import distortion
@@ -106,24 +111,28 @@ def run() -> None:
     ruled, _ = build_surface("ruled", [rows[1]], width=8.0, theta=10.0)
     coons.mesh(150, 150)  # >= 20k points: the parallel Coons kernel (geometry._kernels)
     base = np.random.default_rng(0).random((24, 24, 24)) * 100
+    volumes = []
     for dtype in DTYPES:
         vol = base.astype(dtype)
+        # chunked reads (dask / zarr volumes and pyramids) go through other kernels
+        lazy = da.from_array(vol, chunks=12)
+        volumes.append((vol, [lazy, lazy[::2, ::2, ::2]]))
         for surf in (coons, ruled):
             verts, _faces, _uv = surf.mesh(9, 9)
             for order in (0, 1):
                 sample(vol, verts.astype(np.float32), order=order)
                 sample(vol, verts, order=order)
+                sample(lazy, verts.astype(np.float32), order=order)
             surface_texture(surf, vol, atlas_shape=(16, 16))
+        surface_texture(coons, volumes[-1][1], atlas_shape=(16, 16))
+    if on_stage is not None:
+        on_stage("build")
+    for vol, pyramid in volumes:
         view = FlatView(coons, vol, spec=FlattenSpec(pixel_size=1.0))
         view.render()
         view.render(preview=True)
         view.render(thickness=2.0, slab="max")
-        # chunked reads (dask / zarr volumes and pyramids) go through other kernels
-        lazy = da.from_array(vol, chunks=12)
-        for order in (0, 1):
-            sample(lazy, verts, order=order)
-        surface_texture(coons, [lazy, lazy[::2, ::2, ::2]], atlas_shape=(16, 16))
-        FlatView(coons, [lazy, lazy[::2, ::2, ::2]], spec=FlattenSpec(pixel_size=1.0)).render()
+        FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0)).render()
     methods = (
         ("parallel", coons),
         ("radial", coons),
@@ -152,14 +161,23 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--force" not in argv and is_warm():
         return 0
-    run()
+    run(on_stage=_mark)
+    _mark(None)
+    return 0
+
+
+def _marker(stage: str | None) -> Path:
+    stamp = _stamp()
+    return stamp if stage is None else stamp.with_name(f"{stamp.name}.{stage}")
+
+
+def _mark(stage: str | None) -> None:
     try:
-        stamp = _stamp()
-        stamp.parent.mkdir(parents=True, exist_ok=True)
-        stamp.touch()
+        path = _marker(stage)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.touch()
     except OSError:
         pass  # the cache itself is written; only the shortcut for next time is lost
-    return 0
 
 
 def start() -> subprocess.Popen | None:
@@ -188,18 +206,23 @@ def running() -> bool:
     return _proc is not None and _proc.poll() is None
 
 
-def wait(timeout: float | None = None) -> bool:
-    """Block until the warm-up process (if any) has finished; True if none is running.
+def wait(timeout: float | None = None, *, stage: str | None = None) -> bool:
+    """Block until the warm-up process (if any) has finished — or only its ``stage``
+    (``"build"``: the kernels of a surface Build) — True unless ``timeout`` ran out.
 
-    Call it off the UI thread: waiting on a process releases the GIL.
+    Call it off the UI thread: sleeping and waiting on a process release the GIL.
     """
     proc = _proc
     if proc is None:
         return True
-    try:
-        proc.wait(timeout)
-    except subprocess.TimeoutExpired:
-        return False
+    end = None if timeout is None else time.monotonic() + timeout
+    marker = None if stage is None else _marker(stage)
+    while proc.poll() is None:
+        if marker is not None and marker.exists():
+            return True
+        if end is not None and time.monotonic() >= end:
+            return False
+        time.sleep(0.05)
     return True
 
 

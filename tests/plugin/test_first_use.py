@@ -78,7 +78,7 @@ def test_worker_jobs_wait_for_the_warmup_off_the_ui_thread(monkeypatch, qtbot):
     seen = []
     monkeypatch.setattr(worker_mod, "start_warmup", lambda: seen.append("start"))
     monkeypatch.setattr(
-        worker_mod._warmup, "wait", lambda *a: seen.append(threading.current_thread())
+        worker_mod._warmup, "wait", lambda *a, **k: seen.append(threading.current_thread())
     )
     results = []
     w = worker_mod.SingleWorker(results.append, lambda msg: results.append(msg))

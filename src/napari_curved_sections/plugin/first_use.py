@@ -46,13 +46,14 @@ def start_warmup() -> bool:
     return True
 
 
-def wait_responsive(timeout: float = 600.0) -> None:
-    """Wait for a running warm-up on the UI thread, processing Qt events meanwhile."""
+def wait_responsive(stage: str | None = "build", timeout: float = 600.0) -> None:
+    """Wait for a running warm-up (or its ``stage``) on the UI thread, processing Qt
+    events meanwhile."""
     if not _warmup.running():
         return
     from qtpy.QtWidgets import QApplication
 
     end = time.perf_counter() + timeout
-    while _warmup.running() and time.perf_counter() < end:
+    while not _warmup.wait(0, stage=stage) and time.perf_counter() < end:
         QApplication.processEvents()
         time.sleep(0.01)

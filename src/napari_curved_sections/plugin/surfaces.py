@@ -208,7 +208,7 @@ class SurfaceLink:
         self._generation = 0
         self._applied = -1
         self._dirty = False
-        self._jobs = SingleWorker(self._apply, self._fail, self._finished)
+        self._jobs = SingleWorker(self._apply, self._fail, self._finished, warm_stage="build")
         self._last_start = 0.0
         self._last_error: str | None = None
         self._timer = None

@@ -32,6 +32,9 @@ class SingleWorker:
     on_finished : callable, optional
         Called on the UI thread after either, once the worker is gone (start the next
         job from here).
+    warm_stage : str, optional
+        On first use a job waits (in its thread) for the kernel warm-up process, or only
+        for this stage of it (``"build"``: a surface rebuild's kernels).
 
     Attributes
     ----------
@@ -39,7 +42,8 @@ class SingleWorker:
         Duration of the last job that finished, milliseconds.
     """
 
-    def __init__(self, on_result, on_error, on_finished=None):
+    def __init__(self, on_result, on_error, on_finished=None, *, warm_stage=None):
+        self._warm_stage = warm_stage
         self._on_result = on_result
         self._on_error = on_error
         self._on_finished = on_finished
@@ -71,7 +75,8 @@ class SingleWorker:
         start_warmup()
 
         def job(*job_args):
-            _warmup.wait()  # first use: the kernels compile in another process, not here
+            # first use: the kernels compile in another process, not in this one
+            _warmup.wait(stage=self._warm_stage)
             t0 = time.perf_counter()
             try:
                 box["result"] = fn(*job_args)
