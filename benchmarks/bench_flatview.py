@@ -82,7 +82,7 @@ def run(quick: bool) -> list[Row]:
     from napari_curved_sections.plugin import viewer_api_flat as fa
 
     sizes = (512,) if quick else (512, 1024)
-    n = 20 if quick else 40
+    n, blocks = (6, 2) if quick else (8, 4)
     viewer, link, extent = _setup()
     rows = []
     try:
@@ -93,18 +93,25 @@ def run(quick: bool) -> list[Row]:
             faces = ctl.result.flat.n_faces
             label = f"{shape[0]}×{shape[1]} px"
             _replay(ctl, 3, True)  # warm up (atlas, compiled kernels, the GPU mesh)
-            drag = _replay(ctl, n, True)
-            cpu = _replay(ctl, max(n // 2, 3), True, cpu=True)
-            release = _replay(ctl, max(n // 6, 3), False)
-            floor = _napari_image_floor(ctl, shape, n)
+            _replay(ctl, 3, True, cpu=True)
+            # blocks of each kind in turn, so that the load of a shared machine drifts
+            # over all three alike; the first frame of a block (it hides/shows layers)
+            # is not counted
+            drag, cpu, floor = [], [], []
+            for _ in range(blocks):
+                drag += list(_replay(ctl, n + 1, True)[1:])
+                cpu += list(_replay(ctl, n + 1, True, cpu=True)[1:])
+                floor += list(_napari_image_floor(ctl, shape, n + 1)[1:])
+            release = _replay(ctl, 3, False)
             med, p95 = float(np.median(drag)), float(np.percentile(drag, 95))
+            fl = float(np.median(floor))
             rows += [
                 Row(
                     f"drag frame (GPU mesh) {label}, {faces} tri",
                     med,
                     "release frame (exact)",
                     float(np.median(release)),
-                    f"p95 {p95 * 1e3:.1f} ms, {1 / med:.0f} frames/s, {n} frames",
+                    f"p95 {p95 * 1e3:.1f} ms, {1 / med:.0f} frames/s, {len(drag)} frames",
                 ),
                 Row(
                     f"drag frame GPU vs CPU raster {label}",
@@ -117,8 +124,9 @@ def run(quick: bool) -> list[Row]:
                     f"drag frame vs napari floor {label}",
                     med,
                     "napari image set + repaint",
-                    floor,
-                    f"ratio frame/floor {med / floor:.2f} (goal <= 1.3); same flat canvas",
+                    fl,
+                    f"ratio frame/floor {med / fl:.2f} (goal <= 1.3); CPU frame/floor "
+                    f"{np.median(cpu) / fl:.2f}; same flat canvas, interleaved blocks",
                 ),
             ]
     finally:
@@ -127,8 +135,8 @@ def run(quick: bool) -> list[Row]:
     return rows
 
 
-def _napari_image_floor(ctl, shape, n: int) -> float:
-    """Median time for napari to take new data for one float32 Image layer and repaint.
+def _napari_image_floor(ctl, shape, n: int) -> np.ndarray:
+    """Times for napari to take new data for one float32 Image layer and repaint.
 
     In the same flat canvas (same size, same OpenGL), with the flat view's layers hidden.
     """
@@ -143,7 +151,7 @@ def _napari_image_floor(ctl, shape, n: int) -> float:
     canvas = _flat_canvas(ctl)
     times = []
     try:
-        for k in range(n // 2 + 3):
+        for k in range(n):
             QApplication.processEvents()
             t0 = time.perf_counter()
             layer.data = data + np.float32(1e-3 * k)
@@ -154,7 +162,7 @@ def _napari_image_floor(ctl, shape, n: int) -> float:
         fv.layers.remove(layer)
         for ly, vis in shown.items():
             ly.visible = vis
-    return float(np.median(times[3:]))
+    return np.asarray(times)
 
 
 if __name__ == "__main__":  # pragma: no cover

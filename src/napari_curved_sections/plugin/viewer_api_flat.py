@@ -110,6 +110,7 @@ def flatten_surface(
     ValueError
         Not a linked surface, bad fields (named) — nothing is added then.
     """
+    from .first_use import wait_responsive
     from .viewer_api import _layer, get_link
     from .volume import VolumeSource
 
@@ -130,6 +131,7 @@ def flatten_surface(
 
         channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
     canvas = flat_canvas(viewer)
+    wait_responsive(stage=None)  # first use: the render below loads compiled kernels
     for old in flat_views(viewer):
         if old.surface_layer is layer:  # re-flatten in place: same layers, new spec
             same = [id(c) for c in old.channel_layers] == [id(c) for c in channels]
