@@ -15,6 +15,9 @@ is replayed as focus moves along a line; one *frame* is the controller's drag fr
 * ``drag frame vs napari floor`` — peer: napari itself replacing one float32 Image layer
   of the frame's size and repainting, in the same flat canvas (no flattening, no lookup).
 
+The three kinds run in interleaved blocks (GPU, CPU, floor, GPU, …) so that the load of
+a shared machine drifts over all of them alike; the first frame of a block is dropped.
+
 Needs a display (run under ``xvfb-run -a`` headless). Run:
 ``python -m benchmarks flatview`` (``--quick`` for the small size).
 """
