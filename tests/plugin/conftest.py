@@ -34,3 +34,13 @@ def notifications(monkeypatch):
     for kind in seen:
         monkeypatch.setattr(nt, f"show_{kind}", lambda msg, _k=kind: seen[_k].append(str(msg)))
     return seen
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _no_background_warmup():
+    """The tests compile kernels in-process, as before: a background warm-up process would
+    only make the first jobs wait for it (tests/plugin/test_first_use.py tests it)."""
+    from napari_curved_sections.plugin import first_use
+
+    first_use._state["started"] = True
+    yield
