@@ -151,9 +151,11 @@ def _theta(quick: bool) -> dict:
     import napari
     from qtpy.QtWidgets import QApplication
 
+    from napari_curved_sections.plugin import first_use
     from napari_curved_sections.plugin import viewer_api as api
     from napari_curved_sections.sample_data import make_phantom
 
+    first_use._state["started"] = True  # steady state: no warm-up process running
     app = QApplication.instance() or QApplication([])
     viewer = napari.Viewer(show=True)
     viewer.window.resize(1024, 768)
