@@ -2,14 +2,16 @@
 
 Rows:
 
-* ``first use: longest event-loop stall`` — on an EMPTY numba cache (a fresh temporary
-  ``NUMBA_CACHE_DIR``, a fresh process), the first Build (asynchronous Coons surface, as
-  the widget does) until the textured surface is drawn, while a 20 ms QTimer records
-  its ticks: the longest gap between ticks. Ours: the plugin as shipped (the kernels
-  compile in the background warm-up process). Peer: the same with the warm-up disabled
-  (the kernels compile in the napari process, as before issue 15).
+* ``first use: longest stall, first <step>`` — on an EMPTY numba cache (a fresh
+  temporary ``NUMBA_CACHE_DIR``, a fresh process): the first Build (asynchronous Coons
+  surface, as the widget does) until the textured surface is drawn, then the first
+  Flatten (as the widget does), a drag frame and its release, while a 20 ms QTimer
+  records its ticks: the longest gap between ticks in each step. Ours: the plugin as
+  shipped (the panel starts the background warm-up process). Peer: the same with the
+  warm-up disabled (the kernels compile in the napari process, as before issue 15). The
+  note gives the same step on the warm cache the peer run left (a second process).
 * ``first use: time to first surface`` — the same runs, from the Build to the textured
-  surface drawn.
+  surface drawn; the note counts the kernels compiled in the napari process.
 * ``θ change → textured surface`` — a ruled surface on the small phantom: set θ, until
   the Surface layer holds the new mesh and texture and the canvas has repainted. Peer:
   napari's floor, one mesh update of the same size (``layer.data = ...``) + repaint.
@@ -35,19 +37,21 @@ from benchmarks._harness import Row
 
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-_FIRST_BUILD = textwrap.dedent(
+_FIRST_USE = textwrap.dedent(
     """
     import json, sys, time
     import numpy as np
     import napari
     from qtpy.QtCore import QTimer
     from qtpy.QtWidgets import QApplication
+    from napari_curved_sections import _warmup
     from napari_curved_sections.plugin import first_use
     from napari_curved_sections.plugin import viewer_api as api
+    from napari_curved_sections.plugin import viewer_api_flat as fa
 
     warm = sys.argv[1] == "warmup"
     if not warm:
-        first_use._state["started"] = True  # as before issue 15: no warm-up process
+        first_use._state["disabled"] = True  # as before issue 15: no warm-up process
     app = QApplication.instance() or QApplication([])
     viewer = napari.Viewer(show=True)
     z, y, x = np.mgrid[0:64, 0:64, 0:64]
@@ -60,47 +64,73 @@ _FIRST_BUILD = textwrap.dedent(
     for _ in range(20):
         app.processEvents()
     if warm:
-        first_use.start_warmup()  # the plugin's first widget
+        first_use.start_warmup(viewer)  # the plugin's panel opening
     ticks = []
     timer = QTimer()
     timer.timeout.connect(lambda: ticks.append(time.perf_counter()))
     timer.start(20)
-    t0 = time.perf_counter()
-    ticks.append(t0)
-    link = api.add_coons_surface(viewer, curves, vol, asynchronous=True)
-    while link.busy and time.perf_counter() - t0 < 1800:
+    out = {}
+
+    def phase(name, step, busy):
+        del ticks[:]
+        t0 = time.perf_counter()
+        ticks.append(t0)
+        obj = step()
+        while busy(obj) and time.perf_counter() - t0 < 1800:
+            app.processEvents()
+            time.sleep(0.002)
+        viewer.window._qt_viewer.canvas._scene_canvas.native.repaint()
+        out[name] = time.perf_counter() - t0
         app.processEvents()
-        time.sleep(0.002)
-    viewer.window._qt_viewer.canvas._scene_canvas.native.repaint()
-    t1 = time.perf_counter()
-    app.processEvents()
-    ticks.append(time.perf_counter())
-    gaps = np.diff(ticks)
-    print(json.dumps({"stall": float(gaps.max()), "first": t1 - t0}))
+        ticks.append(time.perf_counter())
+        out[name + " stall"] = float(np.diff(ticks).max())
+        return obj
+
+    # Build (asynchronous, as the widget), Flatten (as the widget), a drag frame, release
+    link = phase("build", lambda: api.add_coons_surface(viewer, curves, vol, asynchronous=True),
+                 lambda link: link.busy)
+    ctl = phase("flatten", lambda: fa.flatten_surface(viewer, link.layer, method="parallel"),
+                lambda ctl: ctl.busy)
+    start = ctl.anchor + ctl.result.flat.focus_xy
+    phase("drag", lambda: ctl.drag_to(start + 2.0, preview=True), lambda _: ctl.busy)
+    phase("release", lambda: ctl.drag_to(start + 2.0, preview=False), lambda _: ctl.busy)
+    out["compiled here"] = sum(sum(d._cache_misses.values()) for _n, d in _warmup.kernels())
+    print(json.dumps(out))
+    if _warmup._proc is not None:
+        _warmup._proc.terminate()
     """
 )
 
 
 def run(quick: bool) -> list[Row]:
     """Benchmark rows (see the module docstring)."""
-    after = _first_build("warmup")
-    before = _first_build("none")
-    theta = _theta(quick)
-    return [
-        Row(
-            "first use: longest event-loop stall",
-            after["stall"],
-            "kernels compiled in-process",
-            before["stall"],
-            "empty numba cache; first async Build of a Coons surface; 20 ms timer",
-        ),
+    after = _first_use("warmup")
+    before, warm = _first_use("none", again=True)
+    rows = []
+    for phase in ("build", "flatten", "drag", "release"):
+        rows.append(
+            Row(
+                f"first use: longest stall, first {phase}",
+                after[f"{phase} stall"],
+                "kernels compiled in-process",
+                before[f"{phase} stall"],
+                f"empty numba cache; warm cache: {warm[f'{phase} stall'] * 1e3:.0f} ms; "
+                "20 ms timer",
+            )
+        )
+    rows.append(
         Row(
             "first use: time to first surface",
-            after["first"],
+            after["build"],
             "kernels compiled in-process",
-            before["first"],
-            "empty numba cache; ours waits for the warm-up process (all kernels)",
-        ),
+            before["build"],
+            f"empty numba cache; warm cache: {warm['build']:.2f} s; kernels compiled in "
+            f"the napari process: ours {after['compiled here']}, "
+            f"in-process {before['compiled here']}",
+        )
+    )
+    theta = _theta(quick)
+    rows.append(
         Row(
             "θ change → textured surface",
             theta["edit"],
@@ -108,8 +138,9 @@ def run(quick: bool) -> list[Row]:
             theta["floor"],
             f"ratio {theta['edit'] / theta['floor']:.2f} (goal <= 2); "
             f"{theta['n_vertices']} vertices; median of {theta['n']}",
-        ),
-    ]
+        )
+    )
+    return rows
 
 
 def _display_cmd() -> list[str]:
@@ -118,21 +149,25 @@ def _display_cmd() -> list[str]:
     return []
 
 
-def _first_build(mode: str) -> dict:
+def _first_use(mode: str, *, again: bool = False):
+    """One run on an empty cache (and, with ``again``, a second one on the cache it left)."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         env["PYTHONPATH"] = os.pathsep.join(
             p for p in (os.path.join(_ROOT, "src"), env.get("PYTHONPATH")) if p
         )
-        out = subprocess.run(
-            [*_display_cmd(), sys.executable, "-c", _FIRST_BUILD, mode],
-            capture_output=True,
-            text=True,
-            check=True,
-            env=env,
-            cwd=_ROOT,
-        ).stdout
-    return json.loads(out.strip().splitlines()[-1])
+        runs = []
+        for _ in range(2 if again else 1):
+            out = subprocess.run(
+                [*_display_cmd(), sys.executable, "-c", _FIRST_USE, mode],
+                capture_output=True,
+                text=True,
+                check=True,
+                env=env,
+                cwd=_ROOT,
+            ).stdout
+            runs.append(json.loads(out.strip().splitlines()[-1]))
+    return runs if again else runs[0]
 
 
 def _theta(quick: bool) -> dict:
@@ -155,7 +190,7 @@ def _theta(quick: bool) -> dict:
     from napari_curved_sections.plugin import viewer_api as api
     from napari_curved_sections.sample_data import make_phantom
 
-    first_use._state["started"] = True  # steady state: no warm-up process running
+    first_use._state["disabled"] = True  # steady state: no warm-up process running
     app = QApplication.instance() or QApplication([])
     viewer = napari.Viewer(show=True)
     viewer.window.resize(1024, 768)

@@ -3,15 +3,30 @@
 On a fresh install the first call of each ``@njit(cache=True)`` kernel compiles it; the
 compiler holds the GIL, so even a worker thread freezes the UI (8.7 s for the first
 Build, measured in issue 15). This module runs a small workload through every kernel
-with the argument types the plugin uses (the sampling kernels once per common volume
-dtype) in a *separate process*; the plugin's jobs wait for that process off the UI
-thread and then load the cached machine code instead of compiling.
+with the argument types the plugin uses, in a *separate process*, one **stage** at a
+time; the plugin's jobs wait (off the UI thread) only for the stages they need, then
+load the cached machine code instead of compiling.
 
-Run it directly (``python -m napari_curved_sections._warmup``; the set-up command
-``scripts/dev.sh`` does after installing), or let the plugin start it in the background
-(:func:`start`). It writes a stamp file next to numba's cache (``NUMBA_CACHE_DIR`` when
-set) keyed by the kernel sources and the numba/Python versions, so a warm cache is not
-warmed again. No napari import.
+Stages (each leaves a marker file when its kernels are in the cache):
+
+``build-<dtype>``
+    a surface Build on a volume of that dtype: geometry (spline, Coons, ruled; the
+    parallel Coons kernel) and sampling (in-memory and chunked reads, both orders).
+``flatten``
+    every flattening method, distortion, ROI, picking and measurement (one dtype).
+``render-<dtype>``
+    a flat view's texture extraction from a volume of that dtype (dense, preview, slab,
+    pyramid).
+``vessel``
+    the vessel tools (frames, straightening, cross-sections).
+
+The process runs the stages a job asked for first (:func:`need` writes them to a request
+file the process reads between stages), then the rest. Run it directly (``python -m
+napari_curved_sections._warmup [--dtype D ...]``; the set-up command ``scripts/dev.sh``
+does after installing), or let the plugin start it in the background (:func:`start`).
+Markers live next to numba's cache (``NUMBA_CACHE_DIR`` when set), keyed by the kernel
+sources and the numba/Python versions, so a warm cache is not warmed again. No napari
+import.
 """
 
 from __future__ import annotations
@@ -29,7 +44,20 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["is_warm", "kernels", "main", "run", "running", "start", "wait"]
+__all__ = [
+    "current",
+    "is_warm",
+    "kernels",
+    "main",
+    "missing",
+    "need",
+    "run_stage",
+    "running",
+    "stages_for",
+    "start",
+    "volume_key",
+    "wait",
+]
 
 #: Modules holding the package's compiled kernels.
 KERNEL_MODULES = (
@@ -37,11 +65,13 @@ KERNEL_MODULES = (
     "flatten._locate",
     "flatten._radial_kernels",
     "geometry._kernels",
+    "io._kernels",
     "measure._kernels",
     "sampling._kernels",
+    "vessel._kernels",
 )
-#: Volume dtypes the sampling kernels are compiled for.
-DTYPES = ("float32", "float64", "uint8", "uint16", "int16", "int32")
+#: Volumes warmed by default (:func:`volume_key`: dtype, ``x3`` = RGB); others on request.
+DTYPES = ("float32", "uint8", "int16", "uint16", "float64", "int32", "uint8x3")
 
 _PKG = Path(__file__).resolve().parent
 _lock = threading.Lock()
@@ -61,6 +91,7 @@ def kernels() -> list:
     return out
 
 
+# ---- markers ---------------------------------------------------------------------------
 def _cache_dir() -> Path:
     from numba.core import config
 
@@ -81,58 +112,125 @@ def _stamp() -> Path:
     return _cache_dir() / f"napari-curved-sections-warm-{h.hexdigest()[:16]}"
 
 
-def is_warm() -> bool:
-    """True when this cache was warmed for the current kernel sources."""
+def _marker(stage: str | None) -> Path:
+    stamp = _stamp()
+    return stamp if stage is None else stamp.with_name(f"{stamp.name}.{stage}")
+
+
+def _mark(stage: str | None) -> None:
     try:
-        return _stamp().exists()
+        path = _marker(stage)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.touch()
+    except OSError:
+        pass  # the cache itself is written; only the shortcut for next time is lost
+
+
+def _done(stage: str | None) -> bool:
+    try:
+        return _marker(stage).exists()
     except OSError:
         return False
 
 
-def run(on_stage=None) -> None:
-    """The workload: every kernel once with the plugin's argument types (this process).
+def is_warm() -> bool:
+    """True when every default stage was warmed for the current kernel sources."""
+    return _done(None)
 
-    ``on_stage(name)`` is called once the kernels of a Build (stage ``"build"``:
-    geometry and sampling) are compiled, before the flattening ones.
-    """
-    import dask.array as da
 
-    from .flatten import distortion
-    from .flatview import FlatView
+def volume_key(dtype=None, channels: int | None = None) -> str:
+    """The name of a volume kind in stage names: ``"float32"``, ``"uint8x3"`` (RGB) …"""
+    d = np.dtype(dtype if dtype is not None else np.float32).name
+    return d if not channels else f"{d}x{int(channels)}"
+
+
+def stages_for(job: str, key: str = "float32") -> list[str]:
+    """The stages a plugin ``job`` needs: ``"build"`` (a surface rebuild), ``"flatten"``
+    (a flat view render or drag frame) or ``"vessel"``, for a volume of
+    :func:`volume_key` ``key``."""
+    d = key
+    if job == "build":
+        return [f"build-{d}"]
+    if job == "flatten":
+        return [f"build-{d}", "flatten", f"render-{d}"]
+    if job == "vessel":
+        return [f"build-{d}", "vessel"]
+    raise ValueError(f"job must be 'build', 'flatten' or 'vessel', got {job!r}")
+
+
+def missing(stages) -> list[str]:
+    """The ``stages`` not yet in the cache."""
+    return [s for s in stages if not _done(s)]
+
+
+def _default_stages(first=()) -> list[str]:
+    dtypes = list(dict.fromkeys([*first, *DTYPES]))
+    first = dtypes[0]
+    out = [f"build-{first}", "flatten", f"render-{first}"]
+    for d in dtypes[1:]:
+        out += [f"build-{d}", f"render-{d}"]
+    return [*out, "vessel"]
+
+
+# ---- the workloads ---------------------------------------------------------------------
+def _surfaces():
     from .geometry.meshes import build_surface
-    from .measure import enclosed_area, polyline_length
-    from .sampling import sample, surface_texture
-    from .spec import FlattenSpec
 
     z = np.linspace(4.0, 20.0, 5)
     rows = [np.stack([np.full(5, zz), 10 + 2 * np.sin(z / 4 + i), z], 1) for i, zz in
             enumerate((4.0, 10.0, 16.0))]  # fmt: skip
     coons, _ = build_surface("coons", rows)
     ruled, _ = build_surface("ruled", [rows[1]], width=8.0, theta=10.0)
+    return coons, ruled
+
+
+def _volume(key: str):
+    import dask.array as da
+
+    dtype, _, channels = key.partition("x")
+    shape = (24, 24, 24, int(channels)) if channels else (24, 24, 24)
+    vol = (np.random.default_rng(0).random(shape) * 100).astype(dtype)
+    lazy = da.from_array(vol, chunks=12)  # dask / zarr volumes and pyramids
+    return vol, [lazy, lazy[::2, ::2, ::2]]
+
+
+def _build(key: str) -> None:
+    from .sampling import sample, surface_texture
+
+    coons, ruled = _surfaces()
     coons.mesh(150, 150)  # >= 20k points: the parallel Coons kernel (geometry._kernels)
-    base = np.random.default_rng(0).random((24, 24, 24)) * 100
-    volumes = []
-    for dtype in DTYPES:
-        vol = base.astype(dtype)
-        # chunked reads (dask / zarr volumes and pyramids) go through other kernels
-        lazy = da.from_array(vol, chunks=12)
-        volumes.append((vol, [lazy, lazy[::2, ::2, ::2]]))
-        for surf in (coons, ruled):
-            verts, _faces, _uv = surf.mesh(9, 9)
-            for order in (0, 1):
-                sample(vol, verts.astype(np.float32), order=order)
-                sample(vol, verts, order=order)
-                sample(lazy, verts.astype(np.float32), order=order)
-            surface_texture(surf, vol, atlas_shape=(16, 16))
-        surface_texture(coons, volumes[-1][1], atlas_shape=(16, 16))
-    if on_stage is not None:
-        on_stage("build")
-    for vol, pyramid in volumes:
-        view = FlatView(coons, vol, spec=FlattenSpec(pixel_size=1.0))
-        view.render()
-        view.render(preview=True)
-        view.render(thickness=2.0, slab="max")
-        FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0)).render()
+    vol, pyramid = _volume(key)
+    for surf in (coons, ruled):
+        verts, _faces, _uv = surf.mesh(9, 9)
+        for order in (0, 1):
+            sample(vol, verts.astype(np.float32), order=order)
+            sample(vol, verts, order=order)
+            sample(pyramid[0], verts.astype(np.float32), order=order)
+        surface_texture(surf, vol, atlas_shape=(16, 16))
+    surface_texture(coons, pyramid, atlas_shape=(16, 16))
+
+
+def _render(key: str) -> None:
+    from .flatview import FlatView
+    from .spec import FlattenSpec
+
+    coons, _ = _surfaces()
+    vol, pyramid = _volume(key)
+    view = FlatView(coons, vol, spec=FlattenSpec(pixel_size=1.0))
+    view.render()
+    view.render(preview=True)
+    view.render(thickness=2.0, slab="max")
+    FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0)).render()
+
+
+def _flatten() -> None:
+    from .flatten import distortion
+    from .flatview import FlatView
+    from .measure import enclosed_area, polyline_length
+    from .spec import FlattenSpec
+
+    coons, ruled = _surfaces()
+    base = _volume("float64")[0]
     methods = (
         ("parallel", coons),
         ("radial", coons),
@@ -156,49 +254,116 @@ def run(on_stage=None) -> None:
         enclosed_area(r.flat, poly)
 
 
+def _vessel() -> None:
+    from .geometry import MarkerCurve
+    from .vessel import cross_section, straighten
+
+    t = np.linspace(0.0, 3.0, 6)
+    curve = MarkerCurve(np.stack([4 + 4 * t, 12 + 3 * np.sin(t), 6 + 4 * t], 1))
+    vol, pyramid = _volume("float32")
+    for v in (vol, pyramid[0]):
+        straighten(curve, v, width=6.0, pixel_size=1.0)
+        straighten(curve, v, width=6.0, pixel_size=1.0, thickness=2.0, slab="max")
+        cross_section(curve, v, curve.length / 2, size=6.0, pixel_size=1.0)
+
+
+def run_stage(stage: str) -> None:
+    """Run one stage's workload in this process (compiling what is not cached yet)."""
+    kind, _, key = stage.partition("-")
+    if kind == "build":
+        _build(key)
+    elif kind == "render":
+        _render(key)
+    elif stage == "flatten":
+        _flatten()
+    elif stage == "vessel":
+        _vessel()
+    else:
+        raise ValueError(f"unknown warm-up stage {stage!r}")
+
+
+# ---- the process -----------------------------------------------------------------------
+def _requests() -> list[str]:
+    try:
+        text = _marker("request").read_text()
+    except OSError:
+        return []
+    return [s for s in dict.fromkeys(text.split()) if s]
+
+
 def main(argv=None) -> int:
-    """Warm the cache (no-op when warm; ``--force`` to run anyway); 0 on success."""
-    argv = sys.argv[1:] if argv is None else argv
-    if "--force" not in argv and is_warm():
+    """Warm the cache: ``[--dtype D ...] [--force]``; 0 on success.
+
+    The stages requested by the plugin run first (re-read between stages), then the
+    default ones, the ``--dtype`` ones leading; a no-op when the cache is warm.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    force = "--force" in argv
+    keys = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--dtype"]
+    if not force and is_warm() and not missing(_requests()):
         return 0
-    run(on_stage=_mark)
-    _mark(None)
+    todo = _default_stages(keys)
+    done: set[str] = set()
+    while True:
+        pending = [s for s in _requests() + todo if s not in done]
+        if not force:
+            pending = [s for s in pending if not _done(s)]
+        if not pending:
+            break
+        stage = pending[0]
+        done.add(stage)
+        try:
+            _marker("current").write_text(stage)  # for the plugin's progress bar
+        except OSError:
+            pass
+        try:
+            run_stage(stage)
+        except Exception as exc:
+            print(f"warm-up stage {stage} failed: {exc!r}", file=sys.stderr, flush=True)
+            continue
+        _mark(stage)
+    if all(_done(s) for s in todo):
+        _mark(None)
     return 0
 
 
-def _marker(stage: str | None) -> Path:
-    stamp = _stamp()
-    return stamp if stage is None else stamp.with_name(f"{stamp.name}.{stage}")
-
-
-def _mark(stage: str | None) -> None:
-    try:
-        path = _marker(stage)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.touch()
-    except OSError:
-        pass  # the cache itself is written; only the shortcut for next time is lost
-
-
-def start() -> subprocess.Popen | None:
+def start(keys=()) -> subprocess.Popen | None:
     """Start the warm-up process in the background once (None when the cache is warm).
 
-    The child inherits the environment (``NUMBA_CACHE_DIR`` included) and compiles into
-    the same cache this process loads from.
+    ``keys``: the :func:`volume_key` of the volumes on screen, warmed first. The child inherits the
+    environment (``NUMBA_CACHE_DIR`` included) and compiles into the same cache this
+    process loads from; its messages go to ``<marker>.log`` next to the cache.
     """
     global _proc
     with _lock:
-        if _proc is not None:
+        if _proc is not None and _proc.poll() is None:
             return _proc
-        if is_warm():
+        if is_warm() and not missing(_requests()):
             return None
+        args = [a for k in keys for a in ("--dtype", str(k))]
+        try:
+            log = open(_marker("log"), "a")
+        except OSError:
+            log = subprocess.DEVNULL
         _proc = subprocess.Popen(
-            [sys.executable, "-m", f"{__package__}._warmup"],
+            [sys.executable, "-m", f"{__package__}._warmup", *args],
             stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            stdout=log,
+            stderr=log,
         )
+        if log is not subprocess.DEVNULL:
+            log.close()
         return _proc
+
+
+def current() -> str | None:
+    """The stage the warm-up process is compiling now (None when none runs)."""
+    if not running():
+        return None
+    try:
+        return _marker("current").read_text().strip() or None
+    except OSError:
+        return None
 
 
 def running() -> bool:
@@ -206,24 +371,39 @@ def running() -> bool:
     return _proc is not None and _proc.poll() is None
 
 
-def wait(timeout: float | None = None, *, stage: str | None = None) -> bool:
-    """Block until the warm-up process (if any) has finished — or only its ``stage``
-    (``"build"``: the kernels of a surface Build) — True unless ``timeout`` ran out.
+def need(stages) -> bool:
+    """Ask for ``stages`` (see :func:`stages_for`); True when they are all cached already.
+
+    Otherwise they go to the front of the running warm-up process's queue, or a process
+    is started for them; :func:`wait` for them then.
+    """
+    todo = missing(stages)
+    if not todo:
+        return True
+    try:
+        with open(_marker("request"), "a") as f:
+            f.write("\n".join(todo) + "\n")
+    except OSError:
+        pass
+    start()
+    return False
+
+
+def wait(stages=None, timeout: float | None = None) -> bool:
+    """Block until ``stages`` are cached (None: the whole warm-up) or the process ends;
+    True unless ``timeout`` ran out.
 
     Call it off the UI thread: sleeping and waiting on a process release the GIL.
     """
-    proc = _proc
-    if proc is None:
-        return True
     end = None if timeout is None else time.monotonic() + timeout
-    marker = None if stage is None else _marker(stage)
-    while proc.poll() is None:
-        if marker is not None and marker.exists():
+    while True:
+        if stages is not None and not missing(stages):
+            return True
+        if not running():
             return True
         if end is not None and time.monotonic() >= end:
             return False
         time.sleep(0.05)
-    return True
 
 
 if __name__ == "__main__":  # pragma: no cover - the background process

@@ -42,5 +42,5 @@ def _no_background_warmup():
     only make the first jobs wait for it (tests/plugin/test_first_use.py tests it)."""
     from napari_curved_sections.plugin import first_use
 
-    first_use._state["started"] = True
+    first_use._state["disabled"] = True
     yield

@@ -43,8 +43,10 @@ _FIRST_USE = textwrap.dedent(
     assert ctl.wait(300)
     stats = {name: (sum(d._cache_hits.values()), sum(d._cache_misses.values()))
              for name, d in _warmup.kernels()}
-    print(json.dumps({"started": started, "rc": _warmup._proc.returncode,
-                      "warm": _warmup.is_warm(), "stats": stats}))
+    needed = _warmup.stages_for("flatten", "float32")
+    print(json.dumps({"started": started, "missing": _warmup.missing(needed),
+                      "stats": stats}))
+    _warmup._proc.terminate()  # the other dtypes' stages are not needed here
     viewer.close()
     """
 )
@@ -61,7 +63,7 @@ def test_first_use_loads_kernels_compiled_by_the_warmup_process(tmp_path):
     )
     assert out.returncode == 0, out.stderr[-3000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert res["started"] and res["rc"] == 0 and res["warm"]
+    assert res["started"] and res["missing"] == []
     stats = res["stats"]
     compiled_here = {name: m for name, (_h, m) in stats.items() if m}
     assert compiled_here == {}  # nothing compiled in the napari process
@@ -76,20 +78,65 @@ def test_worker_jobs_wait_for_the_warmup_off_the_ui_thread(monkeypatch, qtbot):
     from napari_curved_sections.plugin import worker as worker_mod
 
     seen = []
-    monkeypatch.setattr(worker_mod, "start_warmup", lambda: seen.append("start"))
+
+    def request(stages):
+        seen.append(("request", tuple(stages), threading.current_thread()))
+        return False  # not cached yet
+
+    monkeypatch.setattr(worker_mod.first_use, "request", request)
     monkeypatch.setattr(
-        worker_mod._warmup, "wait", lambda *a, **k: seen.append(threading.current_thread())
+        worker_mod._warmup,
+        "wait",
+        lambda stages, **k: seen.append(("wait", tuple(stages), threading.current_thread())),
     )
     results = []
-    w = worker_mod.SingleWorker(results.append, lambda msg: results.append(msg))
+    w = worker_mod.SingleWorker(
+        results.append, lambda msg: results.append(msg), warm=lambda: ["build-float32"]
+    )
     w.start(np.add, 2, 3)
     qtbot.waitUntil(lambda: bool(results), timeout=30000)
     assert results == [5]
-    assert seen[0] == "start"
-    assert seen[1] is not threading.main_thread()  # the wait runs in the worker
+    # asked on the UI thread (it may show a progress bar), waited in the worker
+    assert seen[0] == ("request", ("build-float32",), threading.main_thread())
+    assert seen[1][:2] == ("wait", ("build-float32",))
+    assert seen[1][2] is not threading.main_thread()
+
+
+def test_requested_stages_jump_the_queue(tmp_path, monkeypatch):
+    """The process runs what a job asked for first, re-reading the requests between stages."""
+    monkeypatch.setattr(_warmup, "_stamp", lambda: tmp_path / "warm")
+    ran = []
+
+    def run_stage(stage):
+        ran.append(stage)
+        if stage == "build-float32":  # a job asks for int16 while the first stage runs
+            (tmp_path / "warm.request").write_text("build-int16\nflatten\n")
+
+    monkeypatch.setattr(_warmup, "run_stage", run_stage)
+    assert _warmup.main(["--dtype", "float32"]) == 0
+    assert ran[:3] == ["build-float32", "build-int16", "flatten"]
+    assert len(ran) == len(set(ran))  # each stage once
+    assert set(_warmup._default_stages(["float32"])) <= set(ran)
+    assert _warmup.is_warm() and not _warmup.missing(_warmup.stages_for("flatten", "uint8x3"))
+    assert _warmup.stages_for("flatten", "uint8x3") == ["build-uint8x3", "flatten",
+                                                         "render-uint8x3"]  # fmt: skip
+
+
+def test_a_failing_stage_does_not_stop_the_rest(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(_warmup, "_stamp", lambda: tmp_path / "warm")
+
+    def run_stage(stage):
+        if stage == "flatten":
+            raise RuntimeError("boom")
+
+    monkeypatch.setattr(_warmup, "run_stage", run_stage)
+    assert _warmup.main([]) == 0
+    assert _warmup.missing(["flatten", "build-float32"]) == ["flatten"]
+    assert not _warmup.is_warm()  # not all done: the next start tries again
+    assert "flatten failed" in capsys.readouterr().err
 
 
 def test_warm_cache_starts_no_process(tmp_path, monkeypatch):
     monkeypatch.setattr(_warmup, "is_warm", lambda: True)
     monkeypatch.setattr(_warmup, "_proc", None)
-    assert _warmup.start() is None and _warmup.wait(0)
+    assert _warmup.start() is None and _warmup.wait(timeout=0)

@@ -1,12 +1,13 @@
 """First use on a fresh install: compile the kernels in a background process, not the UI.
 
-The plugin's first widget (or first background job) starts
-:func:`napari_curved_sections._warmup.start`, a ``python -m
-napari_curved_sections._warmup`` process that compiles every numba kernel into numba's
-cache, and shows an indeterminate napari progress bar while it runs. Background jobs
-wait for it in their worker thread (:class:`~.worker.SingleWorker`), then load the
-cached kernels; the one geometry step that runs on the UI thread (the placeholder of an
-asynchronous first build) waits with the event loop running (:func:`wait_responsive`).
+The plugin's first widget starts :func:`napari_curved_sections._warmup.start`, a ``python
+-m napari_curved_sections._warmup`` process that compiles the numba kernels into numba's
+cache stage by stage, the dtypes of the volumes on screen first, with a napari progress
+bar while it runs. A job asks for the stages it needs (:func:`request`, on the UI thread:
+they jump the process's queue) and waits for them in its worker thread
+(:class:`~.worker.SingleWorker`), then loads the cached kernels; the steps that run on
+the UI thread (the placeholder of an asynchronous first build, the first render of a
+flat view) wait with the event loop running (:func:`wait_responsive`).
 """
 
 from __future__ import annotations
@@ -15,19 +16,65 @@ import time
 
 from .. import _warmup
 
-__all__ = ["start_warmup", "wait_responsive"]
+__all__ = ["layer_key", "request", "start_warmup", "wait_responsive"]
 
 _POLL_MS = 200
 _state: dict = {}
 
 
-def start_warmup() -> bool:
-    """Start the warm-up process once, with a progress bar; True if it is running."""
-    if _state.get("started"):
+def layer_key(layer) -> str | None:
+    """The warm-up :func:`~napari_curved_sections._warmup.volume_key` of an Image layer."""
+    try:
+        data = layer.data[0] if layer.multiscale else layer.data
+        channels = int(data.shape[-1]) if layer.rgb else None
+        return _warmup.volume_key(data.dtype, channels)
+    except (AttributeError, TypeError, IndexError):
+        return None
+
+
+def start_warmup(viewer=None) -> bool:
+    """Start the warm-up once (the volumes of ``viewer`` first); True if it is running."""
+    if _state.get("started") or _state.get("disabled"):
         return _warmup.running()
     _state["started"] = True
-    if _warmup.start() is None:
+    keys = []
+    if viewer is not None:
+        for ly in getattr(viewer, "layers", ()):
+            if type(ly).__name__ == "Image" and (key := layer_key(ly)) is not None:
+                keys.append(key)
+    if _warmup.start(keys) is None:
         return False
+    _show_progress()
+    return True
+
+
+def request(stages) -> bool:
+    """Ask the warm-up for ``stages`` (UI thread); True when they are cached already."""
+    if _state.get("disabled"):
+        return True
+    _state["started"] = True
+    if _warmup.need(stages):
+        return True
+    _show_progress()
+    return False
+
+
+def wait_responsive(stages, timeout: float = 900.0) -> None:
+    """Ask for ``stages`` and wait for them on the UI thread, processing Qt events."""
+    if request(stages):
+        return
+    from qtpy.QtWidgets import QApplication
+
+    end = time.perf_counter() + timeout
+    while not _warmup.wait(stages, timeout=0) and time.perf_counter() < end:
+        QApplication.processEvents()
+        time.sleep(0.01)
+
+
+def _show_progress() -> None:
+    """One napari progress bar while the warm-up process runs (polled on a Qt timer)."""
+    if _state.get("timer") is not None or not _warmup.running():
+        return
     from napari.utils import progress
     from qtpy.QtCore import QTimer
 
@@ -39,21 +86,9 @@ def start_warmup() -> bool:
             timer.stop()
             bar.close()
             _state.pop("timer", None)
+        elif (stage := _warmup.current()) is not None:
+            bar.set_description(f"compiling kernels for first use: {stage} (background)")
 
     timer.timeout.connect(poll)
     timer.start(_POLL_MS)
     _state["timer"] = timer  # keep it alive
-    return True
-
-
-def wait_responsive(stage: str | None = "build", timeout: float = 600.0) -> None:
-    """Wait for a running warm-up (or its ``stage``) on the UI thread, processing Qt
-    events meanwhile."""
-    if not _warmup.running():
-        return
-    from qtpy.QtWidgets import QApplication
-
-    end = time.perf_counter() + timeout
-    while not _warmup.wait(0, stage=stage) and time.perf_counter() < end:
-        QApplication.processEvents()
-        time.sleep(0.01)

@@ -50,9 +50,6 @@ class FlattenWidget(Container):
     """
 
     def __init__(self, napari_viewer):
-        from .first_use import start_warmup
-
-        start_warmup()
         self.viewer = getattr(napari_viewer, "__wrapped__", napari_viewer)
         self.controller = None
         self.surface = ComboBox(label="surface", choices=self._surfaces)

@@ -88,6 +88,7 @@ class CurvedSectionsPanel(QWidget):
 
     def __init__(self, napari_viewer, parent=None):
         from ._qt.measure_table import MeasureTable
+        from .first_use import start_warmup
         from .flatten_widget import FlattenWidget
         from .vessel_widgets import (
             make_centerline_widget,
@@ -103,6 +104,7 @@ class CurvedSectionsPanel(QWidget):
 
         super().__init__(parent)
         self.viewer = _unwrap(napari_viewer)
+        start_warmup(self.viewer)  # first use: compile the kernels in a background process
         self._napari_viewer = self.viewer  # found by the magicgui pages' choice callbacks
         self.marker = make_marker_curve_widget()
         self.from_path = make_curve_from_shape_widget()

@@ -39,6 +39,7 @@ from .._constants import (
     REBUILD_DEBOUNCE_MS,
     SETTLE_WAIT_MS,
 )
+from .._warmup import stages_for
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from ..sampling.colour import vertex_colours
 from .metadata import SurfaceMeta
@@ -208,7 +209,7 @@ class SurfaceLink:
         self._generation = 0
         self._applied = -1
         self._dirty = False
-        self._jobs = SingleWorker(self._apply, self._fail, self._finished, warm_stage="build")
+        self._jobs = SingleWorker(self._apply, self._fail, self._finished, warm=self.warm_stages)
         self._last_start = 0.0
         self._last_error: str | None = None
         self._timer = None
@@ -239,6 +240,14 @@ class SurfaceLink:
             order=int(self.params.get("order", 1)),
             generation=self._generation,
         )
+
+    def warm_stages(self) -> list[str] | None:
+        """The first-use warm-up stages a rebuild needs (this volume's dtype); None when
+        the volume is unusable (the rebuild reports that itself)."""
+        try:
+            return stages_for("build", VolumeSource.from_layer(self.volume_layer).warm_key)
+        except ValueError:
+            return None
 
     def fill_value(self) -> float:
         """Texture value outside the volume: the lower contrast limit (drawn black)."""

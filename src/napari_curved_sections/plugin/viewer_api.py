@@ -380,8 +380,8 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     mgr = curve_manager(viewer)
     link = SurfaceLink(viewer, None, kind, curve_layers, volume_layer, params)
     inputs = link.snapshot()
-    if asynchronous:
-        wait_responsive()  # first use: the geometry below loads compiled kernels
+    if (stages := link.warm_stages()) is not None:  # first use: kernels come compiled
+        wait_responsive(stages)
     result = compute_surface(inputs, link.fill_value(), texture=not asynchronous)
     data, colours = surface_layer_data(result, volume_layer)
     layer = viewer.add_surface(

@@ -110,6 +110,7 @@ def flatten_surface(
     ValueError
         Not a linked surface, bad fields (named) — nothing is added then.
     """
+    from .. import _warmup
     from .first_use import wait_responsive
     from .viewer_api import _layer, get_link
     from .volume import VolumeSource
@@ -131,7 +132,11 @@ def flatten_surface(
 
         channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
     canvas = flat_canvas(viewer)
-    wait_responsive(stage=None)  # first use: the render below loads compiled kernels
+    # first use: the render below loads the kernels the warm-up process compiled
+    key = VolumeSource.from_layer(link.volume_layer).warm_key
+    if channels:
+        key = _warmup.volume_key(link.volume_layer.data.dtype, 1 + len(channels))
+    wait_responsive(_warmup.stages_for("flatten", key))
     for old in flat_views(viewer):
         if old.surface_layer is layer:  # re-flatten in place: same layers, new spec
             same = [id(c) for c in old.channel_layers] == [id(c) for c in channels]

@@ -92,6 +92,13 @@ class VolumeSource:
         return int(self.data.shape[-1]) if len(self.data.shape) == 4 else None
 
     @property
+    def warm_key(self) -> str:
+        """The first-use warm-up's name of this kind of volume (dtype, channels)."""
+        from .._warmup import volume_key
+
+        return volume_key(self.data.dtype, self.channels)
+
+    @property
     def array(self):
         """The array sampled: ``data``, or its cached in-memory copy when small and lazy.
 

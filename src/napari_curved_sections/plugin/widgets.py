@@ -17,8 +17,6 @@ from enum import Enum
 import napari
 from magicgui import magic_factory
 
-from .first_use import start_warmup
-
 __all__ = [
     "Interpolation",
     "make_coons_widget",
@@ -162,8 +160,6 @@ def make_curve_from_shape_widget(
 
 # ---- ruled surface -------------------------------------------------------------------
 def _ruled_init(widget) -> None:
-    start_warmup()
-
     def update(*_):
         viewer = _find_viewer(widget)
         links = _live_links(viewer, "ruled", [widget["curve"].value], widget["volume"].value)
@@ -255,8 +251,6 @@ def make_ruled_widget(
 
 # ---- Coons surface -------------------------------------------------------------------
 def _coons_init(widget) -> None:
-    start_warmup()
-
     def update(*_):
         viewer = _find_viewer(widget)
         curves = list(widget.curves.value)

@@ -15,7 +15,7 @@ import threading
 import time
 
 from .. import _warmup
-from .first_use import start_warmup
+from . import first_use
 
 __all__ = ["SingleWorker"]
 
@@ -32,9 +32,9 @@ class SingleWorker:
     on_finished : callable, optional
         Called on the UI thread after either, once the worker is gone (start the next
         job from here).
-    warm_stage : str, optional
-        On first use a job waits (in its thread) for the kernel warm-up process, or only
-        for this stage of it (``"build"``: a surface rebuild's kernels).
+    warm : callable, optional
+        Returns the warm-up stages a job needs (``_warmup.stages_for``); on first use a
+        job asks for them and waits in its thread until the warm-up process has them.
 
     Attributes
     ----------
@@ -42,8 +42,8 @@ class SingleWorker:
         Duration of the last job that finished, milliseconds.
     """
 
-    def __init__(self, on_result, on_error, on_finished=None, *, warm_stage=None):
-        self._warm_stage = warm_stage
+    def __init__(self, on_result, on_error, on_finished=None, *, warm=None):
+        self._warm = warm
         self._on_result = on_result
         self._on_error = on_error
         self._on_finished = on_finished
@@ -72,11 +72,12 @@ class SingleWorker:
             raise RuntimeError("a job is already running")
         done, box = threading.Event(), {}
 
-        start_warmup()
+        stages = self._warm() if self._warm is not None else None
+        cached = stages is None or first_use.request(stages)
 
         def job(*job_args):
-            # first use: the kernels compile in another process, not in this one
-            _warmup.wait(stage=self._warm_stage)
+            if not cached:  # first use: the kernels compile in another process
+                _warmup.wait(stages)
             t0 = time.perf_counter()
             try:
                 box["result"] = fn(*job_args)

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from ..._warmup import stages_for
 from ...flatview import FlatResult, FlatView
 from ...spec import APPLIES, FlattenSpec
 from .._util import unwrap as _unwrap
@@ -153,7 +154,9 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         self.frame_times: list[float] = []
         self._gen = 0
         self._applied = -1
-        self._jobs = SingleWorker(lambda out: self._apply(*out), self._fail, self._finished)
+        self._jobs = SingleWorker(
+            lambda out: self._apply(*out), self._fail, self._finished, warm=self.warm_stages
+        )
         self._pending: dict | None = None
         self._roi_pending = None
         self._uv_index = None
@@ -260,6 +263,10 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
 
     def _compute(self, gen, preview, spec, anchor_at):
         return self._render(preview, spec), gen, anchor_at
+
+    def warm_stages(self) -> list[str]:
+        """The first-use warm-up stages a render needs (flattening, this volume's dtype)."""
+        return stages_for("flatten", self.source.warm_key)
 
     def _render(self, preview: bool, spec: FlattenSpec) -> FlatResult:
         # a drag frame leaves its pixels to the GPU (gpu_frame), rasterized only on demand
