@@ -12,6 +12,9 @@ is replayed as focus moves along a line; one *frame* is the controller's drag fr
   the volume) of the same position, drawn the same way.
 * ``drag frame GPU vs CPU raster`` — peer: the same frames rasterized from the atlas on
   the CPU into the Image layer (the drag frame before issue 15).
+* ``drag frame + distortion colouring`` — the same frames with the distortion layer shown:
+  each face coloured by its ``D`` on a second mesh (additive, as the layer). Peer: the
+  napari floor below.
 * ``drag frame vs napari floor`` — peer: napari itself replacing one float32 Image layer
   of the frame's size and repainting, in the same flat canvas (no flattening, no lookup).
 
@@ -51,12 +54,13 @@ def _setup():
     return viewer, link, extent
 
 
-def _replay(ctl, n: int, preview: bool, *, cpu: bool = False):
+def _replay(ctl, n: int, preview: bool, *, cpu: bool = False, shaded: bool = False):
     from qtpy.QtWidgets import QApplication
 
     gpu_draw = ctl.gpu_frame.draw
     if cpu:  # the CPU route: the image layer takes the frame rasterized from the atlas
         ctl.gpu_frame.draw = lambda *a, **k: False
+    ctl.gpu_frame.distortion = shaded  # colour the frames by distortion (layer shown)
 
     start = ctl.anchor + ctl.result.flat.focus_xy
     times = []
@@ -71,6 +75,7 @@ def _replay(ctl, n: int, preview: bool, *, cpu: bool = False):
         QApplication.processEvents()
         times.append(time.perf_counter() - t0)
     ctl.gpu_frame.draw = gpu_draw
+    ctl.gpu_frame.distortion = True
     ctl.drag_to(ctl.anchor + ctl.result.flat.focus_xy, preview=False, sync=True)
     return np.asarray(times)
 
@@ -100,9 +105,10 @@ def run(quick: bool) -> list[Row]:
             # blocks of each kind in turn, so that the load of a shared machine drifts
             # over all three alike; the first frame of a block (it hides/shows layers)
             # is not counted
-            drag, cpu, floor = [], [], []
+            drag, shaded, cpu, floor = [], [], [], []
             for _ in range(blocks):
                 drag += list(_replay(ctl, n + 1, True)[1:])
+                shaded += list(_replay(ctl, n + 1, True, shaded=True)[1:])
                 cpu += list(_replay(ctl, n + 1, True, cpu=True)[1:])
                 floor += list(_napari_image_floor(ctl, shape, n + 1)[1:])
             release = _replay(ctl, 3, False)
@@ -122,6 +128,14 @@ def run(quick: bool) -> list[Row]:
                     "CPU-rasterized atlas frame",
                     float(np.median(cpu)),
                     "the drag frame before issue 15 (atlas lookup per pixel + Image update)",
+                ),
+                Row(
+                    f"drag frame + distortion colouring {label}",
+                    float(np.median(shaded)),
+                    "napari image set + repaint",
+                    fl,
+                    f"ratio {np.median(shaded) / fl:.2f}: the distortion layer shown, its "
+                    "colours per face on a second mesh (D of the coarse mesh each frame)",
                 ),
                 Row(
                     f"drag frame vs napari floor {label}",

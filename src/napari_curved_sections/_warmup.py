@@ -10,13 +10,16 @@ load the cached machine code instead of compiling.
 Stages (each leaves a marker file when its kernels are in the cache):
 
 ``build-<dtype>``
-    a surface Build on a volume of that dtype: geometry (spline, Coons, ruled; the
-    parallel Coons kernel) and sampling (in-memory and chunked reads, both orders).
+    a surface Build on an in-memory volume of that dtype: geometry (spline, Coons, ruled;
+    the parallel Coons kernel) and sampling (both orders).
 ``flatten``
     every flattening method, distortion, ROI, picking and measurement (one dtype).
 ``render-<dtype>``
-    a flat view's texture extraction from a volume of that dtype (dense, preview, slab,
-    pyramid).
+    a flat view's texture extraction from a volume of that dtype (dense, preview, slab).
+``chunked-<dtype>``
+    the chunked reads of a lazy (dask / zarr) volume or pyramid of that dtype: Build and
+    flat view (their kernels take twice as long to compile as all the others of a Build,
+    so an in-memory volume does not wait for them).
 ``vessel``
     the vessel tools (frames, straightening, cross-sections).
 
@@ -144,17 +147,18 @@ def volume_key(dtype=None, channels: int | None = None) -> str:
     return d if not channels else f"{d}x{int(channels)}"
 
 
-def stages_for(job: str, key: str = "float32") -> list[str]:
+def stages_for(job: str, key: str = "float32", *, chunked: bool = False) -> list[str]:
     """The stages a plugin ``job`` needs: ``"build"`` (a surface rebuild), ``"flatten"``
     (a flat view render or drag frame) or ``"vessel"``, for a volume of
-    :func:`volume_key` ``key``."""
+    :func:`volume_key` ``key``, read by chunks (dask, zarr, pyramids) if ``chunked``."""
     d = key
+    extra = [f"chunked-{d}"] if chunked else []
     if job == "build":
-        return [f"build-{d}"]
+        return [f"build-{d}", *extra]
     if job == "flatten":
-        return [f"build-{d}", "flatten", f"render-{d}"]
+        return [f"build-{d}", "flatten", f"render-{d}", *extra]
     if job == "vessel":
-        return [f"build-{d}", "vessel"]
+        return [f"build-{d}", "vessel", *extra]
     raise ValueError(f"job must be 'build', 'flatten' or 'vessel', got {job!r}")
 
 
@@ -169,7 +173,7 @@ def _default_stages(first=()) -> list[str]:
     out = [f"build-{first}", "flatten", f"render-{first}"]
     for d in dtypes[1:]:
         out += [f"build-{d}", f"render-{d}"]
-    return [*out, "vessel"]
+    return [*out, "vessel", *(f"chunked-{d}" for d in dtypes)]
 
 
 # ---- the workloads ---------------------------------------------------------------------
@@ -199,15 +203,13 @@ def _build(key: str) -> None:
 
     coons, ruled = _surfaces()
     coons.mesh(150, 150)  # >= 20k points: the parallel Coons kernel (geometry._kernels)
-    vol, pyramid = _volume(key)
+    vol, _ = _volume(key)
     for surf in (coons, ruled):
         verts, _faces, _uv = surf.mesh(9, 9)
         for order in (0, 1):
             sample(vol, verts.astype(np.float32), order=order)
             sample(vol, verts, order=order)
-            sample(pyramid[0], verts.astype(np.float32), order=order)
         surface_texture(surf, vol, atlas_shape=(16, 16))
-    surface_texture(coons, pyramid, atlas_shape=(16, 16))
 
 
 def _render(key: str) -> None:
@@ -215,12 +217,27 @@ def _render(key: str) -> None:
     from .spec import FlattenSpec
 
     coons, _ = _surfaces()
-    vol, pyramid = _volume(key)
+    vol, _ = _volume(key)
     view = FlatView(coons, vol, spec=FlattenSpec(pixel_size=1.0))
     view.render()
     view.render(preview=True)
     view.render(thickness=2.0, slab="max")
+
+
+def _chunked(key: str) -> None:
+    from .flatview import FlatView
+    from .sampling import sample, surface_texture
+    from .spec import FlattenSpec
+
+    coons, _ = _surfaces()
+    _, pyramid = _volume(key)
+    verts = coons.mesh(9, 9)[0]
+    for order in (0, 1):
+        sample(pyramid[0], verts.astype(np.float32), order=order)
+    surface_texture(coons, pyramid[0], atlas_shape=(16, 16))
+    surface_texture(coons, pyramid, atlas_shape=(16, 16))
     FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0)).render()
+    FlatView(coons, pyramid[0], spec=FlattenSpec(pixel_size=1.0)).render(preview=True)
 
 
 def _flatten() -> None:
@@ -260,11 +277,10 @@ def _vessel() -> None:
 
     t = np.linspace(0.0, 3.0, 6)
     curve = MarkerCurve(np.stack([4 + 4 * t, 12 + 3 * np.sin(t), 6 + 4 * t], 1))
-    vol, pyramid = _volume("float32")
-    for v in (vol, pyramid[0]):
-        straighten(curve, v, width=6.0, pixel_size=1.0)
-        straighten(curve, v, width=6.0, pixel_size=1.0, thickness=2.0, slab="max")
-        cross_section(curve, v, curve.length / 2, size=6.0, pixel_size=1.0)
+    vol, _ = _volume("float32")
+    straighten(curve, vol, width=6.0, pixel_size=1.0)
+    straighten(curve, vol, width=6.0, pixel_size=1.0, thickness=2.0, slab="max")
+    cross_section(curve, vol, curve.length / 2, size=6.0, pixel_size=1.0)
 
 
 def run_stage(stage: str) -> None:
@@ -274,6 +290,8 @@ def run_stage(stage: str) -> None:
         _build(key)
     elif kind == "render":
         _render(key)
+    elif kind == "chunked":
+        _chunked(key)
     elif stage == "flatten":
         _flatten()
     elif stage == "vessel":
@@ -292,13 +310,16 @@ def _requests() -> list[str]:
 
 
 def main(argv=None) -> int:
-    """Warm the cache: ``[--dtype D ...] [--force]``; 0 on success.
+    """Warm the cache: ``[--dtype D ...] [--force] [--background]``; 0 on success.
 
     The stages requested by the plugin run first (re-read between stages), then the
     default ones, the ``--dtype`` ones leading; a no-op when the cache is warm.
+    ``--background`` lowers the process's CPU priority (the plugin starts it so).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     force = "--force" in argv
+    if "--background" in argv and hasattr(os, "nice"):
+        os.nice(10)  # the napari process comes first for the CPU (2 cores here)
     keys = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--dtype"]
     if not force and is_warm() and not missing(_requests()):
         return 0
@@ -346,7 +367,7 @@ def start(keys=()) -> subprocess.Popen | None:
         except OSError:
             log = subprocess.DEVNULL
         _proc = subprocess.Popen(
-            [sys.executable, "-m", f"{__package__}._warmup", *args],
+            [sys.executable, "-m", f"{__package__}._warmup", "--background", *args],
             stdin=subprocess.DEVNULL,
             stdout=log,
             stderr=log,

@@ -12,6 +12,7 @@ flat view) wait with the event loop running (:func:`wait_responsive`).
 
 from __future__ import annotations
 
+import threading
 import time
 
 from .. import _warmup
@@ -60,15 +61,39 @@ def request(stages) -> bool:
 
 
 def wait_responsive(stages, timeout: float = 900.0) -> None:
-    """Ask for ``stages`` and wait for them on the UI thread, processing Qt events."""
-    if request(stages):
+    """Ask for ``stages`` and wait for them on the UI thread, processing Qt events.
+
+    Then, once per process, load their cached kernels in a thread (running the stage's
+    small workload) with the events still processed: loading is mostly LLVM work that
+    releases the GIL, so the UI step that follows does not load them itself.
+    """
+    if _state.get("disabled"):
         return
     from qtpy.QtWidgets import QApplication
 
     end = time.perf_counter() + timeout
-    while not _warmup.wait(stages, timeout=0) and time.perf_counter() < end:
+    if not request(stages):
+        while not _warmup.wait(stages, timeout=0) and time.perf_counter() < end:
+            QApplication.processEvents()
+            time.sleep(0.01)
+    loaded = _state.setdefault("loaded", set())
+    todo = [s for s in stages if s not in loaded and not _warmup.missing([s])]
+    if not todo:
+        return
+    loader = threading.Thread(target=_load, args=(todo,), daemon=True)
+    loader.start()
+    while loader.is_alive() and time.perf_counter() < end:
         QApplication.processEvents()
-        time.sleep(0.01)
+        loader.join(0.01)
+    loaded.update(todo)
+
+
+def _load(stages) -> None:
+    for stage in stages:
+        try:
+            _warmup.run_stage(stage)
+        except Exception:
+            pass
 
 
 def _show_progress() -> None:

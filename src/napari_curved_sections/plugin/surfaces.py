@@ -39,7 +39,6 @@ from .._constants import (
     REBUILD_DEBOUNCE_MS,
     SETTLE_WAIT_MS,
 )
-from .._warmup import stages_for
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from ..sampling.colour import vertex_colours
 from .metadata import SurfaceMeta
@@ -245,7 +244,7 @@ class SurfaceLink:
         """The first-use warm-up stages a rebuild needs (this volume's dtype); None when
         the volume is unusable (the rebuild reports that itself)."""
         try:
-            return stages_for("build", VolumeSource.from_layer(self.volume_layer).warm_key)
+            return VolumeSource.from_layer(self.volume_layer).warm_stages("build")
         except ValueError:
             return None
 

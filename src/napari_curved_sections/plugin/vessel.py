@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._warmup import stages_for
 from ..vessel import centerline_from_labels, cross_section, lumen_profile, straighten
 from ._util import unwrap as _unwrap
 from .cpr_link import CPRLinking, straighten_noting_folds
@@ -86,7 +85,7 @@ class CPRView(CPRLinking):
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
         self.source = VolumeSource.from_layer(volume_layer)
-        wait_responsive(stages_for("vessel", self.source.warm_key))  # first use
+        wait_responsive(self.source.warm_stages("vessel"))  # first use
         self.width = float(width)
         self.pixel_size = float(pixel_size or self.source.voxel_size)
         self.options = dict(options)
@@ -309,7 +308,7 @@ class CrossSectionView:
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
         self.source = VolumeSource.from_layer(volume_layer)
-        wait_responsive(stages_for("vessel", self.source.warm_key))  # first use
+        wait_responsive(self.source.warm_stages("vessel"))  # first use
         self.curve = curve_from_layer(curve_layer)
         self.size = float(size)
         self.pixel_size = float(pixel_size or self.source.voxel_size)

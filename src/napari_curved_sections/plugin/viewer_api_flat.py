@@ -133,10 +133,12 @@ def flatten_surface(
         channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
     canvas = flat_canvas(viewer)
     # first use: the render below loads the kernels the warm-up process compiled
-    key = VolumeSource.from_layer(link.volume_layer).warm_key
-    if channels:
-        key = _warmup.volume_key(link.volume_layer.data.dtype, 1 + len(channels))
-    wait_responsive(_warmup.stages_for("flatten", key))
+    src = VolumeSource.from_layer(link.volume_layer)
+    stages = src.warm_stages("flatten")
+    if channels:  # the stacked channels are one volume of 1 + len(channels) channels
+        key = _warmup.volume_key(src.data.dtype, 1 + len(channels))
+        stages = _warmup.stages_for("flatten", key, chunked=src.chunked)
+    wait_responsive(stages)
     for old in flat_views(viewer):
         if old.surface_layer is layer:  # re-flatten in place: same layers, new spec
             same = [id(c) for c in old.channel_layers] == [id(c) for c in channels]

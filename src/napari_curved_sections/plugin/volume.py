@@ -92,11 +92,19 @@ class VolumeSource:
         return int(self.data.shape[-1]) if len(self.data.shape) == 4 else None
 
     @property
-    def warm_key(self) -> str:
-        """The first-use warm-up's name of this kind of volume (dtype, channels)."""
-        from .._warmup import volume_key
+    def chunked(self) -> bool:
+        """True when sampling reads chunks (a lazy volume too big to hold in memory)."""
+        return not isinstance(self.data, np.ndarray) and (
+            int(getattr(self.data, "nbytes", 0)) > IN_MEMORY_VOLUME_BYTES
+        )
 
-        return volume_key(self.data.dtype, self.channels)
+    def warm_stages(self, job: str) -> list[str]:
+        """The first-use warm-up stages a ``job`` (``"build"``, ``"flatten"``,
+        ``"vessel"``) on this volume needs (its dtype, channels, chunked or not)."""
+        from .._warmup import stages_for, volume_key
+
+        key = volume_key(self.data.dtype, self.channels)
+        return stages_for(job, key, chunked=self.chunked)
 
     @property
     def array(self):

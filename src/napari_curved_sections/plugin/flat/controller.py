@@ -7,7 +7,6 @@ import time
 
 import numpy as np
 
-from ..._warmup import stages_for
 from ...flatview import FlatResult, FlatView
 from ...spec import APPLIES, FlattenSpec
 from .._util import unwrap as _unwrap
@@ -266,7 +265,7 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
 
     def warm_stages(self) -> list[str]:
         """The first-use warm-up stages a render needs (flattening, this volume's dtype)."""
-        return stages_for("flatten", self.source.warm_key)
+        return self.source.warm_stages("flatten")
 
     def _render(self, preview: bool, spec: FlattenSpec) -> FlatResult:
         # a drag frame leaves its pixels to the GPU (gpu_frame), rasterized only on demand
