@@ -13,7 +13,11 @@ Stages (each leaves a marker file when its kernels are in the cache):
     a surface Build on an in-memory volume of that dtype: geometry (spline, Coons, ruled;
     the parallel Coons kernel) and sampling (both orders).
 ``flatten``
-    every flattening method, distortion, ROI, picking and measurement (one dtype).
+    parallel-plane, ruled and Bennis flattening, distortion, ROI, picking and
+    measurement (one dtype).
+``flatten-radial``
+    radial (geodesic polar) flattening, compiled apart: it takes half as long again as
+    all the others and only a radial view needs it.
 ``render-<dtype>``
     a flat view's texture extraction from a volume of that dtype (dense, preview, slab).
 ``chunked-<dtype>``
@@ -22,6 +26,10 @@ Stages (each leaves a marker file when its kernels are in the cache):
     so an in-memory volume does not wait for them).
 ``vessel``
     the vessel tools (frames, straightening, cross-sections).
+``napari-shapes``
+    napari's own numba kernels of Shapes layers (its triangulation; 1.7 s of the first
+    Flatten's stall measured, when the flat view adds its Shapes layers), when napari is
+    installed. napari is imported by this stage only.
 
 The process runs the stages a job asked for first (:func:`need` writes them to a request
 file the process reads between stages), then the rest. Run it directly (``python -m
@@ -34,6 +42,7 @@ import.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import os
@@ -104,6 +113,7 @@ def _cache_dir() -> Path:
     return here if os.access(_PKG, os.W_OK) else Path(tempfile.gettempdir())
 
 
+@functools.cache
 def _stamp() -> Path:
     import numba
 
@@ -147,16 +157,19 @@ def volume_key(dtype=None, channels: int | None = None) -> str:
     return d if not channels else f"{d}x{int(channels)}"
 
 
-def stages_for(job: str, key: str = "float32", *, chunked: bool = False) -> list[str]:
+def stages_for(
+    job: str, key: str = "float32", *, chunked: bool = False, method: str = "parallel"
+) -> list[str]:
     """The stages a plugin ``job`` needs: ``"build"`` (a surface rebuild), ``"flatten"``
-    (a flat view render or drag frame) or ``"vessel"``, for a volume of
+    (a flat view render or drag frame, by ``method``) or ``"vessel"``, for a volume of
     :func:`volume_key` ``key``, read by chunks (dask, zarr, pyramids) if ``chunked``."""
     d = key
     extra = [f"chunked-{d}"] if chunked else []
     if job == "build":
         return [f"build-{d}", *extra]
     if job == "flatten":
-        return [f"build-{d}", "flatten", f"render-{d}", *extra]
+        extra += ["flatten-radial"] if method == "radial" else []
+        return [f"build-{d}", "flatten", f"render-{d}", "napari-shapes", *extra]
     if job == "vessel":
         return [f"build-{d}", "vessel", *extra]
     raise ValueError(f"job must be 'build', 'flatten' or 'vessel', got {job!r}")
@@ -170,10 +183,10 @@ def missing(stages) -> list[str]:
 def _default_stages(first=()) -> list[str]:
     dtypes = list(dict.fromkeys([*first, *DTYPES]))
     first = dtypes[0]
-    out = [f"build-{first}", "flatten", f"render-{first}"]
+    out = [f"build-{first}", "flatten", f"render-{first}", "napari-shapes"]
     for d in dtypes[1:]:
         out += [f"build-{d}", f"render-{d}"]
-    return [*out, "vessel", *(f"chunked-{d}" for d in dtypes)]
+    return [*out, "flatten-radial", "vessel", *(f"chunked-{d}" for d in dtypes)]
 
 
 # ---- the workloads ---------------------------------------------------------------------
@@ -240,7 +253,7 @@ def _chunked(key: str) -> None:
     FlatView(coons, pyramid[0], spec=FlattenSpec(pixel_size=1.0)).render(preview=True)
 
 
-def _flatten() -> None:
+def _flatten(methods=("parallel", "bennis", "ruled")) -> None:
     from .flatten import distortion
     from .flatview import FlatView
     from .measure import enclosed_area, polyline_length
@@ -248,14 +261,16 @@ def _flatten() -> None:
 
     coons, ruled = _surfaces()
     base = _volume("float64")[0]
-    methods = (
+    cases = (
         ("parallel", coons),
         ("radial", coons),
         ("bennis", coons),
         ("ruled", ruled),
         ("parallel", ruled),
     )
-    for method, surf in methods:
+    for method, surf in cases:
+        if method not in methods:
+            continue
         view = FlatView(surf, base, spec=FlattenSpec(method=method, pixel_size=1.0))
         r = view.render()
         view.render(preview=True, **({"phi": 20.0} if method == "parallel" else {}))
@@ -283,6 +298,14 @@ def _vessel() -> None:
     cross_section(curve, vol, curve.length / 2, size=6.0, pixel_size=1.0)
 
 
+def _napari_shapes() -> None:
+    try:
+        from napari.layers.shapes import _accelerated_triangulate_dispatch as tri
+    except ImportError:  # no napari (core use): nothing of napari's to compile
+        return
+    tri.warmup_numba_cache()
+
+
 def run_stage(stage: str) -> None:
     """Run one stage's workload in this process (compiling what is not cached yet)."""
     kind, _, key = stage.partition("-")
@@ -294,8 +317,12 @@ def run_stage(stage: str) -> None:
         _chunked(key)
     elif stage == "flatten":
         _flatten()
+    elif stage == "flatten-radial":
+        _flatten(("radial",))
     elif stage == "vessel":
         _vessel()
+    elif stage == "napari-shapes":
+        _napari_shapes()
     else:
         raise ValueError(f"unknown warm-up stage {stage!r}")
 

@@ -119,7 +119,9 @@ def test_requested_stages_jump_the_queue(tmp_path, monkeypatch):
     assert set(_warmup._default_stages(["float32"])) <= set(ran)
     assert _warmup.is_warm() and not _warmup.missing(_warmup.stages_for("flatten", "uint8x3"))
     assert _warmup.stages_for("flatten", "uint8x3") == ["build-uint8x3", "flatten",
-                                                         "render-uint8x3"]  # fmt: skip
+                                                         "render-uint8x3", "napari-shapes"]  # fmt: skip
+    radial = _warmup.stages_for("flatten", "int16", chunked=True, method="radial")
+    assert {"flatten-radial", "chunked-int16", "build-int16"} <= set(radial)
 
 
 def test_a_failing_stage_does_not_stop_the_rest(tmp_path, monkeypatch, capsys):

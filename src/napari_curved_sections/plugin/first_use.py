@@ -111,7 +111,8 @@ def _show_progress() -> None:
             timer.stop()
             bar.close()
             _state.pop("timer", None)
-        elif (stage := _warmup.current()) is not None:
+        elif (stage := _warmup.current()) is not None and stage != _state.get("shown"):
+            _state["shown"] = stage  # each new description repaints the main window
             bar.set_description(f"compiling kernels for first use: {stage} (background)")
 
     timer.timeout.connect(poll)

@@ -98,13 +98,14 @@ class VolumeSource:
             int(getattr(self.data, "nbytes", 0)) > IN_MEMORY_VOLUME_BYTES
         )
 
-    def warm_stages(self, job: str) -> list[str]:
+    def warm_stages(self, job: str, **options) -> list[str]:
         """The first-use warm-up stages a ``job`` (``"build"``, ``"flatten"``,
-        ``"vessel"``) on this volume needs (its dtype, channels, chunked or not)."""
+        ``"vessel"``) on this volume needs (its dtype, channels, chunked or not);
+        ``options`` as :func:`~napari_curved_sections._warmup.stages_for` (``method``)."""
         from .._warmup import stages_for, volume_key
 
         key = volume_key(self.data.dtype, self.channels)
-        return stages_for(job, key, chunked=self.chunked)
+        return stages_for(job, key, chunked=self.chunked, **options)
 
     @property
     def array(self):

@@ -265,7 +265,7 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
 
     def warm_stages(self) -> list[str]:
         """The first-use warm-up stages a render needs (flattening, this volume's dtype)."""
-        return self.source.warm_stages("flatten")
+        return self.source.warm_stages("flatten", method=self.view.spec.method)
 
     def _render(self, preview: bool, spec: FlattenSpec) -> FlatResult:
         # a drag frame leaves its pixels to the GPU (gpu_frame), rasterized only on demand
