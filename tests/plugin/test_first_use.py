@@ -118,8 +118,8 @@ def test_requested_stages_jump_the_queue(tmp_path, monkeypatch):
     assert len(ran) == len(set(ran))  # each stage once
     assert set(_warmup._default_stages(["float32"])) <= set(ran)
     assert _warmup.is_warm() and not _warmup.missing(_warmup.stages_for("flatten", "uint8x3"))
-    assert _warmup.stages_for("flatten", "uint8x3") == ["build-uint8x3", "flatten",
-                                                         "render-uint8x3", "napari-shapes"]  # fmt: skip
+    rgb = ["build-uint8x3", "flatten", "render-uint8x3", "napari-shapes"]
+    assert _warmup.stages_for("flatten", "uint8x3") == rgb
     radial = _warmup.stages_for("flatten", "int16", chunked=True, method="radial")
     assert {"flatten-radial", "chunked-int16", "build-int16"} <= set(radial)
 
