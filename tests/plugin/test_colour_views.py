@@ -240,3 +240,22 @@ def test_flatten_widget_channel_choice(env):
     w.channels.value = []
     ctl2 = w.flatten()
     assert ctl2 is not ctl and "channel 1" not in ctl2.layers
+
+
+def test_rgb_drag_frame_is_the_colour_atlas_on_the_gpu(env):
+    """Issue 15: a colour view's drag frame is the textured mesh with the atlas's own
+    colours (RGB through the layer's 0-255 contrast, opaque); the exact uint8 RGB raster
+    follows on release."""
+    viewer, vol = env
+    link = _coons(viewer, vol)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel", pixel_size=0.5)
+    ctl.render_now(True, focus=(0.4, 0.6))
+    gpu = ctl.gpu_frame
+    assert gpu.visible and not ctl.layers["image"].visible
+    atlas = np.asarray(ctl.view.atlas().atlas, float)
+    assert atlas.shape[-1] == 3
+    np.testing.assert_allclose(gpu.texture[..., :3], np.clip(atlas, 0, 255), atol=0.5 + 1e-6)
+    assert (gpu.texture[..., 3] == 255).all()
+    ctl.render_now(False)
+    image = ctl.layers["image"]
+    assert not gpu.visible and image.visible and image.rgb and image.data.dtype == np.uint8

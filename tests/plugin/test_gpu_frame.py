@@ -78,6 +78,21 @@ def test_drag_frame_is_the_textured_mesh_then_the_exact_raster(ctl):
     info = ctl.inspect(ctl.anchor + ref.origin + np.asarray(rc) * ref.pixel_size)
     assert info["pixel"] == rc
     np.testing.assert_allclose(info["world"], ref.to_world(*rc))
+    # a later frame refills the mesh's buffers in place: on screen it matches the same
+    # frame rasterized on the CPU into the image layer
+    far = start + np.array([6.0, -5.0])
+    ctl.drag_to(far, preview=True, sync=True)
+    gpu_shot = _shot(ctl)
+    draw = gpu.draw
+    gpu.draw = lambda *a, **k: False  # the CPU route, same focus
+    try:
+        ctl.drag_to(far, preview=True, sync=True)
+        assert not gpu.visible and ctl.layers["image"].visible
+        cpu_shot = _shot(ctl)
+    finally:
+        gpu.draw = draw
+    c = np.corrcoef(gpu_shot.ravel(), cpu_shot.ravel())[0, 1]
+    assert c > 0.9, c
     # release: the exact raster replaces the mesh
     end = start + np.array([2.0, 3.0])
     ctl.drag_to(end, preview=False, sync=True)

@@ -156,24 +156,26 @@ class GpuFrame:
         if self.mesh is None:
             self._make(canvas)
         new_topology = self._topology_changed(faces, flat.uv)
-        self.mesh.set_data(vertices=vertices, faces=faces, color="white")
         if new_topology:
             self.texcoords = texcoords_for(np.asarray(flat.uv), *self._ranges(image.atlas))
         if self._filter is None:
             from vispy.visuals.filters import TextureFilter
 
+            self.mesh.set_data(vertices=vertices, faces=faces, color="white")
             self._filter = TextureFilter(np.zeros((1, 1, 4), np.uint8), self.texcoords)
             self.mesh.attach(self._filter)
-        elif new_topology:
-            self._filter.texcoords = self.texcoords
+        else:
+            _replace_mesh(self.mesh, vertices, faces)
+            if new_topology:
+                self._filter.texcoords = self.texcoords
         self._update_texture(image.atlas)
         order = self._image_order(canvas)
         self.mesh.order = order + 0.25
         self.mesh.visible = True
         if distortion:
-            self.shading.set_data(
-                vertices=vertices, faces=faces, face_colors=_distortion_colors(result)
-            )
+            colors = _distortion_colors(result)
+            if not _replace_mesh(self.shading, vertices, faces, face_colors=colors):
+                self.shading.set_data(vertices=vertices, faces=faces, face_colors=colors)
             self.shading.order = order + 0.5
             self.shading.visible = True
         else:
@@ -247,6 +249,42 @@ class GpuFrame:
     def _image_order(self, canvas) -> float:
         visual = canvas.layer_to_visual.get(self.ctl.layers["image"])
         return float(visual.node.order) if visual is not None else 0.0
+
+
+def _replace_mesh(mesh, vertices: np.ndarray, faces: np.ndarray, face_colors=None) -> bool:
+    """Give a drawn mesh new vertices and faces (and per-face colours) in its buffers.
+
+    ``Mesh.set_data`` re-links the visual's shader functions (colour transform, LUT) and
+    so rebuilds the shader program on every frame (measured: once per drag frame, a few
+    ms each on llvmpipe; issue 15). A drag frame changes only data, so only the buffers
+    ``MeshVisual._update_data`` uploads are refilled (face-indexed positions, and the
+    per-vertex colours when the mesh has them); the texture filter then re-indexes its
+    coordinates by the new faces. False (nothing changed) when the mesh was not drawn
+    with per-face colours but ``face_colors`` are given, or not set up yet.
+    """
+    md = mesh.mesh_data
+    buf = getattr(mesh, "_vertices", None)
+    if buf is None or md.get_faces() is None:
+        return False
+    colour_buf = None
+    if face_colors is not None:
+        if not md.has_face_color() or mesh._data_changed:  # not drawn once yet
+            return False
+        try:
+            colour_buf = mesh.shared_program.vert["base_color"]
+        except KeyError:
+            return False
+        if not hasattr(colour_buf, "set_data"):
+            return False
+    md.set_vertices(vertices)
+    md.set_faces(np.asarray(faces, np.uint32))
+    buf.set_data(vertices[faces].reshape(-1, 3), convert=True)
+    if colour_buf is not None:
+        md.set_face_colors(face_colors)
+        colour_buf.set_data(np.repeat(np.asarray(face_colors, np.float32), 3, axis=0))
+    mesh._bounds = md.get_bounds()
+    mesh.update()
+    return True
 
 
 def atlas_rgba(atlas: np.ndarray, colormap, contrast_limits, gamma: float = 1.0) -> np.ndarray:
