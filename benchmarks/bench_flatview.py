@@ -168,8 +168,10 @@ def _napari_image_floor(ctl, shape, n: int) -> np.ndarray:
     canvas = _flat_canvas(ctl)
     times = []
     try:
+        QApplication.processEvents()
         for k in range(n):
-            QApplication.processEvents()
+            # timed as the drag frames are: back to back, so that the work napari defers
+            # to the event loop after one frame is counted (in the next), not left out
             t0 = time.perf_counter()
             layer.data = data + np.float32(1e-3 * k)
             canvas.native.repaint()

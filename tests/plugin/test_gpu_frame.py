@@ -112,11 +112,8 @@ def test_drag_frame_is_the_textured_mesh_then_the_exact_raster(ctl):
 
 
 def test_distortion_colours_follow_the_faces_when_shown(ctl):
-    ctl.render_now(True)
-    assert not ctl.gpu_frame.shading.visible  # off by default: D is not computed per frame
-    ctl.render_now(False)
-    ctl.gpu_frame.distortion = True
-    ctl.layers["distortion"].visible = True
+    # the defaults: the distortion layer is shown, and drag frames colour it
+    assert ctl.gpu_frame.distortion and ctl.layers["distortion"].visible
     ctl.render_now(True, phi=35.0)  # off the optimal plane: distortion appears
     r = ctl.result
     shading = ctl.gpu_frame.shading
@@ -133,3 +130,9 @@ def test_distortion_colours_follow_the_faces_when_shown(ctl):
     ctl.layers["distortion"].visible = False
     ctl.render_now(True)
     assert not shading.visible and ctl.gpu_frame.mesh.visible
+    ctl.layers["distortion"].visible = True
+    ctl.gpu_frame.distortion = False  # opted out: the distortion hides during the drag
+    ctl.render_now(True, phi=20.0)
+    assert not shading.visible and not ctl.layers["distortion"].visible
+    ctl.render_now(False)
+    assert ctl.layers["distortion"].visible

@@ -108,11 +108,11 @@ class GpuFrame:
         Texture coordinates of the frame's vertices (``texcoords_for`` of their (u, v)).
     distortion : bool
         Colour drag frames by the faces' distortion while the distortion layer is shown
-        (default False: as before, the distortion hides during a drag; computing ``D``
-        per frame costs about as much as the rest of the frame on llvmpipe).
+        (default True; False hides the distortion during a drag, which saved ~10 ms of
+        a ~90 ms frame on llvmpipe: ``D`` of the coarse mesh and a second mesh drawn).
     """
 
-    def __init__(self, controller, *, distortion: bool = False):
+    def __init__(self, controller, *, distortion: bool = True):
         self.ctl = controller
         self.distortion = bool(distortion)
         self.mesh = None
