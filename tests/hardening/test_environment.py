@@ -128,7 +128,9 @@ def test_no_display_check():
     assert no_display({}) is not None
     assert no_display({"DISPLAY": ":0"}) is None
     assert no_display({"WAYLAND_DISPLAY": "wayland-0"}) is None
-    assert no_display({"QT_QPA_PLATFORM": "offscreen"}) is None
+    for platform in ("offscreen", "minimal"):  # napari draws nothing there: refused
+        msg = no_display({"DISPLAY": ":0", "QT_QPA_PLATFORM": platform})
+        assert msg is not None and platform in msg and "xvfb-run" in msg
 
 
 def test_unknown_sub_command_is_one_line():

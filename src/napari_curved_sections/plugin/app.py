@@ -237,15 +237,24 @@ def _main(argv) -> int:
 def no_display(environ=None) -> str | None:
     """Why no window can open here (one line), or None when a display is available.
 
-    On Linux/BSD Qt needs an X11 or Wayland display (or an offscreen platform plugin set
-    with ``QT_QPA_PLATFORM``); without one it aborts the process (SIGABRT).
+    On Linux/BSD Qt needs an X11 or Wayland display; without one it aborts the process
+    (SIGABRT). Qt's ``offscreen`` / ``minimal`` platforms (``QT_QPA_PLATFORM``) start but
+    napari draws nothing with them (blank screenshots on these machines), so they are
+    refused too, with the Xvfb command to use instead.
     """
     env = os.environ if environ is None else environ
     if not sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
         return None
+    platform = env.get("QT_QPA_PLATFORM", "").split(":")[0]
+    if platform in ("offscreen", "minimal"):
+        return (
+            f"QT_QPA_PLATFORM={platform}: napari renders nothing on Qt's {platform} "
+            "platform; unset it and run under xvfb-run -a (with --screenshot PATH), or "
+            "`bash scripts/dev.sh demo`"
+        )
     if env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
         return None
-    if env.get("QT_QPA_PLATFORM", "").split(":")[0] in ("offscreen", "minimal", "vnc", "eglfs"):
+    if platform in ("vnc", "eglfs"):
         return None
     return (
         "no display (DISPLAY is not set); run under xvfb-run -a with --screenshot PATH, or "
