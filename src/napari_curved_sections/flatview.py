@@ -226,6 +226,25 @@ class FlatView:
         return flatten(self.samples, s), None
 
     # ---- rendering ----------------------------------------------------------------------
+    def preview_pixel_size(self, spec=None) -> float:
+        """Pixel size of a drag frame for ``spec`` (default: the current one): the
+        spec's ``pixel_size`` times ``preview_factor`` (never finer)."""
+        s = self.spec if spec is None else spec
+        return s.pixel_size * max(float(self.preview_factor), 1.0)
+
+    def preview_image(self, flat, spec=None) -> FlatImage:
+        """A drag frame's image of the flat mesh ``flat``: looked up in the (u, v) atlas
+        at :meth:`preview_pixel_size`, no volume read; integer colour volumes keep their
+        dtype."""
+        image = _texture_from_atlas(
+            flat,
+            self.atlas(),
+            pixel_size=self.preview_pixel_size(spec),
+            fill_value=self.fill_value,
+        )
+        image.data = keep_dtype(image.data, flat_dtype(self.volume))
+        return image
+
     def render(self, *, preview: bool = False, spec=None, **changes) -> FlatResult:
         """Flatten and texture.
 
@@ -248,13 +267,7 @@ class FlatView:
         s = self.spec
         flat, plane = self.flatten(s, coarse=preview)
         if preview:
-            image = _texture_from_atlas(
-                flat,
-                self.atlas(),
-                pixel_size=s.pixel_size * max(float(self.preview_factor), 1.0),
-                fill_value=self.fill_value,
-            )
-            image.data = keep_dtype(image.data, flat_dtype(self.volume))
+            image = self.preview_image(flat, s)
         else:
             image = texture_from_spec(
                 flat,

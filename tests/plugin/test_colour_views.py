@@ -256,6 +256,9 @@ def test_rgb_drag_frame_is_the_colour_atlas_on_the_gpu(env):
     assert atlas.shape[-1] == 3
     np.testing.assert_allclose(gpu.texture[..., :3], np.clip(atlas, 0, 255), atol=0.5 + 1e-6)
     assert (gpu.texture[..., 3] == 255).all()
+    # its pixels, rasterized on demand (hover, picks), are the colour volume's uint8
+    frame = ctl.result.image
+    assert not frame.rasterized and frame.data.dtype == np.uint8
     ctl.render_now(False)
     image = ctl.layers["image"]
     assert not gpu.visible and image.visible and image.rgb and image.data.dtype == np.uint8

@@ -106,7 +106,7 @@ class Drawing:
         for kind, shown in self._hidden.items():
             self.layers[kind].visible = shown
         self._hidden.clear()
-        for kind in ("roi", "measure", "pick"):
+        for kind in ("roi", "measure"):
             if kind in self.layers:
                 self.layers[kind].translate = tuple(self.anchor)
                 self.layers[kind].metadata = {**self.layers[kind].metadata, **self._md(kind)}
@@ -160,8 +160,7 @@ class Drawing:
 
     def _hide_for_drag(self, extra=()) -> None:
         """Hide the layers a drag frame leaves stale; the release frame shows them again."""
-        for kind in (*extra, "distortion", "folded", "directions", "lines", "boundary",
-                     "roi", "measure", "pick", "overlays"):  # fmt: skip
+        for kind in (*extra, "distortion", "overlays", "roi", "measure"):
             other = self.layers.get(kind)
             if other is not None and other.visible:
                 self._hidden.setdefault(kind, True)

@@ -26,7 +26,6 @@ from functools import cached_property
 import numpy as np
 
 from ...flatview import FlatResult, FlatView
-from ...sampling import texture_from_atlas
 from ...sampling.atlas import texcoords_for
 from ...sampling.raster import grid_for
 from ...spec import FlattenSpec
@@ -37,26 +36,24 @@ __all__ = ["AtlasImage", "GpuFrame", "frame_result"]
 class AtlasImage:
     """A drag frame's flat image, rasterized from the atlas on first access of its pixels.
 
-    ``pixel_size``, ``origin`` and ``shape`` are the grid :func:`texture_from_atlas`
-    would use; any other attribute (``data``, ``mask``, ``face``, ``to_world`` …) is
-    that function's :class:`~napari_curved_sections.FlatImage`, computed once.
+    ``pixel_size``, ``origin`` and ``shape`` are the grid of
+    :meth:`FlatView.preview_image <napari_curved_sections.FlatView.preview_image>`; any
+    other attribute (``data``, ``mask``, ``face``, ``to_world`` …) is that image,
+    computed once.
     """
 
-    def __init__(self, flat, atlas, pixel_size: float, fill_value: float = 0.0):
+    def __init__(self, view: FlatView, flat, spec: FlattenSpec):
+        self.view = view
         self.flat = flat
-        self.atlas = atlas
-        self.pixel_size = float(pixel_size)
-        self.fill_value = fill_value
-        origin, shape = grid_for(np.asarray(flat.xy, float), self.pixel_size)
-        self.origin = origin
-        self.shape = shape
+        self.spec = spec
+        self.atlas = view.atlas()
+        self.pixel_size = float(view.preview_pixel_size(spec))
+        self.origin, self.shape = grid_for(np.asarray(flat.xy, float), self.pixel_size)
 
     @cached_property
     def image(self):
         """The rasterized :class:`~napari_curved_sections.FlatImage`."""
-        return texture_from_atlas(
-            self.flat, self.atlas, pixel_size=self.pixel_size, fill_value=self.fill_value
-        )
+        return self.view.preview_image(self.flat, self.spec)
 
     @property
     def rasterized(self) -> bool:
@@ -64,25 +61,17 @@ class AtlasImage:
         return "image" in self.__dict__
 
     def __getattr__(self, name):
-        if name.startswith("__") or name in ("image", "flat", "atlas"):
+        if name.startswith("__") or name in ("image", "view", "flat", "spec", "atlas"):
             raise AttributeError(name)
         return getattr(self.image, name)
 
 
 def frame_result(view: FlatView, spec: FlattenSpec) -> FlatResult:
-    """A drag frame of ``view`` for ``spec``: the coarse flattening, pixels on demand.
-
-    The same flattening and atlas as ``view.render(preview=True)``; only the CPU
-    rasterization is deferred (the GPU draws the frame from the mesh).
-    """
+    """A drag frame of ``view`` for ``spec``: ``view.render(preview=True)`` with the
+    rasterization deferred (the GPU draws the frame from the mesh)."""
     view.spec = spec
     flat, plane = view.flatten(spec, coarse=True)
-    image = AtlasImage(
-        flat,
-        view.atlas(),
-        spec.pixel_size * max(float(view.preview_factor), 1.0),
-        view.fill_value,
-    )
+    image = AtlasImage(view, flat, spec)
     return FlatResult(flat=flat, image=image, spec=spec, preview=True, plane=plane)
 
 
@@ -120,8 +109,6 @@ class GpuFrame:
         self.texture = None
         self.texcoords = None
         self._tex_key = None
-        self._faces = None
-        self._uv = None
         self._filter = None
 
     # ---- where to draw -------------------------------------------------------------
@@ -155,9 +142,9 @@ class GpuFrame:
         faces = np.asarray(flat.faces)
         if self.mesh is None:
             self._make(canvas)
-        new_topology = self._topology_changed(faces, flat.uv)
-        if new_topology:
-            self.texcoords = texcoords_for(np.asarray(flat.uv), *self._ranges(image.atlas))
+        # the parallel flattening re-meshes with the focus: new faces and (u, v) each frame
+        atlas = image.atlas
+        self.texcoords = texcoords_for(np.asarray(flat.uv), atlas.u_range, atlas.v_range)
         if self._filter is None:
             from vispy.visuals.filters import TextureFilter
 
@@ -166,9 +153,8 @@ class GpuFrame:
             self.mesh.attach(self._filter)
         else:
             _replace_mesh(self.mesh, vertices, faces)
-            if new_topology:
-                self._filter.texcoords = self.texcoords
-        self._update_texture(image.atlas)
+            self._filter.texcoords = self.texcoords  # indexed by the new faces
+        self._update_texture(atlas)
         order = self._image_order(canvas)
         self.mesh.order = order + 0.25
         self.mesh.visible = True
@@ -194,7 +180,7 @@ class GpuFrame:
             if node is not None:
                 node.parent = None
         self.mesh = self.shading = self._filter = None
-        self._tex_key = self._faces = self._uv = None
+        self._tex_key = None
 
     # ---- internals -----------------------------------------------------------------
     def _make(self, canvas) -> None:
@@ -214,22 +200,6 @@ class GpuFrame:
         out = np.zeros((len(canvas_xy), 3), np.float32)
         out[:, 0], out[:, 1] = canvas_xy[:, 1], canvas_xy[:, 0]
         return out
-
-    def _topology_changed(self, faces, uv) -> bool:
-        same = (
-            self._faces is not None
-            and self._faces.shape == faces.shape
-            and self._uv.shape == np.shape(uv)
-            and np.array_equal(self._faces, faces)
-            and np.array_equal(self._uv, uv)
-        )
-        if not same:
-            self._faces, self._uv = faces.copy(), np.array(uv, float)
-        return not same
-
-    @staticmethod
-    def _ranges(atlas):
-        return atlas.u_range, atlas.v_range
 
     def _update_texture(self, atlas) -> None:
         layer = self.ctl.layers["image"]
