@@ -47,7 +47,7 @@ install_debian
 install_python
 # compile the numba kernels into the cache now, so the first Build/Flatten/drag in napari
 # loads them instead of compiling (a no-op when the cache is already warm)
-"$VENV/bin/python" -m napari_curved_sections._warmup
+"$VENV/bin/python" -m napari_curved_sections.plugin.warmup
 case "$verb" in
   test)
     "$VENV/bin/ruff" check src tests benchmarks

@@ -26,10 +26,10 @@ Stages (each leaves a marker file when its kernels are in the cache):
     so an in-memory volume does not wait for them).
 ``vessel``
     the vessel tools (frames, straightening, cross-sections).
-``napari-shapes``
-    napari's own numba kernels of Shapes layers (its triangulation; 1.7 s of the first
-    Flatten's stall measured, when the flat view adds its Shapes layers), when napari is
-    installed. napari is imported by this stage only.
+
+Other packages add stages of their own with :func:`register` (the plugin: napari's own
+Shapes kernels, in :mod:`napari_curved_sections.plugin.warmup`, whose ``python -m`` run
+is then the process started).
 
 The process runs the stages a job asked for first (:func:`need` writes them to a request
 file the process reads between stages), then the rest. Run it directly (``python -m
@@ -63,6 +63,7 @@ __all__ = [
     "main",
     "missing",
     "need",
+    "register",
     "run_stage",
     "running",
     "stages_for",
@@ -88,6 +89,17 @@ DTYPES = ("float32", "uint8", "int16", "uint16", "float64", "int32", "uint8x3")
 _PKG = Path(__file__).resolve().parent
 _lock = threading.Lock()
 _proc: subprocess.Popen | None = None
+_EXTRA: dict = {}  # stage name -> workload, from register()
+_module = __name__  # what `python -m` runs as the warm-up process
+
+
+def register(stage: str, workload, module: str) -> None:
+    """Add a stage (run after the first flat view's stages) whose ``workload()``
+    compiles another package's kernels; ``module`` — importing it registers the same
+    stages — becomes the warm-up process (``python -m module``)."""
+    global _module
+    _EXTRA[stage] = workload
+    _module = module
 
 
 def kernels() -> list:
@@ -169,7 +181,7 @@ def stages_for(
         return [f"build-{d}", *extra]
     if job == "flatten":
         extra += ["flatten-radial"] if method == "radial" else []
-        return [f"build-{d}", "flatten", f"render-{d}", "napari-shapes", *extra]
+        return [f"build-{d}", "flatten", f"render-{d}", *extra]
     if job == "vessel":
         return [f"build-{d}", "vessel", *extra]
     raise ValueError(f"job must be 'build', 'flatten' or 'vessel', got {job!r}")
@@ -183,7 +195,7 @@ def missing(stages) -> list[str]:
 def _default_stages(first=()) -> list[str]:
     dtypes = list(dict.fromkeys([*first, *DTYPES]))
     first = dtypes[0]
-    out = [f"build-{first}", "flatten", f"render-{first}", "napari-shapes"]
+    out = [f"build-{first}", "flatten", f"render-{first}", *_EXTRA]
     for d in dtypes[1:]:
         out += [f"build-{d}", f"render-{d}"]
     return [*out, "flatten-radial", "vessel", *(f"chunked-{d}" for d in dtypes)]
@@ -298,14 +310,6 @@ def _vessel() -> None:
     cross_section(curve, vol, curve.length / 2, size=6.0, pixel_size=1.0)
 
 
-def _napari_shapes() -> None:
-    try:
-        from napari.layers.shapes import _accelerated_triangulate_dispatch as tri
-    except ImportError:  # no napari (core use): nothing of napari's to compile
-        return
-    tri.warmup_numba_cache()
-
-
 def run_stage(stage: str) -> None:
     """Run one stage's workload in this process (compiling what is not cached yet)."""
     kind, _, key = stage.partition("-")
@@ -321,8 +325,8 @@ def run_stage(stage: str) -> None:
         _flatten(("radial",))
     elif stage == "vessel":
         _vessel()
-    elif stage == "napari-shapes":
-        _napari_shapes()
+    elif stage in _EXTRA:
+        _EXTRA[stage]()
     else:
         raise ValueError(f"unknown warm-up stage {stage!r}")
 
@@ -394,7 +398,7 @@ def start(keys=()) -> subprocess.Popen | None:
         except OSError:
             log = subprocess.DEVNULL
         _proc = subprocess.Popen(
-            [sys.executable, "-m", f"{__package__}._warmup", "--background", *args],
+            [sys.executable, "-m", _module, "--background", *args],
             stdin=subprocess.DEVNULL,
             stdout=log,
             stderr=log,

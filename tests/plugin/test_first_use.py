@@ -11,6 +11,7 @@ import threading
 import numpy as np
 
 from napari_curved_sections import _warmup
+from napari_curved_sections.plugin.warmup import NAPARI_SHAPES
 
 _FIRST_USE = textwrap.dedent(
     """
@@ -43,7 +44,7 @@ _FIRST_USE = textwrap.dedent(
     assert ctl.wait(300)
     stats = {name: (sum(d._cache_hits.values()), sum(d._cache_misses.values()))
              for name, d in _warmup.kernels()}
-    needed = _warmup.stages_for("flatten", "float32")
+    needed = [*_warmup.stages_for("flatten", "float32"), "napari-shapes"]
     print(json.dumps({"started": started, "missing": _warmup.missing(needed),
                       "stats": stats}))
     _warmup._proc.terminate()  # the other dtypes' stages are not needed here
@@ -118,8 +119,9 @@ def test_requested_stages_jump_the_queue(tmp_path, monkeypatch):
     assert len(ran) == len(set(ran))  # each stage once
     assert set(_warmup._default_stages(["float32"])) <= set(ran)
     assert _warmup.is_warm() and not _warmup.missing(_warmup.stages_for("flatten", "uint8x3"))
-    rgb = ["build-uint8x3", "flatten", "render-uint8x3", "napari-shapes"]
+    rgb = ["build-uint8x3", "flatten", "render-uint8x3"]
     assert _warmup.stages_for("flatten", "uint8x3") == rgb
+    assert NAPARI_SHAPES in ran  # the plugin's own stage runs in the same queue
     radial = _warmup.stages_for("flatten", "int16", chunked=True, method="radial")
     assert {"flatten-radial", "chunked-int16", "build-int16"} <= set(radial)
 

@@ -1,21 +1,22 @@
 """First use on a fresh install: compile the kernels in a background process, not the UI.
 
-The plugin's first widget starts :func:`napari_curved_sections._warmup.start`, a ``python
--m napari_curved_sections._warmup`` process that compiles the numba kernels into numba's
-cache stage by stage, the dtypes of the volumes on screen first, with a napari progress
-bar while it runs. A job asks for the stages it needs (:func:`request`, on the UI thread:
-they jump the process's queue) and waits for them in its worker thread
-(:class:`~.worker.SingleWorker`), then loads the cached kernels; the steps that run on
-the UI thread (the placeholder of an asynchronous first build, the first render of a
-flat view) wait with the event loop running (:func:`wait_responsive`).
+The panel, when it opens, starts :func:`napari_curved_sections._warmup.start`, a ``python
+-m napari_curved_sections.plugin.warmup`` process that compiles the numba kernels (and
+napari's own Shapes kernels) into numba's cache stage by stage, the dtypes of the
+volumes on screen first, with a napari progress bar while it runs. A job asks for the
+stages it needs (:func:`request`, on the UI thread: they jump the process's queue) and
+waits for them in its worker thread (:class:`~.worker.SingleWorker`), then loads the
+cached kernels; the steps that run on the UI thread (the placeholder of an asynchronous
+first build, the first render of a flat view) wait with the event loop running
+(:func:`wait_responsive`).
 """
 
 from __future__ import annotations
 
-import threading
 import time
 
 from .. import _warmup
+from . import warmup as _register_napari_stages  # noqa: F401 - the napari-shapes stage
 
 __all__ = ["layer_key", "request", "start_warmup", "wait_responsive"]
 
@@ -50,50 +51,34 @@ def start_warmup(viewer=None) -> bool:
 
 
 def request(stages) -> bool:
-    """Ask the warm-up for ``stages`` (UI thread); True when they are cached already."""
+    """Ask the warm-up for ``stages`` (UI thread); True when they are cached already.
+
+    Called before every background job: stages once found cached are remembered, so
+    later jobs cost no file check.
+    """
     if _state.get("disabled"):
+        return True
+    cached = _state.setdefault("cached", set())
+    if cached.issuperset(stages):
         return True
     _state["started"] = True
     if _warmup.need(stages):
+        cached.update(stages)
         return True
     _show_progress()
     return False
 
 
 def wait_responsive(stages, timeout: float = 900.0) -> None:
-    """Ask for ``stages`` and wait for them on the UI thread, processing Qt events.
-
-    Then, once per process, load their cached kernels in a thread (running the stage's
-    small workload) with the events still processed: loading is mostly LLVM work that
-    releases the GIL, so the UI step that follows does not load them itself.
-    """
-    if _state.get("disabled"):
+    """Ask for ``stages`` and wait for them on the UI thread, processing Qt events."""
+    if request(stages):
         return
     from qtpy.QtWidgets import QApplication
 
     end = time.perf_counter() + timeout
-    if not request(stages):
-        while not _warmup.wait(stages, timeout=0) and time.perf_counter() < end:
-            QApplication.processEvents()
-            time.sleep(0.01)
-    loaded = _state.setdefault("loaded", set())
-    todo = [s for s in stages if s not in loaded and not _warmup.missing([s])]
-    if not todo:
-        return
-    loader = threading.Thread(target=_load, args=(todo,), daemon=True)
-    loader.start()
-    while loader.is_alive() and time.perf_counter() < end:
+    while not _warmup.wait(stages, timeout=0) and time.perf_counter() < end:
         QApplication.processEvents()
-        loader.join(0.01)
-    loaded.update(todo)
-
-
-def _load(stages) -> None:
-    for stage in stages:
-        try:
-            _warmup.run_stage(stage)
-        except Exception:
-            pass
+        time.sleep(0.01)
 
 
 def _show_progress() -> None:

@@ -110,7 +110,6 @@ def flatten_surface(
     ValueError
         Not a linked surface, bad fields (named) — nothing is added then.
     """
-    from .. import _warmup
     from .first_use import wait_responsive
     from .viewer_api import _layer, get_link
     from .volume import VolumeSource
@@ -134,10 +133,10 @@ def flatten_surface(
     canvas = flat_canvas(viewer)
     # first use: the render below loads the kernels the warm-up process compiled
     src = VolumeSource.from_layer(link.volume_layer)
-    stages = src.warm_stages("flatten", method=spec.method)
-    if channels:  # the stacked channels are one volume of 1 + len(channels) channels
-        key = _warmup.volume_key(src.data.dtype, 1 + len(channels))
-        stages = _warmup.stages_for("flatten", key, chunked=src.chunked, method=spec.method)
+    # the stacked channels are one volume of 1 + len(channels) channels
+    stages = src.warm_stages(
+        "flatten", method=spec.method, channels=1 + len(channels) if channels else None
+    )
     wait_responsive(stages)
     for old in flat_views(viewer):
         if old.surface_layer is layer:  # re-flatten in place: same layers, new spec

@@ -98,14 +98,19 @@ class VolumeSource:
             int(getattr(self.data, "nbytes", 0)) > IN_MEMORY_VOLUME_BYTES
         )
 
-    def warm_stages(self, job: str, **options) -> list[str]:
+    def warm_stages(
+        self, job: str, *, method: str = "parallel", channels: int | None = None
+    ) -> list[str]:
         """The first-use warm-up stages a ``job`` (``"build"``, ``"flatten"``,
-        ``"vessel"``) on this volume needs (its dtype, channels, chunked or not);
-        ``options`` as :func:`~napari_curved_sections._warmup.stages_for` (``method``)."""
+        ``"vessel"``) on this volume needs: its dtype, channels (``channels`` when it is
+        sampled stacked with others), chunked or not, the flattening ``method``; a flat
+        view also needs napari's Shapes kernels."""
         from .._warmup import stages_for, volume_key
+        from .warmup import NAPARI_SHAPES
 
-        key = volume_key(self.data.dtype, self.channels)
-        return stages_for(job, key, chunked=self.chunked, **options)
+        key = volume_key(self.data.dtype, channels or self.channels)
+        stages = stages_for(job, key, chunked=self.chunked, method=method)
+        return [*stages, NAPARI_SHAPES] if job == "flatten" else stages
 
     @property
     def array(self):
