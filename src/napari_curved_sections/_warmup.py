@@ -175,15 +175,14 @@ def stages_for(
     """The stages a plugin ``job`` needs: ``"build"`` (a surface rebuild), ``"flatten"``
     (a flat view render or drag frame, by ``method``) or ``"vessel"``, for a volume of
     :func:`volume_key` ``key``, read by chunks (dask, zarr, pyramids) if ``chunked``."""
-    d = key
-    extra = [f"chunked-{d}"] if chunked else []
+    extra = [f"chunked-{key}"] if chunked else []
     if job == "build":
-        return [f"build-{d}", *extra]
+        return [f"build-{key}", *extra]
     if job == "flatten":
         extra += ["flatten-radial"] if method == "radial" else []
-        return [f"build-{d}", "flatten", f"render-{d}", *extra]
+        return [f"build-{key}", "flatten", f"render-{key}", *extra]
     if job == "vessel":
-        return [f"build-{d}", "vessel", *extra]
+        return [f"build-{key}", "vessel", *extra]
     raise ValueError(f"job must be 'build', 'flatten' or 'vessel', got {job!r}")
 
 

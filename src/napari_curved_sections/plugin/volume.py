@@ -93,10 +93,8 @@ class VolumeSource:
 
     @property
     def chunked(self) -> bool:
-        """True when sampling reads chunks (a lazy volume too big to hold in memory)."""
-        return not isinstance(self.data, np.ndarray) and (
-            int(getattr(self.data, "nbytes", 0)) > IN_MEMORY_VOLUME_BYTES
-        )
+        """True when sampling reads chunks (zarr, or dask too big to hold in memory)."""
+        return not _held_in_memory(self.data)
 
     def warm_stages(
         self, job: str, *, method: str = "parallel", channels: int | None = None
@@ -145,11 +143,17 @@ def _world_transform(layer) -> tuple[dict, np.ndarray]:
     return kwargs, linear
 
 
+def _held_in_memory(data) -> bool:
+    """True when ``data`` is sampled in memory: numpy, or a dask array small enough to
+    compute once (other arrays, e.g. zarr, are read by chunks)."""
+    if isinstance(data, np.ndarray):
+        return True
+    return hasattr(data, "compute") and data.nbytes <= IN_MEMORY_VOLUME_BYTES
+
+
 def _cached_array(layer, data):
     """``data`` in memory when it is a small lazy array (cached per layer and data)."""
-    if isinstance(data, np.ndarray) or not hasattr(data, "compute"):
-        return data
-    if data.nbytes > IN_MEMORY_VOLUME_BYTES:
+    if isinstance(data, np.ndarray) or not _held_in_memory(data):
         return data
     with _CACHE_LOCK:
         hit = _CACHE.get(layer)
