@@ -166,6 +166,37 @@ def _photometric(photometric: str, arr: np.ndarray) -> str:
     return photometric
 
 
+def ome_image_attrs(name, space, unit, scale, origin, *, channels=False) -> dict:
+    """The ``ome`` attribute (OME-NGFF 0.5) of a one-level image whose array is ``0``.
+
+    Axes ``space`` (spatial, in ``unit``) with ``scale`` and ``translation`` = ``origin``;
+    with ``channels`` a ``c`` axis comes first (scale 1, translation 0).
+    """
+    axes = [{"name": n, "type": "space", "unit": unit} for n in space]
+    scale, shift = [float(v) for v in scale], [float(o) for o in origin]
+    if channels:
+        axes = [{"name": "c", "type": "channel"}, *axes]
+        scale, shift = [1.0, *scale], [0.0, *shift]
+    return {
+        "version": "0.5",
+        "multiscales": [
+            {
+                "name": name,
+                "axes": axes,
+                "datasets": [
+                    {
+                        "path": "0",
+                        "coordinateTransformations": [
+                            {"type": "scale", "scale": scale},
+                            {"type": "translation", "translation": shift},
+                        ],
+                    }
+                ],
+            }
+        ],
+    }
+
+
 def write_ome_zarr(
     path, maps: dict, *, pixel_size: float, units: str = "mm", origin=(0.0, 0.0), metadata=None
 ):
@@ -192,39 +223,18 @@ def write_ome_zarr(
         arr = np.asarray(data)
         if arr.dtype == bool:
             arr = arr.astype(np.uint8)
-        axes = [
-            {"name": "y", "type": "space", "unit": unit},
-            {"name": "x", "type": "space", "unit": unit},
-        ]
-        scale, shift = [float(pixel_size)] * 2, [float(o) for o in origin]
-        if arr.ndim == 3:
+        channels = arr.ndim == 3
+        if channels:
             arr = np.moveaxis(arr, -1, 0)
-            axes = [{"name": "c", "type": "channel"}, *axes]
-            scale, shift = [1.0, *scale], [0.0, *shift]
         group = root.create_group(name)
         chunks = tuple(
             min(s, c) for s, c in zip(arr.shape, (3, 1024, 1024)[-arr.ndim :], strict=True)
         )
         z = group.create_array("0", shape=arr.shape, dtype=arr.dtype, chunks=chunks)
         z[...] = arr
-        group.attrs["ome"] = {
-            "version": "0.5",
-            "multiscales": [
-                {
-                    "name": name,
-                    "axes": axes,
-                    "datasets": [
-                        {
-                            "path": "0",
-                            "coordinateTransformations": [
-                                {"type": "scale", "scale": scale},
-                                {"type": "translation", "translation": shift},
-                            ],
-                        }
-                    ],
-                }
-            ],
-        }
+        group.attrs["ome"] = ome_image_attrs(
+            name, ("y", "x"), unit, [float(pixel_size)] * 2, origin, channels=channels
+        )
     root.attrs["napari-curved-sections"] = {
         "pixel_size": float(pixel_size),
         "units": units,

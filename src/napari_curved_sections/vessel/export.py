@@ -15,12 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.export import OME_UNITS
-
-
-def _axes(unit: str, channels: bool) -> list[dict]:
-    space = [{"name": n, "type": "space", "unit": unit} for n in ("s", "l", "d")]
-    return ([{"name": "c", "type": "channel"}] if channels else []) + space
+from ..io.export import OME_UNITS, ome_image_attrs
 
 
 def export_straightened_volume(path, volume, *, units: str = "mm", metadata=None):
@@ -57,26 +52,9 @@ def export_straightened_volume(path, volume, *, units: str = "mm", metadata=None
         group = root.create_group(name)
         z = group.create_array("0", shape=arr.shape, dtype=arr.dtype, chunks=arr.chunksize)
         da.store(arr, z, lock=False)
-        scale = ([1.0] if channels else []) + [px] * 3
-        shift = ([0.0] if channels else []) + origin
-        group.attrs["ome"] = {
-            "version": "0.5",
-            "multiscales": [
-                {
-                    "name": name,
-                    "axes": _axes(unit, channels),
-                    "datasets": [
-                        {
-                            "path": "0",
-                            "coordinateTransformations": [
-                                {"type": "scale", "scale": scale},
-                                {"type": "translation", "translation": shift},
-                            ],
-                        }
-                    ],
-                }
-            ],
-        }
+        group.attrs["ome"] = ome_image_attrs(
+            name, ("s", "l", "d"), unit, [px] * 3, origin, channels=channels
+        )
     root.attrs["napari-curved-sections"] = {
         "format": "napari-curved-sections straightened volume",
         "version": 1,
