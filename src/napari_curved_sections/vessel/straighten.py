@@ -67,6 +67,16 @@ class ArcGrid:
         return float(self.lateral[-1] - self.lateral[0])
 
 
+def _turned_frames(curve, up, s, angle):
+    """``(frames, points, T, N_φ, B_φ, k_N, k_B)`` at arc lengths ``s``: the frames turned by
+    ``angle`` and the curvature vector's components along ``N_φ`` and ``B_φ``."""
+    frames = frames_of(curve, up)
+    x, t, n, b, u = frames.at(s)
+    n, b = turn(n, b, angle)
+    kv = frames.arc.curvature_vector(u)
+    return frames, x, t, n, b, np.einsum("ij,ij->i", kv, n), np.einsum("ij,ij->i", kv, b)
+
+
 def _max_width(kn, kb, half_depth) -> float:
     """Widest band (centred) that folds nowhere: ``min 2 (1 − h |k_B|) / |k_N|``."""
     room = 1.0 - half_depth * np.abs(kb)
@@ -294,11 +304,7 @@ def straighten(
     )
     h, w = len(grid.s), len(grid.lateral)
     smp.check_output(h, w, "straightened CPR")
-    frames = frames_of(curve, up)
-    x, t, n, b, u = frames.at(grid.s)
-    n, b = turn(n, b, angle)
-    kv = frames.arc.curvature_vector(u)
-    kn, kb = np.einsum("ij,ij->i", kv, n), np.einsum("ij,ij->i", kv, b)
+    frames, x, t, n, b, kn, kb = _turned_frames(curve, up, grid.s, angle)
     coords, uv = np.empty((h, w, 3)), np.empty((h, w, 2))
     folded, face = np.empty((h, w), np.bool_), np.empty((h, w), np.int32)
     _kernels.cpr_grid(
@@ -454,11 +460,7 @@ def straighten_volume(
         slab="mean",
         memory_budget=memory_budget,
     )
-    frames = frames_of(curve, up)
-    x, t, n, b, u = frames.at(grid.s)
-    n, b = turn(n, b, angle)
-    kv = frames.arc.curvature_vector(u)
-    kn, kb = np.einsum("ij,ij->i", kv, n), np.einsum("ij,ij->i", kv, b)
+    _, x, t, n, b, kn, kb = _turned_frames(curve, up, grid.s, angle)
     half_w, half_d = grid.width / 2, (dz[-1] - dz[0]) / 2
     folded = 1.0 - half_w * np.abs(kn) - half_d * np.abs(kb) <= 0
     _warn_folding(folded, len(grid.s), kn, kb, half_d, grid.width, "straightened volume")
