@@ -209,7 +209,7 @@ def write_ome_zarr(
     maps : dict of str to ndarray
         Each ``(H, W)`` or ``(H, W, C)`` array becomes the sub-group ``name`` holding one
         multiscale image (array ``name/0``, axes ``y, x`` or ``c, y, x``: channels are
-        moved first). The first map is also the root image's ``multiscales`` target.
+        moved first).
     pixel_size, units, origin
         As in :func:`write_tiff`; written as ``scale`` and ``translation``.
     metadata : dict, optional
