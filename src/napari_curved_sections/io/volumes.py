@@ -274,35 +274,32 @@ def _spatial(arr, source: str):
     )
 
 
+def _without_geometry(arr, path: Path, fmt: str) -> OpenedVolume:
+    """One level, 1 voxel = 1 unit at the origin: a file that records no voxel size."""
+    return OpenedVolume(
+        [_spatial(arr, str(path))],
+        np.ones(3),
+        np.zeros(3),
+        None,
+        str(path),
+        metadata={"format": fmt, "path": str(path)},
+        has_geometry=False,
+    )
+
+
 def _zarr(path: Path) -> OpenedVolume:
     import dask.array as da
     import zarr
 
     node = zarr.open(str(path), mode="r")
     if isinstance(node, zarr.Array):
-        return OpenedVolume(
-            [_spatial(da.from_zarr(node), str(path))],
-            np.ones(3),
-            np.zeros(3),
-            None,
-            str(path),
-            metadata={"format": "zarr", "path": str(path)},
-            has_geometry=False,
-        )
+        return _without_geometry(da.from_zarr(node), path, "zarr")
     attrs = dict(node.attrs)
     ms = attrs.get("ome", {}).get("multiscales") or attrs.get("multiscales")
     if not ms:
         arrays = [k for k, _ in node.arrays()]
         if len(arrays) == 1:
-            return OpenedVolume(
-                [_spatial(da.from_zarr(node[arrays[0]]), str(path))],
-                np.ones(3),
-                np.zeros(3),
-                None,
-                str(path),
-                metadata={"format": "zarr", "path": str(path)},
-                has_geometry=False,
-            )
+            return _without_geometry(da.from_zarr(node[arrays[0]]), path, "zarr")
         raise ValueError(
             f"volume {str(path)!r}: a zarr group without OME multiscales metadata; give the "
             "path of the array inside it"
@@ -394,12 +391,4 @@ def _npy(path: Path) -> OpenedVolume:
     import dask.array as da
 
     arr = np.load(str(path), mmap_mode="r", allow_pickle=False)
-    return OpenedVolume(
-        [_spatial(da.from_array(arr, chunks="auto"), str(path))],
-        np.ones(3),
-        np.zeros(3),
-        None,
-        str(path),
-        metadata={"format": "npy", "path": str(path)},
-        has_geometry=False,
-    )
+    return _without_geometry(da.from_array(arr, chunks="auto"), path, "npy")
