@@ -251,6 +251,25 @@ def bennis_layout(grid, normals, i0, ref_xy, ref_dir3, ref_heading, xy):
 
 
 @njit(cache=True, nogil=True)
+def _kept_area2(e1x, e1y, e1z, e2x, e2y, e2z):
+    """``|e1 × e2|`` (twice the triangle's 3D area), or 0 for a triangle without 3D area
+    (at most ``_AREA_EPS`` times its longest squared edge): the faces ``quad_faces`` skips."""
+    cx = e1y * e2z - e1z * e2y
+    cy = e1z * e2x - e1x * e2z
+    cz = e1x * e2y - e1y * e2x
+    area2 = math.sqrt(cx * cx + cy * cy + cz * cz)
+    e3x, e3y, e3z = e2x - e1x, e2y - e1y, e2z - e1z
+    longest = max(
+        e1x * e1x + e1y * e1y + e1z * e1z,
+        e2x * e2x + e2y * e2y + e2z * e2z,
+        e3x * e3x + e3y * e3y + e3z * e3z,
+    )
+    if area2 <= _AREA_EPS * longest or area2 == 0.0:
+        return 0.0
+    return area2
+
+
+@njit(cache=True, nogil=True)
 def quad_faces(xyz, index, valid, flip, out):
     """Two triangles per quad of valid vertices ``(i, j), (i+1, j), (i+1, j+1), (i, j+1)``.
 
@@ -276,17 +295,8 @@ def quad_faces(xyz, index, valid, flip, out):
                 e2x = xyz[r, 0] - xyz[p, 0]
                 e2y = xyz[r, 1] - xyz[p, 1]
                 e2z = xyz[r, 2] - xyz[p, 2]
-                cx = e1y * e2z - e1z * e2y
-                cy = e1z * e2x - e1x * e2z
-                cz = e1x * e2y - e1y * e2x
-                area2 = math.sqrt(cx * cx + cy * cy + cz * cz)
-                e3x, e3y, e3z = e2x - e1x, e2y - e1y, e2z - e1z
-                longest = max(
-                    e1x * e1x + e1y * e1y + e1z * e1z,
-                    e2x * e2x + e2y * e2y + e2z * e2z,
-                    e3x * e3x + e3y * e3y + e3z * e3z,
-                )
-                if area2 <= _AREA_EPS * longest or area2 == 0.0:
+                area2 = _kept_area2(e1x, e1y, e1z, e2x, e2y, e2z)
+                if area2 == 0.0:
                     continue
                 out[n, 0] = p
                 if flip:
@@ -450,17 +460,8 @@ def grid_distortion(pts, xy, valid, agrid, bout, flip, polygon, slabs, out):
                 e2x = pts[i2, j2, 0] - pts[i, j, 0]
                 e2y = pts[i2, j2, 1] - pts[i, j, 1]
                 e2z = pts[i2, j2, 2] - pts[i, j, 2]
-                cx = e1y * e2z - e1z * e2y
-                cy = e1z * e2x - e1x * e2z
-                cz = e1x * e2y - e1y * e2x
-                area2 = math.sqrt(cx * cx + cy * cy + cz * cz)
-                e3x, e3y, e3z = e2x - e1x, e2y - e1y, e2z - e1z
-                longest = max(
-                    e1x * e1x + e1y * e1y + e1z * e1z,
-                    e2x * e2x + e2y * e2y + e2z * e2z,
-                    e3x * e3x + e3y * e3y + e3z * e3z,
-                )
-                if area2 <= _AREA_EPS * longest or area2 == 0.0:
+                area2 = _kept_area2(e1x, e1y, e1z, e2x, e2y, e2z)
+                if area2 == 0.0:
                     continue  # quad_faces skips it
                 if roi:
                     ca = (agrid[i] + agrid[i1] + agrid[i2]) / 3.0
