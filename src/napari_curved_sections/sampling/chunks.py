@@ -283,7 +283,6 @@ def gather(
     fill = fill_scalar(fill_value, dtype) if order == 0 else float(fill_value)
     out = np.empty((n_l, n, volume.n_channels), dtype)
     mask = np.empty((n_l, n), np.bool_)
-    shape = np.asarray(volume.shape, np.int64)
     if volume.in_memory and volume.n_channels == 1 and n_l == 1 and offs[0] == 0:
         _kernels.gather_scalar(
             volume.array[..., 0], base, xf, has_aff, order, fill, out[0, :, 0], mask[0]
@@ -302,7 +301,6 @@ def gather(
             fill,
             memory_budget,
             stats,
-            shape,
             out,
             mask,
         )
@@ -330,9 +328,10 @@ def _mask_nonfinite(out, mask, fill, stats) -> None:
 
 
 def _gather_chunked(
-    volume, base, dirs, offs, xf, has_aff, order, fill, memory_budget, stats, shape, out, mask
+    volume, base, dirs, offs, xf, has_aff, order, fill, memory_budget, stats, out, mask
 ) -> None:
     """The chunked path of :func:`gather`: mark touched chunks, read them in batches."""
+    shape = np.asarray(volume.shape, np.int64)
     chunks = volume.chunks
     grid = tuple(len(ax) for ax in chunks)
     n_chunks = int(np.prod(grid, dtype=np.int64))
