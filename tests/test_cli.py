@@ -182,17 +182,7 @@ def test_overrides_method_pixel_size_and_focus(tmp_path, small_doc, ome_zarr, ca
     assert json.loads((tmp_path / "sheet" / "flat.json").read_text())["method"] == "radial"
 
 
-def _error(capsys, argv):
-    rc = main([str(a) for a in argv])
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    assert "Traceback" not in err
-    return lines[0]
-
-
-def test_bad_input_gives_one_line_and_status_2(tmp_path, small_doc, ome_zarr, capsys):
+def test_bad_input_gives_one_line_and_status_2(tmp_path, small_doc, ome_zarr, cli_error):
     out = tmp_path / "o"
     bad = tmp_path / "bad.curved.json"
     bad.write_text('{"format": "napari-curved-sections", "version": 1, "curves": [{"name": 1}]}')
@@ -200,34 +190,30 @@ def test_bad_input_gives_one_line_and_status_2(tmp_path, small_doc, ome_zarr, ca
     future.write_text('{"format": "napari-curved-sections", "version": 7}')
     flat2d = tmp_path / "flat.zarr"
     zarr.open_array(str(flat2d), mode="w", shape=(4, 4), dtype="u1")[...] = 0
-    assert "curves[0].name" in _error(capsys, ["flatten", bad, ome_zarr, "--out", out])
-    assert "version" in _error(capsys, ["flatten", future, ome_zarr, "--out", out])
-    assert "does not exist" in _error(
-        capsys, ["flatten", small_doc, tmp_path / "nope", "--out", out]
-    )
-    assert "unknown sample" in _error(capsys, ["flatten", small_doc, "sample:huge", "--out", out])
-    assert "shape" in _error(capsys, ["flatten", small_doc, flat2d, "--out", out])
-    assert "ruled" in _error(
-        capsys,
+    assert "curves[0].name" in cli_error(["flatten", bad, ome_zarr, "--out", out])
+    assert "version" in cli_error(["flatten", future, ome_zarr, "--out", out])
+    assert "does not exist" in cli_error(["flatten", small_doc, tmp_path / "nope", "--out", out])
+    assert "unknown sample" in cli_error(["flatten", small_doc, "sample:huge", "--out", out])
+    assert "shape" in cli_error(["flatten", small_doc, flat2d, "--out", out])
+    assert "ruled" in cli_error(
         ["flatten", small_doc, ome_zarr, "--out", out, "--surface", "sheet", "--method", "ruled"],
     )
-    assert "no surface 'x'" in _error(
-        capsys, ["flatten", small_doc, ome_zarr, "--out", out, "--surface", "x"]
+    assert "no surface 'x'" in cli_error(
+        ["flatten", small_doc, ome_zarr, "--out", out, "--surface", "x"]
     )
-    assert "outside" in _error(
-        capsys,
+    assert "outside" in cli_error(
         ["flatten", small_doc, ome_zarr, "--out", out, "--surface", "sheet", "--focus", "2", "0"],
     )
-    assert "--format" in _error(
-        capsys, ["flatten", small_doc, ome_zarr, "--out", out, "--format", "png"]
+    assert "--format" in cli_error(
+        ["flatten", small_doc, ome_zarr, "--out", out, "--format", "png"]
     )
-    assert "--pixel-size" in _error(
-        capsys, ["flatten", small_doc, ome_zarr, "--out", out, "--pixel-size", "nan"]
+    assert "--pixel-size" in cli_error(
+        ["flatten", small_doc, ome_zarr, "--out", out, "--pixel-size", "nan"]
     )
-    assert "memory_budget" in _error(
-        capsys, ["flatten", small_doc, ome_zarr, "--out", out, "--memory-budget", "1K"]
+    assert "memory_budget" in cli_error(
+        ["flatten", small_doc, ome_zarr, "--out", out, "--memory-budget", "1K"]
     )
-    assert "required" in _error(capsys, ["flatten", small_doc, ome_zarr])
+    assert "required" in cli_error(["flatten", small_doc, ome_zarr])
 
 
 def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path, ome_zarr):

@@ -50,10 +50,13 @@ def doc(tmp_path_factory):
     return path
 
 
-def _run(doc, volume, out, *extra):
-    argv = ["flatten", doc, volume, "--out", out, "--no-mesh", "--scale", *SCALE,
+def _argv(doc, volume, out, *extra):
+    return ["flatten", doc, volume, "--out", out, "--no-mesh", "--scale", *SCALE,
             "--translate", *SHIFT, *extra]  # fmt: skip
-    return main([str(a) for a in argv])
+
+
+def _run(doc, volume, out, *extra):
+    return main([str(a) for a in _argv(doc, volume, out, *extra)])
 
 
 def _reference(vol, coords):
@@ -129,20 +132,13 @@ def test_multichannel_zarr_gives_c_sample_tiff_and_ome_zarr_channel_axis(tmp_pat
     _check(tmp_path / "p" / "sheet", vol3, tifffile.PHOTOMETRIC.MINISBLACK)
 
 
-def _error(capsys, rc):
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    assert len(err.splitlines()) == 1 and "Traceback" not in err
-    return err
-
-
-def test_bad_channel_layouts_are_refused_before_writing(tmp_path, doc, capsys):
+def test_bad_channel_layouts_are_refused_before_writing(tmp_path, doc, cli_error):
     np.save(tmp_path / "rgba.npy", colour_field(channels=4))
     out = tmp_path / "o"
-    err = _error(capsys, _run(doc, tmp_path / "rgba.npy", out, "--photometric", "rgb"))
+    err = cli_error(_argv(doc, tmp_path / "rgba.npy", out, "--photometric", "rgb"))
     assert "4 channels" in err and "RGB needs exactly 3" in err
     np.save(tmp_path / "czyx.npy", np.moveaxis(colour_field(), -1, 0).copy())
-    err = _error(capsys, _run(doc, tmp_path / "czyx.npy", out))
+    err = cli_error(_argv(doc, tmp_path / "czyx.npy", out))
     assert "channels must be the last axis" in err and "np.moveaxis(volume, 0, -1)" in err
     assert not out.exists()
 

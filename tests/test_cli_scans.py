@@ -134,53 +134,37 @@ def test_files_without_geometry_use_the_recorded_affine(tmp_path, capsys):
     assert "warning:" in err and "origin" in err
 
 
-def _error(capsys, argv):
-    rc = main([str(a) for a in argv])
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    assert "Traceback" not in err
-    return lines[0]
-
-
-def test_bad_scans_give_one_error_line_and_status_2(tmp_path, capsys):
+def test_bad_scans_give_one_error_line_and_status_2(tmp_path, cli_error):
     doc = _doc(tmp_path / "brain.curved.json", [BRAIN])
     o = tmp_path / "o"
     raw = gzip.decompress(Path(MNI).read_bytes())
     (tmp_path / "trunc.nii").write_bytes(raw[: len(raw) // 2])
-    assert "truncated NIfTI" in _error(
-        capsys, ["flatten", doc, tmp_path / "trunc.nii", "--out", o]
-    )
+    assert "truncated NIfTI" in cli_error(["flatten", doc, tmp_path / "trunc.nii", "--out", o])
     (tmp_path / "trunc.nii.gz").write_bytes(Path(MNI).read_bytes()[:200_000])
-    assert "trunc.nii.gz" in _error(
-        capsys, ["flatten", doc, tmp_path / "trunc.nii.gz", "--out", o]
-    )
+    assert "trunc.nii.gz" in cli_error(["flatten", doc, tmp_path / "trunc.nii.gz", "--out", o])
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "a.txt").write_text("hello")
-    assert "no DICOM images" in _error(capsys, ["flatten", doc, tmp_path / "junk", "--out", o])
+    assert "no DICOM images" in cli_error(["flatten", doc, tmp_path / "junk", "--out", o])
     write_series(tmp_path / "gap", np.zeros((6, 8, 8)), np.eye(4), skip=(2,))
-    assert "missing slice" in _error(capsys, ["flatten", doc, tmp_path / "gap", "--out", o])
+    assert "missing slice" in cli_error(["flatten", doc, tmp_path / "gap", "--out", o])
     bad = bytearray(raw[:400_000])
     nib.save(nib.Nifti1Image(np.zeros((4, 5, 6), np.uint8), np.eye(4)), tmp_path / "det.nii")
     bad = bytearray((tmp_path / "det.nii").read_bytes())
     bad[296:312] = bytes(16)
     bad[252:254] = bytes(2)
     (tmp_path / "det.nii").write_bytes(bytes(bad))
-    assert "zero determinant" in _error(capsys, ["flatten", doc, tmp_path / "det.nii", "--out", o])
+    assert "zero determinant" in cli_error(["flatten", doc, tmp_path / "det.nii", "--out", o])
     nib.save(nib.Nifti1Image(np.zeros((9, 9), np.uint8), np.eye(4)), tmp_path / "2d.nii")
-    assert "2D image" in _error(capsys, ["flatten", doc, tmp_path / "2d.nii", "--out", o])
+    assert "2D image" in cli_error(["flatten", doc, tmp_path / "2d.nii", "--out", o])
     (tmp_path / "v.mha").write_text("?")
-    assert "unknown kind of file" in _error(
-        capsys, ["flatten", doc, tmp_path / "v.mha", "--out", o]
+    assert "unknown kind of file" in cli_error(["flatten", doc, tmp_path / "v.mha", "--out", o])
+    assert "frame 5 out of range" in cli_error(
+        ["flatten", doc, EXAMPLE4D, "--frame", "5", "--out", o]
     )
-    assert "frame 5 out of range" in _error(
-        capsys, ["flatten", doc, EXAMPLE4D, "--frame", "5", "--out", o]
-    )
-    assert "--min-inside" in _error(capsys, ["flatten", doc, MNI, "--out", o, "--min-inside", "2"])
+    assert "--min-inside" in cli_error(["flatten", doc, MNI, "--out", o, "--min-inside", "2"])
 
 
-def test_a_dicom_folder_with_two_series_needs_series(tmp_path, capsys):
+def test_a_dicom_folder_with_two_series_needs_series(tmp_path, cli_error):
     vol = open_volume(EXAMPLE4D)
     data = vol.levels[0].compute()
     write_series(tmp_path / "f" / "a", data, vol.affine, description="frame0")
@@ -189,7 +173,7 @@ def test_a_dicom_folder_with_two_series_needs_series(tmp_path, capsys):
     sheet = ([list(c[:3] + [0, -20, -30]), list(c[:3] + [2, 20, -30])],
              [list(c[:3] + [0, -20, 30]), list(c[:3] + [2, 20, 30])])  # fmt: skip
     doc = _doc(tmp_path / "d.curved.json", [sheet])
-    line = _error(capsys, ["flatten", doc, tmp_path / "f", "--out", tmp_path / "o"])
+    line = cli_error(["flatten", doc, tmp_path / "f", "--out", tmp_path / "o"])
     assert "holds 2 DICOM series" in line and "'half'" in line and "--series" in line
     for name in ("frame0", "half"):
         out = tmp_path / name
