@@ -18,6 +18,7 @@ import numpy as np
 from ..measure import MeasurementError, enclosed_area, polyline_length
 from ..measure.shapes import shape_polygon
 from ..vessel import FoldedSectionWarning
+from ._util import in_pan_zoom, still_click
 
 __all__ = ["CPRLinking", "cpr_of", "cpr_views"]
 
@@ -199,18 +200,10 @@ class CPRLinking:
         self.canvas.flat_viewer.status = text
 
     def _on_flat_click(self, viewer, event):
-        if self.closed or not self.layer.visible:
-            return
-        active = viewer.layers.selection.active
-        if active is not None and getattr(active, "mode", "pan_zoom") != "pan_zoom":
+        if self.closed or not self.layer.visible or not in_pan_zoom(viewer):
             return
         pos = np.asarray(event.position)
-        yield
-        moved = False
-        while event.type == "mouse_move":
-            moved = True
-            yield
-        if not moved:
+        if (yield from still_click(event)):
             self.pick(pos)
 
     # ---- measurement ------------------------------------------------------------------

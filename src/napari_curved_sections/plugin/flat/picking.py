@@ -6,6 +6,7 @@ import numpy as np
 
 from ...flatten import _locate
 from ...geometry.meshes import barycentric_3d
+from .._util import in_pan_zoom, still_click
 
 
 class Picking:
@@ -181,12 +182,7 @@ class Picking:
         if viewer.dims.ndisplay != 3 or self.surface_layer not in viewer.layers:
             return
         pos, direction = np.asarray(event.position), event.view_direction
-        yield
-        moved = False
-        while event.type == "mouse_move":
-            moved = True
-            yield
-        if not moved and direction is not None:
+        if (yield from still_click(event)) and direction is not None:
             self.pick_ray(pos, direction)
 
     def _on_flat_move(self, viewer, event):
@@ -197,14 +193,8 @@ class Picking:
         self.flat_viewer.status = text
 
     def _on_flat_click(self, viewer, event):
-        active = viewer.layers.selection.active
-        if active is not None and getattr(active, "mode", "pan_zoom") != "pan_zoom":
+        if not in_pan_zoom(viewer):
             return
         pos = np.asarray(event.position)
-        yield
-        moved = False
-        while event.type == "mouse_move":
-            moved = True
-            yield
-        if not moved and self.result is not None:
+        if (yield from still_click(event)) and self.result is not None:
             self.pick_flat(pos)
