@@ -15,8 +15,6 @@ import weakref
 
 import numpy as np
 
-from ..measure import MeasurementError, enclosed_area, polyline_length
-from ..measure.shapes import shape_polygon
 from ..vessel import FoldedSectionWarning
 from ._util import in_pan_zoom, still_click
 
@@ -229,28 +227,18 @@ class CPRLinking:
         ValueError
             No shape, a shape of no length, or one that leaves the band.
         """
+        from .flat.tools import shape_row
+
         layer = self.measure_layer if shapes_layer is None else shapes_layer
-        n = len(layer.data)
-        if n == 0:
-            raise ValueError(f"layer {layer.name!r} has no shape to measure")
-        index = index % n
-        shape_type = layer.shape_type[index]
-        pts, closed = shape_polygon(shape_type, layer.data[index])
-        pts = pts + np.asarray(layer.translate)[-2:]
-        flat, unit = self.image.flat, self._units()
-        row = {"shape": index, "type": shape_type, "method": "straightened",
-               "surface": self.name}  # fmt: skip
-        if closed:
-            area = enclosed_area(flat, pts)
-            perim = polyline_length(flat, pts, closed=True)
-            row.update(quantity="area", flat=area.area_flat, on_surface=area.area_3d,
-                       unit=f"{unit}²", perimeter=perim.length_3d)  # fmt: skip
-        else:
-            if len(pts) < 2 or np.allclose(pts, pts[0]):
-                raise MeasurementError("the shape has no length; draw a line with 2 points")
-            length = polyline_length(flat, pts)
-            row.update(quantity="length", flat=length.length_flat,
-                       on_surface=length.length_3d, unit=unit)  # fmt: skip
+        row = shape_row(
+            self.image.flat,
+            layer,
+            index,
+            offset=0.0,
+            unit=self._units(),
+            method="straightened",
+            surface=self.name,
+        )
         self.measurements.append(row)
         self.events.measured(value=row)
         return row

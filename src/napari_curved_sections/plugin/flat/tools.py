@@ -95,46 +95,63 @@ class Tools:
         meta = FlatViewMeta.from_layer(shapes_layer)
         if meta.view_id != self.view_id:
             raise ValueError(f"layer {shapes_layer.name!r} belongs to another flat view")
-        n = len(shapes_layer.data)
-        if n == 0:
-            raise ValueError(f"layer {shapes_layer.name!r} has no shape to measure")
-        index = index % n
-        shape_type = shapes_layer.shape_type[index]
-        pts, closed = shape_polygon(shape_type, shapes_layer.data[index])
-        pts = pts + np.asarray(shapes_layer.translate)[-2:] - self.anchor
-        flat = self.result.flat
-        unit = _SHORT.get(self._units()[0], self._units()[0])
-        row = {
-            "shape": index,
-            "type": shape_type,
-            "method": self.result.spec.method,
-            "surface": self.name,
-        }
-        if closed:
-            area = enclosed_area(flat, pts)
-            perim = polyline_length(flat, pts, closed=True)
-            row.update(
-                quantity="area",
-                flat=area.area_flat,
-                on_surface=area.area_3d,
-                unit=f"{unit}²",
-                perimeter=perim.length_3d,
-            )
-            if shape_type == "ellipse" and flat.focus_xy is not None:
-                centre = pts.mean(axis=0)
-                if np.hypot(*(centre - flat.focus_xy)) < 0.05 * np.ptp(pts, axis=0).max():
-                    radii = [distance_from_focus(flat, p) for p in pts]
-                    row["radius"] = float(np.mean(radii))
-        else:
-            if len(pts) < 2 or np.allclose(pts, pts[0]):
-                raise MeasurementError("the shape has no length; draw a line with 2 points")
-            length = polyline_length(flat, pts)
-            row.update(
-                quantity="length",
-                flat=length.length_flat,
-                on_surface=length.length_3d,
-                unit=unit,
-            )
+        row = shape_row(
+            self.result.flat,
+            shapes_layer,
+            index,
+            offset=self.anchor,
+            unit=_SHORT.get(self._units()[0], self._units()[0]),
+            method=self.result.spec.method,
+            surface=self.name,
+        )
         self.measurements.append(row)
         self.events.measured(value=row)
         return row
+
+
+def shape_row(flat, shapes_layer, index, *, offset, unit, method, surface) -> dict:
+    """Measure shape ``index`` of ``shapes_layer`` on the flat mesh ``flat``: the table row.
+
+    The shape's canvas points less ``offset`` are flat points. Lines and paths: their 3D
+    length; closed shapes: the enclosed 3D area and the perimeter, and an ellipse around
+    the mesh's focus also its on-surface radius. Shared by the flat views and the CPR.
+
+    Raises
+    ------
+    ValueError
+        No shape, or a shape of no length or leaving the surface (``MeasurementError``).
+    """
+    n = len(shapes_layer.data)
+    if n == 0:
+        raise ValueError(f"layer {shapes_layer.name!r} has no shape to measure")
+    index = index % n
+    shape_type = shapes_layer.shape_type[index]
+    pts, closed = shape_polygon(shape_type, shapes_layer.data[index])
+    pts = pts + np.asarray(shapes_layer.translate)[-2:] - offset
+    row = {"shape": index, "type": shape_type, "method": method, "surface": surface}
+    if closed:
+        area = enclosed_area(flat, pts)
+        perim = polyline_length(flat, pts, closed=True)
+        row.update(
+            quantity="area",
+            flat=area.area_flat,
+            on_surface=area.area_3d,
+            unit=f"{unit}²",
+            perimeter=perim.length_3d,
+        )
+        if shape_type == "ellipse" and flat.focus_xy is not None:
+            centre = pts.mean(axis=0)
+            if np.hypot(*(centre - flat.focus_xy)) < 0.05 * np.ptp(pts, axis=0).max():
+                radii = [distance_from_focus(flat, p) for p in pts]
+                row["radius"] = float(np.mean(radii))
+    else:
+        if len(pts) < 2 or np.allclose(pts, pts[0]):
+            raise MeasurementError("the shape has no length; draw a line with 2 points")
+        length = polyline_length(flat, pts)
+        row.update(
+            quantity="length",
+            flat=length.length_flat,
+            on_surface=length.length_3d,
+            unit=unit,
+        )
+    return row
