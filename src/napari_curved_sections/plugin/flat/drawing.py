@@ -289,29 +289,22 @@ class Drawing:
 
     def _make_drawing_layers(self) -> None:
         fv, lw = self.flat_viewer, max(self.result.image.pixel_size * 1.5, 1e-3)
-        roi = fv.add_shapes(
-            name=f"{self.name} ROI",
-            ndim=2,
-            edge_color="magenta",
-            face_color="transparent",
-            edge_width=lw,
-            translate=tuple(self.anchor),
-            metadata=self._md("roi"),
-            units=self._units(),
-        )
-        roi.events.data.connect(self._on_roi_data)
-        measure = fv.add_shapes(
-            name=f"{self.name} measure",
-            ndim=2,
-            edge_color="yellow",
-            face_color="transparent",
-            edge_width=lw,
-            translate=tuple(self.anchor),
-            metadata=self._md("measure"),
-            units=self._units(),
-        )
-        measure.events.data.connect(self._on_measure_data)
-        self.layers.update(roi=roi, measure=measure)
+        for kind, label, colour, on_data in (
+            ("roi", "ROI", "magenta", self._on_roi_data),
+            ("measure", "measure", "yellow", self._on_measure_data),
+        ):
+            ly = fv.add_shapes(
+                name=f"{self.name} {label}",
+                ndim=2,
+                edge_color=colour,
+                face_color="transparent",
+                edge_width=lw,
+                translate=tuple(self.anchor),
+                metadata=self._md(kind),
+                units=self._units(),
+            )
+            ly.events.data.connect(on_data)
+            self.layers[kind] = ly
         fv.layers.selection.active = self.layers["focus"]
         self.layers["focus"].mode = "pan_zoom"
         fv.mouse_move_callbacks.append(self._on_flat_move)
