@@ -65,27 +65,31 @@ def _live_sections(curve):
 
 
 # ---- straightened CPR ----------------------------------------------------------------
+_CPR_CONTROLS = ("width", "angle", "thickness", "slab", "pixel_size")  # live: update the CPR
+
+
 def _cpr_init(widget) -> None:
     def update(*_):
         cpr = _live_cpr(_find_viewer(widget), widget["curve"].value, widget["volume"].value)
         if cpr is None:
             return
         try:
-            cpr.update(**_cpr_options(widget))
+            cpr.update(**_cpr_options(**{n: widget[n].value for n in _CPR_CONTROLS}))
         except (TypeError, ValueError) as exc:
             _error(exc)
 
-    for name in ("width", "angle", "thickness", "slab", "pixel_size"):
+    for name in _CPR_CONTROLS:
         widget[name].changed.connect(update)
 
 
-def _cpr_options(widget) -> dict:
+def _cpr_options(width, angle, thickness, slab, pixel_size) -> dict:
+    """The CPR's keywords from the widget's values (pixel size 0: the volume's)."""
     return {
-        "width": float(widget["width"].value),
-        "angle": float(widget["angle"].value),
-        "thickness": float(widget["thickness"].value),
-        "slab": widget["slab"].value.value,
-        "pixel_size": float(widget["pixel_size"].value) or None,
+        "width": float(width),
+        "angle": float(angle),
+        "thickness": float(thickness),
+        "slab": slab.value,
+        "pixel_size": float(pixel_size) or None,
     }
 
 
@@ -157,13 +161,7 @@ def make_cpr_widget(
     try:
         if curve is None or volume is None:
             raise ValueError("pick a curve (marker curve layer) and a volume (Image layer)")
-        opts = {
-            "width": width,
-            "angle": angle,
-            "thickness": thickness,
-            "slab": slab.value,
-            "pixel_size": pixel_size or None,
-        }
+        opts = _cpr_options(width, angle, thickness, slab, pixel_size)
         cpr = _live_cpr(viewer, curve, volume)
         if cpr is not None:
             cpr.update(**opts)
