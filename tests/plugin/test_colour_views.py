@@ -4,6 +4,7 @@ References are scipy's map_coordinates per channel at the layers' own 3D points.
 
 import numpy as np
 import pytest
+from _plugin_refs import coons_sheet
 from scipy import ndimage as ndi
 
 from napari_curved_sections.plugin import viewer_api as api
@@ -37,15 +38,6 @@ def env(make_napari_viewer):
     )
     yield viewer, vol
     fa.close_flat_views(viewer)
-
-
-def _coons(viewer, vol):
-    layers = []
-    for i, z in enumerate((15.0, 25.0, 35.0, 45.0)):
-        x = np.linspace(10.0, 50.0, 6)
-        pts = np.stack([np.full_like(x, z), 15.0 + 5.0 * np.sin(x / 8.0 + i), x], 1)
-        layers.append(api.add_marker_curve(viewer, pts, name=f"k{i}"))
-    return api.add_coons_surface(viewer, layers, vol, name="sheet")
 
 
 def test_rgb_surface_vertex_colours_equal_scipy_and_follow_edits(env):
@@ -88,7 +80,7 @@ def test_rgb_surface_vertex_colours_equal_scipy_and_follow_edits(env):
 
 def test_rgb_flat_view_is_uint8_rgb_equal_to_scipy_and_drawn_in_colour(env):
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel", pixel_size=0.8)
     img = ctl.result.image
     layer = ctl.layers["image"]
@@ -121,7 +113,7 @@ def test_rgb_flat_view_is_uint8_rgb_equal_to_scipy_and_drawn_in_colour(env):
 
 def test_rgb_slab_measure_and_roi(env):
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     ctl = fa.flatten_surface(
         viewer, link.layer, method="parallel", pixel_size=1.0, thickness=4.0, slab="max"
     )
@@ -175,7 +167,7 @@ def test_channel_axis_layers_flatten_together_and_stay_aligned(env):
         data, channel_axis=0, name=["nuclei", "actin"], colormap=["cyan", "magenta"],
         scale=SCALE, translate=TRANSLATE,
     )  # fmt: skip
-    link = _coons(viewer, ch0)
+    link = coons_sheet(viewer, ch0)
     n = len(fa.flat_canvas(viewer).flat_viewer.layers)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel", channels=["actin"])
     assert len(ctl.flat_viewer.layers) > n
@@ -206,7 +198,7 @@ def test_bad_channels_are_refused_and_nothing_is_added(env):
     )
     viewer.add_image(data[1].astype(np.float32), scale=SCALE, translate=TRANSLATE, name="float")
     viewer.add_image(data[1], scale=SCALE * 2, translate=TRANSLATE, name="moved")
-    link = _coons(viewer, ch0)
+    link = coons_sheet(viewer, ch0)
     fv = fa.flat_canvas(viewer).flat_viewer
     for bad, msg in (
         ("float", r"same dtype.*'float' float32"),
@@ -228,7 +220,7 @@ def test_flatten_widget_channel_choice(env):
         two_channels(), channel_axis=0, name=["c0", "c1"], scale=SCALE, translate=TRANSLATE
     )
     w = FlattenWidget(viewer)
-    link = _coons(viewer, ch0)
+    link = coons_sheet(viewer, ch0)
     w.surface.reset_choices()
     w.surface.value = link.layer
     choices = list(w.channels.choices)
@@ -247,7 +239,7 @@ def test_rgb_drag_frame_is_the_colour_atlas_on_the_gpu(env):
     colours (RGB through the layer's 0-255 contrast, opaque); the exact uint8 RGB raster
     follows on release."""
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel", pixel_size=0.5)
     ctl.render_now(True, focus=(0.4, 0.6))
     gpu = ctl.gpu_frame

@@ -4,6 +4,7 @@ geometry (a ruled surface on a circular arc is a cylinder)."""
 
 import numpy as np
 import pytest
+from _plugin_refs import coons_sheet
 
 from napari_curved_sections import (
     extract_texture,
@@ -35,15 +36,6 @@ def env(make_napari_viewer):
     fa.close_flat_views(viewer)
 
 
-def _coons(viewer, vol):
-    layers = []
-    for i, z in enumerate((15.0, 25.0, 35.0, 45.0)):
-        x = np.linspace(10.0, 50.0, 6)
-        pts = np.stack([np.full_like(x, z), 15.0 + 5.0 * np.sin(x / 8.0 + i), x], 1)
-        layers.append(api.add_marker_curve(viewer, pts, name=f"k{i}"))
-    return api.add_coons_surface(viewer, layers, vol, name="sheet")
-
-
 def _cylinder(viewer, vol):
     t = np.deg2rad(np.linspace(-60.0, 60.0, 13))
     pts = np.stack(
@@ -61,7 +53,7 @@ def _inner_point(flat, fr=(0.5, 0.5)):
 
 def test_pick_is_to_world_and_sample_and_links_both_ways(env):
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     labels = np.zeros(vol.data.shape, np.int32)
     labels[:, :, 20:] = 3
     lab = viewer.add_labels(labels, scale=SCALE, translate=TRANSLATE, name="labs")
@@ -108,7 +100,7 @@ def test_pick_is_to_world_and_sample_and_links_both_ways(env):
 
 def test_drag_replay_final_equals_fresh_flatten(env):
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel", pixel_size=0.8)
     frames = []
     ctl.events.rendered.connect(lambda e: frames.append(e.value.preview))
@@ -194,7 +186,7 @@ def test_measure_cylinder_ruled_two_points_and_area(env):
 
 def test_radial_circle_radius_is_on_surface_distance(env, tmp_path):
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="radial", dtheta=2.0)
     flat = ctl.result.flat
     f = np.asarray(flat.focus_xy)
@@ -218,7 +210,7 @@ def test_radial_circle_radius_is_on_surface_distance(env, tmp_path):
 
 def test_roi_reflattens_with_roi_plane_and_reports(env):
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
     flat = ctl.result.flat
     c = _inner_point(flat, (0.3, 0.35))
@@ -236,7 +228,7 @@ def test_roi_reflattens_with_roi_plane_and_reports(env):
 
 def test_bad_input_notifies_and_keeps_everything(env, notifications):
     viewer, vol = env
-    link = _coons(viewer, vol)
+    link = coons_sheet(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
     before = ctl.result
     far = ctl.result.flat.xy.max(axis=0) + 500.0
