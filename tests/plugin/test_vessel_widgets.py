@@ -6,13 +6,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import test_vessel
 import tifffile
 from scipy.spatial import cKDTree
-from test_vessel import AXIS, SCALE, _tube
+from test_vessel import AXIS, SCALE
 
 from napari_curved_sections import MarkerCurve, napari_api
 from napari_curved_sections.plugin import viewer_api as api
-from napari_curved_sections.plugin import viewer_api_flat as fa
 from napari_curved_sections.plugin._qt.measure_table import MeasureTable
 from napari_curved_sections.plugin.cpr_link import cpr_of, cpr_views
 from napari_curved_sections.plugin.metadata import role_of
@@ -22,16 +22,7 @@ from napari_curved_sections.vessel import cross_section, straighten
 PLUGIN = "napari-curved-sections"
 
 
-@pytest.fixture
-def env(make_napari_viewer):
-    viewer = make_napari_viewer(show=True)
-    curve, image, labels = _tube()
-    vol = viewer.add_image(image, scale=SCALE, name="vol")
-    lab = viewer.add_labels(labels, scale=SCALE, name="lumen labels")
-    cl = api.add_marker_curve(viewer, AXIS, name="axis")
-    yield SimpleNamespace(viewer=viewer, vol=vol, lab=lab, cl=cl, curve=curve, image=image,
-                          labels=labels)  # fmt: skip
-    fa.close_flat_views(viewer)
+env = test_vessel.env  # the tube scene's fixture, shared
 
 
 def _labels_of(combo) -> list[str]:
