@@ -274,11 +274,14 @@ def panel_of(viewer) -> CurvedSectionsPanel | None:
     return _PANELS.get(_unwrap(viewer))
 
 
-class _Entry:
+class _Entry(QWidget):
     """A manifest widget command: "instantiating" it opens the panel at :attr:`entry`.
 
-    napari calls the command with ``napari_viewer`` when its ``__init__`` asks for it;
-    ``__new__`` returns the viewer's one panel instead of a new widget.
+    napari accepts a widget contribution only if it is a ``QWidget`` (or magicgui
+    ``Widget``) subclass, a ``MagicFactory`` or a function, and passes the viewer only to a
+    class whose ``__init__`` names ``napari_viewer`` — both in the Plugins menu's path and
+    in ``add_plugin_dock_widget``. So the entry is a ``QWidget`` subclass whose ``__new__``
+    returns the viewer's one panel instead of a new widget (``__init__`` then never runs).
     """
 
     entry = ""
@@ -287,7 +290,7 @@ class _Entry:
         return open_panel(napari_viewer, cls.entry)
 
     def __init__(self, napari_viewer):  # pragma: no cover - never runs: __new__ returns a panel
-        pass
+        super().__init__()
 
 
 class OpenMarker(_Entry):
