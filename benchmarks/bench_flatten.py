@@ -1,4 +1,4 @@
-"""Parallel planes, optimal plane, Bennis and ruled flattening (SPEC §4.2–4.7, issue 3).
+"""Parallel planes, optimal plane, Bennis and ruled flattening (methods §4.2–4.7, issue 3).
 
 Run: ``python -m benchmarks flatten`` (``--quick``: smaller sizes, fewer repeats).
 

@@ -1,4 +1,4 @@
-"""Radial planes flattening vs libigl's LSCM on the same meshes (SPEC §4.3, issue 3).
+"""Radial planes flattening vs libigl's LSCM on the same meshes (methods §4.3, issue 3).
 
 Run: ``python -m benchmarks radial`` (``--quick`` for smaller sizes, fewer repeats).
 
@@ -7,7 +7,7 @@ Run: ``python -m benchmarks radial`` (``--quick`` for smaller sizes, fewer repea
   ``dtheta = 0.5°`` from a prebuilt :class:`RadialFlattener` (the interactive case: the
   mesh and its adjacency exist, the focus moved), against one LSCM solve on the same
   grid mesh (two boundary vertices pinned).
-* Distortion ``D`` (SPEC §4.4, 3D-area weighted mean) of both, over the whole surface
+* Distortion ``D`` (methods §4.4, 3D-area weighted mean) of both, over the whole surface
   and over a geodesic disc around the focus of radius a quarter of the surface size
   (the larger mean isocurve length; geodesic distance = Dijkstra on the mesh edges).
   LSCM is conformal only up to scale, so its flat result is scaled by the best global

@@ -3,7 +3,7 @@
 This is the model behind the flat-view widget (and usable from the console): it keeps
 what is expensive to rebuild (surface samples, the radial flattener, a (u, v) texture
 atlas sampled once from the volume) so that moving the focus or turning the plane
-re-flattens at interactive rates without reading the volume (SPEC §4.8), and it produces
+re-flattens at interactive rates without reading the volume (methods §4.8), and it produces
 the exact result — a fresh flattening at full steps and a fresh extraction — on release.
 No napari import.
 """

@@ -67,7 +67,7 @@ class FlattenSpec(StrictModel):
         centroid, else the centre of the parameter domain
         (:func:`~.flatten.default_focus`).
     normal : [z, y, x], optional
-        Plane normal ``N_p`` (parallel); default the optimal plane (SPEC §4.5).
+        Plane normal ``N_p`` (parallel); default the optimal plane (methods §4.5).
     objective : {"distortion", "curvedness"}, optional
         How the optimal plane is chosen when ``normal`` is not given (parallel):
         ``"distortion"`` (default) the plane with the least measured mean ``D``,

@@ -1,4 +1,4 @@
-"""Bennis et al. baseline (SPEC §4.7) on developable surfaces and its invariants."""
+"""Bennis et al. baseline (methods §4.7) on developable surfaces and its invariants."""
 
 import numpy as np
 import pytest

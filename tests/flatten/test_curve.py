@@ -1,4 +1,4 @@
-"""Curve flattening (SPEC §4.1) against analytic sphere and cylinder geometry."""
+"""Curve flattening (methods §4.1) against analytic sphere and cylinder geometry."""
 
 import numpy as np
 import pytest

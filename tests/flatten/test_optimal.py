@@ -1,4 +1,4 @@
-"""Optimal plane (SPEC §4.5), Table 6-1 relations and ROI (SPEC §4.6)."""
+"""Optimal plane (methods §4.5), Table 6-1 relations and ROI (methods §4.6)."""
 
 import numpy as np
 import pytest

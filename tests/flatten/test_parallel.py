@@ -1,4 +1,4 @@
-"""Parallel planes flattening (SPEC §4.2) against analytic projections and root finding."""
+"""Parallel planes flattening (methods §4.2) against analytic projections and root finding."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Radial planes flattening against independent references (SPEC §4.3, §4.4, §4.8).
+"""Radial planes flattening against independent references (methods §4.3, §4.4, §4.8).
 
 References: the azimuthal equidistant projection of the unit hemisphere (computed from
 the 3D points alone), exact isometry of a plane, the analytic plane–cylinder ellipse and

@@ -1,4 +1,4 @@
-"""Exact ruled unroll (SPEC §2 fix) against scipy arc lengths and numerical geodesics."""
+"""Exact ruled unroll (methods §2, corrected) against scipy arc lengths and numerical geodesics."""
 
 import itertools
 

@@ -134,7 +134,7 @@ def test_orientation_ruled_surface_optimal_and_rotated(env):
     link = _cylinder(viewer, vol)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
     lam = ctl.result.plane.eigenvalues
-    assert lam[0] <= 1e-6 * lam[2]  # a ruled surface: λ_1 = 0 (SPEC §4.5)
+    assert lam[0] <= 1e-6 * lam[2]  # a ruled surface: λ_1 = 0 (methods §4.5)
     assert ctl.result.distortion.mean == pytest.approx(1.0, abs=2e-3)
     ctl.set_angle(40.0)  # slider: preview frame now, exact frame when it settles
     assert ctl.wait(60)

@@ -43,7 +43,7 @@ def _turn(ax, ay, az, bx, by, bz, nx, ny, nz):
 
 @njit(cache=True, nogil=True)
 def flatten_polyline(points, normals, x0, y0, heading, din, out):
-    """Curve flattening with arc length and geodesic curvature preservation (SPEC §4.1).
+    """Curve flattening with arc length and geodesic curvature preservation (methods §4.1).
 
     ``points`` (n, 3), ``normals`` (n, 3) unit; ``out`` (n, 2) receives the flat polyline.
     ``din`` (3,) is a tangent direction at ``points[0]`` whose flat heading is the angle
@@ -184,7 +184,7 @@ def trace_planes(grid, bpar, a0, normal, pts, bout, valid):
 
 @njit(cache=True, nogil=True)
 def layout_lines(pts, valid, a0, ref_xy, lx, ly, xy, arc):
-    """Flat positions of the parallel-plane sections (SPEC §4.2 steps 2–3).
+    """Flat positions of the parallel-plane sections (methods §4.2 steps 2–3).
 
     Point ``(i, j)`` goes to ``ref_xy[j] + s·(lx, ly)`` with ``s`` its signed polyline arc
     length from the reference sample along section ``j`` (positive towards larger ``i``);
@@ -211,7 +211,7 @@ def layout_lines(pts, valid, a0, ref_xy, lx, ly, xy, arc):
 
 @njit(cache=True, nogil=True)
 def bennis_layout(grid, normals, i0, ref_xy, ref_dir3, ref_heading, xy):
-    """Bennis et al. marching (SPEC §4.7): every transversal curve ``grid[:, j]`` starts at
+    """Bennis et al. marching (methods §4.7): every transversal curve ``grid[:, j]`` starts at
     the flat reference point ``ref_xy[j]``, turns from the reference direction
     ``ref_dir3[j]`` (3D; flat heading ``ref_heading[j]``) by its crossing angle and then
     by its geodesic turning angles, keeping chord lengths, towards both ends."""
@@ -624,7 +624,7 @@ def gather_vertices(
 
 @njit(cache=True, nogil=True)
 def lay_sections(grid, bpar, ref_normals, a0, j0, n_p, n0, flip, grazing, frame):
-    """The parallel-planes layout on one grid (SPEC §4.2) in one call.
+    """The parallel-planes layout on one grid (methods §4.2) in one call.
 
     The reference ``grid[a0]`` by curve flattening (``flatten_polyline``), laid so the
     focus ``j0`` is at the origin and the sections run along +y (``section_frame``, whose

@@ -1,4 +1,4 @@
-"""Numba kernels of radial planes flattening (SPEC §4.3); wrappers in ``radial.py``.
+"""Numba kernels of radial planes flattening (methods §4.3); wrappers in ``radial.py``.
 
 Conventions: ``verts`` (V, 3) world points, ``uvs`` (V, 2) parameters, ``faces`` (F, 3),
 ``nbr`` (F, 3) the face across local edge ``k`` = ``(faces[f, k], faces[f, (k+1) % 3])``

@@ -1,4 +1,4 @@
-"""Parallel-plane sections on a sample grid (SPEC §4.2): the arrays of a flattening.
+"""Parallel-plane sections on a sample grid (methods §4.2): the arrays of a flattening.
 
 :func:`parallel_sections` is the part of :func:`flatten_parallel` that the measured plane
 search (``optimal_plane(objective="distortion")``) repeats for many plane normals on one

@@ -1,4 +1,4 @@
-"""Bennis et al. (1991) flattening, the baseline of thesis §6.4.2 (SPEC §4.7).
+"""Bennis et al. (1991) flattening, the baseline of thesis §6.4.2 (methods §4.7).
 
 The reference isoparametric curve ``C_{u0} = {u = u_0}`` (running along v) is flattened
 with arc length and geodesic curvature preservation (§4.1). Every transversal curve

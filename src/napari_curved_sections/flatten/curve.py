@@ -1,4 +1,4 @@
-"""Curve flattening with arc length and geodesic curvature preservation (SPEC §4.1).
+"""Curve flattening with arc length and geodesic curvature preservation (methods §4.1).
 
 Bennis et al. (thesis §4.4.2): a surface polyline ``M_0..M_n`` maps to a plane polyline
 ``P_0..P_n`` with ``|P_{j-1}P_j| = |M_{j-1}M_j|`` and, at every ``P_{j-1}``, the signed

@@ -1,4 +1,4 @@
-"""Distortion of a flat mesh (SPEC §4.4, thesis §5.4 and §6.4.1).
+"""Distortion of a flat mesh (methods §4.4, thesis §5.4 and §6.4.1).
 
 Per triangle, ``J`` (3×2) is the Jacobian of the affine map from the flat triangle to the
 3D one; with singular values ``γ_max ≥ γ_min``, ``D = max(γ_max, 1/γ_min)`` (1 = isometric).

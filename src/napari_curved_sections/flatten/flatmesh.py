@@ -1,4 +1,4 @@
-"""The flat mesh: one structure every flattening method returns (SPEC §4).
+"""The flat mesh: one structure every flattening method returns (methods §4).
 
 Per vertex: the flat position ``xy`` (world units, axis order (row, col) = (y, x) of the
 flat image), the 3D position ``xyz`` (napari world (z, y, x)) and the surface parameters

@@ -1,4 +1,4 @@
-"""Optimal plane orientation for parallel-planes flattening (SPEC §4.5, thesis §6.2–6.3).
+"""Optimal plane orientation for parallel-planes flattening (methods §4.5, thesis §6.2–6.3).
 
 Two objectives. ``"distortion"`` (the default, issue 14) measures: the ``N_p`` whose
 flattening at the focus has the least area-weighted mean distortion ``D``, searched from
@@ -87,7 +87,7 @@ class OptimalPlane:
         """``normal`` turned by ``angle = φ`` degrees about ``u_3``, shape (3,).
 
         For the heuristic (``normal = u_1``) this is ``N_p(φ) = cos φ·u_1 + sin φ·u_2``
-        (SPEC §4.5); a measured normal turns about the same axis.
+        (methods §4.5); a measured normal turns about the same axis.
         """
         phi = np.deg2rad(as_finite(angle, "angle"))
         if phi == 0:
@@ -122,7 +122,7 @@ def optimal_plane(
         ``steps`` last; never worse than the heuristic's plane, which is a candidate (with a
         ROI, so are the whole surface's heuristic and measured planes).
         ``"curvedness"``: the thesis's heuristic, the smallest eigenvector of the
-        curvedness-weighted normals (SPEC §4.5).
+        curvedness-weighted normals (methods §4.5).
     focus : (float, float), optional
         ``(u, v)`` where the distortion is measured (``"distortion"`` only). Default: the
         ROI's area centroid, else the centre of the parameter rectangle.

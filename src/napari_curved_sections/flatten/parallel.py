@@ -1,4 +1,4 @@
-"""Parallel planes flattening (SPEC §4.2, thesis §5.2 and chapter 6).
+"""Parallel planes flattening (methods §4.2, thesis §5.2 and chapter 6).
 
 Focus ``P_0 = P(u_0, v_0)``, plane normal ``N_p``. The reference curve is the isoparametric
 curve through the focus of the family whose chords make the smallest mean angle with
@@ -50,7 +50,7 @@ def flatten_parallel(
         eigenvectors, rotated by ``angle``. A vector: used as given, rotated by ``angle``.
     angle : float, default 0
         Degrees. With ``None`` or an :class:`OptimalPlane`,
-        ``N_p = cos φ·u_1 + sin φ·u_2`` (SPEC §4.5). With an explicit vector, ``N_p`` is
+        ``N_p = cos φ·u_1 + sin φ·u_2`` (methods §4.5). With an explicit vector, ``N_p`` is
         turned by ``φ`` about the surface normal at the focus, which turns the line of
         distance preservation through the focus by ``φ`` in the flat view.
     steps : (float, float), optional

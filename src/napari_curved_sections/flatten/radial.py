@@ -1,4 +1,4 @@
-"""Radial planes flattening (SPEC §4.3, thesis §5.3) and its multiresolution rule (§4.8).
+"""Radial planes flattening (methods §4.3, thesis §5.3) and its multiresolution rule (§4.8).
 
 Around the focus ``P_0 = P(u_0, v_0)`` with unit normal ``N_0`` and tangent reference
 direction ``V_a`` (``V_b = N_0 × V_a``), the half-plane spanned by ``N_0`` and
@@ -332,7 +332,7 @@ class RadialFlattener:
 
 
 def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=None) -> FlatMesh:
-    """Radial planes flattening around a focus point (SPEC §4.3, thesis §5.3).
+    """Radial planes flattening around a focus point (methods §4.3, thesis §5.3).
 
     Parameters
     ----------
@@ -381,7 +381,7 @@ def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=
     return _cached_flattener(surface, steps)(focus, dtheta, reference)
 
 
-# ---- multiresolution (SPEC §4.8) --------------------------------------------------------
+# ---- multiresolution (methods §4.8) --------------------------------------------------------
 @dataclass(frozen=True)
 class CoarseSteps:
     """A radial flattening resolution that fits a frame budget.
@@ -441,7 +441,7 @@ def measured_cost() -> tuple[float, float]:
 
 
 def coarse_steps(surface, budget_ms, *, steps=None, focus=None) -> CoarseSteps:
-    """Coarse radial flattening resolution for a frame of ``budget_ms`` (SPEC §4.8).
+    """Coarse radial flattening resolution for a frame of ``budget_ms`` (methods §4.8).
 
     The thesis rule (§5.5): the cost of radial flattening is proportional to the number
     of planes (``360 / dtheta``) times the samples per plane (``∝ 1 / step``). Starting from

@@ -1,4 +1,4 @@
-"""Region of interest for optimal parallel-planes flattening (SPEC §4.6, thesis §7.4.3).
+"""Region of interest for optimal parallel-planes flattening (methods §4.6, thesis §7.4.3).
 
 A closed curve drawn on the flat view → :func:`roi_to_uv` (flat → surface parameters
 through the flat mesh) → :func:`flatten_roi`: the focus at the polygon's ``(u, v)`` area

@@ -1,4 +1,4 @@
-"""Exact unrolling of a ruled (generalized cylinder) surface (SPEC §2, fix).
+"""Exact unrolling of a ruled (generalized cylinder) surface (methods §2, corrected).
 
 ``σ(t, v) = α(t) + v·p`` is developable: with ``α_⊥`` the projection of the directrix
 onto the plane ⟂ ``p``, the flat map is ``x = arc length of α_⊥``, ``y = v + α(t)·p``.

@@ -1,4 +1,4 @@
-"""Free-form Coons surfaces through an ordered set of marker curves (SPEC §3).
+"""Free-form Coons surfaces through an ordered set of marker curves (methods §3).
 
 Between consecutive boundary curves ``C_k``, ``C_{k+1}`` (u ∈ [0, 1] by normalized chord
 length) and the two side splines ``S_0`` (through every curve's start) and ``S_1``
@@ -9,8 +9,9 @@ length) and the two side splines ``S_0`` (through every curve's start) and ``S_1
 
 with ``f0(t) = 1 - 3t² + 2t³``, ``f1 = 1 - f0`` and ``w`` the local v of the patch.
 
-**SPEC fix — the side parameterization.** SPEC §3 builds ``S_0`` and ``S_1`` with their
-own chord-length knots and maps each patch's local ``w`` linearly onto their segments.
+**A correction to the thesis — the side parameterization.** The thesis (methods §3)
+builds ``S_0`` and ``S_1`` with their own chord-length knots and maps each patch's local
+``w`` linearly onto their segments.
 Then ``∂P/∂v`` at a join is ``f0(u) S_0' Δ0_k + f1(u) S_1' Δ1_k`` on one side and the same
 with ``Δ0_{k+1}, Δ1_{k+1}`` on the other: unless the two sides' chords keep the same ratio,
 the surface tangent — and the normal — jump at every join (not even G¹). Here both side
@@ -147,7 +148,7 @@ class CoonsSurface(Surface):
         return [o.reshape(shape + (3,)) for o in out]
 
     def _step_probes(self):
-        # SPEC §3: the boundary curves set du, the side curves S_0, S_1 set dv
+        # methods §3: the boundary curves set du, the side curves S_0, S_1 set dv
         return np.array([0.0, 1.0]), self.patch_knots.copy()
 
 

@@ -1,4 +1,4 @@
-"""Marker curves: C² natural cubic splines through control points (SPEC §1).
+"""Marker curves: C² natural cubic splines through control points (methods §1).
 
 Points are ``(n, 3)`` world coordinates in napari order ``(z, y, x)``. The spline is
 parameterized by cumulative chord length ``u`` (``knots``); the public parameter is the
@@ -119,7 +119,7 @@ class MarkerCurve:
         ``max_height`` from its chord is bisected, until the triangle of every three
         consecutive samples has its height (distance of the middle sample from the line
         through its neighbours) below ``max_height`` — faithful at the data's resolution
-        (pass the voxel size), no finer (SPEC §1).
+        (pass the voxel size), no finer (methods §1).
 
         Parameters
         ----------
@@ -140,7 +140,7 @@ class MarkerCurve:
             mid = 0.5 * (t[:-1] + t[1:])
             p, pm = self(t), self(mid)
             split = _segment_distance(pm, p[:-1], p[1:]) >= max_height
-            # the triple test of SPEC §1 on the current samples
+            # the triple test of methods §1 on the current samples
             if len(t) >= 3:
                 h = _segment_distance(p[1:-1], p[:-2], p[2:], line=True)
                 bad = np.flatnonzero(h >= max_height)

@@ -1,4 +1,4 @@
-"""Ruled (generalized cylinder) surfaces: curved planar reformation (SPEC §2).
+"""Ruled (generalized cylinder) surfaces: curved planar reformation (methods §2).
 
 ``σ(t, v) = α(t) + v·p`` with ``α`` a :class:`MarkerCurve` (the directrix), ``p`` a unit
 ruling, ``t ∈ [0, 1]``, ``v ∈ [-width/2, width/2]`` in world units.
@@ -34,7 +34,7 @@ class RuledSurface(Surface):
     width : float
         Extent along the ruling, world units, > 0; ``v`` spans ``[-width/2, width/2]``.
     theta : float, default 0
-        Rotation of the ruling in degrees: ``p = cos θ·x_c + sin θ·x_b`` (SPEC §2 fix:
+        Rotation of the ruling in degrees: ``p = cos θ·x_c + sin θ·x_b`` (corrected, methods §2:
         ``θ = 0`` is the PCA default, the normal of the directrix's best-fit plane).
 
     Attributes

@@ -1,4 +1,4 @@
-"""The surface protocol shared by ruled, Coons and parametric surfaces (SPEC §2–§3).
+"""The surface protocol shared by ruled, Coons and parametric surfaces (methods §2–§3).
 
 A surface maps parameters ``(u, v)`` in ``u_range × v_range`` to world points ``(..., 3)``
 in napari order ``(z, y, x)``. ``u`` and ``v`` broadcast against each other, so
@@ -30,7 +30,7 @@ _NUDGE_CURVATURE = 2e-3
 
 @dataclass(frozen=True)
 class Curvature:
-    """Curvature of a surface at parameter points (SPEC §3, thesis §2.3.2).
+    """Curvature of a surface at parameter points (methods §3, thesis §2.3.2).
 
     Attributes
     ----------
@@ -41,7 +41,7 @@ class Curvature:
     k1, k2 : ndarray
         Principal curvatures ``H ∓ sqrt(H² − K)`` (``k1 <= k2``).
     curvedness : ndarray
-        ``sqrt(4H² − 2K) = sqrt(k1² + k2²)``, the weight of the optimal plane (SPEC §4.5).
+        ``sqrt(4H² − 2K) = sqrt(k1² + k2²)``, the weight of the optimal plane (methods §4.5).
     """
 
     mean: np.ndarray
@@ -178,7 +178,7 @@ class Surface(ABC):
         return vertices, grid_faces(nu, nv), uv
 
     def optimal_steps(self, voxel_size: float) -> tuple[float, float]:
-        """Largest parameter steps ``(du, dv)`` faithful at ``voxel_size`` (SPEC §3, §5.5).
+        """Largest parameter steps ``(du, dv)`` faithful at ``voxel_size`` (methods §3, §5.5).
 
         The isoparametric curves at the probe parameters (the boundary curves for a Coons
         surface) are sampled with halving steps until every triangle of three consecutive

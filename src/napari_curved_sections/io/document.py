@@ -168,7 +168,7 @@ class _SurfaceSpec(_Model):
 
 
 class RuledSpec(_SurfaceSpec):
-    """A ruled surface ``σ(t, v) = α(t) + v·p`` along one curve (SPEC §2).
+    """A ruled surface ``σ(t, v) = α(t) + v·p`` along one curve (methods §2).
 
     Attributes
     ----------
@@ -201,7 +201,7 @@ class RuledSpec(_SurfaceSpec):
 
 
 class CoonsSpec(_SurfaceSpec):
-    """A Coons surface through 2 or more ordered boundary curves (SPEC §3).
+    """A Coons surface through 2 or more ordered boundary curves (methods §3).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Measurements on a flat view, reported in 3D (SPEC §6).
+"""Measurements on a flat view, reported in 3D (methods §6).
 
 The flat mesh maps every flat triangle affinely onto its 3D triangle, so the 3D image of
 a flat polyline is piecewise linear: its length is the sum, over the pieces of each

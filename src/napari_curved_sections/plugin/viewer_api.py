@@ -212,7 +212,7 @@ def add_ruled_surface(
     """Add a ruled surface (curved planar reformation) along a marker curve, textured.
 
     ``σ(t, v) = α(t) + v·p_θ``: ``α`` the curve's spline, ``p_θ`` the PCA ruling turned by
-    ``theta`` (SPEC §2), ``v ∈ [-width/2, width/2]``. The Surface layer is textured from
+    ``theta`` (methods §2), ``v ∈ [-width/2, width/2]``. The Surface layer is textured from
     ``volume_layer`` (its colormap and contrast) at ``resolution`` vertices per voxel and
     follows every edit of the curve and of the parameters (``link.set_params``).
 
@@ -281,7 +281,7 @@ def add_coons_surface(
 
     Curves are oriented automatically (a curve starting nearer the previous curve's end is
     reversed; ``link.result.surface.reversed`` says which, and a notification tells the
-    user). Patches are Hermite-blended Coons patches joined C¹ (SPEC §3).
+    user). Patches are Hermite-blended Coons patches joined C¹ (methods §3).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Texture extraction over chunked volumes (SPEC §5): sampling, rasterizing, atlases.
+"""Texture extraction over chunked volumes (methods §5): sampling, rasterizing, atlases.
 
 No napari, Qt or magicgui import here: this is console API. Coordinates are napari world
 ``(z, y, x)``; volumes are numpy, dask or zarr arrays, 3D or 4D channels-last; flat

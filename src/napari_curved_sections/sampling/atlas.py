@@ -1,4 +1,4 @@
-"""Textures for 3D Surface layers and the (u, v) atlas that dragging reuses (SPEC §4.8, §5).
+"""Textures for 3D Surface layers and the (u, v) atlas that dragging reuses (methods §4.8, §5).
 
 An *atlas* is an image over the parameter rectangle ``u_range × v_range``: texel ``(i, j)``
 holds the volume sampled at the surface point of parameters

@@ -1,4 +1,4 @@
-"""Flat-view texture: rasterize a flat mesh and sample the volume at every pixel (SPEC §5).
+"""Flat-view texture: rasterize a flat mesh and sample the volume at every pixel (methods §5).
 
 The flat image's pixel ``(r, c)`` is centred on the flat point ``origin + (r, c) *
 pixel_size`` (flat ``(row, col)`` = ``(y, x)``, world units). Its 3D position is the

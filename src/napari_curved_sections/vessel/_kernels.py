@@ -12,7 +12,7 @@ def double_reflection(x, t, r0, out):
     """Propagate the normal ``r0`` along samples ``x`` (n, 3) with unit tangents ``t`` (n, 3).
 
     Wang, Jüttler, Zheng, Liu (2008), "Computation of rotation minimizing frames",
-    algorithm of SPEC §8.2; ``out`` (n, 3) receives the unit normals. Each normal is
+    algorithm of methods §8.2; ``out`` (n, 3) receives the unit normals. Each normal is
     re-orthonormalized against its tangent, which only removes rounding drift.
     """
     n = x.shape[0]

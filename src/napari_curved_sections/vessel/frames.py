@@ -1,4 +1,4 @@
-"""Rotation-minimizing frames along a marker curve (double reflection, SPEC §8.2).
+"""Rotation-minimizing frames along a marker curve (double reflection, methods §8.2).
 
 A frame ``(T, N, B)`` at arc length ``s`` is right-handed and orthonormal: ``T`` the unit
 tangent, ``N`` the normal carried along the curve with no rotation about ``T`` (the

@@ -3,7 +3,7 @@
 Row ``r`` is the arc length ``s = r · pixel_size`` (0 at the first control point, the
 last row at ``curve.length``); column ``c`` is the lateral offset ``l = c · pixel_size −
 width / 2`` along ``N_φ = cos φ N + sin φ B``, the rotation-minimizing normal turned by
-``angle`` φ about ``T`` (SPEC §8.2). Pixel ``(r, c)`` is sampled at ``curve(s) + l N_φ(s)``;
+``angle`` φ about ``T`` (methods §8.2). Pixel ``(r, c)`` is sampled at ``curve(s) + l N_φ(s)``;
 a thick slab spreads layers over ``± thickness / 2`` along ``B_φ = T × N_φ``. The flat
 ``(row, col)`` position of a pixel is ``(s, l)``: ``origin = (0, −width / 2)``.
 
