@@ -2,6 +2,12 @@
 
 Rows:
 
+* ``first use: compile every kernel (CPU)`` / ``(wall)`` — ``python -m
+  napari_curved_sections.plugin.warmup`` in a fresh process on an EMPTY numba cache (a
+  fresh temporary ``NUMBA_CACHE_DIR``): every stage of the warm-up, i.e. every kernel the
+  plugin uses; CPU is the child's user + system time (``resource.getrusage``), which a
+  shared machine inflates much less than wall time; the note gives the 1-minute load
+  average before and after. Peer: the goal of issue 23 (60 s of CPU; 226 s before it).
 * ``first use: longest stall, first <step>`` — on an EMPTY numba cache (a fresh
   temporary ``NUMBA_CACHE_DIR``, a fresh process): the first Build (asynchronous Coons
   surface, as the widget does) until the textured surface is drawn, then the first
@@ -24,6 +30,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -104,9 +111,11 @@ _FIRST_USE = textwrap.dedent(
 
 def run(quick: bool) -> list[Row]:
     """Benchmark rows (see the module docstring)."""
+    rows = _compile_rows()
+    if os.environ.get("BENCH_FIRST_USE_COMPILE_ONLY"):
+        return rows
     after = _first_use("warmup")
     before, warm = _first_use("none", again=True)
-    rows = []
     for phase in ("build", "flatten", "drag", "release"):
         rows.append(
             Row(
@@ -141,6 +150,52 @@ def run(quick: bool) -> list[Row]:
         )
     )
     return rows
+
+
+def compile_cost(src: str | None = None) -> dict:
+    """CPU and wall seconds of the whole warm-up in a fresh process on an empty cache.
+
+    ``src``: the package's source folder to run (default: this checkout's ``src``; an
+    older checkout gives the "before" figure on the same machine).
+    """
+    src = src or os.path.join(_ROOT, "src")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": src}
+        load0 = os.getloadavg()[0]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "napari_curved_sections.plugin.warmup"],
+            check=True,
+            env=env,
+            cwd=_ROOT,
+            capture_output=True,
+        )
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"cpu": cpu, "wall": wall, "load": (load0, os.getloadavg()[0])}
+
+
+def _compile_rows() -> list[Row]:
+    c = compile_cost()
+    load = f"load {c['load'][0]:.1f} -> {c['load'][1]:.1f} (uptime, 1 min)"
+    return [
+        Row(
+            "first use: compile every kernel (CPU)",
+            c["cpu"],
+            "goal (issue 23; 226 s before)",
+            60.0,
+            f"empty numba cache, python -m ...plugin.warmup, child CPU; {load}",
+        ),
+        Row(
+            "first use: compile every kernel (wall)",
+            c["wall"],
+            "CPU time of the same run",
+            c["cpu"],
+            f"wall grows with the machine's load; {load}",
+        ),
+    ]
 
 
 def _display_cmd() -> list[str]:

@@ -6,11 +6,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
-# Qt/OpenGL headless (HEADLESS.md), and libgomp1: numba's OpenMP threading layer, which
-# lets parallel kernels run from several worker threads at once (its fallback cannot)
+# Qt/OpenGL headless (HEADLESS.md); the kernels split their work over Python threads,
+# so numba needs no OpenMP threading layer
 DEBIAN_PKGS="xvfb xauth libgl1 libegl1 libgl1-mesa-dri libxkbcommon-x11-0 libxcb-cursor0
   libxcb-icccm4 libxcb-keysyms1 libxcb-image0 libxcb-render-util0 libxcb-randr0
-  libxcb-shape0 libxcb-xfixes0 libxcb-xkb1 libdbus-1-3 libfontconfig1 libgomp1"
+  libxcb-shape0 libxcb-xfixes0 libxcb-xkb1 libdbus-1-3 libfontconfig1"
 
 install_debian() {
   local missing=()
@@ -41,12 +41,13 @@ install_python() {
 
 # Qt's offscreen platform cannot render napari here: tests and the demo use Xvfb instead
 unset QT_QPA_PLATFORM
-export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$PWD/.numba_cache}
 verb=${1:-test}; shift || true
 install_debian
 install_python
-# compile the numba kernels into the cache now, so the first Build/Flatten/drag in napari
-# loads them instead of compiling (a no-op when the cache is already warm)
+# compile the numba kernels into numba's own cache now (no NUMBA_CACHE_DIR: the place napari,
+# scripts and the CLI find too), so the first Build/Flatten/drag in napari loads them
+# instead of compiling; one progress line per stage, a no-op when the cache is warm
+echo "compiling the numba kernels (first run only)"
 "$VENV/bin/python" -m napari_curved_sections.plugin.warmup
 case "$verb" in
   test)

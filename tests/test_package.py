@@ -57,22 +57,18 @@ def test_test_module_basenames_are_unique():
 
 
 def test_parallel_kernels_run_from_several_threads_at_once():
-    """GUI workers call numba-parallel kernels concurrently: that needs a thread-safe layer.
-
-    numba's fallback ("workqueue") aborts the process on concurrent launches; the set-up
-    installs libgomp1 so the OpenMP layer is available.
-    """
+    """GUI workers call the kernels concurrently, and each kernel splits its own work over
+    threads (no numba parfors: they compile 3-4 times slower, issue 23)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    import numba
+    from napari_curved_sections import _warmup, sample
 
-    from napari_curved_sections import sample
-
+    for name, disp in _warmup.kernels():
+        assert not disp.targetoptions.get("parallel"), name
     rng = np.random.default_rng(1)
     vol = rng.random((40, 50, 60)).astype(np.float32)
     pts = rng.uniform(0, 39, size=(200_000, 3))
-    expected, _ = sample(vol, pts)  # compiles; also initializes the threading layer
-    assert numba.threading_layer() in ("omp", "tbb")
+    expected, _ = sample(vol, pts)
     with ThreadPoolExecutor(4) as pool:
         results = list(pool.map(lambda _: sample(vol, pts)[0], range(8)))
     for got in results:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 _PKG = Path(__file__).resolve().parent
 #: Package directories holding ``@njit(cache=True)`` kernels.
-_KERNEL_DIRS = ("flatten", "geometry", "io", "measure", "sampling")
+_KERNEL_DIRS = ("flatten", "geometry", "io", "measure", "sampling", "vessel")
 
 
 def _writable_dir(path) -> bool:
@@ -34,16 +34,28 @@ def _writable_dir(path) -> bool:
     return True
 
 
-def _private_dir(path: Path) -> bool:
-    """``path`` is (or is made) a directory of ours that no one else can write."""
+def uid() -> int | None:
+    """This process's user id (None where there are none: Windows)."""
+    getuid = getattr(os, "getuid", None)
+    return None if getuid is None else getuid()
+
+
+def owned(st: os.stat_result) -> bool:
+    """The file ``st`` describes belongs to this user (always True without user ids)."""
+    return uid() is None or st.st_uid == uid()
+
+
+def private_dir(path: Path) -> bool:
+    """``path`` is (or is made) a directory of ours, mode 0700: not a symlink, owned by
+    this user, no access for group or others."""
     try:
         path.mkdir(mode=0o700, exist_ok=True)
         st = path.lstat()
     except OSError:
         return False
-    getuid = getattr(os, "getuid", None)
-    mine = getuid is None or st.st_uid == getuid()
-    return stat.S_ISDIR(st.st_mode) and mine and not st.st_mode & 0o022 and _writable_dir(path)
+    mine = owned(st)
+    private = os.name == "nt" or not st.st_mode & 0o077
+    return stat.S_ISDIR(st.st_mode) and mine and private and _writable_dir(path)
 
 
 def _default_ok() -> bool:
@@ -70,9 +82,9 @@ def ensure_cache_dir() -> str | None:
     env = os.environ.get("NUMBA_CACHE_DIR")
     if (env and _writable_dir(env)) or (not env and _default_ok()):
         return env or None
-    uid = getattr(os, "getuid", lambda: "user")()
-    fallback = Path(tempfile.gettempdir()) / f"napari-curved-sections-numba-{uid}"
-    if _private_dir(fallback):
+    me = "user" if uid() is None else uid()
+    fallback = Path(tempfile.gettempdir()) / f"napari-curved-sections-numba-{me}"
+    if private_dir(fallback):
         _use(str(fallback))
         return str(fallback)
     try:

@@ -1,60 +1,46 @@
-"""Compile the numba kernels into numba's on-disk cache in a separate process.
+"""Compile the numba kernels into numba's on-disk cache, in one background process.
 
-On a fresh install the first call of each ``@njit(cache=True)`` kernel compiles it; the
-compiler holds the GIL, so even a worker thread freezes the UI (8.7 s for the first
-Build, measured in issue 15). This module runs a small workload through every kernel
-with the argument types the plugin uses, in a *separate process*, one **stage** at a
-time; the plugin's jobs wait (off the UI thread) only for the stages they need, then
-load the cached machine code instead of compiling.
+A kernel's first call compiles it and the compiler holds the GIL, so even a worker thread
+would freeze napari. This module runs a small workload through every kernel, one
+**stage** at a time, in a separate process (``python -m napari_curved_sections._warmup``,
+or the plugin's :mod:`napari_curved_sections.plugin.warmup`, which adds napari's own
+Shapes kernels); a job that needs a stage asks for it (:func:`need`: it jumps the queue)
+and waits for it in its worker thread (:func:`wait`), then loads the cached code.
 
-Stages (each leaves a marker file when its kernels are in the cache):
+Stages: ``build-<key>`` (geometry and the in-memory sampling of a volume kind, see
+:func:`volume_key`), ``flatten``, ``render-<key>`` (flat-view texture), ``chunked``
+(dask/zarr reads, one dtype-generic path), ``flatten-radial``, ``vessel``, and those
+other packages :func:`register`.
 
-``build-<dtype>``
-    a surface Build on an in-memory volume of that dtype: geometry (spline, Coons, ruled;
-    the parallel Coons kernel) and sampling (both orders).
-``flatten``
-    parallel-plane, ruled and Bennis flattening, distortion, ROI, picking and
-    measurement (one dtype).
-``flatten-radial``
-    radial (geodesic polar) flattening, compiled apart: it takes half as long again as
-    all the others and only a radial view needs it.
-``render-<dtype>``
-    a flat view's texture extraction from a volume of that dtype (dense, preview, slab).
-``chunked-<dtype>``
-    the chunked reads of a lazy (dask / zarr) volume or pyramid of that dtype: Build and
-    flat view (their kernels take twice as long to compile as all the others of a Build,
-    so an in-memory volume does not wait for them).
-``vessel``
-    the vessel tools (frames, straightening, cross-sections).
-
-Other packages add stages of their own with :func:`register` (the plugin: napari's own
-Shapes kernels, in :mod:`napari_curved_sections.plugin.warmup`, whose ``python -m`` run
-is then the process started).
-
-The process runs the stages a job asked for first (:func:`need` writes them to a request
-file the process reads between stages), then the rest. Run it directly (``python -m
-napari_curved_sections._warmup [--dtype D ...]``; the set-up command ``scripts/dev.sh``
-does after installing), or let the plugin start it in the background (:func:`start`).
-Markers live next to numba's cache (``NUMBA_CACHE_DIR`` when set), keyed by the kernel
-sources and the numba/Python versions, so a warm cache is not warmed again. No napari
-import.
+Markers: a private directory (0700, owner checked) inside the directory where numba
+caches this package's kernels, so it goes wherever numba's cache goes (``NUMBA_CACHE_DIR``,
+the package's ``__pycache__``, or numba's per-user cache), never a shared temp dir. Files
+are created with ``O_NOFOLLOW | O_EXCL`` and keyed by the kernel sources and the
+numba/Python versions; the request file is read at most :data:`REQUEST_MAX` bytes and
+only known stage names are taken from it. A lock (``flock``) lets one process compile at
+a time: a second napari's warm-up waits for the first, then finds its stages done.
+No napari import.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import importlib
 import os
 import platform
+import re
+import stat
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
+
+from . import _numba_cache
 
 __all__ = [
     "current",
@@ -83,8 +69,13 @@ KERNEL_MODULES = (
     "sampling._kernels",
     "vessel._kernels",
 )
-#: Volumes warmed by default (:func:`volume_key`: dtype, ``x3`` = RGB); others on request.
-DTYPES = ("float32", "uint8", "int16", "uint16", "float64", "int32", "uint8x3")
+#: Volume kinds warmed by default (:func:`volume_key`), the ones on screen first; others
+#: (float64, 2 or 4 channels) when a job asks for them.
+DTYPES = ("float32", "uint8", "int16", "uint16", "uint8x3")
+#: Bytes of the request file read (it names a few stages; anything longer is ignored).
+REQUEST_MAX = 4096
+_NAME = re.compile(r"[a-z][a-z0-9-]{0,39}\Z")
+_OPEN = os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NONBLOCK", 0)
 
 _PKG = Path(__file__).resolve().parent
 _lock = threading.Lock()
@@ -116,44 +107,74 @@ def kernels() -> list:
 
 
 # ---- markers ---------------------------------------------------------------------------
-def _cache_dir() -> Path:
-    from numba.core import config
+@functools.cache
+def _dir() -> Path | None:
+    """The private marker directory beside numba's cache of our kernels (None: none)."""
+    from .sampling import _kernels
 
-    if config.CACHE_DIR:
-        return Path(config.CACHE_DIR)
-    here = _PKG / "__pycache__"  # numba's in-tree cache, when the package is writable
-    return here if os.access(_PKG, os.W_OK) else Path(tempfile.gettempdir())
+    cache = getattr(getattr(_kernels._rasterize, "_cache", None), "_cache_path", None)
+    if not cache:  # caching disabled (no writable place): nothing to coordinate
+        return None
+    path = Path(cache) / "napari-curved-sections-warmup"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return path if _numba_cache.private_dir(path) else None
 
 
 @functools.cache
-def _stamp() -> Path:
+def _key() -> str:
     import numba
 
     h = hashlib.sha1(f"{numba.__version__} {platform.python_version()}".encode())
     for name in KERNEL_MODULES:
-        path = _PKG.joinpath(*name.split(".")).with_suffix(".py")
-        st = path.stat()
-        h.update(f"{name} {st.st_mtime_ns} {st.st_size}".encode())
-    return _cache_dir() / f"napari-curved-sections-warm-{h.hexdigest()[:16]}"
+        h.update(_PKG.joinpath(*name.split(".")).with_suffix(".py").read_bytes())
+    return h.hexdigest()[:16]
 
 
-def _marker(stage: str | None) -> Path:
-    stamp = _stamp()
-    return stamp if stage is None else stamp.with_name(f"{stamp.name}.{stage}")
+def _path(name: str) -> Path | None:
+    d = _dir()
+    return None if d is None else d / f"{_key()}.{name}"
 
 
-def _mark(stage: str | None) -> None:
+def _create(name: str, data: bytes = b"") -> None:
+    """Create marker ``name`` (never through a symlink, never over a file), 0600."""
+    path = _path(name)
+    if path is None:
+        return
     try:
-        path = _marker(stage)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.touch()
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _OPEN, 0o600)
     except OSError:
-        pass  # the cache itself is written; only the shortcut for next time is lost
+        return  # already marked (or unwritable: only the shortcut for next time is lost)
+    with os.fdopen(fd, "wb") as f:
+        f.write(data)
+
+
+def _read(name: str) -> str:
+    """The first :data:`REQUEST_MAX` bytes of our regular file ``name`` ('' if none)."""
+    path = _path(name)
+    if path is None:
+        return ""
+    try:
+        fd = os.open(path, os.O_RDONLY | _OPEN)
+    except OSError:
+        return ""
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or not _numba_cache.owned(st):
+            return ""
+        return os.read(fd, REQUEST_MAX).decode("ascii", "replace")
+    except OSError:
+        return ""
+    finally:
+        os.close(fd)
 
 
 def _done(stage: str | None) -> bool:
+    path = _path("warm" if stage is None else stage)
     try:
-        return _marker(stage).exists()
+        return path is not None and stat.S_ISREG(os.lstat(path).st_mode)  # no symlink
     except OSError:
         return False
 
@@ -163,10 +184,40 @@ def is_warm() -> bool:
     return _done(None)
 
 
+def missing(stages) -> list[str]:
+    """The ``stages`` not yet in the cache (all of them when there are no markers)."""
+    return [s for s in stages if not _done(s)]
+
+
+@contextlib.contextmanager
+def _exclusive():
+    """Hold the warm-up lock (blocks while another process compiles)."""
+    path = _path("lock")
+    try:
+        import fcntl
+
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | _OPEN, 0o600)
+    except (ImportError, OSError, TypeError):
+        yield  # no flock (Windows) or no marker dir: compile without coordination
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+# ---- stages ----------------------------------------------------------------------------
 def volume_key(dtype=None, channels: int | None = None) -> str:
-    """The name of a volume kind in stage names: ``"float32"``, ``"uint8x3"`` (RGB) …"""
-    d = np.dtype(dtype if dtype is not None else np.float32).name
-    return d if not channels else f"{d}x{int(channels)}"
+    """The name of a volume kind in stage names: ``"float32"``, ``"uint8x3"`` (RGB) …, or
+    ``"chunked"`` for a dtype the in-memory kernels do not read in place (it is read
+    through the dtype-generic chunked path, see ``sampling.chunks.IN_PLACE_DTYPES``)."""
+    from .sampling.chunks import IN_PLACE_DTYPES
+
+    d = np.dtype(dtype if dtype is not None else np.float32)
+    if d not in IN_PLACE_DTYPES:
+        return "chunked"
+    return d.name if not channels else f"{d.name}x{int(channels)}"
 
 
 def stages_for(
@@ -175,7 +226,9 @@ def stages_for(
     """The stages a plugin ``job`` needs: ``"build"`` (a surface rebuild), ``"flatten"``
     (a flat view render or drag frame, by ``method``) or ``"vessel"``, for a volume of
     :func:`volume_key` ``key``, read by chunks (dask, zarr, pyramids) if ``chunked``."""
-    extra = [f"chunked-{key}"] if chunked else []
+    if key == "chunked":
+        key, chunked = "float32", True
+    extra = ["chunked"] if chunked else []
     if job == "build":
         return [f"build-{key}", *extra]
     if job == "flatten":
@@ -186,18 +239,24 @@ def stages_for(
     raise ValueError(f"job must be 'build', 'flatten' or 'vessel', got {job!r}")
 
 
-def missing(stages) -> list[str]:
-    """The ``stages`` not yet in the cache."""
-    return [s for s in stages if not _done(s)]
-
-
 def _default_stages(first=()) -> list[str]:
-    dtypes = list(dict.fromkeys([*first, *DTYPES]))
-    first = dtypes[0]
-    out = [f"build-{first}", "flatten", f"render-{first}", *_EXTRA]
-    for d in dtypes[1:]:
-        out += [f"build-{d}", f"render-{d}"]
-    return [*out, "flatten-radial", "vessel", *(f"chunked-{d}" for d in dtypes)]
+    keys = list(dict.fromkeys([*(k for k in first if k != "chunked"), *DTYPES]))
+    out = [f"build-{keys[0]}", "flatten", f"render-{keys[0]}", *_EXTRA]
+    for k in keys[1:]:
+        out += [f"build-{k}", f"render-{k}"]
+    return [*out, "chunked", "flatten-radial", "vessel"]
+
+
+def _known(stage: str) -> bool:
+    kind, _, key = stage.partition("-")
+    if stage in _EXTRA or stage in ("flatten", "flatten-radial", "vessel", "chunked"):
+        return True
+    dtype, _, channels = key.partition("x")
+    try:
+        ok = np.issubdtype(np.dtype(dtype), np.number) or dtype == "bool"
+    except TypeError:
+        return False
+    return kind in ("build", "render") and ok and (channels in ("", "2", "3", "4"))
 
 
 # ---- the workloads ---------------------------------------------------------------------
@@ -213,13 +272,9 @@ def _surfaces():
 
 
 def _volume(key: str):
-    import dask.array as da
-
     dtype, _, channels = key.partition("x")
     shape = (24, 24, 24, int(channels)) if channels else (24, 24, 24)
-    vol = (np.random.default_rng(0).random(shape) * 100).astype(dtype)
-    lazy = da.from_array(vol, chunks=12)  # dask / zarr volumes and pyramids
-    return vol, [lazy, lazy[::2, ::2, ::2]]
+    return (np.random.default_rng(0).random(shape) * 100).astype(dtype)
 
 
 def _build(key: str) -> None:
@@ -227,12 +282,11 @@ def _build(key: str) -> None:
 
     coons, ruled = _surfaces()
     coons.mesh(150, 150)  # >= 20k points: the parallel Coons kernel (geometry._kernels)
-    vol, _ = _volume(key)
+    vol = _volume(key)
     for surf in (coons, ruled):
         verts, _faces, _uv = surf.mesh(9, 9)
         for order in (0, 1):
             sample(vol, verts.astype(np.float32), order=order)
-            sample(vol, verts, order=order)
         surface_texture(surf, vol, atlas_shape=(16, 16))
 
 
@@ -241,27 +295,30 @@ def _render(key: str) -> None:
     from .spec import FlattenSpec
 
     coons, _ = _surfaces()
-    vol, _ = _volume(key)
-    view = FlatView(coons, vol, spec=FlattenSpec(pixel_size=1.0))
+    view = FlatView(coons, _volume(key), spec=FlattenSpec(pixel_size=1.0))
     view.render()
     view.render(preview=True)
     view.render(thickness=2.0, slab="max")
 
 
-def _chunked(key: str) -> None:
+def _chunked() -> None:
+    import dask.array as da
+
     from .flatview import FlatView
     from .sampling import sample, surface_texture
     from .spec import FlattenSpec
 
     coons, _ = _surfaces()
-    _, pyramid = _volume(key)
-    verts = coons.mesh(9, 9)[0]
-    for order in (0, 1):
-        sample(pyramid[0], verts.astype(np.float32), order=order)
-    surface_texture(coons, pyramid[0], atlas_shape=(16, 16))
-    surface_texture(coons, pyramid, atlas_shape=(16, 16))
-    FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0)).render()
-    FlatView(coons, pyramid[0], spec=FlattenSpec(pixel_size=1.0)).render(preview=True)
+    verts = coons.mesh(9, 9)[0].astype(np.float32)
+    for key in ("float32", "float64"):  # the two dtypes chunks are packed in
+        lazy = da.from_array(_volume(key), chunks=12)
+        pyramid = [lazy, lazy[::2, ::2, ::2]]
+        for order in (0, 1):
+            sample(lazy, verts, order=order)
+        surface_texture(coons, pyramid, atlas_shape=(16, 16))
+        view = FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0))
+        view.render()
+        view.render(thickness=2.0, slab="max")
 
 
 def _flatten(methods=("parallel", "bennis", "ruled")) -> None:
@@ -271,7 +328,7 @@ def _flatten(methods=("parallel", "bennis", "ruled")) -> None:
     from .spec import FlattenSpec
 
     coons, ruled = _surfaces()
-    base = _volume("float64")[0]
+    base = _volume("float32")  # the kernels of the default Build's dtype: nothing new
     cases = (
         ("parallel", coons),
         ("radial", coons),
@@ -303,7 +360,7 @@ def _vessel() -> None:
 
     t = np.linspace(0.0, 3.0, 6)
     curve = MarkerCurve(np.stack([4 + 4 * t, 12 + 3 * np.sin(t), 6 + 4 * t], 1))
-    vol, _ = _volume("float32")
+    vol = _volume("float32")
     straighten(curve, vol, width=6.0, pixel_size=1.0)
     straighten(curve, vol, width=6.0, pixel_size=1.0, thickness=2.0, slab="max")
     cross_section(curve, vol, curve.length / 2, size=6.0, pixel_size=1.0)
@@ -312,90 +369,110 @@ def _vessel() -> None:
 def run_stage(stage: str) -> None:
     """Run one stage's workload in this process (compiling what is not cached yet)."""
     kind, _, key = stage.partition("-")
-    if kind == "build":
-        _build(key)
-    elif kind == "render":
-        _render(key)
-    elif kind == "chunked":
-        _chunked(key)
+    if stage in _EXTRA:
+        _EXTRA[stage]()
     elif stage == "flatten":
         _flatten()
     elif stage == "flatten-radial":
         _flatten(("radial",))
     elif stage == "vessel":
         _vessel()
-    elif stage in _EXTRA:
-        _EXTRA[stage]()
+    elif stage == "chunked":
+        _chunked()
+    elif kind == "build" and _known(stage):
+        _build(key)
+    elif kind == "render" and _known(stage):
+        _render(key)
     else:
         raise ValueError(f"unknown warm-up stage {stage!r}")
 
 
 # ---- the process -----------------------------------------------------------------------
 def _requests() -> list[str]:
-    try:
-        text = _marker("request").read_text()
-    except OSError:
-        return []
-    return [s for s in dict.fromkeys(text.split()) if s]
+    names = (s for s in _read("request").split() if _NAME.match(s) and _known(s))
+    return list(dict.fromkeys(names))
 
 
 def main(argv=None) -> int:
-    """Warm the cache: ``[--dtype D ...] [--force] [--background]``; 0 on success.
+    """Warm the cache: ``[--dtype KEY ...] [--force] [--background]``; 0 on success.
 
-    The stages requested by the plugin run first (re-read between stages), then the
-    default ones, the ``--dtype`` ones leading; a no-op when the cache is warm.
-    ``--background`` lowers the process's CPU priority (the plugin starts it so).
+    Prints one progress line per stage (``warm-up 3/12 25% flatten``). The stages
+    requested by the plugin run first (re-read between stages), then the default ones,
+    the ``--dtype`` ones leading; a no-op when the cache is warm. ``--background`` lowers
+    the process's CPU priority (the plugin starts it so).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     force = "--force" in argv
     if "--background" in argv and hasattr(os, "nice"):
-        os.nice(10)  # the napari process comes first for the CPU (2 cores here)
+        os.nice(10)  # the napari process comes first for the CPU
     keys = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--dtype"]
-    if not force and is_warm() and not missing(_requests()):
-        return 0
-    todo = _default_stages(keys)
-    done: set[str] = set()
-    while True:
-        pending = [s for s in _requests() + todo if s not in done]
-        if not force:
-            pending = [s for s in pending if not _done(s)]
-        if not pending:
-            break
-        stage = pending[0]
-        done.add(stage)
-        try:
-            _marker("current").write_text(stage)  # for the plugin's progress bar
-        except OSError:
-            pass
-        try:
-            run_stage(stage)
-        except Exception as exc:
-            print(f"warm-up stage {stage} failed: {exc!r}", file=sys.stderr, flush=True)
-            continue
-        _mark(stage)
-    if all(_done(s) for s in todo):
-        _mark(None)
+    todo = _default_stages([k for k in keys if _known(f"build-{k}")])
+    with _exclusive():  # a second process waits here, then finds its stages done
+        done: set[str] = set()
+        while True:
+            pending = [s for s in dict.fromkeys(_requests() + todo) if s not in done]
+            if not force:
+                pending = [s for s in pending if not _done(s)]
+            if not pending:
+                break
+            stage = pending[0]
+            done.add(stage)
+            total = len(done) + len(pending) - 1
+            pct = 100 * (len(done) - 1) // total
+            print(f"warm-up {len(done)}/{total} {pct}% {stage}", flush=True)
+            _write_current(f"{pct} {stage}")
+            try:
+                run_stage(stage)
+            except Exception as exc:
+                print(f"warm-up stage {stage} failed: {exc!r}", file=sys.stderr, flush=True)
+                continue
+            _create(stage)
+        if all(_done(s) for s in todo):
+            _create("warm")
+    if done:
+        print("warm-up 100% done", flush=True)
     return 0
 
 
-def start(keys=()) -> subprocess.Popen | None:
-    """Start the warm-up process in the background once (None when the cache is warm).
+def _write_current(text: str) -> None:
+    """Record the stage compiling now, ``"<percent> <stage>"`` (atomically: a fresh file
+    renamed over the old one)."""
+    path = _path("current")
+    if path is None:
+        return
+    tmp = path.with_name(f"{path.name}.{os.getpid()}")
+    with contextlib.suppress(OSError):
+        tmp.unlink()
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _OPEN, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
-    ``keys``: the :func:`volume_key` of the volumes on screen, warmed first. The child inherits the
-    environment (``NUMBA_CACHE_DIR`` included) and compiles into the same cache this
-    process loads from; its messages go to ``<marker>.log`` next to the cache.
+
+def start(keys=()) -> subprocess.Popen | None:
+    """Start the warm-up process in the background once (None when the cache is warm,
+    or when there is no marker directory to coordinate through).
+
+    ``keys``: the :func:`volume_key` of the volumes on screen, warmed first. The child
+    inherits the environment and compiles into the cache this process loads from; its
+    output goes to the ``log`` file in the marker directory.
     """
     global _proc
     with _lock:
         if _proc is not None and _proc.poll() is None:
             return _proc
-        if is_warm() and not missing(_requests()):
+        if _dir() is None or (is_warm() and not missing(_requests())):
             return None
         args = [a for k in keys for a in ("--dtype", str(k))]
-        try:
-            log = open(_marker("log"), "a")
-        except OSError:
-            log = subprocess.DEVNULL
+        log = subprocess.DEVNULL
+        with contextlib.suppress(OSError):
+            fd = os.open(_path("log"), os.O_WRONLY | os.O_CREAT | os.O_APPEND | _OPEN, 0o600)
+            log = os.fdopen(fd, "ab")
+            if os.fstat(fd).st_size > 1 << 20:
+                log.truncate(0)
         _proc = subprocess.Popen(
             [sys.executable, "-m", _module, "--background", *args],
             stdin=subprocess.DEVNULL,
@@ -407,54 +484,57 @@ def start(keys=()) -> subprocess.Popen | None:
         return _proc
 
 
-def current() -> str | None:
-    """The stage the warm-up process is compiling now (None when none runs)."""
+def current() -> tuple[int, str] | None:
+    """``(percent done, stage)`` of the warm-up process now (None when none runs)."""
     if not running():
         return None
-    try:
-        return _marker("current").read_text().strip() or None
-    except OSError:
+    pct, _, stage = _read("current").strip().partition(" ")
+    if not (pct.isdigit() and _NAME.match(stage)):
         return None
+    return min(int(pct), 100), stage
 
 
 def running() -> bool:
-    """True while a warm-up process started here is still compiling."""
+    """True while a warm-up process started here is still running."""
     return _proc is not None and _proc.poll() is None
 
 
 def need(stages) -> bool:
-    """Ask for ``stages`` (see :func:`stages_for`); True when they are all cached already.
+    """Ask for ``stages`` (see :func:`stages_for`); True when they are all cached already
+    (or when there is nothing to wait for: no marker directory).
 
-    Otherwise they go to the front of the running warm-up process's queue, or a process
-    is started for them; :func:`wait` for them then.
+    Otherwise they go to the front of the warm-up's queue and a process is started for
+    them (once); :func:`wait` for them then, off the UI thread.
     """
     todo = missing(stages)
-    if not todo:
+    if not todo or _dir() is None:
         return True
+    path = _path("request")
     try:
-        with open(_marker("request"), "a") as f:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND | _OPEN, 0o600)
+        with os.fdopen(fd, "w") as f:
+            if os.fstat(fd).st_size > REQUEST_MAX // 2:
+                f.truncate(0)  # old requests are served or stale: start over
             f.write("\n".join(todo) + "\n")
     except OSError:
         pass
-    start()
-    return False
+    return start() is None and not missing(stages)
 
 
 def wait(stages=None, timeout: float | None = None) -> bool:
     """Block until ``stages`` are cached (None: the whole warm-up) or the process ends;
-    True unless ``timeout`` ran out.
-
-    Call it off the UI thread: sleeping and waiting on a process release the GIL.
-    """
+    True unless ``timeout`` ran out. Call it off the UI thread (it sleeps)."""
     end = None if timeout is None else time.monotonic() + timeout
     while True:
         if stages is not None and not missing(stages):
             return True
-        if not running():
+        proc = _proc
+        if proc is None or proc.poll() is not None:
             return True
         if end is not None and time.monotonic() >= end:
             return False
-        time.sleep(0.05)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(0.1)
 
 
 if __name__ == "__main__":  # pragma: no cover - the background process

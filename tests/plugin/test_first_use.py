@@ -1,17 +1,23 @@
-"""First use on an empty numba cache (issue 15): the kernels are compiled by the warm-up
-process, never in the napari process — its Build, Flatten and drag only load them."""
+"""First use on an empty numba cache (issues 15, 23, 27): the kernels are compiled by one
+warm-up process, never in the napari process; its markers are private and bounded, and
+two processes compile each stage once."""
 
 import json
 import os
+import stat
 import subprocess
 import sys
 import textwrap
 import threading
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from napari_curved_sections import _warmup
 from napari_curved_sections.plugin.warmup import NAPARI_SHAPES
+
+SRC = str(Path(__file__).resolve().parents[2] / "src")
 
 _FIRST_USE = textwrap.dedent(
     """
@@ -34,8 +40,10 @@ _FIRST_USE = textwrap.dedent(
         pts = np.stack([np.full_like(xs, zz), 15 + 4 * np.sin(xs / 8 + i), xs], 1)
         curves.append(api.add_marker_curve(viewer, pts, name=f"c{i}"))
     link = api.add_coons_surface(viewer, curves, vol, asynchronous=True)  # Build
+    handle_first = link.result is None  # returned before the surface existed
     assert link.wait(900)
     ctl = fa.flatten_surface(viewer, link.layer, method="parallel")  # Flatten
+    assert ctl.wait(900)
     start = ctl.anchor + ctl.result.flat.focus_xy
     for k in range(1, 4):  # drag
         ctl.drag_to(start + k, preview=True)
@@ -46,13 +54,15 @@ _FIRST_USE = textwrap.dedent(
              for name, d in _warmup.kernels()}
     needed = [*_warmup.stages_for("flatten", "float32"), "napari-shapes"]
     print(json.dumps({"started": started, "missing": _warmup.missing(needed),
-                      "stats": stats}))
+                      "stats": stats, "handle_first": handle_first}))
     _warmup._proc.terminate()  # the other dtypes' stages are not needed here
     viewer.close()
     """
 )
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_first_use_loads_kernels_compiled_by_the_warmup_process(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # empty cache
     out = subprocess.run(
@@ -64,13 +74,13 @@ def test_first_use_loads_kernels_compiled_by_the_warmup_process(tmp_path):
     )
     assert out.returncode == 0, out.stderr[-3000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert res["started"] and res["missing"] == []
+    assert res["started"] and res["missing"] == [] and res["handle_first"]
     stats = res["stats"]
     compiled_here = {name: m for name, (_h, m) in stats.items() if m}
     assert compiled_here == {}  # nothing compiled in the napari process
     loaded = {name for name, (h, _m) in stats.items() if h}
     # the Build (Coons geometry, sampling), Flatten and drag kernels came from the cache
-    assert "sampling._kernels.rasterize" in loaded
+    assert "sampling._kernels._rasterize" in loaded
     for module in ("geometry._kernels", "flatten._kernels", "sampling._kernels"):
         assert any(name.startswith(module) for name in loaded), module
 
@@ -103,17 +113,27 @@ def test_worker_jobs_wait_for_the_warmup_off_the_ui_thread(monkeypatch, qtbot):
     assert seen[1][2] is not threading.main_thread()
 
 
-def test_requested_stages_jump_the_queue(tmp_path, monkeypatch):
-    """The process runs what a job asked for first, re-reading the requests between stages."""
-    monkeypatch.setattr(_warmup, "_stamp", lambda: tmp_path / "warm")
+@pytest.fixture
+def markers(tmp_path, monkeypatch):
+    """The warm-up's marker directory in ``tmp_path`` (private, as :func:`_dir` makes it)."""
+    d = tmp_path / "markers"
+    d.mkdir(mode=0o700)
+    monkeypatch.setattr(_warmup, "_dir", lambda: d)
+    return d
+
+
+def test_requested_stages_jump_the_queue(markers, monkeypatch, capsys):
+    """The process runs what a job asked for first, re-reading the requests between stages,
+    and prints one progress line per stage (what scripts/dev.sh shows)."""
     ran = []
 
     def run_stage(stage):
         ran.append(stage)
         if stage == "build-float32":  # a job asks for int16 while the first stage runs
-            (tmp_path / "warm.request").write_text("build-int16\nflatten\n")
+            assert not _warmup.need(["build-int16", "flatten"])
 
     monkeypatch.setattr(_warmup, "run_stage", run_stage)
+    monkeypatch.setattr(_warmup, "start", lambda keys=(): None)
     assert _warmup.main(["--dtype", "float32"]) == 0
     assert ran[:3] == ["build-float32", "build-int16", "flatten"]
     assert len(ran) == len(set(ran))  # each stage once
@@ -123,12 +143,14 @@ def test_requested_stages_jump_the_queue(tmp_path, monkeypatch):
     assert _warmup.stages_for("flatten", "uint8x3") == rgb
     assert NAPARI_SHAPES in ran  # the plugin's own stage runs in the same queue
     radial = _warmup.stages_for("flatten", "int16", chunked=True, method="radial")
-    assert {"flatten-radial", "chunked-int16", "build-int16"} <= set(radial)
+    assert {"flatten-radial", "chunked", "build-int16"} <= set(radial)
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"warm-up 1/{len(ran)} 0% build-float32"
+    assert lines[1].startswith(f"warm-up 2/{len(ran)} ") and lines[1].endswith("% build-int16")
+    assert lines[-1] == "warm-up 100% done"
 
 
-def test_a_failing_stage_does_not_stop_the_rest(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(_warmup, "_stamp", lambda: tmp_path / "warm")
-
+def test_a_failing_stage_does_not_stop_the_rest(markers, monkeypatch, capsys):
     def run_stage(stage):
         if stage == "flatten":
             raise RuntimeError("boom")
@@ -140,7 +162,86 @@ def test_a_failing_stage_does_not_stop_the_rest(tmp_path, monkeypatch, capsys):
     assert "flatten failed" in capsys.readouterr().err
 
 
-def test_warm_cache_starts_no_process(tmp_path, monkeypatch):
+def test_warm_cache_starts_no_process(monkeypatch):
     monkeypatch.setattr(_warmup, "is_warm", lambda: True)
     monkeypatch.setattr(_warmup, "_proc", None)
     assert _warmup.start() is None and _warmup.wait(timeout=0)
+
+
+_RACER = textwrap.dedent(
+    """
+    import os, sys, time
+    from pathlib import Path
+    from napari_curved_sections import _warmup
+
+    _warmup._dir = lambda: Path(sys.argv[1])
+
+    def run_stage(stage):
+        with open(sys.argv[2], "a") as f:
+            f.write(f"{os.getpid()} {stage}\\n")
+        time.sleep(0.05)
+
+    _warmup.run_stage = run_stage
+    sys.exit(_warmup.main([]))
+    """
+)
+
+
+def test_two_processes_run_each_stage_once(markers, tmp_path):
+    """Two napari processes start their warm-ups at once: the lock lets one compile, the
+    other waits and then finds every stage done."""
+    log = tmp_path / "ran.log"
+    env = {**os.environ, "PYTHONPATH": SRC}
+    procs = [
+        subprocess.Popen([sys.executable, "-c", _RACER, str(markers), str(log)], env=env)
+        for _ in range(2)
+    ]
+    assert [p.wait(timeout=600) for p in procs] == [0, 0]
+    ran = [line.split()[1] for line in log.read_text().splitlines()]
+    core = [s for s in _warmup._default_stages() if s not in _warmup._EXTRA]
+    assert sorted(ran) == sorted(core)  # each stage once, in all
+    assert _warmup.is_warm()
+
+
+def test_markers_are_private_and_bounded(markers, monkeypatch):
+    """Issue 27: nothing is followed through a symlink, the request file feeds at most
+    REQUEST_MAX bytes of known stage names, marker files are 0600."""
+    key = _warmup._key()
+    victim = markers.parent / "victim.txt"
+    victim.write_text("mine")
+    (markers / f"{key}.flatten").symlink_to(victim)  # a planted marker is not "done"
+    assert _warmup.missing(["flatten"]) == ["flatten"]
+    _warmup._create("flatten")  # O_EXCL | O_NOFOLLOW: the victim is not written
+    assert victim.read_text() == "mine"
+    (markers / f"{key}.current").symlink_to(victim)
+    _warmup._write_current("5 flatten")  # replaces the link, never writes through it
+    assert victim.read_text() == "mine"
+    assert (markers / f"{key}.current").read_text() == "5 flatten"
+    req = markers / f"{key}.request"
+    req.write_bytes(b"build-int16 rm-rf " + b"x" * (10 << 20) + b" vessel")
+    assert _warmup._requests() == ["build-int16"]  # 4 KiB read, unknown names dropped
+    _warmup._create("vessel")
+    mode = (markers / f"{key}.vessel").stat().st_mode
+    assert stat.S_IMODE(mode) == 0o600
+
+
+def test_marker_dir_is_beside_numbas_cache_and_private(tmp_path):
+    """Markers go where numba caches the kernels (here NUMBA_CACHE_DIR), in a 0700
+    directory; a directory of the wrong mode or a symlink there disables them."""
+    code = (
+        "from napari_curved_sections import _warmup\n"
+        "from napari_curved_sections.sampling import _kernels\n"
+        "print(_warmup._dir(), _kernels._rasterize._cache._cache_path)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": SRC, "NUMBA_CACHE_DIR": str(tmp_path / "c")}
+    run = lambda: subprocess.run(  # noqa: E731
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout.split()
+    marker_dir, cache = run()
+    assert Path(marker_dir).parent == Path(cache) and Path(cache).is_relative_to(tmp_path)
+    assert stat.S_IMODE(Path(marker_dir).stat().st_mode) == 0o700
+    os.chmod(marker_dir, 0o777)  # someone opened it up: not trusted any more
+    assert run()[0] == "None"
+    os.rmdir(marker_dir)
+    os.symlink(tmp_path, marker_dir)
+    assert run()[0] == "None"

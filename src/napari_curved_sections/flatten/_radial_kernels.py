@@ -10,6 +10,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .._threads import split
+
 # why a ray stopped (``info["ray_stop"]``)
 STOP_BOUNDARY = 0  # reached the mesh boundary
 STOP_HALF_PLANE = 1  # the curve crossed the axis P0 + t N0: it would enter the opposite ray
@@ -200,8 +202,17 @@ def _trace_one(
     return n, stop
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
 def trace_rays(
+    verts, uvs, faces, nbr, nbr_edge, star_f, star_k, q0, quv, va, vb, thetas, dr, tol,
+    max_steps, oxyz, ouv, orr, on, ostop,
+):  # fmt: skip
+    """Trace every ray (see :func:`_trace_rays`), the rays split over threads."""
+    split(_trace_rays, thetas.shape[0], verts, uvs, faces, nbr, nbr_edge, star_f, star_k, q0,
+          quv, va, vb, thetas, dr, tol, max_steps, oxyz, ouv, orr, on, ostop, grain=8)  # fmt: skip
+
+
+@nb.njit(cache=True, nogil=True)
+def _trace_rays(
     verts,
     uvs,
     faces,
@@ -222,15 +233,17 @@ def trace_rays(
     orr,
     on,
     ostop,
+    lo,
+    hi,
 ):  # pragma: no cover - compiled
-    """Trace every ray ``thetas[i]`` (radians) into ``oxyz[i]``, ``ouv[i]``, ``orr[i]``.
+    """Trace rays ``thetas[lo:hi]`` (radians) into ``oxyz[i]``, ``ouv[i]``, ``orr[i]``.
 
     ``va``, ``vb`` are the tangent frame at the focus; ``V_θ = cos θ va + sin θ vb`` and
     the plane normal is ``-sin θ va + cos θ vb``. ``on[i]`` receives the sample count,
     ``ostop[i]`` the stop code. Rays are independent and write disjoint rows, so they
     run in parallel.
     """
-    for i in nb.prange(thetas.shape[0]):
+    for i in range(lo, hi):
         c = np.cos(thetas[i])
         s = np.sin(thetas[i])
         d = np.empty(3)
@@ -358,8 +371,7 @@ def _fan(xy, xyz, apex, o, k, n, first_ray, reach, out, nf):  # pragma: no cover
     return nf
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
-def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio):  # pragma: no cover
+def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio):
     """Triangulate between consecutive rays at matching radius; return the faces (F, 3).
 
     Between ray ``i`` (A) and ray ``i+1`` (B, the last ray pairs with the first) a zipper
@@ -376,27 +388,32 @@ def stitch(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio):  # pragma: 
     Wedges are independent: each fills its own slot of a buffer (at most
     ``n_A + n_B - 1`` faces) in parallel, then the slots are packed in wedge order.
     """
-    n_rays = thetas.shape[0]
-    base = np.empty(n_rays + 1, dtype=np.int64)
-    base[0] = 0
-    for i in range(n_rays):
-        j = i + 1 if i + 1 < n_rays else 0
-        size = on[i] + on[j] - 1 if on[i] > 0 and on[j] > 0 else 0
-        base[i + 1] = base[i] + size
-    out = np.empty((base[n_rays], 3), dtype=np.int64)
-    count = np.empty(n_rays, dtype=np.int64)
-    for i in nb.prange(n_rays):
+    on = np.asarray(on, np.int64)
+    nxt = np.roll(on, -1)
+    size = np.where((on > 0) & (nxt > 0), on + nxt - 1, 0)
+    base = np.concatenate([[0], np.cumsum(size)]).astype(np.int64)
+    out = np.empty((int(base[-1]), 3), dtype=np.int64)
+    count = np.empty(len(on), dtype=np.int64)
+    split(_stitch_wedges, len(on), xy, xyz, on, offsets, thetas, float(dr), float(gap_factor),
+          float(min_ratio), base, out, count, grain=8)  # fmt: skip
+    # pack the slots in wedge order
+    keep = (
+        np.repeat(base[:-1], count)
+        + np.arange(int(count.sum()))
+        - np.repeat(np.cumsum(count) - count, count)
+    )
+    return out[keep]
+
+
+@nb.njit(cache=True, nogil=True)
+def _stitch_wedges(
+    xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, base, out, count, lo, hi
+):  # pragma: no cover - compiled
+    for i in range(lo, hi):
         count[i] = (
             _stitch_wedge(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, i, out, base[i])
             - base[i]
         )
-    # pack: a slot never starts before the packed end, so rows only move forward
-    nf = 0
-    for i in range(n_rays):
-        for r in range(base[i], base[i] + count[i]):
-            out[nf, 0], out[nf, 1], out[nf, 2] = out[r, 0], out[r, 1], out[r, 2]
-            nf += 1
-    return out[:nf]
 
 
 @nb.njit(cache=True, nogil=True)

@@ -7,23 +7,29 @@ import math
 import numba as nb
 import numpy as np
 
+from .._threads import split
+
 # (du, dv) derivative orders in the output order P, Pu, Pv, Puu, Puv, Pvv
 _ORDERS = np.array([[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2]], dtype=np.int64)
 
 
-# Below this many points the thread start-up of the parallel kernel costs more than it saves
-# (measured: ~8 ms for one point on a loaded 2-core machine, against 0.3 ms serial).
+# Below this many points a thread costs more than it saves (measured: ~8 ms for one point
+# on a loaded 2-core machine, against 0.3 ms serial).
 _PARALLEL_MIN = 20_000
 
 
 def coons_combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out):
-    """Dispatch to the serial or the parallel kernel by size (see ``_combine``)."""
-    kernel = _combine_parallel if iu.shape[0] >= _PARALLEL_MIN else _combine_serial
-    kernel(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out)
+    """Assemble the Coons patch at N points (see ``_combine``), on several threads when
+    there are many."""
+    # one specialization whatever the caller's arrays: read-only views are copied (small)
+    iu, iv = (np.require(a, np.int64, "CW") for a in (iu, iv))
+    split(_combine, iu.shape[0], curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out,
+          grain=_PARALLEL_MIN // 2)  # fmt: skip
 
 
-def _combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out):
-    """Assemble Coons patch values/derivatives for N points.
+@nb.njit(cache=True, nogil=True)
+def _combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out, lo, hi):
+    """Assemble Coons patch values/derivatives for points ``[lo, hi)`` of N.
 
     curve_d (D, n, Nu, 3): boundary curves and their u-derivatives at the u samples;
     side_d (D, 2, Nv, 3): S_0, S_1 and their v-derivatives at the v samples;
@@ -31,7 +37,7 @@ def _combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out):
     patch (Nv,): patch index of each v sample; corners (2, n, 3): curve starts / ends;
     iu, iv (N,): which u / v sample each output point uses; out (n_out, N, 3).
     """
-    for p in nb.prange(iu.shape[0]):
+    for p in range(lo, hi):
         a, b = iu[p], iv[p]
         k = patch[b]
         for o in range(n_out):
@@ -46,20 +52,17 @@ def _combine(curve_d, side_d, fu, fw, patch, corners, iu, iv, n_out, out):
                 out[o, p, c] = val
 
 
-_combine_serial = nb.njit(cache=True, nogil=True)(_combine)
-_combine_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_combine)
-
-
 def coons_combine_grid(curve_d, side_d, fu, fw, patch, corners, n_out, out):
     """``coons_combine`` on the full grid of the u and v samples (point ``a·Nv + b``)."""
-    n = fu.shape[2] * fw.shape[2]
-    kernel = _grid_parallel if n >= _PARALLEL_MIN else _grid_serial
-    kernel(curve_d, side_d, fu, fw, patch, corners, n_out, out)
-
-
-def _combine_grid(curve_d, side_d, fu, fw, patch, corners, n_out, out):
     nu, nv = fu.shape[2], fw.shape[2]
-    for a in nb.prange(nu):
+    split(_combine_grid, nu, curve_d, side_d, fu, fw, patch, corners, n_out, out,
+          grain=max(1, _PARALLEL_MIN // 2 // max(nv, 1)))  # fmt: skip
+
+
+@nb.njit(cache=True, nogil=True)
+def _combine_grid(curve_d, side_d, fu, fw, patch, corners, n_out, out, lo, hi):
+    nv = fw.shape[2]
+    for a in range(lo, hi):
         for b in range(nv):
             p = a * nv + b
             k = patch[b]
@@ -73,10 +76,6 @@ def _combine_grid(curve_d, side_d, fu, fw, patch, corners, n_out, out):
                     val -= h0 * (g0 * corners[0, k, c] + g1 * corners[0, k + 1, c])
                     val -= h1 * (g0 * corners[1, k, c] + g1 * corners[1, k + 1, c])
                     out[o, p, c] = val
-
-
-_grid_serial = nb.njit(cache=True, nogil=True)(_combine_grid)
-_grid_parallel = nb.njit(cache=True, nogil=True, parallel=True)(_combine_grid)
 
 
 @nb.njit(cache=True, nogil=True)

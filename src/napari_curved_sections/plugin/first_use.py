@@ -1,26 +1,21 @@
 """First use on a fresh install: compile the kernels in a background process, not the UI.
 
-The panel, when it opens, starts :func:`napari_curved_sections._warmup.start`, a ``python
--m napari_curved_sections.plugin.warmup`` process that compiles the numba kernels (and
-napari's own Shapes kernels) into numba's cache stage by stage, the dtypes of the
-volumes on screen first, with a napari progress bar while it runs. A job asks for the
-stages it needs (:func:`request`, on the UI thread: they jump the process's queue) and
-waits for them in its worker thread (:class:`~.worker.SingleWorker`), then loads the
-cached kernels; the steps that run on the UI thread (the placeholder of an asynchronous
-first build, the first render of a flat view) wait with the event loop running
-(:func:`wait_responsive`).
+The panel, when it opens, starts :func:`napari_curved_sections._warmup.start` (one ``python
+-m napari_curved_sections.plugin.warmup`` process, the dtypes on screen first) with a
+napari progress bar (stage and percent). A job asks for the stages it needs
+(:func:`request`, UI thread: they jump the queue) and waits for them in its worker thread
+(:class:`~.worker.SingleWorker`); a synchronous script call waits in :func:`ensure`.
+Nothing waits on the UI thread while processing events.
 """
 
 from __future__ import annotations
 
-import time
-
 from .. import _warmup
 from . import warmup as _register_napari_stages  # noqa: F401 - the napari-shapes stage
 
-__all__ = ["layer_key", "request", "start_warmup", "wait_responsive"]
+__all__ = ["ensure", "layer_key", "request", "start_warmup"]
 
-_POLL_MS = 200
+_POLL_MS = 250
 _state: dict = {}
 
 
@@ -69,26 +64,22 @@ def request(stages) -> bool:
     return False
 
 
-def wait_responsive(stages, timeout: float = 900.0) -> None:
-    """Ask for ``stages`` and wait for them on the UI thread, processing Qt events."""
-    if request(stages):
-        return
-    from qtpy.QtWidgets import QApplication
-
-    end = time.perf_counter() + timeout
-    while not _warmup.wait(stages, timeout=0) and time.perf_counter() < end:
-        QApplication.processEvents()
-        time.sleep(0.01)
+def ensure(stages) -> None:
+    """Ask for ``stages`` and block until they are cached: for synchronous (script) calls
+    only, which block their caller anyway; widgets run their jobs in workers instead."""
+    if not request(stages):
+        _warmup.wait(stages)
 
 
 def _show_progress() -> None:
-    """One napari progress bar while the warm-up process runs (polled on a Qt timer)."""
+    """One napari progress bar (stage, percent) while the warm-up process runs, updated
+    from a Qt timer that reads one small file."""
     if _state.get("timer") is not None or not _warmup.running():
         return
     from napari.utils import progress
     from qtpy.QtCore import QTimer
 
-    bar = progress(total=0, desc="compiling kernels for first use (background process)")
+    bar = progress(total=100, desc="compiling kernels for first use (background process)")
     timer = QTimer()
 
     def poll():
@@ -96,9 +87,10 @@ def _show_progress() -> None:
             timer.stop()
             bar.close()
             _state.pop("timer", None)
-        elif (stage := _warmup.current()) is not None and stage != _state.get("shown"):
-            _state["shown"] = stage  # each new description repaints the main window
-            bar.set_description(f"compiling kernels for first use: {stage} (background)")
+        elif (now := _warmup.current()) is not None and now != _state.get("shown"):
+            _state["shown"] = now  # each new description repaints the main window
+            bar.n = now[0]
+            bar.set_description(f"compiling kernels for first use: {now[1]} (background)")
 
     timer.timeout.connect(poll)
     timer.start(_POLL_MS)

@@ -458,8 +458,9 @@ def surface_layer_data(result: SurfaceResult, volume_layer) -> tuple[tuple, np.n
     return (result.vertices, result.faces, result.mask.astype(np.float32)), colours
 
 
-def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta) -> dict:
-    """Keyword arguments of a new Surface layer textured like ``volume_layer``."""
+def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta | None) -> dict:
+    """Keyword arguments of a new Surface layer textured like ``volume_layer`` (``meta``
+    None: written by the first rebuild)."""
     return {
         "name": name,
         "colormap": volume_layer.colormap,
@@ -467,5 +468,5 @@ def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta) -> dict:
         "gamma": volume_layer.gamma,
         "shading": "none",
         "units": volume_layer.units,
-        "metadata": {METADATA_KEY: meta.to_metadata()},
+        "metadata": {} if meta is None else {METADATA_KEY: meta.to_metadata()},
     }

@@ -21,10 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..vessel import centerline_from_labels, cross_section, lumen_profile, straighten
+from . import first_use
 from ._util import unwrap as _unwrap
 from .cpr_link import CPRLinking, straighten_noting_folds
 from .curves import curve_from_layer
-from .first_use import wait_responsive
 from .volume import VolumeSource, _world_transform
 
 __all__ = [
@@ -85,7 +85,7 @@ class CPRView(CPRLinking):
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
         self.source = VolumeSource.from_layer(volume_layer)
-        wait_responsive(self.source.warm_stages("vessel"))  # first use
+        first_use.ensure(self.source.warm_stages("vessel"))  # first use
         self.width = float(width)
         self.pixel_size = float(pixel_size or self.source.voxel_size)
         self.options = dict(options)
@@ -308,7 +308,7 @@ class CrossSectionView:
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
         self.source = VolumeSource.from_layer(volume_layer)
-        wait_responsive(self.source.warm_stages("vessel"))  # first use
+        first_use.ensure(self.source.warm_stages("vessel"))  # first use
         self.curve = curve_from_layer(curve_layer)
         self.size = float(size)
         self.pixel_size = float(pixel_size or self.source.voxel_size)

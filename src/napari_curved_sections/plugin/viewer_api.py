@@ -38,9 +38,9 @@ import weakref
 import numpy as np
 
 from .._constants import METADATA_KEY
+from . import first_use
 from ._util import unwrap as _unwrap
 from .curves import CurveManager, points_from_shape
-from .first_use import wait_responsive
 from .metadata import MarkerCurveMeta, role_of
 from .surfaces import SurfaceLink, compute_surface, surface_layer_data, surface_layer_kwargs
 from .volume import VolumeSource
@@ -380,21 +380,28 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     mgr = curve_manager(viewer)
     link = SurfaceLink(viewer, None, kind, curve_layers, volume_layer, params)
     inputs = link.snapshot()
-    if (stages := link.warm_stages()) is not None:  # first use: kernels come compiled
-        wait_responsive(stages)
-    result = compute_surface(inputs, link.fill_value(), texture=not asynchronous)
-    data, colours = surface_layer_data(result, volume_layer)
-    layer = viewer.add_surface(
-        data,
-        vertex_colors=colours,
-        **surface_layer_kwargs(volume_layer, name, link.metadata(result)),
-    )
+    stages = link.warm_stages()  # first use: the kernels come compiled by the warm-up
+    ready = stages is None or first_use.request(stages)
+    if not ready and not asynchronous:
+        first_use.ensure(stages)  # a script's synchronous call waits for them
+        ready = True
+    if ready:
+        result = compute_surface(inputs, link.fill_value(), texture=not asynchronous)
+        data, colours = surface_layer_data(result, volume_layer)
+        kwargs = surface_layer_kwargs(volume_layer, name, link.metadata(result))
+    else:  # a placeholder triangle until the worker, once the kernels are cached, builds
+        result, colours = None, None
+        pts = np.asarray(inputs.curves[0][:3], np.float32)
+        data = (np.resize(pts, (3, 3)), np.array([[0, 1, 2]]), np.zeros(3, np.float32))
+        kwargs = surface_layer_kwargs(volume_layer, name, None)
+    layer = viewer.add_surface(data, vertex_colors=colours, **kwargs)
     link.layer = layer
-    link._apply(result)
+    if result is not None:
+        link._apply(result)
     link.connect()
     mgr.connect(link.on_curve_changed, settle=link.settle)
     _LINKS[layer.unique_id] = link
-    if result.warnings:
+    if result is not None and result.warnings:
         from napari.utils.notifications import show_info
 
         show_info(f"{layer.name}: " + "; ".join(result.warnings))

@@ -110,7 +110,7 @@ def flatten_surface(
     ValueError
         Not a linked surface, bad fields (named) — nothing is added then.
     """
-    from .first_use import wait_responsive
+    from . import first_use
     from .viewer_api import _layer, get_link
     from .volume import VolumeSource
 
@@ -131,13 +131,15 @@ def flatten_surface(
 
         channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
     canvas = flat_canvas(viewer)
-    # first use: the render below loads the kernels the warm-up process compiled
+    # first use: the render loads the kernels the warm-up process compiled; an
+    # asynchronous one waits for them in its worker, a synchronous one here
     src = VolumeSource.from_layer(link.volume_layer)
     # the stacked channels are one volume of 1 + len(channels) channels
     stages = src.warm_stages(
         "flatten", method=spec.method, channels=1 + len(channels) if channels else None
     )
-    wait_responsive(stages)
+    if not asynchronous:
+        first_use.ensure(stages)
     for old in flat_views(viewer):
         if old.surface_layer is layer:  # re-flatten in place: same layers, new spec
             same = [id(c) for c in old.channel_layers] == [id(c) for c in channels]

@@ -12,7 +12,11 @@ Conventions shared by every kernel:
 * Order 0 takes voxel ``floor(v + 0.5)`` (scipy rounds halves up); order 1 takes
   ``floor(v)`` and, where the fraction ``t > 0``, ``floor(v) + 1``: exactly the voxels with
   a non-zero trilinear weight.
-* Volumes and chunks are 4D ``(z, y, x, c)``; outputs are ``(L, N, C)``.
+* Volumes and chunks are 4D ``(z, y, x, c)``; outputs are ``(L, N, C)``; every kernel
+  writes float64 (one compiled specialization per volume dtype, none per output dtype).
+* Parallel work: each public kernel is a thin Python function splitting its outer loop
+  over threads (:func:`.._threads.split`) and calling a serial ``nogil`` range kernel
+  ``_name(..., lo, hi)`` (a numba parfor compiles 3–4 times slower, issue 23).
 """
 
 from __future__ import annotations
@@ -20,9 +24,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-#: Points per parallel work item in the chunked kernels (lets a thread cache its last chunk).
+from .._threads import split
+
+#: Points per parallel work item (lets a thread cache its last chunk).
 BLOCK = 2048
 #: Row bands the rasterizer splits the image into (work items of its parallel loop).
 RASTER_BANDS = 32
@@ -50,13 +56,17 @@ def _inside(vz, vy, vx, nz, ny, nx):
     return 0.0 <= vz <= nz - 1 and 0.0 <= vy <= ny - 1 and 0.0 <= vx <= nx - 1
 
 
-@njit(cache=True, nogil=True, parallel=True)
 def gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask):
     """Sample one in-memory 4D volume into ``out`` (L, N, C) and ``mask`` (L, N)."""
+    split(_gather_single, base.shape[0], vol, base, dirs, offs, xf, has_aff, order, fill, out,
+          mask)  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask, lo, hi):
     nz, ny, nx, nc = vol.shape
-    n = base.shape[0]
     nl = offs.shape[0]
-    for p in prange(n):
+    for p in range(lo, hi):
         for l in range(nl):
             vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
             if not _inside(vz, vy, vx, nz, ny, nx):
@@ -99,15 +109,19 @@ def gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask):
                 out[l, p, c] = c0 * (1.0 - tz) + c1 * tz
 
 
-@njit(cache=True, nogil=True, parallel=True)
 def gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask):
     """Fast path of :func:`gather_single`: 3D scalar ``vol``, one layer, ``out`` (N,).
 
     Same conventions and results.
     """
+    split(_gather_scalar, pts.shape[0], vol, pts, xf, has_aff, order, fill, out, mask)
+
+
+@njit(cache=True, nogil=True)
+def _gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask, lo, hi):
     nz, ny, nx = vol.shape
     offs = np.zeros(1)
-    for p in prange(pts.shape[0]):
+    for p in range(lo, hi):
         vz, vy, vx = _voxel(pts, pts, offs, xf, has_aff, p, 0)
         if not _inside(vz, vy, vx, nz, ny, nx):
             mask[p] = False
@@ -136,7 +150,6 @@ def gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask):
         out[p] = c0 * (1.0 - tz) + c1 * tz
 
 
-@njit(cache=True, nogil=True, parallel=True)
 def scan_chunks(base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx, marks, mask):
     """Compute ``mask`` (L, N) and set ``marks[chunk_id] = 1`` for every touched chunk.
 
@@ -144,48 +157,53 @@ def scan_chunks(base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx,
     are ``(kz * gy + ky) * gx + kx``. Marks are read before they are written (threads share
     those cache lines) and concurrent writes store the same value (benign).
     """
+    split(_scan_chunks, base.shape[0], base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx,
+          gy, gx, marks, mask, grain=BLOCK)  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _scan_chunks(
+    base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx, marks, mask, lo, hi
+):
     nz, ny, nx = shape[0], shape[1], shape[2]
-    n = base.shape[0]
     nl = offs.shape[0]
-    n_blocks = (n + BLOCK - 1) // BLOCK
-    for blk in prange(n_blocks):
-        last = -1
-        for p in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
-            for l in range(nl):
-                vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
-                if not _inside(vz, vy, vx, nz, ny, nx):
-                    mask[l, p] = False
-                    continue
-                mask[l, p] = True
-                if order == 0:
-                    k = (cz[math.floor(vz + 0.5)] * gy + cy[math.floor(vy + 0.5)]) * gx + cx[
-                        math.floor(vx + 0.5)
-                    ]
-                    if k != last:
-                        last = k
+    last = -1
+    for p in range(lo, hi):
+        for l in range(nl):
+            vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
+            if not _inside(vz, vy, vx, nz, ny, nx):
+                mask[l, p] = False
+                continue
+            mask[l, p] = True
+            if order == 0:
+                k = (cz[math.floor(vz + 0.5)] * gy + cy[math.floor(vy + 0.5)]) * gx + cx[
+                    math.floor(vx + 0.5)
+                ]
+                if k != last:
+                    last = k
+                    if marks[k] == 0:
+                        marks[k] = 1
+                continue
+            iz = math.floor(vz)
+            iy = math.floor(vy)
+            ix = math.floor(vx)
+            jz = iz + 1 if vz > iz else iz
+            jy = iy + 1 if vy > iy else iy
+            jx = ix + 1 if vx > ix else ix
+            k0 = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
+            k1 = (cz[jz] * gy + cy[jy]) * gx + cx[jx]
+            if k0 == k1:  # all neighbours in one chunk
+                if k0 != last:
+                    last = k0
+                    if marks[k0] == 0:
+                        marks[k0] = 1
+                continue
+            for kz in (cz[iz], cz[jz]):
+                for ky in (cy[iy], cy[jy]):
+                    for kx in (cx[ix], cx[jx]):
+                        k = (kz * gy + ky) * gx + kx
                         if marks[k] == 0:
                             marks[k] = 1
-                    continue
-                iz = math.floor(vz)
-                iy = math.floor(vy)
-                ix = math.floor(vx)
-                jz = iz + 1 if vz > iz else iz
-                jy = iy + 1 if vy > iy else iy
-                jx = ix + 1 if vx > ix else ix
-                k0 = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
-                k1 = (cz[jz] * gy + cy[jy]) * gx + cx[jx]
-                if k0 == k1:  # all neighbours in one chunk
-                    if k0 != last:
-                        last = k0
-                        if marks[k0] == 0:
-                            marks[k0] = 1
-                    continue
-                for kz in (cz[iz], cz[jz]):
-                    for ky in (cy[iy], cy[jy]):
-                        for kx in (cx[ix], cx[jx]):
-                            k = (kz * gy + ky) * gx + kx
-                            if marks[k] == 0:
-                                marks[k] = 1
 
 
 @njit(cache=True, nogil=True)
@@ -204,8 +222,18 @@ def _find(ids, key):
     return -1
 
 
-@njit(cache=True, nogil=True, parallel=True)
 def gather_chunks(
+    buf, slot_off, ids, base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, sz, sy, sx,
+    ny_c, nx_c, gy, gx, out,
+):  # fmt: skip
+    """Add one batch of chunks' contributions to ``out`` (L, N, C): see
+    :func:`_gather_chunks`; the points are split over threads."""
+    split(_gather_chunks, base.shape[0], buf, slot_off, ids, base, dirs, offs, xf, has_aff,
+          order, shape, cz, cy, cx, sz, sy, sx, ny_c, nx_c, gy, gx, out, grain=BLOCK)  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _gather_chunks(
     buf,
     slot_off,
     ids,
@@ -227,8 +255,11 @@ def gather_chunks(
     gy,
     gx,
     out,
+    lo_p,
+    hi_p,
 ):
-    """Add one batch of chunks' contributions to ``out`` (L, N, C).
+    """Add one batch of chunks' contributions to ``out`` (L, N, C) for points
+    ``[lo_p, hi_p)``.
 
     The batch's chunks are packed C-order, one after another, in the flat ``buf``; chunk
     ``ids[s]`` (sorted) starts at ``buf[slot_off[s]]``. ``sz``/``sy``/``sx`` give each
@@ -236,142 +267,139 @@ def gather_chunks(
     chunk index along that axis). Order 1 adds ``weight * value`` for every neighbour voxel
     lying in a chunk of this batch (``out`` starts at zero; every voxel lies in exactly one
     chunk, so after all batches each inside sample holds its full trilinear sum). Order 0
-    stores the nearest voxel. Work is split in blocks of ``BLOCK`` points; each block
-    remembers its last chunk, as neighbouring samples mostly share one.
+    stores the nearest voxel. Each piece of points remembers its last chunk, as
+    neighbouring samples mostly share one.
     """
     nz, ny, nx = shape[0], shape[1], shape[2]
-    n = base.shape[0]
     nl = offs.shape[0]
     nc = out.shape[2]
     lo = ids[0]
     hi = ids[ids.shape[0] - 1]
     span = gy * gx + gx + 1
-    n_blocks = (n + BLOCK - 1) // BLOCK
-    for blk in prange(n_blocks):
-        last_cid = -1
-        s = -1
-        base_off = 0
-        s_y = 0
-        s_x = 0
-        for p in range(blk * BLOCK, min(n, (blk + 1) * BLOCK)):
-            for l in range(nl):
-                vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
-                if not _inside(vz, vy, vx, nz, ny, nx):
+    last_cid = -1
+    s = -1
+    base_off = 0
+    s_y = 0
+    s_x = 0
+    for p in range(lo_p, hi_p):
+        for l in range(nl):
+            vz, vy, vx = _voxel(base, dirs, offs, xf, has_aff, p, l)
+            if not _inside(vz, vy, vx, nz, ny, nx):
+                continue
+            if order == 0:
+                jz = math.floor(vz + 0.5)
+                jy = math.floor(vy + 0.5)
+                jx = math.floor(vx + 0.5)
+                kz, ky, kx = cz[jz], cy[jy], cx[jx]
+                cid = (kz * gy + ky) * gx + kx
+                if cid != last_cid:
+                    last_cid = cid
+                    s = _find(ids, cid) if lo <= cid <= hi else -1
+                    if s >= 0:
+                        s_y = ny_c[ky]
+                        s_x = nx_c[kx]
+                        base_off = slot_off[s] // nc - ((sz[kz] * s_y + sy[ky]) * s_x + sx[kx])
+                if s < 0:
                     continue
-                if order == 0:
-                    jz = math.floor(vz + 0.5)
-                    jy = math.floor(vy + 0.5)
-                    jx = math.floor(vx + 0.5)
-                    kz, ky, kx = cz[jz], cy[jy], cx[jx]
-                    cid = (kz * gy + ky) * gx + kx
-                    if cid != last_cid:
-                        last_cid = cid
-                        s = _find(ids, cid) if lo <= cid <= hi else -1
-                        if s >= 0:
-                            s_y = ny_c[ky]
-                            s_x = nx_c[kx]
-                            base_off = slot_off[s] // nc - ((sz[kz] * s_y + sy[ky]) * s_x + sx[kx])
-                    if s < 0:
-                        continue
-                    at = (base_off + (jz * s_y + jy) * s_x + jx) * nc
-                    for c in range(nc):
-                        out[l, p, c] = buf[at + c]
+                at = (base_off + (jz * s_y + jy) * s_x + jx) * nc
+                for c in range(nc):
+                    out[l, p, c] = buf[at + c]
+                continue
+            iz = math.floor(vz)
+            iy = math.floor(vy)
+            ix = math.floor(vx)
+            first = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
+            if first > hi or first + span < lo:
+                continue
+            tz = vz - iz
+            ty = vy - iy
+            tx = vx - ix
+            jz = iz + 1 if tz > 0.0 else iz
+            jy = iy + 1 if ty > 0.0 else iy
+            jx = ix + 1 if tx > 0.0 else ix
+            if (cz[jz] * gy + cy[jy]) * gx + cx[jx] == first:
+                # fast path: all neighbours in one chunk (the common case)
+                if first != last_cid:
+                    last_cid = first
+                    s = _find(ids, first) if lo <= first <= hi else -1
+                    if s >= 0:
+                        kz, ky, kx = cz[iz], cy[iy], cx[ix]
+                        s_y = ny_c[ky]
+                        s_x = nx_c[kx]
+                        base_off = slot_off[s] // nc - ((sz[kz] * s_y + sy[ky]) * s_x + sx[kx])
+                if s < 0:
                     continue
-                iz = math.floor(vz)
-                iy = math.floor(vy)
-                ix = math.floor(vx)
-                first = (cz[iz] * gy + cy[iy]) * gx + cx[ix]
-                if first > hi or first + span < lo:
-                    continue
-                tz = vz - iz
-                ty = vy - iy
-                tx = vx - ix
-                jz = iz + 1 if tz > 0.0 else iz
-                jy = iy + 1 if ty > 0.0 else iy
-                jx = ix + 1 if tx > 0.0 else ix
-                if (cz[jz] * gy + cy[jy]) * gx + cx[jx] == first:
-                    # fast path: all neighbours in one chunk (the common case)
-                    if first != last_cid:
-                        last_cid = first
-                        s = _find(ids, first) if lo <= first <= hi else -1
-                        if s >= 0:
-                            kz, ky, kx = cz[iz], cy[iy], cx[ix]
-                            s_y = ny_c[ky]
-                            s_x = nx_c[kx]
-                            base_off = slot_off[s] // nc - ((sz[kz] * s_y + sy[ky]) * s_x + sx[kx])
-                    if s < 0:
-                        continue
-                    a00 = base_off + (iz * s_y + iy) * s_x
-                    a01 = base_off + (iz * s_y + jy) * s_x
-                    a10 = base_off + (jz * s_y + iy) * s_x
-                    a11 = base_off + (jz * s_y + jy) * s_x
-                    for c in range(nc):
-                        c00 = (
-                            np.float64(buf[(a00 + ix) * nc + c]) * (1.0 - tx)
-                            + np.float64(buf[(a00 + jx) * nc + c]) * tx
-                        )
-                        c01 = (
-                            np.float64(buf[(a01 + ix) * nc + c]) * (1.0 - tx)
-                            + np.float64(buf[(a01 + jx) * nc + c]) * tx
-                        )
-                        c10 = (
-                            np.float64(buf[(a10 + ix) * nc + c]) * (1.0 - tx)
-                            + np.float64(buf[(a10 + jx) * nc + c]) * tx
-                        )
-                        c11 = (
-                            np.float64(buf[(a11 + ix) * nc + c]) * (1.0 - tx)
-                            + np.float64(buf[(a11 + jx) * nc + c]) * tx
-                        )
-                        c0 = c00 * (1.0 - ty) + c01 * ty
-                        c1 = c10 * (1.0 - ty) + c11 * ty
-                        out[l, p, c] = c0 * (1.0 - tz) + c1 * tz
-                    continue
-                acc0 = 0.0
-                acc1 = 0.0
-                acc2 = 0.0
-                acc3 = 0.0
-                hit = False
-                for dz in range(2 if tz > 0.0 else 1):
-                    jz = iz + dz
-                    wz = tz if dz else 1.0 - tz
-                    kz = cz[jz]
-                    for dy in range(2 if ty > 0.0 else 1):
-                        jy = iy + dy
-                        wy = wz * (ty if dy else 1.0 - ty)
-                        ky = cy[jy]
-                        for dx in range(2 if tx > 0.0 else 1):
-                            jx = ix + dx
-                            kx = cx[jx]
-                            cid = (kz * gy + ky) * gx + kx
-                            if cid != last_cid:
-                                last_cid = cid
-                                s = _find(ids, cid) if lo <= cid <= hi else -1
-                                if s >= 0:
-                                    s_y = ny_c[ky]
-                                    s_x = nx_c[kx]
-                                    base_off = slot_off[s] // nc - (
-                                        (sz[kz] * s_y + sy[ky]) * s_x + sx[kx]
-                                    )
-                            if s < 0:
-                                continue
-                            hit = True
-                            w = wy * (tx if dx else 1.0 - tx)
-                            at = (base_off + (jz * s_y + jy) * s_x + jx) * nc
-                            acc0 += w * np.float64(buf[at])
-                            if nc > 1:
-                                acc1 += w * np.float64(buf[at + 1])
-                            if nc > 2:
-                                acc2 += w * np.float64(buf[at + 2])
-                            if nc > 3:
-                                acc3 += w * np.float64(buf[at + 3])
-                if hit:
-                    out[l, p, 0] += acc0
-                    if nc > 1:
-                        out[l, p, 1] += acc1
-                    if nc > 2:
-                        out[l, p, 2] += acc2
-                    if nc > 3:
-                        out[l, p, 3] += acc3
+                a00 = base_off + (iz * s_y + iy) * s_x
+                a01 = base_off + (iz * s_y + jy) * s_x
+                a10 = base_off + (jz * s_y + iy) * s_x
+                a11 = base_off + (jz * s_y + jy) * s_x
+                for c in range(nc):
+                    c00 = (
+                        np.float64(buf[(a00 + ix) * nc + c]) * (1.0 - tx)
+                        + np.float64(buf[(a00 + jx) * nc + c]) * tx
+                    )
+                    c01 = (
+                        np.float64(buf[(a01 + ix) * nc + c]) * (1.0 - tx)
+                        + np.float64(buf[(a01 + jx) * nc + c]) * tx
+                    )
+                    c10 = (
+                        np.float64(buf[(a10 + ix) * nc + c]) * (1.0 - tx)
+                        + np.float64(buf[(a10 + jx) * nc + c]) * tx
+                    )
+                    c11 = (
+                        np.float64(buf[(a11 + ix) * nc + c]) * (1.0 - tx)
+                        + np.float64(buf[(a11 + jx) * nc + c]) * tx
+                    )
+                    c0 = c00 * (1.0 - ty) + c01 * ty
+                    c1 = c10 * (1.0 - ty) + c11 * ty
+                    out[l, p, c] = c0 * (1.0 - tz) + c1 * tz
+                continue
+            acc0 = 0.0
+            acc1 = 0.0
+            acc2 = 0.0
+            acc3 = 0.0
+            hit = False
+            for dz in range(2 if tz > 0.0 else 1):
+                jz = iz + dz
+                wz = tz if dz else 1.0 - tz
+                kz = cz[jz]
+                for dy in range(2 if ty > 0.0 else 1):
+                    jy = iy + dy
+                    wy = wz * (ty if dy else 1.0 - ty)
+                    ky = cy[jy]
+                    for dx in range(2 if tx > 0.0 else 1):
+                        jx = ix + dx
+                        kx = cx[jx]
+                        cid = (kz * gy + ky) * gx + kx
+                        if cid != last_cid:
+                            last_cid = cid
+                            s = _find(ids, cid) if lo <= cid <= hi else -1
+                            if s >= 0:
+                                s_y = ny_c[ky]
+                                s_x = nx_c[kx]
+                                base_off = slot_off[s] // nc - (
+                                    (sz[kz] * s_y + sy[ky]) * s_x + sx[kx]
+                                )
+                        if s < 0:
+                            continue
+                        hit = True
+                        w = wy * (tx if dx else 1.0 - tx)
+                        at = (base_off + (jz * s_y + jy) * s_x + jx) * nc
+                        acc0 += w * np.float64(buf[at])
+                        if nc > 1:
+                            acc1 += w * np.float64(buf[at + 1])
+                        if nc > 2:
+                            acc2 += w * np.float64(buf[at + 2])
+                        if nc > 3:
+                            acc3 += w * np.float64(buf[at + 3])
+            if hit:
+                out[l, p, 0] += acc0
+                if nc > 1:
+                    out[l, p, 1] += acc1
+                if nc > 2:
+                    out[l, p, 2] += acc2
+                if nc > 3:
+                    out[l, p, 3] += acc3
 
 
 @njit(cache=True, nogil=True)
@@ -405,8 +433,18 @@ def _edge_f(xy, i, j, p0, p1):
     return (xy[j, 0] - xy[i, 0]) * (p1 - xy[i, 1]) - (xy[j, 1] - xy[i, 1]) * (p0 - xy[i, 0])
 
 
-@njit(cache=True, nogil=True, parallel=True)
 def rasterize(
+    xy, q, unit, faces, origin, ps, xyz, uv, normals, normal_mode, face_out, xyz_out, uv_out,
+    nrm_out,
+):  # fmt: skip
+    """Rasterize flat triangles (see :func:`_rasterize`), the image's row bands on
+    several threads."""
+    split(_rasterize, min(face_out.shape[0], RASTER_BANDS), xy, q, unit, faces, origin, ps,
+          xyz, uv, normals, normal_mode, face_out, xyz_out, uv_out, nrm_out, grain=1)  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _rasterize(
     xy,
     q,
     unit,
@@ -421,8 +459,11 @@ def rasterize(
     xyz_out,
     uv_out,
     nrm_out,
+    band_lo,
+    band_hi,
 ):
-    """Rasterize flat triangles onto pixel centres ``origin + (row, col) * ps``.
+    """Rasterize flat triangles onto pixel centres ``origin + (row, col) * ps``, bands
+    ``[band_lo, band_hi)`` of ``min(H, RASTER_BANDS)``.
 
     Coverage is decided exactly on integer coordinates: ``q`` (V, 2) int64 are the vertex
     positions in units of ``1 / unit`` pixel relative to ``origin`` (so pixel centre
@@ -442,9 +483,7 @@ def rasterize(
     """
     h = face_out.shape[0]
     n_bands = min(h, RASTER_BANDS)
-    for band in prange(n_bands):
-        band_lo = band * h // n_bands
-        band_hi = (band + 1) * h // n_bands - 1
+    for band in range(band_lo, band_hi):
         _raster_band(
             xy,
             q,
@@ -460,8 +499,8 @@ def rasterize(
             xyz_out,
             uv_out,
             nrm_out,
-            band_lo,
-            band_hi,
+            band * h // n_bands,
+            (band + 1) * h // n_bands - 1,
         )
 
 
@@ -553,7 +592,6 @@ def _raster_band(
                         nrm_out[r, col, k] = nrm_out[r, col, k] / nn if nn > 0 else math.nan
 
 
-@njit(cache=True, nogil=True, parallel=True)
 def atlas_lookup(img, valid, uv, face, u0, su, v0, sv, fill, out, mask):
     """Bilinear lookup of an atlas ``img`` (H, W, C) at pixel parameters ``uv`` (N, 2).
 
@@ -564,8 +602,13 @@ def atlas_lookup(img, valid, uv, face, u0, su, v0, sv, fill, out, mask):
     mesh (``face >= 0``) and its nearest texel is valid; ``out`` (N, C) float64 is the
     lookup there and ``fill`` elsewhere.
     """
+    split(_atlas_lookup, uv.shape[0], img, valid, uv, face, u0, su, v0, sv, fill, out, mask)
+
+
+@njit(cache=True, nogil=True)
+def _atlas_lookup(img, valid, uv, face, u0, su, v0, sv, fill, out, mask, lo, hi):
     h, w, nc = img.shape
-    for p in prange(uv.shape[0]):
+    for p in range(lo, hi):
         r = (uv[p, 0] - u0) * su - 0.5
         q = (uv[p, 1] - v0) * sv - 0.5
         ok = face[p] >= 0 and math.isfinite(r) and math.isfinite(q)

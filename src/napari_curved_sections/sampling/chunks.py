@@ -71,8 +71,9 @@ class Volume:
     Attributes
     ----------
     array : ndarray, dask.array.Array, or zarr-like array
-        numpy arrays are 4D ``(Z, Y, X, C)`` views (C = 1 for a scalar volume) of the
-        kernels' dtype (see :func:`kernel_dtype`). dask arrays are kept 3D or 4D (a single
+        numpy arrays are 4D ``(Z, Y, X, C)`` views (C = 1 for a scalar volume) of one
+        of :data:`IN_PLACE_DTYPES` (other numpy volumes are wrapped as dask arrays and
+        converted chunk by chunk). dask arrays are kept 3D or 4D (a single
         chunk along C), so a block key maps to a chunk without an extra graph layer. A zarr
         (or other chunked, sliceable) array is kept as given, 3D or 4D, and read chunk by
         chunk by slicing.
@@ -95,7 +96,7 @@ class Volume:
 
     @property
     def kernel_dtype(self) -> np.dtype:
-        """The dtype chunks are packed in for the kernels: :func:`kernel_dtype`."""
+        """The dtype nearest samples are returned in: :func:`kernel_dtype`."""
         return kernel_dtype(self.dtype)
 
     @property
@@ -115,6 +116,25 @@ class Volume:
         import dask.array as da
 
         return da.core.normalize_chunks(tuple(self.array.chunks[:3]), self.shape)
+
+
+#: dtypes the in-memory kernels read in place (each one compiled specialization of each
+#: kernel); a numpy volume of any other dtype is read like a chunked one, its chunks
+#: converted as they are packed (:func:`packed_dtype`), so it compiles nothing new.
+IN_PLACE_DTYPES = frozenset(map(np.dtype, ("float32", "float64", "uint8", "int16", "uint16")))
+
+
+def packed_dtype(dtype) -> np.dtype:
+    """The dtype chunks of a ``dtype`` volume are packed (converted) in for the kernels.
+
+    float32 holds every value of 8- and 16-bit integers, bool and float16 exactly;
+    everything else is packed as float64 (exact up to 2**53: 64-bit integers beyond that
+    round). Two packed dtypes for every volume dtype: the chunked kernels are compiled
+    twice, not once per dtype.
+    """
+    dt = np.dtype(dtype)
+    small = (dt.kind in "uib" and dt.itemsize <= 2) or (dt.kind == "f" and dt.itemsize <= 4)
+    return np.dtype(np.float32 if small else np.float64)
 
 
 def kernel_dtype(dtype) -> np.dtype:
@@ -190,7 +210,7 @@ def as_volume(volume, name: str = "volume") -> Volume:
         raise ValueError(f"{name} is empty (shape {tuple(arr.shape)})")
     if kind == "sliced":
         return Volume(arr, channels, kind)
-    if kind == "numpy" and kernel_dtype(dt) != dt:
+    if kind == "numpy" and (kernel_dtype(dt) != dt or dt not in IN_PLACE_DTYPES):
         # read (and convert) chunk by chunk instead of copying the whole volume
         arr, kind = da.from_array(arr, chunks=(128, 128, 128, -1)[:ndim]), "dask"
     if kind == "dask":
@@ -281,14 +301,18 @@ def gather(
     n_l, n = len(offs), len(base)
     dtype = output_dtype(volume, order)
     fill = fill_scalar(fill_value, dtype) if order == 0 else float(fill_value)
-    out = np.empty((n_l, n, volume.n_channels), dtype)
+    # the kernels always write float64 (one specialization for both orders); nearest
+    # samples are cast back to the volume dtype (exact: every value came from it)
+    out = np.empty((n_l, n, volume.n_channels), np.float64)
     mask = np.empty((n_l, n), np.bool_)
     if volume.in_memory and volume.n_channels == 1 and n_l == 1 and offs[0] == 0:
         _kernels.gather_scalar(
-            volume.array[..., 0], base, xf, has_aff, order, fill, out[0, :, 0], mask[0]
+            volume.array[..., 0], base, xf, has_aff, order, float(fill), out[0, :, 0], mask[0]
         )
     elif volume.in_memory:
-        _kernels.gather_single(volume.array, base, dirs, offs, xf, has_aff, order, fill, out, mask)
+        _kernels.gather_single(
+            volume.array, base, dirs, offs, xf, has_aff, order, float(fill), out, mask
+        )
     else:
         _gather_chunked(
             volume,
@@ -298,14 +322,15 @@ def gather(
             xf,
             has_aff,
             order,
-            fill,
+            float(fill),
             memory_budget,
             stats,
             out,
             mask,
         )
-    _mask_nonfinite(out, mask, fill, stats)
-    return out, mask
+    if volume.kernel_dtype.kind == "f":  # integer voxels are never NaN
+        _mask_nonfinite(out, mask, float(fill), stats)
+    return (out if out.dtype == dtype else out.astype(dtype)), mask
 
 
 def _mask_nonfinite(out, mask, fill, stats) -> None:
@@ -352,8 +377,11 @@ def _gather_chunked(
     kz, ky, kx = np.unravel_index(ids, grid)
     expect = np.stack([sizes[0][kz], sizes[1][ky], sizes[2][kx]], axis=1)
     per_chunk = expect.prod(axis=1) * volume.n_channels * volume.dtype.itemsize
+    # a chunk is held as read and as packed: the larger of the two counts
+    pack = packed_dtype(volume.dtype)
+    held = per_chunk // volume.dtype.itemsize * max(volume.dtype.itemsize, pack.itemsize)
     budget = DEFAULT_CHUNK_BUDGET if memory_budget is None else int(memory_budget)
-    for lo, hi in plan_batches(per_chunk, budget):
+    for lo, hi in plan_batches(held, budget):
         batch = ids[lo:hi]
         arrays = read_chunks(volume, kz[lo:hi], ky[lo:hi], kx[lo:hi], starts, sizes)
         if stats is not None:
@@ -374,7 +402,7 @@ def _gather_chunked(
             sizes,
             gy,
             gx,
-            volume.kernel_dtype,
+            pack,
             out,
         )
         del arrays
@@ -526,7 +554,8 @@ def _gather_batch(
     dtype,
     out,
 ):
-    """Pack the batch's chunks into one flat buffer (freeing each as it is copied), gather."""
+    """Pack the batch's chunks into one flat buffer of ``dtype`` (converting them, freeing
+    each as it is copied), gather."""
     total = sum(int(np.prod(np.shape(a), dtype=np.int64)) for a in arrays)
     buf = np.empty(total, dtype)
     slot_off = np.empty(len(arrays), np.int64)
