@@ -310,15 +310,14 @@ def _chunked() -> None:
 
     coons, _ = _surfaces()
     verts = coons.mesh(9, 9)[0].astype(np.float32)
-    for key in ("float32", "float64"):  # the two dtypes chunks are packed in
-        lazy = da.from_array(_volume(key), chunks=12)
-        pyramid = [lazy, lazy[::2, ::2, ::2]]
-        for order in (0, 1):
-            sample(lazy, verts, order=order)
-        surface_texture(coons, pyramid, atlas_shape=(16, 16))
-        view = FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0))
-        view.render()
-        view.render(thickness=2.0, slab="max")
+    lazy = da.from_array(_volume("float32"), chunks=12)  # chunks are packed as float64
+    pyramid = [lazy, lazy[::2, ::2, ::2]]
+    for order in (0, 1):
+        sample(lazy, verts, order=order)
+    surface_texture(coons, pyramid, atlas_shape=(16, 16))
+    view = FlatView(coons, pyramid, spec=FlattenSpec(pixel_size=1.0))
+    view.render()
+    view.render(thickness=2.0, slab="max")
 
 
 def _flatten(methods=("parallel", "bennis", "ruled")) -> None:

@@ -331,7 +331,8 @@ def _stitch_wedge(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, i, ou
         wedge += 2.0 * np.pi
     oa = offsets[i]
     ob = offsets[j]
-    nf = _emit(xy, xyz, 0, oa, ob, min_ratio, out, nf)
+    focus = oa - oa  # vertex 0 (a variable, not a literal: one specialization of _emit)
+    nf = _emit(xy, xyz, focus, oa, ob, min_ratio, out, nf)
     ka = 0
     kb = 0
     while ka + 1 < na and kb + 1 < nb_:
@@ -345,10 +346,11 @@ def _stitch_wedge(xy, xyz, on, offsets, thetas, dr, gap_factor, min_ratio, i, ou
             kb += 1
     # one ray ended: fan the rest of the other to its last vertex (see ``stitch``)
     reach = (dr, wedge, gap_factor, min_ratio)
-    if ka + 1 < na:
-        nf = _fan(xy, xyz, ob + kb, oa, ka, na, True, reach, out, nf)
+    first = ka + 1 < na  # a variable, not a literal: one specialization of _fan
+    if first:
+        nf = _fan(xy, xyz, ob + kb, oa, ka, na, first, reach, out, nf)
     elif kb + 1 < nb_:
-        nf = _fan(xy, xyz, oa + ka, ob, kb, nb_, False, reach, out, nf)
+        nf = _fan(xy, xyz, oa + ka, ob, kb, nb_, first, reach, out, nf)
     return nf
 
 

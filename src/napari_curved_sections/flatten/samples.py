@@ -131,7 +131,7 @@ class SurfaceSamples:
         size = np.empty(shape)
         bad = np.empty(shape, dtype=np.bool_)
         _unit_normals(
-            *(np.ascontiguousarray(d.reshape(-1, 3), dtype=np.float64) for d in (pu, pv)),
+            *(np.require(d.reshape(-1, 3), np.float64, "CW") for d in (pu, pv)),  # 1 signature
             _DEGENERATE,
             normals.reshape(-1, 3),
             size.reshape(-1),

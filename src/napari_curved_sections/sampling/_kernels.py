@@ -121,8 +121,9 @@ def gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask):
 def _gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask, lo, hi):
     nz, ny, nx = vol.shape
     offs = np.zeros(1)
+    layer = lo - lo  # 0, as a variable: the same specialization of _voxel as the others
     for p in range(lo, hi):
-        vz, vy, vx = _voxel(pts, pts, offs, xf, has_aff, p, 0)
+        vz, vy, vx = _voxel(pts, pts, offs, xf, has_aff, p, layer)
         if not _inside(vz, vy, vx, nz, ny, nx):
             mask[p] = False
             out[p] = fill

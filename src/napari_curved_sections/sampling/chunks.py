@@ -120,21 +120,14 @@ class Volume:
 
 #: dtypes the in-memory kernels read in place (each one compiled specialization of each
 #: kernel); a numpy volume of any other dtype is read like a chunked one, its chunks
-#: converted as they are packed (:func:`packed_dtype`), so it compiles nothing new.
+#: converted as they are packed (:data:`PACKED_DTYPE`), so it compiles nothing new.
 IN_PLACE_DTYPES = frozenset(map(np.dtype, ("float32", "float64", "uint8", "int16", "uint16")))
 
 
-def packed_dtype(dtype) -> np.dtype:
-    """The dtype chunks of a ``dtype`` volume are packed (converted) in for the kernels.
-
-    float32 holds every value of 8- and 16-bit integers, bool and float16 exactly;
-    everything else is packed as float64 (exact up to 2**53: 64-bit integers beyond that
-    round). Two packed dtypes for every volume dtype: the chunked kernels are compiled
-    twice, not once per dtype.
-    """
-    dt = np.dtype(dtype)
-    small = (dt.kind in "uib" and dt.itemsize <= 2) or (dt.kind == "f" and dt.itemsize <= 4)
-    return np.dtype(np.float32 if small else np.float64)
+#: The dtype chunks are packed (converted) in for the kernels, whatever the volume's: one
+#: compiled specialization of the chunked kernels for every dtype (exact up to 2**53:
+#: 64-bit integers beyond that round).
+PACKED_DTYPE = np.dtype(np.float64)
 
 
 def kernel_dtype(dtype) -> np.dtype:
@@ -378,8 +371,7 @@ def _gather_chunked(
     expect = np.stack([sizes[0][kz], sizes[1][ky], sizes[2][kx]], axis=1)
     per_chunk = expect.prod(axis=1) * volume.n_channels * volume.dtype.itemsize
     # a chunk is held as read and as packed: the larger of the two counts
-    pack = packed_dtype(volume.dtype)
-    held = per_chunk // volume.dtype.itemsize * max(volume.dtype.itemsize, pack.itemsize)
+    held = per_chunk // volume.dtype.itemsize * max(volume.dtype.itemsize, PACKED_DTYPE.itemsize)
     budget = DEFAULT_CHUNK_BUDGET if memory_budget is None else int(memory_budget)
     for lo, hi in plan_batches(held, budget):
         batch = ids[lo:hi]
@@ -402,7 +394,7 @@ def _gather_chunked(
             sizes,
             gy,
             gx,
-            pack,
+            PACKED_DTYPE,
             out,
         )
         del arrays

@@ -1,0 +1,41 @@
+"""Issue 23: few compiled specializations — none per output dtype, order, read-only flag or
+literal argument; one chunked path for every volume dtype; no numba parfors."""
+
+import dask.array as da
+import numpy as np
+from numba.core import types
+
+from napari_curved_sections import _warmup, sample
+from napari_curved_sections.sampling import _kernels
+from napari_curved_sections.sampling.chunks import kernel_dtype
+
+
+def _plain(t):
+    """A signature's type without the flags that should never cause a recompile."""
+    t = types.unliteral(t)
+    if isinstance(t, types.Array) and not t.mutable:
+        t = t.copy(readonly=False)
+    return t
+
+
+def test_nothing_compiles_twice_and_one_chunked_path_for_every_dtype():
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-1, 10, (300, 3))
+    for dt in ("uint8", "int16", "float32", "int32", ">i2", "float16", "bool"):
+        vol = (rng.random((9, 9, 9)) * 50).astype(dt)
+        for v in (vol, da.from_array(vol, chunks=4)):
+            for order in (0, 1):
+                values, _mask = sample(v, pts, order=order, fill_value=0)
+                assert values.dtype == (np.float64 if order else kernel_dtype(vol.dtype))
+    # dask volumes of 7 dtypes and numpy ones outside IN_PLACE_DTYPES: one chunked kernel
+    assert len(_kernels._gather_chunks.signatures) == 1
+    assert len(_kernels._scan_chunks.signatures) == 1
+    # in place: one specialization per volume dtype, whatever the order and output
+    vol_dtypes = [sig[0].dtype for sig in _kernels._gather_scalar.signatures]
+    assert len(vol_dtypes) == len(set(vol_dtypes))
+    assert {str(d) for d in vol_dtypes} >= {"uint8", "int16", "float32"}
+    assert "int32" not in {str(d) for d in vol_dtypes}  # read through the chunked path
+    for name, disp in _warmup.kernels():
+        plain = {tuple(_plain(t) for t in sig) for sig in disp.signatures}
+        assert len(plain) == len(disp.signatures), (name, disp.signatures)
+        assert not disp.targetoptions.get("parallel"), name
