@@ -1,5 +1,6 @@
 """Vessel tools (no GUI imports): frames along a curve, straightened CPR, cross-sections,
-lumen profiles and centerlines from segmentations.
+lumen profiles, centerlines from segmentations or between two clicked points, lumen
+segmentation from the image and stenosis grading.
 
 Curves are :class:`~napari_curved_sections.geometry.MarkerCurve` in napari world ``(z, y,
 x)`` (mm, ``(S, A, R)``); positions along them are arc lengths ``s`` in ``[0, length]``.
@@ -7,11 +8,14 @@ Every image is a :class:`~napari_curved_sections.sampling.FlatImage` with its pi
 map, read through the chunked sampling path (only the chunks touched are read).
 """
 
+from .between import centerline_between
 from .centerline import centerline_from_labels
 from .cross_section import CrossSection, cross_section
 from .export import export_straightened_volume
 from .frames import rotation_minimizing_frames
 from .lumen import lumen_profile
+from .segment import segment_lumen
+from .stenosis import stenosis
 from .straighten import (
     FoldedSectionWarning,
     StraightenedImage,
@@ -25,11 +29,14 @@ __all__ = [
     "FoldedSectionWarning",
     "StraightenedImage",
     "StraightenedVolume",
+    "centerline_between",
     "centerline_from_labels",
     "cross_section",
     "export_straightened_volume",
     "lumen_profile",
     "rotation_minimizing_frames",
+    "segment_lumen",
+    "stenosis",
     "straighten",
     "straighten_volume",
 ]
