@@ -33,3 +33,38 @@ def test_console_snippet_runs(make_napari_viewer):
     exec(compile(code, "README console snippet", "exec"), scope)
     assert "chest" in scope and scope["chest"].layer in viewer.layers
     assert scope["view"].result.image.mask.any()
+
+
+ROOT = README.parent
+METHODS = ROOT / "docs" / "methods.md"
+PRODUCT = [ROOT / "src", ROOT / "tests", ROOT / "benchmarks", ROOT / "docs", README]
+
+
+def _product_files():
+    for base in PRODUCT:
+        files = [base] if base.is_file() else base.rglob("*")
+        for f in files:
+            if f.is_file() and f.suffix in {".py", ".md", ".yaml", ".toml", ".txt"}:
+                yield f
+
+
+def test_every_methods_citation_has_its_section():
+    headings = set(re.findall(r"^#{2,3} (\d+(?:\.\d+)?)\.? ", METHODS.read_text(), flags=re.M))
+    cited = set()
+    for f in _product_files():
+        for ref in re.findall(r"methods §(\d+(?:\.\d+)?)(?:[–-](\d+(?:\.\d+)?))?", f.read_text()):
+            cited.update(r for r in ref if r)
+    assert cited, "no source comment cites methods §n"
+    assert cited <= headings, f"cited but missing in docs/methods.md: {sorted(cited - headings)}"
+    required = {"1", "2", "3", "4", "5", "6", "7", "8", "8.1", "8.2", "8.3"}
+    required |= {f"4.{i}" for i in range(1, 9)}
+    assert required <= headings
+
+
+def test_nothing_points_outside_the_repository():
+    for f in _product_files():
+        if f.name == "test_readme.py":
+            continue
+        text = f.read_text()
+        for bad in ("../shared", "SPEC.md", "SPEC §"):
+            assert bad not in text, f"{f.relative_to(ROOT)} mentions {bad!r}"
