@@ -3,9 +3,10 @@
 * :mod:`.document` — the versioned ``*.curved.json`` document of surface definitions,
   validated on load (:class:`DocumentError` for anything malformed or hostile);
 * :mod:`.convert` — documents from/to live curves and surfaces, the phantom sample session;
-* :mod:`.volumes` — :func:`open_volume`: NIfTI, DICOM series, OME-Zarr, zarr, TIFF, ``.npy``
-  opened lazily with their data index → world ``(z, y, x)`` affine (:mod:`.nifti`,
-  :mod:`.dicom`, :mod:`.geometry`: world = RAS reversed, ``(S, A, R)`` mm);
+* :mod:`.volumes` — :func:`open_volume`: NIfTI, DICOM, OME-Zarr, zarr, TIFF, ``.npy``
+  opened lazily with their data index → world ``(z, y, x)`` affine, one module per format
+  (:mod:`.volumes.nifti`, :mod:`.volumes.dicom`, … ; :mod:`.volumes.geometry`: world = RAS
+  reversed, ``(S, A, R)`` mm; :mod:`.volumes.detect`: what a path holds);
 * :mod:`.export` — flat-view exports (TIFF / OME-Zarr image, distortion and pixel → 3D
   coordinate maps) and :mod:`.mesh` — surface meshes (PLY, OBJ).
 """

@@ -29,6 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from .._constants import METADATA_KEY, ROLE_VOLUME
+from ..io.volumes import open_volume, volume_kind
+from ..io.volumes.dicom import list_dicom_series
+from ..io.volumes.nifti import check_gzip
 
 __all__ = [
     "CONVENTIONS",
@@ -53,13 +56,12 @@ CONVENTIONS = {
 }
 #: applied by the reader to the current viewer when it opens a scan
 DISPLAY_CONVENTION = "radiological"
-_NIFTI = (".nii", ".nii.gz")
-_SNIFF_FILES = 64
 
 
 # ---- reader ---------------------------------------------------------------------------
 def get_reader(path):
-    """npe2 reader hook: :func:`read_scan` for a NIfTI file or a DICOM folder, else None.
+    """npe2 reader hook: :func:`read_scan` for a NIfTI file, a DICOM file or a folder
+    holding DICOM files, else None (what a path is, :func:`~..io.volumes.volume_kind` says).
 
     Parameters
     ----------
@@ -68,38 +70,14 @@ def get_reader(path):
     """
     if isinstance(path, (list, tuple)):
         if len(path) != 1:
-            return None
-        path = path[0]
+            path = None
+        else:
+            path = path[0]
     try:
-        p = Path(os.fspath(path))
-    except TypeError:
+        kind = volume_kind(os.fspath(path), sniff=True)
+    except (TypeError, OSError):
         return None
-    name = p.name.lower()
-    if name.endswith(_NIFTI) and not p.is_dir():
-        return read_scan
-    if p.is_dir() and _has_dicom(p):
-        return read_scan
-    return None
-
-
-def _has_dicom(folder: Path) -> bool:
-    """True when one of the first files (recursively) has the DICOM ``DICM`` preamble."""
-    if any((folder / m).exists() for m in ("zarr.json", ".zarray", ".zgroup", ".zattrs")):
-        return False
-    seen = 0
-    for dirpath, _, names in os.walk(folder):
-        for n in sorted(names):
-            seen += 1
-            if seen > _SNIFF_FILES:
-                return False
-            try:
-                with open(os.path.join(dirpath, n), "rb") as fh:
-                    head = fh.read(132)
-            except OSError:
-                continue
-            if head[128:132] == b"DICM":
-                return True
-    return False
+    return read_scan if kind in ("nifti", "dicom") else None
 
 
 def read_scan(path):
@@ -148,18 +126,11 @@ def open_scan(path) -> list:
     ValueError
         The file (or the folder as a whole) cannot be read.
     """
-    from ..io import open_volume
-    from ..io.volumes import _is_zarr
-
     p = Path(os.fspath(path))
     if p.name.lower().endswith(".gz") and not p.is_dir():
-        from ..io.nifti import check_gzip
-
         check_gzip(p)  # a damaged stream is one message now, not a failed draw later
-    if not p.is_dir() or _is_zarr(p):
+    if volume_kind(p) != "dicom" or not p.is_dir():
         return [(open_volume(p), None)]
-    from ..io.dicom import list_dicom_series
-
     found = list_dicom_series(p)
     if len(found) <= 1:
         return [(open_volume(p), None)]
