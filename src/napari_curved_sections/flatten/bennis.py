@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
+from ._holes import drop_holes
 from .flatmesh import FlatMesh
 from .parallel import _check_focus
 from .samples import as_samples
@@ -82,4 +83,4 @@ def flatten_bennis(surface, focus, *, steps=None) -> FlatMesh:
         info={"steps": samples.steps},
     )
     flat.info["n_flipped"] = int(_kernels.count_flipped(flat.xy, flat.faces, 1e-14))
-    return flat
+    return drop_holes(flat, samples.surface)

@@ -44,4 +44,7 @@ def default_focus(surface, focus=None, roi=None) -> tuple[float, float]:
         return float(np.clip(u, u0, u1)), float(np.clip(v, v0, v1))
     if focus is not None:
         return float(focus[0]), float(focus[1])
+    centre = getattr(surface, "data_centre", None)  # a surface with holes: on its data
+    if callable(centre):
+        return centre()
     return 0.5 * (u0 + u1), 0.5 * (v0 + v1)

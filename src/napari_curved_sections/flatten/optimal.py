@@ -180,6 +180,8 @@ def _heuristic(samples, roi, weighted: bool, area_weighted: bool) -> OptimalPlan
     if base is None:
         base = np.ones(n_all)
     mask = np.ones(n_all, dtype=bool)
+    if getattr(samples.surface, "masked", False):  # samples over holes carry no information
+        mask &= samples.surface.mask(samples.u[:, None], samples.v[None, :]).reshape(-1)
     poly = None
     if roi is not None:
         poly = _as_polygon(roi)

@@ -26,6 +26,7 @@ import numpy as np
 
 from .._validation import as_finite
 from . import _kernels
+from ._holes import drop_holes
 from ._sections import FocusGrid, parallel_sections
 from .flatmesh import FlatMesh
 from .optimal import OptimalPlane, _check_focus, optimal_plane
@@ -132,7 +133,7 @@ def flatten_parallel(
         },
     )
     flat.info["n_flipped"] = int(_kernels.count_flipped(flat.xy, flat.faces, 1e-14))
-    return flat
+    return drop_holes(flat, surf)
 
 
 def _check_vector(normal) -> np.ndarray:

@@ -38,6 +38,7 @@ from .._budget import check_output_size
 from .._validation import as_positive
 from ..geometry.surface import Surface
 from . import _radial_kernels as _k
+from ._holes import drop_holes
 from .flatmesh import FlatMesh
 from .samples import default_steps
 
@@ -306,7 +307,7 @@ class RadialFlattener:
             )
         lines = _ray_lines(on, offsets)
         keep = on > 0
-        return FlatMesh(
+        flat = FlatMesh(
             xy=xy,
             xyz=xyz,
             uv=uv,
@@ -329,6 +330,7 @@ class RadialFlattener:
                 "n_empty_rays": int((~keep).sum()),
             },
         )
+        return drop_holes(flat, self.surface)
 
 
 def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=None) -> FlatMesh:

@@ -56,6 +56,13 @@ class Surface(ABC):
 
     u_range: tuple[float, float]
     v_range: tuple[float, float]
+    #: True when some parameters are not backed by data (holes, see :meth:`mask`)
+    masked: bool = False
+
+    def mask(self, u, v) -> np.ndarray:
+        """True where ``(u, v)`` is backed by data (everywhere, unless ``masked``)."""
+        u, v = np.asarray(u, float), np.asarray(v, float)
+        return np.ones(np.broadcast_shapes(u.shape, v.shape), dtype=bool)
 
     # ---- evaluation ------------------------------------------------------------------
     @abstractmethod
