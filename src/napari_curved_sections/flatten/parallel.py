@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_finite
+from ..geometry.mesh_surface import MeshSurface
 from . import _kernels
 from ._holes import drop_holes
 from ._sections import FocusGrid, parallel_sections
@@ -40,11 +41,14 @@ def flatten_parallel(
 
     Parameters
     ----------
-    surface : Surface or SurfaceSamples
-        A :class:`SurfaceSamples` reuses its cached grid (the interactive path).
+    surface : Surface, SurfaceSamples or MeshSurface
+        A :class:`SurfaceSamples` reuses its cached grid (the interactive path). A
+        :class:`~..geometry.MeshSurface` is cut by the planes directly (methods §9.4, see
+        :func:`.mesh.flatten_mesh_parallel`; ``steps`` is then a world spacing).
     focus : (float, float)
         Surface parameters ``(u, v)`` of the focus, inside the parameter rectangle
-        (the boundary is allowed).
+        (the boundary is allowed). For a mesh: a 3D world point (the nearest mesh point is
+        used) or None (the mesh point nearest its area centroid).
     normal : None, OptimalPlane or array_like (3,), optional
         Plane normal ``N_p`` in world ``(z, y, x)``. ``None``: the optimal plane
         (:func:`optimal_plane` on the same samples). An :class:`OptimalPlane`: its
@@ -77,6 +81,10 @@ def flatten_parallel(
         Focus outside the parameter range or non-finite; zero or non-finite normal; a
         plane tangent to the surface at the focus, or containing the reference curve there.
     """
+    if isinstance(surface, MeshSurface):  # plane sections of the mesh itself (methods §9.4)
+        from .mesh import flatten_mesh_parallel
+
+        return flatten_mesh_parallel(surface, focus, normal=normal, angle=angle, steps=steps)
     samples = as_samples(surface, steps)
     surf = samples.surface
     u0, v0 = _check_focus(surf, focus)

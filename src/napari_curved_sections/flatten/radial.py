@@ -36,6 +36,7 @@ import numpy as np
 
 from .._budget import check_output_size
 from .._validation import as_positive
+from ..geometry.mesh_surface import MeshSurface
 from ..geometry.surface import Surface
 from . import _radial_kernels as _k
 from ._holes import drop_holes
@@ -338,10 +339,13 @@ def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=
 
     Parameters
     ----------
-    surface : Surface
-        Ruled, Coons or parametric surface, world units.
+    surface : Surface or MeshSurface
+        Ruled, Coons or parametric surface, world units; or a disk-topology mesh
+        (``steps`` is then the world sampling step along each ray).
     focus : (float, float)
-        Surface parameters ``(u_0, v_0)`` of the focus ``P_0``; may lie on the boundary
+        Surface parameters ``(u_0, v_0)`` of the focus ``P_0`` (for a mesh: a 3D world point,
+        its nearest mesh point is used, or None: nearest the area centroid); may lie on the
+        boundary
         (then only the rays entering the surface exist) or at a degenerate pole (the
         normal is the limit from inside the domain).
     dtheta : float, default 0.5
@@ -380,6 +384,10 @@ def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=
     3D vertex positions lie on the triangulated surface (within its chord error of the
     exact surface), ``uv`` are exact barycentric parameters of those points.
     """
+    if isinstance(surface, MeshSurface):  # traced on the mesh itself (methods §9.4)
+        from .mesh import flatten_mesh_radial
+
+        return flatten_mesh_radial(surface, focus, dtheta=dtheta, reference=reference, steps=steps)
     return _cached_flattener(surface, steps)(focus, dtheta, reference)
 
 
