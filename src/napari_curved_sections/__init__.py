@@ -42,7 +42,17 @@ try:
         roi_to_uv,
     )
     from .flatview import FlatResult, FlatView, texture_from_spec
-    from .geometry import CoonsSurface, MarkerCurve, ParametricSurface, RuledSurface, Surface
+    from .geometry import (
+        CoonsSurface,
+        HeightFieldSurface,
+        MarkerCurve,
+        MeshSurface,
+        ParametricSurface,
+        RuledSurface,
+        Surface,
+        height_field_from_image,
+        height_field_from_labels,
+    )
     from .io import (
         Document,
         DocumentError,
@@ -70,8 +80,10 @@ __all__ = [
     "FlatResult",
     "FlatView",
     "FlattenSpec",
+    "HeightFieldSurface",
     "MarkerCurve",
     "MeasurementError",
+    "MeshSurface",
     "OptimalPlane",
     "ParametricSurface",
     "RuledSurface",
@@ -89,6 +101,8 @@ __all__ = [
     "flatten_radial",
     "flatten_roi",
     "flatten_ruled",
+    "height_field_from_image",
+    "height_field_from_labels",
     "load_document",
     "optimal_plane",
     "polyline_length",

@@ -9,6 +9,7 @@ flatten the same way.
 from __future__ import annotations
 
 from ..geometry import RuledSurface
+from ..geometry.mesh_surface import MeshSurface
 from .bennis import flatten_bennis
 from .flatmesh import FlatMesh
 from .focus import default_focus
@@ -62,6 +63,8 @@ def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
     spec = FlattenSpec.validated(spec)
     steps = None if spec.steps is None else tuple(spec.steps)
     surf = surface.surface if isinstance(surface, SurfaceSamples) else surface
+    if isinstance(surf, MeshSurface):  # plane sections of the mesh (methods §9.4)
+        return _flatten_mesh(surf, spec, steps)
     if spec.method == "ruled":
         if not isinstance(surf, RuledSurface):
             raise ValueError("method 'ruled' needs a ruled surface; use 'parallel' instead")
@@ -83,3 +86,28 @@ def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
         if normal is None:
             normal = optimal_plane(samples, roi=spec.roi, objective=spec.objective_value)
     return flatten_parallel(samples, focus, normal=normal, angle=spec.phi_value)
+
+
+def _flatten_mesh(mesh: MeshSurface, spec, steps) -> FlatMesh:
+    """:func:`flatten` for a mesh: ``focus``/``roi`` are in the mesh's ``(u, v)`` (Tutte)
+    parameters (as on its flat meshes); no focus and no ROI: the area centroid."""
+    from .mesh import flatten_mesh_parallel, flatten_mesh_radial
+    from .optimal import polygon_centroid
+
+    if spec.method not in ("parallel", "radial"):
+        raise ValueError(
+            f"method {spec.method!r} needs a parametric surface; a mesh flattens by "
+            "'parallel' or 'radial'"
+        )
+    focus = None
+    if spec.roi is not None:
+        focus = polygon_centroid(spec.roi)
+    elif spec.focus is not None:
+        focus = tuple(spec.focus)
+    if spec.method == "radial":
+        return flatten_mesh_radial(
+            mesh, focus, dtheta=spec.dtheta_value, reference=spec.reference, steps=steps
+        )
+    return flatten_mesh_parallel(
+        mesh, focus, normal=spec.normal, angle=spec.phi_value, steps=steps
+    )

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import as_finite, in_range
+from ..geometry.mesh_surface import MeshSurface
 from . import _kernels
 from ._plane_search import Objective, measured_normal
 from .focus import default_focus
@@ -150,6 +151,10 @@ def optimal_plane(
     """
     if objective not in ("distortion", "curvedness"):
         raise ValueError(f'objective must be "distortion" or "curvedness", got {objective!r}')
+    if isinstance(surface, MeshSurface):  # the heuristic over the faces (methods §9.4)
+        from .mesh import mesh_optimal_plane
+
+        return mesh_optimal_plane(surface, weighted=weighted)
     samples = as_samples(surface, steps)
     plane = _heuristic(samples, roi, weighted, area_weighted)
     plane.info["objective"] = objective

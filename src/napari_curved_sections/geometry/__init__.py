@@ -5,6 +5,8 @@ Convention: every point is ``(..., 3)`` in napari world order ``(z, y, x)``, phy
 
 from .coons import CoonsSurface
 from .curves import MarkerCurve, Polyline
+from .height_field import HeightFieldSurface, height_field_from_image, height_field_from_labels
+from .mesh_surface import MeshSurface
 from .parametric import ParametricSurface
 from .ruled import DegenerateDirectrixWarning, RuledSurface
 from .surface import Curvature, Surface, curvature_from_derivatives, grid_faces
@@ -13,11 +15,15 @@ __all__ = [
     "CoonsSurface",
     "Curvature",
     "DegenerateDirectrixWarning",
+    "HeightFieldSurface",
     "MarkerCurve",
+    "MeshSurface",
     "ParametricSurface",
     "Polyline",
     "RuledSurface",
     "Surface",
     "curvature_from_derivatives",
     "grid_faces",
+    "height_field_from_image",
+    "height_field_from_labels",
 ]
