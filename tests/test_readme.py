@@ -10,6 +10,11 @@ def snippets() -> list[str]:
     return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
 
 
+def snippet(marker: str) -> str:
+    (code,) = [c for c in snippets() if marker in c]
+    return code
+
+
 def test_readme_has_the_two_commands():
     text = README.read_text()
     assert "```bash\nbash scripts/dev.sh demo\n```" in text
@@ -20,14 +25,14 @@ def test_readme_has_the_two_commands():
 
 
 def test_core_snippet_runs(capsys):
-    code = snippets()[0]
+    code = snippet("import napari_curved_sections as ncs")
     assert "napari_api" not in code
     exec(compile(code, "README core snippet", "exec"), {})
     assert "mean D" in capsys.readouterr().out
 
 
 def test_console_snippet_runs(make_napari_viewer):
-    code = snippets()[1]
+    code = snippet("napari_api as nc")
     viewer = make_napari_viewer(show=True)
     scope = {"viewer": viewer}
     exec(compile(code, "README console snippet", "exec"), scope)
@@ -68,3 +73,37 @@ def test_nothing_points_outside_the_repository():
         text = f.read_text()
         for bad in ("../shared", "SPEC.md", "SPEC §"):
             assert bad not in text, f"{f.relative_to(ROOT)} mentions {bad!r}"
+
+
+def test_readme_install_and_open_lines():
+    text = README.read_text()
+    assert 'pip install "napari-curved-sections[scans,vessel]"' in text
+    assert 'viewer.open("x.nii.gz", plugin="napari-curved-sections")' in text
+    import tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"
+    ]
+    assert {"scans", "vessel"} <= set(extras)
+
+
+def test_readme_figures_have_visible_captions():
+    text = README.read_text()
+    figures = list(re.finditer(r"!\[[^\]]*\]\(([^)]+)\)\n", text, flags=re.S))
+    assert len(figures) >= 2
+    for m in figures:
+        assert (ROOT / m.group(1)).is_file(), m.group(1)
+        after = text[m.end() :].lstrip("\n")
+        assert after.startswith("*") and not after.startswith("**"), m.group(1)
+
+
+def test_readme_shortcut_table_lists_every_bound_key():
+    text = README.read_text()
+    table = text[text.index("## Keyboard shortcuts") :].split("\n## ")[0]
+    keys = set()
+    for f in (ROOT / "src").rglob("*.py"):
+        keys.update(re.findall(r"bind_key\(\s*\"([^\"]+)\"", f.read_text()))
+    assert keys, "no key bindings found"
+    for key in keys:
+        shown = key.replace("Control", "Ctrl").replace("-", "+")
+        assert f"| {shown} |" in table or f"| `{shown}` |" in table, key
