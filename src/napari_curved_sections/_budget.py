@@ -118,3 +118,51 @@ def _round(x: float, up: bool) -> str:
     m = x / 10.0**e
     m = math.ceil(m) if up else math.floor(m)
     return f"{m * 10.0**e:.3g}"
+
+
+def fitting_value(need, value: float, limit: float, *, larger: bool) -> float:
+    """The value nearest ``value`` (3 significant digits) at which ``need(value) <= limit``.
+
+    Parameters
+    ----------
+    need : callable
+        Bytes needed at a value of the parameter: decreasing in it when ``larger`` (a pixel
+        size), increasing otherwise (a thickness, a width).
+    value : float
+        The refused value.
+    limit : float
+        Bytes allowed.
+    larger : bool
+        Search upwards (the fitting value is larger) or downwards towards 0.
+
+    Returns
+    -------
+    float
+        A value that fits, rounded away from the failing side; ``0.0`` when searching
+        downwards and only 0 fits.
+    """
+
+    def fits(x):
+        n = need(x)
+        return math.isfinite(n) and n <= limit
+
+    if larger:
+        bad, good = value, value * 2
+        for _ in range(2000):  # x 2**2000 covers every float
+            if fits(good) or not math.isfinite(good):
+                break
+            bad, good = good, good * 2
+        for _ in range(60):
+            mid = math.sqrt(bad * good)
+            bad, good = (bad, mid) if fits(mid) else (mid, good)
+    else:
+        good, bad = 0.0, value
+        for _ in range(60):
+            mid = 0.5 * (good + bad)
+            good, bad = (mid, bad) if fits(mid) else (good, mid)
+    out = float(_round(good, larger))
+    for _ in range(10):  # the rounding of the shown digits must still fit
+        if fits(out) or out == 0:
+            return out
+        out = float(_round(out * (1.001 if larger else 0.999), larger))
+    return out

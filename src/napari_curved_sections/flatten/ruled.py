@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._budget import MESH_BYTES_PER_VERTEX, check_output_size
+from ..geometry.grids import grid_faces
 from ..geometry.ruled import RuledSurface
-from ..geometry.surface import grid_faces
 from .flatmesh import FlatMesh
 
 # Default t step: the directrix polyline's triangle heights stay below this fraction of the

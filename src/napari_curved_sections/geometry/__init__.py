@@ -5,9 +5,10 @@ Convention: every point is ``(..., 3)`` in napari world order ``(z, y, x)``, phy
 
 from .coons import CoonsSurface
 from .curves import MarkerCurve, Polyline
+from .grids import grid_faces
 from .parametric import ParametricSurface
 from .ruled import DegenerateDirectrixWarning, RuledSurface
-from .surface import Curvature, Surface, curvature_from_derivatives, grid_faces
+from .surface import Curvature, Surface, curvature_from_derivatives
 
 __all__ = [
     "CoonsSurface",

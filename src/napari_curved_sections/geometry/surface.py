@@ -17,6 +17,7 @@ import numpy as np
 
 from .._budget import MESH_BYTES_PER_VERTEX, check_output_size
 from .._validation import as_positive, in_range
+from .grids import grid_faces
 
 # |P_u × P_v| below this fraction of |P_u|² + |P_v|² marks a degenerate parameterization
 # (e.g. the pole of a latitude/longitude sphere); normals/curvature are then taken at a
@@ -222,14 +223,6 @@ def curvature_from_derivatives(pu, pv, puu, puv, pvv) -> Curvature:
         k2=h + root,
         curvedness=np.sqrt(np.maximum(4.0 * h * h - 2.0 * k, 0.0)),
     )
-
-
-def grid_faces(nu: int, nv: int) -> np.ndarray:
-    """Two counter-clockwise triangles per cell of an ``nu × nv`` vertex grid."""
-    i, j = np.meshgrid(np.arange(nu - 1), np.arange(nv - 1), indexing="ij")
-    a = (i * nv + j).ravel()
-    b, c, d = a + nv, a + nv + 1, a + 1
-    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
 
 
 def _halving_step(curves, span: tuple[float, float], height: float) -> float:

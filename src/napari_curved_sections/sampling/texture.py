@@ -26,22 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._budget import check_output_size, default_budget, format_bytes
-from .._validation import (
-    as_faces,
-    as_finite,
-    as_positive,
-    as_vertex_array,
-    check_budget,
-    check_nonnegative,
-    check_order,
-    check_slab,
-)
+from .._validation import as_faces, as_finite, as_vertex_array
 from ..flatten._locate import FaceIndex
-from .chunks import ReadStats, gather, output_dtype
-from .levels import as_levels, choose_level, factors
+from .chunks import ReadStats
 from .raster import rasterize
-from .transforms import WorldToVoxel
+from .sampler import VolumeSampler
 
 
 @dataclass(eq=False)
@@ -175,33 +164,6 @@ def _flat_arrays(flat):
     return xy, xyz, uv, faces, normals
 
 
-def output_nbytes(h: int, w: int, channels: int, itemsize: int, layers: int, normals: bool):
-    """Bytes of the arrays ``extract_texture`` holds besides the chunks (see module doc)."""
-    px = h * w
-    total = px * (channels * itemsize + 24 + 16 + 4 + 1 + 1)  # data coords uv face mask, ~mask
-    if normals:
-        total += px * 24
-    if layers > 1:
-        total += px * layers * (channels * itemsize + 1) + px * (channels * 8 + 8 + 1)
-    return total
-
-
-def _pixels(xy, p) -> float:
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    return float(
-        math.prod(max(1, math.ceil((b - a) / p - 1e-9)) for a, b in zip(lo, hi, strict=True))
-    )
-
-
-def _fitting_pixel_size(xy, pixel_size, budget, need_fn) -> float:
-    ps = pixel_size * math.sqrt(need_fn(pixel_size) / budget)
-    for _ in range(200):
-        if need_fn(ps) <= budget:
-            return ps
-        ps *= 1.02
-    return ps
-
-
 def extract_texture(
     flat,
     volume,
@@ -257,66 +219,40 @@ def extract_texture(
     -------
     FlatImage
     """
-    ps = as_positive(pixel_size, "pixel_size")
-    order = check_order(order)
-    slab = check_slab(slab)
-    thickness = check_nonnegative(thickness, "thickness")
+    smp = VolumeSampler(
+        volume,
+        pixel_size=pixel_size,
+        scale=scale,
+        translate=translate,
+        affine=affine,
+        order=order,
+        fill_value=fill_value,
+        thickness=thickness,
+        slab=slab,
+        memory_budget=memory_budget,
+        level=level,
+    )
     offset = as_finite(offset, "offset")
-    budget = check_budget(memory_budget)
-    levels = as_levels(volume)
-    w2v0 = WorldToVoxel.from_layer(scale, translate, affine)
-    lv = choose_level(levels, w2v0, ps, level)
-    vol = levels[lv]
-    w2v = w2v0.downsampled(factors(levels)[lv])
     xy, xyz, uv, faces, vnormals = _flat_arrays(flat)
+    need_normals = smp.thickness > 0 or offset != 0
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
 
-    voxel = float(w2v.voxel_edges().min())
-    n_layers = math.ceil(thickness / voxel - 1e-9) + 1 if thickness > 0 else 1
-    need_normals = thickness > 0 or offset != 0
-    dtype = output_dtype(vol, order)
-    c = vol.n_channels
-
-    def need(p):
-        lo, hi = xy.min(axis=0), xy.max(axis=0)
-        h, w = (max(1, math.ceil((b - a) / p - 1e-9)) for a, b in zip(lo, hi, strict=True))
-        return output_nbytes(h, w, c, dtype.itemsize, n_layers, need_normals)
-
-    limit = default_budget() if budget is None else budget
-    one_layer = _pixels(xy, ps) * output_nbytes(1, 1, c, dtype.itemsize, 1, need_normals)
-    if n_layers > 1 and need(ps) > limit and one_layer <= limit:
-        # the image fits, its slab of layers does not: name the thickness
-        check_output_size(need(ps), "thickness", thickness, "the slab", exponent=1, budget=limit)
-    if need(ps) > limit:  # refused before the raster or any sample is allocated
-        fit = _fitting_pixel_size(xy, ps, limit, need)
-        raise ValueError(
-            f"the flat image at pixel_size={ps:g} needs {format_bytes(need(ps))} of output "
-            f"({need(ps)} bytes), more than memory_budget={limit}; use pixel_size >= "
-            f"{_round_up(fit)} or raise memory_budget"
+    def pixels(p):
+        return math.prod(
+            max(1, math.ceil((b - a) / p - 1e-9)) for a, b in zip(lo, hi, strict=True)
         )
 
+    # refused before the raster or any sample is allocated
+    smp.check_output(pixels, "the flat image", directions=need_normals)
     normals_arg = None if not need_normals else (vnormals if vnormals is not None else "face")
-    r = rasterize(xy, faces, ps, xyz=xyz, uv=uv, normals=normals_arg)
-    h, w = r.face.shape
+    r = rasterize(xy, faces, smp.pixel_size, xyz=xyz, uv=uv, normals=normals_arg)
     coords = r.xyz
-    base = coords.reshape(-1, 3)
+    dirs = None
     if need_normals:
-        dirs = r.normals.reshape(-1, 3)
+        dirs = r.normals
         if offset:
-            base += offset * dirs
-        half = thickness / 2
-        offs = np.linspace(-half, half, n_layers) if n_layers > 1 else np.zeros(1)
-    else:
-        dirs, offs = np.zeros((1, 3)), np.zeros(1)
-    stats = ReadStats(in_memory=vol.in_memory)
-    values, mask = gather(vol, base, dirs, offs, w2v, order, fill_value, budget, stats)
-    if n_layers == 1:
-        data, valid = values[0], mask[0]
-    else:
-        data, valid = _reduce(values, mask, slab, fill_value)
-    del values, mask
-    data = data.reshape(h, w, c)
-    if vol.channels is None:
-        data = data[..., 0]
+            coords += offset * dirs
+    data, valid, stats = smp.sample(coords, dirs)
     mesh = {"xy": xy, "xyz": xyz, "faces": faces, "offset": offset}
     if offset:
         if vnormals is not None:
@@ -328,52 +264,12 @@ def extract_texture(
     return FlatImage(
         data=data,
         coords=coords,
-        mask=valid.reshape(h, w),
+        mask=valid,
         uv=r.uv,
         face=r.face,
-        pixel_size=ps,
+        pixel_size=smp.pixel_size,
         origin=r.origin,
-        level=lv,
+        level=smp.level,
         read_stats=stats,
         _mesh=mesh,
     )
-
-
-def _reduce(values, mask, slab, fill_value):
-    """Combine layers ``values`` (L, N, C) with ``mask`` (L, N) → ``(data (N, C), valid)``."""
-    valid = mask.any(axis=0)
-    n_l = values.shape[0]
-    if slab == "mean":
-        acc = np.zeros(values.shape[1:])
-        count = np.zeros(values.shape[1])
-        for layer in range(n_l):
-            m = mask[layer]
-            acc[m] += values[layer][m]
-            count += m
-        with np.errstate(invalid="ignore", divide="ignore"):
-            acc /= count[:, None]
-        data = acc
-    else:
-        dt = values.dtype
-        if dt.kind == "f":
-            extreme = -np.inf if slab == "max" else np.inf
-        elif dt == np.bool_:
-            extreme = slab == "min"
-        else:
-            info = np.iinfo(dt)
-            extreme = info.min if slab == "max" else info.max
-        data = np.full(values.shape[1:], extreme, dtype=dt)
-        pick = np.maximum if slab == "max" else np.minimum
-        for layer in range(n_l):
-            m = mask[layer]
-            data[m] = pick(data[m], values[layer][m])
-    data[~valid] = fill_value
-    return data, valid
-
-
-def _round_up(x: float) -> float:
-    """Round up to 3 significant digits."""
-    if x <= 0:
-        return x
-    e = math.floor(math.log10(x)) - 2
-    return float(f"{math.ceil(x / 10.0**e)}e{e}")

@@ -42,18 +42,15 @@ def double_reflection(x, t, r0, out):
 
 
 @njit(cache=True, nogil=True)
-def cpr_grid(x, n, kn, kb, s, lateral, half_depth, coords, uv, folded, face):
+def cpr_grid(x, n, kn, kb, s, lateral, half_depth, coords, uv, folded):
     """Fill the straightened CPR's per-pixel maps in one pass.
 
-    ``coords[r, c] = x[r] + lateral[c] n[r]``, ``uv[r, c] = (s[r], lateral[c])``,
-    ``folded[r, c] = 1 − lateral[c] kn[r] − half_depth |kb[r]| <= 0`` and ``face[r, c]``
-    the first grid triangle of the cell the pixel centre is the top-left corner of (the
-    last row/column use the cell before; the last pixel is in that cell's second one).
+    ``coords[r, c] = x[r] + lateral[c] n[r]``, ``uv[r, c] = (s[r], lateral[c])`` and
+    ``folded[r, c] = 1 − lateral[c] kn[r] − half_depth |kb[r]| <= 0``.
     """
     h, w = coords.shape[0], coords.shape[1]
     for r in range(h):
         room = 1.0 - half_depth * abs(kb[r])
-        rr = min(r, h - 2)
         for c in range(w):
             lc = lateral[c]
             for k in range(3):
@@ -61,8 +58,6 @@ def cpr_grid(x, n, kn, kb, s, lateral, half_depth, coords, uv, folded, face):
             uv[r, c, 0] = s[r]
             uv[r, c, 1] = lc
             folded[r, c] = room - lc * kn[r] <= 0.0
-            face[r, c] = 2 * (rr * (w - 1) + min(c, w - 2))
-    face[h - 1, w - 1] += 1
 
 
 @njit(cache=True, nogil=True)

@@ -18,6 +18,11 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 _SUB = 16
 _NEWTON = 8
 _MAX_SPLITS = 40
+# Frame grid: uniform steps per spline piece to start with, halvings at most, and the
+# smallest step (relative to the parameter range) worth halving.
+_START_STEPS = 32
+_MAX_REFINE = 64
+_U_RESOLUTION = 1e-13
 
 
 def check_curve(curve, name: str = "curve") -> MarkerCurve:
@@ -144,25 +149,37 @@ class ArcLength:
     def grid(self, max_turn: float, min_steps: int, max_steps: int):
         """A fine sampling ``(u, s)`` whose steps turn ``T`` by at most about ``max_turn``.
 
-        Uniform in ``u`` within each spline piece (the step count from the piece's largest
-        curvature on 32 samples), at least ``min_steps`` in all, at most ``max_steps``;
-        ``s`` by the same quadrature as the table (no inversion needed).
+        Starts uniform in ``u`` within each spline piece (32 steps, or the piece's share of
+        ``min_steps`` if more) and halves every step whose tangent turns by more than
+        ``max_turn`` (measured at its ends and middle) until none does, the step is at the
+        resolution of ``u`` (a cusp: the tangent flips there) or ``max_steps`` is reached.
+        The nodes thus follow the turning of the curve, and a hairpin costs a few hundred
+        nodes, not ``max_steps``. ``s`` by the same quadrature as the table.
         """
         knots = self.curve.knots
-        probe = np.linspace(knots[:-1], knots[1:], 33, axis=1)  # (pieces, 33)
-        kappa = np.linalg.norm(self.curvature_vector(probe), axis=-1).max(axis=1)
         at_knots = self._cum[np.searchsorted(self._a, knots[:-1])]
         piece_len = np.diff(np.concatenate([at_knots, self._cum[-1:]]))
-        # a cusp (the curve doubling back) has unbounded curvature: the cap applies
-        steps = np.ceil(np.minimum(piece_len * kappa / max_turn, max_steps))
-        steps = np.where(np.isfinite(steps), steps, max_steps)
         share = np.ceil(min_steps * piece_len / max(self.length, 1e-300))
-        steps = np.maximum(np.maximum(steps, share), 1).astype(np.int64)
-        if steps.sum() > max_steps:
-            steps = np.maximum(1, (steps * (max_steps / steps.sum())).astype(np.int64))
+        steps = np.maximum(share, _START_STEPS).astype(np.int64)
         pieces = zip(knots[:-1], knots[1:], steps, strict=True)
         u = np.concatenate(
             [np.linspace(a, b, k, endpoint=False) for a, b, k in pieces] + [knots[-1:]]
         )
+        finest = _U_RESOLUTION * max(float(knots[-1]), 1e-300)
+        for _ in range(_MAX_REFINE):
+            mid = 0.5 * (u[:-1] + u[1:])
+            t, tm = self.tangent(u), self.tangent(mid)
+            turn = _angle(t[:-1], tm) + _angle(tm, t[1:])
+            bad = (turn > max_turn) & (np.diff(u) > finest)
+            room = max_steps + 1 - len(u)
+            if not bad.any() or room <= 0:
+                break
+            split = np.flatnonzero(bad)[:room]
+            u = np.insert(u, split + 1, mid[split])
         s = np.concatenate([[0.0], np.cumsum(self._integral(u[:-1], u[1:]))])
         return u, s * (self.length / s[-1])
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angles between rows of unit vectors ``a`` and ``b`` (radians, accurate when small)."""
+    return 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))

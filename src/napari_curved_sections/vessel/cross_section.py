@@ -16,17 +16,18 @@ import numpy as np
 
 from .._validation import as_finite, as_positive
 from ..flatten.flatmesh import FlatMesh
+from ..geometry.grids import centred_offsets, even_steps
+from ..sampling.sampler import VolumeSampler
 from ..sampling.texture import FlatImage
 from . import _kernels
-from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_arc, check_curve
 from .frames import frames_of, turn
+from .straighten import readonly
 
 
 def section_grid(size: float, pixel_size: float) -> np.ndarray:
     """Offsets ``(m + 1,)`` of a centred square section's rows (and columns)."""
-    m = even_pixels(size, pixel_size, "size")
-    return (np.arange(m + 1) - m / 2) * pixel_size
+    return centred_offsets(size, pixel_size, "size")
 
 
 def section_points(points, normal, binormal, offsets) -> np.ndarray:
@@ -170,7 +171,7 @@ def cross_section(
     ps = as_positive(pixel_size, "pixel_size")
     size = as_positive(size, "size")
     angle = as_finite(angle, "angle")
-    smp = Sampler(
+    smp = VolumeSampler(
         volume,
         pixel_size=ps,
         scale=scale,
@@ -183,9 +184,14 @@ def cross_section(
         memory_budget=memory_budget,
         level=level,
     )
+    smp.check_output(
+        lambda p: float(even_steps(size, p) + 1) ** 2,
+        "the cross-section",
+        directions=smp.n_layers > 1,
+        hint="a smaller size",
+    )
     offsets = section_grid(size, ps)
     m = len(offsets)
-    smp.check_output(m, m, "cross-section")
     x, t, n, b, _ = frames_of(curve, up).at(s_val)
     n, b = turn(n, b, angle)
     coords = section_points(x, n, b, offsets)

@@ -29,6 +29,10 @@ ANTERIOR = np.array([0.0, 1.0, 0.0])
 _MIN_STEPS = 256
 _MAX_TURN = 0.02
 _MAX_STEPS = 1 << 20
+#: Bytes held per evaluated frame (point, T, N, B, curvature and the quadrature
+#: temporaries of the arc-length inversion): what a straightened image costs per row
+#: besides its pixels, for the budget estimate.
+FRAME_ROW_BYTES = 1024
 # |up × T| / |up| below this: up is taken as parallel to T (the fallback rule applies).
 _PARALLEL = 1e-6
 

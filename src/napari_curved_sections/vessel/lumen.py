@@ -21,12 +21,13 @@ import warnings
 import numpy as np
 from scipy import ndimage as ndi
 
+from .._budget import check_output_size
 from .._validation import as_finite, as_positive
+from ..sampling.sampler import VolumeSampler
 from ..sampling.transforms import WorldToVoxel
-from ._sections import Sampler
 from .arclength import check_curve
 from .cross_section import section_grid, section_points
-from .frames import frames_of
+from .frames import FRAME_ROW_BYTES, frames_of
 
 # Section side without ``size``: this many voxels, doubled while the lumen touches the edge.
 _START_VOXELS = 24
@@ -195,7 +196,7 @@ def lumen_profile(
         field_volume, level = _indicator(labels, label), 0.5
     else:
         field_volume, level = labels, as_finite(threshold, "threshold")
-    smp = Sampler(
+    smp = VolumeSampler(
         field_volume,
         pixel_size=px,
         scale=scale,
@@ -203,14 +204,18 @@ def lumen_profile(
         affine=affine,
         order=1,
         fill_value=0.0 if threshold is None else -math.inf,
-        thickness=0.0,
-        slab="mean",
         memory_budget=memory_budget,
     )
     if smp.volume.channels is not None:
         raise ValueError("labels must be a 3D (z, y, x) volume, not multichannel")
     fixed = size is not None
     side = as_positive(size, "size") if fixed else _START_VOXELS * float(voxel.max())
+    # one frame and seven results per section, before any is allocated
+    n_sections = math.floor(min(curve.length / step, 2.0**62)) + 1
+    check_output_size(
+        n_sections * (FRAME_ROW_BYTES + 7 * 8), "step", step, "the lumen profile",
+        exponent=-1, budget=smp.limit,
+    )  # fmt: skip
     s = np.arange(0.0, curve.length + 1e-9 * max(curve.length, 1.0), step)
     frames = frames_of(curve, up)
     x, _, n, b, _ = frames.at(np.clip(s, 0.0, curve.length))

@@ -25,15 +25,28 @@ import numpy as np
 
 from .._validation import as_finite, as_positive
 from ..flatten.flatmesh import FlatMesh
-from ..sampling.chunks import output_dtype
+from ..geometry.grids import centred_offsets, even_steps, grid_face_of_vertex, grid_faces
+from ..sampling.sampler import VolumeSampler
 from ..sampling.texture import FlatImage
 from . import _kernels
-from ._sections import Sampler, even_pixels, readonly
 from .arclength import check_curve
-from .frames import CurveFrames, frames_of, turn
+from .frames import FRAME_ROW_BYTES, CurveFrames, frames_of, turn
 
 #: Output bytes per block of a straightened volume (rows per chunk follow from it).
 VOLUME_BLOCK_BYTES = 16 << 20
+
+
+def readonly(*arrays) -> None:
+    """Mark result arrays read-only (results are values, not buffers to edit)."""
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)
+
+
+def arc_steps(length: float, pixel_size: float) -> tuple[int, float]:
+    """``(n, px)``: ``n >= 1`` steps of ``px = length / n ≈ pixel_size`` along the curve."""
+    n = max(1, round(min(length / pixel_size, 2.0**62)))
+    return n, length / n
 
 
 class FoldedSectionWarning(UserWarning):
@@ -50,21 +63,30 @@ class ArcGrid:
 
     @classmethod
     def build(cls, length: float, width: float, pixel_size: float) -> ArcGrid:
-        if length < pixel_size:
-            raise ValueError(
-                f"the curve is {length:g} long, shorter than one pixel (pixel_size="
-                f"{pixel_size:g}); use pixel_size <= {length:g} or a longer curve"
-            )
-        n = max(1, round(length / pixel_size))
-        px = length / n  # so that the last row is exactly the curve's end
-        m = even_pixels(width, px, "width")
+        check_rows(length, pixel_size)
+        n, px = arc_steps(length, pixel_size)  # so that the last row is the curve's end
         s = np.arange(n + 1) * px
         s[-1] = length
-        return cls(px, s, (np.arange(m + 1) - m / 2) * px)
+        return cls(px, s, centred_offsets(width, px, "width"))
+
+    @staticmethod
+    def pixels(length: float, width: float, pixel_size: float) -> tuple[int, int]:
+        """``(rows, columns)`` of the grid at ``pixel_size``, without allocating it."""
+        n, px = arc_steps(length, pixel_size)
+        return n + 1, even_steps(width, px) + 1
 
     @property
     def width(self) -> float:
         return float(self.lateral[-1] - self.lateral[0])
+
+
+def check_rows(length: float, pixel_size: float) -> None:
+    """Refuse a curve shorter than one pixel (say which pixel size would do)."""
+    if length < pixel_size:
+        raise ValueError(
+            f"the curve is {length:g} long, shorter than one pixel (pixel_size="
+            f"{pixel_size:g}); use pixel_size <= {length:g} or a longer curve"
+        )
 
 
 def _turned_frames(curve, up, s, angle):
@@ -96,14 +118,6 @@ def _warn_folding(folded_rows, n_rows, kn, kb, half_depth, width, what):
             FoldedSectionWarning,
             stacklevel=3,
         )
-
-
-def _grid_faces(h: int, w: int) -> np.ndarray:
-    """Two counter-clockwise (in (row, col)) triangles per cell of an ``h × w`` vertex grid."""
-    v = (np.arange(h - 1)[:, None] * w + np.arange(w - 1)[None, :]).ravel()
-    a = np.stack([v, v + w, v + 1], axis=1)
-    b = np.stack([v + 1, v + w, v + w + 1], axis=1)
-    return np.stack([a, b], axis=1).reshape(-1, 3)
 
 
 @dataclass(eq=False)
@@ -180,7 +194,7 @@ class StraightenedImage(FlatImage):
         ``info["folded_faces"]`` flags triangles with a folded vertex.
         """
         h, w = self.shape
-        faces = _grid_faces(h, w)
+        faces = grid_faces(h, w)
         folded = self.folded.ravel()[faces].any(axis=1)
         return FlatMesh(
             xy=self.uv.reshape(-1, 2),
@@ -288,10 +302,10 @@ def straighten(
     ps = as_positive(pixel_size, "pixel_size")
     width = as_positive(width, "width")
     angle = as_finite(angle, "angle")
-    grid = ArcGrid.build(curve.length, width, ps)
-    smp = Sampler(
+    check_rows(curve.length, ps)
+    smp = VolumeSampler(
         volume,
-        pixel_size=grid.pixel_size,
+        pixel_size=arc_steps(curve.length, ps)[1],
         scale=scale,
         translate=translate,
         affine=affine,
@@ -302,23 +316,29 @@ def straighten(
         memory_budget=memory_budget,
         level=level,
     )
+    smp.check_output(
+        lambda p: math.prod(ArcGrid.pixels(curve.length, width, p)),
+        "the straightened CPR",
+        directions=smp.n_layers > 1,
+        extra=lambda p: ArcGrid.pixels(curve.length, width, p)[0] * FRAME_ROW_BYTES,
+        hint="a smaller width",
+        pixel_size=ps,
+    )
+    grid = ArcGrid.build(curve.length, width, ps)
     h, w = len(grid.s), len(grid.lateral)
-    smp.check_output(h, w, "straightened CPR")
     frames, x, t, n, b, kn, kb = _turned_frames(curve, up, grid.s, angle)
     coords, uv = np.empty((h, w, 3)), np.empty((h, w, 2))
-    folded, face = np.empty((h, w), np.bool_), np.empty((h, w), np.int32)
-    _kernels.cpr_grid(
-        x, n, kn, kb, grid.s, grid.lateral, smp.thickness / 2, coords, uv, folded, face
-    )
+    folded = np.empty((h, w), np.bool_)
+    _kernels.cpr_grid(x, n, kn, kb, grid.s, grid.lateral, smp.thickness / 2, coords, uv, folded)
     _warn_folding(folded.any(axis=1), h, kn, kb, smp.thickness / 2, grid.width, "CPR")
-    dirs = np.repeat(b, w, axis=0) if smp.n_layers > 1 else None
+    dirs = b[:, None, :] if smp.n_layers > 1 else None
     data, mask, stats = smp.sample(coords, dirs)
     return StraightenedImage(
         data=data,
         coords=coords,
         mask=mask,
         uv=uv,
-        face=face,
+        face=grid_face_of_vertex(h, w),
         pixel_size=grid.pixel_size,
         origin=np.array([0.0, grid.lateral[0]]),
         level=smp.level,
@@ -444,36 +464,50 @@ def straighten_volume(
     width = as_positive(width, "width")
     depth = as_positive(depth, "depth")
     angle = as_finite(angle, "angle")
-    grid = ArcGrid.build(curve.length, width, ps)
-    px = grid.pixel_size
-    q = even_pixels(depth, px, "depth")
-    dz = (np.arange(q + 1) - q / 2) * px
-    smp = Sampler(
+    check_rows(curve.length, ps)
+    smp = VolumeSampler(
         volume,
-        pixel_size=px,
+        pixel_size=arc_steps(curve.length, ps)[1],
         scale=scale,
         translate=translate,
         affine=affine,
         order=order,
         fill_value=fill_value,
-        thickness=0.0,
-        slab="mean",
         memory_budget=memory_budget,
     )
+    if chunk_rows is not None:
+        if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, (int, np.integer)):
+            raise ValueError(f"chunk_rows must be a positive int or None, got {chunk_rows!r}")
+        if chunk_rows < 1:
+            raise ValueError(f"chunk_rows must be >= 1, got {chunk_rows}")
+
+    def block(p):  # voxels of one block (the eager part is per row)
+        rows, cols = ArcGrid.pixels(curve.length, width, p)
+        deep = even_steps(depth, arc_steps(curve.length, p)[1]) + 1
+        return min(rows, 1 if chunk_rows is None else int(chunk_rows)) * cols * deep
+
+    smp.check_output(
+        block,
+        "a block of the straightened volume"
+        if chunk_rows is None
+        else (f"a block of {chunk_rows} rows of the straightened volume"),
+        extra=lambda p: ArcGrid.pixels(curve.length, width, p)[0] * FRAME_ROW_BYTES,
+        hint="a smaller width or depth" + ("" if chunk_rows is None else ", fewer chunk_rows"),
+        pixel_size=ps,
+    )
+    grid = ArcGrid.build(curve.length, width, ps)
+    px = grid.pixel_size
+    dz = centred_offsets(depth, px, "depth")
     _, x, t, n, b, kn, kb = _turned_frames(curve, up, grid.s, angle)
     half_w, half_d = grid.width / 2, (dz[-1] - dz[0]) / 2
     folded = 1.0 - half_w * np.abs(kn) - half_d * np.abs(kb) <= 0
     _warn_folding(folded, len(grid.s), kn, kb, half_d, grid.width, "straightened volume")
 
     h, w, dd = len(grid.s), len(grid.lateral), len(dz)
-    c = smp.volume.n_channels
-    dtype = output_dtype(smp.volume, smp.order)
+    c = smp.channels
+    dtype = smp.dtype
     if chunk_rows is None:
         chunk_rows = max(1, VOLUME_BLOCK_BYTES // max(1, w * dd * c * dtype.itemsize))
-    elif isinstance(chunk_rows, bool) or not isinstance(chunk_rows, (int, np.integer)):
-        raise ValueError(f"chunk_rows must be a positive int or None, got {chunk_rows!r}")
-    if chunk_rows < 1:
-        raise ValueError(f"chunk_rows must be >= 1, got {chunk_rows}")
     rows = da.core.normalize_chunks((int(chunk_rows),), (h,))[0]
     lat, deep = grid.lateral, dz
 
