@@ -57,6 +57,7 @@ from napari_curved_sections.flatten import _kernels, roi_face_mask
 from napari_curved_sections.flatten.radial import FULL_DTHETA, MAX_COARSE_DTHETA
 from napari_curved_sections.flatten.samples import _trapezoid, default_steps
 from napari_curved_sections.geometry._kernels import coons_combine
+from napari_curved_sections.geometry.polygons import points_in_polygon
 from napari_curved_sections.geometry.surface import curvature_from_derivatives
 from napari_curved_sections.sample_data.phantom import example_curves
 
@@ -350,9 +351,7 @@ def _grid_mesh(samples: SurfaceSamples, roi=None):
     """The samples' grid mesh (poles welded), or its faces whose (u, v) centroid is in ``roi``."""
     verts, faces, uv = samples.surface.mesh_from_grid(samples.u, samples.v)
     if roi is not None:
-        cent = np.ascontiguousarray(uv[faces].mean(axis=1))
-        inside = np.empty(len(faces), dtype=bool)
-        _kernels.inside_polygon(cent, np.ascontiguousarray(roi, dtype=np.float64), inside)
+        inside = points_in_polygon(uv[faces].mean(axis=1), roi)
         used, faces = np.unique(faces[inside], return_inverse=True)
         faces = faces.reshape(-1, 3)
         verts, uv = verts[used], uv[used]

@@ -46,8 +46,14 @@ def test_drag_replay_final_equals_fresh_flatten_and_extract(method):
     np.testing.assert_array_equal(final.image.mask, ref.mask)
     np.testing.assert_allclose(final.image.data, ref.data, rtol=1e-12, atol=1e-12)
     assert final.distortion.mean == pytest.approx(distortion(fresh).mean, rel=1e-12)
-    assert np.isfinite(final.distortion_map).all()
-    assert (final.distortion_map >= 1.0 - 1e-9).all()
+    assert np.isfinite(final.display_distortion).all()
+    assert (final.display_distortion >= 1.0 - 1e-9).all()
+    # the one meaning of a distortion map: D per pixel, NaN off the mesh
+    on = final.image.face >= 0
+    np.testing.assert_array_equal(
+        final.distortion_map[on], final.distortion.per_face[final.image.face[on]]
+    )
+    assert np.isnan(final.distortion_map[~on]).all()
 
 
 def test_preview_texture_is_close_to_the_volume():

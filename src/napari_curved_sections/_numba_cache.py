@@ -21,8 +21,20 @@ import warnings
 from pathlib import Path
 
 _PKG = Path(__file__).resolve().parent
-#: Package directories holding ``@njit(cache=True)`` kernels.
-_KERNEL_DIRS = ("flatten", "geometry", "io", "measure", "sampling")
+#: Modules holding the package's ``@njit(cache=True)`` kernels (the one list: the warm-up
+#: compiles these, and numba caches next to them).
+KERNEL_MODULES = (
+    "flatten._kernels",
+    "flatten._locate",
+    "flatten._radial_kernels",
+    "geometry._kernels",
+    "io._kernels",
+    "measure._kernels",
+    "sampling._kernels",
+    "vessel._kernels",
+)
+#: Package directories holding them.
+_KERNEL_DIRS = tuple(sorted({name.split(".")[0] for name in KERNEL_MODULES}))
 
 
 def _writable_dir(path) -> bool:

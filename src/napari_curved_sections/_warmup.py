@@ -56,6 +56,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._numba_cache import KERNEL_MODULES
+
 __all__ = [
     "current",
     "is_warm",
@@ -72,17 +74,6 @@ __all__ = [
     "wait",
 ]
 
-#: Modules holding the package's compiled kernels.
-KERNEL_MODULES = (
-    "flatten._kernels",
-    "flatten._locate",
-    "flatten._radial_kernels",
-    "geometry._kernels",
-    "io._kernels",
-    "measure._kernels",
-    "sampling._kernels",
-    "vessel._kernels",
-)
 #: Volumes warmed by default (:func:`volume_key`: dtype, ``x3`` = RGB); others on request.
 DTYPES = ("float32", "uint8", "int16", "uint16", "float64", "int32", "uint8x3")
 
@@ -286,7 +277,7 @@ def _flatten(methods=("parallel", "bennis", "ruled")) -> None:
         r = view.render()
         view.render(preview=True, **({"phi": 20.0} if method == "parallel" else {}))
         distortion(r.flat)
-        r.distortion_map  # noqa: B018 - flipped faces, per-pixel D
+        r.display_distortion  # noqa: B018 - flipped faces, per-pixel D
         lo, hi = r.flat.bounds()
         poly = lo + (hi - lo) * np.array([[0.3, 0.3], [0.7, 0.3], [0.7, 0.7], [0.3, 0.7]])
         uv_roi = view.roi_from_flat(r, poly)

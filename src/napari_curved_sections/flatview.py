@@ -28,6 +28,7 @@ from .flatten import (
     roi_face_mask,
     roi_to_uv,
 )
+from .flatten.distortion import distortion_map
 from .geometry import RuledSurface, Surface
 from .geometry.meshes import isocurve_lengths
 from .sampling import FlatImage, SurfaceTexture, extract_texture, surface_texture
@@ -59,9 +60,12 @@ class FlatResult:
     distortion : Distortion
         Computed on first access (a drag frame that is not inspected never pays for it).
     distortion_map : ndarray, shape (H, W), float64
-        ``D`` of the face under each pixel; 1.0 outside the mesh (black = isometric),
-        never NaN. Flipped faces carry twice the maximum so they stand out; see
-        ``flipped_map``.
+        ``D`` of the face under each pixel, NaN off the mesh (as exported: see
+        :func:`~napari_curved_sections.flatten.distortion.distortion_map`).
+    display_distortion : ndarray, shape (H, W), float64
+        The map for display, never NaN: 1.0 off the mesh (black = isometric), a face
+        without a defined ``D`` at the maximum, flipped faces at twice the maximum so they
+        stand out; see ``flipped_map``.
     flipped_map : ndarray of bool, shape (H, W)
         Pixels on flipped (folded-over) faces.
     """
@@ -82,6 +86,10 @@ class FlatResult:
 
     @cached_property
     def distortion_map(self) -> np.ndarray:
+        return distortion_map(self.image, self.distortion)
+
+    @cached_property
+    def display_distortion(self) -> np.ndarray:
         dist = self.distortion
         face = self.image.face
         inside = face >= 0

@@ -32,6 +32,7 @@ from .plugin.viewer_api_flat import (
     flatten_surface,
     measure_layer,
 )
+from .units import short_unit
 
 __all__ = [
     "add_coons_surface",
@@ -86,8 +87,7 @@ def export_flat(layer, directory, *, formats=("tiff",), meshes=("ply", "obj")) -
     except ValueError:
         pass  # not a CPR layer: a flat view's
     ctl = flat_view_of(layer)
-    unit = str(ctl.volume_layer.units[-1]) if ctl.volume_layer is not None else "mm"
-    unit = {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)
+    unit = short_unit(ctl.volume_layer.units[-1]) if ctl.volume_layer is not None else "mm"
     r = ctl.result
     return export_flat_view(
         directory, r.image, r.flat, dist=r.distortion, units=unit, formats=formats, meshes=meshes

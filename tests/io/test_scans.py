@@ -375,7 +375,7 @@ def test_ome_zarr_04_multiscale_transforms_and_units(tmp_path):
         }
     ]
     vol = open_volume(path)
-    assert len(vol.levels) == 2 and vol.units == "um"
+    assert len(vol.levels) == 2 and vol.units == "µm"
     # global scale after the dataset's: world = 2 * (s * index + t)
     np.testing.assert_allclose(vol.scale, [2.0, 1.0, 0.5])
     np.testing.assert_allclose(vol.translate, [2.0, 4.0, 6.0])

@@ -31,7 +31,9 @@ def test_folded_triangles_are_flagged_on_the_map_and_notified(viewer, notificati
         assert res.n_flipped > 0 and res.flipped_map.any()
         # flagged pixels carry more than any honest face's D; the folded overlay shows them
         honest = np.isfinite(res.distortion.per_face) & ~res.flat.flipped()
-        assert res.distortion_map[res.flipped_map].min() > res.distortion.per_face[honest].max()
+        assert (
+            res.display_distortion[res.flipped_map].min() > res.distortion.per_face[honest].max()
+        )
         rgba = np.asarray(ctl.layers["distortion"].data)
         red = (rgba[..., 0] == 1) & (rgba[..., 1] == 0)  # folds are pure red, D is gray
         np.testing.assert_array_equal(red, res.flipped_map)

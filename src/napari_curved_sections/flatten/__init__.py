@@ -9,13 +9,14 @@ function of that name at the top level would shadow the subpackage).
 import sys
 import types
 
+from ..geometry.polygons import points_in_polygon, polygon_centroid
 from .bennis import flatten_bennis
 from .curve import flatten_curve
 from .dispatch import flatten
-from .distortion import Distortion, distortion, points_in_polygon
+from .distortion import Distortion, distortion
 from .flatmesh import FlatMesh
 from .focus import default_focus
-from .optimal import OptimalPlane, optimal_plane, polygon_centroid
+from .optimal import OptimalPlane, optimal_plane
 from .parallel import flatten_parallel
 from .radial import CoarseSteps, RadialFlattener, coarse_steps, flatten_radial
 from .roi import flatten_roi, roi_face_mask, roi_to_uv

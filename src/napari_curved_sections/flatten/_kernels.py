@@ -332,23 +332,6 @@ def weighted_normal_moments(normals, weights, mask, out):
 
 
 @njit(cache=True, nogil=True)
-def inside_polygon(points, polygon, out):
-    """Even-odd rule: ``out[k]`` = point ``k`` (N, 2) lies inside the closed ``polygon`` (m, 2)."""
-    m = polygon.shape[0]
-    for k in range(points.shape[0]):
-        x, y = points[k, 0], points[k, 1]
-        inside = False
-        for e in range(m):
-            ax, ay = polygon[e, 0], polygon[e, 1]
-            bx, by = polygon[(e + 1) % m, 0], polygon[(e + 1) % m, 1]
-            if (ay > y) != (by > y):
-                xint = ax + (y - ay) * (bx - ax) / (by - ay)
-                if x < xint:
-                    inside = not inside
-        out[k] = inside
-
-
-@njit(cache=True, nogil=True)
 def count_flipped(xy, faces, rel_eps):
     """Faces against the dominant flat orientation or degenerate (as ``FlatMesh.flipped``).
 
@@ -408,7 +391,7 @@ def polygon_slabs(polygon: np.ndarray, n_slabs: int):
 
 @njit(cache=True, nogil=True)
 def _in_polygon(x, y, polygon, lo, inv_h, start, edge):
-    """Even-odd rule as ``inside_polygon``, over the edges of ``y``'s slab only."""
+    """Even-odd rule (as ``points_in_polygon``), over the edges of ``y``'s slab only."""
     m = polygon.shape[0]
     k = min(max(math.floor((y - lo) * inv_h), 0), start.shape[0] - 2)
     inside = False

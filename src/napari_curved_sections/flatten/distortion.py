@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.polygons import points_in_polygon
 from .flatmesh import FlatMesh
 
 
@@ -135,12 +136,29 @@ def distortion(flat: FlatMesh) -> Distortion:
     )
 
 
-def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Even-odd rule: which of ``points`` (N, 2) lie inside the closed ``polygon`` (m, 2)."""
-    x, y = points[:, 0][:, None], points[:, 1][:, None]
-    ax, ay = polygon[:, 0][None, :], polygon[:, 1][None, :]
-    bx, by = np.roll(polygon[:, 0], -1)[None, :], np.roll(polygon[:, 1], -1)[None, :]
-    crosses = (ay > y) != (by > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xint = ax + (y - ay) * (bx - ax) / (by - ay)
-    return ((crosses & (x < xint)).sum(axis=1) % 2) == 1
+def distortion_map(image, face_distortion) -> np.ndarray:
+    """Per-pixel distortion ``D`` ``(H, W)`` float64 from the pixel's flat triangle.
+
+    Parameters
+    ----------
+    image : FlatImage
+        Its ``face`` ``(H, W)`` gives each pixel's triangle (-1 off the mesh).
+    face_distortion : Distortion or array_like (F,)
+        ``distortion(flat)`` or its ``per_face``.
+
+    Returns
+    -------
+    ndarray, shape (H, W)
+        ``D`` (1 = isometric), NaN off the mesh and on faces whose ``D`` is undefined
+        (degenerate). This is the one meaning of a distortion map: what is exported, and
+        :attr:`FlatResult.distortion_map <napari_curved_sections.flatview.FlatResult>`.
+        For display, :attr:`FlatResult.display_distortion` is NaN-free.
+    """
+    per_face = np.asarray(getattr(face_distortion, "per_face", face_distortion), np.float64)
+    face = np.asarray(image.face)
+    out = np.full(face.shape, np.nan)
+    on = face >= 0
+    if on.any() and face[on].max() >= len(per_face):
+        raise ValueError("image.face indexes more faces than face_distortion has")
+    out[on] = per_face[face[on]]
+    return out

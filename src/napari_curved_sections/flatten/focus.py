@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.polygons import polygon_centroid
+
 __all__ = ["default_focus"]
 
 
@@ -38,8 +40,6 @@ def default_focus(surface, focus=None, roi=None) -> tuple[float, float]:
     """
     (u0, u1), (v0, v1) = surface.u_range, surface.v_range
     if roi is not None:
-        from .optimal import polygon_centroid
-
         u, v = polygon_centroid(roi)
         return float(np.clip(u, u0, u1)), float(np.clip(v, v0, v1))
     if focus is not None:

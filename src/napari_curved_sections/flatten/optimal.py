@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import as_finite, in_range
+from ..geometry.polygons import as_polygon, points_in_polygon
 from . import _kernels
 from ._plane_search import Objective, measured_normal
 from .focus import default_focus
@@ -182,11 +183,11 @@ def _heuristic(samples, roi, weighted: bool, area_weighted: bool) -> OptimalPlan
     mask = np.ones(n_all, dtype=bool)
     poly = None
     if roi is not None:
-        poly = _as_polygon(roi)
+        poly = as_polygon(roi)
     focus = default_focus(samples.surface, roi=poly)  # "no area" before "no sample"
     if poly is not None:
         uv = np.stack(np.broadcast_arrays(samples.u[:, None], samples.v[None, :]), -1)
-        _kernels.inside_polygon(np.ascontiguousarray(uv.reshape(-1, 2)), poly, mask)
+        mask = points_in_polygon(uv.reshape(-1, 2), poly)
         if not mask.any():
             raise ValueError(
                 "the region of interest contains no surface sample; draw a larger region "
@@ -223,43 +224,6 @@ def _heuristic(samples, roi, weighted: bool, area_weighted: bool) -> OptimalPlan
             "weight_fallback": fallback,
         },
     )
-
-
-def polygon_centroid(polygon) -> tuple[float, float]:
-    """Area centroid of a closed simple polygon ``(m, 2)`` (shoelace formula).
-
-    Raises
-    ------
-    ValueError
-        If the polygon encloses no area.
-    """
-    p = _as_polygon(polygon)
-    x, y = p[:, 0], p[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = 0.5 * cross.sum()
-    scale = max(float(np.ptp(p, axis=0).max()), 1e-300) ** 2
-    if abs(area) <= 1e-12 * scale:
-        raise ValueError("the region of interest encloses no area; draw a closed region")
-    cx = ((x + xn) * cross).sum() / (6.0 * area)
-    cy = ((y + yn) * cross).sum() / (6.0 * area)
-    return float(cx), float(cy)
-
-
-def _as_polygon(polygon) -> np.ndarray:
-    try:
-        p = np.asarray(polygon, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError("roi must be an (m, 2) polygon of (u, v) parameters") from None
-    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
-        raise ValueError(
-            f"roi must be an (m, 2) polygon of (u, v) parameters with m >= 3; got shape {p.shape}"
-        )
-    if not np.isfinite(p).all():
-        raise ValueError("roi contains NaN or inf; give finite (u, v) vertices")
-    if len(p) > 3 and np.array_equal(p[0], p[-1]):
-        p = p[:-1]
-    return np.ascontiguousarray(p)
 
 
 def _check_focus(surface, focus) -> tuple[float, float]:

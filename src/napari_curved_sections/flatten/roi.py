@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels
+from ..geometry.polygons import as_polygon, points_in_polygon
 from .flatmesh import FlatMesh
-from .optimal import _as_polygon, optimal_plane
+from .optimal import optimal_plane
 from .parallel import flatten_parallel
 from .samples import as_samples
 
@@ -47,7 +47,7 @@ def roi_to_uv(flat: FlatMesh, polygon_xy, *, n_points: int = _DENSIFY) -> np.nda
     """
     if not isinstance(flat, FlatMesh):
         raise ValueError(f"flat must be a FlatMesh, got {type(flat).__name__}")
-    poly = _as_polygon(polygon_xy)
+    poly = as_polygon(polygon_xy)
     closed = np.vstack([poly, poly[:1]])
     seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
     total = float(seg.sum())
@@ -76,11 +76,8 @@ def roi_face_mask(flat: FlatMesh, roi_uv) -> np.ndarray:
     -------
     ndarray of bool, shape (F,)
     """
-    poly = _as_polygon(roi_uv)
-    cent = np.ascontiguousarray(flat.uv[flat.faces].mean(axis=1))
-    out = np.empty(len(cent), dtype=bool)
-    _kernels.inside_polygon(cent, poly, out)
-    return out
+    poly = as_polygon(roi_uv)
+    return points_in_polygon(flat.uv[flat.faces].mean(axis=1), poly)
 
 
 def flatten_roi(

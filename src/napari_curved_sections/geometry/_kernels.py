@@ -191,3 +191,20 @@ def unit_normals(pu, pv, degenerate, normals, size, bad):
         normals[p, 0] = nx * inv
         normals[p, 1] = ny * inv
         normals[p, 2] = nz * inv
+
+
+@nb.njit(cache=True, nogil=True)
+def inside_polygon(points, polygon, out):
+    """Even-odd rule: ``out[k]`` = point ``k`` (N, 2) lies inside the closed ``polygon`` (m, 2)."""
+    m = polygon.shape[0]
+    for k in range(points.shape[0]):
+        x, y = points[k, 0], points[k, 1]
+        inside = False
+        for e in range(m):
+            ax, ay = polygon[e, 0], polygon[e, 1]
+            bx, by = polygon[(e + 1) % m, 0], polygon[(e + 1) % m, 1]
+            if (ay > y) != (by > y):
+                xint = ax + (y - ay) * (bx - ax) / (by - ay)
+                if x < xint:
+                    inside = not inside
+        out[k] = inside

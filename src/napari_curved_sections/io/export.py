@@ -28,62 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..flatten.distortion import distortion_map
+from ..units import ome_unit, unit_cm
 from .mesh import flat_image_texcoords, write_obj, write_ply
 
 __all__ = ["distortion_map", "export_flat_view", "write_ome_zarr", "write_tiff"]
 
-#: Length of one unit in centimetres (TIFF ResolutionUnit CENTIMETER).
-UNIT_CM = {
-    "nm": 1e-7,
-    "nanometer": 1e-7,
-    "um": 1e-4,
-    "µm": 1e-4,
-    "micron": 1e-4,
-    "micrometer": 1e-4,
-    "mm": 0.1,
-    "millimeter": 0.1,
-    "cm": 1.0,
-    "centimeter": 1.0,
-    "m": 100.0,
-    "meter": 100.0,
-}
-#: OME-NGFF unit names.
-OME_UNITS = {
-    "nm": "nanometer",
-    "um": "micrometer",
-    "µm": "micrometer",
-    "micron": "micrometer",
-    "mm": "millimeter",
-    "cm": "centimeter",
-    "m": "meter",
-}
 FORMATS = ("tiff", "zarr")
 MESHES = ("ply", "obj")
-
-
-def distortion_map(image, face_distortion) -> np.ndarray:
-    """Per-pixel distortion ``D`` ``(H, W)`` float64 from the pixel's flat triangle.
-
-    Parameters
-    ----------
-    image : FlatImage
-        Its ``face`` ``(H, W)`` gives each pixel's triangle (-1 off the mesh).
-    face_distortion : Distortion or array_like (F,)
-        ``distortion(flat)`` or its ``per_face``.
-
-    Returns
-    -------
-    ndarray, shape (H, W)
-        ``D`` (1 = isometric), NaN off the mesh.
-    """
-    per_face = np.asarray(getattr(face_distortion, "per_face", face_distortion), np.float64)
-    face = np.asarray(image.face)
-    out = np.full(face.shape, np.nan)
-    on = face >= 0
-    if on.any() and face[on].max() >= len(per_face):
-        raise ValueError("image.face indexes more faces than face_distortion has")
-    out[on] = per_face[face[on]]
-    return out
 
 
 def write_tiff(
@@ -127,7 +79,7 @@ def write_tiff(
     if arr.dtype == bool:
         arr = arr.astype(np.uint8)
     photometric = _photometric(photometric, arr)
-    cm = UNIT_CM.get(units)
+    cm = unit_cm(units)
     if cm is not None:
         res = 1.0 / (pixel_size * cm)
         unit = tifffile.RESUNIT.CENTIMETER
@@ -217,7 +169,7 @@ def write_ome_zarr(
     """
     import zarr
 
-    unit = OME_UNITS.get(units, units)
+    unit = ome_unit(units)
     root = zarr.open_group(os.fspath(path), mode="w", zarr_format=3)
     for name, data in maps.items():
         arr = np.asarray(data)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..units import short_unit
 from .geometry import check_affine, ras_to_world_affine
 from .volumes import OpenedVolume
 
@@ -27,7 +28,8 @@ __all__ = ["check_gzip", "open_nifti"]
 
 _BLOCK = 64
 _SLAB_BYTES = 2 * 2**20
-_UNITS = {"mm": "mm", "micron": "um", "meter": "m", "unknown": "mm"}
+# nibabel's xyz unit names; "unknown" is the NIfTI default, millimetres by convention
+_UNITS = {"mm": "mm", "micron": short_unit("micron"), "meter": "m", "unknown": "mm"}
 
 
 def open_nifti(path, *, frame=None) -> OpenedVolume:

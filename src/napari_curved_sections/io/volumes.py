@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..units import short_unit
 from .geometry import check_affine, world_affine_summary
 
 __all__ = ["SAMPLES", "OpenedVolume", "open_volume"]
@@ -325,18 +326,11 @@ def _zarr(path: Path) -> OpenedVolume:
         elif t.get("type") == "translation":
             shift = shift + np.asarray(t["translation"][-3:], float)
     unit = units.pop() if len(units) == 1 else None
-    short = {
-        "millimeter": "mm",
-        "micrometer": "um",
-        "nanometer": "nm",
-        "centimeter": "cm",
-        "meter": "m",
-    }
     return OpenedVolume(
         levels,
         scale,
         shift,
-        short.get(unit, unit),
+        short_unit(unit),
         str(path),
         metadata={"format": "ome-zarr", "path": str(path), "ngff_version": _ngff(attrs, m)},
     )
@@ -358,9 +352,7 @@ def _tiff(path: Path) -> OpenedVolume:
         res = tags.get("YResolution"), tags.get("XResolution")
         unit_tag = tags.get("ResolutionUnit")
         unit_tag = int(unit_tag.value) if unit_tag is not None else 1
-    units = {"": None, "pixel": None, "micron": "um", "µm": "um", "\\u00B5m": "um"}.get(
-        ij.get("unit"), ij.get("unit")
-    )
+    units = None if ij.get("unit") in ("", "pixel") else short_unit(ij.get("unit"))
     yx = []
     for r in res:
         if r is None:

@@ -15,6 +15,7 @@ import weakref
 
 import numpy as np
 
+from ..units import short_unit
 from ..vessel import FoldedSectionWarning
 from ._util import in_pan_zoom, still_click
 
@@ -109,7 +110,7 @@ class CPRLinking:
             unit = str(self.volume_layer.units[-1])
         except (AttributeError, IndexError):
             return "mm"
-        return {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)
+        return short_unit(unit)
 
     # ---- flat → 3D --------------------------------------------------------------------
     def pixel_at(self, canvas_pos) -> tuple[int, int] | None:

@@ -27,6 +27,7 @@ import numpy as np
 from .._constants import CROSSINGS_LAYER_NAME, METADATA_KEY
 from ..geometry import MarkerCurve
 from ..geometry.editing import insertion_index, slice_crossings
+from ..units import short_unit
 from .metadata import (
     CurveDisplayMeta,
     MarkerCurveMeta,
@@ -94,8 +95,7 @@ def curve_label(layer) -> str:
             length = curve_from_layer(layer).length
     except ValueError:
         return f"{layer.name} ({len(layer.data)} point(s))"
-    unit = str(layer.units[-1]) if len(layer.units) else "mm"
-    unit = {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)
+    unit = short_unit(layer.units[-1]) if len(layer.units) else "mm"
     return f"{layer.name} ({length:.1f} {unit})"
 
 

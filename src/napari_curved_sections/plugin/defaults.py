@@ -12,6 +12,8 @@ import warnings
 
 import numpy as np
 
+from ..units import short_unit
+
 __all__ = ["TOOLTIPS", "Defaults", "default_volume", "volume_unit"]
 
 #: tooltip of each input, by page and control name; ``{u}`` is the volume's length unit
@@ -93,8 +95,7 @@ def volume_unit(layer) -> str:
         unit = layer.units[-1]
     except (AttributeError, IndexError):
         return "world units"
-    text = f"{unit:~}" if hasattr(unit, "dimensionality") else str(unit)
-    return {"pixel": "px", "um": "µm", "": "px"}.get(text, text)
+    return short_unit(unit, default="px")
 
 
 class Defaults:

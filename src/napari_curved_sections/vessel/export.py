@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.export import OME_UNITS, ome_image_attrs
+from ..io.export import ome_image_attrs
+from ..units import ome_unit
 
 
 def export_straightened_volume(path, volume, *, units: str = "mm", metadata=None):
@@ -39,7 +40,7 @@ def export_straightened_volume(path, volume, *, units: str = "mm", metadata=None
     import dask.array as da
     import zarr
 
-    unit = OME_UNITS.get(units, units)
+    unit = ome_unit(units)
     root = zarr.open_group(os.fspath(path), mode="w", zarr_format=3)
     px, origin = float(volume.pixel_size), [float(o) for o in volume.origin]
     data = volume.data

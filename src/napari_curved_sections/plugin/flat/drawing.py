@@ -314,7 +314,7 @@ def _distortion_rgba(r: FlatResult) -> np.ndarray:
     """Distortion map and folds in one RGBA image: gray ``(D - 1) / (D_max - 1)``
     (black = no distortion), folded-over triangles pure red; NaN-free."""
     dmax = float(max(r.distortion.max, 1.0 + 1e-6))
-    level = np.nan_to_num((r.distortion_map.astype(np.float32) - 1.0) / (dmax - 1.0))
+    level = np.nan_to_num((r.display_distortion.astype(np.float32) - 1.0) / (dmax - 1.0))
     rgba = np.repeat(np.clip(level, 0.0, 1.0)[..., None], 4, axis=-1)
     rgba[..., 3] = 1.0
     folded = r.flipped_map.astype(bool)

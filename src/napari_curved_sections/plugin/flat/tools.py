@@ -6,10 +6,8 @@ import numpy as np
 
 from ...measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
 from ...measure.shapes import shape_polygon
+from ...units import short_unit
 from ..flat_metadata import FlatViewMeta
-
-# the table shows unit symbols (napari's layer units are long names)
-_SHORT = {"millimeter": "mm", "micrometer": "µm", "nanometer": "nm", "pixel": "px"}
 
 
 class Tools:
@@ -100,7 +98,7 @@ class Tools:
             shapes_layer,
             index,
             offset=self.anchor,
-            unit=_SHORT.get(self._units()[0], self._units()[0]),
+            unit=short_unit(self._units()[0]),
             method=self.result.spec.method,
             surface=self.name,
         )
