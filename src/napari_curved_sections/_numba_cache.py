@@ -26,6 +26,7 @@ _PKG = Path(__file__).resolve().parent
 KERNEL_MODULES = (
     "flatten._kernels",
     "flatten._locate",
+    "flatten._mesh_kernels",
     "flatten._radial_kernels",
     "geometry._kernels",
     "io._kernels",

@@ -25,7 +25,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_finite
+from ..geometry.mesh_surface import MeshSurface
+from ..geometry.vectors import rotate_about as _rotate
+from ..geometry.vectors import unit_normal as _check_vector
 from . import _kernels
+from ._holes import drop_holes
 from ._sections import FocusGrid, parallel_sections
 from .flatmesh import FlatMesh
 from .optimal import OptimalPlane, _check_focus, optimal_plane
@@ -39,11 +43,14 @@ def flatten_parallel(
 
     Parameters
     ----------
-    surface : Surface or SurfaceSamples
-        A :class:`SurfaceSamples` reuses its cached grid (the interactive path).
+    surface : Surface, SurfaceSamples or MeshSurface
+        A :class:`SurfaceSamples` reuses its cached grid (the interactive path). A
+        :class:`~..geometry.MeshSurface` is cut by the planes directly (methods §9.4, see
+        :func:`.mesh.flatten_mesh_parallel`; ``steps`` is then a world spacing).
     focus : (float, float)
         Surface parameters ``(u, v)`` of the focus, inside the parameter rectangle
-        (the boundary is allowed).
+        (the boundary is allowed). For a mesh: a 3D world point (the nearest mesh point is
+        used) or None (the mesh point nearest its area centroid).
     normal : None, OptimalPlane or array_like (3,), optional
         Plane normal ``N_p`` in world ``(z, y, x)``. ``None``: the optimal plane
         (:func:`optimal_plane` on the same samples). An :class:`OptimalPlane`: its
@@ -76,6 +83,10 @@ def flatten_parallel(
         Focus outside the parameter range or non-finite; zero or non-finite normal; a
         plane tangent to the surface at the focus, or containing the reference curve there.
     """
+    if isinstance(surface, MeshSurface):  # plane sections of the mesh itself (methods §9.4)
+        from .mesh import flatten_mesh_parallel
+
+        return flatten_mesh_parallel(surface, focus, normal=normal, angle=angle, steps=steps)
     samples = as_samples(surface, steps)
     surf = samples.surface
     u0, v0 = _check_focus(surf, focus)
@@ -132,27 +143,4 @@ def flatten_parallel(
         },
     )
     flat.info["n_flipped"] = int(_kernels.count_flipped(flat.xy, flat.faces, 1e-14))
-    return flat
-
-
-def _check_vector(normal) -> np.ndarray:
-    try:
-        n = np.asarray(normal, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"normal must be a 3-vector (z, y, x), got {normal!r}") from None
-    if n.shape != (3,) or not np.isfinite(n).all():
-        raise ValueError(f"normal must be a finite 3-vector (z, y, x), got {normal!r}")
-    big = np.abs(n).max()
-    if big == 0:
-        raise ValueError("normal is the zero vector; give the plane normal N_p or None")
-    n = n / big  # first scaled to <= 1: the norm of a 1e308 vector would overflow
-    return n / np.linalg.norm(n)
-
-
-def _rotate(vec: np.ndarray, axis: np.ndarray, phi: float) -> np.ndarray:
-    """Rodrigues rotation of ``vec`` about unit ``axis`` by ``phi`` radians."""
-    if phi == 0:
-        return vec
-    c, s = np.cos(phi), np.sin(phi)
-    out = vec * c + np.cross(axis, vec) * s + axis * np.dot(axis, vec) * (1 - c)
-    return out / np.linalg.norm(out)
+    return drop_holes(flat, surf)
