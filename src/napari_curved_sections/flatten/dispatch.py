@@ -91,8 +91,8 @@ def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
 def _flatten_mesh(mesh: MeshSurface, spec, steps) -> FlatMesh:
     """:func:`flatten` for a mesh: ``focus``/``roi`` are in the mesh's ``(u, v)`` (Tutte)
     parameters (as on its flat meshes); no focus and no ROI: the area centroid."""
+    from ..geometry.polygons import polygon_centroid
     from .mesh import flatten_mesh_parallel, flatten_mesh_radial
-    from .optimal import polygon_centroid
 
     if spec.method not in ("parallel", "radial"):
         raise ValueError(

@@ -47,7 +47,7 @@ from . import _kernels
 from . import _mesh_kernels as _mk
 from .curve import flatten_curve
 from .flatmesh import FlatMesh
-from .optimal import OptimalPlane
+from .plane import OptimalPlane
 from .radial import FULL_DTHETA, RadialFlattener
 
 # |N_p × N_0| below this: the plane through the focus is tangent to the mesh there.
@@ -201,7 +201,8 @@ def flatten_mesh_parallel(mesh: MeshSurface, focus=None, *, normal=None, angle=0
         ``n_planes``, ``n_cut_twice`` (planes that cut the patch in more than one piece:
         only the piece through the reference is laid out), ``n_closed``, ``n_flipped``.
     """
-    from .parallel import _check_vector, _rotate
+    from ..geometry.vectors import rotate_about as _rotate
+    from ..geometry.vectors import unit_normal as _check_vector
 
     face0, bary0, p0 = mesh_focus(mesh, focus)
     # strictly inside its face (a focus on a vertex or an edge would start both halves of a

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...units import short_unit
 from .opened import OpenedVolume, spatial
 
 __all__ = ["open_tiff"]
@@ -28,9 +29,7 @@ def open_tiff(path: Path) -> OpenedVolume:
         res = tags.get("YResolution"), tags.get("XResolution")
         unit_tag = tags.get("ResolutionUnit")
         unit_tag = int(unit_tag.value) if unit_tag is not None else 1
-    units = {"": None, "pixel": None, "micron": "µm", "um": "µm", "\\u00B5m": "µm"}.get(
-        ij.get("unit"), ij.get("unit")
-    )
+    units = None if ij.get("unit") in ("", "pixel") else short_unit(ij.get("unit"))
     yx = []
     for r in res:
         if r is None:
