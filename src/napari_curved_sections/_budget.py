@@ -23,7 +23,7 @@ DEFAULT_FRACTION = 0.5
 FALLBACK_BYTES = 8 << 30
 #: Bytes a flattening pipeline holds per mesh vertex (positions, parameters, normals,
 #: faces, flat coordinates and their copies): an order-of-magnitude estimate.
-MESH_BYTES_PER_VERTEX = 256
+MESH_BYTES_PER_VERTEX = 512
 
 _override: list[int] = []
 

@@ -77,14 +77,49 @@ class Distortion:
         return float((self.per_face[mask] * w).sum() / w.sum())
 
 
+#: Faces measured at once: the temporaries of one block (~700 bytes a face) stay small, so
+#: a mesh's distortion holds only its results (48 bytes a face) whatever its size.
+_BLOCK = 1 << 16
+
+
 def distortion(flat: FlatMesh) -> Distortion:
     """Per-face distortion of a flat mesh, its 3D-area-weighted mean, max and directions.
 
     ``mean`` and ``max`` are over the faces with a finite ``D``, so they are always finite;
     a mesh with no such face (no faces at all, or all collapsed) raises ``ValueError``
-    saying it is degenerate.
+    saying it is degenerate. Faces are measured in blocks of 65 536: besides its results
+    (``8 + 16 + 16 + 8`` bytes a face) the call holds a few MiB.
     """
     f = flat.faces
+    n = len(f)
+    per_face, area = np.empty(n), np.empty(n)
+    direction, gamma = np.empty((n, 2)), np.empty((n, 2))
+    for lo in range(0, n, _BLOCK):
+        sl = slice(lo, lo + _BLOCK)
+        per_face[sl], direction[sl], gamma[sl], area[sl] = _measure(flat, f[sl])
+    fin = np.isfinite(per_face) & np.isfinite(area)
+    w = area[fin]
+    if not fin.any() or not w.sum() > 0:
+        raise ValueError(
+            f"the flat mesh is degenerate: {'it has no faces' if not len(f) else 'no face has'}"
+            f"{'' if not len(f) else ' a finite distortion and a non-zero 3D area'} (e.g. "
+            "crossing Coons curves or a surface collapsed to a line); check the curves"
+        )
+    mean = float((per_face[fin] * w).sum() / w.sum())
+    mx = float(per_face[fin].max())
+    return Distortion(
+        per_face=per_face,
+        mean=mean,
+        max=mx,
+        direction=direction,
+        gamma=gamma,
+        area_3d=area,
+        flat=flat,
+    )
+
+
+def _measure(flat: FlatMesh, f: np.ndarray):
+    """``(D, direction, (γ_max, γ_min), 3D area)`` of the faces ``f`` (F, 3)."""
     x0, x1, x2 = (flat.xy[f[:, i]] for i in range(3))
     p0, p1, p2 = (flat.xyz[f[:, i]] for i in range(3))
     e2 = np.stack([x1 - x0, x2 - x0], axis=-1)  # (F, 2, 2) columns = flat edges
@@ -113,26 +148,8 @@ def distortion(flat: FlatMesh) -> Distortion:
     v_max = np.where(n[:, None] > 1e-300, v_max / np.where(n > 0, n, 1.0)[:, None], [1.0, 0.0])
     v_min = np.stack([-v_max[:, 1], v_max[:, 0]], axis=-1)
     direction = np.where((g_max < inv_min)[:, None], v_min, v_max)
-    area = flat.areas_3d()
-    fin = np.isfinite(per_face) & np.isfinite(area)
-    w = area[fin]
-    if not fin.any() or not w.sum() > 0:
-        raise ValueError(
-            f"the flat mesh is degenerate: {'it has no faces' if not len(f) else 'no face has'}"
-            f"{'' if not len(f) else ' a finite distortion and a non-zero 3D area'} (e.g. "
-            "crossing Coons curves or a surface collapsed to a line); check the curves"
-        )
-    mean = float((per_face[fin] * w).sum() / w.sum())
-    mx = float(per_face[fin].max())
-    return Distortion(
-        per_face=per_face,
-        mean=mean,
-        max=mx,
-        direction=direction,
-        gamma=np.stack([g_max, g_min], axis=-1),
-        area_3d=area,
-        flat=flat,
-    )
+    area = 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
+    return per_face, direction, np.stack([g_max, g_min], axis=-1), area
 
 
 def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:

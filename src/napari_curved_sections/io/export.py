@@ -4,7 +4,8 @@ For one :class:`~napari_curved_sections.sampling.FlatImage` (and its flat mesh) 
 
 * ``image`` — the sampled values ``(H, W)`` or ``(H, W, C)`` (a TIFF with C samples per
   pixel: photometric RGB for 3-channel uint8 colour, else minisblack with extra samples;
-  an OME-Zarr with a ``c`` axis), ``mask`` (uint8, 1 inside the mesh and the volume),
+  an OME-Zarr with a ``c`` axis) — in the volume's integer dtype when asked, the float
+  samples then in ``image_float`` —, ``mask`` (uint8, 1 inside the mesh and the volume),
 * ``distortion`` — per-pixel ``D`` of the pixel's flat triangle ``(H, W)`` float64, NaN
   off the mesh,
 * ``coords`` — the pixel → 3D map ``(H, W, 3)`` float64: world ``(z, y, x)`` of each pixel
@@ -255,6 +256,7 @@ def export_flat_view(
     meshes=MESHES,
     metadata=None,
     photometric: str = "auto",
+    dtype=None,
 ) -> dict:
     """Write a flat view's image, distortion and coordinate maps and its 3D mesh.
 
@@ -280,6 +282,11 @@ def export_flat_view(
         Extra JSON-serializable entries for ``flat.json`` and the file metadata.
     photometric : {"auto", "rgb", "minisblack"}
         Of ``image.tif`` (see :func:`write_tiff`; "auto": RGB for 3-channel uint8).
+    dtype : numpy.dtype, optional
+        The volume's dtype. When it is an integer (or bool) dtype and the image holds
+        interpolated floats, ``image`` is written in it (rounded, clipped; 0 off the mask)
+        so a uint8 or int16 scan stays uint8 / int16, and the float samples are written
+        beside it as ``image_float``.
 
     Returns
     -------
@@ -298,8 +305,14 @@ def export_flat_view(
     out_dir = Path(directory)
     out_dir.mkdir(parents=True, exist_ok=True)
     px, origin = float(image.pixel_size), [float(o) for o in image.origin]
+    data = np.asarray(image.data)
+    maps = {"image": data}
+    if dtype is not None and np.dtype(dtype).kind in "uib" and data.dtype.kind == "f":
+        from ..sampling.colour import keep_dtype
+
+        maps = {"image": keep_dtype(data, dtype), "image_float": data}
     maps = {
-        "image": np.asarray(image.data),
+        **maps,
         "mask": np.asarray(image.mask).astype(np.uint8),
         "distortion": distortion_map(image, dist),
         "coords": np.asarray(image.coords, dtype=np.float64),

@@ -206,6 +206,10 @@ def flat_image_texcoords(flat, image) -> np.ndarray:
     return np.stack([s, t], axis=-1)
 
 
+#: OBJ lines formatted at once.
+_LINES = 1 << 16
+
+
 def write_obj(path, flat, *, texcoords=None, mtllib: str | None = None) -> None:
     """Write the 3D surface mesh as Wavefront OBJ with texture coordinates.
 
@@ -230,13 +234,19 @@ def write_obj(path, flat, *, texcoords=None, mtllib: str | None = None) -> None:
     vt = np.asarray(texcoords, dtype=np.float64)
     if vt.shape != (len(xyz), 2):
         raise ValueError(f"texcoords must have shape ({len(xyz)}, 2), got {vt.shape}")
-    lines = ["# napari-curved-sections surface mesh; v = world x y z"]
-    if mtllib:
-        lines.append(f"mtllib {mtllib}")
-    lines += [f"v {p[2]!r} {p[1]!r} {p[0]!r}" for p in xyz.tolist()]
-    lines += [f"vt {s!r} {t!r}" for s, t in vt.tolist()]
-    if mtllib:
-        lines.append("usemtl flat")
-    lines += [f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in (faces + 1).tolist()]
+    # written in blocks: the text of a large mesh is never held whole
     with open(os.fspath(path), "w", encoding="ascii") as fh:
-        fh.write("\n".join(lines) + "\n")
+        fh.write("# napari-curved-sections surface mesh; v = world x y z\n")
+        if mtllib:
+            fh.write(f"mtllib {mtllib}\n")
+        for lo in range(0, len(xyz), _LINES):
+            fh.writelines(
+                f"v {p[2]!r} {p[1]!r} {p[0]!r}\n" for p in xyz[lo : lo + _LINES].tolist()
+            )
+        for lo in range(0, len(vt), _LINES):
+            fh.writelines(f"vt {s!r} {t!r}\n" for s, t in vt[lo : lo + _LINES].tolist())
+        if mtllib:
+            fh.write("usemtl flat\n")
+        for lo in range(0, len(faces), _LINES):
+            block = (faces[lo : lo + _LINES] + 1).tolist()
+            fh.writelines(f"f {a}/{a} {b}/{b} {c}/{c}\n" for a, b, c in block)

@@ -42,20 +42,19 @@ def _parser() -> argparse.ArgumentParser:
         help="window size for the screenshot (default 1600x1000)",
     )
     view.add_argument("--no-surfaces", action="store_true", help="open the sample only")
-    from ..cli import _one_line_error
+    from ..cli import add_flatten_parser, one_line_error
 
     parser = argparse.ArgumentParser(
         prog=_PLUGIN,
         description="Curved sections and surface flattening in napari: the demo viewer.",
         parents=[view],
     )
-    parser.error = types.MethodType(_one_line_error, parser)
+    parser.error = types.MethodType(one_line_error, parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     view_cmd = sub.add_parser(
         "view", parents=[view], help="open the viewer on the sample (the default command)"
     )
-    view_cmd.error = types.MethodType(_one_line_error, view_cmd)
-    from ..cli import add_flatten_parser
+    view_cmd.error = types.MethodType(one_line_error, view_cmd)
 
     add_flatten_parser(sub)
     return parser

@@ -130,10 +130,10 @@ def test_distributed_scheduler_gives_identical_output(tmp_path, small_doc, ome_z
     ) as cluster:
         rc = main(["flatten", str(small_doc), str(ome_zarr), "--out", str(tmp_path / "dist"),
                    "--scheduler", cluster.scheduler_address,
-                   "--memory-budget", "300K"])  # fmt: skip
+                   "--memory-budget", "8M"])  # fmt: skip
         assert rc == 0
     main(["flatten", str(small_doc), str(ome_zarr), "--out", str(tmp_path / "thr"),
-          "--memory-budget", "300K"])  # fmt: skip
+          "--memory-budget", "8M"])  # fmt: skip
     for name in ("cpr", "sheet"):
         for f in ("image.tif", "coords.tif", "distortion.tif", "mask.tif"):
             a = tifffile.imread(tmp_path / "dist" / name / f)
@@ -243,14 +243,15 @@ def test_byte_size(text, value):
 def test_status_line_only_on_a_terminal(tmp_path, small_doc, ome_zarr, capsys, monkeypatch):
     argv = ["flatten", str(small_doc), str(ome_zarr), "--out", str(tmp_path), "--surface", "cpr"]
     assert main(argv) == 0
-    assert capsys.readouterr().err == ""
+    assert capsys.readouterr().err == "skipped: surface 'sheet': not selected (--surface)\n"
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
     assert main(argv) == 0
     captured = capsys.readouterr()
-    assert "cpr: sampling the volume" in captured.err and captured.err.endswith("\r\x1b[K")
+    assert "cpr: sampling the volume" in captured.err  # the status line is cleared at the end
+    assert captured.err.endswith("\r\x1b[Kskipped: surface 'sheet': not selected (--surface)\n")
     assert captured.out.startswith("cpr: ruled") and "\r" not in captured.out
     assert main([*argv, "--quiet"]) == 0
-    assert capsys.readouterr().err == ""
+    assert "\r" not in capsys.readouterr().err
 
 
 def test_ome_zarr_v04_pyramid(tmp_path, small_doc, capsys):

@@ -17,7 +17,7 @@ from napari_curved_sections.cli import EXIT_OUTSIDE, main
 from napari_curved_sections.io import Document, open_volume, save_document
 from napari_curved_sections.io.provenance import volume_spec
 
-sys.path.insert(0, str(Path(__file__).parent / "io"))
+sys.path.insert(0, str(Path(__file__).parents[1] / "io"))
 from _dicom_writer import write_series
 
 MNI = "/work/shared/data/mni152_gm_1mm.nii.gz"
@@ -49,12 +49,21 @@ BRAIN = (
 FAR = ([[500.0, 0.0, -50.0], [520.0, 0.0, 0.0]], [[500.0, 0.0, 50.0], [520.0, 30.0, 0.0]])
 
 
+def _floats(out):
+    """The float samples of an integer volume's flat image (``image_float.tif``)."""
+    return tifffile.imread(out / "image_float.tif")
+
+
 def _reference(out, nifti):
-    """image.tif against scipy on nibabel's own array at the exported world positions."""
+    """image_float.tif against scipy on nibabel's own array at the exported world positions;
+    image.tif holds the same values rounded, in the file's integer dtype."""
     img = nib.load(nifti)
     data = np.asarray(img.dataobj, dtype=np.float64)
     data = data[..., 0] if data.ndim == 4 else data
-    got = tifffile.imread(out / "image.tif")
+    got = _floats(out)
+    stored = tifffile.imread(out / "image.tif")
+    assert stored.dtype == img.get_data_dtype()
+    np.testing.assert_array_equal(stored, np.rint(got))
     mask = tifffile.imread(out / "mask.tif").astype(bool)
     world = tifffile.imread(out / "coords.tif")[mask]
     ijk = nib.affines.apply_affine(np.linalg.inv(img.affine), world[:, ::-1])
@@ -86,14 +95,14 @@ def test_oblique_nifti_and_its_dicom_series(tmp_path, capsys):
     _reference(tmp_path / "n" / "sheet0", EXAMPLE4D)
     write_series(tmp_path / "dcm", vol.levels[0].compute(), vol.affine, modality="MR")
     assert main(["flatten", str(doc), str(tmp_path / "dcm"), "--out", str(tmp_path / "d")]) == 0
-    a = tifffile.imread(tmp_path / "n" / "sheet0" / "image.tif")
-    b = tifffile.imread(tmp_path / "d" / "sheet0" / "image.tif")
+    a = _floats(tmp_path / "n" / "sheet0")
+    b = _floats(tmp_path / "d" / "sheet0")
     np.testing.assert_allclose(a, b, atol=1e-3)
     # frame 1 differs from frame 0 and matches scipy on frame 1
     assert (
         main(["flatten", str(doc), EXAMPLE4D, "--frame", "1", "--out", str(tmp_path / "f")]) == 0
     )
-    assert not np.allclose(a, tifffile.imread(tmp_path / "f" / "sheet0" / "image.tif"))
+    assert not np.allclose(a, _floats(tmp_path / "f" / "sheet0"))
     capsys.readouterr()
 
 
@@ -179,8 +188,8 @@ def test_a_dicom_folder_with_two_series_needs_series(tmp_path, cli_error):
         out = tmp_path / name
         assert main(["flatten", str(doc), str(tmp_path / "f"), "--series", name,
                      "--out", str(out)]) == 0  # fmt: skip
-    full = tifffile.imread(tmp_path / "frame0" / "sheet0" / "image.tif")
-    half = tifffile.imread(tmp_path / "half" / "sheet0" / "image.tif")
+    full = _floats(tmp_path / "frame0" / "sheet0")
+    half = _floats(tmp_path / "half" / "sheet0")
     mask = tifffile.imread(tmp_path / "half" / "sheet0" / "mask.tif").astype(bool)
     assert mask.mean() > 0.5
     # trilinear sampling is linear in the data: floor(v / 2) differs from v / 2 by < 0.5

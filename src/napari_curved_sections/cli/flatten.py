@@ -1,30 +1,7 @@
-"""Batch command line: ``napari-curved-sections flatten DOCUMENT VOLUME --out DIR``.
+"""The ``flatten`` sub-command: a document's surfaces over a volume, written to ``--out``.
 
-Flattens the surfaces of a ``*.curved.json`` document over a (possibly huge, chunked)
-volume without any GUI, and writes for each surface the flat-view exports of
-:func:`~napari_curved_sections.io.export_flat_view` into ``DIR/<surface name>/``, printing
-one summary line per surface on stdout::
-
-    chest_wall: parallel 121x719 px 0.5 mm  D mean 1.0808 max 1.2150  inside 66.5%
-      read 6.0 MiB (6 chunks)  0.61 s  -> out/chest_wall            (one line)
-
-The volume's geometry comes from the file (NIfTI, DICOM, OME-Zarr: the full data index →
-world affine, so oblique scans sample correctly); for files without geometry (``.npy``,
-plain zarr) the document's recorded volume affine is used; ``--scale`` / ``--translate``
-override both. ``inside`` is the share of the surface's pixels that lie inside the volume.
-
-Exit status: 0 on success, 2 on bad input (one ``error: ...`` line on stderr, no
-traceback), 3 when a surface lies mostly outside the volume (inside fraction below
-``--min-inside``, default 0.5: one ``error:`` line per such surface, naming it and how much
-misses, after every surface is written), 1 on an internal error, 130 when interrupted
-(SIGINT), 143 on SIGTERM. Each surface is written to a temporary sibling directory and
-renamed into place when complete; ``--out`` is locked for the run (a second run into it
-refuses); surface names that map to one directory name get ``-2``, ``-3`` … suffixes (a
-``note:`` line on stderr). ``--scheduler ADDRESS`` runs the chunk reads on a
-dask.distributed cluster (connected within ``--connect-timeout``); a progress bar is drawn
-on stderr only when it is a terminal. The console script's ``plugin.app.main`` mounts this
-with :func:`add_flatten_parser`; ``python -m napari_curved_sections.cli flatten ...`` and
-:func:`main` run it directly.
+See :mod:`napari_curved_sections.cli` for the outputs, the summary lines and the exit
+statuses.
 """
 
 from __future__ import annotations
@@ -32,75 +9,32 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import re
+import os
 import sys
 import time
 import types
 from pathlib import Path
 
-from ._outputs import locked, safe_name, staged_dir, unique_dirs
+from ._common import (
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_OUTSIDE,
+    EXIT_TERMINATED,
+    EXIT_USAGE,
+    UsageError,
+    byte_size,
+    finite_float,
+    fraction,
+    line,
+    one_line_error,
+    positive_float,
+    seconds,
+    shown,
+)
+from .outputs import locked, safe_name, staged_dir, sweep, unique_dirs
 
-__all__ = ["add_flatten_parser", "main", "run_flatten"]
-
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_OUTSIDE = 0, 1, 2, 3
-EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
-_SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*([kmgt]i?b?|b)?\s*$", re.IGNORECASE)
-_FACTOR = {"": 1, "b": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
-
-
-class UsageError(ValueError):
-    """Bad input: reported as one ``error:`` line with exit status 2."""
-
-
-def byte_size(text: str) -> int:
-    """Parse ``"1073741824"``, ``"512M"``, ``"2GiB"``, ``"1.5g"`` into bytes."""
-    m = _SIZE.match(text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"not a byte size: {text!r} (e.g. 512M, 2G)")
-    unit = (m.group(2) or "").lower()
-    factor = _FACTOR[unit[:1]] if unit else 1
-    if "i" in unit:
-        factor = 1024 ** ("kmgt".index(unit[0]) + 1)
-    value = int(float(m.group(1)) * factor)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"byte size must be > 0, got {text!r}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """A finite float > 0 (argparse type)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def finite_float(text: str) -> float:
-    """A finite float (argparse type)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if value != value or abs(value) == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
-
-
-def _fraction(text: str) -> float:
-    """A number in [0, 1] (argparse type)."""
-    value = finite_float(text)
-    if not 0 <= value <= 1:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text!r}")
-    return value
-
-
-def _one_line_error(self, message):
-    """argparse error without the usage block: one line, exit status 2."""
-    sys.stderr.write(f"error: {message} (see {self.prog} --help)\n")
-    sys.exit(EXIT_USAGE)
+__all__ = ["add_flatten_parser", "run_flatten"]
 
 
 def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
@@ -126,7 +60,7 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
             "surface.ply, surface.obj and flat.json; one summary line per surface on stdout."
         ),
     )
-    p.error = types.MethodType(_one_line_error, p)
+    p.error = types.MethodType(one_line_error, p)
     p.add_argument("document", metavar="SURFACE.curved.json", help="the surface document")
     p.add_argument(
         "volume",
@@ -140,7 +74,7 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--min-inside",
-        type=_fraction,
+        type=fraction,
         default=0.5,
         metavar="F",
         help="least share of a surface's pixels inside the volume (default 0.5); below it "
@@ -176,7 +110,7 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--connect-timeout",
-        type=positive_float,
+        type=seconds,
         default=10.0,
         metavar="SECONDS",
         help="hard deadline for connecting to --scheduler, handshake included (default 10)",
@@ -213,8 +147,8 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_flatten(args: argparse.Namespace) -> int:
-    """Run ``flatten`` for parsed arguments; returns the exit status (0, 1, 2 or 130)."""
-    from ._outputs import Terminated, sigterm_as_interrupt
+    """Run ``flatten`` for parsed arguments; returns the exit status (0, 1, 2, 3, 130, 143)."""
+    from .outputs import Terminated, sigterm_as_interrupt
 
     try:
         with sigterm_as_interrupt():
@@ -231,10 +165,10 @@ def run_flatten(args: argparse.Namespace) -> int:
         )
         return EXIT_USAGE
     except UsageError as exc:
-        sys.stderr.write(f"error: {_line(exc)}\n")
+        sys.stderr.write(f"error: {line(exc)}\n")
         return EXIT_USAGE
     except (ValueError, OSError) as exc:  # DocumentError is a ValueError
-        sys.stderr.write(f"error: {_line(exc)}\n")
+        sys.stderr.write(f"error: {line(exc)}\n")
         return EXIT_USAGE
     except Exception as exc:
         if getattr(args, "debug", False):
@@ -242,11 +176,11 @@ def run_flatten(args: argparse.Namespace) -> int:
         if _numeric_failure(exc):
             sys.stderr.write(
                 f"error: the input is degenerate or unsupported ({type(exc).__name__}: "
-                f"{_line(exc)[:200]}); check the surface's curves and the volume's dtype\n"
+                f"{line(exc)[:200]}); check the surface's curves and the volume's dtype\n"
             )
             return EXIT_USAGE
         sys.stderr.write(
-            f"error: internal error ({type(exc).__name__}: {_line(exc)}); rerun with --debug "
+            f"error: internal error ({type(exc).__name__}: {line(exc)}); rerun with --debug "
             "and report it\n"
         )
         return EXIT_INTERNAL
@@ -260,24 +194,24 @@ def _numeric_failure(exc: BaseException) -> bool:
     return isinstance(exc, np.linalg.LinAlgError) or type(exc).__module__.startswith("numba")
 
 
-def _line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
-
-
 def _flatten(args) -> list:
     """Flatten every selected surface; returns the summaries of those mostly outside."""
-    from .io import DocumentError, load_document
-    from .io.volumes import open_volume
+    from .._budget import output_budget
+    from ..io import DocumentError, load_document
+    from ..io.volumes import open_volume
+    from .outputs import OutputConflict, check_replaceable
 
     formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
     bad = set(formats) - {"tiff", "zarr"}
     if bad or not formats:
         raise UsageError(f"--format must list tiff and/or zarr, got {args.format!r}")
     doc = load_document(args.document)
-    jobs = _select(doc, args)
+    jobs, skipped = _select(doc, args)
+    out = _out_dir(args.out)
+    _refuse_overlap(out, args)
     vol = open_volume(args.volume, frame=args.frame, series=args.series)
     if getattr(args, "photometric", "auto") == "rgb":
-        from .sampling.colour import check_rgb
+        from ..sampling.colour import check_rgb
 
         check_rgb(vol.levels[0].shape, f"volume {vol.source!r} (--photometric rgb)")
     affine = _geometry(vol, doc, args)
@@ -288,12 +222,23 @@ def _flatten(args) -> list:
             "(or pass --scale in document units)"
         )
     surfaces = doc.build_surfaces()
-    out = _out_dir(args.out)
     dirs, renamed = unique_dirs(name for name, _ in jobs)
     for name, d in renamed:
         sys.stderr.write(f"note: surface {name!r} is written to {d!r} (its name collides)\n")
+    budget = output_budget(args.memory_budget) if args.memory_budget else contextlib.nullcontext()
     missed = []
-    with locked(out), _scheduler(args.scheduler, getattr(args, "connect_timeout", 10.0)) as client:
+    with (
+        locked(out),
+        budget,
+        _scheduler(args.scheduler, getattr(args, "connect_timeout", 10.0)) as client,
+    ):
+        for note in sweep(out):
+            sys.stderr.write(f"note: {note}\n")
+        for name, _ in jobs:  # refuse before computing anything
+            try:
+                check_replaceable(out / dirs[name])
+            except OutputConflict as exc:
+                raise UsageError(f"surface {name!r}: {exc}") from None
         for name, spec in jobs:
             try:
                 summary = _one(
@@ -302,30 +247,77 @@ def _flatten(args) -> list:
                 )  # fmt: skip
             except DocumentError:
                 raise
+            except MemoryError:
+                raise UsageError(
+                    f"surface {name!r}: out of memory; use a larger --pixel-size, larger steps "
+                    "or a smaller --memory-budget"
+                ) from None
+            except OSError as exc:
+                raise UsageError(
+                    f"surface {name!r}: cannot write {str(out / dirs[name])!r}: {line(exc)}"
+                ) from None
             except ValueError as exc:
                 why = "degenerate geometry: " if _numeric_failure(exc) else ""
-                raise UsageError(f"surface {name!r}: {why}{_line(exc)}") from None
+                raise UsageError(f"surface {name!r}: {why}{line(exc)}") from None
             if args.json:
                 print(json.dumps(summary), flush=True)
             else:
                 print(_format(summary), flush=True)
             if summary["inside"] < args.min_inside:
                 missed.append(summary)
+    for name, why in skipped:
+        sys.stderr.write(f"skipped: surface {name!r}: {why}\n")
     for s in missed:
-        sys.stderr.write(
-            f"error: surface {s['surface']!r} misses the volume: {100 * (1 - s['inside']):.1f}% "
-            f"of its pixels lie outside {vol.source} (inside {100 * s['inside']:.1f}%, "
-            f"--min-inside {100 * args.min_inside:g}%); check the volume and its geometry "
-            "(--scale / --translate)\n"
-        )
+        sys.stderr.write(f"error: surface {s['surface']!r} {_miss_reason(s, vol, args)}\n")
     return missed
+
+
+def _miss_reason(s: dict, vol, args) -> str:
+    """Why a surface's image is mostly empty: NaN/inf voxels or the volume missed."""
+    if s.get("finite_pixels") == 0 and s.get("nonfinite"):
+        return (
+            f"samples only NaN/inf voxels of {vol.source} ({s['nonfinite']} px masked): the "
+            "volume's values are not finite there (e.g. a NIfTI scl_slope overflow); check "
+            "the volume's data"
+        )
+    return (
+        f"misses the volume: {100 * (1 - s['inside']):.1f}% of its pixels lie outside "
+        f"{vol.source} (inside {100 * s['inside']:.1f}%, --min-inside "
+        f"{100 * args.min_inside:g}%); check the volume and its geometry (--scale / --translate)"
+    )
+
+
+def _refuse_overlap(out: Path, args) -> None:
+    """``--out`` may be neither an input, nor inside one, nor contain one."""
+    real_out = os.path.realpath(out)
+    inputs = [("document", args.document)]
+    if not str(args.volume).startswith("sample:"):
+        inputs.append(("volume", args.volume))
+    for what, path in inputs:
+        real = os.path.realpath(path)
+        if real_out == real:
+            how = "is"
+        elif _inside(real_out, real):
+            how = "is inside"
+        elif _inside(real, real_out):
+            how = "contains"
+        else:
+            continue
+        raise UsageError(
+            f"--out {str(out)!r} {how} the {what} {str(path)!r}; write the outputs to a folder "
+            "apart from the inputs"
+        )
+
+
+def _inside(path: str, folder: str) -> bool:
+    return path != folder and os.path.commonpath([path, folder]) == folder
 
 
 def _geometry(vol, doc, args):
     """The data index → world affine to sample with (file, document record or flags)."""
     import numpy as np
 
-    from .io.provenance import geometry_differences
+    from ..io.provenance import geometry_differences
 
     rec = doc.source_volume
     if args.scale is not None or args.translate is not None:
@@ -355,13 +347,14 @@ def _geometry(vol, doc, args):
     return vol.affine
 
 
-def _select(doc, args) -> list:
-    """``[(surface name, FlattenSpec)]`` from the document and the overrides."""
+def _select(doc, args) -> tuple[list, list]:
+    """``([(surface name, FlattenSpec)], [(surface name, why it is skipped)])`` from the
+    document and the overrides: every surface of the document is in one of the two."""
     from pydantic import ValidationError
 
-    from .io import DocumentError
-    from .io.document import CoonsSpec, RuledSpec, _from_validation
-    from .spec import FlattenSpec
+    from ..io import DocumentError
+    from ..io.document import CoonsSpec, RuledSpec, _from_validation
+    from ..spec import FlattenSpec
 
     names = args.surface or [
         s.name for s in doc.surfaces if s.flatten is not None or args.method is not None
@@ -371,6 +364,17 @@ def _select(doc, args) -> list:
             f"{args.document}: no surface has a flattening definition; pass --method and "
             "--pixel-size (and --surface NAME)"
         )
+    skipped = [
+        (
+            s.name,
+            "not selected (--surface)"
+            if args.surface
+            else f"no saved flattening; pass --surface {s.name!r} --method METHOD "
+            "--pixel-size PX to flatten it",
+        )
+        for s in doc.surfaces
+        if s.name not in names
+    ]
     jobs = []
     for name in names:
         try:
@@ -403,7 +407,7 @@ def _select(doc, args) -> list:
         except ValidationError as exc:
             err = _from_validation(exc, f"surface {name!r} with the command-line options")
             raise DocumentError(str(err), err.errors) from None
-    return jobs
+    return jobs, skipped
 
 
 @contextlib.contextmanager
@@ -421,13 +425,13 @@ def _scheduler(address, timeout: float = 10.0):
 
     if not logging.getLogger("distributed").handlers:
         logging.getLogger("distributed").setLevel(logging.CRITICAL)  # one error line, no logs
-    from ._scheduler import connect
+    from .scheduler import connect
 
     try:
         client = connect(address, timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         raise UsageError(
-            f"cannot connect to the dask scheduler at {address!r}: {_line(exc)}"
+            f"cannot connect to the dask scheduler at {address!r}: {line(exc)}"
         ) from None
     try:
         yield client
@@ -456,9 +460,9 @@ def _status(args, text: str | None) -> None:
 
 
 def _one(name, surface, spec, vol, affine, units, out, args, client, target=None) -> dict:
-    from .flatten import distortion, flatten
-    from .flatview import texture_from_spec
-    from .io import export_flat_view
+    from ..flatten import distortion, flatten
+    from ..flatview import texture_from_spec
+    from ..io import export_flat_view
 
     t0 = time.perf_counter()
     _status(args, f"{name}: flattening ({spec.method})...")
@@ -476,7 +480,7 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
             level=args.level,
         )
     t2 = time.perf_counter()
-    target = out / _safe(name) if target is None else target
+    target = out / safe_name(name) if target is None else target
     _status(args, f"{name}: writing {target}...")
     meta = {"surface": name, "document": str(args.document), "volume": vol.source}
     with staged_dir(target) as staging:  # complete or absent, never half-written
@@ -490,6 +494,7 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
             meshes=() if args.no_mesh else ("ply", "obj"),
             metadata=meta,
             photometric=getattr(args, "photometric", "auto"),
+            dtype=vol.levels[0].dtype,
         )
     t3 = time.perf_counter()
     _status(args, None)
@@ -506,6 +511,7 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
         "d_mean": float(dist.mean),
         "d_max": float(dist.max),
         "inside": float(image.mask.sum() / max(1, int((image.face >= 0).sum()))),
+        "finite_pixels": int(image.mask.sum()),
         "bytes_read": None if stats is None or stats.in_memory else int(stats.bytes),
         "chunks_read": None if stats is None or stats.in_memory else int(stats.chunks),
         "nonfinite": 0 if stats is None else int(stats.nonfinite),
@@ -524,15 +530,11 @@ def _format(s: dict) -> str:
     )
     nan = f"  {s['nonfinite']} px NaN/inf voxels masked" if s.get("nonfinite") else ""
     return (
-        f"{s['surface']}: {s['method']} {s['height']}x{s['width']} px {s['pixel_size']:g} "
+        f"{shown(s['surface'])}: {s['method']} {s['height']}x{s['width']} px {s['pixel_size']:g} "
         f"{s['units']}  D mean {s['d_mean']:.4f} max {s['d_max']:.4f}  "
-        f"inside {100 * s['inside']:.1f}%{nan}  {read}  {s['seconds']:.2f} s  -> {s['out']}"
+        f"inside {100 * s['inside']:.1f}%{nan}  {read}  {s['seconds']:.2f} s  "
+        f"-> {shown(s['out'])}"
     )
-
-
-def _safe(name: str) -> str:
-    """A directory name for a surface name (no separators, never '.' or '..')."""
-    return safe_name(name)
 
 
 def _out_dir(text: str) -> Path:
@@ -541,31 +543,11 @@ def _out_dir(text: str) -> Path:
     if not text or not text.strip():
         raise UsageError("--out is empty; give the output directory, e.g. --out out/")
     out = Path(text)
+    if out.is_symlink() and not out.exists():
+        raise UsageError(
+            f"--out {text!r} is a symbolic link to {os.readlink(out)!r}, which does not "
+            "exist; create that folder or choose another --out"
+        )
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {text!r} exists and is not a directory")
     return out
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """A stand-alone parser with the ``flatten`` sub-command (for ``main`` and tests)."""
-    parser = argparse.ArgumentParser(
-        prog="napari-curved-sections", description="napari-curved-sections batch tools"
-    )
-    parser.error = types.MethodType(_one_line_error, parser)
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_flatten_parser(sub)
-    return parser
-
-
-def main(argv=None) -> int:
-    """Parse ``argv`` (default ``sys.argv[1:]``) and run; returns the exit status."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2, already printed)
-        return int(exc.code or 0)
-    return args.func(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
