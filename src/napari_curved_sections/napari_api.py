@@ -10,6 +10,7 @@ napari. Each function validates its input and raises ``ValueError`` before anyth
 added to the viewer.
 """
 
+from .plugin.flat.linked import view_of
 from .plugin.persistence import open_session, save_session
 from .plugin.readers import set_display_convention
 from .plugin.vessel import add_cross_sections, add_straightened_cpr, centerline_from_labels_layer
@@ -78,17 +79,4 @@ def export_flat(layer, directory, *, formats=("tiff",), meshes=("ply", "obj")) -
     dict
         Role (``"image"``, ``"coords"``, ``"ply"``…) → path written.
     """
-    from .io import export_flat_view
-    from .plugin.cpr_link import cpr_of
-
-    try:
-        return cpr_of(layer).export(directory, formats=formats, meshes=meshes)
-    except ValueError:
-        pass  # not a CPR layer: a flat view's
-    ctl = flat_view_of(layer)
-    unit = str(ctl.volume_layer.units[-1]) if ctl.volume_layer is not None else "mm"
-    unit = {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)
-    r = ctl.result
-    return export_flat_view(
-        directory, r.image, r.flat, dist=r.distortion, units=unit, formats=formats, meshes=meshes
-    )
+    return view_of(layer).export(directory, formats=formats, meshes=meshes)

@@ -156,7 +156,7 @@ def _with(path, value):
 @pytest.mark.parametrize(
     ("path", "value", "fragments"),
     [
-        (("version",), 2, ["version", "unsupported", "2"]),
+        (("version",), 3, ["version", "unsupported", "3"]),
         (("version",), "1", ["version"]),
         (("version",), True, ["version"]),
         (("format",), "other", ["format"]),

@@ -28,6 +28,20 @@ def _drive(handler, viewer, moves):
     pytest.fail("the handler kept waiting after the release")
 
 
+class _Flat(Picking):
+    """A flat view reduced to what a click reads: its result; picks are recorded."""
+
+    def __init__(self, result, seen):
+        self.result, self.pick = result, seen.append
+
+
+class _CPR(CPRLinking):
+    """A CPR reduced to what a click reads: its layer's visibility."""
+
+    def __init__(self, visible, seen):
+        self.layer, self.pick = SimpleNamespace(visible=visible), seen.append
+
+
 def _viewer(mode=None, ndisplay=2):
     active = None if mode is None else SimpleNamespace(mode=mode)
     return SimpleNamespace(
@@ -42,10 +56,9 @@ def _viewer(mode=None, ndisplay=2):
 )
 def test_flat_and_cpr_clicks_pick_only_in_place_and_in_pan_zoom(mode, moves, picked):
     seen = []
-    flat = SimpleNamespace(result=object(), pick_flat=seen.append)
-    _drive(Picking._on_flat_click.__get__(flat), _viewer(mode), moves)
-    cpr = SimpleNamespace(closed=False, layer=SimpleNamespace(visible=True), pick=seen.append)
-    _drive(CPRLinking._on_flat_click.__get__(cpr), _viewer(mode), moves)
+    result = SimpleNamespace(image=object())
+    _drive(_Flat(result, seen)._on_flat_click, _viewer(mode), moves)
+    _drive(_CPR(True, seen)._on_flat_click, _viewer(mode), moves)
     assert len(seen) == (2 if picked else 0)
     for pos in seen:
         np.testing.assert_array_equal(pos, [1.0, 2.0])  # the press position
@@ -53,10 +66,8 @@ def test_flat_and_cpr_clicks_pick_only_in_place_and_in_pan_zoom(mode, moves, pic
 
 def test_flat_click_without_a_result_and_hidden_cpr_pick_nothing():
     seen = []
-    flat = SimpleNamespace(result=None, pick_flat=seen.append)
-    _drive(Picking._on_flat_click.__get__(flat), _viewer(), 0)
-    cpr = SimpleNamespace(closed=False, layer=SimpleNamespace(visible=False), pick=seen.append)
-    _drive(CPRLinking._on_flat_click.__get__(cpr), _viewer(), 0)
+    _drive(_Flat(None, seen)._on_flat_click, _viewer(), 0)
+    _drive(_CPR(False, seen)._on_flat_click, _viewer(), 0)
     assert seen == []
 
 

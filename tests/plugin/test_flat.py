@@ -14,7 +14,7 @@ from napari_curved_sections import (
 )
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin import viewer_api_flat as fa
-from napari_curved_sections.plugin.flat_metadata import FlatViewMeta
+from napari_curved_sections.plugin.metadata import FlatViewMeta
 
 SCALE = (2.0, 1.0, 1.25)
 TRANSLATE = (5.0, -3.0, 2.0)

@@ -341,3 +341,135 @@ def test_round_trip_keeps_roi_and_reference_vector(make_viewer, notifications, t
         assert new.spec == old.spec
         assert new.result.distortion.mean == old.result.distortion.mean
         assert new.result.distortion.max == old.result.distortion.max
+
+
+# ---- several volumes, CPRs, sections, channels, display (schema version 2) -----------------
+def _two_volume_viewer(make_viewer):
+    viewer = make_viewer(volume=False)
+    a = viewer.add_image(make_volume(seed=0), scale=SCALE, translate=TRANSLATE, name="A")
+    b = viewer.add_image(300.0 - 2 * make_volume(seed=1), scale=SCALE, translate=TRANSLATE,
+                         name="B")  # fmt: skip
+    return viewer, a, b
+
+
+def _rims(viewer, tag, z0):
+    out = []
+    for i, z in enumerate((z0, z0 + 10.0, z0 + 20.0)):
+        x = np.linspace(10.0, 50.0, 6)
+        pts = np.stack([np.full_like(x, z), 15.0 + 5.0 * np.sin(x / 8.0 + i), x], 1)
+        out.append(api.add_marker_curve(viewer, pts, name=f"{tag}{i}"))
+    return out
+
+
+def test_a_surface_on_each_of_two_volumes_reopens_on_its_own(make_viewer, tmp_path):
+    """Issue 22: a Coons surface on volume A and one on volume B, saved and reopened, showed
+    both on A (the second flat view's pixels were A's)."""
+    v1, a, b = _two_volume_viewer(make_viewer)
+    on_a = api.add_coons_surface(v1, _rims(v1, "a", 15.0), a, name="sheet A")
+    on_b = api.add_coons_surface(v1, _rims(v1, "b", 20.0), b, name="sheet B")
+    flats = {
+        "sheet A": fa.flatten_surface(v1, on_a.layer, method="parallel", pixel_size=1.0),
+        "sheet B": fa.flatten_surface(v1, on_b.layer, method="parallel", pixel_size=1.0),
+    }
+    before = {k: np.array(c.result.image.data) for k, c in flats.items()}
+    assert not np.allclose(before["sheet B"].mean(), before["sheet A"].mean(), rtol=0.2)
+    path = persistence.save_session(v1, tmp_path / "two")
+    doc = load_document(path)
+    assert doc.version == 2 and [v.name for v in doc.volumes] == ["A", "B"]
+    assert [s.volume for s in doc.surfaces] == ["A", "B"]
+
+    v2, a2, b2 = _two_volume_viewer(make_viewer)
+    session = persistence.open_session(v2, path)
+    assert session.surfaces["sheet A"].volume_layer is a2
+    assert session.surfaces["sheet B"].volume_layer is b2
+    assert session.volumes == {"A": a2, "B": b2}
+    for name, old in before.items():
+        new = session.flat_views[name].result.image.data
+        np.testing.assert_array_equal(new, old)  # pixels equal, each on its own volume
+
+
+def test_cpr_sections_channels_and_display_come_back_identical(make_viewer, tmp_path):
+    from napari_curved_sections.plugin import vessel
+
+    v1, a, b = _two_volume_viewer(make_viewer)
+    sheet = api.add_coons_surface(v1, _rims(v1, "r", 15.0), a, name="sheet")
+    ctl = fa.flatten_surface(v1, sheet.layer, method="parallel", pixel_size=1.0, channels=[b])
+    ctl.set_display(rotate=270, flip=True)
+    axis = np.array([[20.0, 10.0, 12.0], [24.0, 20.0, 30.0], [30.0, 22.0, 44.0]])
+    centre = api.add_marker_curve(v1, axis, name="centre")
+    cpr = vessel.add_straightened_cpr(v1, centre, b, width=12.0, pixel_size=0.75, angle=30.0,
+                                      thickness=2.0, slab="max")  # fmt: skip
+    xs = vessel.add_cross_sections(v1, centre, a, size=10.0, pixel_size=0.5, cpr=cpr)
+    xs.set_position(7.25)
+    saved = {
+        "flat": np.array(ctl.result.image.data),
+        "channel": np.array(ctl.layers["channel 1"].data),
+        "cpr": np.array(cpr.layer.data),
+        "section": np.array(xs.layer.data),
+    }
+    path = persistence.save_session(v1, tmp_path / "views")
+    doc = load_document(path)
+    (c,) = doc.cprs
+    assert (c.curve, c.volume, c.width, c.pixel_size, c.angle, c.thickness, c.slab) == (
+        "centre", "B", 12.0, 0.75, 30.0, 2.0, "max"
+    )  # fmt: skip
+    (s,) = doc.sections
+    assert (s.curve, s.volume, s.s, s.size, s.pixel_size, s.cpr) == (
+        "centre", "A", 7.25, 10.0, 0.5, 0
+    )  # fmt: skip
+    surf = doc.surface("sheet")
+    assert surf.channels == ["B"] and (surf.display.rotate, surf.display.flip) == (270, True)
+
+    v2, a2, b2 = _two_volume_viewer(make_viewer)
+    session = persistence.open_session(v2, path)
+    assert session.warnings == []
+    new = session.flat_views["sheet"]
+    assert new.channel_layers == [b2] and new.display == {"rotate": 270, "flip": True}
+    np.testing.assert_array_equal(new.result.image.data, saved["flat"])
+    np.testing.assert_array_equal(new.layers["channel 1"].data, saved["channel"])
+    (cpr2,) = session.cprs
+    assert cpr2.volume_layer is b2
+    np.testing.assert_array_equal(cpr2.layer.data, saved["cpr"])
+    (xs2,) = session.sections
+    assert xs2.s == 7.25 and xs2.cpr is cpr2 and xs2.volume_layer is a2
+    np.testing.assert_array_equal(xs2.layer.data, saved["section"])
+    # and the second save is the same document
+    again = persistence.save_session(v2, tmp_path / "again")
+    assert Path(again).read_text() == Path(path).read_text()
+    xs2.close()
+    xs.close()
+
+
+def test_reopening_warns_per_missing_volume(make_viewer, notifications, tmp_path):
+    v1, a, b = _two_volume_viewer(make_viewer)
+    api.add_coons_surface(v1, _rims(v1, "a", 15.0), a, name="sheet A")
+    api.add_coons_surface(v1, _rims(v1, "b", 20.0), b, name="sheet B")
+    path = persistence.save_session(v1, tmp_path / "two")
+    v2 = make_viewer(volume=False)
+    a2 = v2.add_image(make_volume(seed=0), scale=SCALE, translate=TRANSLATE, name="A")
+    session = persistence.open_session(v2, path)  # B is not open, and was never a file
+    assert session.surfaces["sheet A"].volume_layer is a2
+    assert "sheet B" not in session.surfaces and "sheet B" not in v2.layers
+    (message,) = [w for w in session.warnings if "'B'" in w]
+    assert "surface 'sheet B' not made" in message
+    assert any("'B'" in w for w in notifications["warning"])
+
+
+def test_a_version_1_session_still_opens(make_viewer, tmp_path):
+    doc = {
+        "format": "napari-curved-sections",
+        "version": 1,
+        "units": "mm",
+        "volume": "vol",
+        "curves": [
+            {"name": "c", "points": [[31.0, 5.0, 6.0], [31.0, 20.0, 25.0], [31.0, 28.0, 45.0]]}
+        ],
+        "surfaces": [{"name": "s", "type": "ruled", "curves": ["c"], "width": 9.5}],
+    }
+    path = tmp_path / "old.curved.json"
+    path.write_text(json.dumps(doc))
+    viewer = make_viewer()
+    session = persistence.open_session(viewer, path)
+    assert session.surfaces["s"].volume_layer is viewer.layers["vol"]
+    migrated = load_document(path)
+    assert migrated.version == 2 and migrated.surface("s").volume == "vol"

@@ -65,6 +65,24 @@ def test_cpr_in_the_flat_canvas_matches_the_core_and_follows_edits(env):
     np.testing.assert_allclose(cpr.layer.data, short.data)
 
 
+def test_a_click_on_the_cpr_moves_the_3d_plane_as_a_flat_view_click_does(env):
+    """The CPR's copy of the flat view's mark lost the plane move (issue 21): a click on a
+    CPR left the volume's 3D plane where it was."""
+    env.vol.depiction = "plane"
+    env.vol.plane.position = (1.0, 1.0, 1.0)
+    cpr = vessel.add_straightened_cpr(env.viewer, "axis", "vol", width=16.0, pixel_size=0.5)
+    ref = straighten(env.curve, env.image, width=16.0, pixel_size=0.5, scale=SCALE)
+    pos = (10.0, 2.0)  # canvas (s, l)
+    rc = ref.pixel_at(pos)
+    world = ref.to_world(*rc)
+    info = cpr.pick(pos)
+    np.testing.assert_allclose(info["world"], world, atol=1e-9)
+    # the plane goes through the picked voxel (data coordinates: world / scale)
+    np.testing.assert_allclose(env.vol.plane.position, world / SCALE, atol=1e-9)
+    step = SCALE  # the slider snaps to steps
+    assert np.all(np.abs(np.asarray(env.viewer.dims.point[-3:]) - world) <= step / 2 + 1e-9)
+
+
 def test_cross_sections_follow_slider_steps_and_the_cpr(env):
     cpr = vessel.add_straightened_cpr(env.viewer, "axis", "vol", width=16.0, pixel_size=0.5)
     xs = vessel.add_cross_sections(

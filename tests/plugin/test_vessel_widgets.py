@@ -16,7 +16,7 @@ from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin._qt.measure_table import MeasureTable
 from napari_curved_sections.plugin.cpr_link import cpr_of, cpr_views
 from napari_curved_sections.plugin.metadata import role_of
-from napari_curved_sections.plugin.vessel_widgets import _SECTIONS
+from napari_curved_sections.plugin.state import state_of
 from napari_curved_sections.vessel import cross_section, straighten
 
 PLUGIN = "napari-curved-sections"
@@ -131,10 +131,13 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     w["label"].value = 9  # absent from the labels: refused before a panel is docked
     w()
     assert "label 9 does not occur" in notifications["error"][-1]
-    assert len(v.window.dock_widgets) == n_docks and id(env.cl) not in _SECTIONS
+    sections = state_of(v).sections
+    assert len(v.window.dock_widgets) == n_docks and not [
+        x for x in sections if x.curve_layer is env.cl
+    ]
     w["label"].value = 1
     w()
-    xs = _SECTIONS[id(env.cl)]
+    (xs,) = [x for x in state_of(v).sections if x.curve_layer is env.cl]
     ref = cross_section(env.curve, env.image, s, size=14.0, pixel_size=0.4, scale=SCALE)
     np.testing.assert_allclose(xs.layer.data, ref.data)
     assert xs.lumen_layer is not None and xs.profile is not None

@@ -1,9 +1,13 @@
 """The ``*.curved.json`` document: a versioned, validated record of surface definitions.
 
 A document holds marker curves (control points in world units, napari order ``(z, y, x)``),
-the ruled and Coons surfaces built on them (by curve name), and for each surface an
-optional flattening definition (method, focus, plane, steps, pixel size, interpolation,
-slab). It is plain JSON, read with :func:`load_document` / :meth:`Document.from_json` and
+the volumes they were used on (layer name and, when known, the file or sample, geometry,
+shape, dtype and units: :class:`VolumeEntry`), the ruled and Coons surfaces built on them
+(by curve name, each on its own volume by name), and for each surface an optional
+flattening definition (method, focus, plane, steps, pixel size, interpolation, slab), the
+extra channels its flat view shows and the flat view's display orientation. Straightened
+CPRs (:class:`CPRSpec`) and cross-section panels (:class:`SectionSpec`) are recorded too.
+It is plain JSON, read with :func:`load_document` / :meth:`Document.from_json` and
 validated by pydantic v2 models; nothing in it is ever executed, imported or unpickled, so
 a :class:`~napari_curved_sections.ParametricSurface` (which wraps Python code) has no
 representation here.
@@ -19,14 +23,19 @@ but booleans are never numbers and strings are never parsed; every number is fin
 bounded (``|x| <= 1e9``), every list and string has a maximum length. Floats are written
 with ``repr`` by :mod:`json`, so a save/load round trip is bit-exact.
 
+Versions: 2 (written now) records a volume per surface; version-1 documents (one volume
+for the whole session: top-level ``volume`` and ``source_volume``) are still read, migrated
+on load (:func:`migrate`): their one volume becomes ``volumes[0]`` and every surface's.
+
 Example
 -------
 .. code-block:: json
 
-    {"format": "napari-curved-sections", "version": 1, "units": "mm",
+    {"format": "napari-curved-sections", "version": 2, "units": "mm",
      "curves": [{"name": "aorta", "points": [[10.0, 20.0, 30.0], [12.0, 25.0, 31.0]]}],
+     "volumes": [{"name": "CT"}],
      "surfaces": [{"name": "cpr", "type": "ruled", "curves": ["aorta"], "width": 40.0,
-                   "flatten": {"method": "ruled", "pixel_size": 0.5}}]}
+                   "volume": "CT", "flatten": {"method": "ruled", "pixel_size": 0.5}}]}
 """
 
 from __future__ import annotations
@@ -45,6 +54,7 @@ from .._schema import (
     Coord,
     Degrees,
     Name,
+    NonNegative,
     Order,
     Positive,
     Steps,
@@ -55,7 +65,9 @@ from ..spec import FlattenSpec
 from ._files import atomic_write_text, read_regular_file
 
 FORMAT = "napari-curved-sections"
-VERSION = 1
+VERSION = 2
+#: document versions read (older ones are migrated on load)
+READS = (1, 2)
 #: Largest document read, bytes.
 MAX_BYTES = 50 * 1024 * 1024
 #: Largest JSON nesting accepted by the parser (the schema itself needs 5 levels).
@@ -64,6 +76,10 @@ MAX_CURVES = 1000
 MAX_SURFACES = 1000
 MAX_POINTS = 100_000
 MAX_COONS_CURVES = 256
+MAX_VOLUMES = 256
+MAX_VIEWS = 1000
+#: extra channels of a flat view (4 channels in all)
+MAX_CHANNELS = 3
 MAX_ERRORS_SHOWN = 3
 _SURFACE_KEYS = [
     "name",
@@ -74,19 +90,27 @@ _SURFACE_KEYS = [
     "steps",
     "resolution",
     "order",
+    "volume",
+    "channels",
     "flatten",
+    "display",
 ]
 _INNER_LIST = re.compile(r"\[\s+([^\[\]{}\"]*?)\s+\]")
 
 __all__ = [
+    "CPRSpec",
     "CoonsSpec",
     "CurveSpec",
+    "DisplaySpec",
     "Document",
     "DocumentError",
     "FlattenSpec",
     "RuledSpec",
+    "SectionSpec",
+    "VolumeEntry",
     "VolumeSpec",
     "load_document",
+    "migrate",
     "save_document",
 ]
 
@@ -144,12 +168,30 @@ class CurveSpec(_Model):
         return self
 
 
+class DisplaySpec(_Model):
+    """How a flat view is shown: turned by ``rotate`` degrees counter-clockwise on screen,
+    then mirrored left-right when ``flip``. The image, picking and measurement stay in flat
+    coordinates; only the canvas turns.
+
+    Attributes
+    ----------
+    rotate : {0, 90, 180, 270}
+    flip : bool
+    """
+
+    rotate: Literal[0, 90, 180, 270] = 0
+    flip: bool = False
+
+
 class _SurfaceSpec(_Model):
     name: Name
     steps: Steps | None = None
     resolution: Positive | None = None
     order: Order = 1
+    volume: Name | None = None
+    channels: Annotated[list[Name], Field(max_length=MAX_CHANNELS)] = []  # noqa: RUF012
     flatten: FlattenSpec | None = None
+    display: DisplaySpec | None = None
 
     def _domain(self) -> tuple[tuple[float, float], tuple[float, float]]:
         raise NotImplementedError
@@ -188,7 +230,14 @@ class RuledSpec(_SurfaceSpec):
         plugin's live surfaces; default 1). Ignored where ``steps`` is used.
     order : {0, 1}
         Interpolation of the 3D texture.
+    volume : str, optional
+        Name of the entry of :attr:`Document.volumes` the surface samples (default: the
+        viewer's first 3D image).
+    channels : list of str
+        Further volumes (names in :attr:`Document.volumes`) the flat view samples with it.
     flatten : FlattenSpec, optional
+    display : DisplaySpec, optional
+        The flat view's display orientation.
     """
 
     type: Literal["ruled"]
@@ -209,7 +258,7 @@ class CoonsSpec(_SurfaceSpec):
     type : "coons"
     curves : list of str
         Boundary curve names in order across the surface (2–256, no repeats).
-    steps, resolution, order, flatten
+    steps, resolution, order, volume, channels, flatten, display
         As for :class:`RuledSpec`. The focus ``v`` lies in ``[0, n_curves - 1]``.
     """
 
@@ -274,26 +323,109 @@ class VolumeSpec(_Model):
         return self
 
 
+class VolumeEntry(_Model):
+    """A volume (image layer) the session used, by layer name, with its record if known.
+
+    Attributes
+    ----------
+    name : str
+        The layer name; surfaces, CPRs, sections and channels refer to it.
+    recorded : VolumeSpec, optional
+        Its file or sample, geometry, shape, dtype and units (:mod:`.provenance`).
+    """
+
+    name: Name
+    recorded: VolumeSpec | None = None
+
+
+class CPRSpec(_Model):
+    """A straightened CPR along a curve (:func:`~napari_curved_sections.straighten`).
+
+    Attributes
+    ----------
+    curve : str
+        The centerline (a curve name).
+    volume : str, optional
+        The volume sampled (a name in :attr:`Document.volumes`).
+    width, pixel_size : float
+        Band width and pixel size, world units (``pixel_size`` None: the voxel size).
+    angle : float
+        Rotation of the columns about the curve, degrees.
+    slab : {"mean", "max", "min"}
+    thickness : float
+        Slab thickness, world units (0: one layer).
+    order : {0, 1}
+    up : [z, y, x], optional
+        Start normal direction.
+    """
+
+    curve: Name
+    volume: Name | None = None
+    width: Positive = 40.0
+    pixel_size: Positive | None = None
+    angle: Degrees = 0.0
+    slab: Literal["mean", "max", "min"] = "mean"
+    thickness: NonNegative = 0.0
+    order: Order = 1
+    up: Vec3 | None = None
+
+
+class SectionSpec(_Model):
+    """A cross-section panel along a curve (:func:`~napari_curved_sections.cross_section`).
+
+    Attributes
+    ----------
+    curve : str
+    volume : str, optional
+    s : float
+        The section's arc length, world units.
+    size, pixel_size : float
+        Side of the square and pixel size (None: the voxel size).
+    angle : float
+    up : [z, y, x], optional
+    labels : str, optional
+        Name of the labels layer whose lumen is shown (not saved in the session: it is
+        used when a layer of that name is open).
+    label : int
+    cpr : int, optional
+        Index in :attr:`Document.cprs` of the CPR whose mouse moves the section.
+    step : float, optional
+        Keyboard step, world units.
+    """
+
+    curve: Name
+    volume: Name | None = None
+    s: NonNegative = 0.0
+    size: Positive = 30.0
+    pixel_size: Positive | None = None
+    angle: Degrees = 0.0
+    up: Vec3 | None = None
+    labels: Name | None = None
+    label: Annotated[int, Field(strict=True, ge=1, le=2**31 - 1)] = 1
+    cpr: Annotated[int, Field(strict=True, ge=0, lt=MAX_VIEWS)] | None = None
+    step: Positive | None = None
+
+
 class Document(_Model):
     """A session of surface definitions (the ``*.curved.json`` file).
 
     Attributes
     ----------
     format : "napari-curved-sections"
-    version : 1
+    version : 2
     units : str
         World unit of every coordinate, width and pixel size (e.g. ``"mm"``).
-    volume : str, optional
-        Name of the image (layer) the surfaces were built on: a hint for the napari
-        reader, which links the surfaces to the viewer's layer of that name if there is
-        one (otherwise to the first image layer).
-    source_volume : VolumeSpec, optional
-        The volume's file (or sample), geometry, shape, dtype and units: the napari reader
-        opens it when the viewer lacks it and warns when the open volume differs; the CLI
-        uses its affine for files without geometry.
     curves : list of CurveSpec
+    volumes : list of VolumeEntry
+        The image layers used, by name, each with its file (or sample), geometry, shape,
+        dtype and units when known: the napari reader links each surface to the viewer's
+        layer of its volume's name, opens the recorded file when the viewer lacks it and
+        warns (per volume) when it is gone or the open one differs; the CLI uses the
+        affine for files without geometry.
     surfaces : list of RuledSpec or CoonsSpec
-        Each refers to curves by name.
+        Each refers to curves (and its volume and channels) by name.
+    cprs : list of CPRSpec
+    sections : list of SectionSpec
 
     Examples
     --------
@@ -304,32 +436,73 @@ class Document(_Model):
     """
 
     format: Literal["napari-curved-sections"] = FORMAT
-    version: Literal[1] = VERSION
+    version: Literal[2] = VERSION
     units: Annotated[str, StringConstraints(strict=True, max_length=32)] = "mm"
-    volume: Name | None = None
-    source_volume: VolumeSpec | None = None
     # pydantic copies defaults per instance (ruff cannot see the base is a pydantic model)
     curves: Annotated[list[CurveSpec], Field(max_length=MAX_CURVES)] = []  # noqa: RUF012
+    volumes: Annotated[list[VolumeEntry], Field(max_length=MAX_VOLUMES)] = []  # noqa: RUF012
     surfaces: Annotated[list[SurfaceSpec], Field(max_length=MAX_SURFACES)] = []  # noqa: RUF012
+    cprs: Annotated[list[CPRSpec], Field(max_length=MAX_VIEWS)] = []  # noqa: RUF012
+    sections: Annotated[list[SectionSpec], Field(max_length=MAX_VIEWS)] = []  # noqa: RUF012
 
     @model_validator(mode="after")
     def _names(self):
         _unique([c.name for c in self.curves], "curves")
+        _unique([v.name for v in self.volumes], "volumes")
         _unique([s.name for s in self.surfaces], "surfaces")
         known = {c.name for c in self.curves}
+        vols = {v.name for v in self.volumes}
+
+        def check(ref, where, names, what):
+            if ref is not None and ref not in names:
+                raise ValueError(
+                    f"{where}: unknown {what} {_short(ref)}; the document's {what}s are "
+                    f"{_short(sorted(names))}"
+                )
+
         for i, s in enumerate(self.surfaces):
             for j, ref in enumerate(s.curves):
-                if ref not in known:
-                    raise ValueError(
-                        f"surfaces[{i}].curves[{j}]: unknown curve {_short(ref)}; the "
-                        f"document's curves are {_short(sorted(known))}"
-                    )
+                check(ref, f"surfaces[{i}].curves[{j}]", known, "curve")
+            check(s.volume, f"surfaces[{i}].volume", vols, "volume")
+            for j, ref in enumerate(s.channels):
+                check(ref, f"surfaces[{i}].channels[{j}]", vols, "volume")
+        for kind, views in (("cprs", self.cprs), ("sections", self.sections)):
+            for i, v in enumerate(views):
+                check(v.curve, f"{kind}[{i}].curve", known, "curve")
+                check(v.volume, f"{kind}[{i}].volume", vols, "volume")
+        for i, sec in enumerate(self.sections):
+            if sec.cpr is not None and sec.cpr >= len(self.cprs):
+                raise ValueError(
+                    f"sections[{i}].cpr: no CPR {sec.cpr}; the document has {len(self.cprs)}"
+                )
         return self
+
+    # ---- volumes ------------------------------------------------------------------------
+    def volume_entry(self, name: str | None) -> VolumeEntry | None:
+        """The entry of :attr:`volumes` called ``name`` (None for None or an unknown name)."""
+        return next((v for v in self.volumes if v.name == name), None)
+
+    @property
+    def volume(self) -> str | None:
+        """Name of the first volume (version 1's one volume of the session), or None."""
+        return self.volumes[0].name if self.volumes else None
+
+    @property
+    def source_volume(self) -> VolumeSpec | None:
+        """The first recorded volume (version 1's ``source_volume``), or None."""
+        return next((v.recorded for v in self.volumes if v.recorded is not None), None)
 
     # ---- JSON --------------------------------------------------------------------------
     def to_json(self, *, indent: int | None = 1) -> str:
-        """The document as JSON text (floats exactly, via ``repr``; ``None`` fields omitted)."""
+        """The document as JSON text (floats exactly, via ``repr``; ``None`` fields and empty
+        lists of views, volumes and channels omitted)."""
         data = self.model_dump(exclude_none=True)
+        for key in ("volumes", "cprs", "sections"):
+            if not data[key]:
+                del data[key]
+        for s in data["surfaces"]:
+            if not s["channels"]:
+                del s["channels"]
         data["surfaces"] = [
             {k: s[k] for k in sorted(s, key=_SURFACE_KEYS.index)} for s in data["surfaces"]
         ]
@@ -351,7 +524,7 @@ class Document(_Model):
         Raises
         ------
         DocumentError
-            For anything that is not a valid version-1 document.
+            For anything that is not a valid document (version 1 is migrated to 2).
         """
         if len(text) > MAX_BYTES:
             raise DocumentError(f"{source}: larger than {MAX_BYTES} bytes; not a document")
@@ -379,16 +552,20 @@ class Document(_Model):
                 [("format", "wrong format")],
             )
         version = data.get("version")
-        if version != VERSION or type(version) is not int:
+        if version not in READS or type(version) is not int:
             raise DocumentError(
                 f"{source}: version: unsupported document version {_short(version)}; this "
-                f"version of napari-curved-sections reads version {VERSION}",
+                "version of napari-curved-sections reads versions "
+                + ", ".join(str(v) for v in READS),
                 [("version", "unsupported version")],
             )
+        old = version == 1
+        data = migrate(data)
         try:
             return cls.model_validate(data)
         except ValidationError as exc:
-            raise _from_validation(exc, source) from None
+            err = _from_validation(exc, source)
+            raise (_v1_paths(err) if old else err) from None
         except (ValueError, TypeError, RecursionError) as exc:  # defensive: never leak others
             raise DocumentError(f"{source}: {_clip(str(exc), 200)}") from None
 
@@ -447,6 +624,63 @@ class Document(_Model):
         return out
 
 
+def migrate(data: dict) -> dict:
+    """Version-1 document data as version 2 (version 2 is returned as it is).
+
+    Version 1 had one volume for the session: ``volume`` (the layer name) and
+    ``source_volume`` (its record). They become ``volumes[0]`` (named ``volume``, or after
+    the recorded file when there was no name) and every surface's ``volume``. Anything else
+    is kept as it is, so validation still names every bad field.
+    """
+    if data.get("version") != 1:
+        return data
+    out = dict(data)
+    out["version"] = VERSION
+    name = out.pop("volume", None)
+    record = out.pop("source_volume", None)
+    if name is None and record is None:
+        return out
+    if name is None:
+        src = record.get("source") if isinstance(record, dict) else None
+        name = _stem(src) if isinstance(src, str) else "volume"
+    entry = {"name": name}
+    if record is not None:
+        entry["recorded"] = record
+    out["volumes"] = [entry]
+    surfaces = out.get("surfaces")
+    if isinstance(surfaces, list):
+        out["surfaces"] = [
+            {**s, "volume": name} if isinstance(s, dict) and "volume" not in s else s
+            for s in surfaces
+        ]
+    return out
+
+
+#: where version 1's fields are after :func:`migrate` -> their names in the file
+_V1_FIELDS = (("volumes[0].recorded", "source_volume"), ("volumes[0].name", "volume"))
+
+
+def _v1_paths(err: DocumentError) -> DocumentError:
+    """``err`` of a migrated version-1 document, naming the fields as that file does."""
+
+    def back(text: str) -> str:
+        for new, old in _V1_FIELDS:
+            text = text.replace(new, old)
+        return text
+
+    return DocumentError(back(str(err)), [(back(p), m) for p, m in err.errors])
+
+
+def _stem(source: str) -> str:
+    """A layer-like name for a recorded source: its file name without the extension."""
+    base = source.removeprefix("sample:").rstrip("/").rsplit("/", 1)[-1]
+    for ext in (".nii.gz", ".ome.zarr", ".zarr", ".nii", ".nrrd", ".tif", ".tiff"):
+        if base.lower().endswith(ext):
+            base = base[: -len(ext)]
+            break
+    return _clip(base or "volume", 128)
+
+
 # ---- files ---------------------------------------------------------------------------
 def save_document(doc: Document, path) -> None:
     """Write ``doc`` to ``path`` as UTF-8 JSON (conventionally ``*.curved.json``).
@@ -476,7 +710,7 @@ def load_document(path) -> Document:
     ------
     DocumentError
         The file cannot be read, is not a regular file (a FIFO or device would block),
-        exceeds 50 MB, or is not a valid version-1 document; the message starts with the
+        exceeds 50 MB, or is not a valid document (version 1 or 2); the message starts with the
         file name and names the bad field.
     """
     name = os.fspath(path)

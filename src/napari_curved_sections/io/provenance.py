@@ -3,9 +3,10 @@
 A :class:`~.document.VolumeSpec` holds the volume's source (a path relative to the
 document's folder when the volume lies below it, else absolute; or a ``sample:`` name),
 its data index → world ``(z, y, x)`` affine, shape, dtype and units. Sessions written by
-the napari plugin carry one; the CLI uses its affine for files without geometry, and the
-napari reader opens the recorded volume when the viewer lacks it and warns when the open
-volume's geometry differs (:func:`geometry_differences` names each difference).
+the napari plugin carry one per volume they used (:class:`~.document.VolumeEntry`); the
+CLI uses its affine for files without geometry, and the napari reader opens a recorded
+volume when the viewer lacks it and warns when the open volume's geometry differs
+(:func:`geometry_differences` names each difference).
 """
 
 from __future__ import annotations
@@ -61,15 +62,17 @@ def _relative(path: Path, document) -> str:
 
 
 def with_document_path(doc: Document, document) -> Document:
-    """``doc`` with its volume source relative to ``document``'s folder when below it."""
-    spec = doc.source_volume
-    if spec is None or spec.source.startswith("sample:"):
-        return doc
-    src = Path(spec.source)
-    if not src.is_absolute():
-        return doc
-    moved = spec.model_copy(update={"source": _relative(src, document)})
-    return doc.model_copy(update={"source_volume": moved})
+    """``doc`` with its volume sources relative to ``document``'s folder when below it."""
+    entries = []
+    for entry in doc.volumes:
+        spec = entry.recorded
+        if spec is not None and not spec.source.startswith("sample:"):
+            src = Path(spec.source)
+            if src.is_absolute():
+                moved = spec.model_copy(update={"source": _relative(src, document)})
+                entry = entry.model_copy(update={"recorded": moved})
+        entries.append(entry)
+    return doc.model_copy(update={"volumes": entries})
 
 
 def resolve_source(spec: VolumeSpec, document=None) -> str:

@@ -3,7 +3,7 @@
 Data flow: the core (geometry → flatten → sampling → measure → io) computes; this package
 only translates between it and napari —
 
-- layer models and live links: :mod:`.metadata`, :mod:`.flat_metadata`, :mod:`.curves`
+- layer models and live links: :mod:`.metadata`, :mod:`.curves`
   (marker-curve layers), :mod:`.surfaces` (textured surfaces that follow their curves),
   :mod:`.flat` (flat views linked both ways to 3D), :mod:`.volume` (an Image layer as a
   sampling source), :mod:`.persistence` (sessions, npe2 reader/writer);

@@ -26,3 +26,38 @@ def still_click(event):
         moved = True
         yield
     return not moved
+
+
+def find_layer(viewer, layer):
+    """``layer`` (a layer or its name) checked to be in ``viewer``.
+
+    Raises
+    ------
+    ValueError
+        No layer of that name, no layer given, or a layer of another viewer.
+    """
+    layer = unwrap(layer)
+    if isinstance(layer, str):
+        try:
+            return viewer.layers[layer]
+        except KeyError:
+            raise ValueError(f"no layer named {layer!r}") from None
+    if layer is None:
+        raise ValueError("no layer given")
+    if layer not in viewer.layers:
+        raise ValueError(f"layer {layer.name!r} is not in this viewer")
+    return layer
+
+
+def short_unit(layer, default: str = "mm") -> str:
+    """The symbol of a layer's last axis unit (``"mm"``, ``"µm"``; napari says
+    ``"millimeter"``), ``default`` when it has none."""
+    try:
+        unit = str(layer.units[-1])
+    except (AttributeError, IndexError, TypeError):
+        return default
+    return SHORT_UNITS.get(unit, unit)
+
+
+#: napari's unit names -> the symbols the plugin shows
+SHORT_UNITS = {"millimeter": "mm", "micrometer": "µm", "nanometer": "nm", "pixel": "px"}

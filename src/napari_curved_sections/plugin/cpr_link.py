@@ -1,33 +1,32 @@
-"""The straightened CPR linked like the other flat views: hover, click, measure, export.
+"""The straightened CPR as a member of the linked-view family: hover, click, measure, export.
 
-:class:`CPRLinking` is mixed into :class:`~.vessel.CPRView`. The CPR's canvas world is its
-flat ``(s, l)`` plane (the layers are placed at ``translate = origin``), so a canvas
+:class:`CPRLinking` is mixed into :class:`~.vessel.CPRView`: a CPR produces a flat image
+(its :class:`~napari_curved_sections.vessel.StraightenedImage` over its flat mesh) like a
+flattening, and the rest is :class:`~.flat.linked.LinkedView`'s. The CPR's canvas world is
+its flat ``(s, l)`` plane (the layers are placed at ``translate = origin``), so a canvas
 position is a flat point: hovering shows the pixel, world and voxel position and the CPR
 value in the status bar; a click (pan/zoom mode) marks ``StraightenedImage.to_world`` in
-the main viewer and moves the slice there; lines and shapes drawn on the ``measure`` layer
-are measured in 3D on the CPR's flat mesh (:attr:`StraightenedImage.flat`).
+the main viewer and moves the slice (and the volume's plane) there; lines and shapes drawn
+on the ``measure`` layer are measured in 3D on the CPR's flat mesh.
 """
 
 from __future__ import annotations
 
 import warnings
-import weakref
 
 import numpy as np
 
 from ..vessel import FoldedSectionWarning
-from ._util import in_pan_zoom, still_click
+from ._util import unwrap
+from .flat.linked import LinkedView
+from .state import state_of, states
 
 __all__ = ["CPRLinking", "cpr_of", "cpr_views"]
-
-_VIEWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # viewer -> [CPRView]
 
 
 def cpr_views(viewer) -> list:
     """The live straightened CPRs of ``viewer`` (oldest first)."""
-    from ._util import unwrap
-
-    return [v for v in _VIEWS.get(unwrap(viewer), []) if not v.closed]
+    return [v for v in state_of(unwrap(viewer)).cprs if not v.closed]
 
 
 def cpr_of(layer):
@@ -38,9 +37,9 @@ def cpr_of(layer):
     ValueError
         ``layer`` is not a layer of a live straightened CPR.
     """
-    for views in list(_VIEWS.values()):
-        for view in views:
-            if not view.closed and any(layer is ly for ly in view.flat_layers()):
+    for state in states():
+        for view in state.cprs:
+            if not view.closed and any(layer is ly for ly in view.view_layers()):
                 return view
     raise ValueError(f"layer {getattr(layer, 'name', layer)!r} is not a straightened CPR layer")
 
@@ -59,20 +58,21 @@ def straighten_noting_folds(name: str, fn, *args, **kwargs):
     return image, message
 
 
-class CPRLinking:
-    """Status-bar hover, click-to-3D, measurement and export of a :class:`~.vessel.CPRView`.
+class CPRLinking(LinkedView):
+    """The linked-view side of a :class:`~.vessel.CPRView`: status-bar hover, click-to-3D,
+    measurement and export (:class:`~.flat.linked.LinkedView`).
 
     ``events``: ``measured(value=row)`` (rows also in the flat measurement table) and
     ``picked(value=inspect dict)``.
     """
 
-    closed = False
+    measure_method = "straightened"
 
     def _link(self) -> None:
         from napari.utils.events import EmitterGroup
 
         self.events = EmitterGroup(source=self, measured=None, picked=None)
-        fv = self.canvas.flat_viewer
+        fv = self.flat_viewer = self.canvas.flat_viewer
         lw = max(self.image.pixel_size * 1.5, 1e-3)
         units = self._units()
         self.measure_layer = fv.add_shapes(
@@ -93,29 +93,36 @@ class CPRLinking:
             units=(units, units),
         )
         self.measurements: list[dict] = []
-        self._pick_3d = None
         fv.layers.selection.active = self.layer
-        fv.mouse_move_callbacks.append(self._on_flat_move)
-        fv.mouse_drag_callbacks.append(self._on_flat_click)
-        _VIEWS.setdefault(self.viewer, []).append(self)
+        self._follow_mouse()
+        state_of(self.viewer).cprs.append(self)
 
-    def flat_layers(self) -> list:
+    # ---- what the view produces -------------------------------------------------------
+    @property
+    def flat_image(self):
+        """The :class:`~napari_curved_sections.vessel.StraightenedImage` on screen."""
+        return self.image
+
+    def view_layers(self) -> list:
         """This CPR's layers in the flat canvas."""
         return [self.layer, self.folded_layer, self.cursor_layer, self.measure_layer,
                 self.pick_layer]  # fmt: skip
 
+    def flat_layers(self) -> list:
+        """This CPR's layers in the flat canvas (:meth:`view_layers`)."""
+        return self.view_layers()
+
     def _units(self) -> str:
-        try:
-            unit = str(self.volume_layer.units[-1])
-        except (AttributeError, IndexError):
-            return "mm"
-        return {"millimeter": "mm", "micrometer": "µm", "pixel": "px"}.get(unit, unit)
+        return self.units
+
+    def _listening(self) -> bool:
+        return not self.closed and self.layer.visible
+
+    def mark_flat(self, flat_xy) -> None:
+        """Show the picked ``(s, l)`` point on the CPR."""
+        self.pick_layer.data = (np.asarray(flat_xy, float) + self.canvas_offset())[None]
 
     # ---- flat → 3D --------------------------------------------------------------------
-    def pixel_at(self, canvas_pos) -> tuple[int, int] | None:
-        """CPR pixel ``(row, col)`` under a flat-canvas position (None off the band)."""
-        return self.image.pixel_at(canvas_pos)
-
     def inspect(self, canvas_pos) -> dict | None:
         """What is under a flat-canvas position (None off the band).
 
@@ -127,28 +134,20 @@ class CPRLinking:
             coordinates of the volume), ``value`` (the CPR pixel: the slab's value) and
             ``folded``.
         """
-        rc = self.pixel_at(canvas_pos)
-        if rc is None:
+        info = super().inspect(canvas_pos)
+        if info is None:
             return None
+        r, c = info["pixel"]
         img = self.image
-        world = np.asarray(img.to_world(*rc), float)
-        voxel = np.asarray(self.volume_layer.world_to_data(world), float)[-3:]
-        return {
-            "pixel": rc,
-            "s": float(img.s[rc[0]]),
-            "l": float(img.lateral[rc[1]]),
-            "world": world,
-            "voxel": voxel,
-            "value": np.asarray(img.data[rc]),
-            "folded": bool(img.folded[rc]),
-        }
+        info.update(s=float(img.s[r]), l=float(img.lateral[c]), folded=bool(img.folded[r, c]))
+        return info
 
     def status_at(self, canvas_pos) -> str:
         """The status-bar text for a flat-canvas position."""
         info = self.inspect(canvas_pos)
         if info is None:
             return f"{self.name}: off the band"
-        w, v, u = info["world"], info["voxel"], self._units()
+        w, v, u = info["world"], info["voxel"], self.units
         vals = ", ".join(f"{x:.4g}" for x in np.atleast_1d(info["value"]))
         text = (
             f"{self.name} s {info['s']:.2f} {u}, l {info['l']:.2f} {u} "
@@ -157,52 +156,6 @@ class CPRLinking:
             f"{self.volume_layer.name}: {vals}"
         )
         return text + ("; FOLDED (sections cross here)" if info["folded"] else "")
-
-    def mark_world(self, world) -> None:
-        """Mark a 3D point in the main viewer and move the slice there."""
-        world = np.asarray(world, float)[-3:]
-        vw = self.viewer
-        if self._pick_3d is None or self._pick_3d not in vw.layers:
-            active = vw.layers.selection.active
-            self._pick_3d = vw.add_points(
-                world[None],
-                ndim=3,
-                name=f"{self.name} pick",
-                size=max(3 * self.source.voxel_size, 1e-3),
-                face_color="magenta",
-                border_color="white",
-                units=self.volume_layer.units,  # mixed units disable napari's scale bar
-            )
-            if active is not None:
-                vw.layers.selection.active = active
-        else:
-            self._pick_3d.data = world[None]
-        nd = vw.dims.ndim
-        vw.dims.set_point(list(range(nd - 3, nd)), tuple(world))
-
-    def pick(self, canvas_pos) -> dict | None:
-        """A click on the CPR: mark its 3D point and the slice; returns :meth:`inspect`."""
-        info = self.inspect(canvas_pos)
-        if info is None:
-            return None
-        self.mark_world(info["world"])
-        self.pick_layer.data = np.asarray(canvas_pos, float)[-2:][None]
-        self.events.picked(value=info)
-        return info
-
-    def _on_flat_move(self, viewer, event) -> None:
-        if self.closed or not self.layer.visible:
-            return
-        text = self.status_at(event.position)
-        self.viewer.status = text
-        self.canvas.flat_viewer.status = text
-
-    def _on_flat_click(self, viewer, event):
-        if self.closed or not self.layer.visible or not in_pan_zoom(viewer):
-            return
-        pos = np.asarray(event.position)
-        if (yield from still_click(event)):
-            self.pick(pos)
 
     # ---- measurement ------------------------------------------------------------------
     def _on_measure_data(self, event) -> None:
@@ -227,53 +180,21 @@ class CPRLinking:
         ValueError
             No shape, a shape of no length, or one that leaves the band.
         """
-        from .flat.tools import shape_row
-
-        layer = self.measure_layer if shapes_layer is None else shapes_layer
-        row = shape_row(
-            self.image.flat,
-            layer,
-            index,
-            offset=0.0,
-            unit=self._units(),
-            method="straightened",
-            surface=self.name,
-        )
-        self.measurements.append(row)
-        self.events.measured(value=row)
-        return row
+        return super().measure(self.measure_layer if shapes_layer is None else shapes_layer, index)
 
     # ---- export -----------------------------------------------------------------------
-    def export(self, directory, *, formats=("tiff",), meshes=("ply", "obj")) -> dict:
-        """Write the CPR like a flat view (:func:`~napari_curved_sections.io.export_flat_view`):
-        image, mask, distortion and pixel → 3D coordinate maps, and its 3D mesh.
-
-        Returns
-        -------
-        dict
-            Role → path written.
-        """
-        from ..io import export_flat_view
-
+    def _export_metadata(self) -> dict:
         img = self.image
-        return export_flat_view(
-            directory,
-            img,
-            img.flat,
-            units=self._units(),
-            formats=formats,
-            meshes=meshes,
-            metadata={
-                "kind": "straightened CPR",
-                "curve_layer": self.curve_layer.name,
-                "volume_layer": self.volume_layer.name,
-                "angle": float(img.angle),
-                "width": float(img.width),
-                "thickness": float(img.thickness),
-                "length": float(img.length),
-                "folded_rows": int(img.folded_rows.sum()),
-            },
-        )
+        return {
+            "kind": "straightened CPR",
+            "curve_layer": self.curve_layer.name,
+            "volume_layer": self.volume_layer.name,
+            "angle": float(img.angle),
+            "width": float(img.width),
+            "thickness": float(img.thickness),
+            "length": float(img.length),
+            "folded_rows": int(img.folded_rows.sum()),
+        }
 
     def close(self) -> None:
         """Remove this CPR's layers from the flat canvas and its 3D pick marker."""
@@ -281,13 +202,12 @@ class CPRLinking:
             return
         self.closed = True
         self.curve_layer.events.data.disconnect(self._on_curve)
-        fv = self.canvas.flat_viewer
-        for cb, lst in ((self._on_flat_move, fv.mouse_move_callbacks),
-                        (self._on_flat_click, fv.mouse_drag_callbacks)):  # fmt: skip
-            if cb in lst:
-                lst.remove(cb)
-        for ly in self.flat_layers():
+        self._unfollow_mouse()
+        fv = self.flat_viewer
+        for ly in self.view_layers():
             if ly in fv.layers:
                 fv.layers.remove(ly)
-        if self._pick_3d is not None and self._pick_3d in self.viewer.layers:
-            self.viewer.layers.remove(self._pick_3d)
+        self._remove_pick_marker()
+        cprs = state_of(self.viewer).cprs
+        if self in cprs:
+            cprs.remove(self)

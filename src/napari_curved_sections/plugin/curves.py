@@ -34,6 +34,7 @@ from .metadata import (
     role_of,
     validate_layer,
 )
+from .plane_click import install_plane_add
 
 __all__ = [
     "CurveManager",
@@ -213,8 +214,6 @@ class CurveManager:
         layer.events.set_data.connect(self._on_set_data)
         layer.events.name.connect(self._on_rename)
         self._ensure_crossings()
-        from .plane_click import install_plane_add
-
         install_plane_add(self.viewer, layer)
         state["display"] = self._make_display(layer)
         self._refresh(layer, force=True)

@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import contextlib
 
+from .state import state_of
+
 __all__ = ["follow_build", "say", "working"]
 
 
 def say(viewer, text: str) -> None:
     """Show ``text`` in the status bar and the panel's activity line (if a panel is open)."""
-    from .panel import panel_of
-
     viewer.status = text
-    panel = panel_of(viewer)
+    panel = state_of(viewer).panel
     if panel is not None:
         panel.activity.setText(text)
 
@@ -42,8 +42,6 @@ def follow_build(viewer, link, doing: str):
     """
     from napari.utils import progress
 
-    from .panel import panel_of
-
     say(viewer, doing)
     bar = progress(total=0, desc=doing)
 
@@ -56,7 +54,7 @@ def follow_build(viewer, link, doing: str):
             viewer,
             f"{link.layer.name}: " + ("not built, see the notification" if failed else "built"),
         )
-        panel = panel_of(viewer)
+        panel = state_of(viewer).panel
         if panel is not None:
             panel.reset_choices()  # the new surface can be flattened now
 

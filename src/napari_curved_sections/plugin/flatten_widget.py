@@ -19,6 +19,11 @@ from magicgui.widgets import (
     Select,
 )
 
+from .feedback import say, working
+from .surfaces import get_link
+from .viewer_api import links
+from .viewer_api_flat import flatten_surface
+
 __all__ = ["FlattenWidget"]
 
 _METHODS = [
@@ -107,14 +112,10 @@ class FlattenWidget(Container):
             ev.connect(lambda e: self.channels.reset_choices())
 
     def _surfaces(self, _widget=None) -> list:
-        from .viewer_api import links
-
         return [lk.layer for lk in links(self.viewer)]
 
     def _channels(self, _widget=None) -> list:
         """Single-channel 3D image layers other than the chosen surface's volume."""
-        from .viewer_api import get_link
-
         own = None
         if getattr(self, "surface", None) is not None and self.surface.value is not None:
             own = get_link(self.surface.value).volume_layer
@@ -155,13 +156,9 @@ class FlattenWidget(Container):
 
     def flatten(self, *_args):
         """Flatten the chosen surface with the widget's values (notification on error)."""
-        from .viewer_api_flat import flatten_surface
-
         if self.surface.value is None:
             _notify_error(ValueError("no surface: build a ruled or Coons surface first"))
             return None
-        from .feedback import say, working
-
         name = self.surface.value.name
         try:
             values = {k: v for k, v in self.values().items() if v is not None}

@@ -9,9 +9,20 @@ the layer, the field and the fix (:func:`validate_layer`).
 Roles (``_constants.ROLE_*``): ``volume`` (an image the surfaces sample), ``marker_curve``
 (a Points layer of ordered control points, world ``(z, y, x)``), ``curve_display`` (the
 thick 3D spline path of one curve), ``slice_crossings`` (where curves cross the current
-slice) and ``surface`` (a textured Surface layer; its model holds everything needed to
+slice), ``surface`` (a textured Surface layer; its model holds everything needed to
 rebuild the core surface without the viewer: :meth:`SurfaceMeta.to_surface`, the same
-:func:`~napari_curved_sections.geometry.meshes.build_surface` a live link uses).
+:func:`~napari_curved_sections.geometry.meshes.build_surface` a live link uses) and
+``flat_view``.
+
+Every layer a flat view draws (flattened image, distortion map, directions, lines of
+distance preservation, boundary, focus, ROI and measurement shapes) carries one
+:class:`FlatViewMeta`: which surface and volume layer it comes from, the flattening
+settings, and the pixel grid of its flat image — flat coordinates ``(row, col)`` in world
+units (mm), pixel ``(i, j)`` centre at ``origin + (i, j) * pixel_size``, drawn in the flat
+canvas at ``anchor + flat``. The live pixel → 3D map (:meth:`FlatImage.to_world
+<napari_curved_sections.FlatImage.to_world>`) is the controller's
+(:func:`~.flat.flat_view_of`); the model alone is enough to rebuild it with
+:attr:`FlatViewMeta.spec` on the surface of ``surface_layer``.
 """
 
 from __future__ import annotations
@@ -31,9 +42,13 @@ from .._constants import (
     ROLE_SURFACE,
     ROLE_VOLUME,
 )
+from ..geometry.meshes import build_surface
+from ..spec import FlattenSpec
 
 __all__ = [
+    "FLAT_KINDS",
     "CurveDisplayMeta",
+    "FlatViewMeta",
     "MarkerCurveMeta",
     "SliceCrossingsMeta",
     "SurfaceMeta",
@@ -158,8 +173,6 @@ class SurfaceMeta(_Meta):
 
     def to_surface(self):
         """Rebuild the core surface (``RuledSurface`` or ``CoonsSurface``) from the model."""
-        from ..geometry.meshes import build_surface
-
         pts = [np.asarray(p, dtype=float) for p in self.control_points]
         width = 40.0 if self.width is None else self.width
         surface, _ = build_surface(self.kind, pts, width=width, theta=self.theta or 0.0)
@@ -182,13 +195,111 @@ _ROLES = (
 )
 
 
-def _adapter(role: str):
-    """The model that validates ``role`` (flat views' model lives in ``flat_metadata``,
-    which imports this module, hence imported here on first use)."""
-    if role == ROLE_FLAT_VIEW:
-        from .flat_metadata import FlatViewMeta
+#: what a flat-view layer shows
+FLAT_KINDS = (
+    "image",
+    "channel",
+    "distortion",
+    "folded",
+    "directions",
+    "lines",
+    "boundary",
+    "focus",
+    "roi",
+    "measure",
+    "pick",
+    "overlays",
+)
 
-        return TypeAdapter(FlatViewMeta)
+
+class FlatViewMeta(_Meta):
+    """Link of a flat-view layer to its surface, volume and pixel → 3D map.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`FLAT_KINDS`.
+    view_id : str
+        Id of the live flat view (``flat_view_of`` finds it).
+    surface_layer, volume_layer : str
+        Names of the textured Surface layer and of the sampled Image layer.
+    spec : FlattenSpec
+        Everything that defines the render (method, focus, plane, ROI, steps, pixel size,
+        slab), the same model a session document stores.
+    focus : (float, float)
+        The focus ``(u, v)`` the render used (``spec.focus``, or the default it resolved
+        to: the ROI's centroid or the centre of the domain).
+    pixel_size : float
+        Flat image pixel (world units).
+    origin : (float, float)
+        Flat ``(row, col)`` of the centre of pixel ``(0, 0)``.
+    anchor : (float, float)
+        Offset of the flat frame in the flat canvas (canvas = anchor + flat).
+    shape : (int, int)
+        Flat image ``(H, W)``.
+    distortion_mean, distortion_max : float
+        Whole-surface area-weighted mean and maximum D of the render.
+    n_flipped : int
+        Folded-over (flipped) triangles.
+    preview : bool
+        True while the layers show a coarse drag frame.
+    channels : list of str
+        Names of the extra channel layers sampled with the volume.
+    rotate : {0, 90, 180, 270}
+        Display rotation of the flat view, degrees counter-clockwise on screen.
+    flip : bool
+        Display mirrored left-right (after the rotation).
+    """
+
+    role: Literal["flat_view"] = ROLE_FLAT_VIEW
+    kind: Literal[FLAT_KINDS]
+    view_id: str
+    surface_layer: str
+    volume_layer: str
+    spec: FlattenSpec = Field(default_factory=FlattenSpec)
+    focus: tuple[float, float] | None = None
+    pixel_size: float = Field(gt=0)
+    origin: tuple[float, float] = (0.0, 0.0)
+    anchor: tuple[float, float] = (0.0, 0.0)
+    shape: tuple[int, int] = (0, 0)
+    distortion_mean: float = 1.0
+    distortion_max: float = 1.0
+    n_flipped: int = Field(default=0, ge=0)
+    preview: bool = False
+    channels: list[str] = Field(default_factory=list)
+    rotate: Literal[0, 90, 180, 270] = 0
+    flip: bool = False
+
+    @classmethod
+    def from_layer(cls, layer) -> FlatViewMeta:
+        """The model stored on ``layer``; ``ValueError`` naming the layer otherwise."""
+        name = getattr(layer, "name", "<metadata>")
+        meta = layer if isinstance(layer, dict) else getattr(layer, "metadata", None)
+        entry = meta.get(METADATA_KEY) if isinstance(meta, dict) else None
+        if not isinstance(entry, dict) or entry.get("role") != ROLE_FLAT_VIEW:
+            raise ValueError(
+                f"layer {name!r} is not a flat-view layer (no {METADATA_KEY!r} metadata "
+                f"with role {ROLE_FLAT_VIEW!r}); draw on the flat view of a surface"
+            )
+        from pydantic import ValidationError
+
+        try:
+            return cls.model_validate(entry)
+        except ValidationError as exc:
+            problems = "; ".join(
+                f"{'.'.join(str(p) for p in e['loc']) or 'entry'}: {e['msg']}"
+                for e in exc.errors()
+            )
+            raise ValueError(f"layer {name!r}: invalid flat_view metadata ({problems})") from None
+
+
+_FLAT = TypeAdapter(FlatViewMeta)
+
+
+def _adapter(role: str):
+    """The model that validates ``role``."""
+    if role == ROLE_FLAT_VIEW:
+        return _FLAT
     return _ANY
 
 

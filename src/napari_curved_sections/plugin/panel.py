@@ -15,14 +15,24 @@ entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``)
 
 from __future__ import annotations
 
-import weakref
-
 from qtpy.QtCore import Qt
 from qtpy.QtWidgets import QLabel, QScrollArea, QTabWidget, QVBoxLayout, QWidget
 
+from ._qt.docks import arrange
+from ._qt.measure_table import MeasureTable
 from ._util import unwrap as _unwrap
+from .first_use import start_warmup
+from .flatten_widget import FlattenWidget
+from .state import state_of
+from .vessel_widgets import make_centerline_widget, make_cpr_widget, make_cross_sections_widget
+from .widgets import (
+    make_coons_widget,
+    make_curve_from_shape_widget,
+    make_marker_curve_widget,
+    make_ruled_widget,
+)
 
-__all__ = ["ENTRIES", "CurvedSectionsPanel", "open_panel"]
+__all__ = ["ENTRIES", "CurvedSectionsPanel", "arrange", "open_panel"]
 
 #: manifest widget display name -> (tab, page attribute)
 ENTRIES = {
@@ -37,8 +47,6 @@ ENTRIES = {
     "Centerline from labels": ("Vessels", "centerline"),
 }
 TABS = ("Curves", "Surfaces", "Flatten", "Measure", "Vessels")
-
-_PANELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _scrolled(*widgets) -> QScrollArea:
@@ -87,21 +95,6 @@ class CurvedSectionsPanel(QWidget):
     """
 
     def __init__(self, napari_viewer, parent=None):
-        from ._qt.measure_table import MeasureTable
-        from .first_use import start_warmup
-        from .flatten_widget import FlattenWidget
-        from .vessel_widgets import (
-            make_centerline_widget,
-            make_cpr_widget,
-            make_cross_sections_widget,
-        )
-        from .widgets import (
-            make_coons_widget,
-            make_curve_from_shape_widget,
-            make_marker_curve_widget,
-            make_ruled_widget,
-        )
-
         super().__init__(parent)
         self.viewer = _unwrap(napari_viewer)
         start_warmup(self.viewer)  # first use: compile the kernels in a background process
@@ -211,10 +204,10 @@ def open_panel(napari_viewer, entry: str) -> CurvedSectionsPanel:
     viewer, so the dock of the entry opened before is removed first.
     """
     viewer = _unwrap(napari_viewer)
-    panel = _PANELS.get(viewer)
+    state = state_of(viewer)
+    panel = state.panel
     if panel is None:
-        panel = CurvedSectionsPanel(napari_viewer)
-        _PANELS[viewer] = panel
+        panel = state.panel = CurvedSectionsPanel(napari_viewer)
     else:
         try:
             viewer.window.remove_dock_widget(panel)
@@ -227,51 +220,9 @@ def open_panel(napari_viewer, entry: str) -> CurvedSectionsPanel:
     return panel
 
 
-def _dock_of(widget):
-    from qtpy.QtWidgets import QDockWidget
-
-    w = widget
-    while w is not None and not isinstance(w, QDockWidget):
-        w = w.parent()
-    return w
-
-
-def arrange(viewer) -> None:
-    """The panel on the left, tabbed with napari's layer controls; the flat canvas alone
-    on the right, beside the main canvas.
-
-    Stacked in one column, the docks' minimum heights add up and the window grows past
-    the screen; side by side on the right, three columns leave the main canvas too
-    narrow. Tabbed on the left, the panel costs no width of its own.
-    """
-    from qtpy.QtWidgets import QApplication
-
-    from .viewer_api_flat import _CANVASES
-
-    viewer = _unwrap(viewer)
-    panel = _PANELS.get(viewer)
-    pdock = None if panel is None else _dock_of(panel)
-    win = viewer.window._qt_window
-    if pdock is not None and win.dockWidgetArea(pdock) != Qt.DockWidgetArea.LeftDockWidgetArea:
-        controls = viewer.window._qt_viewer.dockLayerControls
-        win.addDockWidget(Qt.DockWidgetArea.LeftDockWidgetArea, pdock)
-        win.tabifyDockWidget(controls, pdock)
-        pdock.show()
-        pdock.raise_()
-        QApplication.processEvents()
-        win.resizeDocks([pdock], [340], Qt.Orientation.Horizontal)
-    canvas = _CANVASES.get(viewer)
-    cdock = None if canvas is None or canvas._closed else _dock_of(canvas)
-    if cdock is not None:
-        QApplication.processEvents()
-        main = viewer.window._qt_viewer.canvas.native
-        share = (main.width() + cdock.width()) // 2  # the main and flat canvases share
-        win.resizeDocks([cdock], [max(share, 380)], Qt.Orientation.Horizontal)
-
-
 def panel_of(viewer) -> CurvedSectionsPanel | None:
     """The viewer's panel, if one was opened."""
-    return _PANELS.get(_unwrap(viewer))
+    return state_of(viewer).panel
 
 
 class _Entry(QWidget):

@@ -1,10 +1,13 @@
 """napari reader and writer of ``*.curved.json`` sessions, and their console helpers.
 
 A session is the :class:`~napari_curved_sections.io.Document` of the viewer's marker
-curves (world ``(z, y, x)`` control points), the ruled and Coons surfaces built on them
-(kind, curve names, width, θ, display resolution, texture order) and each surface's flat
-view (method, focus, φ / plane normal, Δθ, steps, pixel size, interpolation, slab). The
-document is validated on load; nothing in it is executed.
+curves (world ``(z, y, x)`` control points), the volumes used (layer name, file or sample,
+geometry, shape, dtype, units), the ruled and Coons surfaces built on them (kind, curve
+names, width, θ, display resolution, texture order, *its own volume*), each surface's flat
+view (method, focus, φ / plane normal, Δθ, steps, pixel size, interpolation, slab, extra
+channels, display orientation), the straightened CPRs (curve, volume, width, angle, slab,
+thickness, pixel size) and the cross-section panels (curve, volume, position, size, pixel
+size, labels). The document is validated on load; nothing in it is executed.
 
 * Reader (``File ▸ Open``, ``viewer.open(path, plugin="napari-curved-sections")``):
   :func:`get_reader` returns ``None`` for anything but a ``*.curved.json`` file, else
@@ -39,12 +42,25 @@ from __future__ import annotations
 import os
 import warnings
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
 from .._constants import METADATA_KEY, ROLE_FLAT_VIEW, ROLE_MARKER_CURVE, ROLE_SURFACE
+from ..geometry import MarkerCurve
 from ..io import Document, DocumentError, load_document, save_document
+from ..io.document import VERSION
 from ..io.provenance import with_document_path
+from . import vessel
+from . import viewer_api as api
+from . import viewer_api_flat as flat_api
+from ._util import find_layer, unwrap
+from .curves import world_points
+from .metadata import FlatViewMeta, MarkerCurveMeta, SurfaceMeta
+from .readers import check_recorded_volume, volume_record
+from .state import state_of
+from .surfaces import get_link
+from .volume import VolumeSource
 
 __all__ = [
     "SUFFIX",
@@ -76,8 +92,15 @@ class Session:
         Document surface name → live surface link (``.layer`` is the Surface layer).
     flat_views : dict of str to FlatViewController
         Document surface name → its flat view.
+    volumes : dict of str to napari.layers.Image
+        Document volume name → the layer used for it (volumes that could not be found are
+        absent; a warning named each).
     volume_layer : napari.layers.Image or None
-        The volume the surfaces sample.
+        The volume the first surface samples.
+    cprs : list of CPRView
+        The straightened CPRs, in document order (those that could be made).
+    sections : list of CrossSectionView
+        The cross-section panels, in document order.
     warnings : list of str
         Everything that was skipped or approximated (also shown as notifications).
     """
@@ -85,7 +108,10 @@ class Session:
     curves: dict = field(default_factory=dict)
     surfaces: dict = field(default_factory=dict)
     flat_views: dict = field(default_factory=dict)
+    volumes: dict = field(default_factory=dict)
     volume_layer: object = None
+    cprs: list = field(default_factory=list)
+    sections: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
 
 
@@ -217,25 +243,11 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
     """
     from napari.utils.notifications import show_warning
 
-    from . import viewer_api as api
-
-    viewer = api._unwrap(viewer)
+    viewer = unwrap(viewer)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the live build reports these again, once
         doc.build_surfaces()
     session = Session()
-    session.volume_layer = _pick_volume(viewer, doc, volume_layer, session.warnings)
-    if doc.source_volume is not None:
-        from .readers import check_recorded_volume
-
-        session.volume_layer = check_recorded_volume(
-            viewer,
-            doc,
-            session.volume_layer,
-            document_path,
-            session.warnings,
-            explicit=volume_layer is not None,
-        )
     for c in doc.curves:
         layer = api.add_marker_curve(
             viewer,
@@ -245,42 +257,118 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
         )
         layer.mode = "pan_zoom"
         session.curves[c.name] = layer
-    if doc.surfaces and session.volume_layer is None:
-        session.warnings.append(
-            f"{len(doc.surfaces)} surface(s) not built: surfaces need a 3D image layer "
-            "(open the volume, then the session again)"
-        )
-    elif doc.surfaces:
-        for spec in doc.surfaces:
-            link = _add_surface(viewer, spec, session)
-            if link is not None and spec.flatten is not None:
-                _add_flat_view(viewer, spec, link, session)
+    volumes = _Volumes(viewer, doc, volume_layer, document_path, session)
+    for spec in doc.surfaces:
+        vol = volumes.get(spec.volume, f"surface {spec.name!r}")
+        if vol is None:
+            continue
+        if session.volume_layer is None:
+            session.volume_layer = vol
+        link = _add_surface(viewer, spec, session, vol)
+        if link is not None and spec.flatten is not None:
+            channels = [volumes.channel(n, spec.name) for n in spec.channels]
+            _add_flat_view(viewer, spec, link, session, [c for c in channels if c is not None])
+    for i, spec in enumerate(doc.cprs):
+        vol = volumes.get(spec.volume, f"CPR {i} ({spec.curve!r})")
+        session.cprs.append(None if vol is None else _add_cpr(viewer, spec, vol, session))
+    for spec in doc.sections:
+        vol = volumes.get(spec.volume, f"cross-section of {spec.curve!r}")
+        if vol is not None:
+            _add_section(viewer, spec, vol, session)
+    session.cprs = [c for c in session.cprs if c is not None]
+    session.volumes = volumes.found
+    volumes.report()
     for message in session.warnings:
         show_warning(message)
     return session
 
 
-def _pick_volume(viewer, doc, volume_layer, notes):
-    from . import viewer_api as api
+class _Volumes:
+    """The layer of each volume of a document, found (or opened) once, on first use.
 
-    if volume_layer is not None:
-        return api._layer(viewer, volume_layer)
+    A volume is the viewer's layer of its name; a recorded one missing from the viewer is
+    opened from its file or sample (:func:`~.readers.check_recorded_volume`, which also
+    warns when the open one differs). A document with one volume (every version-1
+    document) falls back to the first 3D image layer, as before; with several, a missing
+    volume's surfaces and views are skipped and one warning per volume names them.
+    """
+
+    def __init__(self, viewer, doc, explicit, document_path, session):
+        self.viewer, self.doc, self.path, self.session = viewer, doc, document_path, session
+        self.explicit = None if explicit is None else find_layer(viewer, explicit)
+        self.found: dict = {}
+        self.missing: dict = {}  # volume name -> what needed it
+        self._looked: set = set()
+
+    def get(self, name, user: str):
+        """The layer for volume ``name`` (None: missing, ``user`` noted)."""
+        key = name if name is not None else ""
+        if key not in self._looked:
+            self._looked.add(key)
+            layer = self._find(name)
+            if layer is not None:
+                self.found[key] = layer
+        layer = self.found.get(key)
+        if layer is None:
+            self.missing.setdefault(key, []).append(user)
+        return layer
+
+    def channel(self, name, surface):
+        """A flat view's extra channel: the viewer's layer of that name (never opened: the
+        channels of a file come with its first channel's layer)."""
+        layer = self.found.get(name)
+        if layer is None and name in self.viewer.layers:
+            layer = self.viewer.layers[name]
+        if layer is None:
+            self.session.warnings.append(
+                f"{surface}: channel {name!r} is not open; the flat view shows the others"
+            )
+        return layer
+
+    def _find(self, name):
+        if self.explicit is not None:
+            layer = self.explicit
+        else:
+            layer = _pick_volume(self.viewer, name, fallback=len(self.doc.volumes) <= 1,
+                                 notes=self.session.warnings)  # fmt: skip
+        entry = self.doc.volume_entry(name)
+        if entry is not None and entry.recorded is not None:
+            record = SimpleNamespace(volume=entry.name, source_volume=entry.recorded)
+            layer = check_recorded_volume(
+                self.viewer,
+                record,
+                layer,
+                self.path,
+                self.session.warnings,
+                explicit=self.explicit is not None,
+            )
+        return layer
+
+    def report(self) -> None:
+        for key, users in self.missing.items():
+            what = f"volume {key!r}" if key else "the volume"
+            self.session.warnings.append(
+                f"{', '.join(users)} not made: {what} of the session is not open and could "
+                "not be opened (surfaces and views need a 3D image layer; open the volume, "
+                "then the session again)"
+            )
+
+
+def _pick_volume(viewer, name, *, fallback, notes):
     volumes = api.volume_layers(viewer)
-    if doc.volume is not None:
+    if name is not None:
         for ly in volumes:
-            if ly.name == doc.volume:
+            if ly.name == name:
                 return ly
-        if volumes:
+        if volumes and fallback:
             notes.append(
-                f"volume layer {doc.volume!r} of the session is not open; the surfaces use "
+                f"volume layer {name!r} of the session is not open; the surfaces use "
                 f"{volumes[0].name!r}"
             )
-    return volumes[0] if volumes else None
+    return volumes[0] if volumes and (fallback or name is None) else None
 
 
-def _add_surface(viewer, spec, session):
-    from . import viewer_api as api
-
+def _add_surface(viewer, spec, session, volume):
     curves = [session.curves[n] for n in spec.curves]
     common = {
         "resolution": spec.resolution if spec.resolution is not None else 1.0,
@@ -292,13 +380,13 @@ def _add_surface(viewer, spec, session):
             link = api.add_ruled_surface(
                 viewer,
                 curves[0],
-                session.volume_layer,
+                volume,
                 width=spec.width,
                 theta=spec.theta,
                 **common,
             )
         else:
-            link = api.add_coons_surface(viewer, curves, session.volume_layer, **common)
+            link = api.add_coons_surface(viewer, curves, volume, **common)
     except ValueError as exc:
         session.warnings.append(f"surface {spec.name!r} not built: {exc}")
         return None
@@ -306,11 +394,11 @@ def _add_surface(viewer, spec, session):
     return link
 
 
-def _add_flat_view(viewer, spec, link, session):
-    from . import viewer_api_flat as flat_api
-
+def _add_flat_view(viewer, spec, link, session, channels):
     try:
-        ctl = flat_api.flatten_surface(viewer, link.layer, spec.flatten)
+        ctl = flat_api.flatten_surface(viewer, link.layer, spec.flatten, channels=channels)
+        if spec.display is not None:
+            ctl.set_display(rotate=spec.display.rotate, flip=spec.display.flip)
     except ValueError as exc:
         session.warnings.append(f"{spec.name}: flat view not made: {exc}")
         return None
@@ -318,9 +406,60 @@ def _add_flat_view(viewer, spec, link, session):
     return ctl
 
 
-def _curve_layer_data(doc: Document) -> list:
-    from .metadata import MarkerCurveMeta
+def _add_cpr(viewer, spec, volume, session):
+    try:
+        return vessel.add_straightened_cpr(
+            viewer,
+            session.curves[spec.curve],
+            volume,
+            width=spec.width,
+            pixel_size=spec.pixel_size,
+            angle=spec.angle,
+            thickness=spec.thickness,
+            slab=spec.slab,
+            up=spec.up,
+            order=spec.order,
+        )
+    except (TypeError, ValueError) as exc:
+        session.warnings.append(f"CPR of {spec.curve!r} not made: {exc}")
+        return None
 
+
+def _add_section(viewer, spec, volume, session):
+    labels = None
+    if spec.labels is not None:
+        if spec.labels in viewer.layers:
+            labels = viewer.layers[spec.labels]
+        else:
+            session.warnings.append(
+                f"cross-section of {spec.curve!r}: labels layer {spec.labels!r} is not open; "
+                "the section is shown without the lumen"
+            )
+    cprs = session.cprs
+    cpr = cprs[spec.cpr] if spec.cpr is not None and spec.cpr < len(cprs) else None
+    try:
+        view = vessel.add_cross_sections(
+            viewer,
+            session.curves[spec.curve],
+            volume,
+            size=spec.size,
+            pixel_size=spec.pixel_size,
+            up=spec.up,
+            angle=spec.angle,
+            labels_layer=labels,
+            label=spec.label,
+            cpr=cpr,
+            step=spec.step,
+        )
+        view.set_position(spec.s)
+    except (TypeError, ValueError) as exc:
+        session.warnings.append(f"cross-section of {spec.curve!r} not made: {exc}")
+        return None
+    session.sections.append(view)
+    return view
+
+
+def _curve_layer_data(doc: Document) -> list:
     return [
         (
             np.asarray(c.points, dtype=np.float64),
@@ -387,13 +526,11 @@ def save_session(viewer, path, layers=None) -> str:
     DocumentError
         Nothing to save, or a value the document cannot hold.
     """
-    from . import viewer_api as api
-
-    viewer = api._unwrap(viewer)
+    viewer = unwrap(viewer)
     path = os.fspath(path)
     if not path.lower().endswith(SUFFIX):
         path += SUFFIX
-    layers = viewer.layers if layers is None else [api._unwrap(ly) for ly in layers]
+    layers = viewer.layers if layers is None else [unwrap(ly) for ly in layers]
     doc = document_from_layer_data([ly.as_layer_data_tuple() for ly in layers], viewer=viewer)
     save_document(with_document_path(doc, path), path)
     return path
@@ -423,9 +560,6 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
     DocumentError
         No curve or surface in ``layer_data``, or an invalid value.
     """
-    from .flat_metadata import FlatViewMeta
-    from .metadata import SurfaceMeta
-
     curves: dict = {}
     colors: dict = {}
     surfaces: list = []
@@ -463,7 +597,14 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
             "napari-curved-sections"
         )
     surface_specs = []
-    volume = None
+    volumes: dict = {}  # volume name -> its layer (None: not in the viewer)
+
+    def use_volume(layer, name=None):
+        name = layer.name if layer is not None else name
+        if name is not None and volumes.get(name) is None:
+            volumes[name] = layer
+        return name
+
     for name, meta in surfaces:
         link = _live_link(viewer, name, meta)
         # the live link knows the curve layers' current names (renamed since the build)
@@ -478,43 +619,106 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
         if resolution is not None:
             spec["resolution"] = resolution
         spec["order"] = int(meta.order)
+        if link is not None:
+            spec["volume"] = use_volume(link.volume_layer)
+        else:
+            spec["volume"] = use_volume(_layer_named(viewer, meta.volume_layer), meta.volume_layer)
         flat = flats.get(name) or _live_flat(viewer, name)
         if flat is not None:
             spec["flatten"] = _flatten_spec(flat)
+            if flat.channels:
+                spec["channels"] = [use_volume(_layer_named(viewer, c), c) for c in flat.channels]
+            if flat.rotate or flat.flip:
+                spec["display"] = {"rotate": flat.rotate, "flip": flat.flip}
         surface_specs.append(spec)
-        volume = volume or (link.volume_layer.name if link else meta.volume_layer)
+    cprs, sections = _view_specs(viewer, curves, use_volume)
     data = {
         "format": "napari-curved-sections",
-        "version": 1,
+        "version": VERSION,
         "units": units or "mm",
         "curves": [
             {"name": n, "points": p.tolist(), **({"color": colors[n]} if n in colors else {})}
             for n, p in curves.items()
         ],
+        "volumes": [_volume_entry(n, ly) for n, ly in volumes.items()],
         "surfaces": surface_specs,
+        "cprs": cprs,
+        "sections": sections,
     }
-    if volume is not None:
-        data["volume"] = volume
-        record = _volume_record(viewer, surfaces, volume)
-        if record is not None:
-            data["source_volume"] = record
     return Document.from_data(data, source="session")
 
 
-def _volume_record(viewer, surfaces, volume):
-    """The recorded volume (file or sample, geometry) of the surfaces' volume layer."""
-    from .readers import volume_record
+def _layer_named(viewer, name):
+    if viewer is None or name is None or name not in getattr(viewer, "layers", ()):
+        return None
+    return viewer.layers[name]
 
-    layer = None
-    for name, meta in surfaces:
-        link = _live_link(viewer, name, meta)
-        if link is not None and link.volume_layer.name == volume:
-            layer = link.volume_layer
-            break
-    if layer is None and viewer is not None and volume in viewer.layers:
-        layer = viewer.layers[volume]
+
+def _volume_entry(name, layer) -> dict:
+    """A volume of the document: its name and, when its file or sample is known, record."""
+    entry = {"name": name}
     record = volume_record(layer) if layer is not None else None
-    return None if record is None else record.model_dump(exclude_none=True)
+    if record is not None:
+        entry["recorded"] = record.model_dump(exclude_none=True)
+    return entry
+
+
+def _view_specs(viewer, curves, use_volume) -> tuple[list, list]:
+    """The document entries of ``viewer``'s live CPRs and cross-sections (their curves
+    added to ``curves`` when missing)."""
+    if viewer is None:
+        return [], []
+    state = state_of(viewer)
+
+    def curve_name(layer):
+        if layer.name not in curves:
+            pts = _curve_points(world_points(layer))
+            if pts is None:
+                return None
+            curves[layer.name] = pts
+        return layer.name
+
+    cprs, index = [], {}
+    for cpr in state.cprs:
+        if cpr.closed or (curve := curve_name(cpr.curve_layer)) is None:
+            continue
+        opts = cpr.options
+        spec = {
+            "curve": curve,
+            "volume": use_volume(cpr.volume_layer),
+            "width": float(cpr.width),
+            "pixel_size": float(cpr.pixel_size),
+            "angle": float(opts.get("angle", 0.0)),
+            "slab": str(opts.get("slab", "mean")),
+            "thickness": float(opts.get("thickness", 0.0)),
+            "order": int(opts.get("order", 1)),
+        }
+        if opts.get("up") is not None:
+            spec["up"] = [float(x) for x in np.asarray(opts["up"], float)]
+        index[id(cpr)] = len(cprs)
+        cprs.append(spec)
+    sections = []
+    for sec in state.sections:
+        if sec.closed or (curve := curve_name(sec.curve_layer)) is None:
+            continue
+        spec = {
+            "curve": curve,
+            "volume": use_volume(sec.volume_layer),
+            "s": float(sec.s),
+            "size": float(sec.size),
+            "pixel_size": float(sec.pixel_size),
+            "angle": float(sec.angle),
+            "label": int(sec.label),
+            "step": float(sec.step_size),
+        }
+        if sec.up is not None:
+            spec["up"] = [float(x) for x in np.asarray(sec.up, float)]
+        if sec.labels_layer is not None:
+            spec["labels"] = sec.labels_layer.name
+        if sec.cpr is not None and id(sec.cpr) in index:
+            spec["cpr"] = index[id(sec.cpr)]
+        sections.append(spec)
+    return cprs, sections
 
 
 def _world_points(data, attrs) -> np.ndarray:
@@ -531,8 +735,6 @@ def _world_points(data, attrs) -> np.ndarray:
 
 def _curve_points(world: np.ndarray):
     """Control points as the live surfaces use them (double clicks merged), or None."""
-    from ..geometry import MarkerCurve
-
     if len(world) < 2:
         return None
     with warnings.catch_warnings():
@@ -564,9 +766,6 @@ def _unit(attrs):
 
 def _live_link(viewer, name, meta):
     """The live link of the Surface layer ``name`` of ``viewer`` described by ``meta``."""
-    from .metadata import SurfaceMeta
-    from .viewer_api import get_link
-
     if viewer is None or name not in getattr(viewer, "layers", ()):
         return None
     layer = viewer.layers[name]
@@ -582,8 +781,6 @@ def _resolution(viewer, meta, link):
     if link is not None:
         return float(link.params.get("resolution", 1.0))
     if viewer is not None and meta.volume_layer in viewer.layers:
-        from .volume import VolumeSource
-
         try:
             voxel = VolumeSource.from_layer(viewer.layers[meta.volume_layer]).voxel_size
             return float(voxel / meta.spacing)
@@ -595,11 +792,7 @@ def _resolution(viewer, meta, link):
 def _live_flat(viewer, surface_name):
     if viewer is None:
         return None
-    try:
-        from .viewer_api_flat import flat_views
-    except ImportError:
-        return None
-    for ctl in reversed(flat_views(viewer)):
+    for ctl in reversed(state_of(viewer).flat_views):
         if ctl.surface_layer.name == surface_name and ctl.result is not None:
             return ctl.meta("image")
     return None

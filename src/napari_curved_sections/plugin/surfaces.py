@@ -41,7 +41,10 @@ from .._constants import (
 )
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from ..sampling.colour import vertex_colours
+from ._util import unwrap
+from .curves import world_points
 from .metadata import SurfaceMeta
+from .state import state_of, states
 from .volume import VolumeSource
 from .worker import SingleWorker
 
@@ -50,6 +53,7 @@ __all__ = [
     "SurfaceLink",
     "SurfaceResult",
     "compute_surface",
+    "get_link",
     "surface_layer_data",
 ]
 
@@ -175,8 +179,8 @@ def compute_surface(
 class SurfaceLink:
     """A Surface layer kept equal to the surface of its curve layers and volume layer.
 
-    Made by ``viewer_api.add_ruled_surface`` / ``add_coons_surface``; find it again with
-    ``viewer_api.get_link(surface_layer)``.
+    Made by ``viewer_api.add_ruled_surface`` / ``add_coons_surface``, held by the viewer's
+    :class:`~.state.ViewerState` (``links``); find it again with :func:`get_link`.
 
     Attributes
     ----------
@@ -217,8 +221,6 @@ class SurfaceLink:
     # ---- inputs -----------------------------------------------------------------------
     def snapshot(self) -> SurfaceInputs:
         """The current inputs, read from the layers (UI thread); ``ValueError`` if invalid."""
-        from .curves import world_points
-
         curves = []
         for ly in self.curve_layers:
             pts = world_points(ly)
@@ -232,7 +234,7 @@ class SurfaceLink:
         return SurfaceInputs(
             kind=self.kind,
             curves=tuple(curves),
-            volume=VolumeSource.from_layer(self.volume_layer),
+            volume=state_of(self.viewer).volume_source(self.volume_layer),
             width=float(self.params.get("width", 40.0)),
             theta=float(self.params.get("theta", 0.0)),
             resolution=float(self.params.get("resolution", 1.0)),
@@ -442,6 +444,25 @@ class SurfaceLink:
         self.layer.colormap = self.volume_layer.colormap
         self.layer.contrast_limits = self.volume_layer.contrast_limits
         self.layer.gamma = self.volume_layer.gamma
+
+
+def get_link(surface_layer) -> SurfaceLink:
+    """The live :class:`SurfaceLink` of a Surface layer made by this plugin.
+
+    Raises
+    ------
+    ValueError
+        The layer has no live link (not made here, or its inputs were removed).
+    """
+    surface_layer = unwrap(surface_layer)
+    key = getattr(surface_layer, "unique_id", None)
+    link = next((s.links[key] for s in states() if key in s.links), None)
+    if link is None:
+        raise ValueError(
+            f"layer {getattr(surface_layer, 'name', surface_layer)!r} has no live surface "
+            "link; build it with add_ruled_surface / add_coons_surface"
+        )
+    return link
 
 
 def surface_layer_data(result: SurfaceResult, volume_layer) -> tuple[tuple, np.ndarray | None]:

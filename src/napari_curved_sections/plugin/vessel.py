@@ -21,11 +21,17 @@ from __future__ import annotations
 import numpy as np
 
 from ..vessel import centerline_from_labels, cross_section, lumen_profile, straighten
+from ._qt.section_panel import SectionPanel
+from ._util import find_layer as _layer
 from ._util import unwrap as _unwrap
 from .cpr_link import CPRLinking, straighten_noting_folds
 from .curves import curve_from_layer
 from .first_use import wait_responsive
-from .volume import VolumeSource, _world_transform
+from .flat.linked import LinkedView
+from .state import state_of
+from .viewer_api import add_marker_curve
+from .viewer_api_flat import flat_canvas
+from .volume import _world_transform
 
 __all__ = [
     "CPRView",
@@ -34,12 +40,6 @@ __all__ = [
     "add_straightened_cpr",
     "centerline_from_labels_layer",
 ]
-
-
-def _layer(viewer, layer):
-    from .viewer_api import _layer as by_name
-
-    return by_name(viewer, layer)
 
 
 def _labels_source(layer):
@@ -84,7 +84,7 @@ class CPRView(CPRLinking):
         self.viewer = viewer
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
-        self.source = VolumeSource.from_layer(volume_layer)
+        self.source = state_of(viewer).volume_source(volume_layer)
         wait_responsive(self.source.warm_stages("vessel"))  # first use
         self.width = float(width)
         self.pixel_size = float(pixel_size or self.source.voxel_size)
@@ -93,8 +93,6 @@ class CPRView(CPRLinking):
         self.name = f"{curve_layer.name} CPR"
         self._folds_shown = False
         self.image = self._compute()
-        from .viewer_api_flat import flat_canvas
-
         self.canvas = flat_canvas(viewer)
         fv = self.canvas.flat_viewer
         for ly in fv.layers:  # one flat view on screen at a time
@@ -264,8 +262,12 @@ def add_straightened_cpr(
     )
 
 
-class CrossSectionView:
+class CrossSectionView(LinkedView):
     """Cross-sections of a volume perpendicular to a curve, at a position ``s``.
+
+    A member of the linked-view family (:class:`~.flat.linked.LinkedView`): hovering the
+    section shows world, voxel and value, a click marks the 3D point and moves the slice
+    (and the volume's plane) there, :meth:`export` writes it like a flat view.
 
     Attributes
     ----------
@@ -287,7 +289,7 @@ class CrossSectionView:
     """
 
     _SLIDER_STEPS = 1000
-    closed = False
+    measure_method = "cross_section"
 
     def __init__(
         self,
@@ -304,17 +306,23 @@ class CrossSectionView:
         cpr,
         step,
     ):
+        from napari.utils.events import EmitterGroup
+
         self.viewer = viewer
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
-        self.source = VolumeSource.from_layer(volume_layer)
+        self.source = state_of(viewer).volume_source(volume_layer)
         wait_responsive(self.source.warm_stages("vessel"))  # first use
         self.curve = curve_from_layer(curve_layer)
+        self.name = f"{curve_layer.name} section"
+        self.events = EmitterGroup(source=self, measured=None, picked=None)
+        self.measurements: list[dict] = []
         self.size = float(size)
         self.pixel_size = float(pixel_size or self.source.voxel_size)
         self.up, self.angle = up, float(angle)
         self.cpr = cpr
         self.step_size = float(step or self.pixel_size)
+        self.labels_layer = labels_layer
         self.labels = None if labels_layer is None else _labels_source(labels_layer)
         self.label = label
         self.profile = self._indicator = None
@@ -338,6 +346,28 @@ class CrossSectionView:
         if cpr is not None:  # the canvas's callbacks run whichever layer is selected
             cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
         self.set_position(0.0)
+        state_of(viewer).sections.append(self)
+
+    # ---- what the view produces ---------------------------------------------------------
+    @property
+    def flat_image(self):
+        """The :class:`~napari_curved_sections.vessel.CrossSection` on screen."""
+        return self.section
+
+    def view_layers(self) -> list:
+        """The section's layers in its canvas."""
+        return [ly for ly in (self.layer, self.lumen_layer) if ly is not None]
+
+    def _export_metadata(self) -> dict:
+        sec = self.section
+        return {
+            "kind": "cross-section",
+            "curve_layer": self.curve_layer.name,
+            "volume_layer": self.volume_layer.name,
+            "s": float(sec.s),
+            "angle": float(sec.angle),
+            "size": float(sec.size),
+        }
 
     # ---- model -------------------------------------------------------------------------
     def _section(self, s: float):
@@ -396,11 +426,8 @@ class CrossSectionView:
             self.marker_layer.data = sec.point[None]
         if self.cpr is not None:
             self.cpr.set_cursor(s)
-        if self._cursor is not None:
-            self._cursor.set_xdata([s, s])
-            self._figure.canvas.draw_idle()
-        self._sync_slider()
-        self.label_widget.setText(f"s = {s:.2f} of {self.curve.length:.2f} mm")
+        value = round(s / max(self.curve.length, 1e-300) * self._SLIDER_STEPS)
+        self.widget.show_position(s, value, f"s = {s:.2f} of {self.curve.length:.2f} mm")
 
     def step(self, k: int = 1) -> None:
         """Move ``k`` steps along the curve (negative: backwards)."""
@@ -408,13 +435,12 @@ class CrossSectionView:
 
     # ---- widgets -----------------------------------------------------------------------
     def _build_widget(self) -> None:
-        from qtpy.QtCore import Qt
-        from qtpy.QtWidgets import QLabel, QSlider, QVBoxLayout, QWidget
-
-        from ._qt.flat_canvas import FlatCanvas
-
-        self.canvas = FlatCanvas(self.viewer)
-        fv = self.canvas.flat_viewer
+        self.widget = SectionPanel(
+            self.viewer, self._SLIDER_STEPS, self._on_slider, profile=self.profile
+        )
+        self.canvas, self.slider = self.widget.canvas, self.widget.slider
+        self.label_widget = self.widget.label
+        fv = self.flat_viewer = self.canvas.flat_viewer
         sec = self.section
         units = tuple(self.volume_layer.units[-2:])  # the mm scale bar
         self.layer = fv.add_image(
@@ -429,48 +455,17 @@ class CrossSectionView:
             )  # fmt: skip
             self.lumen_layer.contour = 1
         fv.reset_view()
+        self._follow_mouse()
         fv.bind_key("]", lambda _v: self.step(+1), overwrite=True)
         fv.bind_key("[", lambda _v: self.step(-1), overwrite=True)
-        self.widget = QWidget()
-        layout = QVBoxLayout(self.widget)
-        layout.setContentsMargins(0, 0, 0, 0)
-        layout.addWidget(self.canvas, 1)
-        self.slider = QSlider(Qt.Orientation.Horizontal, self.widget)
-        self.slider.setRange(0, self._SLIDER_STEPS)
-        self.slider.valueChanged.connect(self._on_slider)
-        layout.addWidget(self.slider)
-        self.label_widget = QLabel("", self.widget)
-        layout.addWidget(self.label_widget)
-        self._figure = self._cursor = None
-        if self.profile is not None:
-            layout.addWidget(self._profile_plot(), 1)
         self.dock = self.viewer.window.add_dock_widget(
             self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
         )
 
-    def _profile_plot(self):
-        from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
-        from matplotlib.figure import Figure
-
-        p = self.profile
-        self._figure = fig = Figure(figsize=(4, 2.4), tight_layout=True)
-        ax = fig.add_subplot(111)
-        ax.plot(p["s"], p["area"], label="area (mm²)")
-        ax.set_xlabel("s (mm)")
-        ax2 = ax.twinx()
-        ax2.plot(p["s"], p["d_min"], "g--", label="d min (mm)")
-        ax2.plot(p["s"], p["d_max"], "r--", label="d max (mm)")
-        ax.legend(loc="upper left", fontsize=7)
-        ax2.legend(loc="upper right", fontsize=7)
-        self._cursor = ax.axvline(0.0, color="k")
-        return FigureCanvasQTAgg(fig)
-
-    def _sync_slider(self) -> None:
-        value = round(self.s / max(self.curve.length, 1e-300) * self._SLIDER_STEPS)
-        if self.slider.value() != value:
-            self.slider.blockSignals(True)
-            self.slider.setValue(value)
-            self.slider.blockSignals(False)
+    @property
+    def _cursor(self):
+        """The lumen plot's line at ``s`` (None without a profile)."""
+        return self.widget.cursor
 
     def _on_slider(self, value: int) -> None:
         self.set_position(value / self._SLIDER_STEPS * self.curve.length)
@@ -491,9 +486,14 @@ class CrossSectionView:
                 callbacks.remove(self._on_cpr_move)
         if self.marker_layer in self.viewer.layers:
             self.viewer.layers.remove(self.marker_layer)
+        self._unfollow_mouse()
+        self._remove_pick_marker()
         self.canvas.close_canvas()
         self.viewer.window.remove_dock_widget(self.dock)
         self.closed = True
+        sections = state_of(self.viewer).sections
+        if self in sections:
+            sections.remove(self)
 
 
 def add_cross_sections(
@@ -576,8 +576,6 @@ def centerline_from_labels_layer(
     -------
     napari.layers.Points
     """
-    from .viewer_api import add_marker_curve
-
     viewer = _unwrap(viewer)
     layer = _layer(viewer, labels_layer)
     data, transform = _labels_source(layer)

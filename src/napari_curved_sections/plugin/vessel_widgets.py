@@ -12,13 +12,15 @@ Each factory is self-contained, so a tabbed panel can hold them as tabs::
         tabs.addTab(factory().native, ...)
 """
 
-import weakref
 from enum import Enum
 from typing import Optional
 
 import napari
 from magicgui import magic_factory
 
+from . import vessel
+from .cpr_link import cpr_views
+from .state import state_of
 from .widgets import _curve_choices, _error, _find_viewer
 
 __all__ = [
@@ -37,31 +39,20 @@ class Slab(Enum):
     MinIP = "min"
 
 
-def _vessel():
-    from . import vessel
-
-    return vessel
-
-
 def _live_cpr(viewer, curve, volume):
     """The newest live CPR of exactly this curve and volume layer, or None."""
-    from .cpr_link import cpr_views
-
     if viewer is None or curve is None or volume is None:
         return None
     views = [v for v in cpr_views(viewer) if v.curve_layer is curve and v.volume_layer is volume]
     return views[-1] if views else None
 
 
-# id(curve layer) -> CrossSectionView: the widget's live panels (the panel keeps it alive)
-_SECTIONS: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
-
-
-def _live_sections(curve):
-    view = None if curve is None else _SECTIONS.get(id(curve))
-    if view is not None and view.curve_layer is curve and not view.closed:
-        return view
-    return None
+def _live_sections(viewer, curve):
+    """The live cross-section panel of ``curve`` (the viewer's state holds them), or None."""
+    if viewer is None or curve is None:
+        return None
+    views = [v for v in state_of(viewer).sections if v.curve_layer is curve and not v.closed]
+    return views[-1] if views else None
 
 
 # ---- straightened CPR ----------------------------------------------------------------
@@ -168,7 +159,7 @@ def make_cpr_widget(
             for ly in cpr.canvas.flat_viewer.layers:  # bring it back on screen
                 ly.visible = ly in cpr.flat_layers()
         else:
-            _vessel().add_straightened_cpr(viewer, curve, volume, **opts)
+            vessel.add_straightened_cpr(viewer, curve, volume, **opts)
     except (TypeError, ValueError) as exc:
         _error(exc)
 
@@ -185,7 +176,7 @@ def _sections_init(widget) -> None:
         widget["position"].max = max(length, 1e-3)
 
     def move(*_):
-        view = _live_sections(widget["curve"].value)
+        view = _live_sections(_find_viewer(widget), widget["curve"].value)
         if view is None:
             return
         try:
@@ -253,7 +244,6 @@ def make_cross_sections_widget(
     try:
         if curve is None or volume is None:
             raise ValueError("pick a curve (marker curve layer) and a volume (Image layer)")
-        vessel = _vessel()
         new = vessel.add_cross_sections(
             viewer,
             curve,
@@ -269,10 +259,9 @@ def make_cross_sections_widget(
         except ValueError:
             new.close()
             raise
-        old = _live_sections(curve)
-        if old is not None:  # one panel per curve: the new one replaces it
-            old.close()
-        _SECTIONS[id(curve)] = new
+        for old in list(state_of(viewer).sections):  # one panel per curve: the new one replaces it
+            if old.curve_layer is curve and old is not new:
+                old.close()
     except (TypeError, ValueError) as exc:
         _error(exc)
 
@@ -326,7 +315,7 @@ def make_centerline_widget(
                     "(start and end) or pick no points layer for the longest path"
                 )
             start, end = pts
-        _vessel().centerline_from_labels_layer(
+        vessel.centerline_from_labels_layer(
             viewer, labels, int(label), start=start, end=end, spacing=spacing or None
         )
     except (TypeError, ValueError) as exc:

@@ -33,16 +33,24 @@ In napari's console (or a script) on the embedded phantom::
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
+from napari.utils.notifications import show_info, show_warning
 
 from .._constants import METADATA_KEY
+from ._util import find_layer as _layer
 from ._util import unwrap as _unwrap
 from .curves import CurveManager, points_from_shape
 from .first_use import wait_responsive
 from .metadata import MarkerCurveMeta, role_of
-from .surfaces import SurfaceLink, compute_surface, surface_layer_data, surface_layer_kwargs
+from .state import state_of, states
+from .surfaces import (
+    SurfaceLink,
+    compute_surface,
+    get_link,
+    surface_layer_data,
+    surface_layer_kwargs,
+)
+from .undo import CurveHistory
 from .volume import VolumeSource
 
 __all__ = [
@@ -57,9 +65,6 @@ __all__ = [
     "volume_layers",
 ]
 
-_MANAGERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_LINKS: dict = {}  # surface layer unique_id -> SurfaceLink
-
 
 # ---- curves --------------------------------------------------------------------------
 def curve_manager(viewer) -> CurveManager:
@@ -69,13 +74,12 @@ def curve_manager(viewer) -> CurveManager:
     and its crossing with the current slice, and reorders newly clicked points.
     """
     viewer = _unwrap(viewer)
-    mgr = _MANAGERS.get(viewer)
+    state = state_of(viewer)
+    mgr = state.curves
     if mgr is None:
-        from .undo import CurveHistory
-
         mgr = CurveManager(viewer)
         mgr.history = CurveHistory(viewer, mgr)  # Ctrl+Z / Ctrl+Shift+Z
-        _MANAGERS[viewer] = mgr
+        state.curves = mgr
         viewer.layers.events.removed.connect(_on_layer_removed)
     return mgr
 
@@ -314,45 +318,12 @@ def add_coons_surface(
     )
 
 
-def get_link(surface_layer) -> SurfaceLink:
-    """The live :class:`SurfaceLink` of a Surface layer made by this plugin.
-
-    Raises
-    ------
-    ValueError
-        The layer has no live link (not made here, or its inputs were removed).
-    """
-    surface_layer = _unwrap(surface_layer)
-    link = _LINKS.get(getattr(surface_layer, "unique_id", None))
-    if link is None:
-        raise ValueError(
-            f"layer {getattr(surface_layer, 'name', surface_layer)!r} has no live surface "
-            "link; build it with add_ruled_surface / add_coons_surface"
-        )
-    return link
-
-
 def links(viewer) -> list:
     """All live surface links of ``viewer``."""
-    viewer = _unwrap(viewer)
-    return [lk for lk in _LINKS.values() if lk.viewer is viewer]
+    return list(state_of(viewer).links.values())
 
 
 # ---- internals -----------------------------------------------------------------------
-def _layer(viewer, layer):
-    layer = _unwrap(layer)
-    if isinstance(layer, str):
-        try:
-            return viewer.layers[layer]
-        except KeyError:
-            raise ValueError(f"no layer named {layer!r}") from None
-    if layer is None:
-        raise ValueError("no layer given")
-    if layer not in viewer.layers:
-        raise ValueError(f"layer {layer.name!r} is not in this viewer")
-    return layer
-
-
 def _curve_layer(viewer, layer):
     layer = _layer(viewer, layer)
     if type(layer).__name__ != "Points":
@@ -393,10 +364,8 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     link._apply(result)
     link.connect()
     mgr.connect(link.on_curve_changed, settle=link.settle)
-    _LINKS[layer.unique_id] = link
+    state_of(viewer).links[layer.unique_id] = link
     if result.warnings:
-        from napari.utils.notifications import show_info
-
         show_info(f"{layer.name}: " + "; ".join(result.warnings))
     if asynchronous:
         link.schedule()
@@ -405,19 +374,22 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
 
 def _on_layer_removed(event) -> None:
     layer = event.value
-    for key, link in list(_LINKS.items()):
+    for state in states():
+        _drop_links(state, layer)
+
+
+def _drop_links(state, layer) -> None:
+    """Forget the links of a removed surface layer, or whose input ``layer`` was removed."""
+    for key, link in list(state.links.items()):
         if link.layer is layer:
             link.disconnect()
-            mgr = _MANAGERS.get(link.viewer)
-            if mgr is not None:
-                mgr.disconnect(link.on_curve_changed)
-            del _LINKS[key]
+            if state.curves is not None:
+                state.curves.disconnect(link.on_curve_changed)
+            del state.links[key]
         elif layer is link.volume_layer or any(layer is c for c in link.curve_layers):
             link.disconnect()
-            from napari.utils.notifications import show_warning
-
             show_warning(
                 f"{link.layer.name}: its input layer {layer.name!r} was removed; the surface "
                 "stays as it is but no longer updates"
             )
-            del _LINKS[key]
+            del state.links[key]

@@ -17,11 +17,16 @@ On the demo (``napari-curved-sections``), in napari's console::
 
 from __future__ import annotations
 
-import weakref
-
 from ..spec import FlattenSpec
+from ._qt.docks import arrange, settle_layout, when_closed
+from ._qt.flat_canvas import FlatCanvas
+from ._util import find_layer as _layer
 from ._util import unwrap as _unwrap
+from .first_use import wait_responsive
 from .flat import FlatViewController, flat_view_of, measure_layer
+from .flat.channels import channel_source
+from .state import state_of
+from .surfaces import get_link
 
 __all__ = [
     "close_flat_views",
@@ -32,36 +37,26 @@ __all__ = [
     "measure_layer",
 ]
 
-_CANVASES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_CONTROLLERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
 
 def flat_canvas(viewer, *, dock: bool = True):
     """The viewer's docked flat canvas (made and docked on the right on first use)."""
     viewer = _unwrap(viewer)
-    canvas = _CANVASES.get(viewer)
-    if canvas is not None and not canvas._closed:
-        return canvas
-    from ._qt.flat_canvas import FlatCanvas
-
+    state = state_of(viewer)
+    if state.live_canvas is not None:
+        return state.canvas
     canvas = FlatCanvas(viewer)
-    _CANVASES[viewer] = canvas
-    _CONTROLLERS[viewer] = []
+    state.canvas = canvas
     if dock:
         viewer.window.add_dock_widget(canvas, name="Flat view", area="right")
-        from qtpy.QtWidgets import QApplication
-
-        from .panel import arrange
-
         arrange(viewer)
-        QApplication.processEvents()  # lay the dock out: the first fit needs its size
-    _watch_close(viewer)
+        settle_layout()  # lay the dock out: the first fit needs its size
+    when_closed(viewer, close_flat_views)
     return canvas
 
 
 def flat_views(viewer) -> list:
     """The live :class:`~.flat.FlatViewController` objects of ``viewer``."""
-    return list(_CONTROLLERS.get(_unwrap(viewer), []))
+    return list(state_of(viewer).flat_views)
 
 
 def flatten_surface(
@@ -110,15 +105,11 @@ def flatten_surface(
     ValueError
         Not a linked surface, bad fields (named) — nothing is added then.
     """
-    from .first_use import wait_responsive
-    from .viewer_api import _layer, get_link
-    from .volume import VolumeSource
-
     viewer = _unwrap(viewer)
     layer = _layer(viewer, surface_layer)
     link = get_link(layer)
     if spec is None:
-        source = VolumeSource.from_layer(link.volume_layer)
+        source = state_of(viewer).volume_source(link.volume_layer)
         spec = FlattenSpec(
             pixel_size=float(source.voxel_size), order=int(link.params.get("order", 1))
         )
@@ -127,12 +118,10 @@ def flatten_surface(
         spec = spec.replace(**fields)
     channels = [_layer(viewer, c) for c in (channels or ())]
     if channels:
-        from .flat.channels import channel_source
-
         channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
     canvas = flat_canvas(viewer)
     # first use: the render below loads the kernels the warm-up process compiled
-    src = VolumeSource.from_layer(link.volume_layer)
+    src = state_of(viewer).volume_source(link.volume_layer)
     # the stacked channels are one volume of 1 + len(channels) channels
     stages = src.warm_stages(
         "flatten", method=spec.method, channels=1 + len(channels) if channels else None
@@ -163,7 +152,6 @@ def flatten_surface(
         preview_factor=preview_factor,
         channels=channels,
     )
-    _CONTROLLERS[viewer].append(ctl)
     canvas.show_controller(ctl)
     if asynchronous:
         ctl.request(False)
@@ -177,34 +165,12 @@ def close_flat_views(viewer) -> None:
     viewer = _unwrap(viewer)
     for ctl in flat_views(viewer):
         _close(viewer, ctl, remove_layers=False)  # the canvas clears them in one batch
-    canvas = _CANVASES.pop(viewer, None)
+    state = state_of(viewer)
+    canvas, state.canvas = state.canvas, None
     if canvas is not None:
         canvas.close_canvas()
 
 
 def _close(viewer, ctl, *, remove_layers: bool = True) -> None:
     ctl.wait(10.0)
-    ctl.close(remove_layers=remove_layers)
-    lst = _CONTROLLERS.get(viewer, [])
-    if ctl in lst:
-        lst.remove(ctl)
-
-
-def _watch_close(viewer) -> None:
-    """Close the flat canvas (and its QtViewer) when the main viewer's canvas closes."""
-    from qtpy.QtCore import QEvent, QObject
-
-    qt_viewer = viewer.window._qt_viewer
-    if getattr(qt_viewer, "_flat_close_filter", None) is not None:
-        return
-    ref = weakref.ref(viewer)
-
-    class _Filter(QObject):
-        def eventFilter(self, obj, event):
-            if event.type() == QEvent.Type.Close and ref() is not None:
-                close_flat_views(ref())
-            return False
-
-    filt = _Filter(qt_viewer)
-    qt_viewer.installEventFilter(filt)
-    qt_viewer._flat_close_filter = filt
+    ctl.close(remove_layers=remove_layers)  # it leaves the viewer's state

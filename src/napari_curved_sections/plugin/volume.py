@@ -5,26 +5,47 @@ transform in the form :func:`napari_curved_sections.sample` takes (``scale``,
 ``translate``, ``affine``; rotate/shear folded into ``affine``), the smallest voxel
 spacing in world units, and samples world points ``(..., 3)`` ``(z, y, x)`` through the
 core. A lazy (dask) volume that fits :data:`~.._constants.IN_MEMORY_VOLUME_BYTES` is
-read into memory once per layer and data object, so interactive rebuilds do not
-regenerate or re-read chunks; a larger one is sampled chunk by chunk by the core.
+read into memory once per layer and data object (the viewer's
+:class:`~.state.ViewerState` holds the copy), so interactive rebuilds do not regenerate or
+re-read chunks; a larger one is sampled chunk by chunk by the core.
 """
 
 from __future__ import annotations
 
 import threading
-import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._constants import IN_MEMORY_VOLUME_BYTES
+from .._warmup import stages_for, volume_key
 from ..sampling import sample
 from ..sampling.colour import check_rgb
+from .warmup import NAPARI_SHAPES
 
-__all__ = ["VolumeSource"]
+__all__ = ["ArrayCache", "VolumeSource"]
 
-_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_CACHE_LOCK = threading.Lock()
+
+class ArrayCache:
+    """The in-memory copy of one layer's lazy (dask) volume, computed once per data object.
+
+    Thread-safe: renders read it from worker threads.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._hit: tuple | None = None  # (data, array)
+
+    def get(self, data, compute):
+        """``compute(data)`` the first time ``data`` is asked for, the stored copy after."""
+        with self._lock:
+            hit = self._hit
+            if hit is not None and hit[0] is data:
+                return hit[1]
+        arr = compute(data)
+        with self._lock:
+            self._hit = (data, arr)
+        return arr
 
 
 @dataclass(frozen=True)
@@ -49,10 +70,15 @@ class VolumeSource:
     transform: dict = field(repr=False)
     voxel_size: float
     name: str
+    cache: ArrayCache = field(default_factory=ArrayCache, repr=False, compare=False)
 
     @classmethod
-    def from_layer(cls, layer) -> VolumeSource:
+    def from_layer(cls, layer, *, cache: ArrayCache | None = None) -> VolumeSource:
         """Validate ``layer`` (a 3D Image layer) and build its sampling view.
+
+        ``cache`` holds the in-memory copy of a small lazy volume; pass the viewer's
+        (:meth:`ViewerState.volume_source <.state.ViewerState.volume_source>` does) to
+        share it between every user of the layer; default: this source's own.
 
         Raises
         ------
@@ -84,7 +110,14 @@ class VolumeSource:
             )
         transform, linear = _world_transform(layer)
         voxel = float(np.min(np.linalg.norm(linear, axis=0)))
-        return cls(data=data, layer=layer, transform=transform, voxel_size=voxel, name=layer.name)
+        return cls(
+            data=data,
+            layer=layer,
+            transform=transform,
+            voxel_size=voxel,
+            name=layer.name,
+            cache=ArrayCache() if cache is None else cache,
+        )
 
     @property
     def channels(self) -> int | None:
@@ -103,9 +136,6 @@ class VolumeSource:
         ``"vessel"``) on this volume needs: its dtype, channels (``channels`` when it is
         sampled stacked with others), chunked or not, the flattening ``method``; a flat
         view also needs napari's Shapes kernels."""
-        from .._warmup import stages_for, volume_key
-        from .warmup import NAPARI_SHAPES
-
         key = volume_key(self.data.dtype, channels or self.channels)
         stages = stages_for(job, key, chunked=self.chunked, method=method)
         return [*stages, NAPARI_SHAPES] if job == "flatten" else stages
@@ -116,7 +146,9 @@ class VolumeSource:
 
         The first access of a small lazy volume computes it (call it off the UI thread).
         """
-        return _cached_array(self.layer, self.data)
+        if isinstance(self.data, np.ndarray) or not _held_in_memory(self.data):
+            return self.data
+        return self.cache.get(self.data, lambda d: np.asarray(d.compute()))
 
     def sample(self, points, *, order: int = 1, fill_value=0.0):
         """Values and inside-mask at world points, via the core ``sample``."""
@@ -149,17 +181,3 @@ def _held_in_memory(data) -> bool:
     if isinstance(data, np.ndarray):
         return True
     return hasattr(data, "compute") and data.nbytes <= IN_MEMORY_VOLUME_BYTES
-
-
-def _cached_array(layer, data):
-    """``data`` in memory when it is a small lazy array (cached per layer and data)."""
-    if isinstance(data, np.ndarray) or not _held_in_memory(data):
-        return data
-    with _CACHE_LOCK:
-        hit = _CACHE.get(layer)
-        if hit is not None and hit[0] is data:
-            return hit[1]
-    arr = np.asarray(data.compute())
-    with _CACHE_LOCK:
-        _CACHE[layer] = (data, arr)
-    return arr

@@ -17,6 +17,11 @@ from enum import Enum
 import napari
 from magicgui import magic_factory
 
+from . import viewer_api
+from .curves import curve_label
+from .feedback import follow_build
+from .metadata import role_of
+
 __all__ = [
     "Interpolation",
     "make_coons_widget",
@@ -39,19 +44,13 @@ def _error(exc: Exception) -> None:
     show_error(str(exc))
 
 
-def _api():
-    from . import viewer_api
-
-    return viewer_api
-
-
 def _live_links(viewer, kind, curves, volume):
     """Live links of ``kind`` built on exactly these curve layers and this volume."""
     if viewer is None or volume is None or any(c is None for c in curves):
         return []
     return [
         lk
-        for lk in _api().links(viewer)
+        for lk in viewer_api.links(viewer)
         if lk.kind == kind
         and lk.volume_layer is volume
         and len(lk.curve_layers) == len(curves)
@@ -61,10 +60,8 @@ def _live_links(viewer, kind, curves, volume):
 
 def _curve_choices(widget) -> list:
     """Choices of a curve combo box: the viewer's marker-curve layers, labelled with length."""
-    from .curves import curve_label
-
     viewer = _find_viewer(widget)
-    layers = [] if viewer is None else _api().marker_curve_layers(viewer)
+    layers = [] if viewer is None else viewer_api.marker_curve_layers(viewer)
     if viewer is not None and not getattr(widget, "_follows_curves", False):
         _relabel_on_edits(viewer, widget)
     return [(curve_label(ly), ly) for ly in layers]
@@ -84,16 +81,14 @@ def _relabel_on_edits(viewer, combo) -> None:
                 return
         except RuntimeError:  # its Qt widget was deleted
             pass
-        _api().curve_manager(viewer).disconnect(relabel)
+        viewer_api.curve_manager(viewer).disconnect(relabel)
 
     combo._follows_curves = True
-    _api().curve_manager(viewer).connect(relabel)
+    viewer_api.curve_manager(viewer).connect(relabel)
 
 
 def _shapes_choices(widget) -> list:
     """Shapes layers a path can come from (not the plugin's own spline displays)."""
-    from .metadata import role_of
-
     viewer = _find_viewer(widget)
     if viewer is None:
         return []
@@ -124,7 +119,7 @@ def make_marker_curve_widget(
         Point size in world units.
     """
     try:
-        _api().add_marker_curve(viewer, None, name=name, color=color, size=size)
+        viewer_api.add_marker_curve(viewer, None, name=name, color=color, size=size)
     except ValueError as exc:
         _error(exc)
 
@@ -153,7 +148,7 @@ def make_curve_from_shape_widget(
     try:
         if shapes is None:
             raise ValueError("no Shapes layer: draw a path on a slice first")
-        _api().marker_curve_from_shape(viewer, shapes, -1, name=name or None, color=color)
+        viewer_api.marker_curve_from_shape(viewer, shapes, -1, name=name or None, color=color)
     except ValueError as exc:
         _error(exc)
 
@@ -231,7 +226,7 @@ def make_ruled_widget(
     try:
         if curve is None or volume is None:
             raise ValueError("pick a curve (Points) layer and a volume (Image) layer")
-        link = _api().add_ruled_surface(
+        link = viewer_api.add_ruled_surface(
             viewer,
             curve,
             volume,
@@ -244,8 +239,6 @@ def make_ruled_widget(
     except ValueError as exc:
         _error(exc)
         return
-    from .feedback import follow_build
-
     follow_build(viewer, link, f"building the ruled surface along {curve.name}…")
 
 
@@ -306,7 +299,7 @@ def make_coons_widget(
             raise ValueError("pick a volume (Image) layer")
         if any(c is None for c in layers):
             raise ValueError("every row must name a curve (Points) layer")
-        link = _api().add_coons_surface(
+        link = viewer_api.add_coons_surface(
             viewer,
             layers,
             volume,
@@ -317,8 +310,6 @@ def make_coons_widget(
     except ValueError as exc:
         _error(exc)
         return f"error: {exc}"
-    from .feedback import follow_build
-
     follow_build(viewer, link, f"building the Coons surface through {len(layers)} curves…")
     surf = link.result.surface
     flipped = [layers[i].name for i in range(len(layers)) if surf.reversed[i]]

@@ -12,6 +12,8 @@ from __future__ import annotations
 from qtpy.QtCore import QCoreApplication, QEvent, Qt
 from qtpy.QtWidgets import QLabel, QSplitter, QVBoxLayout, QWidget
 
+from .flat_toolbar import FlatToolbar
+
 __all__ = ["FlatCanvas"]
 
 
@@ -55,8 +57,6 @@ class FlatCanvas(QWidget):
         split.addWidget(self.qt_viewer.layers)
         split.setStretchFactor(0, 5)
         split.setSizes([640, 110])
-        from .flat_toolbar import FlatToolbar
-
         self.controller = None  # the flat view on screen (set by flatten_surface)
         self.toolbar = FlatToolbar(self, self)
         layout = QVBoxLayout(self)

@@ -1,4 +1,4 @@
-"""The flat canvas's toolbar: fit, drawing tools, pick, export, screenshot, overlays.
+"""The flat canvas's toolbar: fit, drawing tools, pick, export, screenshot, turn, overlays.
 
 Each action works on the flat view on screen (``FlatCanvas.controller``). The drawing
 tools put that view's measure (line, path, polygon, ellipse) or ROI layer in the matching
@@ -55,12 +55,56 @@ class FlatToolbar(QToolBar):
         button.setPopupMode(QToolButton.ToolButtonPopupMode.InstantPopup)
         self.addWidget(button)
         self._add("screenshot", "Save a PNG of the flat canvas", lambda *_: self.screenshot())
+        self.addWidget(self._turn_button())
         self.addSeparator()
         for name, (_, shown) in OVERLAYS.items():
             tip = f"Show the {name} overlay"
             act = self._add(name, tip, lambda on, n=name: self.toggle(n, on))
             act.setCheckable(True)
             act.setChecked(shown)
+
+    def _turn_button(self) -> QToolButton:
+        """ "turn": rotate the flat view by 90°, mirror it, or put S / A up (display only)."""
+        menu = QMenu(self)
+        for label, change in (
+            ("Rotate 90° left", {"by": 90}),
+            ("Rotate 90° right", {"by": 270}),
+            ("Mirror left-right", {"mirror": True}),
+            ("Superior up", {"up": "S"}),
+            ("Anterior up", {"up": "A"}),
+            ("As flattened", {}),
+        ):
+            menu.addAction(label, lambda c=change: self.turn(**c))
+        button = QToolButton(self)
+        button.setText("turn")
+        button.setToolTip(
+            "Turn the flat view on screen (90° steps, mirror, or a direction up); picks, "
+            "measurements and exports are unchanged"
+        )
+        button.setMenu(menu)
+        button.setPopupMode(QToolButton.ToolButtonPopupMode.InstantPopup)
+        self.turn_button = button
+        return button
+
+    def turn(self, *, by: int = 0, mirror: bool = False, up: str | None = None) -> dict | None:
+        """Turn the flat view on screen: ``by`` degrees more, ``mirror`` toggled, or ``up``
+        put up; nothing given: back to as flattened (``set_display`` of the controller)."""
+        ctl = self.controller
+        if ctl is None:
+            return None
+        d = ctl.display
+        try:
+            if up is not None:
+                return ctl.set_display(flip=d["flip"], up=up)
+            if by or mirror:
+                flip = d["flip"] != mirror
+                return ctl.set_display(rotate=(d["rotate"] + by) % 360, flip=flip)
+            return ctl.set_display()
+        except ValueError as exc:
+            from napari.utils.notifications import show_error
+
+            show_error(f"flat view not turned: {exc}")
+            return None
 
     def _add(self, name, tip, slot):
         act = self.addAction(name)
@@ -102,8 +146,6 @@ class FlatToolbar(QToolBar):
 
     def export(self, kind: str, directory=None) -> dict | None:
         """Export like the CLI: ``kind`` "tiff", "zarr" or "mesh" into ``directory``."""
-        from ...napari_api import export_flat
-
         ctl = self.controller
         if ctl is None:
             return None
@@ -114,7 +156,7 @@ class FlatToolbar(QToolBar):
         formats = {"tiff": ("tiff",), "zarr": ("zarr",), "mesh": ()}[kind]
         meshes = ("ply", "obj") if kind == "mesh" else ()
         try:
-            return export_flat(ctl.surface_layer, directory, formats=formats, meshes=meshes)
+            return ctl.export(directory, formats=formats, meshes=meshes)
         except (ValueError, OSError) as exc:
             from napari.utils.notifications import show_error
 

@@ -16,6 +16,8 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
+from ..state import state_of
+
 __all__ = ["COLUMNS", "MeasureTable", "rows_to_csv"]
 
 #: table columns (keys of a measurement row)
@@ -51,8 +53,8 @@ class MeasureTable(QWidget):
     Parameters
     ----------
     napari_viewer : napari.Viewer
-        Rows come from the viewer's flat views (``viewer_api_flat.flat_views``) and
-        straightened CPRs (``cpr_link.cpr_views``).
+        Rows come from the viewer's linked views (``state_of(viewer).views()``: flat
+        views, straightened CPRs, cross-sections).
     """
 
     def __init__(self, napari_viewer, parent=None):
@@ -78,11 +80,8 @@ class MeasureTable(QWidget):
 
     def refresh(self) -> None:
         """Re-read every flat view's and CPR's measurements (and follow new ones)."""
-        from ..cpr_link import cpr_views
-        from ..viewer_api_flat import flat_views
-
         rows = []
-        for ctl in [*flat_views(self.viewer), *cpr_views(self.viewer)]:
+        for ctl in state_of(self.viewer).views():  # flat views, CPRs, sections
             if id(ctl) not in self._followed:
                 ctl.events.measured.connect(lambda e: self.refresh())
                 self._followed.add(id(ctl))

@@ -23,7 +23,7 @@ layer            type        content
 Coordinates: flat ``(row, col)`` world units (the flat mesh's ``xy``); the flat canvas
 shows flat point ``p`` at ``anchor + p`` (every layer is translated by ``anchor``), so
 while the focus is dragged the new focus stays under the cursor. Each layer carries one
-:class:`~.flat_metadata.FlatViewMeta`.
+:class:`~.metadata.FlatViewMeta`.
 
 Renders run in a napari thread worker, one at a time; requests made meanwhile are merged
 (latest value of each setting wins) and results carry a generation number, so a stale

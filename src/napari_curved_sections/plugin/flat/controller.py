@@ -7,11 +7,13 @@ import time
 
 import numpy as np
 
+from ...flatten.orientation import flat_axes
 from ...flatview import FlatResult, FlatView
 from ...spec import APPLIES, FlattenSpec
 from .._util import unwrap as _unwrap
-from ..flat_metadata import FlatViewMeta
-from ..volume import VolumeSource
+from ..metadata import FlatViewMeta
+from ..state import state_of, states
+from ..surfaces import get_link
 from ..worker import SingleWorker
 from .channels import Channels, channel_source
 from .drawing import Drawing
@@ -19,7 +21,6 @@ from .gpu_frame import GpuFrame, frame_result
 from .picking import Picking
 from .tools import Tools
 
-_VIEWS: dict = {}  # view_id -> FlatViewController
 _IDS = itertools.count(1)
 # full render after an orientation change stops for this long (ms)
 _SETTLE_MS = 250
@@ -34,11 +35,12 @@ def flat_view_of(layer) -> FlatViewController:
         The layer is not a flat-view layer, or its view was closed.
     """
     layer = _unwrap(layer)
-    for ctl in _VIEWS.values():
+    live = [ctl for state in states() for ctl in state.flat_views]
+    for ctl in live:
         if ctl.surface_layer is layer:
             return ctl
     meta = FlatViewMeta.from_layer(layer)
-    ctl = _VIEWS.get(meta.view_id)
+    ctl = next((c for c in live if c.view_id == meta.view_id), None)
     if ctl is None:
         raise ValueError(
             f"layer {layer.name!r}: its flat view ({meta.view_id}) is closed; flatten the "
@@ -65,7 +67,7 @@ def measure_layer(layer, index: int = -1, *, notify: bool = True) -> dict | None
         return None
 
 
-class FlatViewController(Drawing, Channels, Picking, Tools):
+class FlatViewController(Drawing, Channels, Tools, Picking):
     """A surface's flat view in the flat canvas, linked both ways to the 3D viewer.
 
     Parameters
@@ -115,8 +117,6 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
     ):
         from napari.utils.events import EmitterGroup
 
-        from ..viewer_api import get_link
-
         self.viewer = _unwrap(viewer)
         link = get_link(surface_layer)
         if link.result is None:
@@ -128,7 +128,7 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         if self.channel_layers:
             self.source = channel_source(self.volume_layer, self.channel_layers)
         else:
-            self.source = VolumeSource.from_layer(self.volume_layer)
+            self.source = state_of(self.viewer).volume_source(self.volume_layer)
         if spec is None:
             spec = FlattenSpec(pixel_size=self.source.voxel_size, order=link.result.inputs.order)
         self.view = FlatView(
@@ -161,13 +161,12 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         self._uv_index = None
         self._last_flipped = -1
         self._settle = None
-        self._pick_layer = None
         self.pick_xy = None  # flat (row, col) of the last pick, drawn with the focus
         self._hidden: dict = {}
         # overlays off except the boundary (the flat canvas's toggles change them)
         self.overlay_shown = {"directions": False, "lines": False, "boundary": True}
         self.gpu_frame = GpuFrame(self)
-        _VIEWS[self.view_id] = self
+        state_of(self.viewer).flat_views.append(self)
         self._connect_main()
 
     # ---- rendering --------------------------------------------------------------------
@@ -189,8 +188,6 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         ValueError
             Nothing rendered yet, or the focus is off the flat mesh.
         """
-        from ...flatten.orientation import flat_axes
-
         if self.result is None:
             raise ValueError(f"{self.name}: the flat view has not been rendered yet")
         return flat_axes(self.result.flat)
@@ -290,7 +287,8 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         self._applied = gen
         t0 = time.perf_counter()
         if anchor_at is not None and result.flat.focus_xy is not None:
-            self.anchor = np.asarray(anchor_at, float)[-2:] - np.asarray(result.flat.focus_xy)
+            pre = self.undisplayed(anchor_at)  # the layers' frame, before the display turn
+            self.anchor = pre - np.asarray(result.flat.focus_xy)
         self.result = result
         self._uv_index = None
         self._draw(result)
@@ -326,27 +324,23 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         canvas is being cleared anyway: ``remove_layers=False``)."""
         if self._on_main_click in self.viewer.mouse_drag_callbacks:
             self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
+        self._unfollow_mouse()
         fv = self.flat_viewer
-        for cb, lst in (
-            (self._on_flat_move, fv.mouse_move_callbacks),
-            (self._on_flat_click, fv.mouse_drag_callbacks),
-        ):
-            if cb in lst:
-                lst.remove(cb)
         for ly in self.layers.values() if remove_layers else ():
             if ly in fv.layers:
                 fv.layers.remove(ly)
-        if self._pick_layer is not None and self._pick_layer in self.viewer.layers:
-            self.viewer.layers.remove(self._pick_layer)
+        self._remove_pick_marker()
         self.layers.clear()
         self.gpu_frame.remove()
-        _VIEWS.pop(self.view_id, None)
+        views = state_of(self.viewer).flat_views
+        if self in views:
+            views.remove(self)
 
     def _on_focus_drag(self, layer, event):
         """Drag near the focus point: preview frames while moving, exact on release."""
         if self.result is None or len(layer.data) == 0:
             return
-        focus_canvas = layer.data[0] + self.anchor
+        focus_canvas = self.canvas_point(layer.data[0])
         grab = 4 * self.result.image.pixel_size + layer.size.max() if len(layer.size) else 0
         if np.hypot(*(np.asarray(event.position)[-2:] - focus_canvas)) > grab:
             return

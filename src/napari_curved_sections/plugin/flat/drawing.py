@@ -10,7 +10,7 @@ import numpy as np
 from ..._constants import METADATA_KEY
 from ...flatview import FlatResult
 from ...geometry.meshes import boundary_loops
-from ..flat_metadata import FlatViewMeta
+from ..metadata import FlatViewMeta
 
 # subsampling of the overlays
 _MAX_LINES = 14
@@ -43,6 +43,9 @@ class Drawing:
             distortion_max=float(r.distortion.max),
             n_flipped=r.n_flipped,
             preview=r.preview,
+            channels=[ly.name for ly in self.channel_layers],
+            rotate=self.display["rotate"],
+            flip=self.display["flip"],
         )
 
     def _md(self, kind):
@@ -113,6 +116,7 @@ class Drawing:
         if first:
             self._make_drawing_layers()
         key = (r.spec.method, float(img.pixel_size))
+        self._apply_display()
         if first or key != getattr(self, "_fit_key", None):
             self._fit_key = key
             self.fit()
@@ -121,6 +125,17 @@ class Drawing:
     def fit(self) -> None:
         """Fit the whole flat image in the flat canvas (centre and zoom)."""
         self.flat_viewer.fit_to_view(layers=[self.layers["image"]])
+
+    def _display_changed(self) -> None:
+        """The view was turned: refit, new letters, the layers' metadata record it."""
+        if self.result is None or "image" not in self.layers:
+            return
+        for key, ly in self.layers.items():
+            ly.metadata = {**ly.metadata, **self._md(key.split()[0])}
+        if self.gpu_frame.visible:
+            self.gpu_frame.draw(self.result)
+        self.fit()
+        self._show_orientation()
 
     def set_overlay(self, kind: str, shown: bool) -> None:
         """Show or hide an overlay (``directions``, ``lines``, ``boundary``); it stays so."""
@@ -131,13 +146,14 @@ class Drawing:
             self._show_overlays()
 
     def _show_orientation(self) -> None:
-        """Write the anatomical directions of +row (down) and +col (right) on the canvas."""
+        """Write the anatomical directions of screen down and right on the canvas (+row
+        and +col, or what the display turn shows there)."""
         try:
-            o = self.orientation
+            labels = self.screen_axes()["labels"]
         except ValueError:
             return
         overlay = self.flat_viewer.text_overlay
-        overlay.text = f"{self.name}: ↓ {o['labels'][0]}   → {o['labels'][1]}"
+        overlay.text = f"{self.name}: ↓ {labels[0]}   → {labels[1]}"
         overlay.position = "top_left"
         overlay.visible = True
 
@@ -306,8 +322,7 @@ class Drawing:
             self.layers[kind] = ly
         fv.layers.selection.active = self.layers["focus"]
         self.layers["focus"].mode = "pan_zoom"
-        fv.mouse_move_callbacks.append(self._on_flat_move)
-        fv.mouse_drag_callbacks.append(self._on_flat_click)
+        self._follow_mouse()
 
 
 def _distortion_rgba(r: FlatResult) -> np.ndarray:

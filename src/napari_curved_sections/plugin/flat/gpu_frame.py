@@ -114,12 +114,7 @@ class GpuFrame:
     # ---- where to draw -------------------------------------------------------------
     def _canvas(self):
         """The VispyCanvas drawing the controller's flat viewer (None: no Qt canvas)."""
-        from .. import viewer_api_flat
-
-        for canvas in viewer_api_flat._CANVASES.values():
-            if canvas.flat_viewer is self.ctl.flat_viewer and not canvas._closed:
-                return canvas.qt_viewer.canvas
-        return None
+        return self.ctl.qt_canvas()
 
     @property
     def visible(self) -> bool:
@@ -195,8 +190,9 @@ class GpuFrame:
             node.parent = canvas.view.scene
 
     def _vertices(self, flat) -> np.ndarray:
-        # vispy scene coordinates are (x, y) = flat canvas (col, row); z = 0
-        canvas_xy = np.asarray(flat.xy, float) + self.ctl.anchor
+        # vispy scene coordinates are (x, y) = flat canvas (col, row), display turn
+        # included; z = 0
+        canvas_xy = self.ctl.canvas_point(np.asarray(flat.xy, float))
         out = np.zeros((len(canvas_xy), 3), np.float32)
         out[:, 0], out[:, 1] = canvas_xy[:, 1], canvas_xy[:, 0]
         return out

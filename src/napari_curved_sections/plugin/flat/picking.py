@@ -1,4 +1,10 @@
-"""Picking both ways between a flat view and 3D: inspect, mark, ray casts, hover."""
+"""Picking both ways between a flat view and 3D: inspect, ray casts.
+
+Clicks, hover text and the 3D mark (slice and plane) are the view family's
+(:class:`~.linked.LinkedView`); here is what a flattening adds: the volume sampled under
+the cursor with the view's interpolation, the labels there and the distortion, and the
+way back from a 3D click on the surface to the flat view.
+"""
 
 from __future__ import annotations
 
@@ -6,20 +12,52 @@ import numpy as np
 
 from ...flatten import _locate
 from ...geometry.meshes import barycentric_3d
-from .._util import in_pan_zoom, still_click
+from .._util import still_click
+from .linked import LinkedView
 
 
-class Picking:
-    """Flat → 3D (hover, click) and 3D → flat (a ray on the surface) for a controller."""
+class Picking(LinkedView):
+    """Flat → 3D (inspect) and 3D → flat (a ray on the surface) for a controller."""
+
+    # ---- what the view produces -------------------------------------------------------
+    @property
+    def flat_image(self):
+        """The flat image on screen (``result.image``; None before the first render)."""
+        return None if self.result is None else self.result.image
+
+    @property
+    def flat_mesh(self):
+        """The flat mesh on screen (``result.flat``)."""
+        return None if self.result is None else self.result.flat
+
+    def canvas_offset(self) -> np.ndarray:
+        """The anchor: flat-canvas position of flat ``(0, 0)``."""
+        return np.asarray(self.anchor, float)
+
+    @property
+    def measure_method(self) -> str:
+        """The flattening method (the measurement rows' ``method``)."""
+        return self.result.spec.method
+
+    def view_layers(self) -> list:
+        """The flat view's layers in the flat canvas."""
+        return list(self.layers.values())
+
+    def _selected_after_mark(self):
+        return self.surface_layer
+
+    def _export_distortion(self):
+        return self.result.distortion
+
+    def _export_metadata(self) -> dict:
+        # the files hold the image in flat (row, col) order; the screen turn is recorded
+        return {"display": self.display}
+
+    def _flat_axes_3d(self):
+        o = self.orientation
+        return np.asarray(o["row"], float), np.asarray(o["col"], float)
 
     # ---- flat → 3D --------------------------------------------------------------------
-    def flat_point(self, canvas_pos) -> np.ndarray:
-        """Flat ``(row, col)`` of a flat-canvas position."""
-        return np.asarray(canvas_pos, float)[-2:] - self.anchor
-
-    def pixel_at(self, canvas_pos) -> tuple[int, int] | None:
-        """Flat-image pixel ``(row, col)`` under a flat-canvas position (None outside)."""
-        return self.result.image.pixel_at(self.flat_point(canvas_pos))
 
     def inspect(self, canvas_pos) -> dict | None:
         """What is under a flat-canvas position (None off the surface).
@@ -101,30 +139,6 @@ class Picking:
             return ", ".join(f"{n} {x:.4g}" for n, x in zip(names, value, strict=True))
         return f"{vol.name}: " + ", ".join(f"{x:.4g}" for x in value)
 
-    def mark_world(self, world) -> None:
-        """Mark a 3D point in the main viewer and move the slice there."""
-        world = np.asarray(world, float)[-3:]
-        vw = self.viewer
-        if self._pick_layer is None or self._pick_layer not in vw.layers:
-            self._pick_layer = vw.add_points(
-                world[None],
-                ndim=3,
-                name=f"{self.name} pick",
-                size=max(3 * self.source.voxel_size, 1e-3),
-                face_color="magenta",
-                border_color="white",
-                units=self.volume_layer.units,  # mixed units disable napari's scale bar
-                metadata={},
-            )
-            vw.layers.selection.active = self.surface_layer
-        else:
-            self._pick_layer.data = world[None]
-        nd = vw.dims.ndim
-        vw.dims.set_point(list(range(nd - 3, nd)), tuple(world))
-        vol = self.volume_layer
-        if getattr(vol, "depiction", "volume") == "plane":
-            vol.plane.position = tuple(np.asarray(vol.world_to_data(world), float)[-3:])
-
     def mark_flat(self, flat_xy) -> None:
         """Mark a flat ``(row, col)`` point on the flat view (the focus layer's point 1)."""
         self.pick_xy = np.asarray(flat_xy, float)[-2:]
@@ -132,14 +146,9 @@ class Picking:
             self._draw_focus(self.result, False)
 
     def pick_flat(self, canvas_pos) -> dict | None:
-        """Click on the flat view: mark the 3D point in 3D and the slice; returns inspect()."""
-        info = self.inspect(canvas_pos)
-        if info is None:
-            return None
-        self.mark_world(info["world"])
-        self.mark_flat(self.flat_point(canvas_pos))
-        self.events.picked(value=info)
-        return info
+        """Click on the flat view: :meth:`~.linked.LinkedView.pick` (the 3D point, the
+        slice and plane, the flat point); returns :meth:`inspect`."""
+        return self.pick(canvas_pos)
 
     # ---- 3D → flat --------------------------------------------------------------------
     def uv_to_flat(self, uv) -> np.ndarray | None:
@@ -184,17 +193,3 @@ class Picking:
         pos, direction = np.asarray(event.position), event.view_direction
         if (yield from still_click(event)) and direction is not None:
             self.pick_ray(pos, direction)
-
-    def _on_flat_move(self, viewer, event):
-        if self.result is None:
-            return
-        text = self.status_at(event.position)
-        self.viewer.status = text
-        self.flat_viewer.status = text
-
-    def _on_flat_click(self, viewer, event):
-        if not in_pan_zoom(viewer):
-            return
-        pos = np.asarray(event.position)
-        if (yield from still_click(event)) and self.result is not None:
-            self.pick_flat(pos)

@@ -6,10 +6,15 @@ import numpy as np
 
 from ...measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
 from ...measure.shapes import shape_polygon
-from ..flat_metadata import FlatViewMeta
+from ..metadata import FlatViewMeta
 
-# the table shows unit symbols (napari's layer units are long names)
-_SHORT = {"millimeter": "mm", "micrometer": "µm", "nanometer": "nm", "pixel": "px"}
+
+def shape_world(shapes_layer, points) -> np.ndarray:
+    """Canvas (world) positions of a Shapes layer's data points ``(n, 2)``."""
+    pts = np.asarray(points, float)
+    if not len(pts):
+        return pts
+    return np.array([np.asarray(shapes_layer.data_to_world(p), float)[-2:] for p in pts])
 
 
 class Tools:
@@ -38,7 +43,7 @@ class Tools:
         poly, closed = shape_polygon(shape_type, shapes_layer.data[index])
         if not closed:
             raise ValueError(f"a {shape_type} is not a closed shape; draw an ellipse or polygon")
-        poly = poly + np.asarray(shapes_layer.translate)[-2:] - self.anchor
+        poly = self.flat_point(shape_world(shapes_layer, poly))
         x, y = poly[:, 0], poly[:, 1]
         if 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) <= 1e-12:
             raise ValueError("the ROI encloses no area; draw a closed shape with an inside")
@@ -95,26 +100,16 @@ class Tools:
         meta = FlatViewMeta.from_layer(shapes_layer)
         if meta.view_id != self.view_id:
             raise ValueError(f"layer {shapes_layer.name!r} belongs to another flat view")
-        row = shape_row(
-            self.result.flat,
-            shapes_layer,
-            index,
-            offset=self.anchor,
-            unit=_SHORT.get(self._units()[0], self._units()[0]),
-            method=self.result.spec.method,
-            surface=self.name,
-        )
-        self.measurements.append(row)
-        self.events.measured(value=row)
-        return row
+        return super().measure(shapes_layer, index)
 
 
-def shape_row(flat, shapes_layer, index, *, offset, unit, method, surface) -> dict:
+def shape_row(flat, shapes_layer, index, *, to_flat, unit, method, surface) -> dict:
     """Measure shape ``index`` of ``shapes_layer`` on the flat mesh ``flat``: the table row.
 
-    The shape's canvas points less ``offset`` are flat points. Lines and paths: their 3D
-    length; closed shapes: the enclosed 3D area and the perimeter, and an ellipse around
-    the mesh's focus also its on-surface radius. Shared by the flat views and the CPR.
+    ``to_flat`` maps the shape's canvas (world) points ``(n, 2)`` to flat points. Lines
+    and paths: their 3D length; closed shapes: the enclosed 3D area and the perimeter,
+    and an ellipse around the mesh's focus also its on-surface radius. Shared by every linked view
+    (:meth:`.linked.LinkedView.measure`).
 
     Raises
     ------
@@ -127,7 +122,7 @@ def shape_row(flat, shapes_layer, index, *, offset, unit, method, surface) -> di
     index = index % n
     shape_type = shapes_layer.shape_type[index]
     pts, closed = shape_polygon(shape_type, shapes_layer.data[index])
-    pts = pts + np.asarray(shapes_layer.translate)[-2:] - offset
+    pts = to_flat(shape_world(shapes_layer, pts))
     row = {"shape": index, "type": shape_type, "method": method, "surface": surface}
     if closed:
         area = enclosed_area(flat, pts)
