@@ -4,7 +4,8 @@ For one :class:`~napari_curved_sections.sampling.FlatImage` (and its flat mesh) 
 
 * ``image`` — the sampled values ``(H, W)`` or ``(H, W, C)`` (a TIFF with C samples per
   pixel: photometric RGB for 3-channel uint8 colour, else minisblack with extra samples;
-  an OME-Zarr with a ``c`` axis), ``mask`` (uint8, 1 inside the mesh and the volume),
+  an OME-Zarr with a ``c`` axis) — in the volume's integer dtype when asked, the float
+  samples then in ``image_float`` —, ``mask`` (uint8, 1 inside the mesh and the volume),
 * ``distortion`` — per-pixel ``D`` of the pixel's flat triangle ``(H, W)`` float64, NaN
   off the mesh,
 * ``coords`` — the pixel → 3D map ``(H, W, 3)`` float64: world ``(z, y, x)`` of each pixel
@@ -28,62 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..flatten.distortion import distortion_map
+from ..units import ome_unit, unit_cm
 from .mesh import flat_image_texcoords, write_obj, write_ply
 
 __all__ = ["distortion_map", "export_flat_view", "write_ome_zarr", "write_tiff"]
 
-#: Length of one unit in centimetres (TIFF ResolutionUnit CENTIMETER).
-UNIT_CM = {
-    "nm": 1e-7,
-    "nanometer": 1e-7,
-    "um": 1e-4,
-    "µm": 1e-4,
-    "micron": 1e-4,
-    "micrometer": 1e-4,
-    "mm": 0.1,
-    "millimeter": 0.1,
-    "cm": 1.0,
-    "centimeter": 1.0,
-    "m": 100.0,
-    "meter": 100.0,
-}
-#: OME-NGFF unit names.
-OME_UNITS = {
-    "nm": "nanometer",
-    "um": "micrometer",
-    "µm": "micrometer",
-    "micron": "micrometer",
-    "mm": "millimeter",
-    "cm": "centimeter",
-    "m": "meter",
-}
 FORMATS = ("tiff", "zarr")
 MESHES = ("ply", "obj")
-
-
-def distortion_map(image, face_distortion) -> np.ndarray:
-    """Per-pixel distortion ``D`` ``(H, W)`` float64 from the pixel's flat triangle.
-
-    Parameters
-    ----------
-    image : FlatImage
-        Its ``face`` ``(H, W)`` gives each pixel's triangle (-1 off the mesh).
-    face_distortion : Distortion or array_like (F,)
-        ``distortion(flat)`` or its ``per_face``.
-
-    Returns
-    -------
-    ndarray, shape (H, W)
-        ``D`` (1 = isometric), NaN off the mesh.
-    """
-    per_face = np.asarray(getattr(face_distortion, "per_face", face_distortion), np.float64)
-    face = np.asarray(image.face)
-    out = np.full(face.shape, np.nan)
-    on = face >= 0
-    if on.any() and face[on].max() >= len(per_face):
-        raise ValueError("image.face indexes more faces than face_distortion has")
-    out[on] = per_face[face[on]]
-    return out
 
 
 def write_tiff(
@@ -127,7 +80,7 @@ def write_tiff(
     if arr.dtype == bool:
         arr = arr.astype(np.uint8)
     photometric = _photometric(photometric, arr)
-    cm = UNIT_CM.get(units)
+    cm = unit_cm(units)
     if cm is not None:
         res = 1.0 / (pixel_size * cm)
         unit = tifffile.RESUNIT.CENTIMETER
@@ -217,7 +170,7 @@ def write_ome_zarr(
     """
     import zarr
 
-    unit = OME_UNITS.get(units, units)
+    unit = ome_unit(units)
     root = zarr.open_group(os.fspath(path), mode="w", zarr_format=3)
     for name, data in maps.items():
         arr = np.asarray(data)
@@ -255,6 +208,7 @@ def export_flat_view(
     meshes=MESHES,
     metadata=None,
     photometric: str = "auto",
+    dtype=None,
 ) -> dict:
     """Write a flat view's image, distortion and coordinate maps and its 3D mesh.
 
@@ -280,6 +234,11 @@ def export_flat_view(
         Extra JSON-serializable entries for ``flat.json`` and the file metadata.
     photometric : {"auto", "rgb", "minisblack"}
         Of ``image.tif`` (see :func:`write_tiff`; "auto": RGB for 3-channel uint8).
+    dtype : numpy.dtype, optional
+        The volume's dtype. When it is an integer (or bool) dtype and the image holds
+        interpolated floats, ``image`` is written in it (rounded, clipped; 0 off the mask)
+        so a uint8 or int16 scan stays uint8 / int16, and the float samples are written
+        beside it as ``image_float``.
 
     Returns
     -------
@@ -298,8 +257,14 @@ def export_flat_view(
     out_dir = Path(directory)
     out_dir.mkdir(parents=True, exist_ok=True)
     px, origin = float(image.pixel_size), [float(o) for o in image.origin]
+    data = np.asarray(image.data)
+    maps = {"image": data}
+    if dtype is not None and np.dtype(dtype).kind in "uib" and data.dtype.kind == "f":
+        from ..sampling.colour import keep_dtype
+
+        maps = {"image": keep_dtype(data, dtype), "image_float": data}
     maps = {
-        "image": np.asarray(image.data),
+        **maps,
         "mask": np.asarray(image.mask).astype(np.uint8),
         "distortion": distortion_map(image, dist),
         "coords": np.asarray(image.coords, dtype=np.float64),
