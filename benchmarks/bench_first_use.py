@@ -2,12 +2,13 @@
 
 Rows:
 
-* ``first use: compile every kernel (CPU)`` / ``(wall)`` — ``python -m
-  napari_curved_sections.plugin.warmup`` in a fresh process on an EMPTY numba cache (a
-  fresh temporary ``NUMBA_CACHE_DIR``): every stage of the warm-up, i.e. every kernel the
-  plugin uses; CPU is the child's user + system time (``resource.getrusage``), which a
-  shared machine inflates much less than wall time; the note gives the 1-minute load
-  average before and after. Peer: the goal of issue 23 (60 s of CPU; 226 s before it).
+* ``first use: compile every kernel (CPU)`` / ``(wall)`` — the warm-up in fresh processes
+  on an EMPTY numba cache (a fresh temporary ``NUMBA_CACHE_DIR``): every default stage,
+  i.e. every kernel the plugin uses (the package's, then napari's Shapes kernels, given
+  apart in the note); CPU is the children's user + system time (``resource.getrusage``),
+  which a shared machine inflates much less than wall time; the note gives the 1-minute
+  load average before and after. Peer: the goal of issue 23 (60 s of CPU; 226 s before).
+  ``BENCH_FIRST_USE_COMPILE_ONLY=1`` prints only these two rows.
 * ``first use: longest stall, first <step>`` — on an EMPTY numba cache (a fresh
   temporary ``NUMBA_CACHE_DIR``, a fresh process): the first Build (asynchronous Coons
   surface, as the widget does) until the textured surface is drawn, then the first
@@ -153,28 +154,32 @@ def run(quick: bool) -> list[Row]:
 
 
 def compile_cost(src: str | None = None) -> dict:
-    """CPU and wall seconds of the whole warm-up in a fresh process on an empty cache.
+    """CPU and wall seconds of the whole warm-up in fresh processes on an empty cache:
+    ``ours`` (the package's kernels, ``python -m napari_curved_sections._warmup``), then
+    ``napari`` (the plugin's warm-up on the same cache: only napari's Shapes kernels are
+    left to compile).
 
     ``src``: the package's source folder to run (default: this checkout's ``src``; an
     older checkout gives the "before" figure on the same machine).
     """
     src = src or os.path.join(_ROOT, "src")
+    out = {"load": [os.getloadavg()[0]]}
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": src}
-        load0 = os.getloadavg()[0]
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-m", "napari_curved_sections.plugin.warmup"],
-            check=True,
-            env=env,
-            cwd=_ROOT,
-            capture_output=True,
-        )
-        wall = time.perf_counter() - t0
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"cpu": cpu, "wall": wall, "load": (load0, os.getloadavg()[0])}
+        for name, module in (
+            ("ours", "napari_curved_sections._warmup"),
+            ("napari", "napari_curved_sections.plugin.warmup"),
+        ):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            subprocess.run(
+                [sys.executable, "-m", module], check=True, env=env, cwd=_ROOT, capture_output=True
+            )
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            out[name] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            out[name + " wall"] = time.perf_counter() - t0
+    out["load"].append(os.getloadavg()[0])
+    return out
 
 
 def _compile_rows() -> list[Row]:
@@ -183,16 +188,17 @@ def _compile_rows() -> list[Row]:
     return [
         Row(
             "first use: compile every kernel (CPU)",
-            c["cpu"],
+            c["ours"] + c["napari"],
             "goal (issue 23; 226 s before)",
             60.0,
-            f"empty numba cache, python -m ...plugin.warmup, child CPU; {load}",
+            f"empty numba cache, the plugin's warm-up, child CPU: the package's kernels "
+            f"{c['ours']:.1f} s + napari's Shapes kernels {c['napari']:.1f} s; {load}",
         ),
         Row(
             "first use: compile every kernel (wall)",
-            c["wall"],
-            "CPU time of the same run",
-            c["cpu"],
+            c["ours wall"] + c["napari wall"],
+            "CPU time of the same runs",
+            c["ours"] + c["napari"],
             f"wall grows with the machine's load; {load}",
         ),
     ]

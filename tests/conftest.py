@@ -80,3 +80,37 @@ def npy_volume(tmp_path):
     z, y, x = np.meshgrid(*(np.arange(40.0),) * 3, indexing="ij")
     np.save(path, z + 2 * y + 3 * x)
     return path
+
+
+# Tests marked ``slow`` (skip them with ``pytest -m "not slow"``, the developer's loop):
+# subprocesses from an empty cache, memory-capped probes, clusters, big fuzz/hang bounds.
+# The longest by ``--durations`` on a shared 2-core machine (issue 23); a test listed by
+# module covers the whole module. Individual tests may also carry ``@pytest.mark.slow``.
+SLOW = (
+    "cli/test_cli.py::test_distributed_scheduler_gives_identical_output",
+    "hardening/test_crashes.py::test_fuzzed_index_arrays_raise_valueerror_and_never_crash",
+    "hardening/test_crashes.py::test_honest_map_blocks_still_samples_like_numpy",
+    "hardening/test_environment.py",
+    "hardening/test_hangs.py::test_100k_zigzag_control_points_in_bounded_time",
+    "hardening/test_hangs.py::test_adversarial_document_of_the_size_limit_is_scanned_linearly",
+    "hardening/test_memory.py::test_oversized_requests_are_refused_before_allocating",
+    "plugin/test_first_use.py::test_two_processes_run_each_stage_once",
+    "plugin/test_first_use.py::test_marker_dir_is_beside_numbas_cache_and_private",
+    "plugin/test_menu.py",
+    "sampling/test_sampling_distributed.py",
+    "sampling/test_sampling_imports.py::test_no_gui_imports",
+    "sampling/test_sampling_memory.py",
+    "test_package.py::test_core_imports_without_gui",
+    "test_package.py::test_napari_viewer_loads_the_manifest",
+    "test_package.py::test_npe2_validate_with_imports",
+    "vessel/test_frames.py::test_frames_are_orthonormal_and_follow_the_derivative",
+    "vessel/test_frames.py::test_frames_match_a_dense_double_reflection_reference",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        node = item.nodeid.split("[")[0]
+        node = node[len("tests/") :] if node.startswith("tests/") else node
+        if any(node == s or node.startswith(s + "::") for s in SLOW):
+            item.add_marker(pytest.mark.slow)

@@ -59,9 +59,10 @@ __all__ = [
     "wait",
 ]
 
-#: Volume kinds warmed by default (:func:`volume_key`), the ones on screen first; others
-#: (float64, 2 or 4 channels) when a job asks for them.
-DTYPES = ("float32", "uint8", "int16", "uint16", "uint8x3")
+#: Volume kinds warmed by default (:func:`volume_key`): float32 and the samples' (the CT
+#: phantom's int16, the colour phantom's RGB), after the ones on screen; others (uint8,
+#: uint16, float64, 2 or 4 channels) when a volume on screen or a job asks for them.
+DTYPES = ("float32", "int16", "uint8x3")
 #: Bytes of the request file read (it names a few stages; anything longer is ignored).
 REQUEST_MAX = 4096
 _NAME = re.compile(r"[a-z][a-z0-9-]{0,39}\Z")
@@ -161,8 +162,8 @@ def _read(name: str) -> str:
         os.close(fd)
 
 
-def _done(stage: str | None) -> bool:
-    path = _path("warm" if stage is None else stage)
+def _done(stage: str) -> bool:
+    path = _path(stage)
     try:
         return path is not None and stat.S_ISREG(os.lstat(path).st_mode)  # no symlink
     except OSError:
@@ -171,7 +172,7 @@ def _done(stage: str | None) -> bool:
 
 def is_warm() -> bool:
     """True when every default stage was warmed for the current kernel sources."""
-    return _done(None)
+    return not missing(_default_stages())
 
 
 def missing(stages) -> list[str]:
@@ -416,8 +417,6 @@ def main(argv=None) -> int:
                 print(f"warm-up stage {stage} failed: {exc!r}", file=sys.stderr, flush=True)
                 continue
             _create(stage)
-        if all(_done(s) for s in todo):
-            _create("warm")
     if done:
         print("warm-up 100% done", flush=True)
     return 0

@@ -200,7 +200,7 @@ def test_two_processes_run_each_stage_once(markers, tmp_path):
     ran = [line.split()[1] for line in log.read_text().splitlines()]
     core = [s for s in _warmup._default_stages() if s not in _warmup._EXTRA]
     assert sorted(ran) == sorted(core)  # each stage once, in all
-    assert _warmup.is_warm()
+    assert not _warmup.missing(core)
 
 
 def test_markers_are_private_and_bounded(markers, monkeypatch):
