@@ -67,7 +67,8 @@ _SCRIPT = textwrap.dedent(
     ct = viewer.layers["phantom CT"]
     step("dock panel", lambda: viewer.window.add_plugin_dock_widget(
         "napari-curved-sections", "Ruled surface"))
-    curve = [ly for ly in viewer.layers if ly.name.startswith("aorta")][0]
+    curve = [ly for ly in viewer.layers
+             if ly.name.startswith("aorta") and type(ly).__name__ == "Points"][0]
     link = step("build", lambda: api.add_ruled_surface(viewer, curve, ct, width=50.0,
                                                       asynchronous=True),
                 lambda link: link.busy or link.result is None)
