@@ -41,6 +41,7 @@ from ..geometry.surface import Surface
 from . import _radial_kernels as _k
 from ._holes import drop_holes
 from .flatmesh import FlatMesh
+from .focus import default_focus
 from .samples import default_steps
 
 #: bytes per ray sample (xyz, uv, radius) and its stitched share
@@ -479,9 +480,7 @@ def coarse_steps(surface, budget_ms, *, steps=None, focus=None) -> CoarseSteps:
     """
     budget = as_positive(budget_ms, "budget_ms") * 1e-3
     fl = _cached_flattener(surface, steps)
-    if focus is None:
-        focus = (0.5 * sum(surface.u_range), 0.5 * sum(surface.v_range))
-    probe = fl(focus, 30.0)
+    probe = fl(default_focus(surface, focus), 30.0)
     per_ray = max((probe.n_vertices - 1) / 12.0, 1.0)
     a, b = measured_cost()
 

@@ -108,6 +108,16 @@ class MarkerCurve:
         t = in_range(t, 0.0, 1.0, "t")
         return self._spline(t * self.knots[-1], nu) * self.knots[-1] ** nu
 
+    def at_chord(self, u, nu: int = 0) -> np.ndarray:
+        """The spline or its ``nu``-th derivative (0–3) at chord parameters ``u`` -> (..., 3).
+
+        ``u = t · knots[-1]`` in ``[0, knots[-1]]`` (world units of chord length), not
+        range-checked: the unchecked fast path for arc-length tables and frames
+        (:mod:`napari_curved_sections.vessel.arclength`), which evaluate it millions of
+        times. Derivatives are with respect to ``u``.
+        """
+        return self._spline(u, nu)
+
     def reversed(self) -> MarkerCurve:
         """The same curve traversed backwards (same shape: chord lengths are symmetric)."""
         return MarkerCurve(self.points[::-1])

@@ -67,8 +67,7 @@ class ArcLength:
 
     def __init__(self, curve: MarkerCurve):
         self.curve = check_curve(curve)
-        spline = curve._spline
-        self._spline = spline
+        self._spline = curve.at_chord
         knots = curve.knots
         edges = np.linspace(knots[:-1], knots[1:], _SUB + 1, axis=1)
         a, b = edges[:, :-1].ravel(), edges[:, 1:].ravel()
