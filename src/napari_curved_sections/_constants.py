@@ -21,18 +21,5 @@ ROLE_FLAT_VIEW = "flat_view"
 #: version of the metadata models written by this release
 METADATA_VERSION = 1
 
-#: debounce window of live rebuilds (ms): at most one rebuild starts per window
-REBUILD_DEBOUNCE_MS = 50
-
-#: after an edit redrew its curve, how long (ms) the UI waits for the rebuild that edit
-#: started, so curve and surface reach the screen in the same frame
-SETTLE_WAIT_MS = 100
-
-#: cap on the vertices of a surface mesh (the spacing is coarsened to fit)
-MAX_SURFACE_VERTICES = 400_000
-
-#: dask volumes up to this many bytes are read into memory once per layer
-IN_MEMORY_VOLUME_BYTES = 512 * 2**20
-
 #: name of the shared layer marking where curves cross the current slice
 CROSSINGS_LAYER_NAME = "curve × slice"

@@ -14,7 +14,6 @@ import warnings
 
 import numpy as np
 
-from .._constants import MAX_SURFACE_VERTICES
 from .coons import CoonsSurface
 from .curves import MarkerCurve
 from .ruled import RuledSurface
@@ -29,6 +28,9 @@ __all__ = [
 
 # probe grid of the display-mesh density estimate
 _PROBE = 33
+
+#: cap on the vertices of a surface's display mesh (the spacing is coarsened to fit)
+MAX_SURFACE_VERTICES = 400_000
 
 
 def build_surface(kind: str, curves, *, width: float = 40.0, theta: float = 0.0):

@@ -17,11 +17,11 @@ at ``(u_i, v_j)``: ``values.reshape(nu, nv)`` is the ``(u, v)`` texture atlas, w
 flat views reuse without reading the volume again.
 
 :class:`SurfaceLink` keeps that up to date: edits of the curves or parameters schedule a
-rebuild — throttled to one start per :data:`~.._constants.REBUILD_DEBOUNCE_MS` (a
+rebuild — throttled to one start per :data:`REBUILD_DEBOUNCE_MS` (a
 single-shot ``QTimer``; an isolated edit starts at once), off the UI thread
 (``napari.qt.threading.create_worker``), one worker at a time with later edits coalesced,
 results tagged with a generation number so a stale one is never drawn. Once an edit has
-redrawn its curve, the UI waits briefly (:data:`~.._constants.SETTLE_WAIT_MS`) for the
+redrawn its curve, the UI waits briefly (:data:`SETTLE_WAIT_MS`) for the
 rebuild that edit started, so curve and surface reach the screen in one frame. A failed live
 rebuild (e.g. a curve edited down to one point) shows a warning and leaves the last good
 surface on screen.
@@ -34,16 +34,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._constants import (
-    METADATA_KEY,
-    REBUILD_DEBOUNCE_MS,
-    SETTLE_WAIT_MS,
-)
+from .._constants import METADATA_KEY
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from ..sampling.colour import vertex_colours
 from .metadata import SurfaceMeta
 from .volume import VolumeSource
 from .worker import SingleWorker
+
+#: debounce window of live rebuilds (ms): at most one rebuild starts per window
+REBUILD_DEBOUNCE_MS = 50
+#: after an edit redrew its curve, how long (ms) the UI waits for the rebuild that edit
+#: started, so curve and surface reach the screen in the same frame
+SETTLE_WAIT_MS = 100
 
 __all__ = [
     "SurfaceInputs",
@@ -344,7 +346,7 @@ class SurfaceLink:
         curve_layer : napari.layers.Points, optional
             The edited curve; nothing happens if this surface does not depend on it.
         timeout_ms : float, optional
-            Longest wait; default :data:`~.._constants.SETTLE_WAIT_MS`.
+            Longest wait; default :data:`SETTLE_WAIT_MS`.
         """
         fresh, self._fresh = self._fresh, False
         if not fresh or not self._jobs.running:

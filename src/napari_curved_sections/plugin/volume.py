@@ -4,7 +4,7 @@
 transform in the form :func:`napari_curved_sections.sample` takes (``scale``,
 ``translate``, ``affine``; rotate/shear folded into ``affine``), the smallest voxel
 spacing in world units, and samples world points ``(..., 3)`` ``(z, y, x)`` through the
-core. A lazy (dask) volume that fits :data:`~.._constants.IN_MEMORY_VOLUME_BYTES` is
+core. A lazy (dask) volume that fits :data:`IN_MEMORY_VOLUME_BYTES` is
 read into memory once per layer and data object, so interactive rebuilds do not
 regenerate or re-read chunks; a larger one is sampled chunk by chunk by the core.
 """
@@ -17,11 +17,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._constants import IN_MEMORY_VOLUME_BYTES
 from ..sampling import sample
 from ..sampling.colour import check_rgb
 
 __all__ = ["VolumeSource"]
+
+#: dask volumes up to this many bytes are read into memory once per layer
+IN_MEMORY_VOLUME_BYTES = 512 * 2**20
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _CACHE_LOCK = threading.Lock()
