@@ -158,21 +158,7 @@ def test_the_graph_sees_nested_and_relative_imports():
     assert cycle[0] == cycle[-1] and set(cycle) == {"a", "b", "c"}
 
 
-#: Cycles outside the plugin still open, each with its way out. flatten.radial's public
-#: ``flatten_radial`` hands a MeshSurface to flatten.mesh, whose mesh flattener subclasses
-#: radial's ``RadialFlattener`` (landed with the mesh surfaces, issue 26): splitting the
-#: entry point from the flattener class (or the class into its own module) closes it.
-KNOWN = [{f"{PKG}.flatten.mesh", f"{PKG}.flatten.radial"}]
-
-
 def test_no_import_cycle_outside_the_plugin():
-    cycles = find_cycles(import_graph(), keep=lambda m: not _is_plugin(m))
-    new = [c for c in cycles if set(c) not in KNOWN]
-    assert not new, _report(new)
-
-
-@pytest.mark.xfail(strict=False, reason="flatten.mesh <-> flatten.radial, see KNOWN")
-def test_no_known_cycle_is_left_outside_the_plugin():
     cycles = find_cycles(import_graph(), keep=lambda m: not _is_plugin(m))
     assert not cycles, _report(cycles)
 

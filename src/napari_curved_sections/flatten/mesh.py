@@ -45,10 +45,10 @@ from .._validation import as_finite, as_positive
 from ..geometry.mesh_surface import MeshSurface
 from . import _kernels
 from . import _mesh_kernels as _mk
+from ._radial_flattener import FULL_DTHETA, RadialFlattener
 from .curve import flatten_curve
 from .flatmesh import FlatMesh
 from .plane import OptimalPlane
-from .radial import FULL_DTHETA, RadialFlattener
 
 # |N_p × N_0| below this: the plane through the focus is tangent to the mesh there.
 _TANGENT = 1e-6
@@ -438,7 +438,7 @@ class MeshRadialFlattener(RadialFlattener):
         ][0]
 
     def frame(self, focus, reference=None):
-        from .radial import _Frame
+        from ._radial_flattener import _Frame
 
         face, bary, point = mesh_focus(self.surface, focus)
         n0 = self.surface.normal_at(face, bary)
