@@ -1,9 +1,9 @@
-"""The radial planes tracer: one surface's mesh, traced plane by plane from a focus.
+"""The radial planes flattener (methods §4.3): :class:`RadialFlattener` and its focus frame.
 
-:class:`RadialFlattener` holds the triangulated surface and its edge adjacency (built once
-per ``steps``) and traces the half-planes about the focus (methods §4.3); the entry point
-:func:`.radial.flatten_radial` and the mesh flattener (:mod:`.mesh`) both use it, so it
-lives apart from either (no import cycle between them).
+Kept apart from :mod:`.radial`'s entry points (:func:`~.radial.flatten_radial`,
+:func:`~.radial.coarse_steps`) so that the mesh flattener (:mod:`.mesh`), which builds on
+this class, and ``flatten_radial``, which hands a mesh to it, do not import each other.
+See :mod:`.radial` for the method.
 """
 
 from __future__ import annotations
