@@ -21,12 +21,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..vessel import centerline_from_labels, cross_section, lumen_profile, straighten
+from . import first_use
 from ._qt.section_panel import SectionPanel
 from ._util import find_layer as _layer
 from ._util import unwrap as _unwrap
 from .cpr_link import CPRLinking, straighten_noting_folds
 from .curves import curve_from_layer
-from .first_use import wait_responsive
 from .flat.linked import LinkedView
 from .state import state_of
 from .viewer_api import add_marker_curve
@@ -85,7 +85,7 @@ class CPRView(CPRLinking):
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
         self.source = state_of(viewer).volume_source(volume_layer)
-        wait_responsive(self.source.warm_stages("vessel"))  # first use
+        first_use.ensure(self.source.warm_stages("vessel"))  # first use
         self.width = float(width)
         self.pixel_size = float(pixel_size or self.source.voxel_size)
         self.options = dict(options)
@@ -312,7 +312,7 @@ class CrossSectionView(LinkedView):
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
         self.source = state_of(viewer).volume_source(volume_layer)
-        wait_responsive(self.source.warm_stages("vessel"))  # first use
+        first_use.ensure(self.source.warm_stages("vessel"))  # first use
         self.curve = curve_from_layer(curve_layer)
         self.name = f"{curve_layer.name} section"
         self.events = EmitterGroup(source=self, measured=None, picked=None)
