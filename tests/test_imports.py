@@ -17,8 +17,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import napari_curved_sections
 
 PKG_DIR = Path(napari_curved_sections.__file__).parent
