@@ -102,8 +102,9 @@ def test_chunks_beyond_the_boundary_are_never_read():
     lazy = da.from_array(lab, chunks=(8, 16, 16))
     surf = height_field_from_labels(lazy, 1)
     np.testing.assert_allclose(surf.heights, 9.5)
-    # z chunks 0 and 1 (the boundary at 9.5 and the smoothing's reach past it) of 8, 4 tiles
-    assert surf.info["chunks"] == 2 * 4
+    # z chunks 0..2 of 8 (the boundary at 9.5, and the crossing's search window of
+    # 8 + 4 voxels past it), in each of the 4 tiles
+    assert surf.info["chunks"] == 3 * 4
     with pytest.raises(ValueError, match="never entered from the high side"):
         height_field_from_labels(lazy, 1, side="high")  # labelled up to the last voxel
 

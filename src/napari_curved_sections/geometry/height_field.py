@@ -44,6 +44,7 @@ import numpy as np
 from scipy import ndimage
 
 from .._validation import as_finite
+from . import _hf_kernels as _hk
 from .surface import Surface
 
 #: Gaussian σ (voxels) of the smoothing along the axis, and its radius (truncate 4 σ).
@@ -420,72 +421,66 @@ def _as_label(label) -> int:
 
 
 def _label_tile(reader, tile, label, side, n_axis):
-    """Crossings of one tile: ``(heights (t1, t2) voxel units, seen, n_thin)``."""
-    order = range(reader.n_axis_chunks)
+    """Crossings of one tile: ``(heights (t1, t2) voxel units, seen, n_thin)``.
+
+    Chunks are read from the ``side`` end until every column has met the label and the
+    smoothing window past its first labelled voxel is in (or the column is read to the
+    end), then the smoothed crossing is searched from there (``_hf_kernels.crossings``);
+    columns where it is not found yet (a stray voxel far before the sheet, a sheet one
+    voxel thin) are read to the end.
+    """
+    order = list(range(reader.n_axis_chunks))
     if side == "high":
-        order = reversed(order)
-    order = list(order)
-    parts = []
-    read = 0  # voxels read from the side end
-    final = 0  # smoothed values S[z] for z < final are final
-    found = None
-    for k in order:
+        order.reverse()
+    parts, read, first = [], 0, None
+    for n_read, k in enumerate(order, start=1):
         block = reader.read(tile, [k]) == label
         if side == "high":
             block = block[::-1]
         parts.append(block)
+        if first is None:
+            first = np.full(block.shape[1:], -1, dtype=np.int64)
+        new = (first < 0) & block.any(axis=0)
+        if new.any():
+            first[new] = read + np.argmax(block[:, new], axis=0)
         read += block.shape[0]
-        if found is None:
-            t1, t2 = block.shape[1:]
-            found = np.full((t1, t2), np.nan)  # crossing, flipped index units
-            done = np.zeros((t1, t2), dtype=bool)
-            first_raw = np.full((t1, t2), -1, dtype=np.int64)
-            prev = np.zeros((t1, t2))  # S[final - 1]
-        stack = parts[0] if len(parts) == 1 else np.concatenate(parts)
-        hit = block.any(axis=0) & (first_raw < 0)
-        if hit.any():
-            first_raw[hit] = read - block.shape[0] + np.argmax(block[:, hit], axis=0)
-        complete = read == n_axis
-        new_final = read if complete else read - _RADIUS
-        if new_final > final:
-            lo = max(final - _RADIUS, 0)
-            s = ndimage.gaussian_filter1d(
-                stack[lo:read].astype(np.float32),
-                AXIS_SIGMA,
-                axis=0,
-                mode="nearest",
-                truncate=_RADIUS / AXIS_SIGMA,
-            )[final - lo : new_final - lo]
-            todo = ~done
-            if todo.any():
-                sc = s[:, todo]
-                above = sc >= 0.5
-                anyc = above.any(axis=0)
-                z = np.argmax(above, axis=0)
-                idx = np.flatnonzero(todo.ravel())[anyc]
-                zc = z[anyc]
-                s_at = sc[zc, np.flatnonzero(anyc)]
-                before = np.where(
-                    zc > 0,
-                    sc[np.maximum(zc - 1, 0), np.flatnonzero(anyc)],
-                    prev[todo][anyc],
-                )
-                zabs = zc + final
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    t = (zabs - 1) + (0.5 - before) / (s_at - before)
-                t = np.where(zabs == 0, np.nan, t)  # labelled from the edge: no crossing
-                fr, dn = found.ravel(), done.ravel()
-                fr[idx], dn[idx] = t, True
-            prev = s[-1].astype(np.float64)
-            final = new_final
-        if done.all():
-            break
-    seen = first_raw >= 0
-    thin = seen & ~done & (first_raw > 0)
-    found[thin] = first_raw[thin] - 0.5
+        if n_read < len(order) and (first >= 0).all():
+            if int(first.max()) + _WINDOW + _RADIUS + 1 < read:  # the window is in
+                break
+    seen = first >= 0
+    found, status = _crossings(parts, first, read == n_axis)
+    if ((status == _hk.STATUS_NONE) & seen).any() and read < n_axis:
+        # stray voxels before the boundary, or a thin sheet: the rest of the column
+        rest = [reader.read(tile, [k]) == label for k in order[len(parts) :]]
+        parts += [r[::-1] for r in rest] if side == "high" else rest
+        found, status = _crossings(parts, first, True)
+    done = status != _hk.STATUS_NONE
+    thin = seen & ~done & (first > 0)  # one voxel thin: no smoothed crossing
+    found[thin] = first[thin] - 0.5
     if side == "high":
         found = (n_axis - 1) - found
     return found, seen, int(thin.sum())
+
+
+#: Voxels past a column's first labelled voxel read before its crossing is searched.
+_WINDOW = 8
+
+
+def _weights() -> np.ndarray:
+    x = np.arange(-_RADIUS, _RADIUS + 1)
+    g = np.exp(-0.5 * (x / AXIS_SIGMA) ** 2)
+    return g / g.sum()
+
+
+def _crossings(parts, first, complete):
+    """``(crossing (t1, t2), status)`` of the indicator blocks read so far (see
+    ``_hf_kernels.crossings``)."""
+    stack = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    stack = np.ascontiguousarray(stack).view(np.uint8)
+    out = np.empty(first.shape)
+    status = np.empty(first.shape, dtype=np.int8)
+    _hk.crossings(stack, np.ascontiguousarray(first), _weights(), bool(complete), out, status)
+    return out, status
 
 
 # ---- heights from the image ----------------------------------------------------------------
