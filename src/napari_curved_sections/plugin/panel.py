@@ -90,6 +90,7 @@ class CurvedSectionsPanel(QWidget):
         from ._qt.measure_table import MeasureTable
         from .first_use import start_warmup
         from .flatten_widget import FlattenWidget
+        from .sheet_widgets import make_image_surface_widget, make_labels_surface_widget
         from .vessel_widgets import (
             make_centerline_widget,
             make_cpr_widget,
@@ -110,6 +111,8 @@ class CurvedSectionsPanel(QWidget):
         self.from_path = make_curve_from_shape_widget()
         self.ruled = make_ruled_widget()
         self.coons = make_coons_widget()
+        self.from_labels = make_labels_surface_widget()
+        self.from_image = make_image_surface_widget()
         self.flatten_widget = FlattenWidget(napari_viewer)
         self.measure_table = MeasureTable(napari_viewer)
         self.cpr = make_cpr_widget()
@@ -127,7 +130,12 @@ class CurvedSectionsPanel(QWidget):
             "Curves",
         )
         self.tabs.addTab(
-            _scrolled(_titled("Ruled surface", self.ruled), _titled("Coons surface", self.coons)),
+            _scrolled(
+                _titled("Ruled surface", self.ruled),
+                _titled("Coons surface", self.coons),
+                _titled("Surface from labels", self.from_labels),
+                _titled("Surface from image", self.from_image),
+            ),
             "Surfaces",
         )
         self.tabs.addTab(_scrolled(self.flatten_widget.native), "Flatten")
@@ -199,6 +207,7 @@ class CurvedSectionsPanel(QWidget):
     def reset_choices(self, *_args) -> None:
         """Refresh every page's layer choices, then the defaults that follow the data."""
         pages = (self.marker, self.from_path, self.ruled, self.coons, self.flatten_widget)
+        pages += (self.from_labels, self.from_image)
         for page in (*pages, self.cpr, self.sections, self.centerline):
             page.reset_choices()
         self.defaults.apply()

@@ -1,0 +1,476 @@
+"""Surfaces from what was segmented: a labels layer, the image itself, a mesh (methods §9.3–9.4).
+
+Console calls (:func:`add_surface_from_labels`, :func:`add_surface_from_image`) and their
+Surfaces-tab widgets. Each builds the core height-field surface from the layer's data in
+its world transform (chunked data is read column-wise, only the chunks the surface needs),
+textures it from a volume layer like the curve-based surfaces (a regular ``(u, v)`` grid at
+the volume's voxel spacing, sampled by the core), and registers a :class:`SheetLink` so the
+Flatten tab, the flat canvas and picking treat it as any other surface: flattening,
+distortion, measurement in the layer's units, 3D ↔ flat links. Faces over holes (columns
+where the sheet was not found) are left out of the 3D layer: nothing there is invented.
+
+The layer's metadata holds the source layer and parameters under :data:`SHEET_KEY`;
+:func:`rebuild_sheet` makes the surface again from them.
+"""
+
+from enum import Enum
+
+import napari
+import numpy as np
+from magicgui import magic_factory
+
+from .._constants import METADATA_KEY
+
+__all__ = [
+    "SHEET_KEY",
+    "Axis",
+    "Method",
+    "SheetLink",
+    "Side",
+    "add_surface_from_image",
+    "add_surface_from_labels",
+    "make_image_surface_widget",
+    "make_labels_surface_widget",
+    "rebuild_sheet",
+]
+
+#: Layer metadata key of a height-field surface's source and parameters.
+SHEET_KEY = f"{METADATA_KEY}-sheet"
+
+
+class Axis(Enum):
+    """The axis the sheet is seen along."""
+
+    z = 0
+    y = 1
+    x = 2
+
+
+class Side(Enum):
+    """Which boundary of the label: entered from index 0 (low) or from the end (high)."""
+
+    low = "low"
+    high = "high"
+
+
+class Method(Enum):
+    """How the sheet is found in the image."""
+
+    max = "max"
+    mincost = "mincost"
+
+
+class SheetLink:
+    """The link of a height-field surface layer to its source and texture volume.
+
+    Duck-types the curve surfaces' :class:`~.surfaces.SurfaceLink` where the flat views use
+    it (``result``, ``layer``, ``volume_layer``, ``fill_value``, ``events``); it does not
+    follow edits of the source (build again to update).
+    """
+
+    def __init__(self, viewer, kind, source_layer, volume_layer, params):
+        from napari.utils.events import EmitterGroup
+
+        self.viewer = viewer
+        self.kind = kind
+        self.source_layer = source_layer
+        self.volume_layer = volume_layer
+        self.curve_layers: list = []
+        self.params = dict(params)
+        self.layer = None
+        self.result = None
+        self.live = False
+        self.busy = False
+        self.events = EmitterGroup(source=self, rebuilt=None, failed=None)
+
+    def fill_value(self) -> float:
+        lo = np.asarray(self.volume_layer.contrast_limits, dtype=float)
+        return float(lo[0])
+
+    def wait(self, timeout: float = 30.0) -> bool:
+        return True
+
+    def set_params(self, **params) -> None:  # parameters change by building again
+        self.params.update(params)
+
+    def disconnect(self) -> None:
+        self.live = False
+
+    def on_curve_changed(self, curve_layer) -> None:  # pragma: no cover - no curves
+        return None
+
+    def metadata_dict(self) -> dict:
+        return {
+            "version": 1,
+            "kind": self.kind,
+            "source_layer": self.source_layer.name,
+            "volume_layer": self.volume_layer.name,
+            **{k: v for k, v in self.params.items() if k != "surface"},
+        }
+
+
+def _api():
+    from . import viewer_api
+
+    return viewer_api
+
+
+def _transform(layer) -> dict:
+    from .volume import _world_transform
+
+    return _world_transform(layer)[0]
+
+
+def _build_result(surface, volume_layer, resolution: float, order: int, fill_value: float):
+    """The SurfaceResult of a height field: grid mesh, texture, faces over holes dropped."""
+    from ..geometry.meshes import grid_shape_for_spacing
+    from .surfaces import SurfaceInputs, SurfaceResult
+    from .volume import VolumeSource
+
+    source = VolumeSource.from_layer(volume_layer)
+    inputs = SurfaceInputs(
+        kind="sheet", curves=(), volume=source, resolution=float(resolution), order=int(order)
+    )
+    nu, nv = grid_shape_for_spacing(surface, inputs.spacing)
+    verts, faces, uv = surface.mesh(nu, nv)
+    verts = verts.astype(np.float32)
+    ok = surface.mask(uv[:, 0], uv[:, 1])
+    faces = faces[ok[faces].all(axis=1)]
+    values, mask = source.sample(verts, order=int(order), fill_value=fill_value)
+    warnings = []
+    if surface.n_holes:
+        warnings.append(f"{surface.n_holes} column(s) without the sheet are holes (not shown)")
+    return SurfaceResult(
+        surface=surface,
+        vertices=verts,
+        faces=faces,
+        uv=uv,
+        shape=(nu, nv),
+        values=values,
+        mask=mask,
+        warnings=warnings,
+        inputs=inputs,
+    )
+
+
+def _add(viewer, link, surface, name):
+    from napari.utils.notifications import show_info
+
+    from .surfaces import surface_layer_data, surface_layer_kwargs
+
+    link.params["resolution"] = float(link.params.get("resolution", 1.0))
+    result = _build_result(
+        surface,
+        link.volume_layer,
+        link.params["resolution"],
+        link.params.get("order", 1),
+        link.fill_value(),
+    )
+    data, colours = surface_layer_data(result, link.volume_layer)
+    kwargs = surface_layer_kwargs(link.volume_layer, name, _meta_stub(link, result))
+    kwargs["metadata"] = {SHEET_KEY: link.metadata_dict()}
+    layer = viewer.add_surface(data, vertex_colors=colours, **kwargs)
+    link.layer = layer
+    link.result = result
+    _api()._LINKS[layer.unique_id] = link
+    if result.warnings:
+        show_info(f"{layer.name}: " + "; ".join(result.warnings))
+    link.events.rebuilt(value=result)
+    return link
+
+
+def _meta_stub(link, result):
+    class _Stub:
+        def to_metadata(self):
+            return {}
+
+    return _Stub()
+
+
+def _check_params(resolution, order):
+    if not (np.isfinite(resolution) and resolution > 0):
+        raise ValueError(f"resolution must be a finite number > 0, got {resolution!r}")
+    if order not in (0, 1):
+        raise ValueError(f"order must be 0 (nearest) or 1 (linear), got {order!r}")
+
+
+def label_value(layer, label) -> int:
+    """The label value of ``label``: an int, or a name from the layer's ``features``."""
+    if isinstance(label, (int, np.integer)) and not isinstance(label, bool):
+        return int(label)
+    if isinstance(label, str):
+        if label.strip().lstrip("-").isdigit():
+            return int(label)
+        feats = getattr(layer, "features", None)
+        if feats is not None and len(feats):
+            for col in ("name", "label_name", "names"):
+                if col in feats:
+                    hit = feats.index[feats[col].astype(str) == label]
+                    if len(hit):
+                        values = feats["index"] if "index" in feats else feats.index
+                        return int(values[hit[0]])
+        raise ValueError(
+            f"no label named {label!r} in layer {layer.name!r}; give its value or a name from "
+            "the layer's features"
+        )
+    raise ValueError(f"label must be a label value or name, got {label!r}")
+
+
+def add_surface_from_labels(
+    viewer,
+    labels_layer,
+    label,
+    volume_layer=None,
+    *,
+    axis: int = 0,
+    side: str = "low",
+    smoothing=None,
+    resolution: float = 1.0,
+    order: int = 1,
+    name: str | None = None,
+) -> SheetLink:
+    """A textured surface from one label's boundary seen along ``axis`` (methods §9.3).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    labels_layer : napari.layers.Labels or str
+    label : int or str
+        The label value, or its name in the layer's ``features``.
+    volume_layer : napari.layers.Image or str, optional
+        Volume to texture from; default the first 3D Image layer.
+    axis, side, smoothing
+        As :func:`napari_curved_sections.geometry.height_field_from_labels` (smoothing in
+        world units).
+    resolution : float
+        Vertices per voxel of the texture mesh.
+    order : {0, 1}
+        Texture interpolation.
+
+    Returns
+    -------
+    SheetLink
+        ``.layer`` the Surface layer, ``.result.surface`` the core surface.
+    """
+    from ..geometry import height_field_from_labels
+
+    viewer = _api()._unwrap(viewer)
+    lab = _api()._layer(viewer, labels_layer)
+    if type(lab).__name__ != "Labels":
+        raise ValueError(f"layer {lab.name!r} is a {type(lab).__name__} layer, not Labels")
+    vol = _volume(viewer, volume_layer)
+    _check_params(resolution, order)
+    value = label_value(lab, label)
+    data = lab.data[0] if lab.multiscale else lab.data
+    surface = height_field_from_labels(
+        data, value, axis=axis, side=side, smoothing=smoothing, **_transform(lab)
+    )
+    params = {
+        "label": value,
+        "axis": int(axis),
+        "side": side,
+        "smoothing": smoothing,
+        "resolution": float(resolution),
+        "order": int(order),
+    }
+    link = SheetLink(viewer, "labels", lab, vol, params)
+    return _add(viewer, link, surface, name or f"{lab.name} {value} surface")
+
+
+def add_surface_from_image(
+    viewer,
+    image_layer,
+    volume_layer=None,
+    *,
+    axis: int = 0,
+    method: str = "max",
+    smoothing=None,
+    resolution: float = 1.0,
+    order: int = 1,
+    name: str | None = None,
+) -> SheetLink:
+    """A textured surface through the brightest sheet of an image (methods §9.3).
+
+    Parameters as :func:`add_surface_from_labels`; ``method`` as
+    :func:`napari_curved_sections.geometry.height_field_from_image`. The texture volume
+    defaults to the image itself.
+    """
+    from ..geometry import height_field_from_image
+
+    viewer = _api()._unwrap(viewer)
+    img = _api()._layer(viewer, image_layer)
+    if type(img).__name__ != "Image":
+        raise ValueError(f"layer {img.name!r} is a {type(img).__name__} layer, not an Image")
+    vol = img if volume_layer is None else _volume(viewer, volume_layer)
+    _check_params(resolution, order)
+    data = img.data[0] if img.multiscale else img.data
+    surface = height_field_from_image(
+        data, axis=axis, method=method, smoothing=smoothing, **_transform(img)
+    )
+    params = {
+        "axis": int(axis),
+        "method": method,
+        "smoothing": smoothing,
+        "resolution": float(resolution),
+        "order": int(order),
+    }
+    link = SheetLink(viewer, "image", img, vol, params)
+    return _add(viewer, link, surface, name or f"{img.name} sheet")
+
+
+def rebuild_sheet(viewer, layer) -> SheetLink:
+    """Build a height-field surface again from the source and parameters in ``layer``'s
+    metadata (a saved session's record)."""
+    viewer = _api()._unwrap(viewer)
+    layer = _api()._layer(viewer, layer)
+    rec = layer.metadata.get(SHEET_KEY)
+    if not isinstance(rec, dict) or rec.get("kind") not in ("labels", "image"):
+        raise ValueError(f"layer {layer.name!r} holds no height-field surface record")
+    common = {
+        "smoothing": rec.get("smoothing"),
+        "resolution": float(rec.get("resolution", 1.0)),
+        "order": int(rec.get("order", 1)),
+    }
+    name = layer.name
+    viewer.layers.remove(layer)
+    if rec["kind"] == "labels":
+        return add_surface_from_labels(
+            viewer,
+            rec["source_layer"],
+            int(rec["label"]),
+            rec["volume_layer"],
+            axis=int(rec["axis"]),
+            side=rec["side"],
+            name=name,
+            **common,
+        )
+    return add_surface_from_image(
+        viewer,
+        rec["source_layer"],
+        rec["volume_layer"],
+        axis=int(rec["axis"]),
+        method=rec["method"],
+        name=name,
+        **common,
+    )
+
+
+def _volume(viewer, volume_layer):
+    if volume_layer is not None:
+        return _api()._layer(viewer, volume_layer)
+    for ly in viewer.layers:
+        if type(ly).__name__ == "Image":
+            return ly
+    raise ValueError("no Image layer to texture the surface from; open a volume first")
+
+
+# ---- widgets ----------------------------------------------------------------------------
+def _error(exc: Exception) -> None:
+    from napari.utils.notifications import show_error
+
+    show_error(str(exc))
+
+
+def _label_choices(widget) -> list:
+    """Label names (from the layer's features) or values present, for the picked layer."""
+    owner = getattr(widget, "_owner", None)
+    layer = None if owner is None else owner["layer"].value
+    if layer is None:
+        return []
+    feats = getattr(layer, "features", None)
+    if feats is not None and len(feats) and "name" in feats:
+        return [str(n) for n in feats["name"]]
+    data = layer.data[0] if layer.multiscale else layer.data
+    if isinstance(data, np.ndarray) and data.size <= 50_000_000:
+        return [str(v) for v in np.unique(data) if v != 0][:256]
+    return [str(v) for v in range(1, 33)]
+
+
+def _labels_init(widget) -> None:
+    widget["label"]._owner = widget
+    widget["layer"].changed.connect(lambda *_: widget["label"].reset_choices())
+    widget["label"].reset_choices()
+
+
+def _smoothing(value: float):
+    return None if value <= 0 else float(value)
+
+
+@magic_factory(
+    call_button="Surface from labels",
+    widget_init=_labels_init,
+    label={"widget_type": "ComboBox", "choices": _label_choices},
+    smoothing={"min": 0.0, "max": 1000.0, "step": 0.5},
+)
+def make_labels_surface_widget(
+    viewer: napari.Viewer,
+    layer: napari.layers.Labels = None,
+    label=None,
+    volume: napari.layers.Image = None,
+    axis: Axis = Axis.z,
+    side: Side = Side.low,
+    smoothing: float = 0.0,
+) -> None:
+    """A textured surface from a label's boundary seen along an axis.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    layer : napari.layers.Labels
+    label : str
+        The label (name or value).
+    volume : napari.layers.Image
+        The volume to texture from.
+    axis : Axis
+    side : Side
+    smoothing : float
+        World units; 0 = one voxel along the axis.
+    """
+    try:
+        if layer is None or volume is None or label is None:
+            raise ValueError("pick a Labels layer, a label and a volume (Image) layer")
+        add_surface_from_labels(
+            viewer,
+            layer,
+            label,
+            volume,
+            axis=axis.value,
+            side=side.value,
+            smoothing=_smoothing(smoothing),
+        )
+    except ValueError as exc:
+        _error(exc)
+
+
+@magic_factory(
+    call_button="Surface from image",
+    smoothing={"min": 0.0, "max": 1000.0, "step": 0.5},
+)
+def make_image_surface_widget(
+    viewer: napari.Viewer,
+    layer: napari.layers.Image = None,
+    axis: Axis = Axis.z,
+    method: Method = Method.max,
+    smoothing: float = 0.0,
+) -> None:
+    """A textured surface through the brightest sheet of an image.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    layer : napari.layers.Image
+    axis : Axis
+    method : Method
+        ``max``: the brightest voxel per column; ``mincost``: a minimum-cost surface with a
+        bounded slope (small volumes).
+    smoothing : float
+        World units; 0 = one voxel along the axis.
+    """
+    try:
+        if layer is None:
+            raise ValueError("pick an Image layer")
+        add_surface_from_image(
+            viewer, layer, axis=axis.value, method=method.value, smoothing=_smoothing(smoothing)
+        )
+    except ValueError as exc:
+        _error(exc)
