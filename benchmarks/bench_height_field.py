@@ -1,13 +1,20 @@
 """Height field from a chunked labels volume vs a numpy per-column argmax on the same data.
 
-The volume (default 512 × 2048 × 2048 uint8, 2 GiB; ``--quick``: 128 × 512 × 512) is a dask
-array generated chunk by chunk (64 × 256 × 256): a label below a wavy sheet in the upper
-third. Ours reads each tile's chunks from the top and stops past the boundary; the peer
+The volume is a dask array generated chunk by chunk (64 × 256 × 256 uint8): a label below a
+wavy sheet in the upper third. Default 256 × 1024 × 1024 (256 MiB; ``--quick``:
+128 × 512 × 512). The issue's 512 × 2048 × 2048 (2 GiB, :data:`FULL_SHAPE`) did not finish
+within 20 minutes on the 2 shared cores here (the peer alone materializes 2 GiB and a 2 GiB
+mask per repeat); set ``NCS_BENCH_FULL=1`` to run it once each.
+
+Ours reads each tile's chunks from the top and stops past the boundary; the peer
 materializes the volume and takes ``argmax(volume == label, axis=0)`` (whole voxels, no
 smoothing). A second row runs both on the same volume already in memory (numpy).
 """
 
 from __future__ import annotations
+
+import os
+import time
 
 import numpy as np
 
@@ -15,6 +22,7 @@ from benchmarks._harness import Row, median_time
 from napari_curved_sections.geometry import height_field_from_labels
 
 LABEL = 2
+FULL_SHAPE = (512, 2048, 2048)
 
 
 def _sheet(shape):
@@ -56,20 +64,30 @@ def peer_argmax(volume) -> np.ndarray:
     return k
 
 
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
 def run(quick: bool = False) -> list[Row]:
-    shape = (128, 512, 512) if quick else (512, 2048, 2048)
+    full = os.environ.get("NCS_BENCH_FULL") == "1"
+    shape = (128, 512, 512) if quick else FULL_SHAPE if full else (256, 1024, 1024)
+    repeat = 1 if full else 3
     lazy, h = lazy_labels(shape)
     rows = []
     n_chunks = int(np.prod(lazy.numblocks))
-    surf = height_field_from_labels(lazy, LABEL)
+    t_ours, surf = _timed(lambda: height_field_from_labels(lazy, LABEL))
+    t_peer, ref = _timed(lambda: peer_argmax(lazy))
+    if repeat > 1:
+        t_ours = median_time(lambda: height_field_from_labels(lazy, LABEL), repeat, warmup=0)
+        t_peer = median_time(lambda: peer_argmax(lazy), repeat=repeat, warmup=0)
     ny, nx = shape[1:]
     yy, xx = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
     truth = h(yy, xx)
     err_ours = float(np.abs(surf.smoothed - truth).max())
-    ref = peer_argmax(lazy)
     err_peer = float(np.nanmax(np.abs(ref - truth)))
-    t_ours = median_time(lambda: height_field_from_labels(lazy, LABEL), repeat=3, warmup=0)
-    t_peer = median_time(lambda: peer_argmax(lazy), repeat=3, warmup=0)
+    del ref
     rows.append(
         Row(
             f"labels {shape[0]}x{shape[1]}x{shape[2]} dask (generated per chunk)",
@@ -80,10 +98,10 @@ def run(quick: bool = False) -> list[Row]:
             f"vs peer {err_peer:.2f} voxels",
         )
     )
-    if quick or shape[0] * shape[1] * shape[2] <= 1 << 31:
+    if not full:
         arr = np.asarray(lazy)
-        t_ours = median_time(lambda: height_field_from_labels(arr, LABEL), repeat=3, warmup=0)
-        t_peer = median_time(lambda: peer_argmax(arr), repeat=3, warmup=0)
+        t_ours = median_time(lambda: height_field_from_labels(arr, LABEL), repeat, warmup=0)
+        t_peer = median_time(lambda: peer_argmax(arr), repeat=repeat, warmup=0)
         rows.append(
             Row(
                 f"labels {shape[0]}x{shape[1]}x{shape[2]} numpy (in memory)",
