@@ -1,4 +1,4 @@
-"""Flattening a triangle mesh (methods §9.4) against the analytic projections of the sphere."""
+"""Flattening a triangle mesh (methods §10.2) against the analytic projections of the sphere."""
 
 import numpy as np
 import pytest

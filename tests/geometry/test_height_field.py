@@ -1,4 +1,4 @@
-"""Height-field surfaces from labels and images (methods §9.3) against a known sheet z = h(y, x).
+"""Height-field surfaces from labels and images (methods §10.1) against a known sheet z = h(y, x).
 
 References are the analytic height field and scipy (quadrature, map_coordinates), never our
 own output.

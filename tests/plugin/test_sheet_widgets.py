@@ -1,4 +1,4 @@
-"""Surfaces from labels and images in a shown viewer (methods §9.3): layers and values."""
+"""Surfaces from labels and images in a shown viewer (methods §10.1): layers and values."""
 
 import numpy as np
 import pytest

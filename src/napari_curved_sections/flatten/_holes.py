@@ -1,4 +1,4 @@
-"""Holes of a surface in its flat meshes: faces over them are dropped, counted (methods §9.3).
+"""Holes of a surface in its flat meshes: faces over them are dropped, counted (methods §10.1).
 
 A surface whose ``masked`` attribute is True (a height field with columns where the sheet was
 not found) says through ``surface.mask(u, v)`` which parameters are backed by data. Every

@@ -1,4 +1,4 @@
-"""Numba kernels of the mesh flattenings (methods §9.4): plane walks and the section grid."""
+"""Numba kernels of the mesh flattenings (methods §10.2): plane walks and the section grid."""
 
 from __future__ import annotations
 

@@ -63,7 +63,7 @@ def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
     spec = FlattenSpec.validated(spec)
     steps = None if spec.steps is None else tuple(spec.steps)
     surf = surface.surface if isinstance(surface, SurfaceSamples) else surface
-    if isinstance(surf, MeshSurface):  # plane sections of the mesh (methods §9.4)
+    if isinstance(surf, MeshSurface):  # plane sections of the mesh (methods §10.2)
         return _flatten_mesh(surf, spec, steps)
     if spec.method == "ruled":
         if not isinstance(surf, RuledSurface):

@@ -1,4 +1,4 @@
-"""Parallel and radial planes flattening of a triangle mesh (methods §9.4, §4.2, §4.3).
+"""Parallel and radial planes flattening of a triangle mesh (methods §10.2, §4.2, §4.3).
 
 The thesis's methods need only plane sections, which a mesh gives exactly: the crossings of
 a plane with the mesh's edges, chained through the faces (``_mesh_kernels.walk_plane``).

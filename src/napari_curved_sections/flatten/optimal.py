@@ -151,7 +151,7 @@ def optimal_plane(
     """
     if objective not in ("distortion", "curvedness"):
         raise ValueError(f'objective must be "distortion" or "curvedness", got {objective!r}')
-    if isinstance(surface, MeshSurface):  # the heuristic over the faces (methods §9.4)
+    if isinstance(surface, MeshSurface):  # the heuristic over the faces (methods §10.2)
         from .mesh import mesh_optimal_plane
 
         return mesh_optimal_plane(surface, weighted=weighted)

@@ -43,7 +43,7 @@ def flatten_parallel(
     ----------
     surface : Surface, SurfaceSamples or MeshSurface
         A :class:`SurfaceSamples` reuses its cached grid (the interactive path). A
-        :class:`~..geometry.MeshSurface` is cut by the planes directly (methods §9.4, see
+        :class:`~..geometry.MeshSurface` is cut by the planes directly (methods §10.2, see
         :func:`.mesh.flatten_mesh_parallel`; ``steps`` is then a world spacing).
     focus : (float, float)
         Surface parameters ``(u, v)`` of the focus, inside the parameter rectangle
@@ -81,7 +81,7 @@ def flatten_parallel(
         Focus outside the parameter range or non-finite; zero or non-finite normal; a
         plane tangent to the surface at the focus, or containing the reference curve there.
     """
-    if isinstance(surface, MeshSurface):  # plane sections of the mesh itself (methods §9.4)
+    if isinstance(surface, MeshSurface):  # plane sections of the mesh itself (methods §10.2)
         from .mesh import flatten_mesh_parallel
 
         return flatten_mesh_parallel(surface, focus, normal=normal, angle=angle, steps=steps)

@@ -384,7 +384,7 @@ def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=
     3D vertex positions lie on the triangulated surface (within its chord error of the
     exact surface), ``uv`` are exact barycentric parameters of those points.
     """
-    if isinstance(surface, MeshSurface):  # traced on the mesh itself (methods §9.4)
+    if isinstance(surface, MeshSurface):  # traced on the mesh itself (methods §10.2)
         from .mesh import flatten_mesh_radial
 
         return flatten_mesh_radial(surface, focus, dtheta=dtheta, reference=reference, steps=steps)

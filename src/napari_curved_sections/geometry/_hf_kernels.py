@@ -1,4 +1,4 @@
-"""Numba kernel of the height field from labels (methods §9.3): smoothed 0.5 crossings."""
+"""Numba kernel of the height field from labels (methods §10.1): smoothed 0.5 crossings."""
 
 from __future__ import annotations
 

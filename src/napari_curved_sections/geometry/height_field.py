@@ -1,4 +1,4 @@
-"""Height-field surfaces: a sheet seen along one axis, from labels or the image (methods §9.3).
+"""Height-field surfaces: a sheet seen along one axis, from labels or the image (methods §10.1).
 
 A sheet seen along ``axis`` (z for an epithelium imaged from above) is, per column of the two
 other (lateral) axes, one position along ``axis``. The surface is then the graph
@@ -98,7 +98,7 @@ def _placement(axis, scale, translate, affine) -> _Placement:
 
 
 class HeightFieldSurface(Surface):
-    """A sheet ``h(u, v)`` along ``axis`` over a grid of columns (methods §9.3).
+    """A sheet ``h(u, v)`` along ``axis`` over a grid of columns (methods §10.1).
 
     Parameters
     ----------
@@ -318,7 +318,7 @@ def height_field_from_labels(
     smoothing=None,
     translate=None,
 ) -> HeightFieldSurface:
-    """The boundary of one label seen along ``axis``, as a height-field surface (methods §9.3).
+    """The boundary of one label seen along ``axis``, as a height-field surface (methods §10.1).
 
     Parameters
     ----------
@@ -494,7 +494,7 @@ def height_field_from_image(
     method="max",
     translate=None,
 ) -> HeightFieldSurface:
-    """The middle of the brightest sheet along ``axis``, as a height-field surface (methods §9.3).
+    """The middle of the brightest sheet along ``axis``, as a height-field surface (methods §10.1).
 
     Parameters
     ----------

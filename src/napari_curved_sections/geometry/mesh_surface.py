@@ -1,4 +1,4 @@
-"""A triangle mesh with disk topology, flattened like the parametric surfaces (methods §9.4).
+"""A triangle mesh with disk topology, flattened like the parametric surfaces (methods §10.2).
 
 A napari Surface layer, a PLY/OBJ/GIfTI file or ``skimage.measure.marching_cubes`` of a label
 cut by a plane gives ``(vertices (V, 3), faces (F, 3))`` in world ``(z, y, x)``.
@@ -28,7 +28,7 @@ MAX_VERTICES = 4_000_000
 
 
 class MeshSurface:
-    """A disk-topology triangle mesh in world ``(z, y, x)`` (methods §9.4).
+    """A disk-topology triangle mesh in world ``(z, y, x)`` (methods §10.2).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Surfaces from what was segmented: a labels layer, the image itself, a mesh (methods §9.3–9.4).
+"""Surfaces from what was segmented: a labels layer, the image itself, a mesh (methods §10.1–10.2).
 
 Console calls (:func:`add_surface_from_labels`, :func:`add_surface_from_image`) and their
 Surfaces-tab widgets. Each builds the core height-field surface from the layer's data in
@@ -229,7 +229,7 @@ def add_surface_from_labels(
     order: int = 1,
     name: str | None = None,
 ) -> SheetLink:
-    """A textured surface from one label's boundary seen along ``axis`` (methods §9.3).
+    """A textured surface from one label's boundary seen along ``axis`` (methods §10.1).
 
     Parameters
     ----------
@@ -289,7 +289,7 @@ def add_surface_from_image(
     order: int = 1,
     name: str | None = None,
 ) -> SheetLink:
-    """A textured surface through the brightest sheet of an image (methods §9.3).
+    """A textured surface through the brightest sheet of an image (methods §10.1).
 
     Parameters as :func:`add_surface_from_labels`; ``method`` as
     :func:`napari_curved_sections.geometry.height_field_from_image`. The texture volume

@@ -1,4 +1,4 @@
-"""Read a volume column-wise along one axis, chunk by chunk (methods §9.3).
+"""Read a volume column-wise along one axis, chunk by chunk (methods §10.1).
 
 A height field needs, per column along ``axis``, either the whole column (the brightest
 sheet) or only its part up to the first boundary (a label seen from one side).
