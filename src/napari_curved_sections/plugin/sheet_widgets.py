@@ -20,6 +20,8 @@ import numpy as np
 from magicgui import magic_factory
 
 from .._constants import METADATA_KEY
+from ._util import find_layer, unwrap
+from .state import state_of
 
 __all__ = [
     "SHEET_KEY",
@@ -109,12 +111,6 @@ class SheetLink:
         }
 
 
-def _api():
-    from . import viewer_api
-
-    return viewer_api
-
-
 def _transform(layer) -> dict:
     from .volume import _world_transform
 
@@ -172,7 +168,7 @@ def _add(viewer, link, surface, name):
     layer = viewer.add_surface(data, vertex_colors=colours, **kwargs)
     link.layer = layer
     link.result = result
-    _api()._LINKS[layer.unique_id] = link
+    state_of(viewer).links[layer.unique_id] = link  # found by get_link, like any surface
     if result.warnings:
         show_info(f"{layer.name}: " + "; ".join(result.warnings))
     link.events.rebuilt(value=result)
@@ -254,8 +250,8 @@ def add_surface_from_labels(
     """
     from ..geometry import height_field_from_labels
 
-    viewer = _api()._unwrap(viewer)
-    lab = _api()._layer(viewer, labels_layer)
+    viewer = unwrap(viewer)
+    lab = find_layer(viewer, labels_layer)
     if type(lab).__name__ != "Labels":
         raise ValueError(f"layer {lab.name!r} is a {type(lab).__name__} layer, not Labels")
     vol = _volume(viewer, volume_layer)
@@ -297,8 +293,8 @@ def add_surface_from_image(
     """
     from ..geometry import height_field_from_image
 
-    viewer = _api()._unwrap(viewer)
-    img = _api()._layer(viewer, image_layer)
+    viewer = unwrap(viewer)
+    img = find_layer(viewer, image_layer)
     if type(img).__name__ != "Image":
         raise ValueError(f"layer {img.name!r} is a {type(img).__name__} layer, not an Image")
     vol = img if volume_layer is None else _volume(viewer, volume_layer)
@@ -321,8 +317,8 @@ def add_surface_from_image(
 def rebuild_sheet(viewer, layer) -> SheetLink:
     """Build a height-field surface again from the source and parameters in ``layer``'s
     metadata (a saved session's record)."""
-    viewer = _api()._unwrap(viewer)
-    layer = _api()._layer(viewer, layer)
+    viewer = unwrap(viewer)
+    layer = find_layer(viewer, layer)
     rec = layer.metadata.get(SHEET_KEY)
     if not isinstance(rec, dict) or rec.get("kind") not in ("labels", "image"):
         raise ValueError(f"layer {layer.name!r} holds no height-field surface record")
@@ -357,7 +353,7 @@ def rebuild_sheet(viewer, layer) -> SheetLink:
 
 def _volume(viewer, volume_layer):
     if volume_layer is not None:
-        return _api()._layer(viewer, volume_layer)
+        return find_layer(viewer, volume_layer)
     for ly in viewer.layers:
         if type(ly).__name__ == "Image":
             return ly
