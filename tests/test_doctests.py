@@ -15,7 +15,8 @@ import napari_curved_sections as ncs
 CORE_MODULES = sorted(
     m.name
     for m in pkgutil.walk_packages(ncs.__path__, prefix="napari_curved_sections.")
-    if ".plugin" not in m.name and not m.name.endswith("napari_api")
+    # a __main__ module runs its program on import (python -m): not a module of examples
+    if ".plugin" not in m.name and not m.name.endswith(("napari_api", "__main__"))
 )
 
 
