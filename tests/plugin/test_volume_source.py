@@ -22,5 +22,5 @@ def test_in_memory_or_chunked_as_sampled(monkeypatch, tmp_path):
     z[:] = vol
     on_disk = vs.VolumeSource.from_layer(Image(z))
     assert on_disk.chunked and on_disk.array is z
-    assert "chunked-float32" in on_disk.warm_stages("build")
-    assert "chunked-float32" not in src.warm_stages("build")
+    assert "chunked" in on_disk.warm_stages("build")  # one chunked stage for every dtype
+    assert "chunked" not in src.warm_stages("build")
