@@ -1,4 +1,4 @@
-"""A vessel's centerline between two clicked points, without a segmentation (methods §9.1).
+"""A vessel's centerline between two clicked points, without a segmentation (methods §9.3).
 
 For each stretch between consecutive points (``start``, the ``waypoints``, ``end``):
 

@@ -1,4 +1,4 @@
-"""The lumen around a centerline, segmented from the image (methods §9.2).
+"""The lumen around a centerline, segmented from the image (methods §9.4).
 
 The threshold, when none is given, comes from the data along the curve:
 

@@ -1,5 +1,5 @@
 """The narrowest section of a lumen profile and its diameter reduction (NASCET-style, methods
-§9.2).
+§9.4).
 
 The rule, on the sections of a :func:`lumen_profile` where the lumen was found:
 
