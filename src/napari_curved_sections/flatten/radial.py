@@ -35,9 +35,13 @@ import numpy as np
 
 from .._validation import as_positive
 from ..geometry.mesh_surface import MeshSurface
-from ._radial_flattener import FULL_DTHETA, MAX_COARSE_DTHETA, RadialFlattener, _as_steps
 from .flatmesh import FlatMesh
-from .focus import default_focus
+from .radial_tracer import (
+    FULL_DTHETA,
+    MAX_COARSE_DTHETA,
+    RadialFlattener,
+    _as_steps,
+)
 
 
 def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=None) -> FlatMesh:
@@ -185,7 +189,9 @@ def coarse_steps(surface, budget_ms, *, steps=None, focus=None) -> CoarseSteps:
     """
     budget = as_positive(budget_ms, "budget_ms") * 1e-3
     fl = _cached_flattener(surface, steps)
-    probe = fl(default_focus(surface, focus), 30.0)
+    if focus is None:
+        focus = (0.5 * sum(surface.u_range), 0.5 * sum(surface.v_range))
+    probe = fl(focus, 30.0)
     per_ray = max((probe.n_vertices - 1) / 12.0, 1.0)
     a, b = measured_cost()
 
