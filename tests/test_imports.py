@@ -156,8 +156,12 @@ def test_the_graph_sees_nested_and_relative_imports():
     assert cycle[0] == cycle[-1] and set(cycle) == {"a", "b", "c"}
 
 
+def test_no_import_cycle_outside_the_plugin():
+    cycles = find_cycles(import_graph(), keep=lambda m: not _is_plugin(m))
+    assert not cycles, _report(cycles)
+
+
 def test_no_import_cycle_at_all():
-    """No cycle anywhere, the plugin included, imports inside functions included."""
     cycles = find_cycles(import_graph())
     assert not cycles, _report(cycles)
 

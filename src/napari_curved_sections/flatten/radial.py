@@ -35,13 +35,9 @@ import numpy as np
 
 from .._validation import as_positive
 from ..geometry.mesh_surface import MeshSurface
+from ._radial_flattener import FULL_DTHETA, MAX_COARSE_DTHETA, RadialFlattener, _as_steps
 from .flatmesh import FlatMesh
-from .radial_tracer import (
-    FULL_DTHETA,
-    MAX_COARSE_DTHETA,
-    RadialFlattener,
-    _as_steps,
-)
+from .focus import default_focus
 
 
 def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=None) -> FlatMesh:
@@ -94,7 +90,7 @@ def flatten_radial(surface, focus, *, dtheta=FULL_DTHETA, reference=None, steps=
     3D vertex positions lie on the triangulated surface (within its chord error of the
     exact surface), ``uv`` are exact barycentric parameters of those points.
     """
-    if isinstance(surface, MeshSurface):  # traced on the mesh itself (methods §9.4)
+    if isinstance(surface, MeshSurface):  # traced on the mesh itself (methods §10.2)
         from .mesh import flatten_mesh_radial
 
         return flatten_mesh_radial(surface, focus, dtheta=dtheta, reference=reference, steps=steps)
@@ -189,9 +185,7 @@ def coarse_steps(surface, budget_ms, *, steps=None, focus=None) -> CoarseSteps:
     """
     budget = as_positive(budget_ms, "budget_ms") * 1e-3
     fl = _cached_flattener(surface, steps)
-    if focus is None:
-        focus = (0.5 * sum(surface.u_range), 0.5 * sum(surface.v_range))
-    probe = fl(focus, 30.0)
+    probe = fl(default_focus(surface, focus), 30.0)
     per_ray = max((probe.n_vertices - 1) / 12.0, 1.0)
     a, b = measured_cost()
 
