@@ -11,6 +11,7 @@ from _plugin_refs import SCALE, TRANSLATE, coons_sheet, make_volume
 
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin import viewer_api_flat as fa
+from napari_curved_sections.plugin._util import text_overlay
 
 # the screen turns by hand, on canvas (row, col) = (down, right): counter-clockwise
 TURNS = {
@@ -85,7 +86,7 @@ def test_measurements_orientation_letters_and_export_do_not_turn(sheet, tmp_path
     assert after["flat"] == pytest.approx(before["flat"], rel=1e-12)
     # upside down: screen down and right now show the opposite directions
     assert ctl.screen_axes()["labels"] == tuple(OPPOSITE[x] for x in letters)
-    text = ctl.flat_viewer.text_overlay.text
+    text = text_overlay(ctl.flat_viewer).text
     assert f"↓ {OPPOSITE[letters[0]]}" in text and f"→ {OPPOSITE[letters[1]]}" in text
     # the layers record the turn; an export keeps flat (row, col) order and says so
     assert layer.metadata["napari_curved_sections"]["rotate"] == 180

@@ -6,6 +6,7 @@ from _plugin_refs import SCALE, TRANSLATE, make_volume
 
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin import viewer_api_flat as fa
+from napari_curved_sections.plugin._util import text_overlay
 
 R_CYL = 15.0
 
@@ -94,8 +95,8 @@ def test_orientation_of_the_cylinder_view(cyl):
     assert axis_dot.max() == pytest.approx(1.0, abs=1e-6)
     along = (row, col)[int(np.argmax(axis_dot))]
     assert o["labels"][int(np.argmax(axis_dot))] == ("S" if along[0] > 0 else "I")
-    text = ctl.flat_viewer.text_overlay.text
-    assert ctl.flat_viewer.text_overlay.visible
+    text = text_overlay(ctl.flat_viewer).text
+    assert text_overlay(ctl.flat_viewer).visible
     assert o["labels"][0] in text and o["labels"][1] in text
 
 

@@ -3,12 +3,15 @@
 Data flow: the core (geometry → flatten → sampling → measure → io) computes; this package
 only translates between it and napari —
 
+- the state of a viewer: :mod:`.state` (:class:`~.state.ViewerState`, found by
+  :func:`~.state.state_of`: everything the plugin keeps about one viewer);
 - layer models and live links: :mod:`.metadata`, :mod:`.curves`
   (marker-curve layers), :mod:`.surfaces` (textured surfaces that follow their curves),
-  :mod:`.flat` (flat views linked both ways to 3D), :mod:`.volume` (an Image layer as a
-  sampling source), :mod:`.persistence` (sessions, npe2 reader/writer);
-- the console API: :mod:`.viewer_api`, :mod:`.viewer_api_flat` (re-exported by
-  :mod:`napari_curved_sections.napari_api`);
+  the view family linked both ways to 3D (:mod:`.flat.linked`: flat views in :mod:`.flat`,
+  straightened CPRs and cross-sections in :mod:`.vessel`), :mod:`.volume` (an Image layer
+  as a sampling source), :mod:`.persistence` (sessions, npe2 reader/writer);
+- the console API: :mod:`.viewer_api`, :mod:`.viewer_api_flat`, :mod:`.vessel` — thin
+  functions over the state (re-exported by :mod:`napari_curved_sections.napari_api`);
 - docked widgets (npe2 ``widgets`` contributions): :mod:`.widgets`, :mod:`.flatten_widget`;
   raw Qt widgets in :mod:`._qt`; the demo application :mod:`.app`.
 """

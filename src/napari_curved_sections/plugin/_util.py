@@ -61,3 +61,11 @@ def short_unit(layer, default: str = "mm") -> str:
 
 #: napari's unit names -> the symbols the plugin shows
 SHORT_UNITS = {"millimeter": "mm", "micrometer": "µm", "nanometer": "nm", "pixel": "px"}
+
+
+def text_overlay(viewer):
+    """The viewer's text overlay (``viewer.canvas.overlays.text`` from napari 0.9 on; the
+    deprecated ``viewer.text_overlay`` before)."""
+    overlays = getattr(getattr(viewer, "canvas", None), "overlays", None)
+    text = getattr(overlays, "text", None)
+    return text if text is not None else viewer.text_overlay

@@ -10,6 +10,7 @@ import numpy as np
 from ..._constants import METADATA_KEY
 from ...flatview import FlatResult
 from ...geometry.meshes import boundary_loops
+from .._util import text_overlay
 from ..metadata import FlatViewMeta
 
 # subsampling of the overlays
@@ -152,7 +153,7 @@ class Drawing:
             labels = self.screen_axes()["labels"]
         except ValueError:
             return
-        overlay = self.flat_viewer.text_overlay
+        overlay = text_overlay(self.flat_viewer)
         overlay.text = f"{self.name}: ↓ {labels[0]}   → {labels[1]}"
         overlay.position = "top_left"
         overlay.visible = True
