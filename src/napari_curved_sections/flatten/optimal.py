@@ -21,82 +21,20 @@ how densely the parameterization is sampled where (the thesis sums plain samples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from .._validation import as_finite, in_range
+from .._validation import in_range
 from ..geometry.mesh_surface import MeshSurface
+from ..geometry.polygons import as_polygon, points_in_polygon
 from . import _kernels
 from ._plane_search import Objective, measured_normal
 from .focus import default_focus
+from .plane import OptimalPlane
 from .samples import as_samples
 
 # Total weight below this fraction of the unweighted total: the surface is (numerically)
 # flat everywhere and curvedness weights carry no information — unit weights are used.
 _FLAT = 1e-12
-
-
-@dataclass(eq=False)
-class OptimalPlane:
-    """Result of :func:`optimal_plane`.
-
-    Attributes
-    ----------
-    normal : ndarray, shape (3,)
-        ``N_p``, world ``(z, y, x)``, unit: the measured optimum (``objective="distortion"``)
-        or ``u_1`` (``"curvedness"``).
-    eigenvalues : ndarray, shape (3,)
-        ``λ_1 <= λ_2 <= λ_3`` of ``AᵀA`` (curvedness² × area when weighted).
-    eigenvectors : ndarray, shape (3, 3)
-        Row ``i`` is ``u_{i+1}``; each ``u_1``, ``u_2`` has its largest-magnitude component
-        positive and ``u_3 = u_1 × u_2``.
-    focus : (float, float)
-        The focus the distortion was measured at: the ``focus`` given, else the ROI's
-        ``(u, v)`` area centroid, else the centre of the parameter rectangle.
-    weighted : bool
-        Whether curvedness weights were used (False also when they were requested but
-        the surface is flat everywhere).
-    n_samples : int
-        Samples that entered ``AᵀA``.
-    roi : ndarray (m, 2) or None
-        The ``(u, v)`` polygon used.
-    mean_distortion : float or None
-        The objective reached: area-weighted mean ``D`` of ``flatten_parallel`` at ``focus``
-        with ``normal`` (over the ROI's faces with a ROI); None for ``"curvedness"``
-        (not measured).
-    info : dict
-        ``objective``, ``area_weighted``, ``steps``, ``weight_fallback``, ``evaluations``
-        (flattenings measured, the whole surface's search included with a ROI; 0 for
-        ``"curvedness"``); with ``"distortion"`` also
-        ``heuristic_normal`` (``u_1``), ``heuristic_distortion`` (its mean D), ``phi``,
-        ``psi`` (degrees: ``N_p = cos ψ (cos φ u_1 + sin φ u_2) + sin ψ u_3``) and
-        ``levels`` (the search grids' shapes, coarse to full).
-    """
-
-    normal: np.ndarray
-    eigenvalues: np.ndarray
-    eigenvectors: np.ndarray
-    focus: tuple[float, float]
-    weighted: bool
-    n_samples: int
-    roi: np.ndarray | None = None
-    info: dict = field(default_factory=dict)
-    mean_distortion: float | None = None
-
-    def rotated(self, angle: float) -> np.ndarray:
-        """``normal`` turned by ``angle = φ`` degrees about ``u_3``, shape (3,).
-
-        For the heuristic (``normal = u_1``) this is ``N_p(φ) = cos φ·u_1 + sin φ·u_2``
-        (methods §4.5); a measured normal turns about the same axis.
-        """
-        phi = np.deg2rad(as_finite(angle, "angle"))
-        if phi == 0:
-            return self.normal.copy()
-        axis, n = self.eigenvectors[2], self.normal
-        out = np.cos(phi) * n + np.sin(phi) * np.cross(axis, n)
-        out = out + (1.0 - np.cos(phi)) * np.dot(axis, n) * axis
-        return out / np.linalg.norm(out)
 
 
 def optimal_plane(
@@ -189,11 +127,11 @@ def _heuristic(samples, roi, weighted: bool, area_weighted: bool) -> OptimalPlan
         mask &= samples.surface.mask(samples.u[:, None], samples.v[None, :]).reshape(-1)
     poly = None
     if roi is not None:
-        poly = _as_polygon(roi)
+        poly = as_polygon(roi)
     focus = default_focus(samples.surface, roi=poly)  # "no area" before "no sample"
     if poly is not None:
         uv = np.stack(np.broadcast_arrays(samples.u[:, None], samples.v[None, :]), -1)
-        _kernels.inside_polygon(np.ascontiguousarray(uv.reshape(-1, 2)), poly, mask)
+        mask = points_in_polygon(uv.reshape(-1, 2), poly)
         if not mask.any():
             raise ValueError(
                 "the region of interest contains no surface sample; draw a larger region "
@@ -230,43 +168,6 @@ def _heuristic(samples, roi, weighted: bool, area_weighted: bool) -> OptimalPlan
             "weight_fallback": fallback,
         },
     )
-
-
-def polygon_centroid(polygon) -> tuple[float, float]:
-    """Area centroid of a closed simple polygon ``(m, 2)`` (shoelace formula).
-
-    Raises
-    ------
-    ValueError
-        If the polygon encloses no area.
-    """
-    p = _as_polygon(polygon)
-    x, y = p[:, 0], p[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = 0.5 * cross.sum()
-    scale = max(float(np.ptp(p, axis=0).max()), 1e-300) ** 2
-    if abs(area) <= 1e-12 * scale:
-        raise ValueError("the region of interest encloses no area; draw a closed region")
-    cx = ((x + xn) * cross).sum() / (6.0 * area)
-    cy = ((y + yn) * cross).sum() / (6.0 * area)
-    return float(cx), float(cy)
-
-
-def _as_polygon(polygon) -> np.ndarray:
-    try:
-        p = np.asarray(polygon, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError("roi must be an (m, 2) polygon of (u, v) parameters") from None
-    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
-        raise ValueError(
-            f"roi must be an (m, 2) polygon of (u, v) parameters with m >= 3; got shape {p.shape}"
-        )
-    if not np.isfinite(p).all():
-        raise ValueError("roi contains NaN or inf; give finite (u, v) vertices")
-    if len(p) > 3 and np.array_equal(p[0], p[-1]):
-        p = p[:-1]
-    return np.ascontiguousarray(p)
 
 
 def _check_focus(surface, focus) -> tuple[float, float]:

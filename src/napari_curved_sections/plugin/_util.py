@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .. import units
+
 
 def unwrap(obj):
     """The object behind napari's public proxy (``viewer.layers`` items, the viewer)."""
@@ -51,16 +53,12 @@ def find_layer(viewer, layer):
 
 def short_unit(layer, default: str = "mm") -> str:
     """The symbol of a layer's last axis unit (``"mm"``, ``"µm"``; napari says
-    ``"millimeter"``), ``default`` when it has none."""
+    ``"millimeter"``), ``default`` when it has none (:func:`..units.short_unit`)."""
     try:
-        unit = str(layer.units[-1])
+        unit = layer.units[-1]
     except (AttributeError, IndexError, TypeError):
         return default
-    return SHORT_UNITS.get(unit, unit)
-
-
-#: napari's unit names -> the symbols the plugin shows
-SHORT_UNITS = {"millimeter": "mm", "micrometer": "µm", "nanometer": "nm", "pixel": "px"}
+    return units.short_unit(unit, default=default)
 
 
 def text_overlay(viewer):

@@ -18,11 +18,11 @@ On the demo (``napari-curved-sections``), in napari's console::
 from __future__ import annotations
 
 from ..spec import FlattenSpec
+from . import first_use
 from ._qt.docks import arrange, settle_layout, when_closed
 from ._qt.flat_canvas import FlatCanvas
 from ._util import find_layer as _layer
 from ._util import unwrap as _unwrap
-from .first_use import wait_responsive
 from .flat import FlatViewController, flat_view_of, measure_layer
 from .flat.channels import channel_source
 from .state import state_of
@@ -120,13 +120,15 @@ def flatten_surface(
     if channels:
         channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
     canvas = flat_canvas(viewer)
-    # first use: the render below loads the kernels the warm-up process compiled
+    # first use: the render loads the kernels the warm-up process compiled; an
+    # asynchronous one waits for them in its worker, a synchronous one here
     src = state_of(viewer).volume_source(link.volume_layer)
     # the stacked channels are one volume of 1 + len(channels) channels
     stages = src.warm_stages(
         "flatten", method=spec.method, channels=1 + len(channels) if channels else None
     )
-    wait_responsive(stages)
+    if not asynchronous:
+        first_use.ensure(stages)
     for old in flat_views(viewer):
         if old.surface_layer is layer:  # re-flatten in place: same layers, new spec
             same = [id(c) for c in old.channel_layers] == [id(c) for c in channels]
