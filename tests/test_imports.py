@@ -17,8 +17,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import napari_curved_sections
 
 PKG_DIR = Path(napari_curved_sections.__file__).parent
@@ -163,11 +161,6 @@ def test_no_import_cycle_outside_the_plugin():
     assert not cycles, _report(cycles)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="plugin/ cycles are being removed by the ViewerState work (issue 21, helper "
-    "viewerstate); flip to a plain test once it lands in main",
-)
 def test_no_import_cycle_at_all():
     cycles = find_cycles(import_graph())
     assert not cycles, _report(cycles)
