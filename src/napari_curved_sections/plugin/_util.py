@@ -59,3 +59,11 @@ def short_unit(layer, default: str = "mm") -> str:
     except (AttributeError, IndexError, TypeError):
         return default
     return units.short_unit(unit, default=default)
+
+
+def text_overlay(viewer):
+    """The viewer's text overlay (``viewer.canvas.overlays.text`` from napari 0.9 on; the
+    deprecated ``viewer.text_overlay`` before)."""
+    overlays = getattr(getattr(viewer, "canvas", None), "overlays", None)
+    text = getattr(overlays, "text", None)
+    return text if text is not None else viewer.text_overlay
