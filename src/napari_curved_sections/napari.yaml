@@ -54,7 +54,7 @@ contributions:
       filename_patterns: ["*.curved.json"]
       accepts_directories: false
     - command: napari-curved-sections.get_scan_reader
-      filename_patterns: ["*.nii", "*.nii.gz"]
+      filename_patterns: ["*.nii", "*.nii.gz", "*.dcm", "*.DCM"]
       accepts_directories: true
   writers:
     - command: napari-curved-sections.write_session

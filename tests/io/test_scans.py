@@ -194,20 +194,39 @@ def test_several_series_need_a_choice(tmp_path):
         open_volume(folder, series="PD")
 
 
-def test_missing_slices_and_uneven_spacing_are_refused(tmp_path):
-    vol = np.zeros((8, 6, 6), np.int16)
+def test_missing_slices_and_uneven_spacing_open_on_their_true_positions(tmp_path):
+    """A missing slice and a moved slice: opened with one notice; every grid slice is the
+    linear interpolation (numpy.interp) of the written slices at their true positions."""
+    vol = np.random.default_rng(4).integers(-500, 500, size=(8, 6, 6)).astype(np.int16)
     aff = np.diag([3.0, 1.0, 1.0, 1.0])
     write_series(tmp_path / "gap", vol, aff, skip=(4,))
-    with pytest.raises(ValueError, match=r"1 missing slice.*gap of 6 mm.*spacing is 3 mm"):
-        open_volume(tmp_path / "gap")
+    gap = open_volume(tmp_path / "gap")
+    assert "1 missing slice" in gap.metadata["notice"] and "3 mm grid" in gap.metadata["notice"]
+    assert gap.shape == (8, 6, 6) and gap.metadata["slice_spacing"] == pytest.approx(3.0)
+    z = np.array([0, 1, 2, 3, 5, 6, 7]) * 3.0
+    ref = np.apply_along_axis(
+        lambda v: np.interp(np.arange(8) * 3.0, z, v), 0, vol[z.astype(int) // 3]
+    )
+    np.testing.assert_allclose(gap.levels[0].compute(), ref, atol=1e-3)
     paths = write_series(tmp_path / "uneven", vol, aff)
     import pydicom
 
-    ds = pydicom.dcmread(paths[0])
-    ds.ImagePositionPatient = [0, 0, float(ds.ImagePositionPatient[2]) + 1.0]
-    ds.save_as(paths[0])
-    with pytest.raises(ValueError, match="non-uniform slice spacing"):
-        open_volume(tmp_path / "uneven")
+    moved = {}
+    for p in paths:
+        ds = pydicom.dcmread(p)
+        z0 = float(ds.ImagePositionPatient[2])
+        if z0 == 12.0:  # the slice at 12 mm moves to 13.5 mm: steps 3, 4.5, 1.5
+            ds.ImagePositionPatient = [0, 0, 13.5]
+            ds.save_as(p)
+        moved[float(ds.ImagePositionPatient[2])] = ds.pixel_array.astype(float)
+    uneven = open_volume(tmp_path / "uneven")
+    assert "uneven slice spacing" in uneven.metadata["notice"]
+    assert uneven.metadata["slice_positions"] == sorted(moved)
+    pos = np.array(sorted(moved))
+    stack = np.stack([moved[k] for k in pos])
+    grid = uneven.affine[0, 3] + np.arange(uneven.shape[0]) * uneven.affine[0, 0]
+    ref = np.apply_along_axis(lambda v: np.interp(grid, pos, v), 0, stack)
+    np.testing.assert_allclose(uneven.levels[0].compute(), ref, atol=1e-3)
 
 
 def test_folders_without_a_3d_series(tmp_path):

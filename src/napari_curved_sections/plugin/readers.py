@@ -1,10 +1,15 @@
-"""napari readers of real scans (NIfTI, DICOM series folders), display convention, and the
-volume a session records.
+"""napari readers of real scans (NIfTI, DICOM files and series folders), display convention,
+and the volume a session records.
 
-* :func:`get_reader` (npe2 reader hook, ``File ▸ Open``): :func:`read_scan` for a ``.nii``
-  / ``.nii.gz`` file or a folder holding DICOM files, else ``None``. Both go through the
+* :func:`get_reader` (npe2 reader hook, ``File ▸ Open``, drops): :func:`read_scan` for a
+  ``.nii`` / ``.nii.gz`` file, a ``.dcm`` file (an enhanced multi-frame object) or a folder
+  holding DICOM files, else ``None``; what a path is, the core's
+  :func:`~napari_curved_sections.io.volumes.volume_kind` says. Everything is opened by the
   core :func:`napari_curved_sections.io.open_volume`, so napari and the batch CLI see the
-  same array and geometry.
+  same array and geometry; this module only turns volumes into layers.
+* A 4D series (NIfTI or DICOM time points) is one 4D layer, frame axis first (napari's time
+  slider); a colour scan (RGB / YBR DICOM, NIfTI RGB24) an ``rgb=True`` uint8 layer. A
+  volume opened with a notice (uneven DICOM slice spacing) shows it once.
 * Layers: lazy (dask) images with the scan's full geometry — ``scale`` = voxel size and,
   for oblique or flipped grids, ``affine`` = the direction matrix with the origin — and
   ``units="mm"``, so the scale bar says mm. One layer per DICOM series, named by its
@@ -104,12 +109,8 @@ def read_scan(path):
             notes.append(problem)
             continue
         out.append(scan_layer_data(vol))
-        n = vol.metadata.get("n_frames", 1)
-        if n > 1:
-            show_info(
-                f"{os.path.basename(vol.source)}: frame {vol.metadata['frame']} of {n} "
-                "opened; open_volume(path, frame=k) gives another"
-            )
+        if vol.metadata.get("notice"):
+            show_info(vol.metadata["notice"])
     for note in notes:
         (show_warning if out else show_error)(note)
     if not out:
@@ -130,14 +131,14 @@ def open_scan(path) -> list:
     if p.name.lower().endswith(".gz") and not p.is_dir():
         check_gzip(p)  # a damaged stream is one message now, not a failed draw later
     if volume_kind(p) != "dicom" or not p.is_dir():
-        return [(open_volume(p), None)]
+        return [(open_volume(p, frame="all"), None)]
     found = list_dicom_series(p)
     if len(found) <= 1:
-        return [(open_volume(p), None)]
+        return [(open_volume(p, frame="all"), None)]
     out = []
     for s in found:
         try:
-            out.append((open_volume(p, series=s.uid), None))
+            out.append((open_volume(p, series=s.key, frame="all"), None))
         except ValueError as exc:
             out.append((None, f"DICOM series {s.label!r} not opened: {exc}"))
     return out
@@ -155,11 +156,15 @@ def scan_layer_data(vol) -> tuple:
     kwargs = vol.layer_kwargs()
     data = vol.levels[0] if len(vol.levels) == 1 else vol.levels
     header = {k: _jsonable(v) for k, v in meta.items() if k not in ("source", "ras_affine")}
+    rgb = meta.get("colour") == "rgb"
+    if not rgb:
+        kwargs["colormap"] = "gray"
     kwargs.update(
         name=name,
-        colormap="gray",
+        rgb=rgb,
         multiscale=len(vol.levels) > 1,
-        axis_labels=("z", "y", "x"),  # = (S, A, R), as every layer of the plugin
+        # (z, y, x) = (S, A, R), as every layer of the plugin; a time series' frames first
+        axis_labels=("t", "z", "y", "x") if vol.time_axis else ("z", "y", "x"),
         metadata={
             METADATA_KEY: {
                 "role": ROLE_VOLUME,

@@ -29,9 +29,12 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
     Parameters
     ----------
     path : str or os.PathLike
-        A file, a folder (OME-Zarr / zarr, or DICOM files) or ``sample:NAME``.
-    frame : int, optional
-        Frame of a 4D NIfTI (default 0; the number of frames is in ``metadata``).
+        A file (a DICOM file opens its own object, e.g. an enhanced multi-frame image), a
+        folder (OME-Zarr / zarr, or DICOM files) or ``sample:NAME``.
+    frame : int or "all", optional
+        Frame of a 4D NIfTI or DICOM time series (default 0; the number of frames is
+        ``metadata["n_frames"]``); ``"all"`` opens the whole series as one 4D volume, frame
+        axis first (:attr:`OpenedVolume.time_axis`, :meth:`OpenedVolume.frame`).
     series : str or int, optional
         DICOM series of a folder holding several: its SeriesInstanceUID, its
         SeriesDescription, or its index in :func:`~.dicom.list_dicom_series`.
@@ -51,8 +54,10 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
     """
     spec = os.fspath(path)
     kind = volume_kind(spec)
-    if frame is not None and kind != "nifti":
-        raise ValueError(f"frame applies to 4D NIfTI files only, not {spec!r}; remove it")
+    if frame is not None and kind not in ("nifti", "dicom"):
+        raise ValueError(
+            f"frame applies to 4D NIfTI and DICOM series only, not {spec!r}; remove it"
+        )
     if series is not None and kind != "dicom":
         raise ValueError(f"series applies to DICOM folders only, not {spec!r}; remove it")
     if kind == "sample":
@@ -87,7 +92,7 @@ def _open(kind: str, path: Path, *, frame, series) -> OpenedVolume:
     if kind == "nifti":
         return open_nifti(path, frame=frame)
     if kind == "dicom":
-        return open_dicom(path, series=series)
+        return open_dicom(path, series=series, frame=frame)
     if kind == "zarr":
         return open_zarr(path)
     if kind == "tiff":

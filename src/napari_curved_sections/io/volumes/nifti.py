@@ -10,7 +10,9 @@ cut in 64³ blocks; a ``.nii.gz`` cannot be memory-mapped and gzip cannot seek b
 cheaply, so it is cut in slabs of whole ``k`` planes (contiguous in the file, ~2 MiB each)
 read through one open file handle. Big-endian data are returned in native byte order and
 the header's scaling slope/intercept are applied (to float32, or float64 for 32-bit and
-wider integers). A 4D file is one 3D frame at a time (``frame``, default 0).
+wider integers). A 4D file is one 3D frame at a time (``frame``, default 0) or, with
+``frame="all"``, one 4D array ``(T, K, J, I)``, frame axis first, each chunk within one
+frame. RGB24 voxels become ``(…, 3)`` uint8.
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
     Parameters
     ----------
     path : str or os.PathLike
-    frame : int, optional
-        Frame of a 4D file (default 0); ``metadata["n_frames"]`` says how many there are.
+    frame : int or "all", optional
+        Frame of a 4D file (default 0); ``metadata["n_frames"]`` says how many there are;
+        ``"all"`` opens every frame as one 4D volume (:attr:`OpenedVolume.time_axis`).
 
     Returns
     -------
@@ -84,18 +87,29 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
         raise ValueError(
             f"{src}: not a readable NIfTI file ({type(exc).__name__}: {_short(exc)})"
         ) from None
-    if raw.kind not in "biuf" or raw.fields is not None:
+    rgb = raw.names is not None and raw.names[:3] == ("R", "G", "B")
+    if rgb and not all(raw.fields[c][0] == np.uint8 for c in "RGB"):
+        rgb = False
+    if not rgb and (raw.kind not in "biuf" or raw.fields is not None):
         raise ValueError(
-            f"{src}: data type {raw} is not a real scalar type (RGB / complex NIfTI are not "
-            "supported); convert it to one scalar channel"
+            f"{src}: data type {raw} is neither a real scalar type nor RGB24 (complex NIfTI "
+            "are not supported); convert it to one scalar channel"
         )
     spatial, n_frames, frame = _dims(shape, frame, src)
     _check_size(path, gz, offset, int(np.prod(shape)) * raw.itemsize)
     affine = check_affine(ras_to_world_affine(ras), src)
-    scaled = not (slope == 1.0 and inter == 0.0)
-    out = np.result_type(raw.newbyteorder("="), np.float32) if scaled else raw.newbyteorder("=")
-    frame_proxy = _Frame(proxy, spatial, frame if len(shape) > 3 else None, out, src)
-    arr = _lazy(frame_proxy, spatial, raw.itemsize, gz, path)
+    scaled = not (slope == 1.0 and inter == 0.0) and not rgb
+    if rgb:
+        out = np.dtype(np.uint8)
+    elif scaled:
+        out = np.result_type(raw.newbyteorder("="), np.float32)
+    else:
+        out = raw.newbyteorder("=")
+    which = frame if len(shape) > 3 else None
+    if frame == "all" and n_frames == 1:
+        which = 0 if len(shape) > 3 else None
+    frame_proxy = _Frame(proxy, spatial, which, out, src, n_frames=n_frames, rgb=rgb)
+    arr = _lazy(frame_proxy, raw.itemsize, gz, path)
     units = _UNITS.get(xyz_unit, "mm")
     meta = {
         "format": "nifti",
@@ -111,7 +125,11 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
         "n_frames": n_frames,
         "units_in_header": xyz_unit,
     }
-    return OpenedVolume.from_affine([arr], affine, units, src, meta)
+    if rgb:
+        meta["colour"] = "rgb"
+    return OpenedVolume.from_affine(
+        [arr], affine, units, src, meta, time_axis=frame_proxy.frame == "all"
+    )
 
 
 def check_gzip(path, *, max_bytes=64 * 2**20) -> None:
@@ -161,6 +179,8 @@ def _dims(shape, frame, src):
     n_frames = extra[0] if extra else 1
     if frame is None:
         frame = 0
+    if frame == "all":
+        return shape[:3], int(n_frames), "all"
     if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)):
         raise ValueError(f"frame must be an int in [0, {n_frames - 1}], got {frame!r}")
     if not 0 <= frame < n_frames:
@@ -184,18 +204,24 @@ def _check_size(path: Path, gz: bool, offset: int, nbytes: int) -> None:
 
 
 class _Frame:
-    """One 3D frame of a nibabel array proxy as an array-like dask can slice."""
+    """A nibabel array proxy as an array-like dask can slice: one 3D frame ``(I, J, K)``
+    (``frame`` an int, or None for a 3D file) or every frame ``(I, J, K, T)``
+    (``frame="all"``); RGB24 voxels become a trailing axis of 3 uint8 channels."""
 
-    ndim = 3
-
-    def __init__(self, proxy, shape, frame, dtype, source):
-        self.proxy, self.shape, self.frame, self.dtype = proxy, tuple(shape), frame, dtype
-        self.source = source
+    def __init__(self, proxy, shape, frame, dtype, source, *, n_frames=1, rgb=False):
+        self.proxy, self.frame, self.dtype, self.source = proxy, frame, dtype, source
+        self.rgb = rgb
+        grid = tuple(shape) + ((int(n_frames),) if frame == "all" else ())
+        self.shape = grid + ((3,) if rgb else ())
+        self.ndim = len(self.shape)
 
     def __getitem__(self, index):
         key = tuple(index) if isinstance(index, tuple) else (index,)
-        if self.frame is not None:
-            key = (*key, *(slice(None),) * (3 - len(key)), self.frame)
+        key = (*key, *(slice(None),) * (self.ndim - len(key)))
+        channels = key[-1] if self.rgb else None
+        key = key[:-1] if self.rgb else key
+        if self.frame not in (None, "all"):
+            key = (*key, self.frame)
         try:
             block = self.proxy[key]
         except Exception as exc:
@@ -203,26 +229,38 @@ class _Frame:
                 f"{self.source}: cannot read the data (truncated or corrupt file?): "
                 f"{type(exc).__name__}: {_short(exc)}"
             ) from None
+        if self.rgb:
+            block = np.stack([block["R"], block["G"], block["B"]], axis=-1)[..., channels]
         return np.asarray(block, dtype=self.dtype)
 
 
-def _lazy(frame: _Frame, spatial, itemsize: int, gz: bool, path: Path):
-    """``(K, J, I)`` dask array of a frame (transposed lazily from ``(I, J, K)``)."""
+def _lazy(frame: _Frame, itemsize: int, gz: bool, path: Path):
+    """``(K, J, I)`` dask array of a frame (transposed lazily from ``(I, J, K)``), or
+    ``(T, K, J, I)`` of every frame; RGB keeps its channel axis last."""
     import dask.array as da
     from dask.base import tokenize
 
-    ni, nj, nk = spatial
+    ni, nj, nk = frame.shape[:3]
     if gz:
         planes = max(1, min(nk, _SLAB_BYTES // max(1, ni * nj * itemsize)))
         chunks = (ni, nj, planes)
     else:
         chunks = (min(ni, _BLOCK), min(nj, _BLOCK), min(nk, _BLOCK))
+    if frame.frame == "all":
+        chunks = (*chunks, 1)
+    if frame.rgb:
+        chunks = (*chunks, 3)
     st = path.stat()
     name = "nifti-" + tokenize(str(path.resolve()), st.st_mtime_ns, st.st_size, frame.frame)
     arr = da.from_array(
-        frame, chunks=chunks, name=name, asarray=False, meta=np.empty((0, 0, 0), frame.dtype)
+        frame,
+        chunks=chunks,
+        name=name,
+        asarray=False,
+        meta=np.empty((0,) * frame.ndim, frame.dtype),
     )
-    return arr.transpose(2, 1, 0)
+    order = (3, 2, 1, 0) if frame.frame == "all" else (2, 1, 0)
+    return arr.transpose(*order, *((len(order),) if frame.rgb else ()))
 
 
 def _text(value) -> str:

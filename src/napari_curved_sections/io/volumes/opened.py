@@ -47,6 +47,11 @@ class OpenedVolume:
     has_geometry : bool
         False when the file holds no geometry (``.npy``, plain zarr, TIFF without spacing):
         ``affine`` is then the identity and a caller may supply one.
+    time_axis : bool
+        True when the levels have a leading frame axis: a 4D series opened whole
+        (``open_volume(path, frame="all")``), ``(T, Z, Y, X[, C])``; :meth:`frame` gives one
+        3D frame. ``scale``, ``translate`` and ``affine`` are the spatial geometry of every
+        frame.
     """
 
     levels: list
@@ -57,6 +62,7 @@ class OpenedVolume:
     affine: np.ndarray | None = None
     metadata: dict = field(default_factory=dict)
     has_geometry: bool = True
+    time_axis: bool = False
 
     def __post_init__(self):
         if self.affine is None:
@@ -69,7 +75,9 @@ class OpenedVolume:
         self.metadata.update(world_affine_summary(self.affine))
 
     @classmethod
-    def from_affine(cls, levels, affine, units, source, metadata=None) -> OpenedVolume:
+    def from_affine(
+        cls, levels, affine, units, source, metadata=None, *, time_axis=False
+    ) -> OpenedVolume:
         """Build from a full data index → world affine (scale = its column lengths)."""
         m = check_affine(affine, source)
         return cls(
@@ -80,6 +88,40 @@ class OpenedVolume:
             source,
             affine=m,
             metadata=dict(metadata or {}),
+            time_axis=time_axis,
+        )
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames of the levels (1 without :attr:`time_axis`)."""
+        return int(self.levels[0].shape[0]) if self.time_axis else 1
+
+    def frame(self, k: int) -> OpenedVolume:
+        """Frame ``k`` of a 4D volume as a 3D volume of the same geometry (lazy)."""
+        if not self.time_axis:
+            if k != 0:
+                raise ValueError(f"volume {self.source!r} has one frame; frame {k} does not exist")
+            return self
+        if (
+            isinstance(k, bool)
+            or not isinstance(k, (int, np.integer))
+            or not (0 <= k < self.n_frames)
+        ):
+            raise ValueError(
+                f"frame {k!r} out of range: {self.source!r} has {self.n_frames} frames; "
+                f"choose 0 to {self.n_frames - 1}"
+            )
+        meta = {key: v for key, v in self.metadata.items() if key not in ("source",)}
+        meta["frame"] = int(k)
+        return OpenedVolume(
+            [lv[int(k)] for lv in self.levels],
+            self.scale,
+            self.translate,
+            self.units,
+            self.source,
+            affine=self.affine.copy(),
+            metadata=meta,
+            has_geometry=self.has_geometry,
         )
 
     @property
@@ -104,17 +146,28 @@ class OpenedVolume:
         Axis-aligned volumes get ``scale`` and ``translate`` only; others get the voxel
         size as ``scale`` and the direction matrix (with the origin) as ``affine``, so the
         layer's data → world map equals :attr:`affine` either way.
+
+        With :attr:`time_axis` the frame axis comes first with scale 1 (one step of the time
+        slider per frame) and the spatial map is unchanged.
         """
         out = {"units": self.units or "pixel"}
         if self.axis_aligned:
             out.update(
                 scale=tuple(map(float, self.scale)), translate=tuple(map(float, self.translate))
             )
-            return out
-        voxel = np.linalg.norm(self.affine[:3, :3], axis=0)
-        direction = self.affine.copy()
-        direction[:3, :3] = self.affine[:3, :3] / voxel
-        out.update(scale=tuple(map(float, voxel)), translate=(0.0, 0.0, 0.0), affine=direction)
+        else:
+            voxel = np.linalg.norm(self.affine[:3, :3], axis=0)
+            direction = self.affine.copy()
+            direction[:3, :3] = self.affine[:3, :3] / voxel
+            out.update(scale=tuple(map(float, voxel)), translate=(0.0, 0.0, 0.0), affine=direction)
+        if self.time_axis:
+            out["scale"] = (1.0, *out["scale"])
+            out["translate"] = (0.0, *out["translate"])
+            if "affine" in out:
+                m = np.eye(5)
+                m[1:, 1:] = out["affine"]
+                out["affine"] = m
+            out["units"] = ("pixel", *(out["units"],) * 3)
         return out
 
 
