@@ -31,12 +31,15 @@ def write_series(
     shuffle_seed=0,
     skip=(),
     uid=None,
+    extra=None,
+    sop_class=CTImageStorage,
 ):
     """Write ``volume`` ``(s, r, c)`` as one file per slice; returns the written paths.
 
     InstanceNumbers and file names are shuffled (unrelated to the positions); slices listed
     in ``skip`` are not written (missing slices).
-    Stored pixels are ``round((value - intercept) / slope)`` as int16.
+    Stored pixels are ``round((value - intercept) / slope)`` as int16; a ``(s, r, c, 3)``
+    uint8 volume is written as RGB. ``extra`` tags are set on every file.
     """
     folder.mkdir(parents=True, exist_ok=True)
     lps = world_to_lps(world_affine)
@@ -54,12 +57,12 @@ def write_series(
         if s in skip:
             continue
         meta = FileMetaDataset()
-        meta.MediaStorageSOPClassUID = CTImageStorage
+        meta.MediaStorageSOPClassUID = sop_class
         meta.MediaStorageSOPInstanceUID = generate_uid()
         meta.TransferSyntaxUID = ExplicitVRLittleEndian
         path = folder / f"img{names[s]:04d}"
         ds = FileDataset(str(path), {}, file_meta=meta, preamble=b"\0" * 128)
-        ds.SOPClassUID = CTImageStorage
+        ds.SOPClassUID = sop_class
         ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
         ds.StudyInstanceUID = study_uid
         ds.SeriesInstanceUID = series_uid
@@ -72,6 +75,19 @@ def write_series(
         ds.PixelSpacing = [f"{ps[0]:.6f}", f"{ps[1]:.6f}"]
         ds.SliceThickness = f"{np.linalg.norm(step):.6f}"
         ds.Rows, ds.Columns = volume.shape[1], volume.shape[2]
+        for key, value in (extra or {}).items():
+            setattr(ds, key, value)
+        if volume.ndim == 4:  # RGB, 8 bits, pixel-interleaved
+            ds.SamplesPerPixel = 3
+            ds.PhotometricInterpretation = "RGB"
+            ds.PlanarConfiguration = 0
+            ds.BitsAllocated = ds.BitsStored = 8
+            ds.HighBit = 7
+            ds.PixelRepresentation = 0
+            ds.PixelData = np.ascontiguousarray(volume[s], dtype=np.uint8).tobytes()
+            pydicom.dcmwrite(str(path), ds, enforce_file_format=True)
+            paths.append(path)
+            continue
         ds.SamplesPerPixel = 1
         ds.PhotometricInterpretation = "MONOCHROME2"
         ds.BitsAllocated = ds.BitsStored = 16

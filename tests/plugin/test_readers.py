@@ -49,9 +49,12 @@ def test_open_gives_a_layer_whose_world_is_nibabel_ras_reversed(make_napari_view
     # interior voxels: round-off puts an oblique volume's faces a hair outside
     n = np.asarray(img.shape[:3])
     ijk = np.random.default_rng(0).integers(1, n - 1, size=(50, 3)).astype(float)
-    world = np.asarray(layer._data_to_world(ijk[:, ::-1]))
+    four = layer.ndim == 4  # example4d: one 4D layer, frame axis first
+    assert four == (path == EXAMPLE4D)
+    frame0 = np.c_[np.zeros(len(ijk)), ijk[:, ::-1]] if four else ijk[:, ::-1]
+    world = np.asarray(layer._data_to_world(frame0))[:, -3:]
     np.testing.assert_allclose(world[:, ::-1], nib.affines.apply_affine(img.affine, ijk))
-    assert [f"{u:~}" for u in layer.units] == ["mm"] * 3
+    assert [f"{u:~}" for u in layer.units][-3:] == ["mm"] * 3
     meta = layer.metadata["napari_curved_sections"]
     assert meta["role"] == "volume" and Path(meta["source"]).name == Path(path).name
     assert meta["header"]["format"] == "nifti"
@@ -88,11 +91,10 @@ def test_bad_scans_add_no_layer_and_say_why(make_napari_viewer, notifications, t
     (tmp_path / "bad.nii").write_bytes(b"\x01" * 500)
     raw = Path(ANATOMICAL).read_bytes()
     (tmp_path / "short.nii").write_bytes(raw[: len(raw) // 2])
-    write_series(tmp_path / "gap", np.zeros((6, 8, 8)), np.eye(4), skip=(3,))
     gz = Path(MNI).read_bytes()
     (tmp_path / "short.nii.gz").write_bytes(gz[: len(gz) // 2])
     (tmp_path / "damaged.nii.gz").write_bytes(gz[:5000] + bytes(3000) + gz[8000:])
-    names = ("bad.nii", "short.nii", "gap", "short.nii.gz", "damaged.nii.gz")
+    names = ("bad.nii", "short.nii", "short.nii.gz", "damaged.nii.gz")
     for name in names:
         out = readers.read_scan(str(tmp_path / name))
         assert out == [(None,)]
@@ -100,8 +102,12 @@ def test_bad_scans_add_no_layer_and_say_why(make_napari_viewer, notifications, t
     errs = notifications["error"]
     assert len(errs) == len(names)
     assert "not a readable NIfTI" in errs[0] and "truncated NIfTI" in errs[1]
-    assert "missing slice" in errs[2]
-    assert "truncated .nii.gz" in errs[3] and "corrupt gzip" in errs[4]
+    assert "truncated .nii.gz" in errs[2] and "corrupt gzip" in errs[3]
+    # a missing slice is no longer refused: opened on its true positions, said once
+    write_series(tmp_path / "gap", np.zeros((6, 8, 8)), np.eye(4), skip=(3,))
+    ((data, _, kind),) = readers.read_scan(str(tmp_path / "gap"))
+    assert kind == "image" and data.shape == (6, 8, 8)
+    assert len(notifications["info"]) == 1 and "1 missing slice" in notifications["info"][0]
 
 
 def _screen_side(viewer, layer):
@@ -174,3 +180,75 @@ def test_sessions_remember_and_reopen_their_volume(make_napari_viewer, notificat
     session = open_session(v4, path)
     assert session.volume_layer is None and set(session.curves) == {"rim0", "rim1"}
     assert any("is gone" in w for w in session.warnings)
+
+
+# ---- what modern scanners write: enhanced .dcm files, 4D, colour ------------------------------
+def _enhanced_file(tmp_path):
+    sys.path.insert(0, str(Path(__file__).parents[1] / "io"))
+    pytest.importorskip("highdicom")
+    from test_dicom_frames import _enhanced, _oblique
+
+    vol = np.random.default_rng(2).integers(0, 900, size=(6, 10, 12)).astype(np.int16)
+    paths = write_series(tmp_path / "single", vol, _oblique(), modality="CT")
+    return _enhanced(paths, tmp_path / "enh" / "enhanced.dcm"), vol
+
+
+def test_a_dropped_enhanced_dcm_file_opens_as_one_3d_layer(make_napari_viewer, tmp_path):
+    from npe2 import PluginManager
+
+    path, vol = _enhanced_file(tmp_path)
+    assert readers.get_reader(str(path)) is readers.read_scan
+    claimed = [r.command for r in PluginManager.instance().iter_compatible_readers([str(path)])]
+    assert "napari-curved-sections.get_scan_reader" in claimed  # napari.yaml claims *.dcm
+    viewer = make_napari_viewer()
+    (layer,) = viewer.open(str(path), plugin=PLUGIN)
+    assert layer.ndim == 3 and layer.data.shape == vol.shape
+    np.testing.assert_array_equal(np.asarray(layer.data), vol)
+    ref = open_volume(tmp_path / "single")
+    idx = np.array([[0.0, 0.0, 0.0], [5.0, 9.0, 11.0]])
+    np.testing.assert_allclose(
+        layer._data_to_world(idx), idx @ ref.affine[:3, :3].T + ref.affine[:3, 3], atol=1e-5
+    )
+
+
+def test_colour_scans_open_as_rgb_layers(make_napari_viewer, tmp_path):
+    rgb = np.random.default_rng(3).integers(0, 256, size=(5, 9, 11, 3)).astype(np.uint8)
+    write_series(tmp_path / "rgb", rgb, np.diag([2.0, 1.0, 1.0, 1.0]))
+    viewer = make_napari_viewer()
+    (layer,) = viewer.open(str(tmp_path / "rgb"), plugin=PLUGIN)
+    assert layer.rgb and layer.data.dtype == np.uint8 and layer.data.shape == rgb.shape
+    src = api.VolumeSource.from_layer(layer)
+    assert src.channels == 3
+
+
+def _frames_nifti(tmp_path):
+    """A 4D NIfTI whose frame t holds 100 (t + 1) everywhere (RAS 2 mm, 3 frames)."""
+    data = np.stack([np.full((30, 30, 30), 100.0 * (t + 1), np.float32) for t in range(3)], -1)
+    path = tmp_path / "frames.nii.gz"
+    nib.save(nib.Nifti1Image(data, np.diag([2.0, 2.0, 2.0, 1.0])), path)
+    return path
+
+
+def test_4d_scan_is_one_layer_and_surfaces_follow_the_time_slider(make_napari_viewer, tmp_path):
+    viewer = make_napari_viewer(show=True)
+    (layer,) = viewer.open(str(_frames_nifti(tmp_path)), plugin=PLUGIN)
+    assert layer.ndim == 4 and layer.axis_labels == ("t", "z", "y", "x")
+    viewer.dims.current_step = (0, *viewer.dims.current_step[1:])
+    assert api.VolumeSource.from_layer(layer).frame == 0
+    x = np.linspace(10.0, 50.0, 5)
+    rims = [
+        api.add_marker_curve(viewer, np.stack([np.full_like(x, z), 20 + 0 * x, x], 1), name=n)
+        for z, n in ((20.0, "a"), (40.0, "b"))
+    ]
+    link = api.add_coons_surface(viewer, rims, layer, name="sheet")
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel", pixel_size=2.0)
+    assert np.allclose(link.result.values[link.result.mask], 100.0)
+    flat = np.asarray(ctl.result.image.data)
+    assert np.allclose(flat[ctl.result.image.mask], 100.0)
+    viewer.dims.current_step = (2, *viewer.dims.current_step[1:])
+    assert api.VolumeSource.from_layer(layer).frame == 2
+    assert link.wait() and ctl.wait()
+    assert np.allclose(link.result.values[link.result.mask], 300.0)
+    flat = np.asarray(ctl.result.image.data)
+    assert np.allclose(flat[ctl.result.image.mask], 300.0)
+    fa.close_flat_views(viewer)

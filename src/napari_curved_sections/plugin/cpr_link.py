@@ -171,7 +171,7 @@ class CPRLinking:
                 size=max(3 * self.source.voxel_size, 1e-3),
                 face_color="magenta",
                 border_color="white",
-                units=self.volume_layer.units,  # mixed units disable napari's scale bar
+                units=self.volume_layer.units[-3:],  # mixed units disable napari's scale bar
             )
             if active is not None:
                 vw.layers.selection.active = active

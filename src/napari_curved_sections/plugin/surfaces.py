@@ -42,7 +42,7 @@ from .._constants import (
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from ..sampling.colour import vertex_colours
 from .metadata import SurfaceMeta
-from .volume import VolumeSource
+from .volume import VolumeSource, follow_frames
 from .worker import SingleWorker
 
 __all__ = [
@@ -418,6 +418,8 @@ class SurfaceLink:
         vol.events.gamma.connect(self._sync_colormap)
         for name in ("data", "scale", "translate", "affine", "rotate", "shear"):
             getattr(vol.events, name).connect(self.schedule)
+        # a time series: rebuild on the frame the time slider shows
+        self._unfollow = follow_frames(self.viewer, vol, self.schedule)
 
     def disconnect(self) -> None:
         """Stop following (the Surface layer keeps its last state)."""
@@ -427,6 +429,7 @@ class SurfaceLink:
             getattr(vol.events, name).disconnect(self._sync_colormap)
         for name in ("data", "scale", "translate", "affine", "rotate", "shear"):
             getattr(vol.events, name).disconnect(self.schedule)
+        getattr(self, "_unfollow", lambda: None)()
         if self._timer is not None:
             self._timer.stop()
 
@@ -466,6 +469,6 @@ def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta) -> dict:
         "contrast_limits": volume_layer.contrast_limits,
         "gamma": volume_layer.gamma,
         "shading": "none",
-        "units": volume_layer.units,
+        "units": volume_layer.units[-3:],
         "metadata": {METADATA_KEY: meta.to_metadata()},
     }

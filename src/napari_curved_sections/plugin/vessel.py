@@ -25,7 +25,7 @@ from ._util import unwrap as _unwrap
 from .cpr_link import CPRLinking, straighten_noting_folds
 from .curves import curve_from_layer
 from .first_use import wait_responsive
-from .volume import VolumeSource, _world_transform
+from .volume import VolumeSource, _world_transform, follow_frames
 
 __all__ = [
     "CPRView",
@@ -124,6 +124,15 @@ class CPRView(CPRLinking):
         self._link()
         fv.reset_view()
         curve_layer.events.data.connect(self._on_curve)
+        self._unfollow = follow_frames(viewer, volume_layer, self._on_frame)
+
+    def _on_frame(self) -> None:
+        """The time slider shows another frame of the volume: straighten that one."""
+        if self.closed:
+            self._unfollow()
+            return
+        self.source = VolumeSource.from_layer(self.volume_layer)
+        self._show(self._compute())
 
     def _compute(self):
         image, folds = straighten_noting_folds(
@@ -333,11 +342,19 @@ class CrossSectionView:
             size=max(3.0 * self.source.voxel_size, 1.0),
             face_color="red",
             ndim=3,
-            units=volume_layer.units,  # mixed units disable napari's scale bar
+            units=volume_layer.units[-3:],  # mixed units disable napari's scale bar
         )
         if cpr is not None:  # the canvas's callbacks run whichever layer is selected
             cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
         self.set_position(0.0)
+        self._unfollow = follow_frames(viewer, volume_layer, self._on_frame)
+
+    def _on_frame(self) -> None:
+        """The time slider shows another frame of the volume: section that one."""
+        if getattr(self, "closed", False):
+            return
+        self.source = VolumeSource.from_layer(self.volume_layer)
+        self.set_position(self.s)
 
     # ---- model -------------------------------------------------------------------------
     def _section(self, s: float):
@@ -493,6 +510,7 @@ class CrossSectionView:
             self.viewer.layers.remove(self.marker_layer)
         self.canvas.close_canvas()
         self.viewer.window.remove_dock_widget(self.dock)
+        self._unfollow()
         self.closed = True
 
 

@@ -21,9 +21,10 @@ from .._constants import IN_MEMORY_VOLUME_BYTES
 from ..sampling import sample
 from ..sampling.colour import check_rgb
 
-__all__ = ["VolumeSource"]
+__all__ = ["VolumeSource", "follow_frames", "layer_frame"]
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_FRAMES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _CACHE_LOCK = threading.Lock()
 
 
@@ -42,6 +43,9 @@ class VolumeSource:
         Smallest voxel spacing in world units.
     name : str
         The layer name (for messages).
+    frame : int or None
+        For a time-series layer (4D, first axis labelled ``t``), the frame sampled: the one
+        the viewer's time slider shows (:func:`layer_frame`); None for a 3D volume.
     """
 
     data: object = field(repr=False)
@@ -49,17 +53,19 @@ class VolumeSource:
     transform: dict = field(repr=False)
     voxel_size: float
     name: str
+    frame: int | None = None
 
     @classmethod
     def from_layer(cls, layer) -> VolumeSource:
-        """Validate ``layer`` (a 3D Image layer) and build its sampling view.
+        """Validate ``layer`` (a 3D Image layer, or a time series of them) and build its
+        sampling view (of the frame the time slider shows).
 
         Raises
         ------
         ValueError
-            Not an Image layer, or not 3 spatial dimensions (a 2D image, a time series, a
-            multichannel array with the channel axis as a 4th dimension), or an RGB layer
-            without exactly 3 colour channels.
+            Not an Image layer, or not 3 spatial dimensions (a 2D image, a 4D array whose
+            first axis is not labelled ``t``, a multichannel array with the channel axis as a
+            4th dimension), or an RGB layer without exactly 3 colour channels.
         """
         if type(layer).__name__ != "Image":
             raise ValueError(
@@ -68,6 +74,9 @@ class VolumeSource:
             )
         data = layer.data[0] if layer.multiscale else layer.data
         spatial = data.ndim - (1 if layer.rgb else 0)
+        frame = layer_frame(layer)
+        if frame is not None:  # a time series: the frame the time slider shows
+            data, spatial = _frame_data(layer, data, frame), spatial - 1
         if layer.rgb and spatial == 3:
             check_rgb(data.shape, f"layer {layer.name!r}")
         if spatial == 4 and min(data.shape) <= 4:
@@ -75,7 +84,8 @@ class VolumeSource:
                 f"layer {layer.name!r} has 4 dimensions (shape {tuple(data.shape)}); if one "
                 "axis is channels, open the image with channel_axis=<that axis> (one layer "
                 "per channel) and flatten with channels=[...] to see them all, or pass "
-                "rgb=True for a (z, y, x, 3) colour volume"
+                "rgb=True for a (z, y, x, 3) colour volume; a time series needs its first "
+                "axis labelled t (axis_labels=('t', 'z', 'y', 'x'))"
             )
         if spatial != 3:
             raise ValueError(
@@ -84,7 +94,14 @@ class VolumeSource:
             )
         transform, linear = _world_transform(layer)
         voxel = float(np.min(np.linalg.norm(linear, axis=0)))
-        return cls(data=data, layer=layer, transform=transform, voxel_size=voxel, name=layer.name)
+        return cls(
+            data=data,
+            layer=layer,
+            transform=transform,
+            voxel_size=voxel,
+            name=layer.name,
+            frame=frame,
+        )
 
     @property
     def channels(self) -> int | None:
@@ -121,6 +138,57 @@ class VolumeSource:
     def sample(self, points, *, order: int = 1, fill_value=0.0):
         """Values and inside-mask at world points, via the core ``sample``."""
         return sample(self.array, points, order=order, fill_value=fill_value, **self.transform)
+
+
+def layer_frame(layer) -> int | None:
+    """The frame a time-series Image layer shows (its first axis labelled ``t`` or
+    ``time``, 3 spatial axes after it), None for any other layer."""
+    data = layer.data[0] if getattr(layer, "multiscale", False) else layer.data
+    labels = tuple(getattr(layer, "axis_labels", ()) or ())
+    spatial = data.ndim - (1 if getattr(layer, "rgb", False) else 0)
+    if spatial != 4 or not labels or str(labels[0]).lower() not in ("t", "time"):
+        return None
+    try:
+        point = float(layer._data_slice.point[0])
+    except (AttributeError, IndexError, TypeError, ValueError):
+        point = 0.0
+    if not np.isfinite(point):
+        point = 0.0
+    return int(np.clip(round(point), 0, data.shape[0] - 1))
+
+
+def follow_frames(viewer, layer, callback):
+    """Call ``callback()`` whenever the time slider shows another frame of ``layer``.
+
+    Nothing is connected for a layer that is not a time series (:func:`layer_frame` None).
+    Returns the function that disconnects it (call it when the view closes).
+    """
+    if layer_frame(layer) is None:
+        return lambda: None
+    state = {"frame": layer_frame(layer)}
+
+    def on_step(event=None):
+        frame = layer_frame(layer)
+        if frame is not None and frame != state["frame"]:
+            state["frame"] = frame
+            callback()
+
+    dims = viewer.dims.events.current_step
+    dims.connect(on_step)
+    return lambda: dims.disconnect(on_step)
+
+
+def _frame_data(layer, data, frame: int):
+    """``data[frame]``, the same object for the same layer, data and frame (so the in-memory
+    cache of a small lazy volume is kept while the slider stays)."""
+    with _CACHE_LOCK:
+        hit = _FRAMES.get(layer)
+        if hit is not None and hit[0] is data and hit[1] == frame:
+            return hit[2]
+    out = data[frame]
+    with _CACHE_LOCK:
+        _FRAMES[layer] = (data, frame, out)
+    return out
 
 
 def _world_transform(layer) -> tuple[dict, np.ndarray]:

@@ -171,7 +171,7 @@ class _PixelData:
     table_frames: int = 0
 
 
-def _read_header(path, *, specific_tags=None, limit_inflate=MAX_INFLATED_BYTES):
+def _read_header(path, *, specific_tags=None):
     """``(dataset without pixels, _PixelData or None)`` of one file (``None`` when
     ``specific_tags`` is given: a listing does not look at the pixels).
 
@@ -179,7 +179,7 @@ def _read_header(path, *, specific_tags=None, limit_inflate=MAX_INFLATED_BYTES):
     ------
     ValueError
         Not a regular file, no DICM preamble, a deflated dataset inflating to more than
-        ``limit_inflate`` bytes, truncated pixel data.
+        :data:`MAX_INFLATED_BYTES`, truncated pixel data.
     """
     import pydicom
     from pydicom.filereader import _read_file_meta_info, read_preamble
@@ -193,7 +193,7 @@ def _read_header(path, *, specific_tags=None, limit_inflate=MAX_INFLATED_BYTES):
             raise ValueError(f"{path}: not a DICOM file (no DICM preamble)") from None
         tsuid = str(meta.get("TransferSyntaxUID", "") or "")
         if tsuid == _DEFLATED:
-            body = _inflate(fh, path, limit_inflate)
+            body = _inflate(fh, path, MAX_INFLATED_BYTES)
             ds = pydicom.filereader.read_dataset(
                 body,
                 is_implicit_VR=False,
@@ -356,9 +356,14 @@ def list_dicom_series(folder) -> list[DicomSeries]:
     else:
         raise ValueError(f"{root}: not a folder; give the folder holding the DICOM files")
     groups: dict[tuple, DicomSeries] = {}
+    single = root.is_file()
     for f in files:
         try:
             ds, _ = _read_header(f, specific_tags=_HEADER_TAGS)
+        except ValueError as exc:
+            if single and "not a DICOM file" not in str(exc):
+                raise  # the one file asked for: say what is wrong with it
+            continue
         except Exception:  # not DICOM, or unreadable: not part of any series
             continue
         uid = _str(ds, "SeriesInstanceUID")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 
@@ -11,7 +12,7 @@ from ...flatview import FlatResult, FlatView
 from ...spec import APPLIES, FlattenSpec
 from .._util import unwrap as _unwrap
 from ..flat_metadata import FlatViewMeta
-from ..volume import VolumeSource
+from ..volume import VolumeSource, follow_frames
 from ..worker import SingleWorker
 from .channels import Channels, channel_source
 from .drawing import Drawing
@@ -169,6 +170,17 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         self.gpu_frame = GpuFrame(self)
         _VIEWS[self.view_id] = self
         self._connect_main()
+        self._unfollow = follow_frames(self.viewer, self.volume_layer, self._on_frame)
+
+    def _on_frame(self) -> None:
+        """The time slider shows another frame of the volume: flatten that one (the view
+        keeps its spec; its caches are rebuilt for the new frame)."""
+        if self.channel_layers:
+            self.source = channel_source(self.volume_layer, self.channel_layers)
+        else:
+            self.source = VolumeSource.from_layer(self.volume_layer)
+        self.view = dataclasses.replace(self.view, volume=self.source.array)
+        self.request(False)
 
     # ---- rendering --------------------------------------------------------------------
     @property
@@ -326,6 +338,7 @@ class FlatViewController(Drawing, Channels, Picking, Tools):
         canvas is being cleared anyway: ``remove_layers=False``)."""
         if self._on_main_click in self.viewer.mouse_drag_callbacks:
             self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
+        self._unfollow()
         fv = self.flat_viewer
         for cb, lst in (
             (self._on_flat_move, fv.mouse_move_callbacks),

@@ -113,7 +113,7 @@ class Picking:
                 size=max(3 * self.source.voxel_size, 1e-3),
                 face_color="magenta",
                 border_color="white",
-                units=self.volume_layer.units,  # mixed units disable napari's scale bar
+                units=self.volume_layer.units[-3:],  # mixed units disable napari's scale bar
                 metadata={},
             )
             vw.layers.selection.active = self.surface_layer
