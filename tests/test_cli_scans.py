@@ -97,6 +97,31 @@ def test_oblique_nifti_and_its_dicom_series(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_frame_all_writes_one_flat_image_per_frame(tmp_path, capsys):
+    import zarr
+
+    vol = open_volume(EXAMPLE4D)
+    c = vol.affine @ np.r_[(np.asarray(vol.shape) - 1) / 2, 1.0]
+    sheet = (
+        [list(c[:3] + [-4, -30, -40]), list(c[:3] + [3, 30, -40])],
+        [list(c[:3] + [-4, -30, 40]), list(c[:3] + [3, 30, 40])],
+    )
+    doc = _doc(tmp_path / "d.curved.json", [sheet])
+    args = ["flatten", str(doc), EXAMPLE4D, "--format", "tiff,zarr"]
+    assert main([*args, "--frame", "all", "--out", str(tmp_path / "all")]) == 0
+    stack = tifffile.imread(tmp_path / "all" / "sheet0" / "image.tif")
+    assert stack.shape[0] == 2
+    for k in range(2):
+        assert main([*args, "--frame", str(k), "--out", str(tmp_path / f"f{k}")]) == 0
+        one = tifffile.imread(tmp_path / f"f{k}" / "sheet0" / "image.tif")
+        np.testing.assert_array_equal(stack[k], one)
+    group = zarr.open_group(str(tmp_path / "all" / "sheet0" / "flat.ome.zarr"), mode="r")
+    axes = group["image"].attrs["ome"]["multiscales"][0]["axes"]
+    assert [a["name"] for a in axes] == ["t", "y", "x"] and axes[0]["type"] == "time"
+    np.testing.assert_array_equal(group["image"]["0"][...], stack)
+    capsys.readouterr()
+
+
 def test_a_surface_outside_the_volume_is_reported_and_the_rest_written(tmp_path, capsys):
     doc = _doc(tmp_path / "two.curved.json", [BRAIN, FAR])
     rc = main(["flatten", str(doc), MNI, "--out", str(tmp_path / "o")])

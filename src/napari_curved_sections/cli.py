@@ -97,6 +97,16 @@ def _fraction(text: str) -> float:
     return value
 
 
+def _frame(text: str):
+    """A frame index >= 0 or ``all`` (argparse type)."""
+    if text == "all":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a frame index or 'all', got {text!r}") from None
+
+
 def _one_line_error(self, message):
     """argparse error without the usage block: one line, exit status 2."""
     sys.stderr.write(f"error: {message} (see {self.prog} --help)\n")
@@ -134,7 +144,13 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         help="NIfTI (.nii, .nii.gz), DICOM series folder, zarr / OME-Zarr directory, TIFF, "
         ".npy, or sample:phantom_small / sample:phantom_large / sample:phantom_colour",
     )
-    p.add_argument("--frame", type=int, metavar="K", help="frame of a 4D NIfTI (default 0)")
+    p.add_argument(
+        "--frame",
+        type=_frame,
+        metavar="K|all",
+        help="frame of a 4D NIfTI / DICOM series (default 0); all: one flat image per frame, "
+        "written as one stack with a t axis",
+    )
     p.add_argument(
         "--series", metavar="UID|DESCRIPTION|INDEX", help="series of a multi-series DICOM folder"
     )
@@ -276,11 +292,12 @@ def _flatten(args) -> list:
     doc = load_document(args.document)
     jobs = _select(doc, args)
     vol = open_volume(args.volume, frame=args.frame, series=args.series)
+    first = vol.frame(0)  # the geometry of every frame (--frame all)
     if getattr(args, "photometric", "auto") == "rgb":
         from .sampling.colour import check_rgb
 
-        check_rgb(vol.levels[0].shape, f"volume {vol.source!r} (--photometric rgb)")
-    affine = _geometry(vol, doc, args)
+        check_rgb(first.levels[0].shape, f"volume {vol.source!r} (--photometric rgb)")
+    affine = _geometry(first, doc, args)
     units = doc.units or vol.units or ""
     if vol.units and doc.units and vol.units != doc.units:
         raise UsageError(
@@ -466,15 +483,20 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
     dist = distortion(flat)
     t1 = time.perf_counter()
     _status(args, f"{name}: sampling the volume...")
+    frames = [vol.frame(k).levels for k in range(vol.n_frames)] if vol.time_axis else None
     with _progress(args, client):
-        image = texture_from_spec(
-            flat,
-            vol.levels,
-            spec,
-            affine=affine,
-            memory_budget=args.memory_budget,
-            level=args.level,
-        )
+        images = [
+            texture_from_spec(
+                flat,
+                levels,
+                spec,
+                affine=affine,
+                memory_budget=args.memory_budget,
+                level=args.level,
+            )
+            for levels in (frames or [vol.levels])
+        ]
+    image = images[0]
     t2 = time.perf_counter()
     target = out / _safe(name) if target is None else target
     _status(args, f"{name}: writing {target}...")
@@ -490,6 +512,7 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
             meshes=() if args.no_mesh else ("ply", "obj"),
             metadata=meta,
             photometric=getattr(args, "photometric", "auto"),
+            frames=[im.data for im in images] if frames else None,
         )
     t3 = time.perf_counter()
     _status(args, None)

@@ -95,8 +95,9 @@ def write_tiff(
     origin=(0.0, 0.0),
     metadata=None,
     photometric: str = "minisblack",
+    frames: bool = False,
 ):
-    """Write one 2D map as TIFF with its pixel size.
+    """Write one 2D map (or, with ``frames``, a stack of them) as TIFF with its pixel size.
 
     Parameters
     ----------
@@ -115,6 +116,8 @@ def write_tiff(
     photometric : {"minisblack", "rgb", "auto"}
         ``"rgb"`` needs ``(H, W, 3)``; ``"auto"`` is RGB for ``(H, W, 3)`` uint8 data, else
         minisblack.
+    frames : bool
+        ``data`` is ``(T, H, W[, S])``: one page per frame of a time series (axes ``TYX``).
 
     Notes
     -----
@@ -126,7 +129,7 @@ def write_tiff(
     arr = np.asarray(data)
     if arr.dtype == bool:
         arr = arr.astype(np.uint8)
-    photometric = _photometric(photometric, arr)
+    photometric = _photometric(photometric, arr[0] if frames else arr)
     cm = UNIT_CM.get(units)
     if cm is not None:
         res = 1.0 / (pixel_size * cm)
@@ -138,13 +141,14 @@ def write_tiff(
         "pixel_size": float(pixel_size),
         "units": units,
         "origin": [float(o) for o in origin],
+        **({"axes": "TYX" + "S" * (arr.ndim - 3)} if frames else {}),
         **(metadata or {}),
     }
     tifffile.imwrite(
         os.fspath(path),
         arr,
         photometric=photometric,
-        planarconfig="contig" if arr.ndim == 3 else None,
+        planarconfig="contig" if arr.ndim - frames == 3 else None,
         resolution=(res, res),
         resolutionunit=unit,
         metadata=meta,
@@ -166,16 +170,20 @@ def _photometric(photometric: str, arr: np.ndarray) -> str:
     return photometric
 
 
-def ome_image_attrs(name, space, unit, scale, origin, *, channels=False) -> dict:
+def ome_image_attrs(name, space, unit, scale, origin, *, channels=False, time=False) -> dict:
     """The ``ome`` attribute (OME-NGFF 0.5) of a one-level image whose array is ``0``.
 
     Axes ``space`` (spatial, in ``unit``) with ``scale`` and ``translation`` = ``origin``;
-    with ``channels`` a ``c`` axis comes first (scale 1, translation 0).
+    with ``channels`` a ``c`` axis comes first (scale 1, translation 0), and with ``time``
+    a ``t`` axis before it (one step per frame).
     """
     axes = [{"name": n, "type": "space", "unit": unit} for n in space]
     scale, shift = [float(v) for v in scale], [float(o) for o in origin]
     if channels:
         axes = [{"name": "c", "type": "channel"}, *axes]
+        scale, shift = [1.0, *scale], [0.0, *shift]
+    if time:
+        axes = [{"name": "t", "type": "time"}, *axes]
         scale, shift = [1.0, *scale], [0.0, *shift]
     return {
         "version": "0.5",
@@ -198,7 +206,14 @@ def ome_image_attrs(name, space, unit, scale, origin, *, channels=False) -> dict
 
 
 def write_ome_zarr(
-    path, maps: dict, *, pixel_size: float, units: str = "mm", origin=(0.0, 0.0), metadata=None
+    path,
+    maps: dict,
+    *,
+    pixel_size: float,
+    units: str = "mm",
+    origin=(0.0, 0.0),
+    metadata=None,
+    frames=(),
 ):
     """Write flat-view maps into one OME-Zarr (zarr v3, OME-NGFF 0.5).
 
@@ -214,6 +229,9 @@ def write_ome_zarr(
         As in :func:`write_tiff`; written as ``scale`` and ``translation``.
     metadata : dict, optional
         Stored under the root attribute ``"napari-curved-sections"``.
+    frames : sequence of str
+        Names of the maps that are ``(T, H, W[, C])`` stacks of a time series: axes
+        ``t, [c,] y, x``.
     """
     import zarr
 
@@ -223,17 +241,18 @@ def write_ome_zarr(
         arr = np.asarray(data)
         if arr.dtype == bool:
             arr = arr.astype(np.uint8)
-        channels = arr.ndim == 3
+        time = name in frames
+        channels = arr.ndim - time == 3
         if channels:
-            arr = np.moveaxis(arr, -1, 0)
+            arr = np.moveaxis(arr, -1, int(time))
         group = root.create_group(name)
         chunks = tuple(
-            min(s, c) for s, c in zip(arr.shape, (3, 1024, 1024)[-arr.ndim :], strict=True)
+            min(s, c) for s, c in zip(arr.shape, (1, 3, 1024, 1024)[-arr.ndim :], strict=True)
         )
         z = group.create_array("0", shape=arr.shape, dtype=arr.dtype, chunks=chunks)
         z[...] = arr
         group.attrs["ome"] = ome_image_attrs(
-            name, ("y", "x"), unit, [float(pixel_size)] * 2, origin, channels=channels
+            name, ("y", "x"), unit, [float(pixel_size)] * 2, origin, channels=channels, time=time
         )
     root.attrs["napari-curved-sections"] = {
         "pixel_size": float(pixel_size),
@@ -255,6 +274,7 @@ def export_flat_view(
     meshes=MESHES,
     metadata=None,
     photometric: str = "auto",
+    frames=None,
 ) -> dict:
     """Write a flat view's image, distortion and coordinate maps and its 3D mesh.
 
@@ -280,6 +300,10 @@ def export_flat_view(
         Extra JSON-serializable entries for ``flat.json`` and the file metadata.
     photometric : {"auto", "rgb", "minisblack"}
         Of ``image.tif`` (see :func:`write_tiff`; "auto": RGB for 3-channel uint8).
+    frames : sequence of ndarray, optional
+        The image of every frame of a time series (each like ``image.data``; the mask and
+        maps are those of ``image``): ``image.tif`` and the zarr ``image`` become one stack
+        with a ``t`` axis first.
 
     Returns
     -------
@@ -299,7 +323,7 @@ def export_flat_view(
     out_dir.mkdir(parents=True, exist_ok=True)
     px, origin = float(image.pixel_size), [float(o) for o in image.origin]
     maps = {
-        "image": np.asarray(image.data),
+        "image": np.asarray(image.data) if frames is None else np.stack(frames),
         "mask": np.asarray(image.mask).astype(np.uint8),
         "distortion": distortion_map(image, dist),
         "coords": np.asarray(image.coords, dtype=np.float64),
@@ -311,6 +335,7 @@ def export_flat_view(
         "units": units,
         "origin": origin,
         "shape": list(image.shape),
+        **({"frames": len(frames)} if frames is not None else {}),
         "method": getattr(flat, "method", ""),
         "distortion_mean": _finite_or_none(dist.mean),
         "distortion_max": _finite_or_none(dist.max),
@@ -334,11 +359,20 @@ def export_flat_view(
                 origin=origin,
                 metadata={"map": name},
                 photometric=photometric if name == "image" else "minisblack",
+                frames=name == "image" and frames is not None,
             )
             written[name] = path
     if "zarr" in formats:
         path = out_dir / "flat.ome.zarr"
-        write_ome_zarr(path, maps, pixel_size=px, units=units, origin=origin, metadata=info)
+        write_ome_zarr(
+            path,
+            maps,
+            pixel_size=px,
+            units=units,
+            origin=origin,
+            metadata=info,
+            frames=("image",) if frames is not None else (),
+        )
         written["zarr"] = path
     if "ply" in meshes:
         path = out_dir / "surface.ply"
