@@ -28,6 +28,8 @@ from .opened import OpenedVolume
 __all__ = ["check_gzip", "open_nifti"]
 
 _BLOCK = 64
+#: largest NIfTI header with its extensions read (vox_offset)
+MAX_HEADER_BYTES = 64 * 2**20
 _SLAB_BYTES = 2 * 2**20
 _UNITS = {"mm": "mm", "micron": "µm", "meter": "m", "unknown": "mm"}
 
@@ -67,6 +69,7 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
     path = Path(os.fspath(path))
     src = str(path)
     gz = path.name.lower().endswith(".gz")
+    _check_header_size(path, gz)
     try:
         img = nib.load(src, mmap=not gz, keep_file_open=True if gz else None)
         if not isinstance(img, (nib.Nifti1Image, nib.Nifti2Image)):
@@ -130,6 +133,41 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
     return OpenedVolume.from_affine(
         [arr], affine, units, src, meta, time_axis=frame_proxy.frame == "all"
     )
+
+
+def _check_header_size(path: Path, gz: bool) -> None:
+    """Refuse a header (with its extensions) larger than :data:`MAX_HEADER_BYTES` before
+    nibabel reads it into memory: ``vox_offset`` says where the data start."""
+    import gzip
+    import struct
+
+    try:
+        if gz:
+            with gzip.open(path, "rb") as fh:
+                head = fh.read(544)
+        else:
+            with open(path, "rb") as fh:
+                head = fh.read(544)
+    except (OSError, EOFError):
+        return  # nibabel says what is wrong with the file
+    if len(head) < 348:
+        return
+    for end in "<>":
+        (sizeof_hdr,) = struct.unpack(f"{end}i", head[:4])
+        if sizeof_hdr == 348:
+            offset = struct.unpack(f"{end}f", head[108:112])[0]
+            break
+        if sizeof_hdr == 540 and len(head) >= 176:
+            offset = struct.unpack(f"{end}q", head[168:176])[0]
+            break
+    else:
+        return
+    if np.isfinite(offset) and offset > MAX_HEADER_BYTES:
+        raise ValueError(
+            f"{path}: the NIfTI header says its data start at byte {offset:.0f} (vox_offset): "
+            f"{offset / 2**20:.0f} MiB of header extensions, more than {MAX_HEADER_BYTES >> 20} "
+            "MiB; the file is damaged or not an image (strip the extensions)"
+        )
 
 
 def check_gzip(path, *, max_bytes=64 * 2**20) -> None:

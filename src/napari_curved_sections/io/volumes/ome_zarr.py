@@ -3,10 +3,20 @@
 A plain zarr array (or a group holding exactly one) has no geometry; an OME-NGFF 0.4 / 0.5
 ``multiscales`` group gives the pyramid levels, the ``scale``, the ``translation`` and the
 axis units of level 0 (``c`` axes before the spatial ones move last).
+
+Hostile copies end in one ``ValueError`` instead of a hang or a huge allocation: chunk
+files are ``stat``-ed before they are opened (a FIFO, socket or device in place of a chunk
+is refused, never read), metadata files larger than :data:`MAX_METADATA_BYTES` and
+pyramids of more than :data:`MAX_LEVELS` levels are refused, and an array of very many
+storage chunks is read through coarser dask chunks (at most :data:`MAX_DASK_CHUNKS` per
+level), so a 300-byte ``.zarray`` declaring a billion chunks costs no memory.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +24,14 @@ import numpy as np
 from .opened import OpenedVolume, spatial, without_geometry
 
 __all__ = ["open_zarr"]
+
+#: largest zarr.json / .zattrs / .zarray / .zgroup read
+MAX_METADATA_BYTES = 16 * 2**20
+#: most pyramid levels of an OME-Zarr image
+MAX_LEVELS = 32
+#: most dask chunks of one level (more storage chunks are read several per dask chunk)
+MAX_DASK_CHUNKS = 65_536
+_METADATA = ("zarr.json", ".zattrs", ".zarray", ".zgroup")
 
 #: OME-NGFF unit names → the short names of this package
 _SHORT_UNITS = {
@@ -27,18 +45,18 @@ _SHORT_UNITS = {
 
 def open_zarr(path: Path) -> OpenedVolume:
     """Open the zarr array or OME-Zarr group at ``path`` (see the module docstring)."""
-    import dask.array as da
     import zarr
 
-    node = zarr.open(str(path), mode="r")
+    _check_metadata_sizes(path)
+    node = zarr.open(store=_safe_store(path), mode="r")
     if isinstance(node, zarr.Array):
-        return without_geometry(da.from_zarr(node), path, "zarr")
+        return without_geometry(_dask(node, path), path, "zarr")
     attrs = dict(node.attrs)
     ms = attrs.get("ome", {}).get("multiscales") or attrs.get("multiscales")
     if not ms:
         arrays = [k for k, _ in node.arrays()]
         if len(arrays) == 1:
-            return without_geometry(da.from_zarr(node[arrays[0]]), path, "zarr")
+            return without_geometry(_dask(node[arrays[0]], path), path, "zarr")
         raise ValueError(
             f"volume {str(path)!r}: a zarr group without OME multiscales metadata; give the "
             "path of the array inside it"
@@ -47,9 +65,17 @@ def open_zarr(path: Path) -> OpenedVolume:
     axes = m.get("axes", [])
     names = [a["name"] if isinstance(a, dict) else a for a in axes]
     units = {a.get("unit") for a in axes if isinstance(a, dict) and a.get("type") == "space"}
+    if len(m["datasets"]) > MAX_LEVELS:
+        raise ValueError(
+            f"volume {str(path)!r}: its OME multiscales metadata lists {len(m['datasets'])} "
+            f"datasets (pyramid levels); more than {MAX_LEVELS} is not an image pyramid — fix "
+            "its zarr.json/.zattrs or give the path of the array inside"
+        )
+    import dask.array as da
+
     levels = []
     for ds in m["datasets"]:
-        arr = da.from_zarr(node[ds["path"]])
+        arr = _dask(node[ds["path"]], path)
         if "c" in names and names.index("c") < len(names) - 3 and arr.shape[names.index("c")] <= 4:
             arr = da.moveaxis(arr, names.index("c"), -1)
         levels.append(spatial(arr, str(path)))
@@ -76,3 +102,57 @@ def open_zarr(path: Path) -> OpenedVolume:
 
 def _ngff(attrs: dict, multiscale: dict):
     return attrs.get("ome", {}).get("version") or multiscale.get("version")
+
+
+def _check_metadata_sizes(path: Path) -> None:
+    """Refuse a metadata file too large to be metadata (before zarr parses it)."""
+    for name in _METADATA:
+        f = path / name
+        try:
+            size = os.stat(f).st_size
+        except OSError:
+            continue
+        if size > MAX_METADATA_BYTES:
+            raise ValueError(
+                f"volume {str(path)!r}: {name} is {size / 2**20:.0f} MiB, more than the "
+                f"{MAX_METADATA_BYTES >> 20} MiB zarr metadata can be; the file is damaged"
+            )
+
+
+def _dask(arr, path: Path):
+    """``dask.array.from_zarr`` with at most :data:`MAX_DASK_CHUNKS` chunks (storage chunks
+    merged along the axes with the most of them)."""
+    import dask.array as da
+
+    shape = tuple(int(n) for n in arr.shape)
+    chunks = [max(1, int(c)) for c in arr.chunks]
+    counts = [math.ceil(s / c) if s else 1 for s, c in zip(shape, chunks, strict=True)]
+    while math.prod(counts) > MAX_DASK_CHUNKS:
+        axis = int(np.argmax(counts))
+        factor = min(counts[axis], max(2, math.ceil(math.prod(counts) / MAX_DASK_CHUNKS)))
+        chunks[axis] *= factor
+        counts[axis] = math.ceil(shape[axis] / chunks[axis])
+    return da.from_zarr(arr, chunks=tuple(chunks))
+
+
+def _safe_store(path: Path):
+    """A read-only zarr LocalStore that ``stat``s every file before opening it: a FIFO,
+    socket or device where a chunk or metadata file should be is refused (opening it
+    would block), naming the file."""
+    from zarr.storage import LocalStore
+
+    class _RegularFilesOnly(LocalStore):
+        async def get(self, key, prototype=None, byte_range=None):
+            f = os.path.join(str(self.root), key)
+            try:
+                mode = os.stat(f).st_mode
+            except OSError:
+                mode = None
+            if mode is not None and not stat.S_ISREG(mode) and not stat.S_ISDIR(mode):
+                raise ValueError(
+                    f"volume {str(path)!r}: {key} is not a regular file (a FIFO, socket or "
+                    "device); the copy is damaged — restore the file"
+                )
+            return await super().get(key, prototype, byte_range)
+
+    return _RegularFilesOnly(str(path), read_only=True)
