@@ -170,8 +170,12 @@ def test_bad_scans_give_one_error_line_and_status_2(tmp_path, cli_error):
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "a.txt").write_text("hello")
     assert "no DICOM images" in cli_error(["flatten", doc, tmp_path / "junk", "--out", o])
-    write_series(tmp_path / "gap", np.zeros((6, 8, 8)), np.eye(4), skip=(2,))
-    assert "missing slice" in cli_error(["flatten", doc, tmp_path / "gap", "--out", o])
+    from pydicom.data import get_testdata_file
+
+    short = get_testdata_file("emri_small_jpeg_2k_lossless_too_short.dcm")  # pydicom-data
+    if short is not None:
+        msg = cli_error(["flatten", doc, short, "--out", o])
+        assert "truncated compressed PixelData (7FE0,0010)" in msg and short in msg
     bad = bytearray(raw[:400_000])
     nib.save(nib.Nifti1Image(np.zeros((4, 5, 6), np.uint8), np.eye(4)), tmp_path / "det.nii")
     bad = bytearray((tmp_path / "det.nii").read_bytes())

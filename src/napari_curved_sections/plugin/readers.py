@@ -34,9 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .._constants import METADATA_KEY, ROLE_VOLUME
-from ..io.volumes import open_volume, volume_kind
-from ..io.volumes.dicom import list_dicom_series
-from ..io.volumes.nifti import check_gzip
+from ..io.volumes import open_volumes, volume_kind
 
 __all__ = [
     "CONVENTIONS",
@@ -120,28 +118,15 @@ def read_scan(path):
 
 
 def open_scan(path) -> list:
-    """``[(OpenedVolume or None, problem or None)]`` for a NIfTI file or each DICOM series.
+    """``[(OpenedVolume or None, problem or None)]``: every volume of ``path``, whole (4D
+    series included) — :func:`napari_curved_sections.io.volumes.open_volumes`.
 
     Raises
     ------
     ValueError
         The file (or the folder as a whole) cannot be read.
     """
-    p = Path(os.fspath(path))
-    if p.name.lower().endswith(".gz") and not p.is_dir():
-        check_gzip(p)  # a damaged stream is one message now, not a failed draw later
-    if volume_kind(p) != "dicom" or not p.is_dir():
-        return [(open_volume(p, frame="all"), None)]
-    found = list_dicom_series(p)
-    if len(found) <= 1:
-        return [(open_volume(p, frame="all"), None)]
-    out = []
-    for s in found:
-        try:
-            out.append((open_volume(p, series=s.key, frame="all"), None))
-        except ValueError as exc:
-            out.append((None, f"DICOM series {s.label!r} not opened: {exc}"))
-    return out
+    return open_volumes(path, frame="all")
 
 
 def scan_layer_data(vol) -> tuple:

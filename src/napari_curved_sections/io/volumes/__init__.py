@@ -14,7 +14,9 @@
   ``sample:phantom_small`` / ``sample:phantom_large`` / ``sample:phantom_colour``
   (:mod:`.sample`).
 
-What a path is, is decided once, in :mod:`.detect` (the napari reader asks it too). Every
+What a path is, is decided once, in :mod:`.detect` (the napari reader asks it too);
+:func:`open_volumes` gives every volume of a path (one per DICOM series), what a viewer
+opens for a dropped file or folder. Every
 format returns an :class:`~.opened.OpenedVolume`: lazy levels and the full data index →
 world ``(z, y, x)`` affine, world = RAS reversed, ``(S, A, R)`` mm (:mod:`.geometry`).
 Nothing here imports napari; nibabel and pydicom are imported only when such a file is
@@ -22,8 +24,8 @@ opened.
 """
 
 from .detect import volume_kind
-from .dispatch import open_volume
+from .dispatch import open_volume, open_volumes
 from .opened import OpenedVolume
 from .sample import SAMPLES
 
-__all__ = ["SAMPLES", "OpenedVolume", "open_volume", "volume_kind"]
+__all__ = ["SAMPLES", "OpenedVolume", "open_volume", "open_volumes", "volume_kind"]

@@ -12,15 +12,15 @@ import os
 from pathlib import Path
 
 from .detect import volume_kind
-from .dicom import open_dicom
-from .nifti import open_nifti
+from .dicom import list_dicom_series, open_dicom
+from .nifti import check_gzip, open_nifti
 from .npy import open_npy
 from .ome_zarr import open_zarr
 from .opened import OpenedVolume, checked
 from .sample import SAMPLES, open_sample
 from .tiff import open_tiff
 
-__all__ = ["open_volume"]
+__all__ = ["open_volume", "open_volumes"]
 
 
 def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
@@ -86,6 +86,46 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
         ) from None
     except Exception as exc:  # a corrupt or foreign file: one clear message
         raise ValueError(f"cannot read volume {spec!r}: {type(exc).__name__}: {exc}") from None
+
+
+def open_volumes(path, *, frame=None) -> list:
+    """Every volume of ``path``: one per DICOM series (and stack) of a folder, else the one.
+
+    What a viewer opens when a file or folder is dropped: a ``.nii.gz`` is decompressed once
+    (constant memory) so that a damaged stream is reported now, not at the first draw; a
+    series that cannot be opened is reported without stopping the others.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    frame : int or "all", optional
+        As in :func:`open_volume` (``"all"``: 4D series whole).
+
+    Returns
+    -------
+    list of (OpenedVolume or None, str or None)
+        A volume and None, or None and the one-line problem of that series.
+
+    Raises
+    ------
+    ValueError
+        The file (or the folder as a whole) cannot be read.
+    """
+    p = Path(os.fspath(path))
+    if p.name.lower().endswith(".gz") and not p.is_dir() and volume_kind(p) == "nifti":
+        check_gzip(p)
+    if volume_kind(p) != "dicom" or not p.is_dir():
+        return [(open_volume(p, frame=frame), None)]
+    found = list_dicom_series(p)
+    if len(found) <= 1:
+        return [(open_volume(p, frame=frame), None)]
+    out = []
+    for s in found:
+        try:
+            out.append((open_volume(p, series=s.key, frame=frame), None))
+        except ValueError as exc:
+            out.append((None, f"DICOM series {s.label!r} not opened: {exc}"))
+    return out
 
 
 def _open(kind: str, path: Path, *, frame, series) -> OpenedVolume:
