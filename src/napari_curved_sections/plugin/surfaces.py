@@ -41,7 +41,7 @@ from ._util import unwrap
 from .curves import world_points
 from .metadata import SurfaceMeta
 from .state import state_of, states
-from .volume import VolumeSource
+from .volume import VolumeSource, follow_frames
 from .worker import SingleWorker
 
 #: debounce window of live rebuilds (ms): at most one rebuild starts per window
@@ -422,6 +422,8 @@ class SurfaceLink:
         vol.events.gamma.connect(self._sync_colormap)
         for name in ("data", "scale", "translate", "affine", "rotate", "shear"):
             getattr(vol.events, name).connect(self.schedule)
+        # a time series: rebuild on the frame the time slider shows
+        self._unfollow = follow_frames(self.viewer, vol, self.schedule)
 
     def disconnect(self) -> None:
         """Stop following (the Surface layer keeps its last state)."""
@@ -431,6 +433,7 @@ class SurfaceLink:
             getattr(vol.events, name).disconnect(self._sync_colormap)
         for name in ("data", "scale", "translate", "affine", "rotate", "shear"):
             getattr(vol.events, name).disconnect(self.schedule)
+        getattr(self, "_unfollow", lambda: None)()
         if self._timer is not None:
             self._timer.stop()
 
@@ -490,6 +493,6 @@ def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta | None) -> d
         "contrast_limits": volume_layer.contrast_limits,
         "gamma": volume_layer.gamma,
         "shading": "none",
-        "units": volume_layer.units,
+        "units": volume_layer.units[-3:],
         "metadata": {} if meta is None else {METADATA_KEY: meta.to_metadata()},
     }
