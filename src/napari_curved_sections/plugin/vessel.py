@@ -31,7 +31,7 @@ from .flat.linked import LinkedView
 from .state import state_of
 from .viewer_api import add_marker_curve
 from .viewer_api_flat import flat_canvas
-from .volume import _world_transform
+from .volume import _world_transform, follow_frames
 
 __all__ = [
     "CPRView",
@@ -122,6 +122,15 @@ class CPRView(CPRLinking):
         self._link()
         fv.reset_view()
         curve_layer.events.data.connect(self._on_curve)
+        self._unfollow = follow_frames(viewer, volume_layer, self._on_frame)
+
+    def _on_frame(self) -> None:
+        """The time slider shows another frame of the volume: straighten that one."""
+        if self.closed:
+            self._unfollow()
+            return
+        self.source = state_of(self.viewer).volume_source(self.volume_layer)
+        self._show(self._compute())
 
     def _compute(self):
         image, folds = straighten_noting_folds(
@@ -341,12 +350,13 @@ class CrossSectionView(LinkedView):
             size=max(3.0 * self.source.voxel_size, 1.0),
             face_color="red",
             ndim=3,
-            units=volume_layer.units,  # mixed units disable napari's scale bar
+            units=volume_layer.units[-3:],  # mixed units disable napari's scale bar
         )
         if cpr is not None:  # the canvas's callbacks run whichever layer is selected
             cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
         self.set_position(0.0)
         state_of(viewer).sections.append(self)
+        self._unfollow = follow_frames(viewer, volume_layer, self._on_frame)
 
     # ---- what the view produces ---------------------------------------------------------
     @property
@@ -368,6 +378,13 @@ class CrossSectionView(LinkedView):
             "angle": float(sec.angle),
             "size": float(sec.size),
         }
+
+    def _on_frame(self) -> None:
+        """The time slider shows another frame of the volume: section that one."""
+        if getattr(self, "closed", False):
+            return
+        self.source = state_of(self.viewer).volume_source(self.volume_layer)
+        self.set_position(self.s)
 
     # ---- model -------------------------------------------------------------------------
     def _section(self, s: float):
@@ -490,6 +507,7 @@ class CrossSectionView(LinkedView):
         self._remove_pick_marker()
         self.canvas.close_canvas()
         self.viewer.window.remove_dock_widget(self.dock)
+        self._unfollow()
         self.closed = True
         sections = state_of(self.viewer).sections
         if self in sections:

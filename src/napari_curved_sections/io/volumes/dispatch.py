@@ -12,15 +12,15 @@ import os
 from pathlib import Path
 
 from .detect import volume_kind
-from .dicom import open_dicom
-from .nifti import open_nifti
+from .dicom import list_dicom_series, open_dicom
+from .nifti import check_gzip, open_nifti
 from .npy import open_npy
 from .ome_zarr import open_zarr
 from .opened import OpenedVolume, checked
 from .sample import SAMPLES, open_sample
 from .tiff import open_tiff
 
-__all__ = ["open_volume"]
+__all__ = ["open_volume", "open_volumes"]
 
 
 def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
@@ -29,9 +29,12 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
     Parameters
     ----------
     path : str or os.PathLike
-        A file, a folder (OME-Zarr / zarr, or DICOM files) or ``sample:NAME``.
-    frame : int, optional
-        Frame of a 4D NIfTI (default 0; the number of frames is in ``metadata``).
+        A file (a DICOM file opens its own object, e.g. an enhanced multi-frame image), a
+        folder (OME-Zarr / zarr, or DICOM files) or ``sample:NAME``.
+    frame : int or "all", optional
+        Frame of a 4D NIfTI or DICOM time series (default 0; the number of frames is
+        ``metadata["n_frames"]``); ``"all"`` opens the whole series as one 4D volume, frame
+        axis first (:attr:`OpenedVolume.time_axis`, :meth:`OpenedVolume.frame`).
     series : str or int, optional
         DICOM series of a folder holding several: its SeriesInstanceUID, its
         SeriesDescription, or its index in :func:`~.dicom.list_dicom_series`.
@@ -51,8 +54,10 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
     """
     spec = os.fspath(path)
     kind = volume_kind(spec)
-    if frame is not None and kind != "nifti":
-        raise ValueError(f"frame applies to 4D NIfTI files only, not {spec!r}; remove it")
+    if frame is not None and kind not in ("nifti", "dicom"):
+        raise ValueError(
+            f"frame applies to 4D NIfTI and DICOM series only, not {spec!r}; remove it"
+        )
     if series is not None and kind != "dicom":
         raise ValueError(f"series applies to DICOM folders only, not {spec!r}; remove it")
     if kind == "sample":
@@ -83,11 +88,51 @@ def open_volume(path, *, frame=None, series=None) -> OpenedVolume:
         raise ValueError(f"cannot read volume {spec!r}: {type(exc).__name__}: {exc}") from None
 
 
+def open_volumes(path, *, frame=None) -> list:
+    """Every volume of ``path``: one per DICOM series (and stack) of a folder, else the one.
+
+    What a viewer opens when a file or folder is dropped: a ``.nii.gz`` is decompressed once
+    (constant memory) so that a damaged stream is reported now, not at the first draw; a
+    series that cannot be opened is reported without stopping the others.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    frame : int or "all", optional
+        As in :func:`open_volume` (``"all"``: 4D series whole).
+
+    Returns
+    -------
+    list of (OpenedVolume or None, str or None)
+        A volume and None, or None and the one-line problem of that series.
+
+    Raises
+    ------
+    ValueError
+        The file (or the folder as a whole) cannot be read.
+    """
+    p = Path(os.fspath(path))
+    if p.name.lower().endswith(".gz") and not p.is_dir() and volume_kind(p) == "nifti":
+        check_gzip(p)
+    if volume_kind(p) != "dicom" or not p.is_dir():
+        return [(open_volume(p, frame=frame), None)]
+    found = list_dicom_series(p)
+    if len(found) <= 1:
+        return [(open_volume(p, frame=frame), None)]
+    out = []
+    for s in found:
+        try:
+            out.append((open_volume(p, series=s.key, frame=frame), None))
+        except ValueError as exc:
+            out.append((None, f"DICOM series {s.label!r} not opened: {exc}"))
+    return out
+
+
 def _open(kind: str, path: Path, *, frame, series) -> OpenedVolume:
     if kind == "nifti":
         return open_nifti(path, frame=frame)
     if kind == "dicom":
-        return open_dicom(path, series=series)
+        return open_dicom(path, series=series, frame=frame)
     if kind == "zarr":
         return open_zarr(path)
     if kind == "tiff":
