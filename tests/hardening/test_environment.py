@@ -6,8 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 SRC = Path(__file__).resolve().parents[2] / "src"
 PKG = SRC / "napari_curved_sections"
 
@@ -97,7 +95,7 @@ def test_caching_is_switched_off_with_one_note_when_nothing_is_writable(tmp_path
     assert proc.stdout.split()[1:] == ["3.5", "True"]
 
 
-# ---- the viewer command ---------------------------------------------------------------
+# ---- the viewer command (the display probe: tests/plugin/test_app_display.py) ---------------
 def _app(*args, **env_extra):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env.pop("QT_QPA_PLATFORM", None)
@@ -109,28 +107,6 @@ def _app(*args, **env_extra):
         text=True,
         timeout=300,
     )
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="X11/Wayland platforms")
-def test_viewer_without_a_display_exits_2_with_one_line():
-    proc = _app()
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "no display" in lines[0] and "--screenshot PATH" in lines[0]
-    assert "scripts/dev.sh demo" in lines[0]
-
-
-def test_no_display_check():
-    from napari_curved_sections.plugin.app import no_display
-
-    if not sys.platform.startswith("linux"):
-        pytest.skip("X11/Wayland platforms")
-    assert no_display({}) is not None
-    assert no_display({"DISPLAY": ":0"}) is None
-    assert no_display({"WAYLAND_DISPLAY": "wayland-0"}) is None
-    for platform in ("offscreen", "minimal"):  # napari draws nothing there: refused
-        msg = no_display({"DISPLAY": ":0", "QT_QPA_PLATFORM": platform})
-        assert msg is not None and platform in msg and "xvfb-run" in msg
 
 
 def test_unknown_sub_command_is_one_line():

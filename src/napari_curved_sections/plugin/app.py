@@ -233,32 +233,142 @@ def _main(argv) -> int:
     return 0
 
 
-def no_display(environ=None) -> str | None:
+#: Qt's platform plugins (``QT_QPA_PLATFORM``) when the Qt binding's folder cannot be read.
+_KNOWN_PLATFORMS = frozenset(
+    "xcb wayland wayland-egl eglfs linuxfb vnc offscreen minimal minimalegl vkkhrdisplay".split()
+)
+_XDG_SESSION = "XDG_SESSION_TYPE"
+
+
+def no_display(environ=None, *, reachable=None) -> str | None:
     """Why no window can open here (one line), or None when a display is available.
 
-    On Linux/BSD Qt needs an X11 or Wayland display; without one it aborts the process
-    (SIGABRT). Qt's ``offscreen`` / ``minimal`` platforms (``QT_QPA_PLATFORM``) start but
-    napari draws nothing with them (blank screenshots on these machines), so they are
-    refused too, with the Xvfb command to use instead.
+    Probed before Qt starts, because Qt aborts the process (SIGABRT) when its platform
+    cannot start: on Linux/BSD the X11 display (``DISPLAY``) or Wayland compositor
+    (``WAYLAND_DISPLAY``) must accept a connection, and ``QT_QPA_PLATFORM`` must name a Qt
+    platform that exists. Qt's ``offscreen`` / ``minimal`` platforms start but napari draws
+    nothing with them (blank screenshots on these machines), so they are refused too,
+    with the Xvfb command to use instead.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        Default ``os.environ``.
+    reachable : callable, optional
+        ``reachable(kind, value, environ) -> bool`` for ``kind`` ``"x11"`` or
+        ``"wayland"``; default :func:`display_reachable` (a socket connection).
     """
     env = os.environ if environ is None else environ
+    reachable = display_reachable if reachable is None else reachable
     if not sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
         return None
-    platform = env.get("QT_QPA_PLATFORM", "").split(":")[0]
-    if platform in ("offscreen", "minimal"):
-        return (
-            f"QT_QPA_PLATFORM={platform}: napari renders nothing on Qt's {platform} "
-            "platform; unset it and run under xvfb-run -a (with --screenshot PATH), or "
-            "`bash scripts/dev.sh demo`"
-        )
-    if env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
+    hint = "run under xvfb-run -a with --screenshot PATH, or `bash scripts/dev.sh demo`"
+    wanted = [p.split(":")[0].strip() for p in env.get("QT_QPA_PLATFORM", "").split(";")]
+    wanted = [p for p in wanted if p]
+    for platform in wanted:
+        if platform in ("offscreen", "minimal"):
+            return (
+                f"QT_QPA_PLATFORM={platform}: napari renders nothing on Qt's {platform} "
+                "platform; unset it and run under xvfb-run -a (with --screenshot PATH), or "
+                "`bash scripts/dev.sh demo`"
+            )
+    if wanted:
+        known = qt_platforms()
+        if not any(p in known for p in wanted):
+            return (
+                f"QT_QPA_PLATFORM={env['QT_QPA_PLATFORM']!r} names no Qt platform (this Qt "
+                f"has {', '.join(sorted(known))}); unset it or set it to xcb or wayland"
+            )
+        if any(p in ("vnc", "eglfs", "linuxfb", "vkkhrdisplay", "minimalegl") for p in wanted):
+            return None
+    x11, wayland = env.get("DISPLAY"), env.get("WAYLAND_DISPLAY")
+    x_ok = bool(x11) and reachable("x11", x11, env)
+    w_ok = bool(wayland) and reachable("wayland", wayland, env)
+    need = [p for p in wanted if p in ("xcb", "wayland", "wayland-egl")]
+    if need:  # Qt tries the listed platforms in order
+        if any((x_ok if p == "xcb" else w_ok) for p in need):
+            return None
+    elif x_ok or w_ok:
         return None
-    if platform in ("vnc", "eglfs"):
-        return None
-    return (
-        "no display (DISPLAY is not set); run under xvfb-run -a with --screenshot PATH, or "
-        "`bash scripts/dev.sh demo`"
-    )
+    if not x11 and not wayland:
+        return f"no display (DISPLAY is not set); {hint}"
+    dead = []
+    if x11 and not x_ok:
+        dead.append(f"the X display DISPLAY={x11!r} does not answer")
+    if wayland and not w_ok:
+        dead.append(f"the Wayland compositor WAYLAND_DISPLAY={wayland!r} does not answer")
+    if not dead:  # reachable, but not by the platform QT_QPA_PLATFORM asks for
+        var = "DISPLAY (X11)" if "xcb" in need else "WAYLAND_DISPLAY (a Wayland compositor)"
+        dead.append(f"QT_QPA_PLATFORM={env['QT_QPA_PLATFORM']!r} needs {var}, which is not set")
+    return f"no display: {'; '.join(dead)}; {hint}"
+
+
+def qt_platforms() -> frozenset:
+    """The platform plugins of the installed Qt binding (without importing Qt)."""
+    import importlib.util
+    from pathlib import Path
+
+    for binding, sub in (("PyQt6", "Qt6"), ("PySide6", "Qt"), ("PyQt5", "Qt5"), ("PySide2", "Qt")):
+        try:
+            spec = importlib.util.find_spec(binding)
+        except (ImportError, ValueError):
+            continue
+        if spec is None or not spec.submodule_search_locations:
+            continue
+        folder = Path(next(iter(spec.submodule_search_locations))) / sub / "plugins" / "platforms"
+        names = {
+            p.name.split(".")[0][len("libq") :] if p.name.startswith("libq") else p.stem[1:]
+            for p in folder.glob("*q*.*")
+        }
+        if names:
+            return frozenset(names)
+    return _KNOWN_PLATFORMS
+
+
+def display_reachable(kind: str, value: str, environ=None, timeout: float = 2.0) -> bool:
+    """Does the X11 display or Wayland compositor ``value`` accept a connection?
+
+    X11: ``[host]:N[.S]`` — the local socket ``/tmp/.X11-unix/XN`` (also Linux's abstract
+    one) or TCP port ``6000 + N`` on ``host``; Wayland: the socket ``value`` (absolute) or
+    ``$XDG_RUNTIME_DIR/value``. Only a connection is made: nothing is sent.
+    """
+    import socket
+
+    env = os.environ if environ is None else environ
+    paths, tcp = [], None
+    if kind == "wayland":
+        runtime = env.get("XDG_RUNTIME_DIR", "")
+        paths.append(value if value.startswith("/") else os.path.join(runtime, value))
+    else:
+        host, sep, rest = value.rpartition(":")
+        if not sep:
+            return False
+        number = rest.split(".")[0]
+        if not number.isdigit():
+            return False
+        if host.startswith("/"):  # macOS-style launchd socket path
+            paths.append(value)
+        elif host in ("", "unix"):
+            paths += [f"\0/tmp/.X11-unix/X{number}", f"/tmp/.X11-unix/X{number}"]
+        else:
+            tcp = (host, 6000 + int(number))
+    for path in paths:
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        sock.settimeout(timeout)
+        try:
+            sock.connect(path)  # a leading NUL: Linux's abstract socket namespace
+            return True
+        except OSError:
+            continue
+        finally:
+            sock.close()
+    if tcp is not None:
+        try:
+            socket.create_connection(tcp, timeout=timeout).close()
+            return True
+        except OSError:
+            return False
+    return False
 
 
 if __name__ == "__main__":  # pragma: no cover
