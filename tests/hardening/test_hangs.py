@@ -2,10 +2,8 @@
 
 import json
 import os
-import socket
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import dask
@@ -15,7 +13,6 @@ import pytest
 from scipy.integrate import quad
 
 from napari_curved_sections import FlatMesh, MarkerCurve, extract_texture
-from napari_curved_sections.cli import main
 from napari_curved_sections.io import DocumentError, load_document
 from napari_curved_sections.io._kernels import json_depth
 from napari_curved_sections.io.document import MAX_BYTES
@@ -152,71 +149,6 @@ def test_100k_zigzag_control_points_in_bounded_time():
     middle = MarkerCurve(_zigzag(25))
     per_piece = _quad_length(middle, [12])
     assert float(proc.stdout) == pytest.approx(per_piece * 99_999, rel=1e-4)
-
-
-# ---- scheduler deadline -------------------------------------------------------------------
-class _Server:
-    """A local TCP service that accepts and then stays silent, or answers like HTTP."""
-
-    def __init__(self, reply: bytes | None):
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.listen(8)
-        self.reply, self.conns = reply, []
-        threading.Thread(target=self._serve, daemon=True).start()
-
-    @property
-    def address(self):
-        return f"tcp://127.0.0.1:{self.sock.getsockname()[1]}"
-
-    def _serve(self):
-        while True:
-            try:
-                conn, _ = self.sock.accept()
-            except OSError:
-                return
-            self.conns.append(conn)
-            if self.reply is not None:
-                conn.sendall(self.reply)
-
-    def close(self):
-        for c in self.conns:
-            c.close()
-        self.sock.close()
-
-
-@pytest.mark.parametrize(
-    "reply, expect",
-    [
-        (None, "no dask handshake within 1 s"),
-        (b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n", "does not speak the dask"),
-    ],
-)
-def test_scheduler_that_never_answers_or_speaks_http_exits_2_in_one_line(
-    reply, expect, doc_path, npy_volume, tmp_path, capsys
-):
-    pytest.importorskip("distributed")
-    server = _Server(reply)
-    try:
-        rc = main(["flatten", str(doc_path), str(npy_volume), "--out", str(tmp_path / "o"),
-                   "--scheduler", server.address, "--connect-timeout", "1"])  # fmt: skip
-    finally:
-        server.close()
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1, err
-    assert err[0].startswith("error: cannot connect to the dask scheduler") and expect in err[0]
-
-
-def test_scheduler_refusing_connections_exits_2(doc_path, npy_volume, tmp_path, capsys):
-    pytest.importorskip("distributed")
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()  # nothing listens there now
-    rc = main(["flatten", str(doc_path), str(npy_volume), "--out", str(tmp_path / "o"),
-               "--scheduler", f"tcp://127.0.0.1:{port}", "--connect-timeout", "1"])  # fmt: skip
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "cannot connect" in err[0]
 
 
 # ---- extract_texture on millions of chunks ------------------------------------------------

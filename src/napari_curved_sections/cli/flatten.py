@@ -423,20 +423,28 @@ def _scheduler(address, timeout: float = 10.0):
         ) from None
     import logging
 
-    if not logging.getLogger("distributed").handlers:
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # one error line, no logs
+    # distributed installs its own handlers: its logs (tracebacks of a failed handshake
+    # included) are silenced for the run, so a failure is the one error line
+    loggers = [logging.getLogger(n) for n in ("distributed", "asyncio", "tornado")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
     from .scheduler import connect
 
     try:
-        client = connect(address, timeout)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise UsageError(
-            f"cannot connect to the dask scheduler at {address!r}: {line(exc)}"
-        ) from None
-    try:
-        yield client
+        try:
+            client = connect(address, timeout)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UsageError(
+                f"cannot connect to the dask scheduler at {address!r}: {line(exc)}"
+            ) from None
+        try:
+            yield client
+        finally:
+            client.close()
     finally:
-        client.close()
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 def _interactive(args) -> bool:

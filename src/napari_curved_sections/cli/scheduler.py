@@ -5,7 +5,9 @@ handshake: a service that accepts and never answers hangs it for good, and one t
 answers something else (an HTTP server) is read as a frame length (``MemoryError`` for
 exabytes). So a plain TCP address is probed first — a scheduler speaks first on a new
 connection, sending its handshake, a length-prefixed frame — and the client is then
-created in a daemon thread joined with the remaining time.
+created in a daemon thread joined with the remaining time. A scheduler without workers
+would hold every task forever: the client waits for one within the remaining time, then
+refuses.
 """
 
 from __future__ import annotations
@@ -96,5 +98,32 @@ def connect(address: str, timeout: float):
     if "error" in box:
         exc = box["error"]
         msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise ConnectError(f"{type(exc).__name__}: {msg}"[:300]) from None
-    return box["client"]
+        if "versions may not be in sync" in msg:  # its reply to the handshake was not dask's
+            msg = "the service answered, but not like a dask scheduler of this version"
+        else:
+            msg = f"{type(exc).__name__}: {msg}"
+        raise ConnectError(msg[:300]) from None
+    client = box["client"]
+    try:
+        _wait_for_workers(client, max(timeout - (time.monotonic() - start), 0.5), timeout)
+    except BaseException:
+        client.close()
+        raise
+    return client
+
+
+def _wait_for_workers(client, left: float, timeout: float) -> None:
+    """Raise :class:`ConnectError` unless a worker is (or joins) within ``left`` seconds."""
+    deadline = time.monotonic() + left
+    while True:
+        try:
+            if client.scheduler_info().get("workers"):
+                return
+        except Exception as exc:  # the scheduler went away
+            raise ConnectError(f"the scheduler stopped answering: {type(exc).__name__}") from None
+        if time.monotonic() >= deadline:
+            raise ConnectError(
+                f"the scheduler has no workers (none joined within {timeout:g} s), so no "
+                "chunk would ever be read; start one (dask worker ADDRESS) or drop --scheduler"
+            )
+        time.sleep(0.1)
