@@ -261,3 +261,28 @@ def test_document_is_console_api():
     assert ncs.load_document is load_document
     for name in ("Document", "DocumentError", "save_document"):
         assert name in ncs.__all__
+
+
+@pytest.mark.parametrize("bad", ["x", True, None, [1.0, 2.0]])
+def test_a_flood_of_bad_points_stops_at_the_first_errors(bad):
+    from napari_curved_sections.io.document import MAX_ERRORS
+
+    data = _valid()
+    point = bad if isinstance(bad, list) else [bad, 0.0, 1.0]
+    data["curves"] = [
+        {"name": f"c{i}", "points": [point] * 20_000} for i in range(50)
+    ]  # 1 000 000 bad points: pydantic alone would list 3 million errors
+    with pytest.raises(DocumentError) as info:
+        Document.from_data(data)
+    err = info.value
+    assert len(err.errors) == MAX_ERRORS
+    assert err.errors[0][0] == ("curves[0].points[0]" if isinstance(bad, list) else
+                                "curves[0].points[0][0]")  # fmt: skip
+    assert f"stopped at the first {MAX_ERRORS}" in str(err) and "\n" not in str(err)
+
+
+def test_valid_points_of_every_number_kind_pass_the_flood_scan():
+    from napari_curved_sections.io.document import _point_errors
+
+    data = {"curves": [{"points": [[0, 1.5, -2], [10**6, 1e-300, 3.0]]}, {"points": "x"}, 7]}
+    assert _point_errors(data, 20) == []

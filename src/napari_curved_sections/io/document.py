@@ -65,6 +65,9 @@ MAX_SURFACES = 1000
 MAX_POINTS = 100_000
 MAX_COONS_CURVES = 256
 MAX_ERRORS_SHOWN = 3
+#: Validation stops after this many bad control points (a flood of them would take minutes
+#: and gigabytes to list in full).
+MAX_ERRORS = 20
 _SURFACE_KEYS = [
     "name",
     "type",
@@ -385,6 +388,14 @@ class Document(_Model):
                 f"version of napari-curved-sections reads version {VERSION}",
                 [("version", "unsupported version")],
             )
+        flood = _point_errors(data, MAX_ERRORS)
+        if flood:
+            head = "; ".join(f"{loc}: {msg}" for loc, msg in flood[:MAX_ERRORS_SHOWN])
+            more = len(flood) - MAX_ERRORS_SHOWN
+            tail = f" (and {more} more error{'s' if more > 1 else ''})" if more > 0 else ""
+            if len(flood) >= MAX_ERRORS:
+                tail = f" (and more errors: validation stopped at the first {MAX_ERRORS})"
+            raise DocumentError(f"{source}: {head}{tail}", flood)
         try:
             return cls.model_validate(data)
         except ValidationError as exc:
@@ -499,6 +510,41 @@ def _pairs(pairs: list[tuple[str, Any]]) -> dict:
             raise DocumentError(f"duplicate key {_short(key)} in a JSON object")
         out[key] = value
     return out
+
+
+def _point_errors(data: dict, limit: int) -> list[tuple[str, str]]:
+    """The first ``limit`` control points that are not ``[z, y, x]`` of JSON numbers.
+
+    A cheap scan before the model's validation, which lists every bad element (three per
+    point) and would take minutes and gigabytes on a document of millions of them.
+    """
+    errors = []
+    curves = data.get("curves")
+    if not isinstance(curves, list):
+        return errors
+    for i, curve in enumerate(curves[: MAX_CURVES + 1]):
+        points = curve.get("points") if isinstance(curve, dict) else None
+        if not isinstance(points, list) or _all_points(points):
+            continue
+        for j, p in enumerate(points):
+            if type(p) is list and len(p) == 3 and all(type(x) in (int, float) for x in p):
+                continue
+            if type(p) is not list or len(p) != 3:
+                what = f"a point must be a list of 3 numbers [z, y, x] (got {_short(p)})"
+            else:
+                k = next(k for k, x in enumerate(p) if type(x) not in (int, float))
+                j = f"{j}][{k}"
+                what = f"Input should be a valid number (got {_short(p[k])})"
+            errors.append((f"curves[{i}].points[{j}]", what))
+            if len(errors) >= limit:
+                return errors
+    return errors
+
+
+def _all_points(points: list) -> bool:
+    """Every item is a list of 3 JSON numbers (the fast test of valid data)."""
+    flat = [x for p in points if type(p) is list and len(p) == 3 for x in p]
+    return len(flat) == 3 * len(points) and set(map(type, flat)) <= {int, float}
 
 
 def _depth(text: str) -> int:
