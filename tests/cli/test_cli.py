@@ -290,3 +290,17 @@ def test_console_script_runs_flatten_without_napari(tmp_path, small_doc, ome_zar
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.split()[-2:] == ["0", "False"], out.stderr
+
+
+def test_memory_budget_bounds_the_mesh_and_its_distortion(
+    tmp_path, small_doc, ome_zarr, cli_error
+):
+    data = json.loads(small_doc.read_text())
+    data["surfaces"][1]["flatten"]["steps"] = [4e-4, 4e-4]  # 6.25 M vertices for 47x62 px
+    doc = tmp_path / "fine.curved.json"
+    doc.write_text(json.dumps(data))
+    line = cli_error(["flatten", doc, ome_zarr, "--out", tmp_path / "o", "--surface", "sheet",
+                      "--memory-budget", "2G"])  # fmt: skip
+    assert line.startswith("error: surface 'sheet': the surface grid at steps=(0.0004, 0.0004)")
+    assert "use steps >=" in line and "1.86 GiB" in line
+    assert not (tmp_path / "o").exists()

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from .._budget import check_output_size
 from .._validation import as_points, in_range
 
 # Gauss-Legendre nodes for arc length (|α'| of a cubic is smooth except at cusps).
@@ -20,6 +21,9 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 _SUB = 16
 # spline pieces integrated per vectorized block; intervals per side of a cusp
 _PIECES_PER_BLOCK = 4096
+#: Bytes one adaptive polyline sample costs while it is refined (t, points, midpoints,
+#: distances and the sorted copy).
+POLYLINE_BYTES_PER_SAMPLE = 160
 _GRADED = 16
 
 
@@ -148,6 +152,14 @@ class MarkerCurve:
                 split[bad + 1] = True
             if not split.any():
                 break
+            # each level may double the samples: estimated before the next is allocated
+            check_output_size(
+                float(len(t) + int(split.sum())) * POLYLINE_BYTES_PER_SAMPLE,
+                "max_height",
+                float(max_height),
+                "the polyline",
+                exponent=-0.5,
+            )
             t = np.sort(np.concatenate([t, mid[split]]))
         return Polyline(t, self(t))
 

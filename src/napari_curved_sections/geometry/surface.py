@@ -172,6 +172,9 @@ class Surface(ABC):
         nu, nv = int(nu), int(nv)
         if nu < 2 or nv < 2:
             raise ValueError(f"mesh needs at least 2 samples per direction, got {nu} × {nv}")
+        check_output_size(
+            float(nu) * nv * MESH_BYTES_PER_VERTEX, "(nu, nv)", (nu, nv), "the mesh", exponent=2
+        )
         u = np.linspace(*self.u_range, nu)
         v = np.linspace(*self.v_range, nv)
         return self.mesh_from_grid(u, v)

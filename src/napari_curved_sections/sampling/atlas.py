@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._budget import check_output_size
 from .._validation import as_points, as_positive, check_budget, check_order
 from . import _kernels
 from .chunks import ReadStats, gather
@@ -148,6 +149,11 @@ def _as_mesh(mesh):
     return vertices, faces, uv
 
 
+#: Bytes per atlas texel while it is sampled: its 3D point, value, mask and the gather's
+#: per-sample work arrays (an order-of-magnitude estimate).
+ATLAS_BYTES_PER_TEXEL = 128
+
+
 def _atlas_shape(atlas_shape):
     try:
         hu, hv = (int(s) for s in atlas_shape)
@@ -237,6 +243,9 @@ def surface_texture(
     if atlas_shape is None:
         return out
     hu, hv = _atlas_shape(atlas_shape)
+    check_output_size(
+        float(hu) * hv * ATLAS_BYTES_PER_TEXEL, "atlas_shape", (hu, hv), "the atlas", exponent=2
+    )
     if uv is None:
         raise ValueError(
             "an atlas needs (u, v) per vertex: pass (vertices, faces, uv) or a surface"

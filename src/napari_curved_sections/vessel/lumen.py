@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 from scipy import ndimage as ndi
 
+from .._budget import check_output_size
 from .._validation import as_finite, as_positive
 from ..sampling.transforms import WorldToVoxel
 from ._sections import Sampler
@@ -121,6 +122,26 @@ def _measure(field, level, px):
     return float(len(idx)) * px * px, d_min * px, d_max * px, centroid, touches
 
 
+#: Most sections one profile measures (each is a small image measured in Python): a
+#: finer step would run for hours.
+MAX_SECTIONS = 100_000
+#: Bytes a profile holds per section (results, frames, arc lengths).
+_SECTION_BYTES = 256
+
+
+def check_sections(length: float, step: float) -> None:
+    """Refuse a ``step`` giving more than :data:`MAX_SECTIONS` sections, or more section
+    records than the memory budget holds, naming a ``step`` that fits."""
+    count = float(length) / float(step) + 1.0
+    if count > MAX_SECTIONS:
+        fit = float(length) / (MAX_SECTIONS - 1)
+        raise ValueError(
+            f"step={step:g} gives {count:.3g} sections along the {length:g}-unit curve, more "
+            f"than {MAX_SECTIONS}; use step >= {fit:.3g}"
+        )
+    check_output_size(count * _SECTION_BYTES, "step", step, "the profile", exponent=-1)
+
+
 def lumen_profile(
     curve,
     labels,
@@ -211,6 +232,7 @@ def lumen_profile(
         raise ValueError("labels must be a 3D (z, y, x) volume, not multichannel")
     fixed = size is not None
     side = as_positive(size, "size") if fixed else _START_VOXELS * float(voxel.max())
+    check_sections(curve.length, step)
     s = np.arange(0.0, curve.length + 1e-9 * max(curve.length, 1.0), step)
     frames = frames_of(curve, up)
     x, _, n, b, _ = frames.at(np.clip(s, 0.0, curve.length))

@@ -1,4 +1,4 @@
-"""Issue 16, memory: oversized requests are refused from one estimate, before allocating.
+"""Memory (issues 16, 27): oversized requests are refused from one estimate, before allocating.
 
 Each case runs in a subprocess whose address space is capped (``RLIMIT_AS``) a little
 above what the interpreter and the kernels need: a request that allocated first would end
@@ -17,7 +17,7 @@ import pytest
 from napari_curved_sections._budget import check_output_size, output_budget
 
 resource = pytest.importorskip("resource")
-SRC = Path(__file__).resolve().parents[2] / "src"
+SRC = Path(__file__).resolve().parents[1] / "src"
 
 _PRELUDE = textwrap.dedent(
     """
@@ -27,6 +27,7 @@ _PRELUDE = textwrap.dedent(
     from napari_curved_sections.sampling import rasterize
     from napari_curved_sections._budget import output_budget
     from napari_curved_sections.flatten.radial import RadialFlattener
+    from napari_curved_sections.vessel import lumen_profile
 
     curve_a = MarkerCurve([[10, 10, 5], [20, 22, 12], [30, 15, 20.0]])
     curve_b = MarkerCurve([[10, 5, 5], [12, 20, 8], [10, 33, 10.0]])
@@ -71,6 +72,11 @@ _PRELUDE = textwrap.dedent(
          "MarkerCurve([[9, 0, 0], [9, 5, 1e9]])]), (0.5, 0.5)), vol, pixel_size=0.5)",
          "pixel_size"),
         ("rasterize([[0, 0], [1e6, 0], [0, 1e6]], [[0, 1, 2]], 1e-3)", "pixel_size"),
+        ("coons.mesh(2e5, 2e5)", "(nu, nv)"),
+        ("surface_texture(coons, vol, atlas_shape=(100000, 100000))", "atlas_shape"),
+        ("curve_a.polyline(1e-300, max_depth=60)", "max_height"),
+        ("sample(vol, np.broadcast_to(np.zeros(3), (300_000_000, 3)))", "points per call"),
+        ("lumen_profile(curve_a, np.ones((40, 40, 40), np.uint8), step=1e-5)", "step"),
     ],
 )  # fmt: skip
 def test_oversized_requests_are_refused_before_allocating(call, param):
@@ -84,7 +90,7 @@ def test_oversized_requests_are_refused_before_allocating(call, param):
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = proc.stdout.strip().splitlines()[-1]
     assert out.startswith("ValueError:"), out
-    assert param in out and ("memory" in out or "intervals" in out), out
+    assert param in out and any(w in out for w in ("memory", "intervals", "sections")), out
 
 
 def test_the_suggested_value_fits():
