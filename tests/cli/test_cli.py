@@ -304,3 +304,15 @@ def test_memory_budget_bounds_the_mesh_and_its_distortion(
     assert line.startswith("error: surface 'sheet': the surface grid at steps=(0.0004, 0.0004)")
     assert "use steps >=" in line and "1.86 GiB" in line
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_an_all_nan_volume_is_reported_as_such(value, doc_path, tmp_path, capsys):
+    vol = tmp_path / "v" / "nan.npy"
+    vol.parent.mkdir()
+    np.save(vol, np.full((40, 40, 40), value, np.float32))
+    rc = main(["flatten", str(doc_path), str(vol), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 3 and len(err) == 2, err
+    for line in err:
+        assert "samples only NaN/inf voxels" in line and "misses the volume" not in line
