@@ -17,7 +17,13 @@ import numpy as np
 
 from .document import Document, VolumeSpec
 
-__all__ = ["geometry_differences", "resolve_source", "volume_spec", "with_document_path"]
+__all__ = [
+    "geometry_differences",
+    "outside_document",
+    "resolve_source",
+    "volume_spec",
+    "with_document_path",
+]
 
 #: world-length tolerance of geometry comparisons, in units of the smallest voxel
 _TOL = 1e-4
@@ -80,6 +86,38 @@ def resolve_source(spec: VolumeSpec, document=None) -> str:
     if not src.is_absolute() and document is not None:
         src = Path(os.fspath(document)).resolve().parent / src
     return str(src)
+
+
+def outside_document(spec: VolumeSpec, document=None) -> str | None:
+    """Why a session's recorded volume must not be opened unasked, or None when it may.
+
+    A document names its volume; opening it reads whatever the path points at (a huge
+    folder, a device, someone else's data). Only a sample or a path inside the document's
+    own folder (symbolic links resolved) is opened on its own; ``../x`` or an absolute path
+    elsewhere needs the user's word: the napari plugin leaves it to them (they open it),
+    the CLI takes the volume from its command line only.
+
+    Returns
+    -------
+    str or None
+        One line naming the path and where it points, for a notification.
+    """
+    if spec.source.startswith("sample:"):
+        return None
+    src = resolve_source(spec, document)
+    if document is None:
+        return (
+            f"the session's volume {spec.source!r} is not opened: the session has no folder "
+            "to confine it to; open the volume yourself, then the session"
+        )
+    folder = os.path.realpath(Path(os.fspath(document)).parent)
+    real = os.path.realpath(src)
+    if real == folder or os.path.commonpath([real, folder]) != folder:
+        return (
+            f"the session's volume {spec.source!r} lies outside the session's folder ({real}); "
+            "it is not opened unasked: open it yourself if you trust it, then the session"
+        )
+    return None
 
 
 def geometry_differences(spec: VolumeSpec, *, affine, shape, dtype=None, units=None) -> list:

@@ -259,9 +259,13 @@ def open_recorded_volume(viewer, spec, document=None, notes=None):
 
     ``notes`` (a list) receives what happened: opened from the path, or the path is gone.
     """
-    from ..io.provenance import resolve_source
+    from ..io.provenance import outside_document, resolve_source
 
     notes = [] if notes is None else notes
+    refused = outside_document(spec, document)  # ../x, an absolute path: the user opens it
+    if refused is not None:
+        notes.append(refused)
+        return None
     src = resolve_source(spec, document)
     if src.startswith("sample:"):
         try:
