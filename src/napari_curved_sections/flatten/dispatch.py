@@ -46,7 +46,8 @@ def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
     ------
     ValueError
         An invalid spec (naming the field), ``method="ruled"`` on a surface that is not
-        ruled, or what the flattening itself refuses (e.g. a plane tangent at the focus).
+        ruled, or what the flattening itself refuses (e.g. a plane tangent at the focus);
+        a flattening without a single face.
 
     Examples
     --------
@@ -58,6 +59,16 @@ def flatten(surface, spec, *, plane: OptimalPlane | None = None) -> FlatMesh:
     >>> flat.method
     'radial'
     """
+    flat = _flatten(surface, spec, plane)
+    if not len(flat.faces):  # e.g. crossing Coons curves: no face would be drawn or measured
+        raise ValueError(
+            f"the {flat.method or 'flat'} flattening has no faces: the surface folds or "
+            "collapses everywhere (e.g. crossing Coons curves); check the curves"
+        )
+    return flat
+
+
+def _flatten(surface, spec, plane) -> FlatMesh:
     from ..spec import FlattenSpec
 
     spec = FlattenSpec.validated(spec)
