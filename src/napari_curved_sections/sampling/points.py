@@ -87,16 +87,16 @@ def sample(
     budget = check_budget(memory_budget)
     limit = default_budget() if budget is None else budget
     n_c = vol.n_channels
-    # before any copy: a broadcast (or lazily strided) array of points costs nothing until
-    # it is made contiguous float64 (24 bytes a point) beside the output
-    per_point = 24 + n_c * output_dtype(vol, order).itemsize + 1
+    # checked before any copy: a broadcast (or lazily strided) array of points costs
+    # nothing until it is made contiguous float64 beside the output
+    per_point = n_c * output_dtype(vol, order).itemsize + 1
     shape = getattr(points, "shape", None)  # arrays only: a list is converted just once
     n = math.prod(tuple(shape)[:-1]) if shape is not None and len(shape) >= 1 else 0
     if n * per_point > limit:
         raise ValueError(
-            f"sampling {n} points needs {n * per_point} bytes (their float64 copy and the "
-            f"output), more than memory_budget={limit}; sample fewer points per call (at most "
-            f"{max(limit // per_point, 1)}) or raise memory_budget"
+            f"the output for {n} points needs {n * per_point} bytes (and their float64 "
+            f"copy {24 * n}), more than memory_budget={limit}; sample fewer points per "
+            f"call (at most {max(limit // per_point, 1)}) or raise memory_budget"
         )
     pts = as_points(points)
     lead = pts.shape[:-1]
@@ -104,8 +104,8 @@ def sample(
     need = base.shape[0] * per_point
     if need > limit:
         raise ValueError(
-            f"sampling {base.shape[0]} points needs {need} bytes (their float64 copy and the "
-            f"output), more than memory_budget={limit}; sample fewer points per call (at most "
+            f"the output for {base.shape[0]} points needs {need} bytes, more than "
+            f"memory_budget={limit}; sample fewer points per call (at most "
             f"{max(limit // per_point, 1)}) or raise memory_budget"
         )
     values, mask = gather(vol, base, np.zeros((1, 3)), np.zeros(1), w2v, order, fill_value, budget)

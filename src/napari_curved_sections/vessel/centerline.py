@@ -1,7 +1,11 @@
 """A marker curve along the skeleton of a segmented vessel.
 
-The label is skeletonized (``skimage.morphology.skeletonize``, 3D thinning), the skeleton's
-26-neighbour graph built with skan, its edges weighted by world length (anisotropic
+The label is read chunk by chunk (only its bounding box is held), then skeletonized
+(``skimage.morphology.skeletonize``, 3D thinning) on a grid twice as fine, eroded by one
+fine voxel: 3D thinning deletes a straight bar or tube of even width entirely (no voxel is
+its middle), and every width ``w`` becomes the odd ``2w - 1`` there; a skeleton voxel
+``j`` of the fine grid is the point ``j / 2`` of the labels' grid. The skeleton's
+26-neighbour graph is built with skan, its edges weighted by world length (anisotropic
 voxels and the layer affine included). The path is the shortest one between ``start`` and
 ``end`` (world points snapped to the nearest skeleton voxel) — in a branching tree the
 unique path between them — or, without them, the longest shortest path (the tree's
@@ -15,17 +19,75 @@ when this function runs, never at package import.
 
 from __future__ import annotations
 
+import itertools
 import math
+import warnings
 
 import numpy as np
 
 from .._validation import as_positive
 from ..geometry.curves import MarkerCurve
 from ..sampling.transforms import WorldToVoxel
-from .lumen import _absent
 
 # Default control-point spacing in voxels (of the largest voxel edge).
 _SPACING_VOXELS = 4.0
+#: Bytes of the fine (2x) grid per voxel of the label's bounding box during thinning:
+#: 8 fine voxels, their eroded copy and skimage's working copies.
+_THINNING_BYTES_PER_VOXEL = 48
+
+
+def _label_box(labels, label) -> tuple:
+    """``(mask of the label in its bounding box, box lower corner)``, or ``(None, values
+    present)`` when absent, reading ``labels`` one chunk at a time (dask, zarr) so only
+    the box (and one chunk) is ever held."""
+    shape = tuple(int(n) for n in labels.shape)
+    chunks = getattr(labels, "chunks", None)
+    if isinstance(labels, np.ndarray) or chunks is None:
+        mask = np.asarray(labels) == label
+        if not mask.any():
+            return None, np.unique(np.asarray(labels)).tolist()
+        idx = [
+            np.flatnonzero(mask.any(axis=tuple(j for j in range(3) if j != i))) for i in range(3)
+        ]
+        lo, hi = [int(i[0]) for i in idx], [int(i[-1]) + 1 for i in idx]
+        return mask[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))], tuple(lo)
+    if isinstance(chunks[0], (tuple, list)):  # dask: sizes per axis
+        edges = [np.concatenate([[0], np.cumsum(c)]).astype(int) for c in chunks]
+    else:  # zarr: one chunk shape
+        edges = [
+            np.r_[np.arange(0, n, c), n].astype(int) for n, c in zip(shape, chunks, strict=True)
+        ]
+    lo, hi = np.array(shape), np.zeros(3, int)
+    seen = set()
+    for cell in itertools.product(*(range(len(e) - 1) for e in edges)):
+        sl = tuple(slice(int(e[i]), int(e[i + 1])) for e, i in zip(edges, cell, strict=True))
+        values = np.asarray(labels[sl])
+        block = values == label
+        if not block.any():
+            if len(seen) <= 10:
+                seen.update(np.unique(values).tolist())
+            continue
+        where = np.argwhere(block)
+        start = np.array([s.start for s in sl])
+        lo = np.minimum(lo, start + where.min(axis=0))
+        hi = np.maximum(hi, start + where.max(axis=0) + 1)
+    if (hi <= lo).any():
+        return None, sorted(seen)
+    box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
+    return np.asarray(labels[box]) == label, tuple(int(a) for a in lo)
+
+
+def _thin(mask: np.ndarray, skeletonize) -> np.ndarray:
+    """Voxel coordinates (in ``mask``'s grid, halves included) of the skeleton of ``mask``
+    thinned on the 2x grid eroded by one fine voxel (every width odd, none vanishes)."""
+    from scipy.ndimage import binary_erosion
+
+    fine = np.pad(mask.repeat(2, 0).repeat(2, 1).repeat(2, 2), 2)
+    # erosion by the 2x2x2 cube anchored at its first corner: widths 2w -> 2w - 1, the
+    # result centred on the coarse voxel centres (fine voxel j <-> coarse j / 2)
+    eroded = binary_erosion(fine, np.ones((2, 2, 2), bool), origin=(-1, -1, -1))
+    skel = skeletonize(eroded)
+    return skel, -2  # fine index j (with the 2-voxel pad) -> coarse (j - 2) / 2
 
 
 def _voxel_to_world(w2v: WorldToVoxel, v: np.ndarray) -> np.ndarray:
@@ -75,6 +137,96 @@ def _smooth(path: np.ndarray, spacing: float) -> np.ndarray:
     return path[[0, -1]]
 
 
+#: A loop of the skeleton shorter than this (voxels) is a staircase artefact (three
+#: voxels touching diagonally), not a hole in the vessel.
+_MIN_LOOP = 8
+
+
+def _loops(graph, node: int, label) -> list | None:
+    """Warn when the skeleton piece holding ``node`` has loops (a centerline is one path
+    through it); for a single ring (spurs allowed) return its voxels in order round the
+    ring, else None."""
+    from scipy.sparse.csgraph import breadth_first_order
+
+    piece = breadth_first_order(graph, node, directed=False, return_predecessors=False)
+    sub = (graph[piece][:, piece] > 0).astype(np.int8).tocsr()
+    loops = int(sub.nnz // 2 - len(piece) + 1)
+    if loops <= 0:
+        return None
+    # prune leaves until none is left: what remains is the loops' core
+    keep = np.ones(len(piece), bool)
+    degree = np.diff(sub.indptr).astype(np.int64)
+    leaves = list(np.flatnonzero(degree <= 1))
+    while leaves:
+        i = leaves.pop()
+        if not keep[i]:
+            continue
+        keep[i] = False
+        for j in sub.indices[sub.indptr[i] : sub.indptr[i + 1]]:
+            if keep[j]:
+                degree[j] -= 1
+                if degree[j] == 1:
+                    leaves.append(j)
+    core = np.flatnonzero(keep)
+    if len(core) < _MIN_LOOP:
+        return None
+    if loops == 1 and np.all(degree[core] == 2):
+        order, prev, cur = [int(core[0])], -1, int(core[0])
+        while True:
+            nbrs = sub.indices[sub.indptr[cur] : sub.indptr[cur + 1]]
+            nxt = [int(j) for j in nbrs if keep[j] and j != prev]
+            if not nxt or nxt[0] == order[0]:
+                break
+            prev, cur = cur, nxt[0]
+            order.append(cur)
+        warnings.warn(
+            f"the skeleton of label {label!r} is a ring: the centerline goes once round it "
+            "(pass start and end for a part of it)",
+            stacklevel=3,
+        )
+        return [int(piece[i]) for i in order]
+    warnings.warn(
+        f"the skeleton of label {label!r} has {loops} loop(s) (a hole or a fused branch in "
+        "the segmentation); the centerline is one path through it — pass start and end to "
+        "choose which",
+        stacklevel=3,
+    )
+    return None
+
+
+def _depth(crop, coords, pad, w2v) -> np.ndarray:
+    """World distance to the label's boundary at each skeleton node (NaN for skan's dummy)."""
+    from scipy.ndimage import distance_transform_edt
+
+    edt = distance_transform_edt(np.pad(crop, 1), sampling=w2v.voxel_edges())
+    out = np.full(len(coords), np.nan)
+    ok = np.isfinite(coords[:, 0])
+    idx = np.rint((coords[ok] + pad) / 2.0).astype(int) + 1
+    idx = np.clip(idx, 0, np.array(edt.shape) - 1)
+    out[ok] = edt[tuple(idx.T)]
+    return out
+
+
+def _trim_caps(path, world, depth, *, trim_start: bool, trim_end: bool) -> np.ndarray:
+    """Drop the skeleton's run into a rounded end: from a free end inwards, the points
+    whose distance to the boundary still grows like the length walked (a cap's medial
+    axis is its centre; thinning keeps a tail to the tip)."""
+
+    def cut(p):
+        pts = world[p]
+        walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        inside = np.flatnonzero(walked > depth[p] + 0.5 * np.nanmin(depth[p]))
+        k = int(inside[0]) - 1 if len(inside) else 0
+        return max(min(k, len(p) // 4), 0)  # never more than a quarter of the path
+
+    if trim_start:
+        path = path[cut(path) :]
+    if trim_end:
+        k = cut(path[::-1])
+        path = path[: len(path) - k]
+    return path
+
+
 def centerline_from_labels(
     labels,
     label=1,
@@ -91,8 +243,8 @@ def centerline_from_labels(
     Parameters
     ----------
     labels : array
-        Labels volume ``(Z, Y, X)`` (numpy, dask or zarr; read whole, cropped to the
-        label's bounding box).
+        Labels volume ``(Z, Y, X)`` (numpy, dask or zarr; a chunked one is read a chunk at
+        a time and only the label's bounding box is held).
     label : int
         The vessel's label.
     scale, translate, affine
@@ -134,16 +286,24 @@ def centerline_from_labels(
         if spacing is None
         else as_positive(spacing, "spacing")
     )
-    arr = np.asarray(labels)
-    if arr.ndim != 3:
-        raise ValueError(f"labels must be a 3D (z, y, x) volume, got shape {arr.shape}")
-    mask = arr == label
-    if not mask.any():
-        raise ValueError(_absent(arr, label))
-    lo = np.argwhere(mask).min(axis=0)
-    hi = np.argwhere(mask).max(axis=0) + 1
-    crop = np.pad(mask[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))], 1)
-    skel = skeletonize(crop)
+    if len(getattr(labels, "shape", ())) != 3:
+        raise ValueError(
+            f"labels must be a 3D (z, y, x) volume, got shape {getattr(labels, 'shape', None)}"
+        )
+    crop, lo = _label_box(labels, label)
+    if crop is None:
+        shown = ", ".join(str(v) for v in lo[:10]) + (" …" if len(lo) > 10 else "")
+        raise ValueError(
+            f"label {label!r} does not occur in labels (values present: {shown}); pass one "
+            "of those labels"
+        )
+    from .._budget import check_output_size
+
+    check_output_size(
+        float(crop.size) * _THINNING_BYTES_PER_VOXEL, "label", label, "the label's skeleton",
+        exponent=0,
+    )  # fmt: skip
+    skel, pad = _thin(crop, skeletonize)
     if not skel.any():
         raise ValueError(f"label {label!r} has an empty skeleton; it is too thin or too small")
     graph, coords = skan.csr.skeleton_to_csgraph(skel)[:2]
@@ -152,7 +312,7 @@ def centerline_from_labels(
     coords = coords.astype(np.float64)
     if coords.shape[0] == graph.shape[0] - 1:  # skan < 0.9: node 0 is a dummy
         coords = np.vstack([np.full((1, 3), np.nan), coords])
-    world = _voxel_to_world(w2v, coords + lo - 1)
+    world = _voxel_to_world(w2v, (coords + pad) / 2.0 + np.asarray(lo, float))
     graph = graph.tocsr().copy()
     rows = np.repeat(np.arange(graph.shape[0]), np.diff(graph.indptr))
     graph.data = np.linalg.norm(world[rows] - world[graph.indices], axis=1)
@@ -186,11 +346,19 @@ def centerline_from_labels(
         biggest = np.argmax(np.bincount(comp[nodes]))
         a, _ = farthest(int(nodes[comp[nodes] == biggest][0]))
         b, _ = farthest(a)
+    ring = _loops(graph, a, label)
+    if ring is not None and start is None and end is None:  # a ring: all the way round
+        pts = world[np.asarray(ring)]
+        return MarkerCurve(_smooth(pts, spacing))
     _, pred = dijkstra(graph, indices=a, return_predecessors=True)
     path = [b]
     while path[-1] != a:
         path.append(int(pred[path[-1]]))
-    pts = world[np.asarray(path[::-1])]
+    path = np.asarray(path[::-1])
+    if start is None or end is None:  # a free end runs into the vessel's cap: trimmed
+        depth = _depth(crop, coords, pad, w2v)
+        path = _trim_caps(path, world, depth, trim_start=start is None, trim_end=end is None)
+    pts = world[path]
     if len(pts) < 2:
         raise ValueError(
             "start and end snap to the same skeleton voxel; pick points farther apart"

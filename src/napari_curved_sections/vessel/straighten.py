@@ -36,6 +36,10 @@ from .frames import CurveFrames, frames_of, turn
 VOLUME_BLOCK_BYTES = 16 << 20
 
 
+class OutsideVolumeWarning(UserWarning):
+    """A straightened CPR with no pixel inside the volume (a blank image)."""
+
+
 class FoldedSectionWarning(UserWarning):
     """A straightened CPR (or volume) whose sections fold over inside a bend."""
 
@@ -310,9 +314,21 @@ def straighten(
     _kernels.cpr_grid(
         x, n, kn, kb, grid.s, grid.lateral, smp.thickness / 2, coords, uv, folded, face
     )
+    # a pixel stepping backwards along the curve from the row before folds too: at a
+    # hairpin or a zigzag corner sharper than the rows resolve, the local curvature test
+    # misses the crossing rows
+    if h > 1:
+        folded[1:] |= np.einsum("rck,rk->rc", np.diff(coords, axis=0), 0.5 * (t[1:] + t[:-1])) < 0
     _warn_folding(folded.any(axis=1), h, kn, kb, smp.thickness / 2, grid.width, "CPR")
     dirs = np.repeat(b, w, axis=0) if smp.n_layers > 1 else None
     data, mask, stats = smp.sample(coords, dirs)
+    if h and not mask.any():
+        warnings.warn(
+            f"the straightened CPR lies wholly outside the volume (0 of {h * w} pixels "
+            "inside): check the curve and the volume's scale / translate",
+            OutsideVolumeWarning,
+            stacklevel=2,
+        )
     return StraightenedImage(
         data=data,
         coords=coords,
