@@ -74,7 +74,7 @@ def _flatten(surface, spec, plane) -> FlatMesh:
     spec = FlattenSpec.validated(spec)
     steps = None if spec.steps is None else tuple(spec.steps)
     surf = surface.surface if isinstance(surface, SurfaceSamples) else surface
-    if isinstance(surf, MeshSurface):  # plane sections of the mesh (methods §9.4)
+    if isinstance(surf, MeshSurface):  # plane sections of the mesh (methods §10.2)
         return _flatten_mesh(surf, spec, steps)
     if spec.method == "ruled":
         if not isinstance(surf, RuledSurface):
@@ -102,8 +102,8 @@ def _flatten(surface, spec, plane) -> FlatMesh:
 def _flatten_mesh(mesh: MeshSurface, spec, steps) -> FlatMesh:
     """:func:`flatten` for a mesh: ``focus``/``roi`` are in the mesh's ``(u, v)`` (Tutte)
     parameters (as on its flat meshes); no focus and no ROI: the area centroid."""
+    from ..geometry.polygons import polygon_centroid
     from .mesh import flatten_mesh_parallel, flatten_mesh_radial
-    from .optimal import polygon_centroid
 
     if spec.method not in ("parallel", "radial"):
         raise ValueError(

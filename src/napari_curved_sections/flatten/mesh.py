@@ -1,4 +1,4 @@
-"""Parallel and radial planes flattening of a triangle mesh (methods §9.4, §4.2, §4.3).
+"""Parallel and radial planes flattening of a triangle mesh (methods §10.2, §4.2, §4.3).
 
 The thesis's methods need only plane sections, which a mesh gives exactly: the crossings of
 a plane with the mesh's edges, chained through the faces (``_mesh_kernels.walk_plane``).
@@ -45,10 +45,10 @@ from .._validation import as_finite, as_positive
 from ..geometry.mesh_surface import MeshSurface
 from . import _kernels
 from . import _mesh_kernels as _mk
+from ._radial_flattener import FULL_DTHETA, RadialFlattener
 from .curve import flatten_curve
 from .flatmesh import FlatMesh
-from .optimal import OptimalPlane
-from .radial import FULL_DTHETA, RadialFlattener
+from .plane import OptimalPlane
 
 # |N_p × N_0| below this: the plane through the focus is tangent to the mesh there.
 _TANGENT = 1e-6
@@ -201,7 +201,8 @@ def flatten_mesh_parallel(mesh: MeshSurface, focus=None, *, normal=None, angle=0
         ``n_planes``, ``n_cut_twice`` (planes that cut the patch in more than one piece:
         only the piece through the reference is laid out), ``n_closed``, ``n_flipped``.
     """
-    from .parallel import _check_vector, _rotate
+    from ..geometry.vectors import rotate_about as _rotate
+    from ..geometry.vectors import unit_normal as _check_vector
 
     face0, bary0, p0 = mesh_focus(mesh, focus)
     # strictly inside its face (a focus on a vertex or an edge would start both halves of a
@@ -437,7 +438,7 @@ class MeshRadialFlattener(RadialFlattener):
         ][0]
 
     def frame(self, focus, reference=None):
-        from .radial import _Frame
+        from ._radial_flattener import _Frame
 
         face, bary, point = mesh_focus(self.surface, focus)
         n0 = self.surface.normal_at(face, bary)

@@ -17,11 +17,11 @@ at ``(u_i, v_j)``: ``values.reshape(nu, nv)`` is the ``(u, v)`` texture atlas, w
 flat views reuse without reading the volume again.
 
 :class:`SurfaceLink` keeps that up to date: edits of the curves or parameters schedule a
-rebuild — throttled to one start per :data:`~.._constants.REBUILD_DEBOUNCE_MS` (a
+rebuild — throttled to one start per :data:`REBUILD_DEBOUNCE_MS` (a
 single-shot ``QTimer``; an isolated edit starts at once), off the UI thread
 (``napari.qt.threading.create_worker``), one worker at a time with later edits coalesced,
 results tagged with a generation number so a stale one is never drawn. Once an edit has
-redrawn its curve, the UI waits briefly (:data:`~.._constants.SETTLE_WAIT_MS`) for the
+redrawn its curve, the UI waits briefly (:data:`SETTLE_WAIT_MS`) for the
 rebuild that edit started, so curve and surface reach the screen in one frame. A failed live
 rebuild (e.g. a curve edited down to one point) shows a warning and leaves the last good
 surface on screen.
@@ -34,22 +34,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._constants import (
-    METADATA_KEY,
-    REBUILD_DEBOUNCE_MS,
-    SETTLE_WAIT_MS,
-)
+from .._constants import METADATA_KEY
 from ..geometry.meshes import build_surface, grid_shape_for_spacing
 from ..sampling.colour import vertex_colours
+from ._util import unwrap
+from .curves import world_points
 from .metadata import SurfaceMeta
+from .state import state_of, states
 from .volume import VolumeSource
 from .worker import SingleWorker
+
+#: debounce window of live rebuilds (ms): at most one rebuild starts per window
+REBUILD_DEBOUNCE_MS = 50
+#: after an edit redrew its curve, how long (ms) the UI waits for the rebuild that edit
+#: started, so curve and surface reach the screen in the same frame
+SETTLE_WAIT_MS = 100
 
 __all__ = [
     "SurfaceInputs",
     "SurfaceLink",
     "SurfaceResult",
     "compute_surface",
+    "get_link",
     "surface_layer_data",
 ]
 
@@ -175,8 +181,8 @@ def compute_surface(
 class SurfaceLink:
     """A Surface layer kept equal to the surface of its curve layers and volume layer.
 
-    Made by ``viewer_api.add_ruled_surface`` / ``add_coons_surface``; find it again with
-    ``viewer_api.get_link(surface_layer)``.
+    Made by ``viewer_api.add_ruled_surface`` / ``add_coons_surface``, held by the viewer's
+    :class:`~.state.ViewerState` (``links``); find it again with :func:`get_link`.
 
     Attributes
     ----------
@@ -217,8 +223,6 @@ class SurfaceLink:
     # ---- inputs -----------------------------------------------------------------------
     def snapshot(self) -> SurfaceInputs:
         """The current inputs, read from the layers (UI thread); ``ValueError`` if invalid."""
-        from .curves import world_points
-
         curves = []
         for ly in self.curve_layers:
             pts = world_points(ly)
@@ -232,7 +236,7 @@ class SurfaceLink:
         return SurfaceInputs(
             kind=self.kind,
             curves=tuple(curves),
-            volume=VolumeSource.from_layer(self.volume_layer),
+            volume=state_of(self.viewer).volume_source(self.volume_layer),
             width=float(self.params.get("width", 40.0)),
             theta=float(self.params.get("theta", 0.0)),
             resolution=float(self.params.get("resolution", 1.0)),
@@ -344,7 +348,7 @@ class SurfaceLink:
         curve_layer : napari.layers.Points, optional
             The edited curve; nothing happens if this surface does not depend on it.
         timeout_ms : float, optional
-            Longest wait; default :data:`~.._constants.SETTLE_WAIT_MS`.
+            Longest wait; default :data:`SETTLE_WAIT_MS`.
         """
         fresh, self._fresh = self._fresh, False
         if not fresh or not self._jobs.running:
@@ -444,6 +448,25 @@ class SurfaceLink:
         self.layer.gamma = self.volume_layer.gamma
 
 
+def get_link(surface_layer) -> SurfaceLink:
+    """The live :class:`SurfaceLink` of a Surface layer made by this plugin.
+
+    Raises
+    ------
+    ValueError
+        The layer has no live link (not made here, or its inputs were removed).
+    """
+    surface_layer = unwrap(surface_layer)
+    key = getattr(surface_layer, "unique_id", None)
+    link = next((s.links[key] for s in states() if key in s.links), None)
+    if link is None:
+        raise ValueError(
+            f"layer {getattr(surface_layer, 'name', surface_layer)!r} has no live surface "
+            "link; build it with add_ruled_surface / add_coons_surface"
+        )
+    return link
+
+
 def surface_layer_data(result: SurfaceResult, volume_layer) -> tuple[tuple, np.ndarray | None]:
     """The Surface layer's ``(vertices, faces, values)`` and ``vertex_colors`` of a result.
 
@@ -458,8 +481,9 @@ def surface_layer_data(result: SurfaceResult, volume_layer) -> tuple[tuple, np.n
     return (result.vertices, result.faces, result.mask.astype(np.float32)), colours
 
 
-def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta) -> dict:
-    """Keyword arguments of a new Surface layer textured like ``volume_layer``."""
+def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta | None) -> dict:
+    """Keyword arguments of a new Surface layer textured like ``volume_layer`` (``meta``
+    None: written by the first rebuild)."""
     return {
         "name": name,
         "colormap": volume_layer.colormap,
@@ -467,5 +491,5 @@ def surface_layer_kwargs(volume_layer, name: str, meta: SurfaceMeta) -> dict:
         "gamma": volume_layer.gamma,
         "shading": "none",
         "units": volume_layer.units,
-        "metadata": {METADATA_KEY: meta.to_metadata()},
+        "metadata": {} if meta is None else {METADATA_KEY: meta.to_metadata()},
     }

@@ -23,11 +23,11 @@ from scipy import ndimage as ndi
 
 from .._budget import check_output_size
 from .._validation import as_finite, as_positive
+from ..sampling.sampler import VolumeSampler
 from ..sampling.transforms import WorldToVoxel
-from ._sections import Sampler
 from .arclength import check_curve
 from .cross_section import section_grid, section_points
-from .frames import frames_of
+from .frames import FRAME_ROW_BYTES, frames_of
 
 # Section side without ``size``: this many voxels, doubled while the lumen touches the edge.
 _START_VOXELS = 24
@@ -125,13 +125,11 @@ def _measure(field, level, px):
 #: Most sections one profile measures (each is a small image measured in Python): a
 #: finer step would run for hours.
 MAX_SECTIONS = 100_000
-#: Bytes a profile holds per section (results, frames, arc lengths).
-_SECTION_BYTES = 256
 
 
 def check_sections(length: float, step: float) -> None:
-    """Refuse a ``step`` giving more than :data:`MAX_SECTIONS` sections, or more section
-    records than the memory budget holds, naming a ``step`` that fits."""
+    """Refuse a ``step`` giving more than :data:`MAX_SECTIONS` sections (hours of
+    measuring), naming a ``step`` that fits."""
     count = float(length) / float(step) + 1.0
     if count > MAX_SECTIONS:
         fit = float(length) / (MAX_SECTIONS - 1)
@@ -139,7 +137,6 @@ def check_sections(length: float, step: float) -> None:
             f"step={step:g} gives {count:.3g} sections along the {length:g}-unit curve, more "
             f"than {MAX_SECTIONS}; use step >= {fit:.3g}"
         )
-    check_output_size(count * _SECTION_BYTES, "step", step, "the profile", exponent=-1)
 
 
 def lumen_profile(
@@ -216,7 +213,7 @@ def lumen_profile(
         field_volume, level = _indicator(labels, label), 0.5
     else:
         field_volume, level = labels, as_finite(threshold, "threshold")
-    smp = Sampler(
+    smp = VolumeSampler(
         field_volume,
         pixel_size=px,
         scale=scale,
@@ -224,8 +221,6 @@ def lumen_profile(
         affine=affine,
         order=1,
         fill_value=0.0 if threshold is None else -math.inf,
-        thickness=0.0,
-        slab="mean",
         memory_budget=memory_budget,
     )
     if smp.volume.channels is not None:
@@ -233,6 +228,12 @@ def lumen_profile(
     fixed = size is not None
     side = as_positive(size, "size") if fixed else _START_VOXELS * float(voxel.max())
     check_sections(curve.length, step)
+    # one frame and seven results per section, before any is allocated
+    n_sections = math.floor(min(curve.length / step, 2.0**62)) + 1
+    check_output_size(
+        n_sections * (FRAME_ROW_BYTES + 7 * 8), "step", step, "the lumen profile",
+        exponent=-1, budget=smp.limit,
+    )  # fmt: skip
     s = np.arange(0.0, curve.length + 1e-9 * max(curve.length, 1.0), step)
     frames = frames_of(curve, up)
     x, _, n, b, _ = frames.at(np.clip(s, 0.0, curve.length))

@@ -11,18 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ...units import short_unit
 from .opened import OpenedVolume, spatial, without_geometry
 
 __all__ = ["open_zarr"]
-
-#: OME-NGFF unit names → the short names of this package
-_SHORT_UNITS = {
-    "millimeter": "mm",
-    "micrometer": "µm",
-    "nanometer": "nm",
-    "centimeter": "cm",
-    "meter": "m",
-}
 
 
 def open_zarr(path: Path) -> OpenedVolume:
@@ -68,7 +60,7 @@ def open_zarr(path: Path) -> OpenedVolume:
         levels,
         scale,
         shift,
-        _SHORT_UNITS.get(unit, unit),
+        short_unit(unit),
         str(path),
         metadata={"format": "ome-zarr", "path": str(path), "ngff_version": _ngff(attrs, m)},
     )
