@@ -316,3 +316,29 @@ def test_an_all_nan_volume_is_reported_as_such(value, doc_path, tmp_path, capsys
     assert rc == 3 and len(err) == 2, err
     for line in err:
         assert "samples only NaN/inf voxels" in line and "misses the volume" not in line
+
+
+@pytest.mark.parametrize(
+    ("error", "expect"),
+    [
+        (ValueError("cannot reshape array of size 10 into shape (4,4,4)"), "header's shape"),
+        (ValueError("operands could not be broadcast together"), "header's shape"),
+        (ValueError("could not convert string to float: 'x'"), "is not a number"),
+        (np.linalg.LinAlgError("Singular matrix"), "singular"),
+        (ValueError("zero determinant"), "singular"),
+        (RecursionError("maximum recursion depth exceeded"), "nested too deeply"),
+        (MemoryError(), "out of memory while reading its header"),
+        (KeyError("axes"), "'axes'"),
+    ],
+)
+def test_raw_reader_errors_name_the_volume_and_what_is_wrong(
+    error, expect, doc_path, npy_volume, tmp_path, monkeypatch, cli_error
+):
+    import napari_curved_sections.io.volumes as volumes
+
+    def broken(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(volumes, "open_volume", broken)
+    line = cli_error(["flatten", doc_path, npy_volume, "--out", tmp_path / "o"])
+    assert str(npy_volume) in line and expect in line, line

@@ -238,5 +238,9 @@ def test_cpr_grid_invariants(pts, ps, angle):
         np.einsum("hwi,hi->hw", rel, img.normal), np.broadcast_to(img.lateral, (h, w)), atol=1e-9
     )
     np.testing.assert_allclose(img.coords[[0, -1], w // 2], curve(np.array([0.0, 1.0])), atol=1e-9)
-    # folded exactly where 1 − l κ_N <= 0
-    np.testing.assert_array_equal(img.folded, img.lateral[None, :] * img.curvature[:, :1] >= 1)
+    # folded exactly where 1 − l κ_N <= 0, or where a pixel steps backwards along the
+    # curve from the row before (a corner sharper than the rows resolve)
+    expect = img.lateral[None, :] * img.curvature[:, :1] >= 1
+    mid = 0.5 * (img.tangent[1:] + img.tangent[:-1])
+    expect[1:] |= np.einsum("rck,rk->rc", np.diff(img.coords, axis=0), mid) < 0
+    np.testing.assert_array_equal(img.folded, expect)

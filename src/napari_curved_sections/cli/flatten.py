@@ -209,7 +209,7 @@ def _flatten(args) -> list:
     jobs, skipped = _select(doc, args)
     out = _out_dir(args.out)
     _refuse_overlap(out, args)
-    vol = open_volume(args.volume, frame=args.frame, series=args.series)
+    vol = _open(open_volume, args)
     if getattr(args, "photometric", "auto") == "rgb":
         from ..sampling.colour import check_rgb
 
@@ -270,6 +270,40 @@ def _flatten(args) -> list:
     for s in missed:
         sys.stderr.write(f"error: surface {s['surface']!r} {_miss_reason(s, vol, args)}\n")
     return missed
+
+
+#: numpy's words for a header that disagrees with its data, and what they mean.
+_MISMATCH = {
+    "cannot reshape": "its header's shape does not match the data it holds",
+    "could not be broadcast": "its header's shape does not match the data it holds",
+    "could not convert string": "a number in its header is not a number",
+    "determinant": "its geometry (affine) is singular: voxel axes of zero length or parallel",
+    "singular matrix": "its geometry (affine) is singular: voxel axes of zero length or parallel",
+}
+
+
+def _open(open_volume, args):
+    """``open_volume`` for ``args.volume``; every failure one line naming the file."""
+    name = str(args.volume)
+    try:
+        return open_volume(name, frame=args.frame, series=args.series)
+    except UsageError:
+        raise
+    except MemoryError as exc:
+        raise UsageError(
+            f"volume {name!r}: {line(exc) if str(exc) else 'out of memory'} while reading its "
+            "header or index (does it declare a far larger volume than the file holds?)"
+        ) from None
+    except RecursionError:
+        raise UsageError(f"volume {name!r}: its metadata is nested too deeply to read") from None
+    except (ValueError, OSError, TypeError, KeyError, IndexError) as exc:
+        msg = line(exc)
+        why = next((v for k, v in _MISMATCH.items() if k in msg.lower()), None)
+        if why is not None:
+            msg = f"{why} ({msg[:160]})"
+        if name in msg or os.path.basename(name) in msg:
+            raise UsageError(msg) from None
+        raise UsageError(f"volume {name!r}: {msg}") from None
 
 
 def _miss_reason(s: dict, vol, args) -> str:

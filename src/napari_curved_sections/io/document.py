@@ -761,18 +761,24 @@ def _point_errors(data: dict, limit: int) -> list[tuple[str, str]]:
         if not isinstance(points, list) or _all_points(points):
             continue
         for j, p in enumerate(points):
-            if type(p) is list and len(p) == 3 and all(type(x) in (int, float) for x in p):
-                continue
-            if type(p) is not list or len(p) != 3:
+            if isinstance(p, list) and len(p) == 3:
+                bad = [k for k, x in enumerate(p) if isinstance(x, _NOT_NUMBERS)]
+                if not bad:
+                    continue
+                j = f"{j}][{bad[0]}"
+                what = f"Input should be a valid number (got {_short(p[bad[0]])})"
+            elif isinstance(p, list) or isinstance(p, (*_NOT_NUMBERS, int, float)):
                 what = f"a point must be a list of 3 numbers [z, y, x] (got {_short(p)})"
             else:
-                k = next(k for k, x in enumerate(p) if type(x) not in (int, float))
-                j = f"{j}][{k}"
-                what = f"Input should be a valid number (got {_short(p[k])})"
+                continue  # a tuple or an array: the model's own validation decides
             errors.append((f"curves[{i}].points[{j}]", what))
             if len(errors) >= limit:
                 return errors
     return errors
+
+
+#: JSON values that are never a coordinate (bool before int: it is one in Python).
+_NOT_NUMBERS = (str, bool, type(None), dict, list)
 
 
 def _all_points(points: list) -> bool:
