@@ -290,3 +290,55 @@ def test_console_script_runs_flatten_without_napari(tmp_path, small_doc, ome_zar
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.split()[-2:] == ["0", "False"], out.stderr
+
+
+def test_memory_budget_bounds_the_mesh_and_its_distortion(
+    tmp_path, small_doc, ome_zarr, cli_error
+):
+    data = json.loads(small_doc.read_text())
+    data["surfaces"][1]["flatten"]["steps"] = [4e-4, 4e-4]  # 6.25 M vertices for 47x62 px
+    doc = tmp_path / "fine.curved.json"
+    doc.write_text(json.dumps(data))
+    line = cli_error(["flatten", doc, ome_zarr, "--out", tmp_path / "o", "--surface", "sheet",
+                      "--memory-budget", "2G"])  # fmt: skip
+    assert line.startswith("error: surface 'sheet': the surface grid at steps=(0.0004, 0.0004)")
+    assert "use steps >=" in line and "1.86 GiB" in line
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_an_all_nan_volume_is_reported_as_such(value, doc_path, tmp_path, capsys):
+    vol = tmp_path / "v" / "nan.npy"
+    vol.parent.mkdir()
+    np.save(vol, np.full((40, 40, 40), value, np.float32))
+    rc = main(["flatten", str(doc_path), str(vol), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 3 and len(err) == 2, err
+    for line in err:
+        assert "samples only NaN/inf voxels" in line and "misses the volume" not in line
+
+
+@pytest.mark.parametrize(
+    ("error", "expect"),
+    [
+        (ValueError("cannot reshape array of size 10 into shape (4,4,4)"), "header's shape"),
+        (ValueError("operands could not be broadcast together"), "header's shape"),
+        (ValueError("could not convert string to float: 'x'"), "is not a number"),
+        (np.linalg.LinAlgError("Singular matrix"), "singular"),
+        (ValueError("zero determinant"), "singular"),
+        (RecursionError("maximum recursion depth exceeded"), "nested too deeply"),
+        (MemoryError(), "out of memory while reading its header"),
+        (KeyError("axes"), "'axes'"),
+    ],
+)
+def test_raw_reader_errors_name_the_volume_and_what_is_wrong(
+    error, expect, doc_path, npy_volume, tmp_path, monkeypatch, cli_error
+):
+    import napari_curved_sections.io.volumes as volumes
+
+    def broken(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(volumes, "open_volume", broken)
+    line = cli_error(["flatten", doc_path, npy_volume, "--out", tmp_path / "o"])
+    assert str(npy_volume) in line and expect in line, line

@@ -81,6 +81,9 @@ MAX_VIEWS = 1000
 #: extra channels of a flat view (4 channels in all)
 MAX_CHANNELS = 3
 MAX_ERRORS_SHOWN = 3
+#: Validation stops after this many bad control points (a flood of them would take minutes
+#: and gigabytes to list in full).
+MAX_ERRORS = 20
 _SURFACE_KEYS = [
     "name",
     "type",
@@ -559,6 +562,14 @@ class Document(_Model):
                 + ", ".join(str(v) for v in READS),
                 [("version", "unsupported version")],
             )
+        flood = _point_errors(data, MAX_ERRORS)
+        if flood:
+            head = "; ".join(f"{loc}: {msg}" for loc, msg in flood[:MAX_ERRORS_SHOWN])
+            more = len(flood) - MAX_ERRORS_SHOWN
+            tail = f" (and {more} more error{'s' if more > 1 else ''})" if more > 0 else ""
+            if len(flood) >= MAX_ERRORS:
+                tail = f" (and more errors: validation stopped at the first {MAX_ERRORS})"
+            raise DocumentError(f"{source}: {head}{tail}", flood)
         old = version == 1
         data = migrate(data)
         try:
@@ -733,6 +744,47 @@ def _pairs(pairs: list[tuple[str, Any]]) -> dict:
             raise DocumentError(f"duplicate key {_short(key)} in a JSON object")
         out[key] = value
     return out
+
+
+def _point_errors(data: dict, limit: int) -> list[tuple[str, str]]:
+    """The first ``limit`` control points that are not ``[z, y, x]`` of JSON numbers.
+
+    A cheap scan before the model's validation, which lists every bad element (three per
+    point) and would take minutes and gigabytes on a document of millions of them.
+    """
+    errors = []
+    curves = data.get("curves")
+    if not isinstance(curves, list):
+        return errors
+    for i, curve in enumerate(curves[: MAX_CURVES + 1]):
+        points = curve.get("points") if isinstance(curve, dict) else None
+        if not isinstance(points, list) or _all_points(points):
+            continue
+        for j, p in enumerate(points):
+            if isinstance(p, list) and len(p) == 3:
+                bad = [k for k, x in enumerate(p) if isinstance(x, _NOT_NUMBERS)]
+                if not bad:
+                    continue
+                j = f"{j}][{bad[0]}"
+                what = f"Input should be a valid number (got {_short(p[bad[0]])})"
+            elif isinstance(p, list) or isinstance(p, (*_NOT_NUMBERS, int, float)):
+                what = f"a point must be a list of 3 numbers [z, y, x] (got {_short(p)})"
+            else:
+                continue  # a tuple or an array: the model's own validation decides
+            errors.append((f"curves[{i}].points[{j}]", what))
+            if len(errors) >= limit:
+                return errors
+    return errors
+
+
+#: JSON values that are never a coordinate (bool before int: it is one in Python).
+_NOT_NUMBERS = (str, bool, type(None), dict, list)
+
+
+def _all_points(points: list) -> bool:
+    """Every item is a list of 3 JSON numbers (the fast test of valid data)."""
+    flat = [x for p in points if type(p) is list and len(p) == 3 for x in p]
+    return len(flat) == 3 * len(points) and set(map(type, flat)) <= {int, float}
 
 
 def _depth(text: str) -> int:

@@ -122,6 +122,23 @@ def _measure(field, level, px):
     return float(len(idx)) * px * px, d_min * px, d_max * px, centroid, touches
 
 
+#: Most sections one profile measures (each is a small image measured in Python): a
+#: finer step would run for hours.
+MAX_SECTIONS = 100_000
+
+
+def check_sections(length: float, step: float) -> None:
+    """Refuse a ``step`` giving more than :data:`MAX_SECTIONS` sections (hours of
+    measuring), naming a ``step`` that fits."""
+    count = float(length) / float(step) + 1.0
+    if count > MAX_SECTIONS:
+        fit = float(length) / (MAX_SECTIONS - 1)
+        raise ValueError(
+            f"step={step:g} gives {count:.3g} sections along the {length:g}-unit curve, more "
+            f"than {MAX_SECTIONS}; use step >= {fit:.3g}"
+        )
+
+
 def lumen_profile(
     curve,
     labels,
@@ -210,6 +227,7 @@ def lumen_profile(
         raise ValueError("labels must be a 3D (z, y, x) volume, not multichannel")
     fixed = size is not None
     side = as_positive(size, "size") if fixed else _START_VOXELS * float(voxel.max())
+    check_sections(curve.length, step)
     # one frame and seven results per section, before any is allocated
     n_sections = math.floor(min(curve.length / step, 2.0**62)) + 1
     check_output_size(

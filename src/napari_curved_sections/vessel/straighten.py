@@ -36,6 +36,10 @@ from .frames import FRAME_ROW_BYTES, CurveFrames, frames_of, turn
 VOLUME_BLOCK_BYTES = 16 << 20
 
 
+class OutsideVolumeWarning(UserWarning):
+    """A straightened CPR with no pixel inside the volume (a blank image)."""
+
+
 def readonly(*arrays) -> None:
     """Mark result arrays read-only (results are values, not buffers to edit)."""
     for a in arrays:
@@ -330,9 +334,22 @@ def straighten(
     coords, uv = np.empty((h, w, 3)), np.empty((h, w, 2))
     folded = np.empty((h, w), np.bool_)
     _kernels.cpr_grid(x, n, kn, kb, grid.s, grid.lateral, smp.thickness / 2, coords, uv, folded)
+    # a pixel stepping backwards along the curve from the row before folds too: at a
+    # hairpin or a zigzag corner sharper than the rows resolve, the local curvature test
+    # misses the crossing rows
+    if h > 1:
+        mid = 0.5 * (t[1:] + t[:-1])
+        folded[1:] |= np.einsum("rck,rk->rc", np.diff(coords, axis=0), mid) < 0
     _warn_folding(folded.any(axis=1), h, kn, kb, smp.thickness / 2, grid.width, "CPR")
     dirs = b[:, None, :] if smp.n_layers > 1 else None
     data, mask, stats = smp.sample(coords, dirs)
+    if h and not mask.any():
+        warnings.warn(
+            f"the straightened CPR lies wholly outside the volume (0 of {h * w} pixels "
+            "inside): check the curve and the volume's scale / translate",
+            OutsideVolumeWarning,
+            stacklevel=2,
+        )
     return StraightenedImage(
         data=data,
         coords=coords,
