@@ -26,6 +26,8 @@ import numpy as np
 
 from .._validation import as_finite
 from ..geometry.mesh_surface import MeshSurface
+from ..geometry.vectors import rotate_about as _rotate
+from ..geometry.vectors import unit_normal as _check_vector
 from . import _kernels
 from ._holes import drop_holes
 from ._sections import FocusGrid, parallel_sections
@@ -142,26 +144,3 @@ def flatten_parallel(
     )
     flat.info["n_flipped"] = int(_kernels.count_flipped(flat.xy, flat.faces, 1e-14))
     return drop_holes(flat, surf)
-
-
-def _check_vector(normal) -> np.ndarray:
-    try:
-        n = np.asarray(normal, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"normal must be a 3-vector (z, y, x), got {normal!r}") from None
-    if n.shape != (3,) or not np.isfinite(n).all():
-        raise ValueError(f"normal must be a finite 3-vector (z, y, x), got {normal!r}")
-    big = np.abs(n).max()
-    if big == 0:
-        raise ValueError("normal is the zero vector; give the plane normal N_p or None")
-    n = n / big  # first scaled to <= 1: the norm of a 1e308 vector would overflow
-    return n / np.linalg.norm(n)
-
-
-def _rotate(vec: np.ndarray, axis: np.ndarray, phi: float) -> np.ndarray:
-    """Rodrigues rotation of ``vec`` about unit ``axis`` by ``phi`` radians."""
-    if phi == 0:
-        return vec
-    c, s = np.cos(phi), np.sin(phi)
-    out = vec * c + np.cross(axis, vec) * s + axis * np.dot(axis, vec) * (1 - c)
-    return out / np.linalg.norm(out)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .. import units
+
 
 def unwrap(obj):
     """The object behind napari's public proxy (``viewer.layers`` items, the viewer)."""
@@ -26,3 +28,34 @@ def still_click(event):
         moved = True
         yield
     return not moved
+
+
+def find_layer(viewer, layer):
+    """``layer`` (a layer or its name) checked to be in ``viewer``.
+
+    Raises
+    ------
+    ValueError
+        No layer of that name, no layer given, or a layer of another viewer.
+    """
+    layer = unwrap(layer)
+    if isinstance(layer, str):
+        try:
+            return viewer.layers[layer]
+        except KeyError:
+            raise ValueError(f"no layer named {layer!r}") from None
+    if layer is None:
+        raise ValueError("no layer given")
+    if layer not in viewer.layers:
+        raise ValueError(f"layer {layer.name!r} is not in this viewer")
+    return layer
+
+
+def short_unit(layer, default: str = "mm") -> str:
+    """The symbol of a layer's last axis unit (``"mm"``, ``"µm"``; napari says
+    ``"millimeter"``), ``default`` when it has none (:func:`..units.short_unit`)."""
+    try:
+        unit = layer.units[-1]
+    except (AttributeError, IndexError, TypeError):
+        return default
+    return units.short_unit(unit, default=default)

@@ -4,28 +4,63 @@
 transform in the form :func:`napari_curved_sections.sample` takes (``scale``,
 ``translate``, ``affine``; rotate/shear folded into ``affine``), the smallest voxel
 spacing in world units, and samples world points ``(..., 3)`` ``(z, y, x)`` through the
-core. A lazy (dask) volume that fits :data:`~.._constants.IN_MEMORY_VOLUME_BYTES` is
-read into memory once per layer and data object, so interactive rebuilds do not
-regenerate or re-read chunks; a larger one is sampled chunk by chunk by the core.
+core. A lazy (dask) volume that fits :data:`IN_MEMORY_VOLUME_BYTES` is
+read into memory once per layer and data object (the viewer's
+:class:`~.state.ViewerState` holds the copy), so interactive rebuilds do not regenerate or
+re-read chunks; a larger one is sampled chunk by chunk by the core.
 """
 
 from __future__ import annotations
 
 import threading
-import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._constants import IN_MEMORY_VOLUME_BYTES
+from .._warmup import stages_for, volume_key
 from ..sampling import sample
 from ..sampling.colour import check_rgb
+from .warmup import NAPARI_SHAPES
 
-__all__ = ["VolumeSource", "follow_frames", "layer_frame"]
+__all__ = ["ArrayCache", "VolumeSource", "follow_frames", "layer_frame"]
 
-_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_FRAMES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_CACHE_LOCK = threading.Lock()
+#: dask volumes up to this many bytes are read into memory once per layer
+IN_MEMORY_VOLUME_BYTES = 512 * 2**20
+
+
+class ArrayCache:
+    """The in-memory copy of one layer's lazy (dask) volume, computed once per data object.
+
+    Thread-safe: renders read it from worker threads.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._hit: tuple | None = None  # (data, array)
+        self._view: tuple | None = None  # (4D data, frame, data[frame])
+
+    def get(self, data, compute):
+        """``compute(data)`` the first time ``data`` is asked for, the stored copy after."""
+        with self._lock:
+            hit = self._hit
+            if hit is not None and hit[0] is data:
+                return hit[1]
+        arr = compute(data)
+        with self._lock:
+            self._hit = (data, arr)
+        return arr
+
+    def frame(self, data, k: int):
+        """``data[k]``, the same object while ``data`` and ``k`` stay (so :meth:`get` keeps
+        the in-memory copy of a time series' frame until the slider moves)."""
+        with self._lock:
+            view = self._view
+            if view is not None and view[0] is data and view[1] == k:
+                return view[2]
+        out = data[k]
+        with self._lock:
+            self._view = (data, k, out)
+        return out
 
 
 @dataclass(frozen=True)
@@ -45,7 +80,7 @@ class VolumeSource:
         The layer name (for messages).
     frame : int or None
         For a time-series layer (4D, first axis labelled ``t``), the frame sampled: the one
-        the viewer's time slider shows (:func:`layer_frame`); None for a 3D volume.
+        the viewer's time slider shows; None for a 3D volume.
     """
 
     data: object = field(repr=False)
@@ -53,12 +88,17 @@ class VolumeSource:
     transform: dict = field(repr=False)
     voxel_size: float
     name: str
+    cache: ArrayCache = field(default_factory=ArrayCache, repr=False, compare=False)
     frame: int | None = None
 
     @classmethod
-    def from_layer(cls, layer) -> VolumeSource:
+    def from_layer(cls, layer, *, cache: ArrayCache | None = None) -> VolumeSource:
         """Validate ``layer`` (a 3D Image layer, or a time series of them) and build its
-        sampling view (of the frame the time slider shows).
+        sampling view (of the frame the time slider shows, :func:`layer_frame`).
+
+        ``cache`` holds the in-memory copy of a small lazy volume; pass the viewer's
+        (:meth:`ViewerState.volume_source <.state.ViewerState.volume_source>` does) to
+        share it between every user of the layer; default: this source's own.
 
         Raises
         ------
@@ -72,11 +112,12 @@ class VolumeSource:
                 f"layer {layer.name!r} is a {type(layer).__name__} layer; surfaces sample an "
                 "Image layer holding a 3D volume"
             )
+        cache = ArrayCache() if cache is None else cache
         data = layer.data[0] if layer.multiscale else layer.data
         spatial = data.ndim - (1 if layer.rgb else 0)
         frame = layer_frame(layer)
         if frame is not None:  # a time series: the frame the time slider shows
-            data, spatial = _frame_data(layer, data, frame), spatial - 1
+            data, spatial = cache.frame(data, frame), spatial - 1
         if layer.rgb and spatial == 3:
             check_rgb(data.shape, f"layer {layer.name!r}")
         if spatial == 4 and min(data.shape) <= 4:
@@ -100,6 +141,7 @@ class VolumeSource:
             transform=transform,
             voxel_size=voxel,
             name=layer.name,
+            cache=cache,
             frame=frame,
         )
 
@@ -120,9 +162,6 @@ class VolumeSource:
         ``"vessel"``) on this volume needs: its dtype, channels (``channels`` when it is
         sampled stacked with others), chunked or not, the flattening ``method``; a flat
         view also needs napari's Shapes kernels."""
-        from .._warmup import stages_for, volume_key
-        from .warmup import NAPARI_SHAPES
-
         key = volume_key(self.data.dtype, channels or self.channels)
         stages = stages_for(job, key, chunked=self.chunked, method=method)
         return [*stages, NAPARI_SHAPES] if job == "flatten" else stages
@@ -133,7 +172,9 @@ class VolumeSource:
 
         The first access of a small lazy volume computes it (call it off the UI thread).
         """
-        return _cached_array(self.layer, self.data)
+        if isinstance(self.data, np.ndarray) or not _held_in_memory(self.data):
+            return self.data
+        return self.cache.get(self.data, lambda d: np.asarray(d.compute()))
 
     def sample(self, points, *, order: int = 1, fill_value=0.0):
         """Values and inside-mask at world points, via the core ``sample``."""
@@ -178,19 +219,6 @@ def follow_frames(viewer, layer, callback):
     return lambda: dims.disconnect(on_step)
 
 
-def _frame_data(layer, data, frame: int):
-    """``data[frame]``, the same object for the same layer, data and frame (so the in-memory
-    cache of a small lazy volume is kept while the slider stays)."""
-    with _CACHE_LOCK:
-        hit = _FRAMES.get(layer)
-        if hit is not None and hit[0] is data and hit[1] == frame:
-            return hit[2]
-    out = data[frame]
-    with _CACHE_LOCK:
-        _FRAMES[layer] = (data, frame, out)
-    return out
-
-
 def _world_transform(layer) -> tuple[dict, np.ndarray]:
     """``sample`` keyword arguments equal to the layer's data → world map, and its linear part."""
     d2p = layer._transforms["data2physical"]
@@ -217,17 +245,3 @@ def _held_in_memory(data) -> bool:
     if isinstance(data, np.ndarray):
         return True
     return hasattr(data, "compute") and data.nbytes <= IN_MEMORY_VOLUME_BYTES
-
-
-def _cached_array(layer, data):
-    """``data`` in memory when it is a small lazy array (cached per layer and data)."""
-    if isinstance(data, np.ndarray) or not _held_in_memory(data):
-        return data
-    with _CACHE_LOCK:
-        hit = _CACHE.get(layer)
-        if hit is not None and hit[0] is data:
-            return hit[1]
-    arr = np.asarray(data.compute())
-    with _CACHE_LOCK:
-        _CACHE[layer] = (data, arr)
-    return arr

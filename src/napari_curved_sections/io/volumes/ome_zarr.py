@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...units import short_unit
 from .opened import OpenedVolume, spatial, without_geometry
 
 __all__ = ["open_zarr"]
@@ -32,15 +33,6 @@ MAX_LEVELS = 32
 #: most dask chunks of one level (more storage chunks are read several per dask chunk)
 MAX_DASK_CHUNKS = 65_536
 _METADATA = ("zarr.json", ".zattrs", ".zarray", ".zgroup")
-
-#: OME-NGFF unit names → the short names of this package
-_SHORT_UNITS = {
-    "millimeter": "mm",
-    "micrometer": "µm",
-    "nanometer": "nm",
-    "centimeter": "cm",
-    "meter": "m",
-}
 
 
 def open_zarr(path: Path) -> OpenedVolume:
@@ -94,7 +86,7 @@ def open_zarr(path: Path) -> OpenedVolume:
         levels,
         scale,
         shift,
-        _SHORT_UNITS.get(unit, unit),
+        short_unit(unit),
         str(path),
         metadata={"format": "ome-zarr", "path": str(path), "ngff_version": _ngff(attrs, m)},
     )
