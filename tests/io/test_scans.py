@@ -460,3 +460,14 @@ def test_the_core_imports_without_nibabel_or_pydicom():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_open_volumes_gives_every_volume_whole(tmp_path):
+    """What a viewer opens: 4D NIfTI whole, a frameless format as it is (a session's .npy)."""
+    from napari_curved_sections.io.volumes import open_volumes
+
+    ((vol, problem),) = open_volumes(EXAMPLE4D, frame="all")
+    assert problem is None and vol.time_axis and vol.shape[0] == 2
+    np.save(tmp_path / "v.npy", np.zeros((4, 5, 6), np.float32))
+    ((vol, problem),) = open_volumes(tmp_path / "v.npy", frame="all")
+    assert problem is None and not vol.time_axis and vol.shape == (4, 5, 6)

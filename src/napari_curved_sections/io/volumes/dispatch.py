@@ -112,9 +112,12 @@ def open_volumes(path, *, frame=None) -> list:
         The file (or the folder as a whole) cannot be read.
     """
     p = Path(os.fspath(path))
-    if p.name.lower().endswith(".gz") and not p.is_dir() and volume_kind(p) == "nifti":
+    kind = volume_kind(p)
+    if kind not in ("nifti", "dicom"):
+        frame = None  # other formats have no frames: a session's zarr / TIFF / .npy volume
+    if p.name.lower().endswith(".gz") and not p.is_dir() and kind == "nifti":
         check_gzip(p)
-    if volume_kind(p) != "dicom" or not p.is_dir():
+    if kind != "dicom" or not p.is_dir():
         return [(open_volume(p, frame=frame), None)]
     found = list_dicom_series(p)
     if len(found) <= 1:
