@@ -38,7 +38,7 @@ __all__ = ["add_flatten_parser", "run_flatten"]
 
 
 def _frame(text: str):
-    """A frame index >= 0 or ``all`` (argparse type)."""
+    """A frame index or ``all`` (argparse type)."""
     if text == "all":
         return text
     try:
