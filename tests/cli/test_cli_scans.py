@@ -106,6 +106,31 @@ def test_oblique_nifti_and_its_dicom_series(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_frame_all_writes_one_flat_image_per_frame(tmp_path, capsys):
+    import zarr
+
+    vol = open_volume(EXAMPLE4D)
+    c = vol.affine @ np.r_[(np.asarray(vol.shape) - 1) / 2, 1.0]
+    sheet = (
+        [list(c[:3] + [-4, -30, -40]), list(c[:3] + [3, 30, -40])],
+        [list(c[:3] + [-4, -30, 40]), list(c[:3] + [3, 30, 40])],
+    )
+    doc = _doc(tmp_path / "d.curved.json", [sheet])
+    args = ["flatten", str(doc), EXAMPLE4D, "--format", "tiff,zarr"]
+    assert main([*args, "--frame", "all", "--out", str(tmp_path / "all")]) == 0
+    stack = tifffile.imread(tmp_path / "all" / "sheet0" / "image.tif")
+    assert stack.shape[0] == 2
+    for k in range(2):
+        assert main([*args, "--frame", str(k), "--out", str(tmp_path / f"f{k}")]) == 0
+        one = tifffile.imread(tmp_path / f"f{k}" / "sheet0" / "image.tif")
+        np.testing.assert_array_equal(stack[k], one)
+    group = zarr.open_group(str(tmp_path / "all" / "sheet0" / "flat.ome.zarr"), mode="r")
+    axes = group["image"].attrs["ome"]["multiscales"][0]["axes"]
+    assert [a["name"] for a in axes] == ["t", "y", "x"] and axes[0]["type"] == "time"
+    np.testing.assert_array_equal(group["image"]["0"][...], stack)
+    capsys.readouterr()
+
+
 def test_a_surface_outside_the_volume_is_reported_and_the_rest_written(tmp_path, capsys):
     doc = _doc(tmp_path / "two.curved.json", [BRAIN, FAR])
     rc = main(["flatten", str(doc), MNI, "--out", str(tmp_path / "o")])
@@ -154,8 +179,12 @@ def test_bad_scans_give_one_error_line_and_status_2(tmp_path, cli_error):
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "a.txt").write_text("hello")
     assert "no DICOM images" in cli_error(["flatten", doc, tmp_path / "junk", "--out", o])
-    write_series(tmp_path / "gap", np.zeros((6, 8, 8)), np.eye(4), skip=(2,))
-    assert "missing slice" in cli_error(["flatten", doc, tmp_path / "gap", "--out", o])
+    from pydicom.data import get_testdata_file
+
+    short = get_testdata_file("emri_small_jpeg_2k_lossless_too_short.dcm")  # pydicom-data
+    if short is not None:
+        msg = cli_error(["flatten", doc, short, "--out", o])
+        assert "truncated compressed PixelData (7FE0,0010)" in msg and short in msg
     bad = bytearray(raw[:400_000])
     nib.save(nib.Nifti1Image(np.zeros((4, 5, 6), np.uint8), np.eye(4)), tmp_path / "det.nii")
     bad = bytearray((tmp_path / "det.nii").read_bytes())

@@ -37,6 +37,16 @@ from .outputs import locked, safe_name, staged_dir, sweep, unique_dirs
 __all__ = ["add_flatten_parser", "run_flatten"]
 
 
+def _frame(text: str):
+    """A frame index >= 0 or ``all`` (argparse type)."""
+    if text == "all":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a frame index or 'all', got {text!r}") from None
+
+
 def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``flatten`` sub-command to an argparse ``subparsers`` object.
 
@@ -68,7 +78,13 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
         help="NIfTI (.nii, .nii.gz), DICOM series folder, zarr / OME-Zarr directory, TIFF, "
         ".npy, or sample:phantom_small / sample:phantom_large / sample:phantom_colour",
     )
-    p.add_argument("--frame", type=int, metavar="K", help="frame of a 4D NIfTI (default 0)")
+    p.add_argument(
+        "--frame",
+        type=_frame,
+        metavar="K|all",
+        help="frame of a 4D NIfTI / DICOM series (default 0); all: one flat image per frame, "
+        "written as one stack with a t axis",
+    )
     p.add_argument(
         "--series", metavar="UID|DESCRIPTION|INDEX", help="series of a multi-series DICOM folder"
     )
@@ -210,11 +226,12 @@ def _flatten(args) -> list:
     out = _out_dir(args.out)
     _refuse_overlap(out, args)
     vol = _open(open_volume, args)
+    first = vol.frame(0)  # the geometry of every frame (--frame all)
     if getattr(args, "photometric", "auto") == "rgb":
         from ..sampling.colour import check_rgb
 
-        check_rgb(vol.levels[0].shape, f"volume {vol.source!r} (--photometric rgb)")
-    affine = _geometry(vol, doc, args)
+        check_rgb(first.levels[0].shape, f"volume {vol.source!r} (--photometric rgb)")
+    affine = _geometry(first, doc, args)
     units = doc.units or vol.units or ""
     if vol.units and doc.units and vol.units != doc.units:
         raise UsageError(
@@ -512,15 +529,20 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
     dist = distortion(flat)
     t1 = time.perf_counter()
     _status(args, f"{name}: sampling the volume...")
+    frames = [vol.frame(k).levels for k in range(vol.n_frames)] if vol.time_axis else None
     with _progress(args, client):
-        image = texture_from_spec(
-            flat,
-            vol.levels,
-            spec,
-            affine=affine,
-            memory_budget=args.memory_budget,
-            level=args.level,
-        )
+        images = [
+            texture_from_spec(
+                flat,
+                levels,
+                spec,
+                affine=affine,
+                memory_budget=args.memory_budget,
+                level=args.level,
+            )
+            for levels in (frames or [vol.levels])
+        ]
+    image = images[0]
     t2 = time.perf_counter()
     target = out / safe_name(name) if target is None else target
     _status(args, f"{name}: writing {target}...")
@@ -537,6 +559,7 @@ def _one(name, surface, spec, vol, affine, units, out, args, client, target=None
             metadata=meta,
             photometric=getattr(args, "photometric", "auto"),
             dtype=vol.levels[0].dtype,
+            frames=[im.data for im in images] if frames else None,
         )
     t3 = time.perf_counter()
     _status(args, None)

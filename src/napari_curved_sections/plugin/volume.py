@@ -22,7 +22,7 @@ from ..sampling import sample
 from ..sampling.colour import check_rgb
 from .warmup import NAPARI_SHAPES
 
-__all__ = ["ArrayCache", "VolumeSource"]
+__all__ = ["ArrayCache", "VolumeSource", "follow_frames", "layer_frame"]
 
 #: dask volumes up to this many bytes are read into memory once per layer
 IN_MEMORY_VOLUME_BYTES = 512 * 2**20
@@ -37,6 +37,19 @@ class ArrayCache:
     def __init__(self):
         self._lock = threading.Lock()
         self._hit: tuple | None = None  # (data, array)
+        self._frame: tuple | None = None  # (data, frame, data[frame])
+
+    def frame_of(self, data, frame: int):
+        """``data[frame]`` of a time series, the same object while the data and the frame
+        stay (so :meth:`get` keeps its in-memory copy while the time slider stays)."""
+        with self._lock:
+            hit = self._frame
+            if hit is not None and hit[0] is data and hit[1] == frame:
+                return hit[2]
+        out = data[frame]
+        with self._lock:
+            self._frame = (data, frame, out)
+        return out
 
     def get(self, data, compute):
         """``compute(data)`` the first time ``data`` is asked for, the stored copy after."""
@@ -65,6 +78,9 @@ class VolumeSource:
         Smallest voxel spacing in world units.
     name : str
         The layer name (for messages).
+    frame : int or None
+        For a time-series layer (4D, first axis labelled ``t``), the frame sampled: the one
+        the viewer's time slider shows (:func:`layer_frame`); None for a 3D volume.
     """
 
     data: object = field(repr=False)
@@ -73,10 +89,12 @@ class VolumeSource:
     voxel_size: float
     name: str
     cache: ArrayCache = field(default_factory=ArrayCache, repr=False, compare=False)
+    frame: int | None = None
 
     @classmethod
     def from_layer(cls, layer, *, cache: ArrayCache | None = None) -> VolumeSource:
-        """Validate ``layer`` (a 3D Image layer) and build its sampling view.
+        """Validate ``layer`` (a 3D Image layer, or a time series of them) and build its
+        sampling view (of the frame the time slider shows).
 
         ``cache`` holds the in-memory copy of a small lazy volume; pass the viewer's
         (:meth:`ViewerState.volume_source <.state.ViewerState.volume_source>` does) to
@@ -85,9 +103,9 @@ class VolumeSource:
         Raises
         ------
         ValueError
-            Not an Image layer, or not 3 spatial dimensions (a 2D image, a time series, a
-            multichannel array with the channel axis as a 4th dimension), or an RGB layer
-            without exactly 3 colour channels.
+            Not an Image layer, or not 3 spatial dimensions (a 2D image, a 4D array whose
+            first axis is not labelled ``t``, a multichannel array with the channel axis as a
+            4th dimension), or an RGB layer without exactly 3 colour channels.
         """
         if type(layer).__name__ != "Image":
             raise ValueError(
@@ -96,6 +114,10 @@ class VolumeSource:
             )
         data = layer.data[0] if layer.multiscale else layer.data
         spatial = data.ndim - (1 if layer.rgb else 0)
+        cache = ArrayCache() if cache is None else cache
+        frame = layer_frame(layer)
+        if frame is not None:  # a time series: the frame the time slider shows
+            data, spatial = cache.frame_of(data, frame), spatial - 1
         if layer.rgb and spatial == 3:
             check_rgb(data.shape, f"layer {layer.name!r}")
         if spatial == 4 and min(data.shape) <= 4:
@@ -103,7 +125,8 @@ class VolumeSource:
                 f"layer {layer.name!r} has 4 dimensions (shape {tuple(data.shape)}); if one "
                 "axis is channels, open the image with channel_axis=<that axis> (one layer "
                 "per channel) and flatten with channels=[...] to see them all, or pass "
-                "rgb=True for a (z, y, x, 3) colour volume"
+                "rgb=True for a (z, y, x, 3) colour volume; a time series needs its first "
+                "axis labelled t (axis_labels=('t', 'z', 'y', 'x'))"
             )
         if spatial != 3:
             raise ValueError(
@@ -118,7 +141,8 @@ class VolumeSource:
             transform=transform,
             voxel_size=voxel,
             name=layer.name,
-            cache=ArrayCache() if cache is None else cache,
+            cache=cache,
+            frame=frame,
         )
 
     @property
@@ -155,6 +179,44 @@ class VolumeSource:
     def sample(self, points, *, order: int = 1, fill_value=0.0):
         """Values and inside-mask at world points, via the core ``sample``."""
         return sample(self.array, points, order=order, fill_value=fill_value, **self.transform)
+
+
+def layer_frame(layer) -> int | None:
+    """The frame a time-series Image layer shows (its first axis labelled ``t`` or
+    ``time``, 3 spatial axes after it), None for any other layer."""
+    data = layer.data[0] if getattr(layer, "multiscale", False) else layer.data
+    labels = tuple(getattr(layer, "axis_labels", ()) or ())
+    spatial = data.ndim - (1 if getattr(layer, "rgb", False) else 0)
+    if spatial != 4 or not labels or str(labels[0]).lower() not in ("t", "time"):
+        return None
+    try:
+        point = float(layer._data_slice.point[0])
+    except (AttributeError, IndexError, TypeError, ValueError):
+        point = 0.0
+    if not np.isfinite(point):
+        point = 0.0
+    return int(np.clip(round(point), 0, data.shape[0] - 1))
+
+
+def follow_frames(viewer, layer, callback):
+    """Call ``callback()`` whenever the time slider shows another frame of ``layer``.
+
+    Nothing is connected for a layer that is not a time series (:func:`layer_frame` None).
+    Returns the function that disconnects it (call it when the view closes).
+    """
+    if layer_frame(layer) is None:
+        return lambda: None
+    state = {"frame": layer_frame(layer)}
+
+    def on_step(event=None):
+        frame = layer_frame(layer)
+        if frame is not None and frame != state["frame"]:
+            state["frame"] = frame
+            callback()
+
+    dims = viewer.dims.events.current_step
+    dims.connect(on_step)
+    return lambda: dims.disconnect(on_step)
 
 
 def _world_transform(layer) -> tuple[dict, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 
@@ -14,6 +15,7 @@ from .._util import unwrap as _unwrap
 from ..metadata import FlatViewMeta
 from ..state import state_of, states
 from ..surfaces import get_link
+from ..volume import follow_frames
 from ..worker import SingleWorker
 from .channels import Channels, channel_source
 from .drawing import Drawing
@@ -168,6 +170,17 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         self.gpu_frame = GpuFrame(self)
         state_of(self.viewer).flat_views.append(self)
         self._connect_main()
+        self._unfollow = follow_frames(self.viewer, self.volume_layer, self._on_frame)
+
+    def _on_frame(self) -> None:
+        """The time slider shows another frame of the volume: flatten that one (the view
+        keeps its spec; its caches are rebuilt for the new frame)."""
+        if self.channel_layers:
+            self.source = channel_source(self.volume_layer, self.channel_layers)
+        else:
+            self.source = state_of(self.viewer).volume_source(self.volume_layer)
+        self.view = dataclasses.replace(self.view, volume=self.source.array)
+        self.request(False)
 
     # ---- rendering --------------------------------------------------------------------
     @property
@@ -325,6 +338,7 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         if self._on_main_click in self.viewer.mouse_drag_callbacks:
             self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
         self._unfollow_mouse()
+        self._unfollow()
         fv = self.flat_viewer
         for ly in self.layers.values() if remove_layers else ():
             if ly in fv.layers:
