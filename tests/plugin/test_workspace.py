@@ -154,3 +154,218 @@ def test_build_and_flatten_show_progress_and_say_what_runs(
     ctl.layers["measure"].add_lines(np.array([a, b]))
     assert panel.measure_table.table.rowCount() == len(ctl.measurements) == 1
     assert ctl.measurements[0]["unit"] == "px"  # a unit symbol (the volume has none)
+
+
+# ---- room at 1600x1000 with a flat view, a CPR and a cross-section (issue 22) -----------
+@pytest.fixture
+def phantom_room(sized, qtbot):
+    """The small phantom with a flat view, a straightened CPR and a cross-section panel,
+    all made from the panel as a person would."""
+    import warnings
+
+    from napari_curved_sections.plugin.panel import panel_of
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        sized.open_sample(PLUGIN, "phantom_small")
+        ct, aorta = sized.layers["phantom CT"], sized.layers["aorta curve"]
+        link = api.add_ruled_surface(sized, aorta, ct, width=40.0)
+        _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Flatten surface")
+        panel.surface.value = link.layer
+        assert panel.flatten_widget.flatten() is not None
+        _settle(qtbot, 100)
+        _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Straightened CPR")
+        _settle(qtbot, 100)
+        assert panel.cpr["curve"].value is aorta  # the first (active) curve, the only CT
+        assert panel.cpr["volume"].value is ct
+        panel.cpr()
+        _settle(qtbot, 100)
+        sections = panel.sections
+        assert sections["labels"].value is sized.layers["phantom labels"]
+        assert sections["label"].value == 6  # by name: the aorta, for the "aorta curve"
+        sections()
+        _settle(qtbot, 300)
+        sized.window._qt_window.resize(1600, 1000)  # a re-layout, as a user would do
+        _settle(qtbot, 300)
+    assert panel_of(sized) is panel
+    yield panel, [str(w.message) for w in seen]
+    from napari_curved_sections.plugin.vessel_widgets import _SECTIONS
+    from napari_curved_sections.plugin.viewer_api_flat import close_flat_views
+
+    for view in list(_SECTIONS.values()):
+        view.close()
+    close_flat_views(sized)
+
+
+def test_room_for_the_panel_the_canvas_and_the_tools(sized, phantom_room):
+    from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
+    from qtpy.QtWidgets import QToolButton
+
+    from napari_curved_sections.plugin._qt.flat_toolbar import FlatToolbar
+
+    panel, seen = phantom_room
+    win = sized.window._qt_window
+    assert win.width() <= 1600 and win.height() <= 1000
+    assert panel.height() >= 450, panel.height()
+    canvas = sized.window._qt_viewer.canvas.native
+    assert canvas.width() >= 1600 / 3, canvas.width()
+    assert win.minimumSizeHint().height() <= 900, win.minimumSizeHint().height()
+    bars = [b for b in win.findChildren(FlatToolbar) if b.isVisible()]
+    assert len(bars) == 2  # the flat canvas's and the cross-section's
+    for bar in bars:
+        chevron = bar.findChild(QToolButton, "qt_toolbar_ext_button")
+        assert chevron is None or not chevron.isVisible(), (bar.width(), bar.sizeHint())
+        assert bar.width() >= bar.sizeHint().width()
+    (plot,) = [p for p in win.findChildren(FigureCanvasQTAgg) if p.isVisible()]
+    assert plot.height() >= 150, plot.height()
+    assert not [m for m in seen if "layout not applied" in m.lower()], seen
+
+
+def test_measure_table_shows_the_3d_value_first(sized, phantom_room):
+    from napari_curved_sections.plugin._qt.measure_table import COLUMNS, SHOWN
+
+    panel, _ = phantom_room
+    table = panel.measure_table
+    assert table.visible_columns() == list(SHOWN) == ["on_surface", "unit", "quantity"]
+    (ctl,) = flat_views(sized)
+    m = ctl.layers["measure"]
+    img = ctl.result.image
+    c = ctl.anchor + img.origin + 0.5 * np.asarray(img.shape) * img.pixel_size
+    m.add_lines(np.array([c - [0, 10], c + [0, 10]]) - np.asarray(m.translate))
+    panel.show_entry("Flat measurements")
+    QApplication.processEvents()
+    assert table.table.rowCount() >= 1
+    header = table.table.horizontalHeader()
+    for j, key in enumerate(COLUMNS):  # what is shown is on screen, not scrolled away
+        if key in SHOWN:
+            assert header.sectionViewportPosition(j) + header.sectionSize(j) <= (
+                table.table.viewport().width() + 1
+            )
+    table.show_columns("flat", "perimeter")
+    assert table.visible_columns() == ["on_surface", "unit", "quantity", "flat", "perimeter"]
+    assert table.copy().splitlines()[0].split(",") == list(COLUMNS)  # copy: every column
+
+
+def test_every_control_of_the_panel_has_a_tooltip(sized, phantom_room):
+    from qtpy.QtWidgets import (
+        QAbstractButton,
+        QAbstractSlider,
+        QAbstractSpinBox,
+        QComboBox,
+        QLineEdit,
+        QTabBar,
+    )
+
+    panel, _ = phantom_room
+    kinds = (QAbstractButton, QAbstractSpinBox, QComboBox, QLineEdit, QAbstractSlider)
+    controls = [w for w in panel.findChildren(kinds) if not isinstance(w.parent(), QTabBar)]
+    controls = [w for w in controls if w.parent() is not None and not _inner(w)]
+    assert len(controls) >= 40
+
+    def tip(w):  # Qt shows the nearest ancestor's tooltip for a child without one
+        while w is not None and w is not panel:
+            if w.toolTip():
+                return w.toolTip()
+            w = w.parentWidget()
+        return ""
+
+    missing = [_describe(w) for w in controls if not tip(w)]
+    assert missing == []
+    for tabs in (panel.tabs, panel.vessel_tabs):
+        assert all(tabs.tabToolTip(i) for i in range(tabs.count()))
+
+
+def _describe(w) -> str:
+    p, names = w, []
+    while p is not None:
+        names.append(type(p).__name__ + (f"({p.objectName()})" if p.objectName() else ""))
+        p = p.parentWidget()
+    return " < ".join(names[:5])
+
+
+def _inner(w) -> bool:
+    """Qt's own sub-controls (a scroll area's bars, a spin box's line edit, a combo's view)."""
+    from qtpy.QtWidgets import QAbstractScrollArea, QAbstractSpinBox, QComboBox
+
+    p = w.parentWidget()
+    while p is not None:
+        if isinstance(p, (QAbstractSpinBox, QComboBox)):
+            return True
+        if isinstance(p, QAbstractScrollArea) and w in (
+            p.horizontalScrollBar(),
+            p.verticalScrollBar(),
+        ):
+            return True
+        p = p.parentWidget()
+    from qtpy.QtWidgets import QScrollBar
+
+    return isinstance(w, QScrollBar)
+
+
+def test_each_vessel_tool_is_on_screen_without_scrolling(sized, phantom_room):
+    from qtpy.QtWidgets import QScrollArea
+
+    panel, _ = phantom_room
+    for name in ("Straightened CPR", "Cross-sections", "Centerline from labels"):
+        page = panel.show_entry(name)
+        QApplication.processEvents()
+        area = page.native.parentWidget()
+        while area is not None and not isinstance(area, QScrollArea):
+            area = area.parentWidget()
+        assert area is not None
+        assert not area.verticalScrollBar().isVisible(), name
+        button = page._call_button.native
+        assert button.isVisible() and button.visibleRegion().boundingRect().height() > 0
+    # structures by name, from the labels layer's features
+    box = panel.sections.structure_box
+    names = [box.itemText(i) for i in range(box.count())]
+    assert "aorta (6)" in names and box.currentText() == "aorta (6)"
+    box.setCurrentIndex(box.findData(10))
+    assert panel.sections["label"].value == 10  # heart
+
+
+def test_a_plain_points_layer_takes_the_scene_unit(sized, phantom_room):
+    points = sized.add_points()  # napari's default unit: pixel
+    assert all(str(u) == "millimeter" for u in points.units)
+    # what napari's canvas checks before printing "Inconsistent units across layers"
+    assert sized.layers.extent.units is not None
+    image = sized.add_image(np.zeros((4, 4, 4)), units="um")  # a unit of its own is kept
+    assert all(str(u) == "micrometer" for u in image.units)
+
+
+def test_the_flat_view_path_calls_nothing_deprecated(sized, volume_layer, curve_points):
+    """No DeprecationWarning attributed to our code (napari 0.9 moved text_overlay)."""
+    import warnings
+
+    curve = api.add_marker_curve(sized, curve_points, name="c")
+    link = api.add_ruled_surface(sized, curve, volume_layer, width=10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        warnings.filterwarnings(
+            "error", category=DeprecationWarning, module="napari_curved_sections"
+        )
+        warnings.filterwarnings(
+            "error", category=PendingDeprecationWarning, module="napari_curved_sections"
+        )
+        from napari_curved_sections.plugin.viewer_api_flat import flatten_surface
+
+        ctl = flatten_surface(sized, link.layer, method="ruled")
+        QApplication.processEvents()
+        ctl.fit()
+    from napari_curved_sections.plugin.feedback import text_overlay
+
+    overlay = text_overlay(ctl.flat_viewer)
+    assert overlay.visible and overlay.text.startswith(f"{link.layer.name}: ↓ ")
+
+
+def test_notifications_lead_with_a_line_a_toast_shows_whole(notifications):
+    from napari_curved_sections.plugin.feedback import HEADLINE, headline, notify
+
+    short = "chest wall: built"
+    assert headline(short) == short
+    long = "chest_wall: 3 patch(es); auto-orientation reversed coons_2 curve and coons_4 curve"
+    first, *rest = headline(long).split("\n")
+    assert len(first) <= HEADLINE and first == "chest_wall: 3 patch(es)"
+    assert rest == ["Auto-orientation reversed coons_2 curve and coons_4 curve"]
+    notify("error", ValueError("width=0 is not positive; pass a width > 0 in mm " + "x" * 80))
+    assert notifications["error"][-1].split("\n")[0] == "width=0 is not positive"

@@ -12,7 +12,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["TOOLTIPS", "Defaults", "default_volume", "volume_unit"]
+__all__ = ["TOOLTIPS", "Defaults", "adopt_scene_units", "default_volume", "volume_unit"]
 
 #: tooltip of each input, by page and control name; ``{u}`` is the volume's length unit
 TOOLTIPS = {
@@ -67,6 +67,19 @@ TOOLTIPS = {
         "run": "Flatten the chosen surface into the flat canvas.",
         "clear_roi": "Back to the plane optimal for the whole surface.",
     },
+    "cpr": {
+        "call_button": "Show the straightened CPR of the curve in the flat canvas (its "
+        "controls then update it live).",
+    },
+    "sections": {
+        "call_button": "Dock a cross-section panel that follows the slider, the mouse over "
+        "the CPR and the [ ] keys.",
+        "label": "The lumen's label value (or pick the structure by name above).",
+    },
+    "centerline": {
+        "call_button": "Make a new, editable marker curve along the label's centerline.",
+        "label": "The vessel's label value (or pick the structure by name above).",
+    },
 }
 
 
@@ -107,6 +120,9 @@ class Defaults:
         self.viewer.layers.selection.events.active.connect(self._on_active)
         for page in (panel.ruled, panel.coons):
             page.volume.changed.connect(lambda *_: self.tooltips())
+        # layers added without units in a scene with one unit take it (napari otherwise
+        # prints "Inconsistent units across layers" at every draw)
+        self.viewer.layers.events.inserted.connect(self._on_inserted)
         from .viewer_api import curve_manager
 
         curve_manager(self.viewer).connect(self._on_curve_edit)
@@ -133,8 +149,28 @@ class Defaults:
             if active is not None and active in p.ruled.curve.choices:
                 p.ruled.curve.value = active
         self._fill_coons()
+        self._fill_vessels(vol)
         self.show_lengths()
         self.tooltips()
+
+    def _fill_vessels(self, vol) -> None:
+        """The Vessels forms start on the active (else the first) curve, the volume and the
+        only labels layer."""
+        p = self.panel
+        for page in (p.cpr, p.sections):
+            if page["volume"].value is None and vol is not None:
+                page["volume"].value = vol
+            choices = [c for c in page["curve"].choices if c is not None]  # not "-----"
+            if page["curve"].value is None and choices:
+                active = self.viewer.layers.selection.active
+                page["curve"].value = active if any(c is active for c in choices) else choices[0]
+        labels = [ly for ly in self.viewer.layers if type(ly).__name__ == "Labels"]
+        for page in (p.sections, p.centerline):
+            if page["labels"].value is None and len(labels) == 1:
+                page["labels"].value = labels[0]
+
+    def _on_inserted(self, event) -> None:
+        adopt_scene_units(self.viewer, event.value)
 
     def _on_active(self, event=None) -> None:
         layer = self.viewer.layers.selection.active
@@ -200,6 +236,41 @@ class Defaults:
                 if widget is not None:
                     widget.tooltip = tip.format(u=unit)
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
+        for page in (p.marker, p.from_path, p.ruled, p.coons, p.cpr, p.sections, p.centerline):
+            spread_tooltips(page)
+
+
+def spread_tooltips(container) -> None:
+    """Copy each magicgui widget's tooltip onto its Qt sub-controls that have none (a
+    slider's value box, a list's rows), so hovering any part of an input explains it."""
+    from qtpy.QtWidgets import QWidget
+
+    for widget in container:
+        tip = getattr(widget, "tooltip", None)
+        native = getattr(widget, "native", None)
+        if not tip or native is None:
+            continue
+        for child in native.findChildren(QWidget):
+            if not child.toolTip():
+                child.setToolTip(tip)
+
+
+def adopt_scene_units(viewer, layer) -> bool:
+    """Give ``layer`` the scene's unit when it has napari's default (pixel) on every axis
+    and every other layer shares one unit; returns whether it changed."""
+    units = getattr(layer, "units", None)
+    if units is None or any(str(u) != "pixel" for u in units):
+        return False
+    scene = {
+        str(u)
+        for other in viewer.layers
+        if other is not layer
+        for u in (getattr(other, "units", None) or ())
+    }
+    if len(scene) != 1 or scene == {"pixel"}:
+        return False
+    layer.units = (scene.pop(),) * len(units)
+    return True
 
 
 def _same(a, b) -> bool:

@@ -8,7 +8,57 @@ from __future__ import annotations
 
 import contextlib
 
-__all__ = ["follow_build", "say", "working"]
+__all__ = ["follow_build", "headline", "notify", "say", "text_overlay", "working"]
+
+#: characters of a notification's first line that a collapsed napari toast shows whole
+HEADLINE = 44
+
+
+def headline(message: str, width: int = HEADLINE) -> str:
+    """``message`` with a first line that says the whole thing in ``width`` characters.
+
+    A collapsed napari toast shows one elided line: a long first sentence is cut in the
+    middle ("…no curve"). The first clause (up to ``;``, ``:`` or the end of the first
+    sentence) becomes the first line and the rest follows on the next lines (shown when
+    the toast is expanded, and in the log). Short messages are unchanged.
+    """
+    text = str(message).strip()
+    first, _, rest = text.partition("\n")
+    if len(first) <= width:
+        return text
+    cut = -1
+    for sep in ("; ", ": ", ". ", " (", ", "):
+        i = first.find(sep)
+        if 0 < i <= width:
+            cut = i
+            break
+    if cut < 0:  # no clause boundary in reach: break between words
+        cut = first.rfind(" ", 0, width)
+        if cut <= 0:
+            return text
+    head = first[:cut].rstrip(" ;:,.")
+    tail = first[cut:].lstrip(" ;:,.")
+    tail = tail[:1].upper() + tail[1:] if tail[:1] != "(" else tail
+    return "\n".join(p for p in (head, tail, rest) if p)
+
+
+def notify(kind: str, message) -> None:
+    """A napari notification (``kind`` "error", "warning" or "info") with a headline."""
+    from napari.utils import notifications
+
+    getattr(notifications, f"show_{kind}")(headline(str(message)))
+
+
+def text_overlay(viewer_model):
+    """The canvas text overlay of a viewer model, without napari's deprecation warning.
+
+    napari 0.9 moved it to ``viewer.canvas.overlays.text`` (``viewer.text_overlay`` warns);
+    older napari (the package supports 0.5 and later) has only ``viewer.text_overlay``.
+    """
+    overlays = getattr(getattr(viewer_model, "canvas", None), "overlays", None)
+    if overlays is not None and "text" in overlays:
+        return overlays["text"]
+    return viewer_model.text_overlay
 
 
 def say(viewer, text: str) -> None:

@@ -9,8 +9,9 @@ goes to the left, tabbed with napari's layer controls; the flat canvas docks on 
 beside the main canvas (:func:`arrange`).
 
 Each page scrolls, so the dock asks for little height and the window keeps the screen's
-size. The panel forwards item access, calls and unknown attributes to the page of the
-entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
+size; :func:`arrange` gives it most of the left column's height. The Vessels tab holds one
+sub-tab per tool. The panel forwards item access, calls and unknown attributes to the page
+of the entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
 """
 
 from __future__ import annotations
@@ -37,6 +38,19 @@ ENTRIES = {
     "Centerline from labels": ("Vessels", "centerline"),
 }
 TABS = ("Curves", "Surfaces", "Flatten", "Measure", "Vessels")
+TAB_TIPS = (
+    "Place marker curves on slices, or make one from a drawn path",
+    "Build a ruled surface along a curve or a Coons surface through several",
+    "Flatten a surface into the flat canvas (parallel, radial, ruled, Bennis)",
+    "Lengths and areas drawn on the flat views, measured in 3D",
+    "Straightened CPR, cross-sections with the lumen, centerline from labels",
+)
+#: the Vessels tab's sub-tabs: (page attribute, title, tooltip)
+VESSEL_TABS = (
+    ("cpr", "CPR", "A straightened curved planar reformation along a curve"),
+    ("sections", "Cross-sections", "Sections perpendicular to a curve, with the lumen"),
+    ("centerline", "Centerline", "A new marker curve along the skeleton of a label"),
+)
 
 _PANELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -117,6 +131,7 @@ class CurvedSectionsPanel(QWidget):
         self.centerline = make_centerline_widget()
         self.lengths = QLabel("–")
         self.lengths.setWordWrap(True)
+        self.lengths.setTextFormat(Qt.TextFormat.PlainText)  # layer names shown literally
         self.tabs = QTabWidget(self)
         self.tabs.addTab(
             _scrolled(
@@ -132,16 +147,17 @@ class CurvedSectionsPanel(QWidget):
         )
         self.tabs.addTab(_scrolled(self.flatten_widget.native), "Flatten")
         self.tabs.addTab(self.measure_table, "Measure")
-        self.tabs.addTab(
-            _scrolled(
-                _titled("Straightened CPR", self.cpr),
-                _titled("Cross-sections", self.sections),
-                _titled("Centerline from labels", self.centerline),
-            ),
-            "Vessels",
-        )
+        # one sub-tab per vessel tool: each form is on screen without scrolling
+        self.vessel_tabs = QTabWidget()
+        for attr, title, tip in VESSEL_TABS:
+            self.vessel_tabs.addTab(_scrolled(getattr(self, attr).native), title)
+            self.vessel_tabs.setTabToolTip(self.vessel_tabs.count() - 1, tip)
+        self.tabs.addTab(self.vessel_tabs, "Vessels")
+        for i, tip in enumerate(TAB_TIPS):
+            self.tabs.setTabToolTip(i, tip)
         self.activity = QLabel("", self)  # what runs now (see .feedback)
         self.activity.setWordWrap(True)
+        self.activity.setTextFormat(Qt.TextFormat.PlainText)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.tabs)
@@ -163,6 +179,7 @@ class CurvedSectionsPanel(QWidget):
         """Result texts wrap (a one-line box cut them): the Coons report, the flat view's."""
         self.coons_report = QLabel("")
         self.coons_report.setWordWrap(True)
+        self.coons_report.setTextFormat(Qt.TextFormat.PlainText)
         result = getattr(self.coons, "_result_widget", None)
         if result is not None:
             result.visible = False
@@ -177,6 +194,8 @@ class CurvedSectionsPanel(QWidget):
         """Show the tab of manifest entry ``name``; returns its page."""
         tab, attr = ENTRIES[name]
         self.tabs.setCurrentIndex(TABS.index(tab))
+        if tab == "Vessels":
+            self.vessel_tabs.setCurrentIndex([a for a, _, _ in VESSEL_TABS].index(attr))
         self.current = getattr(self, attr)
         return self.current
 
@@ -236,13 +255,21 @@ def _dock_of(widget):
     return w
 
 
+#: the panel's share of the left column's height (the layer list has the rest)
+PANEL_SHARE = 0.6
+#: the flat canvas's share of the right column when other docks (cross-sections) sit under it
+FLAT_SHARE = 0.45
+
+
 def arrange(viewer) -> None:
-    """The panel on the left, tabbed with napari's layer controls; the flat canvas alone
-    on the right, beside the main canvas.
+    """The panel on the left, tabbed with napari's layer controls; the flat canvas on the
+    right, beside the main canvas.
 
     Stacked in one column, the docks' minimum heights add up and the window grows past
     the screen; side by side on the right, three columns leave the main canvas too
-    narrow. Tabbed on the left, the panel costs no width of its own.
+    narrow. Tabbed on the left, the panel costs no width of its own, and it keeps most of
+    the column's height (:data:`PANEL_SHARE`; the layer list scrolls). On the right, the
+    flat canvas and the docks under it (cross-sections) share the height.
     """
     from qtpy.QtWidgets import QApplication
 
@@ -252,14 +279,22 @@ def arrange(viewer) -> None:
     panel = _PANELS.get(viewer)
     pdock = None if panel is None else _dock_of(panel)
     win = viewer.window._qt_window
-    if pdock is not None and win.dockWidgetArea(pdock) != Qt.DockWidgetArea.LeftDockWidgetArea:
+    left = Qt.DockWidgetArea.LeftDockWidgetArea
+    if pdock is not None and win.dockWidgetArea(pdock) != left:
         controls = viewer.window._qt_viewer.dockLayerControls
-        win.addDockWidget(Qt.DockWidgetArea.LeftDockWidgetArea, pdock)
+        win.addDockWidget(left, pdock)
         win.tabifyDockWidget(controls, pdock)
         pdock.show()
         pdock.raise_()
         QApplication.processEvents()
         win.resizeDocks([pdock], [340], Qt.Orientation.Horizontal)
+    if pdock is not None and not pdock.isFloating():
+        layer_list = viewer.window._qt_viewer.dockLayerList
+        QApplication.processEvents()
+        if win.dockWidgetArea(layer_list) == left and layer_list.isVisible():
+            column = pdock.height() + layer_list.height()
+            share = int(column * PANEL_SHARE)
+            win.resizeDocks([pdock, layer_list], [share, column - share], Qt.Orientation.Vertical)
     canvas = _CANVASES.get(viewer)
     cdock = None if canvas is None or canvas._closed else _dock_of(canvas)
     if cdock is not None:
@@ -267,6 +302,31 @@ def arrange(viewer) -> None:
         main = viewer.window._qt_viewer.canvas.native
         share = (main.width() + cdock.width()) // 2  # the main and flat canvases share
         win.resizeDocks([cdock], [max(share, 380)], Qt.Orientation.Horizontal)
+        _share_right_column(win, cdock)
+
+
+def _share_right_column(win, cdock) -> None:
+    """Give the flat canvas :data:`FLAT_SHARE` of the right column, the docks under it the
+    rest (their minimum heights permitting)."""
+    from qtpy.QtWidgets import QApplication, QDockWidget
+
+    right = win.dockWidgetArea(cdock)
+    others = [
+        d
+        for d in win.findChildren(QDockWidget)
+        if d is not cdock
+        and d.isVisible()
+        and not d.isFloating()
+        and win.dockWidgetArea(d) == right
+        and abs(d.x() - cdock.x()) < 5  # the same column, not tabbed away
+    ]
+    if not others:
+        return
+    QApplication.processEvents()
+    column = cdock.height() + sum(d.height() for d in others)
+    flat = int(column * FLAT_SHARE)
+    rest = (column - flat) // len(others)
+    win.resizeDocks([cdock, *others], [flat] + [rest] * len(others), Qt.Orientation.Vertical)
 
 
 def panel_of(viewer) -> CurvedSectionsPanel | None:

@@ -99,6 +99,9 @@ class CPRView(CPRLinking):
         fv = self.canvas.flat_viewer
         for ly in fv.layers:  # one flat view on screen at a time
             ly.visible = False
+        from .feedback import text_overlay  # the directions of this image, not the last view's
+
+        text_overlay(fv).text = f"{self.name}: ↓ along the curve   → across it"
         name, units = self.name, (self._units(),) * 2  # one unit on the canvas: scale bar
         self.layer = fv.add_image(
             self.image.data, name=name, colormap="gray", units=units, **self._place()
@@ -453,7 +456,8 @@ class CrossSectionView:
         from matplotlib.figure import Figure
 
         p = self.profile
-        self._figure = fig = Figure(figsize=(4, 2.4), tight_layout=True)
+        # constrained layout fits the labels at any size without tight_layout's warnings
+        self._figure = fig = Figure(figsize=(4, 2.4), layout="constrained")
         ax = fig.add_subplot(111)
         ax.plot(p["s"], p["area"], label="area (mm²)")
         ax.set_xlabel("s (mm)")
@@ -463,7 +467,9 @@ class CrossSectionView:
         ax.legend(loc="upper left", fontsize=7)
         ax2.legend(loc="upper right", fontsize=7)
         self._cursor = ax.axvline(0.0, color="k")
-        return FigureCanvasQTAgg(fig)
+        plot = FigureCanvasQTAgg(fig)
+        plot.setMinimumHeight(150)  # readable axes; the dock gives the canvas the rest
+        return plot
 
     def _sync_slider(self) -> None:
         value = round(self.s / max(self.curve.length, 1e-300) * self._SLIDER_STEPS)

@@ -43,6 +43,15 @@ def _vessel():
     return vessel
 
 
+def _arrange(viewer) -> None:
+    """Once the new dock is in: the panel keeps its room, the right column is shared."""
+    from qtpy.QtCore import QTimer
+
+    from .panel import arrange
+
+    QTimer.singleShot(0, lambda: arrange(viewer))
+
+
 def _live_cpr(viewer, curve, volume):
     """The newest live CPR of exactly this curve and volume layer, or None."""
     from .cpr_link import cpr_views
@@ -62,6 +71,94 @@ def _live_sections(curve):
     if view is not None and view.curve_layer is curve and not view.closed:
         return view
     return None
+
+
+# ---- labels chosen by name -----------------------------------------------------------
+#: words of a structure name that make it the default lumen (after the curve's own name)
+_VESSEL_WORDS = ("aorta", "arter", "vessel", "lumen", "vein", "cava", "carotid", "coronar")
+
+
+def label_names(layer) -> dict:
+    """``{value: name}`` of a Labels layer, from its ``features`` (an ``index`` column and a
+    ``structure``, ``name`` or ``label`` column); empty when the layer has no names."""
+    feats = getattr(layer, "features", None)
+    if feats is None or not len(feats):
+        return {}
+    col = next((c for c in ("structure", "name", "label") if c in feats), None)
+    if col is None:
+        return {}
+    index = feats["index"] if "index" in feats else feats.index
+    return {int(i): str(n) for i, n in zip(index, feats[col], strict=True) if int(i) != 0}
+
+
+def _guess_label(names: dict, curve_name: str = ""):
+    """The structure a curve of that name most likely follows, else a vessel, else None."""
+    words = curve_name.lower()
+    for value, name in names.items():
+        if name.lower() in words:
+            return value
+    for word in _VESSEL_WORDS:
+        for value, name in names.items():
+            if word in name.lower():
+                return value
+    return None
+
+
+def _attach_structure_box(widget) -> None:
+    """A "structure" box above the label spin box: the labels layer's names, by name."""
+    from qtpy.QtWidgets import QComboBox, QHBoxLayout, QLabel, QWidget
+
+    row = QWidget()
+    line = QHBoxLayout(row)
+    line.setContentsMargins(0, 0, 0, 0)
+    caption = QLabel("structure")
+    box = QComboBox()
+    box.setToolTip(
+        "the structure to measure, by name (the labels layer's features: an index and a "
+        "structure or name column); sets the label value below"
+    )
+    caption.setToolTip(box.toolTip())
+    line.addWidget(caption)
+    line.addWidget(box, 1)
+    layout = widget.native.layout()
+    index = layout.indexOf(widget["label"].native.parentWidget())  # the label's row
+    layout.insertWidget(index if index >= 0 else layout.count(), row)
+    has_curve = any(w.name == "curve" for w in widget)
+    widget.structure_box = box
+    state = {"filling": False}
+
+    def fill(*_):
+        names = label_names(widget["labels"].value)
+        state["filling"] = True
+        box.clear()
+        for value, name in names.items():
+            box.addItem(f"{name} ({value})", value)
+        row.setVisible(bool(names))
+        curve = widget["curve"].value if has_curve else None
+        guess = _guess_label(names, getattr(curve, "name", ""))
+        if guess is not None:
+            widget["label"].value = guess
+        state["filling"] = False
+        sync()
+
+    def pick(index):
+        if not state["filling"] and index >= 0:
+            widget["label"].value = int(box.itemData(index))
+
+    def sync(*_):
+        index = box.findData(int(widget["label"].value))
+        if index != box.currentIndex():
+            state["filling"] = True
+            box.setCurrentIndex(index)
+            state["filling"] = False
+
+    box.currentIndexChanged.connect(pick)
+    widget["label"].changed.connect(sync)
+    widget["labels"].changed.connect(fill)
+    if has_curve:
+        widget["curve"].changed.connect(fill)
+    widget.refill_structures = fill
+    fill()
 
 
 # ---- straightened CPR ----------------------------------------------------------------
@@ -169,6 +266,7 @@ def make_cpr_widget(
                 ly.visible = ly in cpr.flat_layers()
         else:
             _vessel().add_straightened_cpr(viewer, curve, volume, **opts)
+            _arrange(viewer)
     except (TypeError, ValueError) as exc:
         _error(exc)
 
@@ -196,6 +294,7 @@ def _sections_init(widget) -> None:
     widget["curve"].changed.connect(set_range)
     widget["position"].changed.connect(move)
     set_range()
+    _attach_structure_box(widget)
 
 
 @magic_factory(
@@ -273,6 +372,7 @@ def make_cross_sections_widget(
         if old is not None:  # one panel per curve: the new one replaces it
             old.close()
         _SECTIONS[id(curve)] = new
+        _arrange(viewer)
     except (TypeError, ValueError) as exc:
         _error(exc)
 
@@ -280,6 +380,7 @@ def make_cross_sections_widget(
 # ---- centerline from labels ----------------------------------------------------------
 @magic_factory(
     call_button="Centerline from labels",
+    widget_init=_attach_structure_box,
     labels={"tooltip": "the segmentation (Labels layer)"},
     label={"min": 1, "max": 2**31 - 1, "tooltip": "the vessel's label value"},
     points={

@@ -34,9 +34,9 @@ class Interpolation(Enum):
 
 
 def _error(exc: Exception) -> None:
-    from napari.utils.notifications import show_error
+    from .feedback import notify
 
-    show_error(str(exc))
+    notify("error", exc)  # a short first line: a collapsed toast shows it whole
 
 
 def _api():
@@ -325,7 +325,7 @@ def make_coons_widget(
     report = f"{surf.n_patches} patch(es); " + (
         f"auto-orientation reversed {', '.join(flipped)}" if flipped else "no curve reversed"
     )
-    from napari.utils.notifications import show_info
+    from .feedback import notify
 
-    show_info(f"{link.layer.name}: {report}")
+    notify("info", f"{link.layer.name}: {report}")
     return report

@@ -64,8 +64,10 @@ class FlatCanvas(QWidget):
         layout.addWidget(self.toolbar, 0)
         layout.addWidget(split, 1)
         layout.addWidget(self.status, 0)
-        self.setMinimumWidth(380)
-        self.setMinimumHeight(420)
+        # never narrower than the toolbar (no tool behind an overflow chevron); low enough
+        # that a flat view and a cross-section stack in a 1000 px window
+        self.setMinimumWidth(max(380, self.toolbar.sizeHint().width()))
+        self.setMinimumHeight(280)
         self._closed = False
 
     def show_controller(self, ctl) -> None:

@@ -56,11 +56,23 @@ class FlatToolbar(QToolBar):
         self.addWidget(button)
         self._add("screenshot", "Save a PNG of the flat canvas", lambda *_: self.screenshot())
         self.addSeparator()
+        # the overlay toggles share one "show" menu, so every tool fits a narrow dock
+        # (no overflow chevron hiding one of them)
+        shows = QMenu(self)
         for name, (_, shown) in OVERLAYS.items():
-            tip = f"Show the {name} overlay"
-            act = self._add(name, tip, lambda on, n=name: self.toggle(n, on))
+            act = shows.addAction(name)
+            act.setToolTip(f"Show the {name} overlay")
             act.setCheckable(True)
             act.setChecked(shown)
+            act.toggled.connect(lambda on, n=name: self.toggle(n, on))
+            self.actions_by_name[name] = act
+        shows.setToolTipsVisible(True)
+        show = QToolButton(self)
+        show.setText("show")
+        show.setToolTip("Overlays on the flat view: " + ", ".join(OVERLAYS))
+        show.setMenu(shows)
+        show.setPopupMode(QToolButton.ToolButtonPopupMode.InstantPopup)
+        self.addWidget(show)
 
     def _add(self, name, tip, slot):
         act = self.addAction(name)
@@ -116,9 +128,9 @@ class FlatToolbar(QToolBar):
         try:
             return export_flat(ctl.surface_layer, directory, formats=formats, meshes=meshes)
         except (ValueError, OSError) as exc:
-            from napari.utils.notifications import show_error
+            from ..feedback import notify
 
-            show_error(f"export failed: {exc}")
+            notify("error", f"export failed: {exc}")
             return None
 
     def screenshot(self, path=None) -> str | None:

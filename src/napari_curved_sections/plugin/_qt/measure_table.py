@@ -9,14 +9,17 @@ from qtpy.QtWidgets import (
     QApplication,
     QFileDialog,
     QHBoxLayout,
+    QHeaderView,
+    QMenu,
     QPushButton,
     QTableWidget,
     QTableWidgetItem,
+    QToolButton,
     QVBoxLayout,
     QWidget,
 )
 
-__all__ = ["COLUMNS", "MeasureTable", "rows_to_csv"]
+__all__ = ["COLUMNS", "SHOWN", "MeasureTable", "rows_to_csv"]
 
 #: table columns (keys of a measurement row)
 #: the 3D (on-surface) value first, with its unit
@@ -33,6 +36,21 @@ COLUMNS = (
     "method",
 )
 _HEADERS = {"on_surface": "3D (on surface)", "flat": "flat (2D)"}
+#: columns shown by default (the rest on demand, from the "columns" menu); copy and CSV
+#: export always hold every column
+SHOWN = ("on_surface", "unit", "quantity")
+_TIPS = {
+    "on_surface": "the measurement on the surface, in 3D: length or enclosed area",
+    "unit": "unit of the 3D value (the volume's world unit, or its square)",
+    "quantity": "length, area or radius",
+    "type": "what was drawn is measured as: line, path, closed region",
+    "shape": "the napari shape drawn on the flat view",
+    "flat": "the same measurement in the flat image (2D), for comparison",
+    "perimeter": "3D perimeter of a closed shape",
+    "radius": "on-surface radius of a circle around the focus (radial planes)",
+    "surface": "the surface layer measured on",
+    "method": "the flattening method of the view",
+}
 
 
 def rows_to_csv(rows) -> str:
@@ -61,14 +79,39 @@ class MeasureTable(QWidget):
         self.rows: list[dict] = []
         self.table = QTableWidget(0, len(COLUMNS), self)
         self.table.setHorizontalHeaderLabels([_HEADERS.get(c, c) for c in COLUMNS])
+        header = self.table.horizontalHeader()
+        header.setStretchLastSection(True)
+        header.setSectionResizeMode(QHeaderView.ResizeMode.Interactive)
+        for j, key in enumerate(COLUMNS):
+            self.table.horizontalHeaderItem(j).setToolTip(_TIPS[key])
+        self.table.setToolTip("Measurements drawn on the flat views and CPRs, in 3D")
+        self.column_actions = {}
+        menu = QMenu(self)
+        menu.setToolTipsVisible(True)
+        for j, key in enumerate(COLUMNS):
+            act = menu.addAction(_HEADERS.get(key, key))
+            act.setToolTip(_TIPS[key])
+            act.setCheckable(True)
+            act.setChecked(key in SHOWN)
+            act.toggled.connect(lambda on, j=j: self.table.setColumnHidden(j, not on))
+            self.table.setColumnHidden(j, key not in SHOWN)
+            self.column_actions[key] = act
+        columns = QToolButton(self)
+        columns.setText("Columns")
+        columns.setToolTip("Show more columns (flat length, perimeter, radius, surface, …)")
+        columns.setMenu(menu)
+        columns.setPopupMode(QToolButton.ToolButtonPopupMode.InstantPopup)
         copy = QPushButton("Copy", self)
+        copy.setToolTip("Copy every column of the table to the clipboard as CSV")
         copy.clicked.connect(self.copy)
         export = QPushButton("Export CSV…", self)
+        export.setToolTip("Save every column of the table as a CSV file")
         export.clicked.connect(lambda: self.export_csv())
         refresh = QPushButton("Refresh", self)
+        refresh.setToolTip("Re-read the measurements of every flat view and CPR")
         refresh.clicked.connect(self.refresh)
         buttons = QHBoxLayout()
-        for b in (refresh, copy, export):
+        for b in (refresh, columns, copy, export):
             buttons.addWidget(b)
         layout = QVBoxLayout(self)
         layout.addWidget(self.table)
@@ -98,6 +141,16 @@ class MeasureTable(QWidget):
                 v = r.get(key, "")
                 text = f"{v:.4g}" if isinstance(v, float) else str(v)
                 self.table.setItem(i, j, QTableWidgetItem(text))
+        self.table.resizeColumnsToContents()
+
+    def visible_columns(self) -> list[str]:
+        """The columns on screen, in order."""
+        return [c for j, c in enumerate(COLUMNS) if not self.table.isColumnHidden(j)]
+
+    def show_columns(self, *names: str) -> None:
+        """Show ``names`` (keys of :data:`COLUMNS`) besides the columns already shown."""
+        for name in names:
+            self.column_actions[name].setChecked(True)
 
     def copy(self) -> str:
         """Copy the table to the clipboard as CSV; returns the text."""

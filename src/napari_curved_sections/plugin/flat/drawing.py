@@ -136,7 +136,9 @@ class Drawing:
             o = self.orientation
         except ValueError:
             return
-        overlay = self.flat_viewer.text_overlay
+        from ..feedback import text_overlay
+
+        overlay = text_overlay(self.flat_viewer)
         overlay.text = f"{self.name}: ↓ {o['labels'][0]}   → {o['labels'][1]}"
         overlay.position = "top_left"
         overlay.visible = True
