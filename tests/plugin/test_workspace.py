@@ -193,7 +193,8 @@ def phantom_room(sized, qtbot):
     from napari_curved_sections.plugin.viewer_api_flat import close_flat_views
 
     for view in list(_SECTIONS.values()):
-        view.close()
+        if view.viewer is sized and not view.closed:
+            view.close()
     close_flat_views(sized)
 
 
@@ -367,5 +368,7 @@ def test_notifications_lead_with_a_line_a_toast_shows_whole(notifications):
     first, *rest = headline(long).split("\n")
     assert len(first) <= HEADLINE and first == "chest_wall: 3 patch(es)"
     assert rest == ["Auto-orientation reversed coons_2 curve and coons_4 curve"]
+    coons = headline("chest wall (Coons): 3 patch(es); no curve reversed")
+    assert coons == "chest wall (Coons): 3 patch(es)\nNo curve reversed"
     notify("error", ValueError("width=0 is not positive; pass a width > 0 in mm " + "x" * 80))
     assert notifications["error"][-1].split("\n")[0] == "width=0 is not positive"

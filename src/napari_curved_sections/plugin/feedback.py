@@ -12,30 +12,35 @@ __all__ = ["follow_build", "headline", "notify", "say", "text_overlay", "working
 
 #: characters of a notification's first line that a collapsed napari toast shows whole
 HEADLINE = 44
+#: where a first line may be broken: the end of a clause or sentence, an aside
+_CLAUSES = ("; ", ": ", ". ", " (")
 
 
 def headline(message: str, width: int = HEADLINE) -> str:
     """``message`` with a first line that says the whole thing in ``width`` characters.
 
     A collapsed napari toast shows one elided line: a long first sentence is cut in the
-    middle ("…no curve"). The first clause (up to ``;``, ``:`` or the end of the first
-    sentence) becomes the first line and the rest follows on the next lines (shown when
-    the toast is expanded, and in the log). Short messages are unchanged.
+    middle ("…no curve"). The longest head that fits and ends at a clause boundary (``;``,
+    ``:``, an aside in parentheses, the end of a sentence) becomes the first line and the
+    rest follows on the next lines (shown when the toast is expanded, and in the log).
+    Short messages are unchanged.
     """
     text = str(message).strip()
     first, _, rest = text.partition("\n")
     if len(first) <= width:
         return text
-    cut = -1
-    for sep in ("; ", ": ", ". ", " (", ", "):
-        i = first.find(sep)
-        if 0 < i <= width:
-            cut = i
-            break
-    if cut < 0:  # no clause boundary in reach: break between words
-        cut = first.rfind(" ", 0, width)
-        if cut <= 0:
-            return text
+    # the longest head ending at a clause boundary that fits, else the shortest one (never
+    # a break inside a phrase: names and ranges stay whole)
+    cuts = sorted(
+        i for sep in _CLAUSES for i in range(len(first)) if first.startswith(sep, i) and i > 0
+    )
+    fitting = [i for i in cuts if i <= width]
+    if fitting:
+        cut = fitting[-1]
+    elif cuts and cuts[0] <= 2 * width:
+        cut = cuts[0]
+    else:
+        return text
     head = first[:cut].rstrip(" ;:,.")
     tail = first[cut:].lstrip(" ;:,.")
     tail = tail[:1].upper() + tail[1:] if tail[:1] != "(" else tail

@@ -188,6 +188,11 @@ class CurvedSectionsPanel(QWidget):
         fw = self.flatten_widget
         for label in (fw.report, fw.roi, fw.eigen):
             label.native.setWordWrap(True)
+        pages = (self.marker, self.from_path, self.ruled, self.cpr, self.sections)
+        for page in (*pages, self.centerline):
+            out = getattr(page, "_result_widget", None)
+            if out is not None:
+                out.tooltip = "What the last run made or said (read only)"
 
     # ---- the entry last opened --------------------------------------------------------
     def show_entry(self, name: str):
