@@ -260,7 +260,7 @@ def test_every_control_of_the_panel_has_a_tooltip(sized, phantom_room):
     panel, _ = phantom_room
     kinds = (QAbstractButton, QAbstractSpinBox, QComboBox, QLineEdit, QAbstractSlider)
     controls = [w for w in panel.findChildren(kinds) if not isinstance(w.parent(), QTabBar)]
-    controls = [w for w in controls if w.parent() is not None and not _inner(w)]
+    controls = [w for w in controls if not _inner(w) and not _hidden(w, panel)]
     assert len(controls) >= 40
 
     def tip(w):  # Qt shows the nearest ancestor's tooltip for a child without one
@@ -274,6 +274,18 @@ def test_every_control_of_the_panel_has_a_tooltip(sized, phantom_room):
     assert missing == []
     for tabs in (panel.tabs, panel.vessel_tabs):
         assert all(tabs.tabToolTip(i) for i in range(tabs.count()))
+
+
+def _hidden(w, panel) -> bool:
+    """Hidden on purpose (a result box replaced by a wrapping label), not just on another tab."""
+    from qtpy.QtWidgets import QStackedWidget
+
+    while w is not None and w is not panel:
+        parent = w.parentWidget()
+        if w.isHidden() and not isinstance(parent, QStackedWidget):
+            return True
+        w = parent
+    return False
 
 
 def _describe(w) -> str:
@@ -367,8 +379,8 @@ def test_notifications_lead_with_a_line_a_toast_shows_whole(notifications):
     long = "chest_wall: 3 patch(es); auto-orientation reversed coons_2 curve and coons_4 curve"
     first, *rest = headline(long).split("\n")
     assert len(first) <= HEADLINE and first == "chest_wall: 3 patch(es)"
-    assert rest == ["Auto-orientation reversed coons_2 curve and coons_4 curve"]
+    assert rest == ["auto-orientation reversed coons_2 curve and coons_4 curve"]
     coons = headline("chest wall (Coons): 3 patch(es); no curve reversed")
-    assert coons == "chest wall (Coons): 3 patch(es)\nNo curve reversed"
+    assert coons == "chest wall (Coons): 3 patch(es)\nno curve reversed"
     notify("error", ValueError("width=0 is not positive; pass a width > 0 in mm " + "x" * 80))
     assert notifications["error"][-1].split("\n")[0] == "width=0 is not positive"

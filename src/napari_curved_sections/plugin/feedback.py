@@ -43,7 +43,6 @@ def headline(message: str, width: int = HEADLINE) -> str:
         return text
     head = first[:cut].rstrip(" ;:,.")
     tail = first[cut:].lstrip(" ;:,.")
-    tail = tail[:1].upper() + tail[1:] if tail[:1] != "(" else tail
     return "\n".join(p for p in (head, tail, rest) if p)
 
 
