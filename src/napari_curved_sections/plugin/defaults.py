@@ -74,10 +74,13 @@ TOOLTIPS = {
     "sections": {
         "call_button": "Dock a cross-section panel that follows the slider, the mouse over "
         "the CPR and the [ ] keys.",
+        "labels": "Optional segmentation (Labels layer): the lumen contour and its "
+        "area/diameter profile.",
         "label": "The lumen's label value (or pick the structure by name above).",
     },
     "centerline": {
         "call_button": "Make a new, editable marker curve along the label's centerline.",
+        "labels": "The segmentation (Labels layer) whose label is skeletonized.",
         "label": "The vessel's label value (or pick the structure by name above).",
     },
 }
@@ -236,7 +239,8 @@ class Defaults:
                 if widget is not None:
                     widget.tooltip = tip.format(u=unit)
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
-        for page in (p.marker, p.from_path, p.ruled, p.coons, p.cpr, p.sections, p.centerline):
+        pages = (p.marker, p.from_path, p.ruled, p.coons, p.flatten_widget)
+        for page in (*pages, p.cpr, p.sections, p.centerline):
             spread_tooltips(page)
 
 
