@@ -9,8 +9,9 @@ goes to the left, tabbed with napari's layer controls; the flat canvas docks on 
 beside the main canvas (:func:`arrange`).
 
 Each page scrolls, so the dock asks for little height and the window keeps the screen's
-size. The panel forwards item access, calls and unknown attributes to the page of the
-entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
+size; :func:`arrange` gives it most of the left column's height. The Vessels tab holds one
+sub-tab per tool. The panel forwards item access, calls and unknown attributes to the page
+of the entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
 """
 
 from __future__ import annotations
@@ -48,6 +49,19 @@ ENTRIES = {
     "Centerline from labels": ("Vessels", "centerline"),
 }
 TABS = ("Curves", "Surfaces", "Flatten", "Measure", "Vessels")
+TAB_TIPS = (
+    "Place marker curves on slices, or make one from a drawn path",
+    "Build a ruled surface along a curve or a Coons surface through several",
+    "Flatten a surface into the flat canvas (parallel, radial, ruled, Bennis)",
+    "Lengths and areas drawn on the flat views, measured in 3D",
+    "Straightened CPR, cross-sections with the lumen, centerline from labels",
+)
+#: the Vessels tab's sub-tabs: (page attribute, title, tooltip)
+VESSEL_TABS = (
+    ("cpr", "CPR", "A straightened curved planar reformation along a curve"),
+    ("sections", "Cross-sections", "Sections perpendicular to a curve, with the lumen"),
+    ("centerline", "Centerline", "A new marker curve along the skeleton of a label"),
+)
 
 
 def _scrolled(*widgets) -> QScrollArea:
@@ -113,6 +127,7 @@ class CurvedSectionsPanel(QWidget):
         self.centerline = make_centerline_widget()
         self.lengths = QLabel("–")
         self.lengths.setWordWrap(True)
+        self.lengths.setTextFormat(Qt.TextFormat.PlainText)  # layer names shown literally
         self.tabs = QTabWidget(self)
         self.tabs.addTab(
             _scrolled(
@@ -133,16 +148,17 @@ class CurvedSectionsPanel(QWidget):
         )
         self.tabs.addTab(_scrolled(self.flatten_widget.native), "Flatten")
         self.tabs.addTab(self.measure_table, "Measure")
-        self.tabs.addTab(
-            _scrolled(
-                _titled("Straightened CPR", self.cpr),
-                _titled("Cross-sections", self.sections),
-                _titled("Centerline from labels", self.centerline),
-            ),
-            "Vessels",
-        )
+        # one sub-tab per vessel tool: each form is on screen without scrolling
+        self.vessel_tabs = QTabWidget()
+        for attr, title, tip in VESSEL_TABS:
+            self.vessel_tabs.addTab(_scrolled(getattr(self, attr).native), title)
+            self.vessel_tabs.setTabToolTip(self.vessel_tabs.count() - 1, tip)
+        self.tabs.addTab(self.vessel_tabs, "Vessels")
+        for i, tip in enumerate(TAB_TIPS):
+            self.tabs.setTabToolTip(i, tip)
         self.activity = QLabel("", self)  # what runs now (see .feedback)
         self.activity.setWordWrap(True)
+        self.activity.setTextFormat(Qt.TextFormat.PlainText)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.tabs)
@@ -164,6 +180,7 @@ class CurvedSectionsPanel(QWidget):
         """Result texts wrap (a one-line box cut them): the Coons report, the flat view's."""
         self.coons_report = QLabel("")
         self.coons_report.setWordWrap(True)
+        self.coons_report.setTextFormat(Qt.TextFormat.PlainText)
         result = getattr(self.coons, "_result_widget", None)
         if result is not None:
             result.visible = False
@@ -172,12 +189,19 @@ class CurvedSectionsPanel(QWidget):
         fw = self.flatten_widget
         for label in (fw.report, fw.roi, fw.eigen):
             label.native.setWordWrap(True)
+        pages = (self.marker, self.from_path, self.ruled, self.cpr, self.sections)
+        for page in (*pages, self.centerline):
+            out = getattr(page, "_result_widget", None)
+            if out is not None:
+                out.tooltip = "What the last run made or said (read only)"
 
     # ---- the entry last opened --------------------------------------------------------
     def show_entry(self, name: str):
         """Show the tab of manifest entry ``name``; returns its page."""
         tab, attr = ENTRIES[name]
         self.tabs.setCurrentIndex(TABS.index(tab))
+        if tab == "Vessels":
+            self.vessel_tabs.setCurrentIndex([a for a, _, _ in VESSEL_TABS].index(attr))
         self.current = getattr(self, attr)
         return self.current
 

@@ -97,6 +97,9 @@ class CPRView(CPRLinking):
         fv = self.canvas.flat_viewer
         for ly in fv.layers:  # one flat view on screen at a time
             ly.visible = False
+        from ._util import text_overlay  # the directions of this image, not the last view's
+
+        text_overlay(fv).text = f"{self.name}: ↓ along the curve   → across it"
         name, units = self.name, (self._units(),) * 2  # one unit on the canvas: scale bar
         self.layer = fv.add_image(
             self.image.data, name=name, colormap="gray", units=units, **self._place()

@@ -10,7 +10,7 @@ from qtpy.QtWidgets import QApplication, QDockWidget
 from .._util import unwrap
 from ..state import state_of
 
-__all__ = ["arrange", "dock_of", "settle_layout", "when_closed"]
+__all__ = ["FLAT_SHARE", "PANEL_SHARE", "arrange", "dock_of", "settle_layout", "when_closed"]
 
 
 def dock_of(widget):
@@ -21,26 +21,42 @@ def dock_of(widget):
     return w
 
 
+#: the panel's share of the left column's height (the layer list has the rest)
+PANEL_SHARE = 0.6
+#: the flat canvas's share of the right column when other docks (cross-sections) sit under it
+FLAT_SHARE = 0.45
+
+
 def arrange(viewer) -> None:
-    """The panel on the left, tabbed with napari's layer controls; the flat canvas alone
-    on the right, beside the main canvas.
+    """The panel on the left, tabbed with napari's layer controls; the flat canvas on the
+    right, beside the main canvas.
 
     Stacked in one column, the docks' minimum heights add up and the window grows past
     the screen; side by side on the right, three columns leave the main canvas too
-    narrow. Tabbed on the left, the panel costs no width of its own.
+    narrow. Tabbed on the left, the panel costs no width of its own, and it keeps most of
+    the column's height (:data:`PANEL_SHARE`; the layer list scrolls). On the right, the
+    flat canvas and the docks under it (cross-sections) share the height.
     """
     viewer = unwrap(viewer)
     panel = state_of(viewer).panel
     pdock = None if panel is None else dock_of(panel)
     win = viewer.window._qt_window
-    if pdock is not None and win.dockWidgetArea(pdock) != Qt.DockWidgetArea.LeftDockWidgetArea:
+    left = Qt.DockWidgetArea.LeftDockWidgetArea
+    if pdock is not None and win.dockWidgetArea(pdock) != left:
         controls = viewer.window._qt_viewer.dockLayerControls
-        win.addDockWidget(Qt.DockWidgetArea.LeftDockWidgetArea, pdock)
+        win.addDockWidget(left, pdock)
         win.tabifyDockWidget(controls, pdock)
         pdock.show()
         pdock.raise_()
         QApplication.processEvents()
         win.resizeDocks([pdock], [340], Qt.Orientation.Horizontal)
+    if pdock is not None and not pdock.isFloating():
+        layer_list = viewer.window._qt_viewer.dockLayerList
+        QApplication.processEvents()
+        if win.dockWidgetArea(layer_list) == left and layer_list.isVisible():
+            column = pdock.height() + layer_list.height()
+            share = int(column * PANEL_SHARE)
+            win.resizeDocks([pdock, layer_list], [share, column - share], Qt.Orientation.Vertical)
     canvas = state_of(viewer).live_canvas
     cdock = None if canvas is None else dock_of(canvas)
     if cdock is not None:
@@ -48,6 +64,29 @@ def arrange(viewer) -> None:
         main = viewer.window._qt_viewer.canvas.native
         share = (main.width() + cdock.width()) // 2  # the main and flat canvases share
         win.resizeDocks([cdock], [max(share, 380)], Qt.Orientation.Horizontal)
+        _share_right_column(win, cdock)
+
+
+def _share_right_column(win, cdock) -> None:
+    """Give the flat canvas :data:`FLAT_SHARE` of the right column, the docks under it the
+    rest (their minimum heights permitting)."""
+    right = win.dockWidgetArea(cdock)
+    others = [
+        d
+        for d in win.findChildren(QDockWidget)
+        if d is not cdock
+        and d.isVisible()
+        and not d.isFloating()
+        and win.dockWidgetArea(d) == right
+        and abs(d.x() - cdock.x()) < 5  # the same column, not tabbed away
+    ]
+    if not others:
+        return
+    QApplication.processEvents()
+    column = cdock.height() + sum(d.height() for d in others)
+    flat = int(column * FLAT_SHARE)
+    rest = (column - flat) // len(others)
+    win.resizeDocks([cdock, *others], [flat] + [rest] * len(others), Qt.Orientation.Vertical)
 
 
 def settle_layout() -> None:

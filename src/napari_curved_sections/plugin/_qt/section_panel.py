@@ -46,7 +46,8 @@ class SectionPanel(QWidget):
         from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
         from matplotlib.figure import Figure
 
-        self.figure = fig = Figure(figsize=(4, 2.4), tight_layout=True)
+        # constrained layout fits the labels at any size without tight_layout's warnings
+        self.figure = fig = Figure(figsize=(4, 2.4), layout="constrained")
         ax = fig.add_subplot(111)
         ax.plot(p["s"], p["area"], label="area (mm²)")
         ax.set_xlabel("s (mm)")
@@ -56,7 +57,9 @@ class SectionPanel(QWidget):
         ax.legend(loc="upper left", fontsize=7)
         ax2.legend(loc="upper right", fontsize=7)
         self.cursor = ax.axvline(0.0, color="k")
-        return FigureCanvasQTAgg(fig)
+        plot = FigureCanvasQTAgg(fig)
+        plot.setMinimumHeight(150)  # readable axes; the dock gives the canvas the rest
+        return plot
 
     def show_position(self, s: float, value: int, text: str) -> None:
         """Move the plot's cursor to ``s``, the slider to ``value`` (without its signal)
