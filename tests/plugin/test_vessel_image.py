@@ -115,3 +115,17 @@ def test_bad_clicks_notify_and_add_nothing(viewer, scene, notifications):
     tw.curve.value = None
     assert tw() is None
     assert "curve" in notifications["error"][-1]
+
+
+def test_the_tools_sit_in_the_vessels_tab(viewer, scene, qtbot):
+    image, _, _ = scene
+    viewer.add_image(image, scale=SCALE, name="scan")
+    _, panel = viewer.window.add_plugin_dock_widget(
+        "napari-curved-sections", "Centerline from labels"
+    )
+    titles = [panel.vessel_tabs.tabText(i) for i in range(panel.vessel_tabs.count())]
+    assert titles == ["CPR", "Cross-sections", "Centerline", "Lumen"]
+    assert titles[panel.vessel_tabs.currentIndex()] == "Centerline"
+    for page in (panel.between, panel.segment, panel.stenosis):
+        assert page.call_button.tooltip
+    assert panel.between.image.value is viewer.layers["scan"]

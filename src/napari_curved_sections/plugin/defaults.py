@@ -18,6 +18,22 @@ __all__ = ["TOOLTIPS", "Defaults", "adopt_scene_units", "default_volume", "volum
 
 #: tooltip of each input, by page and control name; ``{u}`` is the volume's length unit
 TOOLTIPS = {
+    "between": {
+        "call_button": "Find the vessel's centerline between the first and last point of the "
+        "Points layer (through the others) from the image alone: a new marker curve.",
+        "radius": "Expected lumen radius, {u} (0: estimated from the image).",
+        "spacing": "Control-point spacing of the new curve, {u} (0: about 4 voxels).",
+    },
+    "segment": {
+        "call_button": "Segment the lumen around the curve from the image: a new Labels layer.",
+        "max_radius": "Largest distance from the curve kept, {u} (0: 3 × the radius found).",
+    },
+    "stenosis": {
+        "call_button": "Find the narrowest section along the curve and its diameter reduction; "
+        "it is marked in 3D and on the curve's CPRs.",
+        "window": "Length of healthy vessel each side of the narrowing for the reference "
+        "diameter, {u}.",
+    },
     "marker": {
         "call_button": "Add an empty curve layer in add mode: click its points on slices.",
         "name": "Name of the new marker-curve layer.",
@@ -241,7 +257,7 @@ class Defaults:
                     widget.tooltip = tip.format(u=unit)
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
         pages = (p.marker, p.from_path, p.ruled, p.coons, p.flatten_widget)
-        for page in (*pages, p.cpr, p.sections, p.centerline):
+        for page in (*pages, p.cpr, p.sections, p.centerline, p.between, p.segment, p.stenosis):
             spread_tooltips(page)
 
 

@@ -26,6 +26,12 @@ from .first_use import start_warmup
 from .flatten_widget import FlattenWidget
 from .sheet_widgets import make_image_surface_widget, make_labels_surface_widget
 from .state import state_of
+from .vessel_image import describe as describe_stenosis
+from .vessel_image_widgets import (
+    make_centerline_between_widget,
+    make_segment_lumen_widget,
+    make_stenosis_widget,
+)
 from .vessel_widgets import make_centerline_widget, make_cpr_widget, make_cross_sections_widget
 from .widgets import (
     make_coons_widget,
@@ -54,13 +60,27 @@ TAB_TIPS = (
     "Build a ruled surface along a curve or a Coons surface through several",
     "Flatten a surface into the flat canvas (parallel, radial, ruled, Bennis)",
     "Lengths and areas drawn on the flat views, measured in 3D",
-    "Straightened CPR, cross-sections with the lumen, centerline from labels",
+    "Straightened CPR, cross-sections with the lumen, centerlines, lumen and stenosis",
 )
-#: the Vessels tab's sub-tabs: (page attribute, title, tooltip)
+#: the Vessels tab's sub-tabs: (title, tooltip, page attributes with their headings)
 VESSEL_TABS = (
-    ("cpr", "CPR", "A straightened curved planar reformation along a curve"),
-    ("sections", "Cross-sections", "Sections perpendicular to a curve, with the lumen"),
-    ("centerline", "Centerline", "A new marker curve along the skeleton of a label"),
+    ("CPR", "A straightened curved planar reformation along a curve", (("cpr", None),)),
+    (
+        "Cross-sections",
+        "Sections perpendicular to a curve, with the lumen",
+        (("sections", None),),
+    ),
+    (
+        "Centerline",
+        "A new marker curve along a vessel: between two clicks on the image, or along the "
+        "skeleton of a label",
+        (("between", "Between two points (no segmentation)"), ("centerline", "From labels")),
+    ),
+    (
+        "Lumen",
+        "The lumen segmented from the image around a curve, and the narrowest section",
+        (("segment", "Segment lumen"), ("stenosis", "Stenosis")),
+    ),
 )
 
 
@@ -125,6 +145,16 @@ class CurvedSectionsPanel(QWidget):
         self.cpr = make_cpr_widget()
         self.sections = make_cross_sections_widget()
         self.centerline = make_centerline_widget()
+        self.between = make_centerline_between_widget()
+        self.segment = make_segment_lumen_widget()
+        self.stenosis = make_stenosis_widget()
+        self.stenosis_report = QLabel("")
+        self.stenosis_report.setWordWrap(True)
+        self.stenosis_report.setTextFormat(Qt.TextFormat.PlainText)
+        self.stenosis.native.layout().addWidget(self.stenosis_report)
+        self.stenosis.called.connect(
+            lambda r: self.stenosis_report.setText(describe_stenosis(r) if r else "")
+        )
         self.lengths = QLabel("–")
         self.lengths.setWordWrap(True)
         self.lengths.setTextFormat(Qt.TextFormat.PlainText)  # layer names shown literally
@@ -150,8 +180,12 @@ class CurvedSectionsPanel(QWidget):
         self.tabs.addTab(self.measure_table, "Measure")
         # one sub-tab per vessel tool: each form is on screen without scrolling
         self.vessel_tabs = QTabWidget()
-        for attr, title, tip in VESSEL_TABS:
-            self.vessel_tabs.addTab(_scrolled(getattr(self, attr).native), title)
+        for title, tip, pages in VESSEL_TABS:
+            forms = [
+                getattr(self, a).native if head is None else _titled(head, getattr(self, a))
+                for a, head in pages
+            ]
+            self.vessel_tabs.addTab(_scrolled(*forms), title)
             self.vessel_tabs.setTabToolTip(self.vessel_tabs.count() - 1, tip)
         self.tabs.addTab(self.vessel_tabs, "Vessels")
         for i, tip in enumerate(TAB_TIPS):
@@ -190,7 +224,7 @@ class CurvedSectionsPanel(QWidget):
         for label in (fw.report, fw.roi, fw.eigen):
             label.native.setWordWrap(True)
         pages = (self.marker, self.from_path, self.ruled, self.cpr, self.sections)
-        for page in (*pages, self.centerline):
+        for page in (*pages, self.centerline, self.between, self.segment, self.stenosis):
             out = getattr(page, "_result_widget", None)
             if out is not None:
                 out.tooltip = "What the last run made or said (read only)"
@@ -201,7 +235,8 @@ class CurvedSectionsPanel(QWidget):
         tab, attr = ENTRIES[name]
         self.tabs.setCurrentIndex(TABS.index(tab))
         if tab == "Vessels":
-            self.vessel_tabs.setCurrentIndex([a for a, _, _ in VESSEL_TABS].index(attr))
+            index = [any(a == attr for a, _ in pages) for _, _, pages in VESSEL_TABS].index(True)
+            self.vessel_tabs.setCurrentIndex(index)
         self.current = getattr(self, attr)
         return self.current
 
@@ -224,7 +259,7 @@ class CurvedSectionsPanel(QWidget):
     def reset_choices(self, *_args) -> None:
         """Refresh every page's layer choices, then the defaults that follow the data."""
         pages = (self.marker, self.from_path, self.ruled, self.coons, self.flatten_widget)
-        pages += (self.from_labels, self.from_image)
+        pages += (self.from_labels, self.from_image, self.between, self.segment, self.stenosis)
         for page in (*pages, self.cpr, self.sections, self.centerline):
             page.reset_choices()
         self.defaults.apply()
