@@ -175,11 +175,15 @@ class Defaults:
 
     def _fill_vessels(self, vol) -> None:
         """The Vessels forms start on the active (else the first) curve, the volume and the
-        only labels layer."""
+        only labels layer (the image tools: the volume)."""
         p = self.panel
+        for page in (p.between, p.segment):  # the image tools start on the volume too
+            if page["image"].value is None and vol is not None:
+                page["image"].value = vol
         for page in (p.cpr, p.sections):
             if page["volume"].value is None and vol is not None:
                 page["volume"].value = vol
+        for page in (p.cpr, p.sections, p.segment, p.stenosis):
             choices = [c for c in page["curve"].choices if c is not None]  # not "-----"
             if page["curve"].value is None and choices:
                 active = self.viewer.layers.selection.active
