@@ -189,11 +189,11 @@ def phantom_room(sized, qtbot):
         _settle(qtbot, 300)
     assert panel_of(sized) is panel
     yield panel, [str(w.message) for w in seen]
-    from napari_curved_sections.plugin.vessel_widgets import _SECTIONS
+    from napari_curved_sections.plugin.state import state_of
     from napari_curved_sections.plugin.viewer_api_flat import close_flat_views
 
-    for view in list(_SECTIONS.values()):
-        if view.viewer is sized and not view.closed:
+    for view in list(state_of(sized).sections):
+        if not view.closed:
             view.close()
     close_flat_views(sized)
 

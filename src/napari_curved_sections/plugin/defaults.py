@@ -18,6 +18,22 @@ __all__ = ["TOOLTIPS", "Defaults", "adopt_scene_units", "default_volume", "volum
 
 #: tooltip of each input, by page and control name; ``{u}`` is the volume's length unit
 TOOLTIPS = {
+    "from_labels": {
+        "call_button": "Build a textured surface along one label's boundary seen along the axis.",
+        "layer": "Labels layer holding the segmented sheet.",
+        "label": "The label (by name when the layer's features name them).",
+        "volume": "3D image the surface is textured from.",
+        "axis": "The axis the sheet is seen along (z: an epithelium imaged from above).",
+        "side": "Which boundary of the label along the axis: its low or its high side.",
+        "smoothing": "Smoothing of the height field, {u} (0: none beyond sub-voxel placement).",
+    },
+    "from_image": {
+        "call_button": "Build a textured surface through the brightest sheet of the image.",
+        "layer": "3D image whose brightest sheet along the axis becomes the surface.",
+        "axis": "The axis the sheet is seen along.",
+        "method": "Smoothed maximum per column, or a minimum-cost surface of bounded slope.",
+        "smoothing": "Smoothing of the height field, {u}.",
+    },
     "between": {
         "call_button": "Find the vessel's centerline between the first and last point of the "
         "Points layer (through the others) from the image alone: a new marker curve.",
@@ -29,6 +45,9 @@ TOOLTIPS = {
         "max_radius": "Largest distance from the curve kept, {u} (0: 3 × the radius found).",
     },
     "stenosis": {
+        "curve": "The vessel's marker curve (its centerline).",
+        "lumen": "Its lumen (label 1); none: segmented from the image on the fly.",
+        "image": "The scan, used when no lumen layer is given.",
         "call_button": "Find the narrowest section along the curve and its diameter reduction; "
         "it is marked in 3D and on the curve's CPRs.",
         "window": "Length of healthy vessel each side of the narrowing for the reference "
@@ -261,7 +280,8 @@ class Defaults:
                     widget.tooltip = tip.format(u=unit)
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
         pages = (p.marker, p.from_path, p.ruled, p.coons, p.flatten_widget)
-        for page in (*pages, p.cpr, p.sections, p.centerline, p.between, p.segment, p.stenosis):
+        pages += (p.from_labels, p.from_image, p.between, p.segment, p.stenosis)
+        for page in (*pages, p.cpr, p.sections, p.centerline):
             spread_tooltips(page)
 
 
