@@ -1,6 +1,10 @@
 """Issue 23: few compiled specializations — none per output dtype, order, read-only flag or
 literal argument; one chunked path for every volume dtype; no numba parfors."""
 
+import subprocess
+import sys
+from pathlib import Path
+
 import dask.array as da
 import numpy as np
 from numba.core import types
@@ -19,6 +23,14 @@ def _plain(t):
 
 
 def test_nothing_compiles_twice_and_one_chunked_path_for_every_dtype():
+    # in a fresh process: the dispatchers of this one also hold what other tests compiled
+    here = Path(__file__).resolve().parent
+    code = f"import sys; sys.path.insert(0, {str(here)!r}); import test_compile as t; t._once()"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+
+
+def _once():
     rng = np.random.default_rng(3)
     pts = rng.uniform(-1, 10, (300, 3))
     for dt in ("uint8", "int16", "float32", "int32", ">i2", "float16", "bool"):

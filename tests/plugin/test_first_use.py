@@ -33,12 +33,15 @@ _FIRST_USE = textwrap.dedent(
     viewer = napari.Viewer(show=True)
     z, y, x = np.mgrid[0:30, 0:40, 0:48]
     vol = viewer.add_image((np.sin(x / 5.0) + y / 9.0 + z / 7.0).astype(np.float32))
-    started = start_warmup()  # what the plugin's first widget does
     curves = []
     for i, zz in enumerate((5.0, 12.0, 19.0, 26.0)):
         xs = np.linspace(5.0, 40.0, 6)
         pts = np.stack([np.full_like(xs, zz), 15 + 4 * np.sin(xs / 8 + i), xs], 1)
         curves.append(api.add_marker_curve(viewer, pts, name=f"c{i}"))
+    # what the plugin's first widget does, then the Build at once: the warm-up process has
+    # not compiled the Build's stage yet (on an idle machine it can finish it while napari
+    # adds layers, and the Build would then rightly run at once)
+    started = start_warmup()
     link = api.add_coons_surface(viewer, curves, vol, asynchronous=True)  # Build
     handle_first = link.result is None  # returned before the surface existed
     assert link.wait(900)
