@@ -40,6 +40,32 @@ _GAP_FACTOR = 4.0
 _MIN_AREA_RATIO = 1e-3
 
 
+def reference_direction(base: np.ndarray, n0: np.ndarray, reference) -> np.ndarray:
+    """The unit tangent ``V_a`` at the focus: ``base`` (unit, ⟂ ``n0``) for no
+    ``reference``, turned by an angle in degrees about ``n0``, or a 3D vector projected onto
+    the tangent plane."""
+    if reference is None:
+        return base
+    ref = np.asarray(reference, dtype=np.float64)
+    if ref.ndim == 0:
+        a = np.deg2rad(float(ref))
+        if not np.isfinite(a):
+            raise ValueError(f"reference angle must be finite degrees, got {reference!r}")
+        return np.cos(a) * base + np.sin(a) * np.cross(n0, base)
+    if ref.shape != (3,) or not np.isfinite(ref).all():
+        raise ValueError(
+            "reference must be None, an angle in degrees, or a finite 3D vector (z, y, x); "
+            f"got {reference!r}"
+        )
+    t = ref - (ref @ n0) * n0
+    if np.linalg.norm(t) <= 1e-9 * max(np.linalg.norm(ref), 1e-300):
+        raise ValueError(
+            "reference vector is (anti)parallel to the surface normal at the focus; "
+            "give a direction along the surface"
+        )
+    return t / np.linalg.norm(t)
+
+
 @dataclass(frozen=True)
 class _Frame:
     """The focus as the traces see it: a point inside one mesh face."""
@@ -195,26 +221,7 @@ class RadialFlattener:
         if base is None:  # no usable derivative: any tangent direction
             t = np.cross(n0, np.eye(3)[int(np.argmin(np.abs(n0)))])
             base = t / np.linalg.norm(t)
-        if reference is None:
-            return base
-        ref = np.asarray(reference, dtype=np.float64)
-        if ref.ndim == 0:
-            a = np.deg2rad(float(ref))
-            if not np.isfinite(a):
-                raise ValueError(f"reference angle must be finite degrees, got {reference!r}")
-            return np.cos(a) * base + np.sin(a) * np.cross(n0, base)
-        if ref.shape != (3,) or not np.isfinite(ref).all():
-            raise ValueError(
-                "reference must be None, an angle in degrees, or a finite 3D vector (z, y, x); "
-                f"got {reference!r}"
-            )
-        t = ref - (ref @ n0) * n0
-        if np.linalg.norm(t) <= 1e-9 * max(np.linalg.norm(ref), 1e-300):
-            raise ValueError(
-                "reference vector is (anti)parallel to the surface normal at the focus; "
-                "give a direction along the surface"
-            )
-        return t / np.linalg.norm(t)
+        return reference_direction(base, n0, reference)
 
     # ---- flattening ----------------------------------------------------------------------
     def __call__(self, focus, dtheta: float = FULL_DTHETA, reference=None) -> FlatMesh:

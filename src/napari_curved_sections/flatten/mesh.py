@@ -45,10 +45,10 @@ from .._validation import as_finite, as_positive
 from ..geometry.mesh_surface import MeshSurface
 from . import _kernels
 from . import _mesh_kernels as _mk
-from ._radial_flattener import FULL_DTHETA, RadialFlattener
+from ._radial_flattener import FULL_DTHETA, RadialFlattener, reference_direction
 from .curve import flatten_curve
 from .flatmesh import FlatMesh
-from .plane import OptimalPlane
+from .plane import OptimalPlane, plane_basis
 
 # |N_p × N_0| below this: the plane through the focus is tangent to the mesh there.
 _TANGENT = 1e-6
@@ -87,15 +87,10 @@ def mesh_optimal_plane(mesh: MeshSurface, focus_uv=(0.0, 0.0), weighted: bool = 
         else:
             w = wc
     a = mesh.face_normals * w[:, None]
-    lam, vec = np.linalg.eigh(a.T @ a)
-    vec = vec.T.copy()
-    for r in range(2):
-        if vec[r, int(np.argmax(np.abs(vec[r])))] < 0:
-            vec[r] = -vec[r]
-    vec[2] = np.cross(vec[0], vec[1])
+    lam, vec = plane_basis(a.T @ a)
     return OptimalPlane(
         normal=vec[0].copy(),
-        eigenvalues=np.maximum(lam, 0.0),
+        eigenvalues=lam,
         eigenvectors=vec,
         focus=(float(focus_uv[0]), float(focus_uv[1])),
         weighted=use,
@@ -458,26 +453,7 @@ class MeshRadialFlattener(RadialFlattener):
             if np.linalg.norm(t) > 1e-6:
                 base = t / np.linalg.norm(t)
                 break
-        if reference is None:
-            return base
-        ref = np.asarray(reference, dtype=np.float64)
-        if ref.ndim == 0:
-            a = np.deg2rad(float(ref))
-            if not np.isfinite(a):
-                raise ValueError(f"reference angle must be finite degrees, got {reference!r}")
-            return np.cos(a) * base + np.sin(a) * np.cross(n0, base)
-        if ref.shape != (3,) or not np.isfinite(ref).all():
-            raise ValueError(
-                "reference must be None, an angle in degrees, or a finite 3D vector (z, y, x); "
-                f"got {reference!r}"
-            )
-        t = ref - (ref @ n0) * n0
-        if np.linalg.norm(t) <= 1e-9 * max(np.linalg.norm(ref), 1e-300):
-            raise ValueError(
-                "reference vector is (anti)parallel to the surface normal at the focus; "
-                "give a direction along the surface"
-            )
-        return t / np.linalg.norm(t)
+        return reference_direction(base, n0, reference)
 
 
 _RADIAL: list = []

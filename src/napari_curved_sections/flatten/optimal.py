@@ -29,7 +29,7 @@ from ..geometry.polygons import as_polygon, points_in_polygon
 from . import _kernels
 from ._plane_search import Objective, measured_normal
 from .focus import default_focus
-from .plane import OptimalPlane
+from .plane import OptimalPlane, plane_basis
 from .samples import as_samples
 
 # Total weight below this fraction of the unweighted total: the surface is (numerically)
@@ -148,15 +148,10 @@ def _heuristic(samples, roi, weighted: bool, area_weighted: bool) -> OptimalPlan
             use_weights, fallback = False, True
     if not use_weights:
         _kernels.weighted_normal_moments(normals, base, mask, ata)
-    lam, vec = np.linalg.eigh(ata)
-    vec = vec.T.copy()  # rows u_1, u_2, u_3
-    for r in range(2):
-        if vec[r, int(np.argmax(np.abs(vec[r])))] < 0:
-            vec[r] = -vec[r]
-    vec[2] = np.cross(vec[0], vec[1])
+    lam, vec = plane_basis(ata)
     return OptimalPlane(
         normal=vec[0].copy(),
-        eigenvalues=np.maximum(lam, 0.0),
+        eigenvalues=lam,
         eigenvectors=vec,
         focus=(float(focus[0]), float(focus[1])),
         weighted=use_weights,

@@ -72,3 +72,16 @@ class OptimalPlane:
         out = np.cos(phi) * n + np.sin(phi) * np.cross(axis, n)
         out = out + (1.0 - np.cos(phi)) * np.dot(axis, n) * axis
         return out / np.linalg.norm(out)
+
+
+def plane_basis(moments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(eigenvalues, rows u_1, u_2, u_3)`` of the normals' moment matrix ``Σ w n nᵀ``
+    (ascending), with a fixed sign convention: the largest component of ``u_1`` and ``u_2``
+    is positive and ``u_3 = u_1 × u_2`` (a right-handed, reproducible frame)."""
+    lam, vec = np.linalg.eigh(moments)
+    vec = vec.T.copy()  # rows u_1, u_2, u_3
+    for r in range(2):
+        if vec[r, int(np.argmax(np.abs(vec[r])))] < 0:
+            vec[r] = -vec[r]
+    vec[2] = np.cross(vec[0], vec[1])
+    return np.maximum(lam, 0.0), vec
