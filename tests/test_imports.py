@@ -184,3 +184,20 @@ def test_the_core_never_imports_the_plugin():
         if _short(mod).split(".")[0] in CORE:
             bad = sorted(_short(d) for d in deps if _is_plugin(d))
             assert not bad, f"{_short(mod)} imports {bad}"
+
+
+def test_qt_and_magicgui_are_imported_only_in_plugin_qt():
+    """All Qt (and magicgui, which builds Qt widgets) lives in ``plugin/_qt``."""
+    qt = ("qtpy", "PyQt5", "PyQt6", "PySide2", "PySide6", "magicgui", "superqt")
+    found = []
+    for path in PKG_DIR.rglob("*.py"):
+        if "_qt" in path.relative_to(PKG_DIR).parts:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            found += [f"{path.relative_to(PKG_DIR)}: {n}" for n in names if n.split(".")[0] in qt]
+    assert found == []

@@ -15,31 +15,31 @@ contributions:
       python_name: napari_curved_sections.sample_data._contrib:colour_phantom
     - id: napari-curved-sections.make_marker_curve_widget
       title: New marker curve
-      python_name: napari_curved_sections.plugin.panel:OpenMarker
+      python_name: napari_curved_sections.plugin._qt.panel:OpenMarker
     - id: napari-curved-sections.make_curve_from_shape_widget
       title: Marker curve from a drawn path
-      python_name: napari_curved_sections.plugin.panel:OpenFromPath
+      python_name: napari_curved_sections.plugin._qt.panel:OpenFromPath
     - id: napari-curved-sections.make_ruled_widget
       title: Build a ruled surface
-      python_name: napari_curved_sections.plugin.panel:OpenRuled
+      python_name: napari_curved_sections.plugin._qt.panel:OpenRuled
     - id: napari-curved-sections.make_coons_widget
       title: Build a Coons surface
-      python_name: napari_curved_sections.plugin.panel:OpenCoons
+      python_name: napari_curved_sections.plugin._qt.panel:OpenCoons
     - id: napari-curved-sections.make_flatten_widget
       title: Flatten a surface (flat view linked to 3D)
-      python_name: napari_curved_sections.plugin.panel:OpenFlatten
+      python_name: napari_curved_sections.plugin._qt.panel:OpenFlatten
     - id: napari-curved-sections.make_measure_table
       title: Flat-view measurements
-      python_name: napari_curved_sections.plugin.panel:OpenMeasure
+      python_name: napari_curved_sections.plugin._qt.panel:OpenMeasure
     - id: napari-curved-sections.make_cpr_widget
       title: Straightened CPR of a curve (flat view linked to 3D)
-      python_name: napari_curved_sections.plugin.panel:OpenCPR
+      python_name: napari_curved_sections.plugin._qt.panel:OpenCPR
     - id: napari-curved-sections.make_cross_sections_widget
       title: Cross-sections along a curve (with the lumen profile)
-      python_name: napari_curved_sections.plugin.panel:OpenSections
+      python_name: napari_curved_sections.plugin._qt.panel:OpenSections
     - id: napari-curved-sections.make_centerline_widget
       title: Centerline from labels (a new marker curve)
-      python_name: napari_curved_sections.plugin.panel:OpenCenterline
+      python_name: napari_curved_sections.plugin._qt.panel:OpenCenterline
     - id: napari-curved-sections.get_reader
       title: Open a curved-sections session (*.curved.json)
       python_name: napari_curved_sections.plugin.persistence:get_reader

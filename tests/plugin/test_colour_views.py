@@ -213,7 +213,7 @@ def test_bad_channels_are_refused_and_nothing_is_added(env):
 
 
 def test_flatten_widget_channel_choice(env):
-    from napari_curved_sections.plugin.flatten_widget import FlattenWidget
+    from napari_curved_sections.plugin._qt.flatten_widget import FlattenWidget
 
     viewer, _ = env
     ch0, ch1 = viewer.add_image(

@@ -256,7 +256,7 @@ def test_bad_input_notifies_and_keeps_everything(env, notifications):
 
 def test_flatten_widget(env, notifications):
     viewer, vol = env
-    from napari_curved_sections.plugin.flatten_widget import FlattenWidget
+    from napari_curved_sections.plugin._qt.flatten_widget import FlattenWidget
 
     w = FlattenWidget(viewer)
     w.flatten()  # no surface yet

@@ -15,7 +15,7 @@ import textwrap
 
 import pytest
 
-from napari_curved_sections.plugin.panel import ENTRIES, TABS
+from napari_curved_sections.plugin._qt.panel import ENTRIES, TABS
 
 _SCRIPT = textwrap.dedent(
     """
@@ -24,7 +24,7 @@ _SCRIPT = textwrap.dedent(
     import napari
     from qtpy.QtWidgets import QApplication
     from napari_curved_sections.plugin import first_use
-    from napari_curved_sections.plugin.panel import CurvedSectionsPanel
+    from napari_curved_sections.plugin._qt.panel import CurvedSectionsPanel
 
     first_use._state["disabled"] = True  # no background compile in this short process
     names = json.loads(sys.argv[1])

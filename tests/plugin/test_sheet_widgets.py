@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from napari_curved_sections import sample
-from napari_curved_sections.plugin import sheet_widgets as sw
 from napari_curved_sections.plugin import viewer_api_flat as fa
+from napari_curved_sections.plugin._qt import sheet_widgets as sw
 
 SCALE = (2.0, 0.5, 0.5)
 SHAPE = (24, 48, 56)

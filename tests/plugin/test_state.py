@@ -22,8 +22,8 @@ OLD_REGISTRIES = {
     "viewer_api_flat": ("_CANVASES", "_CONTROLLERS"),
     "flat.controller": ("_VIEWS",),
     "cpr_link": ("_VIEWS",),
-    "panel": ("_PANELS",),
-    "vessel_widgets": ("_SECTIONS",),
+    "_qt.panel": ("_PANELS",),
+    "_qt.vessel_widgets": ("_SECTIONS",),
     "volume": ("_CACHE",),
 }
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from napari_curved_sections.plugin import vessel_image as vi
-from napari_curved_sections.plugin.vessel_image_widgets import (
+from napari_curved_sections.plugin._qt.vessel_image_widgets import (
     make_centerline_between_widget,
     make_segment_lumen_widget,
     make_stenosis_widget,

@@ -5,7 +5,7 @@ import pytest
 from qtpy.QtWidgets import QApplication
 
 from napari_curved_sections.plugin import viewer_api as api
-from napari_curved_sections.plugin.panel import ENTRIES, CurvedSectionsPanel
+from napari_curved_sections.plugin._qt.panel import ENTRIES, CurvedSectionsPanel
 from napari_curved_sections.plugin.viewer_api_flat import flat_views
 
 PLUGIN = "napari-curved-sections"
@@ -163,7 +163,7 @@ def phantom_room(sized, qtbot):
     all made from the panel as a person would."""
     import warnings
 
-    from napari_curved_sections.plugin.panel import panel_of
+    from napari_curved_sections.plugin._qt.panel import panel_of
 
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")

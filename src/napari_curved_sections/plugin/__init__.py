@@ -12,6 +12,7 @@ only translates between it and napari —
   as a sampling source), :mod:`.persistence` (sessions, npe2 reader/writer);
 - the console API: :mod:`.viewer_api`, :mod:`.viewer_api_flat`, :mod:`.vessel` — thin
   functions over the state (re-exported by :mod:`napari_curved_sections.napari_api`);
-- docked widgets (npe2 ``widgets`` contributions): :mod:`.widgets`, :mod:`.flatten_widget`;
-  raw Qt widgets in :mod:`._qt`; the demo application :mod:`.app`.
+- everything Qt in :mod:`._qt`: the one docked panel (:mod:`._qt.panel`, the npe2 ``widgets``
+  contributions) and its magicgui forms, the flat canvas, toolbars, the measurement table,
+  the dock layout, timers; the demo application :mod:`.app`.
 """

@@ -221,10 +221,10 @@ def _main(argv) -> int:
     viewer.window.resize(width, height)
     build_demo(viewer, large=args.large, surfaces=not args.no_surfaces)
     if args.screenshot:
-        from qtpy.QtWidgets import QApplication
+        from ._qt.events import process_events
 
         for _ in range(5):
-            QApplication.processEvents()
+            process_events()
         viewer.screenshot(args.screenshot, canvas_only=False, flash=False)
         viewer.close()
         print(f"screenshot written to {args.screenshot}")

@@ -460,8 +460,6 @@ def _permute_points(layer, order: np.ndarray) -> None:
 
 def _select_later(layer, index: int) -> None:
     """Select point ``index`` once napari has finished its own add handling."""
-    try:
-        from qtpy.QtCore import QTimer
-    except Exception:  # pragma: no cover - no Qt
-        return
-    QTimer.singleShot(0, lambda: setattr(layer, "selected_data", {index}))
+    from ._qt.events import call_soon
+
+    call_soon(lambda: setattr(layer, "selected_data", {index}))

@@ -269,6 +269,8 @@ class Defaults:
 
     def tooltips(self) -> None:
         """Set the tooltip of every input, lengths in the chosen volume's unit."""
+        from ._qt.tooltips import spread_tooltips
+
         p = self.panel
         vol = p.ruled.volume.value or p.coons.volume.value or default_volume(self.viewer)
         unit = volume_unit(vol)
@@ -283,21 +285,6 @@ class Defaults:
         pages += (p.from_labels, p.from_image, p.between, p.segment, p.stenosis)
         for page in (*pages, p.cpr, p.sections, p.centerline):
             spread_tooltips(page)
-
-
-def spread_tooltips(container) -> None:
-    """Copy each magicgui widget's tooltip onto its Qt sub-controls that have none (a
-    slider's value box, a list's rows), so hovering any part of an input explains it."""
-    from qtpy.QtWidgets import QWidget
-
-    for widget in container:
-        tip = getattr(widget, "tooltip", None)
-        native = getattr(widget, "native", None)
-        if not tip or native is None:
-            continue
-        for child in native.findChildren(QWidget):
-            if not child.toolTip():
-                child.setToolTip(tip)
 
 
 def adopt_scene_units(viewer, layer) -> bool:

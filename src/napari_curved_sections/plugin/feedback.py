@@ -67,10 +67,11 @@ def say(viewer, text: str) -> None:
 def working(viewer, doing: str, done: str = ""):
     """A progress bar and ``doing`` while the block runs (on the UI thread), then ``done``."""
     from napari.utils import progress
-    from qtpy.QtWidgets import QApplication
+
+    from ._qt.events import process_events
 
     say(viewer, doing)
-    QApplication.processEvents()  # paint the text before the UI thread is busy
+    process_events()  # paint the text before the UI thread is busy
     with progress(total=0, desc=doing):
         yield
     if done:

@@ -77,10 +77,10 @@ def _show_progress() -> None:
     if _state.get("timer") is not None or not _warmup.running():
         return
     from napari.utils import progress
-    from qtpy.QtCore import QTimer
+
+    from ._qt.events import repeating_timer
 
     bar = progress(total=100, desc="compiling kernels for first use (background process)")
-    timer = QTimer()
 
     def poll():
         if not _warmup.running():
@@ -92,6 +92,5 @@ def _show_progress() -> None:
             bar.n = now[0]
             bar.set_description(f"compiling kernels for first use: {now[1]} (background)")
 
-    timer.timeout.connect(poll)
-    timer.start(_POLL_MS)
+    timer = repeating_timer(_POLL_MS, poll)
     _state["timer"] = timer  # keep it alive

@@ -299,21 +299,15 @@ class SurfaceLink:
 
     def wait(self, timeout: float = 30.0) -> bool:
         """Process Qt events until no rebuild is pending (console/tests); True if idle."""
-        from qtpy.QtWidgets import QApplication
+        from ._qt.events import wait_until
 
-        end = time.perf_counter() + timeout
-        while self.busy and time.perf_counter() < end:
-            QApplication.processEvents()
-            time.sleep(0.002)
-        return not self.busy
+        return wait_until(lambda: not self.busy, timeout, nap=0.002)
 
     def _ensure_timer(self):
         if self._timer is None:
-            from qtpy.QtCore import QTimer
+            from ._qt.events import restartable_timer
 
-            self._timer = QTimer()
-            self._timer.setSingleShot(True)
-            self._timer.timeout.connect(self._launch)
+            self._timer = restartable_timer(self._launch)
         return self._timer
 
     def _launch(self) -> None:

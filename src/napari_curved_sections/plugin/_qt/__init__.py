@@ -1,1 +1,2 @@
-"""Raw Qt widgets of the plugin (the flat canvas, the measurement table)."""
+"""Everything Qt of the plugin: the panel and its magicgui forms, the flat canvas, the
+flat toolbar, the measurement table, the cross-section panel, dock layout, timers."""

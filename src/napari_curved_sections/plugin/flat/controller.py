@@ -249,12 +249,9 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
 
     def wait(self, timeout: float = 60.0) -> bool:
         """Process Qt events until no render is running or waiting; True if idle."""
-        from qtpy.QtWidgets import QApplication
+        from .._qt.events import wait_until
 
-        end = time.perf_counter() + timeout
-        while (self.busy or self._settle_active()) and time.perf_counter() < end:
-            QApplication.processEvents()
-            time.sleep(0.002)
+        wait_until(lambda: not (self.busy or self._settle_active()), timeout, nap=0.002)
         return not self.busy
 
     def _settle_active(self) -> bool:
@@ -392,9 +389,7 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         field = "reference" if self.spec.method == "radial" else "phi"
         self.request(True, **{field: float(angle)})
         if self._settle is None:
-            from qtpy.QtCore import QTimer
+            from .._qt.events import restartable_timer
 
-            self._settle = QTimer()
-            self._settle.setSingleShot(True)
-            self._settle.timeout.connect(lambda: self.request(False))
+            self._settle = restartable_timer(lambda: self.request(False))
         self._settle.start(_SETTLE_MS)

@@ -19,10 +19,10 @@ from magicgui.widgets import (
     Select,
 )
 
-from .feedback import say, working
-from .surfaces import get_link
-from .viewer_api import links
-from .viewer_api_flat import flatten_surface
+from ..feedback import say, working
+from ..surfaces import get_link
+from ..viewer_api import links
+from ..viewer_api_flat import flatten_surface
 
 __all__ = ["FlattenWidget"]
 

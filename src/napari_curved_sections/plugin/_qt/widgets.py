@@ -17,10 +17,10 @@ from enum import Enum
 import napari
 from magicgui import magic_factory
 
-from . import viewer_api
-from .curves import curve_label
-from .feedback import follow_build
-from .metadata import role_of
+from .. import viewer_api
+from ..curves import curve_label
+from ..feedback import follow_build
+from ..metadata import role_of
 
 __all__ = [
     "Interpolation",
@@ -39,7 +39,7 @@ class Interpolation(Enum):
 
 
 def _error(exc: Exception) -> None:
-    from .feedback import notify
+    from ..feedback import notify
 
     notify("error", exc)  # a short first line: a collapsed toast shows it whole
 
@@ -316,7 +316,7 @@ def make_coons_widget(
     report = f"{surf.n_patches} patch(es); " + (
         f"auto-orientation reversed {', '.join(flipped)}" if flipped else "no curve reversed"
     )
-    from .feedback import notify
+    from ..feedback import notify
 
     notify("info", f"{link.layer.name}: {report}")
     return report

@@ -13,7 +13,7 @@ from typing import Optional
 import napari
 from magicgui import magic_factory
 
-from . import vessel_image as vi
+from .. import vessel_image as vi
 from .widgets import _curve_choices, _error
 
 __all__ = [

@@ -19,9 +19,9 @@ import napari
 import numpy as np
 from magicgui import magic_factory
 
-from .._constants import METADATA_KEY
-from ._util import find_layer, unwrap
-from .state import state_of
+from ..._constants import METADATA_KEY
+from .._util import find_layer, unwrap
+from ..state import state_of
 
 __all__ = [
     "SHEET_KEY",
@@ -112,16 +112,16 @@ class SheetLink:
 
 
 def _transform(layer) -> dict:
-    from .volume import _world_transform
+    from ..volume import _world_transform
 
     return _world_transform(layer)[0]
 
 
 def _build_result(surface, volume_layer, resolution: float, order: int, fill_value: float):
     """The SurfaceResult of a height field: grid mesh, texture, faces over holes dropped."""
-    from ..geometry.meshes import grid_shape_for_spacing
-    from .surfaces import SurfaceInputs, SurfaceResult
-    from .volume import VolumeSource
+    from ...geometry.meshes import grid_shape_for_spacing
+    from ..surfaces import SurfaceInputs, SurfaceResult
+    from ..volume import VolumeSource
 
     source = VolumeSource.from_layer(volume_layer)
     inputs = SurfaceInputs(
@@ -152,7 +152,7 @@ def _build_result(surface, volume_layer, resolution: float, order: int, fill_val
 def _add(viewer, link, surface, name):
     from napari.utils.notifications import show_info
 
-    from .surfaces import surface_layer_data, surface_layer_kwargs
+    from ..surfaces import surface_layer_data, surface_layer_kwargs
 
     link.params["resolution"] = float(link.params.get("resolution", 1.0))
     result = _build_result(
@@ -248,7 +248,7 @@ def add_surface_from_labels(
     SheetLink
         ``.layer`` the Surface layer, ``.result.surface`` the core surface.
     """
-    from ..geometry import height_field_from_labels
+    from ...geometry import height_field_from_labels
 
     viewer = unwrap(viewer)
     lab = find_layer(viewer, labels_layer)
@@ -291,7 +291,7 @@ def add_surface_from_image(
     :func:`napari_curved_sections.geometry.height_field_from_image`. The texture volume
     defaults to the image itself.
     """
-    from ..geometry import height_field_from_image
+    from ...geometry import height_field_from_image
 
     viewer = unwrap(viewer)
     img = find_layer(viewer, image_layer)

@@ -19,14 +19,14 @@ from __future__ import annotations
 from qtpy.QtCore import Qt
 from qtpy.QtWidgets import QLabel, QScrollArea, QTabWidget, QVBoxLayout, QWidget
 
-from ._qt.docks import arrange
-from ._qt.measure_table import MeasureTable
-from ._util import unwrap as _unwrap
-from .first_use import start_warmup
+from .._util import unwrap as _unwrap
+from ..first_use import start_warmup
+from ..state import state_of
+from ..vessel_image import describe as describe_stenosis
+from .docks import arrange
 from .flatten_widget import FlattenWidget
+from .measure_table import MeasureTable
 from .sheet_widgets import make_image_surface_widget, make_labels_surface_widget
-from .state import state_of
-from .vessel_image import describe as describe_stenosis
 from .vessel_image_widgets import (
     make_centerline_between_widget,
     make_segment_lumen_widget,
@@ -205,7 +205,7 @@ class CurvedSectionsPanel(QWidget):
         self.tabs.currentChanged.connect(
             lambda i: self.measure_table.refresh() if TABS[i] == "Measure" else None
         )
-        from .defaults import Defaults
+        from ..defaults import Defaults
 
         self.defaults = Defaults(self)
         self.reset_choices()

@@ -18,10 +18,10 @@ from typing import Optional
 import napari
 from magicgui import magic_factory
 
-from . import vessel
-from ._qt.docks import arrange
-from .cpr_link import cpr_views
-from .state import state_of
+from .. import vessel
+from ..cpr_link import cpr_views
+from ..state import state_of
+from .docks import arrange
 from .widgets import _curve_choices, _error, _find_viewer
 
 __all__ = [
@@ -264,7 +264,7 @@ def make_cpr_widget(
 # ---- cross-sections ------------------------------------------------------------------
 def _sections_init(widget) -> None:
     def set_range(*_):
-        from .curves import curve_from_layer
+        from ..curves import curve_from_layer
 
         try:
             length = curve_from_layer(widget["curve"].value).length
@@ -406,7 +406,7 @@ def make_centerline_widget(
             raise ValueError("pick a Labels layer")
         start = end = None
         if points is not None:
-            from .curves import world_points
+            from ..curves import world_points
 
             pts = world_points(points)
             if len(pts) != 2:
