@@ -105,8 +105,9 @@ class CPRLinking(LinkedView):
 
     def view_layers(self) -> list:
         """This CPR's layers in the flat canvas."""
-        return [self.layer, self.folded_layer, self.cursor_layer, self.measure_layer,
-                self.pick_layer]  # fmt: skip
+        layers = [self.layer, self.folded_layer, self.cursor_layer, self.measure_layer,
+                  self.pick_layer, self.handles_layer]  # fmt: skip
+        return [ly for ly in layers if ly is not None]
 
     def flat_layers(self) -> list:
         """This CPR's layers in the flat canvas (:meth:`view_layers`)."""

@@ -108,6 +108,10 @@ TOOLTIPS = {
         "call_button": "Show the straightened CPR of the curve in the flat canvas (its "
         "controls then update it live).",
     },
+    "cpr_export": {
+        "call_button": "Write the straightened volume along the curve to the OME-Zarr "
+        "folder, in the background (a progress bar; its voxels' 3D positions too).",
+    },
     "sections": {
         "call_button": "Dock a cross-section panel that follows the slider, the mouse over "
         "the CPR and the [ ] keys.",
@@ -199,10 +203,10 @@ class Defaults:
         for page in (p.between, p.segment):  # the image tools start on the volume too
             if page["image"].value is None and vol is not None:
                 page["image"].value = vol
-        for page in (p.cpr, p.sections):
+        for page in (p.cpr, p.cpr_export, p.sections):
             if page["volume"].value is None and vol is not None:
                 page["volume"].value = vol
-        for page in (p.cpr, p.sections, p.segment, p.stenosis):
+        for page in (p.cpr, p.cpr_export, p.sections, p.segment, p.stenosis):
             choices = [c for c in page["curve"].choices if c is not None]  # not "-----"
             if page["curve"].value is None and choices:
                 active = self.viewer.layers.selection.active
@@ -283,7 +287,7 @@ class Defaults:
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
         pages = (p.marker, p.from_path, p.ruled, p.coons, p.flatten_widget)
         pages += (p.from_labels, p.from_image, p.between, p.segment, p.stenosis)
-        for page in (*pages, p.cpr, p.sections, p.centerline):
+        for page in (*pages, p.cpr, p.cpr_export, p.sections, p.centerline):
             spread_tooltips(page)
 
 

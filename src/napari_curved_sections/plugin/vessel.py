@@ -14,17 +14,28 @@ In napari's console, with a marker curve ``"aorta curve"`` on the volume ``"phan
     xs.set_position(55.0)                   # section at s = 55 mm; marker and CPR line move
     xs.step(+1)                             # one step further (also: the ] and [ keys)
     vessel.centerline_from_labels_layer(viewer, "vessel labels", label=1)
+    vessel.export_straightened_volume_layer(viewer, "aorta curve", "phantom CT",
+                                            "aorta.ome.zarr", width=40, depth=40)
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..vessel import centerline_from_labels, cross_section, lumen_profile, straighten
+from ..vessel import (
+    centerline_from_labels,
+    cross_section,
+    lumen_profile,
+    straighten,
+    straighten_volume,
+)
+from ..vessel.export import export_blocks
 from . import first_use
 from ._qt.section_panel import SectionPanel
 from ._util import find_layer as _layer
+from ._util import short_unit
 from ._util import unwrap as _unwrap
+from .cpr_edit import CPREditing
 from .cpr_link import CPRLinking, straighten_noting_folds
 from .curves import curve_from_layer
 from .flat.linked import LinkedView
@@ -39,6 +50,8 @@ __all__ = [
     "add_cross_sections",
     "add_straightened_cpr",
     "centerline_from_labels_layer",
+    "export_straightened_volume_layer",
+    "straightened_volume_export",
 ]
 
 
@@ -54,7 +67,14 @@ def _labels_source(layer):
     return data, transform
 
 
-class CPRView(CPRLinking):
+def _in_progress(event) -> bool:
+    """True for a layer's "changing" / "adding" / "removing" data event (sent before the
+    data changes; the "-ed" one follows)."""
+    action = getattr(event, "action", "")
+    return str(getattr(action, "value", action)).endswith("ing")
+
+
+class CPRView(CPRLinking, CPREditing):
     """A straightened CPR of a marker curve in the flat canvas, rebuilt when the curve moves.
 
     Linked like the other flat views (:class:`~.cpr_link.CPRLinking`): hover shows world,
@@ -78,6 +98,9 @@ class CPRView(CPRLinking):
         Draw lines, paths or closed shapes: measured in 3D.
     pick_layer : napari.layers.Points
         The last clicked CPR point.
+    handles_layer : napari.layers.Points
+        The curve's control points on the CPR: drag one sideways to move it in 3D
+        (:meth:`move_control_point`; :class:`~.cpr_edit.CPREditing`).
     """
 
     def __init__(self, viewer, curve_layer, volume_layer, *, width, pixel_size, **options):
@@ -123,6 +146,7 @@ class CPRView(CPRLinking):
             units=units,
         )
         self._link()
+        self._add_handles()
         fv.reset_view()
         curve_layer.events.data.connect(self._on_curve)
         self._unfollow = follow_frames(viewer, volume_layer, self._on_frame)
@@ -204,8 +228,11 @@ class CPRView(CPRLinking):
         for ly, data in ((self.layer, image.data), (self.folded_layer, image.folded)):
             ly.data = np.asarray(data, dtype=np.float32 if ly is self.folded_layer else None)
             ly.scale, ly.translate = place["scale"], place["translate"]
+        self._place_handles()
 
     def _on_curve(self, event=None) -> None:
+        if _in_progress(event):  # napari announces a change before making it
+            return
         try:
             curve = curve_from_layer(self.curve_layer)
         except ValueError:  # fewer than 2 points while editing: keep the last CPR
@@ -360,6 +387,7 @@ class CrossSectionView(LinkedView):
         self.set_position(0.0)
         state_of(viewer).sections.append(self)
         self._unfollow = follow_frames(viewer, volume_layer, self._on_frame)
+        curve_layer.events.data.connect(self._on_curve)
 
     # ---- what the view produces ---------------------------------------------------------
     @property
@@ -388,6 +416,30 @@ class CrossSectionView(LinkedView):
             return
         self.source = state_of(self.viewer).volume_source(self.volume_layer)
         self.set_position(self.s)
+
+    def _on_curve(self, event=None) -> None:
+        """The curve was edited (in 3D or on its CPR): the section and profile follow."""
+        if getattr(self, "closed", False) or _in_progress(event):
+            return
+        try:
+            curve = curve_from_layer(self.curve_layer)
+        except ValueError:  # fewer than 2 points while editing: keep the last section
+            return
+        old = self.curve, self.profile
+        self.curve = curve
+        try:
+            if self.labels is not None:
+                data, transform = self.labels
+                self.profile = lumen_profile(
+                    curve, data, self.label, step=self.step_size * 4, size=self.size, **transform
+                )
+                self.widget.show_profile(self.profile)
+            self.set_position(min(self.s, curve.length))
+        except ValueError as exc:
+            from napari.utils.notifications import show_error
+
+            self.curve, self.profile = old
+            show_error(f"{self.name} not updated: {exc}")
 
     # ---- model -------------------------------------------------------------------------
     def _section(self, s: float):
@@ -511,6 +563,7 @@ class CrossSectionView(LinkedView):
         self.canvas.close_canvas()
         self.viewer.window.remove_dock_widget(self.dock)
         self._unfollow()
+        self.curve_layer.events.data.disconnect(self._on_curve)
         self.closed = True
         sections = state_of(self.viewer).sections
         if self in sections:
@@ -604,3 +657,102 @@ def centerline_from_labels_layer(
     out = add_marker_curve(viewer, curve.points, name=name or f"{layer.name} centerline")
     out.mode = "select"
     return out
+
+
+# ---- straightened volume export -------------------------------------------------------
+def _export_path(path):
+    from pathlib import Path
+
+    if path is None or not str(path).strip():
+        raise ValueError("path is empty; choose where to write the OME-Zarr (a new folder)")
+    out = Path(path).expanduser()
+    if not out.parent.is_dir():
+        raise ValueError(f"path {str(out)!r}: folder {str(out.parent)!r} does not exist")
+    if out.exists() and not (out.is_dir() and (out / "zarr.json").is_file()):
+        raise ValueError(
+            f"path {str(out)!r} exists and is not an OME-Zarr; pick a new name (an existing "
+            "OME-Zarr is replaced, nothing else is)"
+        )
+    return out
+
+
+def straightened_volume_export(
+    viewer,
+    curve_layer,
+    volume_layer,
+    path,
+    *,
+    width: float = 40.0,
+    depth: float = 40.0,
+    pixel_size: float | None = None,
+    angle: float = 0.0,
+    up=None,
+    order: int = 1,
+):
+    """Check an export of the straightened volume now; write it later, block by block.
+
+    Everything is validated on the caller's (UI) thread and nothing is written yet: the
+    returned ``run`` is safe in a thread worker.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curve_layer, volume_layer : layer or str
+        A marker curve and the 3D volume.
+    path : str or os.PathLike
+        The OME-Zarr folder to write (a new name, or an OME-Zarr to replace).
+    width, depth : float
+        Extent across the curve along ``N_φ`` (the CPR's columns) and ``B_φ``, mm.
+    pixel_size : float, optional
+        Default: the volume's smallest voxel spacing.
+    angle, up, order
+        As in :func:`napari_curved_sections.straighten_volume`.
+
+    Returns
+    -------
+    run : callable
+        A generator function: each step writes one row block and yields ``(done,
+        total)``; it returns the :class:`pathlib.Path` written.
+    total : int
+        Its number of steps.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad layers, options or path (before anything is written).
+    """
+    viewer = _unwrap(viewer)
+    curve_layer, volume_layer = _layer(viewer, curve_layer), _layer(viewer, volume_layer)
+    out = _export_path(path)
+    source = state_of(viewer).volume_source(volume_layer)
+    curve = curve_from_layer(curve_layer)
+    px = float(pixel_size or source.voxel_size)
+    volume = straighten_volume(
+        curve, source.array, width=width, depth=depth, pixel_size=px, up=up,
+        angle=float(angle), order=order, **source.transform,
+    )  # fmt: skip
+    meta = {
+        "curve_layer": curve_layer.name,
+        "volume_layer": volume_layer.name,
+        "width": float(width),
+        "depth": float(depth),
+        "angle": float(angle),
+    }
+
+    def run():
+        yield from export_blocks(out, volume, units=short_unit(volume_layer), metadata=meta)
+        return out
+
+    return run, len(volume.data.chunks[0])
+
+
+def export_straightened_volume_layer(viewer, curve_layer, volume_layer, path, **options):
+    """Write the straightened volume of a curve to an OME-Zarr now (blocking; the console's
+    form of :func:`straightened_volume_export`, same arguments). Returns the path."""
+    run, _ = straightened_volume_export(viewer, curve_layer, volume_layer, path, **options)
+    gen = run()
+    while True:
+        try:
+            next(gen)
+        except StopIteration as stop:
+            return stop.value

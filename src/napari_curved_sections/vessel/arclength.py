@@ -116,6 +116,13 @@ class ArcLength:
                 break
         return u.reshape(s.shape)
 
+    def knot_arc_lengths(self) -> np.ndarray:
+        """Arc lengths ``s`` of the control points, shape (n,): ``s[0] == 0``, ``s[-1] ==
+        length`` (read off the table: every knot starts one of its sub-intervals)."""
+        knots = self.curve.knots
+        table = self._cum[np.searchsorted(self._a, knots[:-1])]
+        return np.append(table * (self.length / self._cum[-1]), self.length)
+
     def point(self, u) -> np.ndarray:
         """Points ``(..., 3)`` at chord parameters ``u``."""
         return self._spline(u)

@@ -37,22 +37,36 @@ def export_straightened_volume(path, volume, *, units: str = "mm", metadata=None
     -------
     pathlib.Path
     """
-    import dask.array as da
+    for _ in export_blocks(path, volume, units=units, metadata=metadata):
+        pass
+    return Path(path)
+
+
+def export_blocks(path, volume, *, units: str = "mm", metadata=None):
+    """:func:`export_straightened_volume` one row block at a time (a generator).
+
+    The file's groups and attributes are written first; then each row block of the image
+    and of the coordinates is computed and stored, and ``(done, total)`` blocks is yielded
+    after it (a progress bar's steps; ``total = len(volume.data.chunks[0])``). Stopping
+    early leaves a valid file whose remaining rows read as 0.
+    """
     import zarr
 
     unit = ome_unit(units)
     root = zarr.open_group(os.fspath(path), mode="w", zarr_format=3)
     px, origin = float(volume.pixel_size), [float(o) for o in volume.origin]
     data = volume.data
-    maps = {
-        "image": data if data.ndim == 3 else da.moveaxis(data, -1, 0),
-        "coords": da.moveaxis(volume.coords, -1, 0),
+    maps = {  # name -> (array with rows on axis `row`, row axis)
+        "image": (data, 0) if data.ndim == 3 else (np.moveaxis(data, -1, 0), 1),
+        "coords": (np.moveaxis(volume.coords, -1, 0), 1),
     }
-    for name, arr in maps.items():
+    stores = {}
+    for name, (arr, _) in maps.items():
         channels = arr.ndim == 4
         group = root.create_group(name)
-        z = group.create_array("0", shape=arr.shape, dtype=arr.dtype, chunks=arr.chunksize)
-        da.store(arr, z, lock=False)
+        stores[name] = group.create_array(
+            "0", shape=arr.shape, dtype=arr.dtype, chunks=arr.chunksize
+        )
         group.attrs["ome"] = ome_image_attrs(
             name, ("s", "l", "d"), unit, [px] * 3, origin, channels=channels
         )
@@ -73,4 +87,10 @@ def export_straightened_volume(path, volume, *, units: str = "mm", metadata=None
         ),
         **(metadata or {}),
     }
-    return Path(path)
+    rows = np.cumsum((0, *data.chunks[0]))
+    total = len(rows) - 1
+    for k in range(total):
+        for name, (arr, axis) in maps.items():
+            index = (slice(None),) * axis + (slice(int(rows[k]), int(rows[k + 1])),)
+            stores[name][index] = np.asarray(arr[index])
+        yield k + 1, total

@@ -32,7 +32,12 @@ from .vessel_image_widgets import (
     make_segment_lumen_widget,
     make_stenosis_widget,
 )
-from .vessel_widgets import make_centerline_widget, make_cpr_widget, make_cross_sections_widget
+from .vessel_widgets import (
+    make_centerline_widget,
+    make_cpr_widget,
+    make_cross_sections_widget,
+    make_straightened_volume_widget,
+)
 from .widgets import (
     make_coons_widget,
     make_curve_from_shape_widget,
@@ -64,7 +69,12 @@ TAB_TIPS = (
 )
 #: the Vessels tab's sub-tabs: (title, tooltip, page attributes with their headings)
 VESSEL_TABS = (
-    ("CPR", "A straightened curved planar reformation along a curve", (("cpr", None),)),
+    (
+        "CPR",
+        "A straightened curved planar reformation along a curve; the straightened volume "
+        "exported to OME-Zarr",
+        (("cpr", None), ("cpr_export", "Export straightened volume (OME-Zarr)")),
+    ),
     (
         "Cross-sections",
         "Sections perpendicular to a curve, with the lumen",
@@ -143,6 +153,7 @@ class CurvedSectionsPanel(QWidget):
         self.flatten_widget = FlattenWidget(napari_viewer)
         self.measure_table = MeasureTable(napari_viewer)
         self.cpr = make_cpr_widget()
+        self.cpr_export = make_straightened_volume_widget()
         self.sections = make_cross_sections_widget()
         self.centerline = make_centerline_widget()
         self.between = make_centerline_between_widget()

@@ -49,17 +49,29 @@ class SectionPanel(QWidget):
         # constrained layout fits the labels at any size without tight_layout's warnings
         self.figure = fig = Figure(figsize=(4, 2.4), layout="constrained")
         ax = fig.add_subplot(111)
-        ax.plot(p["s"], p["area"], label="area (mm²)")
+        (area,) = ax.plot(p["s"], p["area"], label="area (mm²)")
         ax.set_xlabel("s (mm)")
         ax2 = ax.twinx()
-        ax2.plot(p["s"], p["d_min"], "g--", label="d min (mm)")
-        ax2.plot(p["s"], p["d_max"], "r--", label="d max (mm)")
+        (d_min,) = ax2.plot(p["s"], p["d_min"], "g--", label="d min (mm)")
+        (d_max,) = ax2.plot(p["s"], p["d_max"], "r--", label="d max (mm)")
+        self._lines = {"area": area, "d_min": d_min, "d_max": d_max}
         ax.legend(loc="upper left", fontsize=7)
         ax2.legend(loc="upper right", fontsize=7)
         self.cursor = ax.axvline(0.0, color="k")
         plot = FigureCanvasQTAgg(fig)
         plot.setMinimumHeight(150)  # readable axes; the dock gives the canvas the rest
         return plot
+
+    def show_profile(self, p) -> None:
+        """Plot a new lumen profile (after the curve was edited)."""
+        if self.figure is None:
+            return
+        for key, line in self._lines.items():
+            line.set_data(p["s"], p[key])
+        for ax in self.figure.axes:
+            ax.relim()
+            ax.autoscale_view()
+        self.figure.canvas.draw_idle()
 
     def show_position(self, s: float, value: int, text: str) -> None:
         """Move the plot's cursor to ``s``, the slider to ``value`` (without its signal)

@@ -1,6 +1,7 @@
 """Docked magicgui widgets of the vessel workflow (npe2 ``widgets`` contributions).
 
-"Straightened CPR", "Cross-sections" and "Centerline from labels": each handler calls one
+"Straightened CPR", "Export straightened volume", "Cross-sections" and "Centerline from
+labels": each handler calls one
 function of :mod:`napari_curved_sections.plugin.vessel` and turns a ``ValueError`` into an
 error notification (nothing on screen changes then). Once a CPR or a cross-section panel
 exists for the chosen curve and volume, its controls update it live (the CPR's rotation
@@ -13,6 +14,7 @@ Each factory is self-contained, so a tabbed panel can hold them as tabs::
 """
 
 from enum import Enum
+from pathlib import Path
 from typing import Optional
 
 import napari
@@ -29,6 +31,7 @@ __all__ = [
     "make_centerline_widget",
     "make_cpr_widget",
     "make_cross_sections_widget",
+    "make_straightened_volume_widget",
 ]
 
 
@@ -259,6 +262,103 @@ def make_cpr_widget(
             _arrange(viewer)
     except (TypeError, ValueError) as exc:
         _error(exc)
+
+
+# ---- straightened volume export -------------------------------------------------------
+def _export_in_worker(viewer, run, total: int, path):
+    """Write in a thread worker with a napari progress bar (one step per row block); the
+    result and any error as notifications. Returns the worker (tests wait on it)."""
+    from napari.qt.threading import create_worker
+    from napari.utils.notifications import show_info
+
+    worker = create_worker(
+        run,
+        _start_thread=False,
+        _progress={"total": total, "desc": f"writing {Path(path).name}"},
+    )
+    worker.returned.connect(lambda out: show_info(f"straightened volume written to {out}"))
+    worker.errored.connect(lambda exc: _error(f"straightened volume not written: {exc}"))
+    worker.start()
+    return worker
+
+
+@magic_factory(
+    call_button="Export straightened volume",
+    curve={
+        "widget_type": "ComboBox",
+        "choices": _curve_choices,
+        "tooltip": "the centerline: a marker curve (its length is shown)",
+    },
+    volume={"tooltip": "the 3D volume to straighten"},
+    width={
+        "min": 0.1,
+        "max": 2000.0,
+        "step": 1.0,
+        "tooltip": "extent across the curve along the CPR's columns, mm",
+    },
+    depth={
+        "min": 0.1,
+        "max": 2000.0,
+        "step": 1.0,
+        "tooltip": "extent across the curve perpendicular to the CPR, mm",
+    },
+    angle={
+        "min": -180.0,
+        "max": 180.0,
+        "step": 1.0,
+        "tooltip": "rotation about the centerline, degrees (as the CPR's angle)",
+    },
+    pixel_size={
+        "min": 0.0,
+        "max": 20.0,
+        "step": 0.05,
+        "tooltip": "voxel size of the straightened volume, mm (0: the volume's smallest "
+        "voxel spacing)",
+    },
+    path={
+        "mode": "w",
+        "filter": "*.ome.zarr",
+        "tooltip": "the OME-Zarr folder to write (a new name; an existing OME-Zarr is "
+        "replaced): the volume, every voxel's 3D position and the frames",
+    },
+)
+def make_straightened_volume_widget(
+    viewer: napari.Viewer,
+    curve=None,
+    volume: napari.layers.Image = None,
+    width: float = 40.0,
+    depth: float = 40.0,
+    angle: float = 0.0,
+    pixel_size: float = 0.0,
+    path: Path = Path("straightened.ome.zarr"),
+):
+    """Write the straightened volume along a curve to an OME-Zarr, in the background.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    curve : napari.layers.Points
+    volume : napari.layers.Image
+    width, depth : float
+        mm.
+    angle : float
+        Degrees.
+    pixel_size : float
+        mm; 0 = the volume's voxel spacing.
+    path : Path
+        The ``.ome.zarr`` folder.
+    """
+    try:
+        if curve is None or volume is None:
+            raise ValueError("pick a curve (marker curve layer) and a volume (Image layer)")
+        run, total = vessel.straightened_volume_export(
+            viewer, curve, volume, path, width=width, depth=depth, angle=angle,
+            pixel_size=pixel_size or None,
+        )  # fmt: skip
+    except (TypeError, ValueError) as exc:
+        _error(exc)
+        return None
+    return _export_in_worker(viewer, run, total, path)
 
 
 # ---- cross-sections ------------------------------------------------------------------
