@@ -149,7 +149,7 @@ def test_the_graph_sees_nested_and_relative_imports():
     g = import_graph()
     # a relative import inside a function, and one two levels up
     assert f"{PKG}.flatten.mesh" in g[f"{PKG}.flatten.radial"]
-    assert f"{PKG}.geometry.curves" in g[f"{PKG}.vessel.arclength"]
+    assert f"{PKG}.geometry.frames" in g[f"{PKG}.vessel.straighten"]
     # a synthetic cycle is found and printed
     fake = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     (cycle,) = find_cycles(fake)

@@ -28,6 +28,7 @@ KERNEL_MODULES = (
     "flatten._locate",
     "flatten._mesh_kernels",
     "flatten._radial_kernels",
+    "geometry._frame_kernels",
     "geometry._hf_kernels",
     "geometry._kernels",
     "io._kernels",

@@ -18,13 +18,13 @@ import pytest
 from scipy.spatial import cKDTree
 
 from napari_curved_sections import MarkerCurve
+from napari_curved_sections.geometry.frames import frames_of
 from napari_curved_sections.vessel import (
     centerline_between,
     lumen_profile,
     segment_lumen,
     stenosis,
 )
-from napari_curved_sections.vessel.frames import frames_of
 
 SCALE = np.array([0.8, 0.6, 0.7])
 R_ARC, R_TUBE, R_STEN = 20.0, 3.0, 1.5

@@ -180,7 +180,7 @@ def test_a_hairpin_costs_memory_in_proportion_to_its_image(points):
     # the frames' propagation grid follows the turning of the curve: a few hundred nodes
     # for a hairpin (it was 2**20, 0.6 GB), while every step still turns T by <= 0.02 rad
     # (except across the cusp itself, where the tangent flips)
-    from napari_curved_sections.vessel.frames import CurveFrames
+    from napari_curved_sections.geometry.frames import CurveFrames
 
     curve = MarkerCurve(points)
     frames = CurveFrames(curve)

@@ -117,7 +117,7 @@ class MarkerCurve:
 
         ``u = t · knots[-1]`` in ``[0, knots[-1]]`` (world units of chord length), not
         range-checked: the unchecked fast path for arc-length tables and frames
-        (:mod:`napari_curved_sections.vessel.arclength`), which evaluate it millions of
+        (:mod:`napari_curved_sections.geometry.arclength`), which evaluate it millions of
         times. Derivatives are with respect to ``u``.
         """
         return self._spline(u, nu)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import as_finite
-from ..vessel.frames import turn
+from ..geometry.frames import turn
 from .curves import _curve_colour, world_points
 from .state import state_of
 

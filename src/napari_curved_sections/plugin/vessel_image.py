@@ -193,7 +193,7 @@ def stenosis_report(viewer, curve_layer, lumen, *, window=10.0, step=None, image
         ``"<curve> narrowest"`` marks the point in 3D (replaced on the next report), and
         every straightened CPR of the curve shows it as its picked point.
     """
-    from ..vessel.frames import frames_of
+    from ..geometry.frames import frames_of
 
     viewer = _unwrap(viewer)
     curve_layer = _layer(viewer, curve_layer)

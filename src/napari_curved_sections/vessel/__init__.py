@@ -8,11 +8,11 @@ Every image is a :class:`~napari_curved_sections.sampling.FlatImage` with its pi
 map, read through the chunked sampling path (only the chunks touched are read).
 """
 
+from ..geometry.frames import rotation_minimizing_frames
 from .between import centerline_between
 from .centerline import centerline_from_labels
 from .cross_section import CrossSection, cross_section
 from .export import export_straightened_volume
-from .frames import rotation_minimizing_frames
 from .lumen import lumen_profile
 from .segment import segment_lumen
 from .stenosis import stenosis

@@ -16,12 +16,12 @@ import numpy as np
 
 from .._validation import as_finite, as_positive
 from ..flatten.flatmesh import FlatMesh
+from ..geometry.arclength import check_arc, check_curve
+from ..geometry.frames import frames_of, turn
 from ..geometry.grids import centred_offsets, even_steps
 from ..sampling.sampler import VolumeSampler
 from ..sampling.texture import FlatImage
 from . import _kernels
-from .arclength import check_arc, check_curve
-from .frames import frames_of, turn
 from .straighten import readonly
 
 

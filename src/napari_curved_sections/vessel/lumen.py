@@ -23,11 +23,11 @@ from scipy import ndimage as ndi
 
 from .._budget import check_output_size
 from .._validation import as_finite, as_positive
+from ..geometry.arclength import check_curve
+from ..geometry.frames import FRAME_ROW_BYTES, frames_of
 from ..sampling.sampler import VolumeSampler
 from ..sampling.transforms import WorldToVoxel
-from .arclength import check_curve
 from .cross_section import section_grid, section_points
-from .frames import FRAME_ROW_BYTES, frames_of
 
 # Section side without ``size``: this many voxels, doubled while the lumen touches the edge.
 _START_VOXELS = 24

@@ -24,9 +24,9 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .._validation import as_finite, as_positive
+from ..geometry.arclength import check_curve
 from ..sampling.transforms import WorldToVoxel
 from ._region import orthonormal, read_region, resample, scalar_volume, tangents
-from .arclength import check_curve
 
 _RAYS = 16
 _FAR_VOXELS = 15.0

@@ -25,12 +25,12 @@ import numpy as np
 
 from .._validation import as_finite, as_positive
 from ..flatten.flatmesh import FlatMesh
+from ..geometry.arclength import check_curve
+from ..geometry.frames import FRAME_ROW_BYTES, CurveFrames, frames_of, turn
 from ..geometry.grids import centred_offsets, even_steps, grid_face_of_vertex, grid_faces
 from ..sampling.sampler import VolumeSampler
 from ..sampling.texture import FlatImage
 from . import _kernels
-from .arclength import check_curve
-from .frames import FRAME_ROW_BYTES, CurveFrames, frames_of, turn
 
 #: Output bytes per block of a straightened volume (rows per chunk follow from it).
 VOLUME_BLOCK_BYTES = 16 << 20

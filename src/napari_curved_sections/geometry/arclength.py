@@ -1,8 +1,8 @@
 """Arc-length parameterization of a marker curve: points, tangents and curvature at ``s``.
 
 A :class:`~napari_curved_sections.geometry.MarkerCurve` is parameterized by chord length
-``u`` (``t = u / knots[-1]``); the vessel tools work in arc length ``s`` (world units, 0 at
-the first control point, ``curve.length`` at the last). :class:`ArcLength` inverts
+``u`` (``t = u / knots[-1]``); frames and the vessel tools work in arc length ``s`` (world
+units, 0 at the first control point, ``curve.length`` at the last). :class:`ArcLength` inverts
 ``s(u) = ∫ |α'(u)| du`` with a composite Gauss-Legendre table and a few Newton steps,
 exact to rounding (the same quadrature as ``MarkerCurve.length``).
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.curves import MarkerCurve
+from .curves import MarkerCurve
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 # Sub-intervals per spline piece: the same quadrature as MarkerCurve._arc_length.

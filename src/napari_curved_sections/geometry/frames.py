@@ -20,7 +20,7 @@ import weakref
 
 import numpy as np
 
-from . import _kernels
+from . import _frame_kernels
 from .arclength import ArcLength, check_arc, check_curve
 
 #: Default start normal: world anterior, napari (z, y, x) = (S, A, R).
@@ -112,7 +112,7 @@ class CurveFrames:
         self._x = np.ascontiguousarray(self.arc.point(u))
         self._t = np.ascontiguousarray(self.arc.tangent(u))
         self._r = np.empty_like(self._x)
-        _kernels.double_reflection(self._x, self._t, start_normal(self._t[0], up), self._r)
+        _frame_kernels.double_reflection(self._x, self._t, start_normal(self._t[0], up), self._r)
 
     def at(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(points, T, N, B, u)`` at arc lengths ``s`` (validated, any shape)."""
