@@ -2,7 +2,9 @@
 
 Rows (ratios against ``scipy.ndimage.map_coordinates(order=1)`` on the same points, i.e.
 the peer is given the sample positions our call computes; ours includes computing them —
-arc-length inversion, rotation-minimizing frames — so the ratio is conservative):
+arc-length inversion, rotation-minimizing frames — so the ratio is conservative; a curve's
+frames are cached with it, as when a CPR is redone at another angle, width or frame, and
+the note gives the time for a curve never seen, e.g. after an edit):
 
 * ``straighten`` — a CPR of 2001 rows × 161 columns (501 × 81 with ``--quick``) along a
   helix (radius of curvature 62 voxels, band 40 voxels wide) through a 256³ float32 numpy
@@ -138,6 +140,7 @@ def _volume():
 
 
 def _row_straighten(quick: bool) -> Row:
+    from napari_curved_sections import MarkerCurve
     from napari_curved_sections.vessel import straighten
 
     vol = _volume()
@@ -148,6 +151,10 @@ def _row_straighten(quick: bool) -> Row:
     img = straighten(curve, vol, width=width, pixel_size=ps)
     ours = median_time(lambda: straighten(curve, vol, width=width, pixel_size=ps), repeat)
     peer = median_time(lambda: _scipy(vol, img.coords), repeat)
+    # a curve never seen (a new edit): its arc-length table and frames are computed too
+    cold = median_time(
+        lambda: straighten(MarkerCurve(curve.points), vol, width=width, pixel_size=ps), repeat
+    )
     err = float(np.max(np.abs(img.data.ravel() - _scipy(vol, img.coords))))
     h, w = img.shape
     folded = " (folds!)" if img.folded.any() else ""
@@ -156,7 +163,8 @@ def _row_straighten(quick: bool) -> Row:
         ours,
         "scipy map_coordinates o1",
         peer,
-        f"same points; max |diff| {err:.1e}{folded}",
+        f"same points, frames cached with the curve; a new curve {cold * 1e3:.1f} ms "
+        f"({peer / cold:.2f}x); max |diff| {err:.1e}{folded}",
     )
 
 

@@ -35,6 +35,9 @@ _MAX_STEPS = 1 << 20
 FRAME_ROW_BYTES = 1024
 # |up × T| / |up| below this: up is taken as parallel to T (the fallback rule applies).
 _PARALLEL = 1e-6
+# Row sets kept per CurveFrames (:meth:`CurveFrames.rows`), and the most rows one may have.
+_ROW_SETS = 4
+_MAX_CACHED_ROWS = 1 << 18
 
 
 def check_up(up) -> np.ndarray:
@@ -113,6 +116,7 @@ class CurveFrames:
         self._t = np.ascontiguousarray(self.arc.tangent(u))
         self._r = np.empty_like(self._x)
         _frame_kernels.double_reflection(self._x, self._t, start_normal(self._t[0], up), self._r)
+        self._rows: dict = {}  # (n, hash of s) -> (s, points, T, N, B, dT/ds)
 
     def at(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(points, T, N, B, u)`` at arc lengths ``s`` (validated, any shape)."""
@@ -132,6 +136,26 @@ class CurveFrames:
             b.reshape(shape),
             u.reshape(s.shape),
         )
+
+    def rows(self, s) -> tuple[np.ndarray, ...]:
+        """``(points, T, N, B, dT/ds)`` at the arc lengths ``s`` (n,), each ``(n, 3)``.
+
+        The same as :meth:`at` plus the curvature vector, remembered for the last few
+        ``s`` asked for (up to 2**18 rows each): a straightened CPR redone on the same rows
+        (another angle, width, slab or volume frame) does not evaluate its frames again.
+        Returns fresh, writable copies.
+        """
+        s = np.ascontiguousarray(s, dtype=np.float64)
+        key = (s.shape, hash(s.tobytes()))
+        hit = self._rows.get(key)
+        if hit is None or not np.array_equal(hit[0], s):
+            x, t, n, b, u = self.at(s)
+            hit = (s.copy(), x, t, n, b, self.arc.curvature_vector(u))
+            if s.size <= _MAX_CACHED_ROWS:
+                while len(self._rows) >= _ROW_SETS:
+                    self._rows.pop(next(iter(self._rows)))
+                self._rows[key] = hit
+        return tuple(a.copy() for a in hit[1:])
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

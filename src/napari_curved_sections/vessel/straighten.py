@@ -16,6 +16,7 @@ says which width would not fold.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -95,12 +96,21 @@ def check_rows(length: float, pixel_size: float) -> None:
 
 def _turned_frames(curve, up, s, angle):
     """``(frames, points, T, N_φ, B_φ, k_N, k_B)`` at arc lengths ``s``: the frames turned by
-    ``angle`` and the curvature vector's components along ``N_φ`` and ``B_φ``."""
+    ``angle`` and the curvature vector's components along ``N_φ`` and ``B_φ`` (the rows'
+    frames are cached with the curve: :meth:`CurveFrames.rows`)."""
     frames = frames_of(curve, up)
-    x, t, n, b, u = frames.at(s)
+    x, t, n, b, kv = frames.rows(s)
     n, b = turn(n, b, angle)
-    kv = frames.arc.curvature_vector(u)
     return frames, x, t, n, b, np.einsum("ij,ij->i", kv, n), np.einsum("ij,ij->i", kv, b)
+
+
+@functools.lru_cache(maxsize=4)
+def _face_map(h: int, w: int) -> np.ndarray:
+    """:func:`grid_face_of_vertex` of an ``(h, w)`` image, shared read-only (a CPR redone at
+    the same size reuses it)."""
+    face = grid_face_of_vertex(h, w)
+    face.setflags(write=False)
+    return face
 
 
 def _max_width(kn, kb, half_depth) -> float:
@@ -333,13 +343,7 @@ def straighten(
     frames, x, t, n, b, kn, kb = _turned_frames(curve, up, grid.s, angle)
     coords, uv = np.empty((h, w, 3)), np.empty((h, w, 2))
     folded = np.empty((h, w), np.bool_)
-    _kernels.cpr_grid(x, n, kn, kb, grid.s, grid.lateral, smp.thickness / 2, coords, uv, folded)
-    # a pixel stepping backwards along the curve from the row before folds too: at a
-    # hairpin or a zigzag corner sharper than the rows resolve, the local curvature test
-    # misses the crossing rows
-    if h > 1:
-        mid = 0.5 * (t[1:] + t[:-1])
-        folded[1:] |= np.einsum("rck,rk->rc", np.diff(coords, axis=0), mid) < 0
+    _kernels.cpr_grid(x, n, t, kn, kb, grid.s, grid.lateral, smp.thickness / 2, coords, uv, folded)
     _warn_folding(folded.any(axis=1), h, kn, kb, smp.thickness / 2, grid.width, "CPR")
     dirs = b[:, None, :] if smp.n_layers > 1 else None
     data, mask, stats = smp.sample(coords, dirs)
@@ -355,7 +359,7 @@ def straighten(
         coords=coords,
         mask=mask,
         uv=uv,
-        face=grid_face_of_vertex(h, w),
+        face=_face_map(h, w),
         pixel_size=grid.pixel_size,
         origin=np.array([0.0, grid.lateral[0]]),
         level=smp.level,
