@@ -36,6 +36,19 @@ def test_rows_span_the_curve_and_the_centre_column_is_the_curve(tube):
     np.testing.assert_allclose(chords, img.pixel_size, rtol=2e-3)
 
 
+def test_a_cpr_redone_on_cached_frames_equals_one_on_a_new_curve(tube):
+    """The rows' frames are cached with the curve (CurveFrames.rows): a second CPR, and one
+    at another angle, are the ones of a curve never seen, bit for bit; results are copies."""
+    opts = {"width": 8, "pixel_size": 0.4, "scale": tube.scale}
+    first = straighten(tube.curve, tube.field, **opts)
+    again = straighten(tube.curve, tube.field, **opts, angle=30.0)
+    fresh = straighten(MarkerCurve(tube.curve.points), tube.field, **opts, angle=30.0)
+    for name in ("data", "coords", "folded", "points", "tangent", "normal", "curvature"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(fresh, name), name)
+    np.testing.assert_array_equal(first.points, fresh.points)
+    assert not np.shares_memory(first.points, again.points)
+
+
 def test_columns_are_perpendicular_offsets_along_the_frame(tube):
     img = straighten(tube.curve, tube.field, width=10, pixel_size=0.3, scale=tube.scale)
     w = img.shape[1]

@@ -116,6 +116,21 @@ class ArcLength:
                 break
         return u.reshape(s.shape)
 
+    def kernel_tables(self) -> tuple:
+        """What :func:`._frame_kernels.frames_at` needs to invert ``s``: ``(knots, coef, a,
+        b, cum, cum[-1] / length, gl_x, gl_w)``, float64 and contiguous."""
+        spline = self.curve._spline
+        return (
+            np.ascontiguousarray(spline.x, dtype=np.float64),
+            np.ascontiguousarray(spline.c, dtype=np.float64),
+            np.ascontiguousarray(self._a, dtype=np.float64),
+            np.ascontiguousarray(self._b, dtype=np.float64),
+            np.ascontiguousarray(self._cum, dtype=np.float64),
+            float(self._cum[-1] / self.length) if self.length > 0 else 1.0,
+            np.ascontiguousarray(_GL_X),
+            np.ascontiguousarray(_GL_W),
+        )
+
     def knot_arc_lengths(self) -> np.ndarray:
         """Arc lengths ``s`` of the control points, shape (n,): ``s[0] == 0``, ``s[-1] ==
         length`` (read off the table: every knot starts one of its sub-intervals)."""

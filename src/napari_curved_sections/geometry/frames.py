@@ -69,25 +69,6 @@ def start_normal(t0: np.ndarray, up: np.ndarray) -> np.ndarray:
     return r / np.linalg.norm(r)
 
 
-def reflect_step(x0, t0, r0, x1, t1) -> np.ndarray:
-    """One double-reflection step ``(x0, t0, r0) → r1`` at ``(x1, t1)``, rows broadcast."""
-    v1 = x1 - x0
-    c1 = np.einsum("...i,...i", v1, v1)[..., None]
-    ok = c1 > 0
-    c1 = np.where(ok, c1, 1.0)
-    rl = r0 - (2.0 / c1) * np.einsum("...i,...i", v1, r0)[..., None] * v1
-    tl = t0 - (2.0 / c1) * np.einsum("...i,...i", v1, t0)[..., None] * v1
-    v2 = t1 - tl
-    c2 = np.einsum("...i,...i", v2, v2)[..., None]
-    big = c2 > 1e-30
-    r1 = rl - np.where(big, 2.0 / np.where(big, c2, 1.0), 0.0) * (
-        np.einsum("...i,...i", v2, rl)[..., None] * v2
-    )
-    r1 = np.where(ok, r1, r0)
-    r1 = r1 - np.einsum("...i,...i", r1, t1)[..., None] * t1
-    return r1 / np.linalg.norm(r1, axis=-1, keepdims=True)
-
-
 class CurveFrames:
     """Rotation-minimizing frames of one curve, precomputed on a fine arc-length grid.
 
@@ -116,26 +97,31 @@ class CurveFrames:
         self._t = np.ascontiguousarray(self.arc.tangent(u))
         self._r = np.empty_like(self._x)
         _frame_kernels.double_reflection(self._x, self._t, start_normal(self._t[0], up), self._r)
+        self._kernel_args = self.arc.kernel_tables() + (
+            np.ascontiguousarray(self.grid, dtype=np.float64),
+            self._x,
+            self._t,
+            self._r,
+            1e-12 * max(float(np.abs(self.arc.curve.at_chord(u, 1)).max()), 1e-300),
+        )
         self._rows: dict = {}  # (n, hash of s) -> (s, points, T, N, B, dT/ds)
 
     def at(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(points, T, N, B, u)`` at arc lengths ``s`` (validated, any shape)."""
         s = check_arc(s, self.length)
-        flat = s.ravel()
-        u = self.arc.u_at(flat)
-        x = self.arc.point(u)
-        t = self.arc.tangent(u)
-        k = np.clip(np.searchsorted(self.grid, flat, side="right") - 1, 0, len(self.grid) - 1)
-        r = reflect_step(self._x[k], self._t[k], self._r[k], x, t)
-        b = np.cross(t, r)
+        out, u = self._evaluate(s.ravel())
         shape = (*s.shape, 3)
-        return (
-            x.reshape(shape),
-            t.reshape(shape),
-            r.reshape(shape),
-            b.reshape(shape),
-            u.reshape(s.shape),
-        )
+        return tuple(v.reshape(shape) for v in out[:4]) + (u.reshape(s.shape),)
+
+    def _evaluate(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``out`` (5, n, 3): points, T, N, B and dT/ds at arc lengths ``flat`` (n,) in
+        ``[0, length]``, and their chord parameters ``u`` (n,): one compiled pass
+        (:func:`._frame_kernels.frames_at`)."""
+        flat = np.ascontiguousarray(flat, dtype=np.float64)
+        out = np.empty((5, len(flat), 3))
+        u = np.empty(len(flat))
+        _frame_kernels.frames_at(*self._kernel_args, flat, out, u)
+        return out, u
 
     def rows(self, s) -> tuple[np.ndarray, ...]:
         """``(points, T, N, B, dT/ds)`` at the arc lengths ``s`` (n,), each ``(n, 3)``.
@@ -145,12 +131,11 @@ class CurveFrames:
         (another angle, width, slab or volume frame) does not evaluate its frames again.
         Returns fresh, writable copies.
         """
-        s = np.ascontiguousarray(s, dtype=np.float64)
+        s = np.ascontiguousarray(check_arc(s, self.length).ravel())
         key = (s.shape, hash(s.tobytes()))
         hit = self._rows.get(key)
         if hit is None or not np.array_equal(hit[0], s):
-            x, t, n, b, u = self.at(s)
-            hit = (s.copy(), x, t, n, b, self.arc.curvature_vector(u))
+            hit = (s.copy(), *self._evaluate(s)[0])
             if s.size <= _MAX_CACHED_ROWS:
                 while len(self._rows) >= _ROW_SETS:
                     self._rows.pop(next(iter(self._rows)))
