@@ -201,3 +201,18 @@ def test_qt_and_magicgui_are_imported_only_in_plugin_qt():
                 names = [node.module]
             found += [f"{path.relative_to(PKG_DIR)}: {n}" for n in names if n.split(".")[0] in qt]
     assert found == []
+
+
+def test_importing_the_package_loads_names_on_first_use():
+    """``import napari_curved_sections`` loads no numerical stack; each public name comes
+    from its subpackage on first use (napari's plugin discovery stays quick)."""
+    code = (
+        "import sys\n"
+        f"import {PKG} as ncs\n"
+        "print(sorted(m for m in ('numpy', 'scipy', 'numba', 'dask') if m in sys.modules))\n"
+        "from napari_curved_sections.flatten import flatten_parallel\n"
+        "assert ncs.flatten_parallel is flatten_parallel and 'flatten_parallel' in dir(ncs)\n"
+        "assert all(getattr(ncs, n) is not None for n in ncs.__all__)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "[]", res.stdout

@@ -16,58 +16,91 @@ Data flow, one subpackage per stage::
 The names here are the everyday ones; everything else stays importable from its
 subpackage (e.g. ``napari_curved_sections.flatten.coarse_steps``); the vessel tools are
 ``napari_curved_sections.vessel`` (``vessel.straighten``, ``vessel.cross_section``, ...).
+
+The names are loaded on first use (PEP 562): ``import napari_curved_sections`` is quick and
+imports no numerical stack, so napari's plugin discovery and the command line start at
+once, and a Ctrl-C during a command's imports reaches the command's own handler.
 """
 
-# first: picks a writable numba cache directory before any kernel module is imported
-from ._numba_cache import interrupted_command
+from __future__ import annotations
 
-try:
-    from . import (
-        flatten,  # the subpackage is callable: flatten(surface, spec)
-        vessel,
-    )
-    from .flatten import (
-        Distortion,
-        FlatMesh,
-        OptimalPlane,
-        SurfaceSamples,
-        default_focus,
-        distortion,
-        flatten_bennis,
-        flatten_parallel,
-        flatten_radial,
-        flatten_roi,
-        flatten_ruled,
-        optimal_plane,
-        roi_to_uv,
-    )
-    from .flatview import FlatResult, FlatView, texture_from_spec
-    from .geometry import (
-        CoonsSurface,
-        HeightFieldSurface,
-        MarkerCurve,
-        MeshSurface,
-        ParametricSurface,
-        RuledSurface,
-        Surface,
-        height_field_from_image,
-        height_field_from_labels,
-    )
-    from .io import (
-        Document,
-        DocumentError,
-        export_flat_view,
-        load_document,
-        save_document,
-        write_obj,
-        write_ply,
-    )
-    from .measure import MeasurementError, distance_from_focus, enclosed_area, polyline_length
-    from .sampling import FlatImage, extract_texture, sample, surface_texture, texture_from_atlas
-    from .spec import FlattenSpec
-except KeyboardInterrupt:
-    interrupted_command()  # Ctrl-C while the command line tool is still importing
-    raise
+import importlib
+
+# first: picks a writable numba cache directory before any kernel module is imported
+from . import _numba_cache  # noqa: F401
+
+#: public name -> the subpackage that defines it
+_WHERE = {
+    # subpackages: ``flatten`` is callable, ``flatten(surface, spec)``
+    "flatten": None,
+    "vessel": None,
+    # .flatten
+    "Distortion": "flatten",
+    "FlatMesh": "flatten",
+    "OptimalPlane": "flatten",
+    "SurfaceSamples": "flatten",
+    "default_focus": "flatten",
+    "distortion": "flatten",
+    "flatten_bennis": "flatten",
+    "flatten_parallel": "flatten",
+    "flatten_radial": "flatten",
+    "flatten_roi": "flatten",
+    "flatten_ruled": "flatten",
+    "optimal_plane": "flatten",
+    "roi_to_uv": "flatten",
+    # .flatview
+    "FlatResult": "flatview",
+    "FlatView": "flatview",
+    "texture_from_spec": "flatview",
+    # .geometry
+    "CoonsSurface": "geometry",
+    "HeightFieldSurface": "geometry",
+    "MarkerCurve": "geometry",
+    "MeshSurface": "geometry",
+    "ParametricSurface": "geometry",
+    "RuledSurface": "geometry",
+    "Surface": "geometry",
+    "height_field_from_image": "geometry",
+    "height_field_from_labels": "geometry",
+    # .io
+    "Document": "io",
+    "DocumentError": "io",
+    "export_flat_view": "io",
+    "load_document": "io",
+    "save_document": "io",
+    "write_obj": "io",
+    "write_ply": "io",
+    # .measure
+    "MeasurementError": "measure",
+    "distance_from_focus": "measure",
+    "enclosed_area": "measure",
+    "polyline_length": "measure",
+    # .sampling
+    "FlatImage": "sampling",
+    "extract_texture": "sampling",
+    "sample": "sampling",
+    "surface_texture": "sampling",
+    "texture_from_atlas": "sampling",
+    # .spec
+    "FlattenSpec": "spec",
+}
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    where = _WHERE[name]
+    if where is None:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        value = getattr(importlib.import_module(f".{where}", __name__), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
+
 
 __version__ = "0.1.0"
 __all__ = [

@@ -122,19 +122,5 @@ def _disable_caching() -> None:
     dispatcher.Dispatcher.enable_caching = lambda self: None
 
 
-def interrupted_command() -> None:
-    """Exit quietly (status 130, one line) if Ctrl-C hit the command line tool's import.
-
-    Only for the ``napari-curved-sections`` console script and ``python -m
-    napari_curved_sections...``; an interactive ``import`` gets its KeyboardInterrupt.
-    """
-    argv = getattr(sys, "orig_argv", sys.argv)
-    script = os.path.basename(sys.argv[0]) if sys.argv else ""
-    module = argv[argv.index("-m") + 1] if "-m" in argv[:-1] else ""
-    if script == "napari-curved-sections" or module.startswith("napari_curved_sections"):
-        sys.stderr.write("error: interrupted\n")
-        raise SystemExit(130)
-
-
 #: The directory chosen on import (None: numba's default locations).
 CACHE_DIR = ensure_cache_dir()

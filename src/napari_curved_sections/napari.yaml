@@ -6,13 +6,13 @@ contributions:
   commands:
     - id: napari-curved-sections.small_phantom
       title: Load the small thorax/head CT phantom
-      python_name: napari_curved_sections.sample_data._contrib:small_phantom
+      python_name: napari_curved_sections.plugin.samples:small_phantom
     - id: napari-curved-sections.large_phantom
       title: Load the large thorax/head CT phantom (11 GB virtual)
-      python_name: napari_curved_sections.sample_data._contrib:large_phantom
+      python_name: napari_curved_sections.plugin.samples:large_phantom
     - id: napari-curved-sections.colour_phantom
       title: Load the colour (cryosection-like) phantom
-      python_name: napari_curved_sections.sample_data._contrib:colour_phantom
+      python_name: napari_curved_sections.plugin.samples:colour_phantom
     - id: napari-curved-sections.make_marker_curve_widget
       title: New marker curve
       python_name: napari_curved_sections.plugin._qt.panel:OpenMarker

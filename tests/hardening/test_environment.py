@@ -148,7 +148,8 @@ def test_ctrl_c_during_an_interactive_import_still_raises(tmp_path):
     script = (
         "import sys\n"
         + _CTRL_C_AT_SCIPY
-        + "try:\n    import napari_curved_sections\n"
+        + "import napari_curved_sections as ncs\n"
+        + "try:\n    ncs.flatten_parallel  # loads the numerical stack (names load on use)\n"
         + "except KeyboardInterrupt:\n    print('raised')\n"
     )
     proc = subprocess.run(

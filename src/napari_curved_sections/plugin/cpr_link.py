@@ -164,9 +164,9 @@ class CPRLinking(LinkedView):
         try:
             self.measure(self.measure_layer, len(self.measure_layer.data) - 1)
         except ValueError as exc:  # MeasurementError is a ValueError
-            from napari.utils.notifications import show_error
+            from .feedback import notify
 
-            show_error(f"{self.name}: measurement not made: {exc}")
+            notify("error", f"{self.name}: measurement not made: {exc}")
 
     def measure(self, shapes_layer=None, index: int = -1) -> dict:
         """Measure a shape drawn on the CPR, in 3D on the CPR's flat mesh.

@@ -223,9 +223,9 @@ class CurveManager:
             try:
                 self.adopt(layer)
             except ValueError as exc:
-                from napari.utils.notifications import show_warning
+                from .feedback import notify
 
-                show_warning(str(exc))
+                notify("warning", str(exc))
 
     def _on_inserted(self, event) -> None:
         self._maybe_adopt(event.value)

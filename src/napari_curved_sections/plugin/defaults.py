@@ -14,7 +14,7 @@ import numpy as np
 
 from ..units import short_unit
 
-__all__ = ["TOOLTIPS", "Defaults", "adopt_scene_units", "default_volume", "volume_unit"]
+__all__ = ["TOOLTIPS", "Defaults", "default_volume", "volume_unit"]
 
 #: tooltip of each input, by page and control name; ``{u}`` is the volume's length unit
 TOOLTIPS = {
@@ -161,7 +161,6 @@ class Defaults:
             page.volume.changed.connect(lambda *_: self.tooltips())
         # layers added without units in a scene with one unit take it (napari otherwise
         # prints "Inconsistent units across layers" at every draw)
-        self.viewer.layers.events.inserted.connect(self._on_inserted)
         from .viewer_api import curve_manager
 
         curve_manager(self.viewer).connect(self._on_curve_edit)
@@ -211,9 +210,6 @@ class Defaults:
         for page in (p.sections, p.centerline):
             if page["labels"].value is None and len(labels) == 1:
                 page["labels"].value = labels[0]
-
-    def _on_inserted(self, event) -> None:
-        adopt_scene_units(self.viewer, event.value)
 
     def _on_active(self, event=None) -> None:
         layer = self.viewer.layers.selection.active
@@ -285,24 +281,6 @@ class Defaults:
         pages += (p.from_labels, p.from_image, p.between, p.segment, p.stenosis)
         for page in (*pages, p.cpr, p.sections, p.centerline):
             spread_tooltips(page)
-
-
-def adopt_scene_units(viewer, layer) -> bool:
-    """Give ``layer`` the scene's unit when it has napari's default (pixel) on every axis
-    and every other layer shares one unit; returns whether it changed."""
-    units = getattr(layer, "units", None)
-    if units is None or any(str(u) != "pixel" for u in units):
-        return False
-    scene = {
-        str(u)
-        for other in viewer.layers
-        if other is not layer
-        for u in (getattr(other, "units", None) or ())
-    }
-    if len(scene) != 1 or scene == {"pixel"}:
-        return False
-    layer.units = (scene.pop(),) * len(units)
-    return True
 
 
 def _same(a, b) -> bool:

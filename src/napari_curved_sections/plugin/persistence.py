@@ -164,27 +164,29 @@ def read_curved_json(path):
     less precise error.
     """
     import napari
-    from napari.utils.notifications import show_error, show_warning
+
+    from .feedback import notify
 
     if isinstance(path, (list, tuple)):
         path = path[0]
     try:
         doc = load_document(path)
     except DocumentError as exc:
-        show_error(f"Cannot open session: {exc}")
+        notify("error", f"Cannot open session: {exc}")
         return [(None,)]
     viewer = napari.current_viewer()
     if viewer is None:
         if doc.surfaces:
-            show_warning(
+            notify(
+                "warning",
                 f"{os.path.basename(path)}: no open viewer; only the curves are read (open "
-                "the file from a viewer to rebuild the surfaces and flat views)"
+                "the file from a viewer to rebuild the surfaces and flat views)",
             )
         return _curve_layer_data(doc)
     try:
         add_document(viewer, doc, document_path=path)
     except DocumentError as exc:
-        show_error(f"Cannot open session: {exc}")
+        notify("error", f"Cannot open session: {exc}")
     return [(None,)]
 
 
@@ -241,7 +243,7 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
     DocumentError
         A surface cannot be built from the document (names ``surfaces[i]``).
     """
-    from napari.utils.notifications import show_warning
+    from .feedback import notify
 
     viewer = unwrap(viewer)
     with warnings.catch_warnings():
@@ -279,7 +281,7 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
     session.volumes = volumes.found
     volumes.report()
     for message in session.warnings:
-        show_warning(message)
+        notify("warning", message)
     return session
 
 
@@ -494,12 +496,13 @@ def write_curved_json(path: str, layer_data: list) -> list[str]:
         warning, so the precise message is shown here instead.)
     """
     import napari
-    from napari.utils.notifications import show_error
+
+    from .feedback import notify
 
     try:
         doc = document_from_layer_data(layer_data, viewer=napari.current_viewer())
     except DocumentError as exc:
-        show_error(f"Cannot save session: {exc}")
+        notify("error", f"Cannot save session: {exc}")
         return []
     save_document(with_document_path(doc, path), path)
     return [os.fspath(path)]

@@ -72,15 +72,15 @@ def add_on_plane(viewer, layer, position, view_direction) -> np.ndarray | None:
 
     Returns the world point, or None (nothing added, a notification says why).
     """
-    from napari.utils.notifications import show_info
+    from .feedback import notify
 
     plane = plane_layer(viewer)
     if plane is None or view_direction is None:
-        show_info(_NO_PLANE)
+        notify("info", _NO_PLANE)
         return None
     world = ray_plane_point(plane, position, view_direction)
     if world is None:
-        show_info("no point added: the view ray runs along the plane; turn the camera")
+        notify("info", "no point added: the view ray runs along the plane; turn the camera")
         return None
     full = np.asarray(viewer.dims.point, float).copy()
     full[-3:] = world

@@ -92,14 +92,14 @@ def read_scan(path):
         One tuple per volume (per DICOM series); ``[(None,)]`` (napari's null layer)
         when nothing could be read — an error notification says why then.
     """
-    from napari.utils.notifications import show_error, show_info, show_warning
+    from .feedback import notify
 
     if isinstance(path, (list, tuple)):
         path = path[0]
     try:
         volumes = open_scan(path)
     except ValueError as exc:
-        show_error(f"Cannot open {os.path.basename(os.fspath(path))}: {exc}")
+        notify("error", f"Cannot open {os.path.basename(os.fspath(path))}: {exc}")
         return [(None,)]
     out, notes = [], []
     for vol, problem in volumes:
@@ -108,9 +108,9 @@ def read_scan(path):
             continue
         out.append(scan_layer_data(vol))
         if vol.metadata.get("notice"):
-            show_info(vol.metadata["notice"])
+            notify("info", vol.metadata["notice"])
     for note in notes:
-        (show_warning if out else show_error)(note)
+        notify("warning" if out else "error", note)
     if not out:
         return [(None,)]
     _apply_convention()
@@ -191,6 +191,9 @@ def set_display_convention(viewer, convention: str = "radiological") -> None:
 def _apply_convention() -> None:
     import napari
 
+    from .samples import meet_current_viewer
+
+    meet_current_viewer()  # layers the user adds next take the scan's unit
     viewer = napari.current_viewer()
     if viewer is not None and DISPLAY_CONVENTION in CONVENTIONS:
         set_display_convention(viewer, DISPLAY_CONVENTION)

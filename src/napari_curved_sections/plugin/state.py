@@ -6,7 +6,9 @@ docked flat canvas, the panel and the in-memory copies of lazy volumes. The cons
 (:mod:`.viewer_api`, :mod:`.viewer_api_flat`, :mod:`.vessel`) is a set of thin functions
 over it; the widgets and views read it instead of each other's private names.
 
-It imports only :mod:`._util` and :mod:`.volume`, so every other module may import it.
+It imports only :mod:`._util`, :mod:`.layer_units` and :mod:`.volume`, so every other
+module may import it. Making a viewer's state also makes the viewer's new layers take the
+scene's unit (:func:`~.layer_units.follow_scene_units`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import weakref
 
 from ._util import unwrap
+from .layer_units import follow_scene_units
 from .volume import ArrayCache, VolumeSource
 
 __all__ = ["ViewerState", "state_of", "states"]
@@ -89,6 +92,8 @@ def state_of(viewer) -> ViewerState:
     state = _STATES.get(viewer)
     if state is None:
         state = _STATES[viewer] = ViewerState(viewer)
+        if hasattr(viewer, "layers"):
+            follow_scene_units(viewer)
     return state
 
 

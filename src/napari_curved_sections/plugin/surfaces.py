@@ -361,10 +361,10 @@ class SurfaceLink:
             self.schedule()
 
     def _fail(self, message: str) -> None:
-        from napari.utils.notifications import show_warning
+        from .feedback import notify
 
         if message != self._last_error:
-            show_warning(f"{self.layer.name}: not updated — {message}")
+            notify("warning", f"{self.layer.name}: not updated — {message}")
         self._last_error = message
         self.events.failed(value=message)
 

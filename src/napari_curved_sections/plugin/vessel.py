@@ -147,9 +147,9 @@ class CPRView(CPRLinking):
             **self.source.transform,
         )
         if folds is not None and not self._folds_shown:  # once per appearance, not per step
-            from napari.utils.notifications import show_warning
+            from .feedback import notify
 
-            show_warning(folds)
+            notify("warning", folds)
         self._folds_shown = folds is not None
         return image
 
@@ -214,10 +214,10 @@ class CPRView(CPRLinking):
         try:
             self._show(self._compute())
         except ValueError as exc:  # e.g. shorter than a pixel: say so, keep the last CPR
-            from napari.utils.notifications import show_error
+            from .feedback import notify
 
             self.curve = old
-            show_error(f"{self.name} not updated: {exc}")
+            notify("error", f"{self.name} not updated: {exc}")
 
 
 def add_straightened_cpr(

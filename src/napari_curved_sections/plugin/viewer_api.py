@@ -34,13 +34,13 @@ In napari's console (or a script) on the embedded phantom::
 from __future__ import annotations
 
 import numpy as np
-from napari.utils.notifications import show_info, show_warning
 
 from .._constants import METADATA_KEY
 from . import first_use
 from ._util import find_layer as _layer
 from ._util import unwrap as _unwrap
 from .curves import CurveManager, points_from_shape
+from .feedback import notify
 from .metadata import MarkerCurveMeta, role_of
 from .state import state_of, states
 from .surfaces import (
@@ -373,7 +373,7 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     mgr.connect(link.on_curve_changed, settle=link.settle)
     state_of(viewer).links[layer.unique_id] = link
     if result is not None and result.warnings:
-        show_info(f"{layer.name}: " + "; ".join(result.warnings))
+        notify("info", f"{layer.name}: " + "; ".join(result.warnings))
     if asynchronous:
         link.schedule()
     return link
@@ -395,8 +395,9 @@ def _drop_links(state, layer) -> None:
             del state.links[key]
         elif layer is link.volume_layer or any(layer is c for c in link.curve_layers):
             link.disconnect()
-            show_warning(
+            notify(
+                "warning",
                 f"{link.layer.name}: its input layer {layer.name!r} was removed; the surface "
-                "stays as it is but no longer updates"
+                "stays as it is but no longer updates",
             )
             del state.links[key]

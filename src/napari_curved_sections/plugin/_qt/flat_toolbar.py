@@ -113,9 +113,9 @@ class FlatToolbar(QToolBar):
                 return ctl.set_display(rotate=(d["rotate"] + by) % 360, flip=flip)
             return ctl.set_display()
         except ValueError as exc:
-            from napari.utils.notifications import show_error
+            from ..feedback import notify
 
-            show_error(f"flat view not turned: {exc}")
+            notify("error", f"flat view not turned: {exc}")
             return None
 
     def _add(self, name, tip, slot):

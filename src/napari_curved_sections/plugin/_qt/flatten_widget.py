@@ -40,9 +40,9 @@ _ORIENTATIONS = {_LEAST: "distortion", _THESIS: "curvedness", _ROTATED: "distort
 
 
 def _notify_error(exc: Exception) -> None:
-    from napari.utils.notifications import show_error
+    from ..feedback import notify
 
-    show_error(str(exc))
+    notify("error", str(exc))
 
 
 class FlattenWidget(Container):

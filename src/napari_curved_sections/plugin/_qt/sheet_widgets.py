@@ -150,8 +150,7 @@ def _build_result(surface, volume_layer, resolution: float, order: int, fill_val
 
 
 def _add(viewer, link, surface, name):
-    from napari.utils.notifications import show_info
-
+    from ..feedback import notify
     from ..surfaces import surface_layer_data, surface_layer_kwargs
 
     link.params["resolution"] = float(link.params.get("resolution", 1.0))
@@ -170,7 +169,7 @@ def _add(viewer, link, surface, name):
     link.result = result
     state_of(viewer).links[layer.unique_id] = link  # found by get_link, like any surface
     if result.warnings:
-        show_info(f"{layer.name}: " + "; ".join(result.warnings))
+        notify("info", f"{layer.name}: " + "; ".join(result.warnings))
     link.events.rebuilt(value=result)
     return link
 
@@ -362,9 +361,9 @@ def _volume(viewer, volume_layer):
 
 # ---- widgets ----------------------------------------------------------------------------
 def _error(exc: Exception) -> None:
-    from napari.utils.notifications import show_error
+    from ..feedback import notify
 
-    show_error(str(exc))
+    notify("error", str(exc))
 
 
 def _label_choices(widget) -> list:

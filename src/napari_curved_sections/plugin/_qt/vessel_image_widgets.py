@@ -171,7 +171,7 @@ def make_stenosis_widget(
     except (TypeError, ValueError) as exc:
         _error(exc)
         return
-    from napari.utils.notifications import show_info
+    from ..feedback import notify
 
-    show_info(vi.describe(result))
+    notify("info", vi.describe(result))
     return result

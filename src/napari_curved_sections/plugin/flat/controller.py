@@ -63,9 +63,9 @@ def measure_layer(layer, index: int = -1, *, notify: bool = True) -> dict | None
     except ValueError as exc:  # MeasurementError is a ValueError
         if not notify:
             raise
-        from napari.utils.notifications import show_error
+        from ..feedback import notify
 
-        show_error(f"measurement not made: {exc}")
+        notify("error", f"measurement not made: {exc}")
         return None
 
 
@@ -285,10 +285,10 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
             self._start()
 
     def _fail(self, message: str) -> None:
-        from napari.utils.notifications import show_error
+        from ..feedback import notify
 
         self._roi_pending = None
-        show_error(f"{self.name} flat view: not updated — {message}")
+        notify("error", f"{self.name} flat view: not updated — {message}")
         self.events.failed(value=message)
 
     def _apply(self, result: FlatResult, gen: int, anchor_at=None) -> None:
@@ -316,12 +316,13 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
     def _check_flipped(self, result: FlatResult) -> None:
         n = result.n_flipped
         if n and n != self._last_flipped:
-            from napari.utils.notifications import show_warning
+            from ..feedback import notify
 
-            show_warning(
+            notify(
+                "warning",
                 f"{self.name}: {n} folded-over triangle(s) in the {result.spec.method} "
                 "flat view (red on the distortion map); the surface is too curved for this "
-                "method or focus — try another focus, orientation or the radial method"
+                "method or focus — try another focus, orientation or the radial method",
             )
         self._last_flipped = n
 

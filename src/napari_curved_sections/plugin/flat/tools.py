@@ -74,12 +74,12 @@ class Tools:
             layer.remove_selected()
 
     def _notify(self, fn, *args):
-        from napari.utils.notifications import show_error
+        from ..feedback import notify
 
         try:
             return fn(*args)
         except (ValueError, MeasurementError) as exc:
-            show_error(f"{self.name}: {exc}")
+            notify("error", f"{self.name}: {exc}")
             self.events.failed(value=str(exc))
             return None
 
