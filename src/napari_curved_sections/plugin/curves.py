@@ -178,8 +178,13 @@ class CurveManager:
         viewer.dims.events.current_step.connect(self._update_crossings)
         viewer.dims.events.ndisplay.connect(self._update_crossings)
         viewer.layers.selection.events.active.connect(self._show_length)
-        for layer in list(viewer.layers):
-            self._maybe_adopt(layer)
+        self._adopting = True  # the crossings are drawn once, after every curve is in
+        try:
+            for layer in list(viewer.layers):
+                self._maybe_adopt(layer)
+        finally:
+            self._adopting = False
+        self._update_crossings()
 
     # ---- registry ---------------------------------------------------------------------
     def connect(self, callback, *, settle=None) -> None:
@@ -386,7 +391,7 @@ class CurveManager:
 
     def _update_crossings(self, event=None) -> None:
         layer = self.crossings
-        if layer is None or layer not in self.viewer.layers:
+        if layer is None or layer not in self.viewer.layers or getattr(self, "_adopting", False):
             return
         dims = self.viewer.dims
         pts, colours = [], []
@@ -433,6 +438,17 @@ def _set_path(shapes, poly: np.ndarray) -> None:
     """Replace the path; napari keeps its type, edge colour and width (count unchanged)."""
     if len(poly) < 2:
         shapes.visible = False
+        return
+    current = shapes.data
+    if (
+        len(current) == 1
+        and np.shape(current[0]) == poly.shape
+        and np.allclose(current[0], poly, rtol=1e-6, atol=1e-4 * _DISPLAY_TOLERANCE)
+    ):
+        # already drawn (a sample's display; napari keeps float32 vertices): napari would
+        # triangulate the tube again for nothing
+        if not shapes.visible:
+            shapes.visible = True
         return
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -5,11 +5,14 @@ the main canvas keeps the volume's world (slice and 3D) and the two are visible 
 side without toggling layers (the napari-multiple-viewer-widget pattern). The widget
 adds a status line under the canvas (the text also goes to the main viewer's status
 bar) and the flat viewer's layer controls collapse into the canvas's own layer list.
+When the dock is resized (another dock arrives, the window changes), a view the user has
+not zoomed or panned since it was last fitted is fitted again, so nothing is cut off.
 """
 
 from __future__ import annotations
 
-from qtpy.QtCore import QCoreApplication, QEvent, Qt
+import numpy as np
+from qtpy.QtCore import QCoreApplication, QEvent, Qt, QTimer
 from qtpy.QtWidgets import QLabel, QSplitter, QVBoxLayout, QWidget
 
 from .flat_toolbar import FlatToolbar
@@ -69,6 +72,31 @@ class FlatCanvas(QWidget):
         self.setMinimumWidth(max(380, self.toolbar.sizeHint().width()))
         self.setMinimumHeight(280)
         self._closed = False
+        # refit on resize while the camera is where the last fit put it
+        self._fitted = None
+        self.flat_viewer.events.reset_view.connect(self._remember_fit)
+        self._refit_timer = QTimer(self)
+        self._refit_timer.setSingleShot(True)
+        self._refit_timer.timeout.connect(self._refit)
+
+    def _camera(self) -> tuple:
+        scene = getattr(self.flat_viewer, "scene", None)  # napari >= 0.9; older: .camera
+        cam = scene.camera if scene is not None else self.flat_viewer.camera
+        return (*np.asarray(cam.center, float)[-2:], float(cam.zoom))
+
+    def _remember_fit(self, event=None) -> None:
+        self._fitted = self._camera()
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        if not self._closed:
+            self._refit_timer.start(60)  # after the embedded canvas has its new size
+
+    def _refit(self) -> None:
+        if self._closed or self._fitted is None or not len(self.flat_viewer.layers):
+            return
+        if np.allclose(self._camera(), self._fitted, rtol=1e-6, atol=1e-9):
+            self.flat_viewer.reset_view()  # the user has not moved it: fit the new size
 
     def show_controller(self, ctl) -> None:
         """Make ``ctl`` the flat view the toolbar acts on; its overlays follow the toggles."""
