@@ -436,10 +436,10 @@ class CrossSectionView(LinkedView):
                 self.widget.show_profile(self.profile)
             self.set_position(min(self.s, curve.length))
         except ValueError as exc:
-            from napari.utils.notifications import show_error
+            from .feedback import notify
 
             self.curve, self.profile = old
-            show_error(f"{self.name} not updated: {exc}")
+            notify("error", f"{self.name} not updated: {exc}")
 
     # ---- model -------------------------------------------------------------------------
     def _section(self, s: float):

@@ -269,14 +269,15 @@ def _export_in_worker(viewer, run, total: int, path):
     """Write in a thread worker with a napari progress bar (one step per row block); the
     result and any error as notifications. Returns the worker (tests wait on it)."""
     from napari.qt.threading import create_worker
-    from napari.utils.notifications import show_info
+
+    from ..feedback import notify
 
     worker = create_worker(
         run,
         _start_thread=False,
         _progress={"total": total, "desc": f"writing {Path(path).name}"},
     )
-    worker.returned.connect(lambda out: show_info(f"straightened volume written to {out}"))
+    worker.returned.connect(lambda out: notify("info", f"straightened volume written to {out}"))
     worker.errored.connect(lambda exc: _error(f"straightened volume not written: {exc}"))
     worker.start()
     return worker
