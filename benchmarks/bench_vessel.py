@@ -6,7 +6,7 @@ arc-length inversion, rotation-minimizing frames — so the ratio is conservativ
 frames are cached with it, as when a CPR is redone at another angle, width or frame, and
 the note gives the time for a curve never seen, e.g. after an edit):
 
-* ``straighten`` — a CPR of 2001 rows × 161 columns (501 × 81 with ``--quick``) along a
+* ``straighten`` — a CPR of 2001 rows × 85 columns (501 × 21 with ``--quick``) along a
   helix (radius of curvature 62 voxels, band 40 voxels wide) through a 256³ float32 numpy
   volume.
 * ``cross_section`` — one 257² section (129² quick) perpendicular to that helix, the unit of
@@ -15,11 +15,14 @@ the note gives the time for a curve never seen, e.g. after an edit):
   reads only the chunks the band touches (the note counts them against all chunks), the peer
   is ``dask_image.ndinterp.map_coordinates`` (benchmark-only; n/a when missing).
 
-* ``slider step`` — in a shown viewer (Xvfb), one step of the cross-section panel
-  (``CrossSectionView.set_position``: new section sampled, layer updated, marker moved,
-  canvas repainted) on a 256³ volume, 201² section (101² quick) vs napari's floor in the
+* ``slider step`` — in a shown viewer (Xvfb), one step of the cross-section panel's slider
+  on a 256³ volume, 201² section (101² quick): the section is sampled in a thread worker,
+  so the row gives the UI thread's time per step (the slider's handler, the section put on
+  screen — layer, marker, CPR line, label — and the repaint) against napari's floor in the
   same run: the same canvas taking new data of that shape for its Image layer and
-  repainting. Without ``DISPLAY`` the measurement re-runs itself under ``xvfb-run -a``.
+  repainting. The note gives the latency (slider moved → new section painted) and the
+  synchronous ``set_position`` (sampled on the UI thread). Without ``DISPLAY`` the
+  measurement re-runs itself under ``xvfb-run -a``.
 * ``CPR angle step`` — in the same viewer, one step of the CPR's rotation slider
   (``CPRView.set_angle``: the CPR re-straightened, its layers updated, the flat canvas
   repainted; the ``helix`` CPR, 40 voxels wide) vs the same canvas taking new data of that
@@ -66,11 +69,13 @@ def _rows_slider(quick: bool) -> list[Row]:
     return [
         Row(
             f"slider step: cross-section {n}² on screen",
-            res["step"],
+            res["ui_step"],
             "napari image set + repaint",
             res["floor"],
-            f"median of {res['n']}; p95 {res['p95'] * 1e3:.0f} ms; speedup < 1: how many "
-            "repaints' worth a step takes",
+            f"UI thread per step (sampled in a worker), median of {res['n']}; p95 "
+            f"{res['ui_p95'] * 1e3:.0f} ms; slider → painted {res['latency'] * 1e3:.0f} ms; "
+            f"set_position on the UI thread {res['step'] * 1e3:.0f} ms (p95 "
+            f"{res['p95'] * 1e3:.0f}); speedup < 1: how many repaints' worth a step takes",
         ),
         Row(
             f"CPR angle step: {h}x{w} CPR on screen",
@@ -113,6 +118,7 @@ def _slider(quick: bool) -> dict:
 
         ds = curve.length / (steps + 4)
         step = timed(lambda k: xs.set_position((k + 1) * ds))
+        ui, latency = _slider_steps(xs, steps, QApplication)
         data = np.asarray(xs.layer.data, dtype=np.float64)
         floor = timed(lambda k: setattr(xs.layer, "data", data + 1e-3 * k))
         cpr = vessel.add_straightened_cpr(viewer, "helix", "vol", width=40.0, pixel_size=1.0)
@@ -121,6 +127,9 @@ def _slider(quick: bool) -> dict:
         cpr_data = np.asarray(cpr.layer.data, dtype=np.float64)
         angle_floor = timed(lambda k: setattr(cpr.layer, "data", cpr_data + 1e-3 * k), flat_canvas)
         return {
+            "ui_step": float(np.median(ui)),
+            "ui_p95": float(np.percentile(ui, 95)),
+            "latency": float(np.median(latency)),
             "angle_step": float(np.median(angle)),
             "angle_floor": float(np.median(angle_floor)),
             "cpr_shape": list(cpr_data.shape),
@@ -132,6 +141,42 @@ def _slider(quick: bool) -> dict:
         }
     finally:
         viewer.close()
+
+
+def _slider_steps(xs, steps: int, app) -> tuple[np.ndarray, np.ndarray]:
+    """Slider steps as a drag makes them: the slider moves, the section is sampled in a
+    worker and put on screen, the canvas repaints. Returns per step the UI thread's time
+    (the slider's handler, putting the section on screen, the repaint) and the latency
+    (slider moved → new section painted, the worker's sampling included)."""
+    canvas = xs.canvas.qt_viewer.canvas._scene_canvas
+    shows = []
+    original = xs._show
+
+    def timed_show(s, sec, lumen):
+        t0 = time.perf_counter()
+        original(s, sec, lumen)
+        shows.append(time.perf_counter() - t0)
+
+    xs._show = timed_show
+    ui, latency = [], []
+    try:
+        for k in range(steps + 3):
+            app.processEvents()
+            value = 100 + 7 * k
+            t0 = time.perf_counter()
+            xs.slider.setValue(value)
+            t_set = time.perf_counter() - t0
+            while xs.busy:
+                app.processEvents()
+            t1 = time.perf_counter()
+            canvas.native.repaint()
+            app.processEvents()
+            t2 = time.perf_counter()
+            ui.append(t_set + shows[-1] + (t2 - t1))
+            latency.append(t2 - t0)
+    finally:
+        xs._show = original
+    return np.asarray(ui[3:]), np.asarray(latency[3:])
 
 
 def _volume():

@@ -98,7 +98,8 @@ def test_console_export_and_the_form_in_the_cpr_tab(scene, tmp_path):
     _, panel = viewer.window.add_plugin_dock_widget(
         "napari-curved-sections", "Centerline from labels"
     )
-    tab = [panel.vessel_tabs.tabText(i) for i in range(panel.vessel_tabs.count())].index("CPR")
-    assert panel.cpr_export.native.isAncestorOf(panel.cpr.native) is False
+    titles = [panel.vessel_tabs.tabText(i) for i in range(panel.vessel_tabs.count())]
+    tab = titles.index("CPR export")
+    assert titles[tab - 1] == "CPR"  # next to the CPR
     assert panel.vessel_tabs.widget(tab).isAncestorOf(panel.cpr_export.native)
     assert panel.cpr_export.call_button.tooltip

@@ -102,11 +102,13 @@ def test_cross_sections_follow_slider_steps_and_the_cpr(env):
     assert area == pytest.approx(np.pi * R**2, rel=0.15)
     xs.step(+2)
     assert xs.s == pytest.approx(s + 1.0)
-    xs.slider.setValue(250)
+    xs.slider.setValue(250)  # sampled off the UI thread: on screen once it is ready
+    assert xs.wait()
     assert xs.s == pytest.approx(0.25 * env.curve.length)
     # the mouse over the CPR at canvas row s' moves the section there
     event = SimpleNamespace(position=(7.5, 1.0))
     xs._on_cpr_move(cpr.layer, event)
+    assert xs.wait()
     assert xs.s == pytest.approx(7.5)
     # profile: the core's lumen_profile on the labels, with its cursor at s
     p = lumen_profile(env.curve, env.labels, 1, step=2.0, size=14.0, scale=SCALE)
@@ -115,6 +117,31 @@ def test_cross_sections_follow_slider_steps_and_the_cpr(env):
     n_layers = len(env.viewer.layers)
     xs.close()
     assert len(env.viewer.layers) == n_layers - 1
+
+
+def test_a_slider_drag_shows_the_latest_position(env, qtbot):
+    """Positions requested faster than sections are sampled: the waiting one is replaced
+    by the newest, and the last one asked for is what ends on screen (with its lumen)."""
+    xs = vessel.add_cross_sections(
+        env.viewer, "axis", "vol", size=14.0, pixel_size=0.4, labels_layer="lumen labels"
+    )
+    shown = []
+    original = xs._show
+    xs._show = lambda s, sec, lumen: (shown.append(s), original(s, sec, lumen))
+    for value in range(100, 400, 10):  # a drag: 30 positions, no event processed between
+        xs.slider.setValue(value)
+    assert xs.busy
+    assert xs.wait()
+    last = 0.39 * env.curve.length
+    assert shown[-1] == pytest.approx(last) and len(shown) < 30
+    ref = cross_section(env.curve, env.image, last, size=14.0, pixel_size=0.4, scale=SCALE)
+    np.testing.assert_allclose(xs.layer.data, ref.data)
+    np.testing.assert_allclose(xs.marker_layer.data[0], ref.point, atol=1e-9)
+    lumen = cross_section(env.curve, (env.labels == 1), last, size=14.0, pixel_size=0.4,
+                          scale=SCALE)  # fmt: skip
+    np.testing.assert_array_equal(xs.lumen_layer.data, lumen.data >= 0.5)
+    assert xs.slider.value() == 390
+    xs.close()
 
 
 def test_centerline_layer_is_an_editable_marker_curve(env):

@@ -124,7 +124,7 @@ def test_the_tools_sit_in_the_vessels_tab(viewer, scene, qtbot):
         "napari-curved-sections", "Centerline from labels"
     )
     titles = [panel.vessel_tabs.tabText(i) for i in range(panel.vessel_tabs.count())]
-    assert titles == ["CPR", "Cross-sections", "Centerline", "Lumen"]
+    assert titles == ["CPR", "CPR export", "Cross-sections", "Centerline", "Lumen"]
     assert titles[panel.vessel_tabs.currentIndex()] == "Centerline"
     for page in (panel.between, panel.segment, panel.stenosis):
         assert page.call_button.tooltip

@@ -43,6 +43,7 @@ from .state import state_of
 from .viewer_api import add_marker_curve
 from .viewer_api_flat import flat_canvas
 from .volume import _world_transform, follow_frames
+from .worker import SingleWorker
 
 __all__ = [
     "CPRView",
@@ -373,6 +374,8 @@ class CrossSectionView(LinkedView):
             )
         self.s = 0.0
         self.section = self._section(0.0)
+        self._wanted = None  # the latest requested position not yet being sampled
+        self._sampler = SingleWorker(self._on_sampled, self._on_sample_error, self._start_sampling)
         self._build_widget()
         self.marker_layer = viewer.add_points(
             self.section.point[None],
@@ -486,12 +489,16 @@ class CrossSectionView(LinkedView):
         """
         s = float(np.clip(float(s), 0.0, self.curve.length)) if clip else float(s)
         sec = self._section(s)
+        self._show(s, sec, self._lumen(s) if self.lumen_layer is not None else None)
+
+    def _show(self, s: float, sec, lumen) -> None:
+        """Put a sampled section on screen (the UI thread's part of a step)."""
         self.s, self.section = s, sec
         place = {"scale": (sec.pixel_size,) * 2, "translate": tuple(sec.origin)}
         self.layer.data = sec.data
         self.layer.scale, self.layer.translate = place["scale"], place["translate"]
-        if self.lumen_layer is not None:
-            self.lumen_layer.data = self._lumen(s)
+        if self.lumen_layer is not None and lumen is not None:
+            self.lumen_layer.data = lumen
             self.lumen_layer.scale = place["scale"]
             self.lumen_layer.translate = place["translate"]
         if hasattr(self, "marker_layer"):
@@ -504,6 +511,54 @@ class CrossSectionView(LinkedView):
     def step(self, k: int = 1) -> None:
         """Move ``k`` steps along the curve (negative: backwards)."""
         self.set_position(self.s + k * self.step_size)
+
+    # ---- interactive moves: sampled off the UI thread, the latest position wins --------
+    def request_position(self, s: float) -> None:
+        """Show the section at ``s`` (clipped) soon: it is sampled in a thread worker and
+        put on screen when ready. While one is being sampled, a newer request replaces any
+        waiting one (a slider drag shows the latest position, never a queue of old ones).
+        The slider, the mouse over the CPR and the ``[`` ``]`` keys move the section so;
+        :meth:`set_position` is the immediate form, :meth:`wait` waits for the last one.
+        """
+        self._wanted = float(np.clip(float(s), 0.0, self.curve.length))
+        if not self._sampler.running:
+            self._start_sampling()
+
+    @property
+    def busy(self) -> bool:
+        """True while a requested section is being sampled or waits for its turn."""
+        return self._sampler.running or self._wanted is not None
+
+    def wait(self, timeout: float = 30.0) -> bool:
+        """Process events until the requested sections are on screen (console, tests)."""
+        from ._qt.events import wait_until
+
+        return wait_until(lambda: not self.busy, timeout)
+
+    def _start_sampling(self) -> None:
+        s, self._wanted = self._wanted, None
+        if s is None or getattr(self, "closed", False):
+            return
+        sample_section, sample_lumen = self._section, None
+        if self.lumen_layer is not None:
+            sample_lumen = self._lumen
+
+        def job():
+            return s, sample_section(s), None if sample_lumen is None else sample_lumen(s)
+
+        self._sampler.start(job)
+
+    def _on_sampled(self, result) -> None:
+        if getattr(self, "closed", False):
+            return
+        s, sec, lumen = result
+        if s <= self.curve.length:  # the curve may have been shortened meanwhile
+            self._show(s, sec, lumen)
+
+    def _on_sample_error(self, message: str) -> None:
+        from .feedback import notify
+
+        notify("error", f"{self.name}: section not shown: {message}")
 
     # ---- widgets -----------------------------------------------------------------------
     def _build_widget(self) -> None:
@@ -528,8 +583,8 @@ class CrossSectionView(LinkedView):
             self.lumen_layer.contour = 1
         fv.reset_view()
         self._follow_mouse()
-        fv.bind_key("]", lambda _v: self.step(+1), overwrite=True)
-        fv.bind_key("[", lambda _v: self.step(-1), overwrite=True)
+        fv.bind_key("]", lambda _v: self._key_step(+1), overwrite=True)
+        fv.bind_key("[", lambda _v: self._key_step(-1), overwrite=True)
         self.dock = self.viewer.window.add_dock_widget(
             self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
         )
@@ -540,7 +595,12 @@ class CrossSectionView(LinkedView):
         return self.widget.cursor
 
     def _on_slider(self, value: int) -> None:
-        self.set_position(value / self._SLIDER_STEPS * self.curve.length)
+        self.request_position(value / self._SLIDER_STEPS * self.curve.length)
+
+    def _key_step(self, k: int) -> None:
+        """A key press: one step from where the section is going (keys held down repeat)."""
+        base = self._wanted if self._wanted is not None else self.s
+        self.request_position(base + k * self.step_size)
 
     def _on_cpr_move(self, layer, event) -> None:
         # the flat canvas's world is (s, l): the row coordinate is the arc length
@@ -548,7 +608,7 @@ class CrossSectionView(LinkedView):
             return
         s = float(np.asarray(event.position, float)[-2])
         if 0.0 <= s <= self.curve.length and s != self.s:
-            self.set_position(s)
+            self.request_position(s)
 
     def close(self) -> None:
         """Remove the marker, unhook the CPR and close the panel."""

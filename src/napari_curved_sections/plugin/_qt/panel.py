@@ -69,11 +69,11 @@ TAB_TIPS = (
 )
 #: the Vessels tab's sub-tabs: (title, tooltip, page attributes with their headings)
 VESSEL_TABS = (
+    ("CPR", "A straightened curved planar reformation along a curve", (("cpr", None),)),
     (
-        "CPR",
-        "A straightened curved planar reformation along a curve; the straightened volume "
-        "exported to OME-Zarr",
-        (("cpr", None), ("cpr_export", "Export straightened volume (OME-Zarr)")),
+        "CPR export",
+        "The volume straightened along a curve, written to OME-Zarr in the background",
+        (("cpr_export", None),),
     ),
     (
         "Cross-sections",
