@@ -7,7 +7,8 @@ the first left). Steps: open the small sample, dock the panel, Build (ruled surf
 the aorta curve, asynchronous as the widget), Flatten (asynchronous), a live curve edit
 (move one control point), a θ change. Where napari's own work for the layers a step adds
 is long, the note gives napari's floor measured in the same run: ``viewer.add_surface``
-of the same mesh (Build).
+of the same mesh (Build), the sample's layer tuples added by napari alone to a fresh viewer
+(open sample).
 
 Needs a display: without ``DISPLAY`` each run re-runs itself under ``xvfb-run -a``.
 Run: ``python -m benchmarks tutorial``. Goal (issue 23): every warm step ≤ 250 ms.
@@ -27,6 +28,11 @@ from benchmarks._harness import Row
 
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STEPS = ("open sample", "dock panel", "build", "flatten", "curve edit", "theta change")
+#: what napari's own floor of a step is, where it has one
+FLOORS = {
+    "open sample": "the same layer tuples added to a fresh viewer",
+    "build": "add_surface, same mesh",
+}
 
 _SCRIPT = textwrap.dedent(
     """
@@ -90,6 +96,21 @@ _SCRIPT = textwrap.dedent(
 
     step("curve edit", edit, lambda _: link.busy)
     step("theta change", lambda: link.set_params(theta=10.0), lambda _: link.busy)
+    # napari's floor of "open sample": the same 14 layer tuples (made beforehand) added
+    # to a second, fresh viewer by napari alone
+    from napari_curved_sections.sample_data._contrib import small_phantom
+    tuples = small_phantom()
+    second = napari.Viewer(show=True)
+    second.window.resize(1024, 768)
+    canvas2 = second.window._qt_viewer.canvas._scene_canvas.native
+    for _ in range(5):
+        app.processEvents()
+    del ticks[:]
+    t0 = time.perf_counter(); ticks.append(t0)
+    for data, kwargs, kind in tuples:
+        second._add_layer_from_data(data, kwargs, kind)
+    canvas2.repaint(); app.processEvents(); ticks.append(time.perf_counter())
+    out["open sample"]["floor"] = float(np.diff(ticks).max())
     print(json.dumps(out))
     from napari_curved_sections import _warmup
     if _warmup._proc is not None:
@@ -108,7 +129,7 @@ def run(quick: bool) -> list[Row]:
             f"{cold[name]['total']:.1f} s to the result; warm total {warm[name]['total']:.2f} s"
         )
         if "floor" in warm[name]:
-            note += f"; napari's floor (add_surface, same mesh) {warm[name]['floor'] * 1e3:.0f} ms"
+            note += f"; napari's floor ({FLOORS[name]}) {warm[name]['floor'] * 1e3:.0f} ms"
         rows.append(
             Row(f"tutorial: longest stall, {name}", warm[name]["stall"], "goal", 0.25, note)
         )

@@ -4,8 +4,10 @@
 :mod:`napari_curved_sections._warmup` plus a ``napari-shapes`` stage: napari compiles the
 numba kernels of its Shapes layers (triangulation) on the first Shapes layer, 1.7 s of
 the first Flatten's stall on an empty cache (measured, issue 15), since the flat view
-adds Shapes layers. Importing this module registers the stage, so the plugin's
-background process runs this module.
+adds Shapes layers; and a ``matplotlib-fonts`` stage: matplotlib builds its font cache on
+first import (28 s measured on this machine, issue 23), which the cross-section panel's
+lumen plot would otherwise do on the UI thread. Importing this module registers the
+stages, so the plugin's background process runs this module.
 """
 
 from __future__ import annotations
@@ -25,7 +27,16 @@ def warm_napari_shapes() -> None:
     tri.warmup_numba_cache()
 
 
+def warm_matplotlib_fonts() -> None:
+    """Build matplotlib's per-user font cache (a no-op when it exists)."""
+    import matplotlib.font_manager  # noqa: F401  (importing it builds the cache)
+
+
+#: The lumen plot's font cache.
+MATPLOTLIB_FONTS = "matplotlib-fonts"
+
 _warmup.register(NAPARI_SHAPES, warm_napari_shapes, __name__)
+_warmup.register(MATPLOTLIB_FONTS, warm_matplotlib_fonts, __name__)
 
 if __name__ == "__main__":  # pragma: no cover - the background process
     sys.exit(_warmup.main())
