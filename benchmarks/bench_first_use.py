@@ -9,6 +9,11 @@ Rows:
   which a shared machine inflates much less than wall time; the note gives the 1-minute
   load average before and after. Peer: the goal of issue 23 (60 s of CPU; 226 s before).
   ``BENCH_FIRST_USE_COMPILE_ONLY=1`` prints only these two rows.
+* ``first use: compile stage <stage>`` — the same warm-up's stages run one after the
+  other in ONE fresh process on an empty cache (``_warmup.run_stage``, the plugin's order,
+  napari's Shapes stage included): the CPU (``time.process_time``) of each stage, i.e. of
+  the kernels it is the first to need; the note gives its wall time and the process's
+  total. ``BENCH_FIRST_USE_STAGES=0`` leaves these rows out.
 * ``first use: longest stall, first <step>`` — on an EMPTY numba cache (a fresh
   temporary ``NUMBA_CACHE_DIR``, a fresh process): the first Build (asynchronous Coons
   surface, as the widget does) until the textured surface is drawn, then the first
@@ -182,7 +187,65 @@ def compile_cost(src: str | None = None) -> dict:
     return out
 
 
+_STAGES = textwrap.dedent(
+    """
+    import json, time
+    t0, w0 = time.process_time(), time.perf_counter()
+    from napari_curved_sections import _warmup
+    from napari_curved_sections.plugin import warmup  # noqa: F401 - napari's Shapes stage
+    out = {"import": [time.process_time() - t0, time.perf_counter() - w0]}
+    for stage in _warmup._default_stages():
+        t, w = time.process_time(), time.perf_counter()
+        _warmup.run_stage(stage)
+        out[stage] = [time.process_time() - t, time.perf_counter() - w]
+    print(json.dumps(out))
+    """
+)
+
+
+def stage_cost(src: str | None = None) -> dict:
+    """``{stage: [CPU s, wall s]}`` of every default warm-up stage run in one fresh process
+    on an empty cache (``"import"``: importing the package and napari's Shapes module).
+
+    ``src`` as in :func:`compile_cost`.
+    """
+    src = src or os.path.join(_ROOT, "src")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": src}
+        res = subprocess.run(
+            [sys.executable, "-c", _STAGES],
+            check=True,
+            env=env,
+            cwd=_ROOT,
+            capture_output=True,
+            text=True,
+        )
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _stage_rows() -> list[Row]:
+    cost = stage_cost()
+    total_cpu = sum(c for c, _w in cost.values())
+    total_wall = sum(w for _c, w in cost.values())
+    return [
+        Row(
+            f"first use: compile stage {stage} (CPU)",
+            cpu,
+            "its share of the total",
+            total_cpu,
+            f"empty numba cache, one process; wall {wall:.1f} s; all stages {total_cpu:.1f} s "
+            f"CPU, {total_wall:.1f} s wall",
+        )
+        for stage, (cpu, wall) in cost.items()
+    ]
+
+
 def _compile_rows() -> list[Row]:
+    rows = _stage_rows() if os.environ.get("BENCH_FIRST_USE_STAGES", "1") != "0" else []
+    return rows + _compile_total_rows()
+
+
+def _compile_total_rows() -> list[Row]:
     c = compile_cost()
     load = f"load {c['load'][0]:.1f} -> {c['load'][1]:.1f} (uptime, 1 min)"
     return [

@@ -1,6 +1,9 @@
 """Issue 23: few compiled specializations — none per output dtype, order, read-only flag or
-literal argument; one chunked path for every volume dtype; no numba parfors."""
+literal argument; one chunked path for every volume dtype; no numba parfors; the warm-up's
+stages compile every kernel (nothing is left to compile in the napari process)."""
 
+import inspect
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -47,7 +50,29 @@ def _once():
     assert len(vol_dtypes) == len(set(vol_dtypes))
     assert {str(d) for d in vol_dtypes} >= {"uint8", "int16", "float32"}
     assert "int32" not in {str(d) for d in vol_dtypes}  # read through the chunked path
+    # every warm-up stage (the package's: napari's Shapes stage is the plugin's), then the
+    # same checks on every kernel they compiled (or loaded from the cache)
+    for stage in _warmup._default_stages():
+        _warmup.run_stage(stage)
     for name, disp in _warmup.kernels():
         plain = {tuple(_plain(t) for t in sig) for sig in disp.signatures}
         assert len(plain) == len(disp.signatures), (name, disp.signatures)
         assert not disp.targetoptions.get("parallel"), name
+    # a kernel only called from other kernels is compiled inside them (and has no
+    # signature of its own when they come from the cache); every other one was called
+    missed = [name for name, disp in _warmup.kernels() if not disp.signatures]
+    assert set(missed) <= _callees(), sorted(set(missed) - _callees())
+
+
+def _callees() -> set[str]:
+    """The kernels called by name from another kernel of their module."""
+    kernels = _warmup.kernels()
+    sources = {name: inspect.getsource(disp.py_func) for name, disp in kernels}
+    out = set()
+    for name, _disp in kernels:
+        module, _, attr = name.rpartition(".")
+        call = re.compile(rf"(?<![\w.]){re.escape(attr)}\(")
+        for other, src in sources.items():
+            if other != name and other.rpartition(".")[0] == module and call.search(src):
+                out.add(name)
+    return out

@@ -14,7 +14,7 @@ import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-__all__ = ["split", "threads"]
+__all__ = ["readonly", "split", "threads"]
 
 _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
@@ -29,6 +29,21 @@ def threads() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - macOS, Windows
         return max(1, os.cpu_count() or 1)
+
+
+def readonly(*arrays) -> list:
+    """Read-only views of ``arrays`` (no copy).
+
+    numba compiles a separate specialization for a read-only array: a kernel wrapper
+    passes its inputs through this so that frozen and writable callers' arrays share one
+    (issue 23).
+    """
+    out = []
+    for a in arrays:
+        v = a.view()
+        v.flags.writeable = False
+        out.append(v)
+    return out
 
 
 def split(kernel, n: int, *args, grain: int = 2048) -> None:

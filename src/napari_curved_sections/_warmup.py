@@ -9,8 +9,9 @@ and waits for it in its worker thread (:func:`wait`), then loads the cached code
 
 Stages: ``build-<key>`` (geometry and the in-memory sampling of a volume kind, see
 :func:`volume_key`), ``flatten``, ``render-<key>`` (flat-view texture), ``chunked``
-(dask/zarr reads, one dtype-generic path), ``flatten-radial``, ``vessel``, and those
-other packages :func:`register`.
+(dask/zarr reads, one dtype-generic path), ``flatten-radial``, ``vessel``, ``sheets``
+(height fields, triangle meshes, session files), and those other packages
+:func:`register`.
 
 Markers: a private directory (0700, owner checked) inside the directory where numba
 caches this package's kernels, so it goes wherever numba's cache goes (``NUMBA_CACHE_DIR``,
@@ -215,7 +216,8 @@ def stages_for(
     job: str, key: str = "float32", *, chunked: bool = False, method: str = "parallel"
 ) -> list[str]:
     """The stages a plugin ``job`` needs: ``"build"`` (a surface rebuild), ``"flatten"``
-    (a flat view render or drag frame, by ``method``) or ``"vessel"``, for a volume of
+    (a flat view render or drag frame, by ``method``), ``"vessel"`` or ``"sheet"`` (a
+    height-field or mesh surface: building, flattening and texturing it), for a volume of
     :func:`volume_key` ``key``, read by chunks (dask, zarr, pyramids) if ``chunked``."""
     if key == "chunked":
         key, chunked = "float32", True
@@ -227,7 +229,9 @@ def stages_for(
         return [f"build-{key}", "flatten", f"render-{key}", *extra]
     if job == "vessel":
         return [f"build-{key}", "vessel", *extra]
-    raise ValueError(f"job must be 'build', 'flatten' or 'vessel', got {job!r}")
+    if job == "sheet":
+        return [f"build-{key}", "flatten", "sheets", *extra]
+    raise ValueError(f"job must be 'build', 'flatten', 'vessel' or 'sheet', got {job!r}")
 
 
 def _default_stages(first=()) -> list[str]:
@@ -235,12 +239,12 @@ def _default_stages(first=()) -> list[str]:
     out = [f"build-{keys[0]}", "flatten", f"render-{keys[0]}", *_EXTRA]
     for k in keys[1:]:
         out += [f"build-{k}", f"render-{k}"]
-    return [*out, "chunked", "flatten-radial", "vessel"]
+    return [*out, "chunked", "flatten-radial", "vessel", "sheets"]
 
 
 def _known(stage: str) -> bool:
     kind, _, key = stage.partition("-")
-    if stage in _EXTRA or stage in ("flatten", "flatten-radial", "vessel", "chunked"):
+    if stage in _EXTRA or stage in ("flatten", "flatten-radial", "vessel", "sheets", "chunked"):
         return True
     dtype, _, channels = key.partition("x")
     try:
@@ -356,6 +360,43 @@ def _vessel() -> None:
     cross_section(curve, vol, curve.length / 2, size=6.0, pixel_size=1.0)
 
 
+def _grid_mesh(n: int = 9):
+    """A wavy square sheet as a triangle mesh (a disk): ``(vertices, faces)``."""
+    y, x = np.meshgrid(np.linspace(4.0, 20.0, n), np.linspace(4.0, 20.0, n), indexing="ij")
+    verts = np.stack([12 + 2 * np.sin(x / 4) + y / 8, y, x], -1).reshape(-1, 3)
+    i = np.arange(n * n).reshape(n, n)[:-1, :-1].ravel()
+    lower, upper = np.stack([i, i + 1, i + n], 1), np.stack([i + 1, i + n + 1, i + n], 1)
+    faces = np.concatenate([lower, upper])
+    return verts, faces
+
+
+def _sheets() -> None:
+    from .flatten import distortion, flatten
+    from .flatview import FlatView
+    from .geometry import MeshSurface, height_field_from_image, height_field_from_labels
+    from .io import _kernels as io_kernels
+    from .sampling import extract_texture
+    from .spec import FlattenSpec
+
+    vol = _volume("float32")
+    z = np.arange(24.0)[:, None, None]
+    x = np.arange(24.0)[None, None, :]
+    labels = np.broadcast_to((z >= 8 + x // 6).astype(np.uint8), vol.shape)
+    bright = (vol + 1000 * np.exp(-0.5 * (z - 8 - x / 6) ** 2)).astype(np.float32)
+    sheets = [height_field_from_labels(labels, 1), height_field_from_image(bright)]
+    for surf in sheets:
+        view = FlatView(surf, vol, spec=FlattenSpec(pixel_size=1.0))
+        view.render()
+        view.render(preview=True)
+    mesh = MeshSurface(*_grid_mesh())
+    for method in ("parallel", "radial"):
+        flat = flatten(mesh, FlattenSpec(method=method))
+        extract_texture(flat, vol, pixel_size=1.0)
+        distortion(flat)
+        flat.to_world(flat.xy[:2])
+    io_kernels.json_depth(np.frombuffer(b'{"a": [[1], [2]]}', np.uint8))  # session files
+
+
 def run_stage(stage: str) -> None:
     """Run one stage's workload in this process (compiling what is not cached yet)."""
     kind, _, key = stage.partition("-")
@@ -367,6 +408,8 @@ def run_stage(stage: str) -> None:
         _flatten(("radial",))
     elif stage == "vessel":
         _vessel()
+    elif stage == "sheets":
+        _sheets()
     elif stage == "chunked":
         _chunked()
     elif kind == "build" and _known(stage):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .._threads import readonly
 from .._validation import as_faces
 
 # barycentric tolerance: points on a shared edge are claimed by one of its faces
@@ -39,7 +40,7 @@ class FaceIndex:
         face = np.empty(len(pts), dtype=np.int64)
         bary = np.zeros((len(pts), 3))
         _query(
-            pts,
+            readonly(pts)[0],  # one specialization for frozen and writable points
             self.xy,
             self.faces,
             self.lo,

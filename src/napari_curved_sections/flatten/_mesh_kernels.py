@@ -112,7 +112,7 @@ def grid_faces(xy, xyz, index, gap, min_ratio):  # pragma: no cover - compiled
     Triangles failing :func:`_emit`'s checks (collapsed, or bridging a gap) are left out."""
     na, nb_ = index.shape
     out = np.empty((max(2 * (na - 1) * (nb_ - 1), 1), 3), dtype=np.int64)
-    nf = 0
+    nf = np.int64(0)  # not the literal 0: _emit would compile for Literal[int](0) too
     for j in range(na - 1):
         for k in range(nb_ - 1):
             a = index[j, k]

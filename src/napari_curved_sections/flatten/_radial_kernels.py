@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .._threads import split
+from .._threads import readonly, split
 
 # why a ray stopped (``info["ray_stop"]``)
 STOP_BOUNDARY = 0  # reached the mesh boundary
@@ -206,7 +206,9 @@ def trace_rays(
     verts, uvs, faces, nbr, nbr_edge, star_f, star_k, q0, quv, va, vb, thetas, dr, tol,
     max_steps, oxyz, ouv, orr, on, ostop,
 ):  # fmt: skip
-    """Trace every ray (see :func:`_trace_rays`), the rays split over threads."""
+    """Trace every ray (see :func:`_trace_rays`), the rays split over threads (the mesh
+    arrays read-only: surfaces' and frozen meshes' share one specialization)."""
+    verts, uvs, faces, nbr, nbr_edge = readonly(verts, uvs, faces, nbr, nbr_edge)
     split(_trace_rays, thetas.shape[0], verts, uvs, faces, nbr, nbr_edge, star_f, star_k, q0,
           quv, va, vb, thetas, dr, tol, max_steps, oxyz, ouv, orr, on, ostop, grain=8)  # fmt: skip
 

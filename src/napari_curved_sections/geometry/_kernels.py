@@ -7,7 +7,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .._threads import split
+from .._threads import readonly, split
 
 # (du, dv) derivative orders in the output order P, Pu, Pv, Puu, Puv, Pvv
 _ORDERS = np.array([[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2]], dtype=np.int64)
@@ -145,12 +145,17 @@ def hermite_blends(t, patch, knots, order, out):
             out[2, 1, p] = -d2
 
 
-@nb.njit(cache=True, nogil=True)
 def curvedness(pu, pv, puu, puv, pvv, out):
     """Curvedness ``sqrt(4H² - 2K)`` from first and second derivatives, all ``(N, 3)``.
 
     Same formulas as ``curvature_from_derivatives``; NaN where ``P_u × P_v`` vanishes.
+    The derivatives are passed read-only (one specialization for cached, frozen ones too).
     """
+    _curvedness(*readonly(pu, pv, puu, puv, pvv), out)
+
+
+@nb.njit(cache=True, nogil=True)
+def _curvedness(pu, pv, puu, puv, pvv, out):
     for p in range(pu.shape[0]):
         ax, ay, az = pu[p, 0], pu[p, 1], pu[p, 2]
         bx, by, bz = pv[p, 0], pv[p, 1], pv[p, 2]

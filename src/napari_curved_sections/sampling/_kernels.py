@@ -14,6 +14,9 @@ Conventions shared by every kernel:
   a non-zero trilinear weight.
 * Volumes and chunks are 4D ``(z, y, x, c)``; outputs are ``(L, N, C)``; every kernel
   writes float64 (one compiled specialization per volume dtype, none per output dtype).
+* Inputs are passed read-only (:func:`.._threads.readonly`), outputs writable: numba
+  compiles a separate specialization for a read-only array, and callers hand in both
+  kinds (frozen meshes, read-only volumes and normals).
 * Parallel work: each public kernel is a thin Python function splitting its outer loop
   over threads (:func:`.._threads.split`) and calling a serial ``nogil`` range kernel
   ``_name(..., lo, hi)`` (a numba parfor compiles 3–4 times slower, issue 23).
@@ -26,6 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .._threads import readonly as _ro
 from .._threads import split
 
 #: Points per parallel work item (lets a thread cache its last chunk).
@@ -58,6 +62,7 @@ def _inside(vz, vy, vx, nz, ny, nx):
 
 def gather_single(vol, base, dirs, offs, xf, has_aff, order, fill, out, mask):
     """Sample one in-memory 4D volume into ``out`` (L, N, C) and ``mask`` (L, N)."""
+    vol, base, dirs, offs, xf = _ro(vol, base, dirs, offs, xf)
     split(_gather_single, base.shape[0], vol, base, dirs, offs, xf, has_aff, order, fill, out,
           mask)  # fmt: skip
 
@@ -114,13 +119,13 @@ def gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask):
 
     Same conventions and results.
     """
-    split(_gather_scalar, pts.shape[0], vol, pts, xf, has_aff, order, fill, out, mask)
+    vol, pts, offs, xf = _ro(vol, pts, np.zeros(1), xf)
+    split(_gather_scalar, pts.shape[0], vol, pts, offs, xf, has_aff, order, fill, out, mask)
 
 
 @njit(cache=True, nogil=True)
-def _gather_scalar(vol, pts, xf, has_aff, order, fill, out, mask, lo, hi):
+def _gather_scalar(vol, pts, offs, xf, has_aff, order, fill, out, mask, lo, hi):
     nz, ny, nx = vol.shape
-    offs = np.zeros(1)
     layer = lo - lo  # 0, as a variable: the same specialization of _voxel as the others
     for p in range(lo, hi):
         vz, vy, vx = _voxel(pts, pts, offs, xf, has_aff, p, layer)
@@ -158,6 +163,7 @@ def scan_chunks(base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx, gy, gx,
     are ``(kz * gy + ky) * gx + kx``. Marks are read before they are written (threads share
     those cache lines) and concurrent writes store the same value (benign).
     """
+    base, dirs, offs, xf, shape, cz, cy, cx = _ro(base, dirs, offs, xf, shape, cz, cy, cx)
     split(_scan_chunks, base.shape[0], base, dirs, offs, xf, has_aff, order, shape, cz, cy, cx,
           gy, gx, marks, mask, grain=BLOCK)  # fmt: skip
 
@@ -229,6 +235,10 @@ def gather_chunks(
 ):  # fmt: skip
     """Add one batch of chunks' contributions to ``out`` (L, N, C): see
     :func:`_gather_chunks`; the points are split over threads."""
+    buf, slot_off, ids, base, dirs, offs, xf, shape = _ro(
+        buf, slot_off, ids, base, dirs, offs, xf, shape
+    )
+    cz, cy, cx, sz, sy, sx, ny_c, nx_c = _ro(cz, cy, cx, sz, sy, sx, ny_c, nx_c)
     split(_gather_chunks, base.shape[0], buf, slot_off, ids, base, dirs, offs, xf, has_aff,
           order, shape, cz, cy, cx, sz, sy, sx, ny_c, nx_c, gy, gx, out, grain=BLOCK)  # fmt: skip
 
@@ -440,6 +450,7 @@ def rasterize(
 ):  # fmt: skip
     """Rasterize flat triangles (see :func:`_rasterize`), the image's row bands on
     several threads."""
+    xy, q, faces, origin, xyz, uv, normals = _ro(xy, q, faces, origin, xyz, uv, normals)
     split(_rasterize, min(face_out.shape[0], RASTER_BANDS), xy, q, unit, faces, origin, ps,
           xyz, uv, normals, normal_mode, face_out, xyz_out, uv_out, nrm_out, grain=1)  # fmt: skip
 
@@ -603,6 +614,7 @@ def atlas_lookup(img, valid, uv, face, u0, su, v0, sv, fill, out, mask):
     mesh (``face >= 0``) and its nearest texel is valid; ``out`` (N, C) float64 is the
     lookup there and ``fill`` elsewhere.
     """
+    img, valid, uv, face = _ro(img, valid, uv, face)
     split(_atlas_lookup, uv.shape[0], img, valid, uv, face, u0, su, v0, sv, fill, out, mask)
 
 
