@@ -29,7 +29,7 @@ from .flatten import (
     roi_to_uv,
 )
 from .flatten.distortion import distortion_map
-from .geometry import RuledSurface, Surface
+from .geometry import MeshSurface, RuledSurface, Surface
 from .geometry.meshes import isocurve_lengths
 from .sampling import FlatImage, SurfaceTexture, extract_texture, surface_texture
 from .sampling import texture_from_atlas as _texture_from_atlas
@@ -114,8 +114,9 @@ class FlatView:
 
     Parameters
     ----------
-    surface : Surface
-        Ruled, Coons or parametric surface (world coordinates).
+    surface : Surface or MeshSurface
+        Ruled, Coons or parametric surface, or a disk-topology triangle mesh (world
+        coordinates; a mesh's ``(u, v)`` are its Tutte parameters, methods §10.2).
     volume : array-like or list of levels
         numpy / dask / zarr ``(Z, Y, X[, C])`` or a multiscale list (largest first).
     scale, translate, affine
@@ -154,8 +155,10 @@ class FlatView:
     preview_factor: float = 1.0
 
     def __post_init__(self):
-        if not isinstance(self.surface, Surface):
-            raise ValueError(f"surface must be a Surface, got {type(self.surface).__name__}")
+        if not isinstance(self.surface, (Surface, MeshSurface)):
+            raise ValueError(
+                f"surface must be a Surface or MeshSurface, got {type(self.surface).__name__}"
+            )
         self.spec = FlattenSpec.validated(self.spec)
         if self.spec.method == "ruled" and not isinstance(self.surface, RuledSurface):
             raise ValueError("the ruled unroll needs a RuledSurface; choose another method")
@@ -165,6 +168,11 @@ class FlatView:
         self._planes: dict = {}
 
     # ---- caches -------------------------------------------------------------------------
+    @property
+    def is_mesh(self) -> bool:
+        """True for a :class:`~.geometry.MeshSurface` (flattened by its plane sections)."""
+        return isinstance(self.surface, MeshSurface)
+
     @property
     def samples(self) -> SurfaceSamples:
         """Surface samples at the spec's steps (cached normals/curvedness)."""
@@ -177,17 +185,19 @@ class FlatView:
     def plane(self, roi=None, objective: str = "distortion") -> OptimalPlane:
         """Optimal plane of the whole surface, or of a ``(u, v)`` ROI polygon (cached per
         ROI and objective; measured at the default focus, so a drag reuses it)."""
-        samples = self.samples
         key = (None if roi is None else tuple(map(tuple, np.asarray(roi, float))), objective)
         if key not in self._planes:
-            self._planes[key] = optimal_plane(samples, roi=roi, objective=objective)
+            # a mesh: the curvedness heuristic over its faces (methods §10.2)
+            source = self.surface if self.is_mesh else self.samples
+            self._planes[key] = optimal_plane(source, roi=roi, objective=objective)
         return self._planes[key]
 
     def atlas(self) -> SurfaceTexture:
         """(u, v) texture atlas sampled once from the volume (for drag frames)."""
         if self._atlas is None:
+            m = self.surface
             self._atlas = surface_texture(
-                self.surface,
+                (m.vertices, m.faces, m.uv) if self.is_mesh else m,
                 self.volume,
                 order=self.spec.order,
                 scale=self.scale,
@@ -201,8 +211,11 @@ class FlatView:
 
     def _atlas_shape(self) -> tuple[int, int]:
         # about one texel per pixel of the flat image along each parameter direction
-        (len_u,), (len_v,) = isocurve_lengths(self.surface, samples=65, lines=1)
         px = self.spec.pixel_size
+        if self.is_mesh:  # the Tutte disk: its diameter spans about the mesh's extent
+            len_u = len_v = 2.0 * float(np.ptp(self.surface.vertices, axis=0).max())
+        else:
+            (len_u,), (len_v,) = isocurve_lengths(self.surface, samples=65, lines=1)
         return (
             int(np.clip(np.ceil(len_u / px), 16, _ATLAS_MAX)),
             int(np.clip(np.ceil(len_v / px), 16, _ATLAS_MAX)),
@@ -221,6 +234,11 @@ class FlatView:
         within a frame budget); other methods are fast enough at full steps.
         """
         s = spec or self.spec
+        if self.is_mesh:  # plane sections of the mesh, fast at full steps
+            plane = None
+            if s.method == "parallel" and s.normal is None:
+                plane = self.plane(s.roi, s.objective_value)
+            return flatten(self.surface, s, plane=plane), plane
         if s.method == "radial":
             if coarse:
                 if self._coarse is None:

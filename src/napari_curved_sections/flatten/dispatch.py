@@ -75,7 +75,7 @@ def _flatten(surface, spec, plane) -> FlatMesh:
     steps = None if spec.steps is None else tuple(spec.steps)
     surf = surface.surface if isinstance(surface, SurfaceSamples) else surface
     if isinstance(surf, MeshSurface):  # plane sections of the mesh (methods §10.2)
-        return _flatten_mesh(surf, spec, steps)
+        return _flatten_mesh(surf, spec, steps, plane)
     if spec.method == "ruled":
         if not isinstance(surf, RuledSurface):
             raise ValueError("method 'ruled' needs a ruled surface; use 'parallel' instead")
@@ -99,7 +99,7 @@ def _flatten(surface, spec, plane) -> FlatMesh:
     return flatten_parallel(samples, focus, normal=normal, angle=spec.phi_value)
 
 
-def _flatten_mesh(mesh: MeshSurface, spec, steps) -> FlatMesh:
+def _flatten_mesh(mesh: MeshSurface, spec, steps, plane=None) -> FlatMesh:
     """:func:`flatten` for a mesh: ``focus``/``roi`` are in the mesh's ``(u, v)`` (Tutte)
     parameters (as on its flat meshes); no focus and no ROI: the area centroid."""
     from ..geometry.polygons import polygon_centroid
@@ -119,6 +119,5 @@ def _flatten_mesh(mesh: MeshSurface, spec, steps) -> FlatMesh:
         return flatten_mesh_radial(
             mesh, focus, dtheta=spec.dtheta_value, reference=spec.reference, steps=steps
         )
-    return flatten_mesh_parallel(
-        mesh, focus, normal=spec.normal, angle=spec.phi_value, steps=steps
-    )
+    normal = spec.normal if spec.normal is not None else plane  # None: computed there
+    return flatten_mesh_parallel(mesh, focus, normal=normal, angle=spec.phi_value, steps=steps)

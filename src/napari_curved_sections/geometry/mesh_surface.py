@@ -145,6 +145,13 @@ class MeshSurface:
         w = self.face_areas
         return (cent * w[:, None]).sum(axis=0) / w.sum()
 
+    def data_centre(self) -> tuple[float, float]:
+        """``(u, v)`` of the mesh point nearest its area centroid: the default focus of
+        every flattening (:func:`~napari_curved_sections.flatten.focus.default_focus`)."""
+        face, bary, _ = self.closest_point(self.area_centroid())
+        u, v = self.uv_of(face, bary)
+        return float(u), float(v)
+
     def closest_point(self, point) -> tuple[int, np.ndarray, np.ndarray]:
         """The point of the mesh nearest ``point`` (3,).
 

@@ -34,6 +34,12 @@ TOOLTIPS = {
         "method": "Smoothed maximum per column, or a minimum-cost surface of bounded slope.",
         "smoothing": "Smoothing of the height field, {u}.",
     },
+    "from_mesh": {
+        "call_button": "Texture a Surface layer's mesh (a disk-like patch) from the volume; it "
+        "then flattens by parallel or radial planes.",
+        "layer": "Surface layer whose triangles are the surface (one patch, one boundary).",
+        "volume": "3D image the surface is textured from.",
+    },
     "between": {
         "call_button": "Find the vessel's centerline between the first and last point of the "
         "Points layer (through the others) from the image alone: a new marker curve.",
@@ -282,7 +288,8 @@ class Defaults:
                     widget.tooltip = tip.format(u=unit)
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
         pages = (p.marker, p.from_path, p.ruled, p.coons, p.flatten_widget)
-        pages += (p.from_labels, p.from_image, p.between, p.segment, p.stenosis)
+        pages += (p.from_labels, p.from_image, p.from_mesh)
+        pages += (p.between, p.segment, p.stenosis)
         for page in (*pages, p.cpr, p.sections, p.centerline):
             spread_tooltips(page)
 

@@ -26,7 +26,11 @@ from ..vessel_image import describe as describe_stenosis
 from .docks import arrange
 from .flatten_widget import FlattenWidget
 from .measure_table import MeasureTable
-from .sheet_widgets import make_image_surface_widget, make_labels_surface_widget
+from .sheet_widgets import (
+    make_image_surface_widget,
+    make_labels_surface_widget,
+    make_mesh_surface_widget,
+)
 from .vessel_image_widgets import (
     make_centerline_between_widget,
     make_segment_lumen_widget,
@@ -140,6 +144,7 @@ class CurvedSectionsPanel(QWidget):
         self.coons = make_coons_widget()
         self.from_labels = make_labels_surface_widget()
         self.from_image = make_image_surface_widget()
+        self.from_mesh = make_mesh_surface_widget()
         self.flatten_widget = FlattenWidget(napari_viewer)
         self.measure_table = MeasureTable(napari_viewer)
         self.cpr = make_cpr_widget()
@@ -173,6 +178,7 @@ class CurvedSectionsPanel(QWidget):
                 _titled("Coons surface", self.coons),
                 _titled("Surface from labels", self.from_labels),
                 _titled("Surface from image", self.from_image),
+                _titled("Surface from mesh layer", self.from_mesh),
             ),
             "Surfaces",
         )
@@ -259,7 +265,8 @@ class CurvedSectionsPanel(QWidget):
     def reset_choices(self, *_args) -> None:
         """Refresh every page's layer choices, then the defaults that follow the data."""
         pages = (self.marker, self.from_path, self.ruled, self.coons, self.flatten_widget)
-        pages += (self.from_labels, self.from_image, self.between, self.segment, self.stenosis)
+        pages += (self.from_labels, self.from_image, self.from_mesh)
+        pages += (self.between, self.segment, self.stenosis)
         for page in (*pages, self.cpr, self.sections, self.centerline):
             page.reset_choices()
         self.defaults.apply()

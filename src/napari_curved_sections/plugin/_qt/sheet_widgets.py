@@ -1,13 +1,18 @@
 """Surfaces from what was segmented: a labels layer, the image itself, a mesh (methods §10.1–10.2).
 
-Console calls (:func:`add_surface_from_labels`, :func:`add_surface_from_image`) and their
-Surfaces-tab widgets. Each builds the core height-field surface from the layer's data in
-its world transform (chunked data is read column-wise, only the chunks the surface needs),
-textures it from a volume layer like the curve-based surfaces (a regular ``(u, v)`` grid at
-the volume's voxel spacing, sampled by the core), and registers a :class:`SheetLink` so the
-Flatten tab, the flat canvas and picking treat it as any other surface: flattening,
-distortion, measurement in the layer's units, 3D ↔ flat links. Faces over holes (columns
-where the sheet was not found) are left out of the 3D layer: nothing there is invented.
+Console calls (:func:`add_surface_from_labels`, :func:`add_surface_from_image`,
+:func:`add_surface_from_mesh`) and their Surfaces-tab widgets. The first two build the core
+height-field surface from the layer's data in its world transform (chunked data is read
+column-wise, only the chunks the surface needs) and texture it from a volume layer like the
+curve-based surfaces (a regular ``(u, v)`` grid at the volume's voxel spacing, sampled by
+the core); the third takes a napari Surface layer's triangles (mapped to world by the
+layer's transform) as a :class:`~napari_curved_sections.geometry.MeshSurface` — a disk,
+checked once — and textures its own vertices. Each registers a :class:`SheetLink` so the
+Flatten tab, the flat canvas and picking treat it as any other surface: flattening (a mesh
+by parallel or radial planes; its flat image rasterizes the flattened triangles, each pixel
+a barycentric 3D point), distortion, measurement in the layer's units, 3D ↔ flat links.
+Faces over holes (columns where the sheet was not found) are left out of the 3D layer:
+nothing there is invented.
 
 The layer's metadata holds the source layer and parameters under :data:`SHEET_KEY`;
 :func:`rebuild_sheet` makes the surface again from them.
@@ -31,8 +36,10 @@ __all__ = [
     "Side",
     "add_surface_from_image",
     "add_surface_from_labels",
+    "add_surface_from_mesh",
     "make_image_surface_widget",
     "make_labels_surface_widget",
+    "make_mesh_surface_widget",
     "rebuild_sheet",
 ]
 
@@ -314,14 +321,133 @@ def add_surface_from_image(
     return _add(viewer, link, surface, name or f"{img.name} sheet")
 
 
+def _mesh_result(mesh, volume_layer, order: int, fill_value: float):
+    """The SurfaceResult of a mesh: its own (welded) vertices and faces, textured."""
+    from ..surfaces import SurfaceInputs, SurfaceResult
+    from ..volume import VolumeSource
+
+    source = VolumeSource.from_layer(volume_layer)
+    inputs = SurfaceInputs(kind="mesh", curves=(), volume=source, order=int(order))
+    verts = np.asarray(mesh.vertices, dtype=np.float32)
+    values, mask = source.sample(verts, order=int(order), fill_value=fill_value)
+    warnings = []
+    if not mask.all():
+        warnings.append(f"{int((~mask).sum())} vertex/vertices outside the volume")
+    return SurfaceResult(
+        surface=mesh,
+        vertices=verts,
+        faces=np.asarray(mesh.faces),
+        uv=np.asarray(mesh.uv),
+        shape=(len(verts), 1),
+        values=values,
+        mask=mask,
+        warnings=warnings,
+        inputs=inputs,
+    )
+
+
+def mesh_from_layer(layer):
+    """The :class:`~napari_curved_sections.geometry.MeshSurface` of a napari Surface layer,
+    its vertices mapped to world ``(z, y, x)`` by the layer's transform.
+
+    Raises
+    ------
+    ValueError
+        Not a Surface layer, not 3D, no faces, or not a disk (the core's message).
+    """
+    if type(layer).__name__ != "Surface":
+        raise ValueError(f"layer {layer.name!r} is a {type(layer).__name__} layer, not a Surface")
+    verts = np.asarray(layer.data[0], dtype=float)
+    faces = np.asarray(layer.data[1])
+    if verts.ndim != 2 or verts.shape[1] < 3:
+        raise ValueError(f"mesh layer {layer.name!r} must hold 3D vertices, got {verts.shape}")
+    if faces.ndim != 2 or len(faces) == 0:
+        raise ValueError(f"mesh layer {layer.name!r} has no faces; a surface needs triangles")
+    world = np.asarray(layer._data_to_world(verts), dtype=float)[:, -3:]
+    from ...geometry import MeshSurface
+
+    try:
+        return MeshSurface(world, faces)
+    except ValueError as exc:
+        raise ValueError(f"mesh layer {layer.name!r}: {exc}") from None
+
+
+def add_surface_from_mesh(
+    viewer, mesh_layer, volume_layer=None, *, order: int = 1, name: str | None = None
+) -> SheetLink:
+    """A textured surface from a napari Surface layer's triangles (methods §10.2).
+
+    The mesh must be a topological disk (one connected, manifold, orientable patch with
+    one boundary loop); it flattens by parallel or radial planes. The source layer is
+    hidden (the textured copy lies on it) and kept.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    mesh_layer : napari.layers.Surface or str
+        Vertices in the layer's data coordinates (its scale/translate/affine map them to
+        world, as napari draws them).
+    volume_layer : napari.layers.Image or str, optional
+        Volume to texture from; default the first Image layer.
+    order : {0, 1}
+        Texture interpolation.
+    name : str, optional
+        Default ``"<mesh layer> textured"``.
+
+    Returns
+    -------
+    SheetLink
+        ``.layer`` the textured Surface layer, ``.result.surface`` the MeshSurface.
+
+    Raises
+    ------
+    ValueError
+        Not a Surface layer, no faces, not a disk (named), no volume — nothing is added.
+    """
+    from napari.utils.notifications import show_info
+
+    from ..surfaces import surface_layer_data, surface_layer_kwargs
+
+    viewer = unwrap(viewer)
+    src = find_layer(viewer, mesh_layer)
+    vol = _volume(viewer, volume_layer)
+    _check_params(1.0, order)
+    mesh = mesh_from_layer(src)
+    link = SheetLink(viewer, "mesh", src, vol, {"order": int(order)})
+    result = _mesh_result(mesh, vol, order, link.fill_value())
+    if _unit_of(src) not in (None, _unit_of(vol)):
+        result.warnings.append(
+            f"its units ({_unit_of(src)}) differ from the volume's ({_unit_of(vol)}); lengths "
+            "are in the volume's"
+        )
+    data, colours = surface_layer_data(result, vol)
+    kwargs = surface_layer_kwargs(vol, name or f"{src.name} textured", None)
+    kwargs["metadata"] = {SHEET_KEY: link.metadata_dict()}
+    layer = viewer.add_surface(data, vertex_colors=colours, **kwargs)
+    src.visible = False  # the textured copy lies on it
+    link.layer, link.result = layer, result
+    state_of(viewer).links[layer.unique_id] = link
+    notes = [f"{mesh.n_faces} faces from {src.name!r} (hidden)"] + result.warnings
+    show_info(f"{layer.name}: " + "; ".join(notes))
+    link.events.rebuilt(value=result)
+    return link
+
+
+def _unit_of(layer):
+    try:
+        return str(layer.units[-1])
+    except (AttributeError, IndexError, TypeError):
+        return None
+
+
 def rebuild_sheet(viewer, layer) -> SheetLink:
     """Build a height-field surface again from the source and parameters in ``layer``'s
     metadata (a saved session's record)."""
     viewer = unwrap(viewer)
     layer = find_layer(viewer, layer)
     rec = layer.metadata.get(SHEET_KEY)
-    if not isinstance(rec, dict) or rec.get("kind") not in ("labels", "image"):
-        raise ValueError(f"layer {layer.name!r} holds no height-field surface record")
+    if not isinstance(rec, dict) or rec.get("kind") not in ("labels", "image", "mesh"):
+        raise ValueError(f"layer {layer.name!r} holds no height-field or mesh surface record")
     common = {
         "smoothing": rec.get("smoothing"),
         "resolution": float(rec.get("resolution", 1.0)),
@@ -329,6 +455,10 @@ def rebuild_sheet(viewer, layer) -> SheetLink:
     }
     name = layer.name
     viewer.layers.remove(layer)
+    if rec["kind"] == "mesh":
+        return add_surface_from_mesh(
+            viewer, rec["source_layer"], rec["volume_layer"], order=common["order"], name=name
+        )
     if rec["kind"] == "labels":
         return add_surface_from_labels(
             viewer,
@@ -468,5 +598,29 @@ def make_image_surface_widget(
         add_surface_from_image(
             viewer, layer, axis=axis.value, method=method.value, smoothing=_smoothing(smoothing)
         )
+    except ValueError as exc:
+        _error(exc)
+
+
+@magic_factory(call_button="Surface from mesh layer")
+def make_mesh_surface_widget(
+    viewer: napari.Viewer,
+    layer: napari.layers.Surface = None,
+    volume: napari.layers.Image = None,
+) -> None:
+    """A textured surface from a Surface layer's triangles (a disk-like patch).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    layer : napari.layers.Surface
+        The mesh (e.g. from marching cubes of a label cut open, or a PLY/OBJ reader).
+    volume : napari.layers.Image
+        The volume to texture from.
+    """
+    try:
+        if layer is None or volume is None:
+            raise ValueError("pick a Surface (mesh) layer and a volume (Image) layer")
+        add_surface_from_mesh(viewer, layer, volume)
     except ValueError as exc:
         _error(exc)
