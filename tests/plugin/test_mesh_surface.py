@@ -133,6 +133,15 @@ def test_mesh_surface_from_the_widgets_radial_too(env, notifications):
     ctl = fw.flatten()
     assert ctl.result.plane is not None  # the curvedness plane of the mesh
     assert "mean" in fw.report.value
+    # a focus drag: drag frames from the Tutte-disk atlas, the exact frame on release
+    start = ctl.canvas_point(ctl.result.flat.focus_xy)
+    assert ctl.drag_to(start + [1.5, 2.0], preview=True, sync=True)
+    assert ctl.result.preview
+    assert ctl.drag_to(start + [2.0, 2.5], preview=False, sync=True)
+    assert not ctl.result.preview and ctl.result.spec.focus is not None
+    moved = ctl.result.flat.info["focus_xyz"]
+    assert np.linalg.norm(moved - (CENTRE + [0, 0, RADIUS])) > 1.0
+    assert np.linalg.norm(moved - CENTRE) == pytest.approx(RADIUS, abs=0.05)
 
 
 def _closed_sphere(n=12):
