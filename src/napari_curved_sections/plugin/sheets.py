@@ -154,8 +154,7 @@ def _build_result(surface, volume_layer, resolution: float, order: int, fill_val
 
 
 def _add(viewer, link, surface, name):
-    from napari.utils.notifications import show_info
-
+    from .feedback import notify
     from .surfaces import surface_layer_data, surface_layer_kwargs
 
     link.params["resolution"] = float(link.params.get("resolution", 1.0))
@@ -174,7 +173,7 @@ def _add(viewer, link, surface, name):
     link.result = result
     state_of(viewer).links[layer.unique_id] = link  # found by get_link, like any surface
     if result.warnings:
-        show_info(f"{layer.name}: " + "; ".join(result.warnings))
+        notify("info", f"{layer.name}: " + "; ".join(result.warnings))
     link.events.rebuilt(value=result)
     return link
 
@@ -401,8 +400,7 @@ def add_surface_from_mesh(
     ValueError
         Not a Surface layer, no faces, not a disk (named), no volume — nothing is added.
     """
-    from napari.utils.notifications import show_info
-
+    from .feedback import notify
     from .surfaces import surface_layer_data, surface_layer_kwargs
 
     viewer = unwrap(viewer)
@@ -425,7 +423,7 @@ def add_surface_from_mesh(
     link.layer, link.result = layer, result
     state_of(viewer).links[layer.unique_id] = link
     notes = [f"{mesh.n_faces} faces from {src.name!r} (hidden)"] + result.warnings
-    show_info(f"{layer.name}: " + "; ".join(notes))
+    notify("info", f"{layer.name}: " + "; ".join(notes))
     link.events.rebuilt(value=result)
     return link
 

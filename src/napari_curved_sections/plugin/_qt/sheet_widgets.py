@@ -42,9 +42,9 @@ __all__ = [
 
 # ---- widgets ----------------------------------------------------------------------------
 def _error(exc: Exception) -> None:
-    from napari.utils.notifications import show_error
+    from ..feedback import notify
 
-    show_error(str(exc))
+    notify("error", str(exc))
 
 
 def _label_choices(widget) -> list:
