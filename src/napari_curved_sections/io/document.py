@@ -81,6 +81,9 @@ MAX_VIEWS = 1000
 #: extra channels of a flat view (4 channels in all)
 MAX_CHANNELS = 3
 MAX_ERRORS_SHOWN = 3
+#: a mesh surface's inline triangles (:class:`SheetSpec`)
+MAX_MESH_VERTICES = 200_000
+MAX_MESH_FACES = 400_000
 #: Validation stops after this many bad control points (a flood of them would take minutes
 #: and gigabytes to list in full).
 MAX_ERRORS = 20
@@ -110,6 +113,7 @@ __all__ = [
     "FlattenSpec",
     "RuledSpec",
     "SectionSpec",
+    "SheetSpec",
     "VolumeEntry",
     "VolumeSpec",
     "load_document",
@@ -409,6 +413,86 @@ class SectionSpec(_Model):
     step: Positive | None = None
 
 
+Face = Annotated[
+    list[Annotated[int, Field(strict=True, ge=0, lt=MAX_MESH_VERTICES)]],
+    Field(min_length=3, max_length=3),
+]
+
+
+class SheetSpec(_Model):
+    """A surface found in a layer (methods §10.1–10.2): one label's boundary, the brightest
+    sheet of an image, or a triangle mesh; rebuilt from its source layer on open.
+
+    Attributes
+    ----------
+    name : str
+        The textured Surface layer's name (unique among surfaces and sheets).
+    type : {"labels", "image", "mesh"}
+    source : str
+        The labels, image or Surface (mesh) layer it was found in.
+    source_volume : VolumeSpec, optional
+        The labels or image layer's file or sample, geometry, shape and dtype.
+    volume : str, optional
+        The volume it is textured from (a name in :attr:`Document.volumes`).
+    label : int
+        ``type="labels"``: the label value.
+    axis : {0, 1, 2}
+    side : {"low", "high"}
+    method : {"max", "mincost"}
+    smoothing : float, optional
+        World units (None: none beyond sub-voxel placement).
+    resolution : float, optional
+        Texture-mesh vertices per voxel.
+    order : {0, 1}
+    vertices, faces : optional
+        ``type="mesh"``: the mesh in world ``(z, y, x)`` and its triangles (at most
+        200 000 vertices, 400 000 faces), used when the source layer is not open.
+    flatten : FlattenSpec, optional
+        Its flat view (a mesh: ``parallel`` or ``radial``; focus in its ``(u, v)``).
+    display : DisplaySpec, optional
+    """
+
+    name: Name
+    type: Literal["labels", "image", "mesh"]
+    source: Name
+    source_volume: VolumeSpec | None = None
+    volume: Name | None = None
+    label: Annotated[int, Field(strict=True, ge=-(2**63), le=2**63 - 1)] | None = None
+    axis: Literal[0, 1, 2] = 0
+    side: Literal["low", "high"] = "low"
+    method: Literal["max", "mincost"] = "max"
+    smoothing: Positive | None = None
+    resolution: Positive | None = None
+    order: Order = 1
+    vertices: Annotated[list[Vec3], Field(min_length=3, max_length=MAX_MESH_VERTICES)] | None = (
+        None
+    )
+    faces: Annotated[list[Face], Field(min_length=1, max_length=MAX_MESH_FACES)] | None = None
+    flatten: FlattenSpec | None = None
+    display: DisplaySpec | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.type == "labels" and self.label is None:
+            raise ValueError("label: a labels surface needs its label value")
+        if (self.vertices is None) != (self.faces is None):
+            raise ValueError("vertices and faces: give both (a mesh) or neither")
+        if self.vertices is not None:
+            if self.type != "mesh":
+                raise ValueError(f"vertices: only a mesh surface has them, not {self.type!r}")
+            top = max(max(f) for f in self.faces)
+            if top >= len(self.vertices):
+                raise ValueError(
+                    f"faces: vertex index {top} out of range (there are {len(self.vertices)})"
+                )
+        if self.flatten is not None and self.flatten.method not in ("parallel", "radial"):
+            raise ValueError(
+                f"flatten.method {self.flatten.method!r}: a surface from a {self.type} layer "
+                "flattens by 'parallel' or 'radial'"
+            )
+        return self
+
+
 class Document(_Model):
     """A session of surface definitions (the ``*.curved.json`` file).
 
@@ -427,6 +511,8 @@ class Document(_Model):
         affine for files without geometry.
     surfaces : list of RuledSpec or CoonsSpec
         Each refers to curves (and its volume and channels) by name.
+    sheets : list of SheetSpec
+        Surfaces found in a labels, image or mesh layer (no curves).
     cprs : list of CPRSpec
     sections : list of SectionSpec
 
@@ -447,12 +533,17 @@ class Document(_Model):
     surfaces: Annotated[list[SurfaceSpec], Field(max_length=MAX_SURFACES)] = []  # noqa: RUF012
     cprs: Annotated[list[CPRSpec], Field(max_length=MAX_VIEWS)] = []  # noqa: RUF012
     sections: Annotated[list[SectionSpec], Field(max_length=MAX_VIEWS)] = []  # noqa: RUF012
+    sheets: Annotated[list[SheetSpec], Field(max_length=MAX_SURFACES)] = []  # noqa: RUF012
 
     @model_validator(mode="after")
     def _names(self):
         _unique([c.name for c in self.curves], "curves")
         _unique([v.name for v in self.volumes], "volumes")
         _unique([s.name for s in self.surfaces], "surfaces")
+        _unique([s.name for s in self.sheets], "sheets")
+        both = {s.name for s in self.surfaces} & {s.name for s in self.sheets}
+        if both:
+            raise ValueError(f"sheets: name {_short(min(both))} is also a surface's")
         known = {c.name for c in self.curves}
         vols = {v.name for v in self.volumes}
 
@@ -469,6 +560,8 @@ class Document(_Model):
             check(s.volume, f"surfaces[{i}].volume", vols, "volume")
             for j, ref in enumerate(s.channels):
                 check(ref, f"surfaces[{i}].channels[{j}]", vols, "volume")
+        for i, s in enumerate(self.sheets):
+            check(s.volume, f"sheets[{i}].volume", vols, "volume")
         for kind, views in (("cprs", self.cprs), ("sections", self.sections)):
             for i, v in enumerate(views):
                 check(v.curve, f"{kind}[{i}].curve", known, "curve")
@@ -500,7 +593,7 @@ class Document(_Model):
         """The document as JSON text (floats exactly, via ``repr``; ``None`` fields and empty
         lists of views, volumes and channels omitted)."""
         data = self.model_dump(exclude_none=True)
-        for key in ("volumes", "cprs", "sections"):
+        for key in ("volumes", "cprs", "sections", "sheets"):
             if not data[key]:
                 del data[key]
         for s in data["surfaces"]:

@@ -3,7 +3,9 @@
 A session is the :class:`~napari_curved_sections.io.Document` of the viewer's marker
 curves (world ``(z, y, x)`` control points), the volumes used (layer name, file or sample,
 geometry, shape, dtype, units), the ruled and Coons surfaces built on them (kind, curve
-names, width, θ, display resolution, texture order, *its own volume*), each surface's flat
+names, width, θ, display resolution, texture order, *its own volume*), the surfaces found
+in a labels, image or mesh layer (``sheets``: source layer and its file record, label,
+axis, side, smoothing, method, texture volume; a mesh's triangles), each surface's flat
 view (method, focus, φ / plane normal, Δθ, steps, pixel size, interpolation, slab, extra
 channels, display orientation), the straightened CPRs (curve, volume, width, angle, slab,
 thickness, pixel size) and the cross-section panels (curve, volume, position, size, pixel
@@ -58,6 +60,7 @@ from ._util import find_layer, unwrap
 from .curves import world_points
 from .metadata import FlatViewMeta, MarkerCurveMeta, SurfaceMeta
 from .readers import check_recorded_volume, volume_record
+from .sheets import SHEET_KEY, add_sheet, sheet_entry
 from .state import state_of
 from .surfaces import get_link
 from .volume import VolumeSource
@@ -277,6 +280,14 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
         vol = volumes.get(spec.volume, f"cross-section of {spec.curve!r}")
         if vol is not None:
             _add_section(viewer, spec, vol, session)
+    for spec in doc.sheets:  # surfaces found in a labels, image or mesh layer
+        vol = volumes.get(spec.volume, f"surface {spec.name!r}")
+        notes = session.warnings
+        link = None if vol is None else add_sheet(viewer, spec, vol, notes, document_path)
+        if link is not None:
+            session.surfaces[spec.name] = link
+            if spec.flatten is not None:
+                _add_flat_view(viewer, spec, link, session, [])
     session.cprs = [c for c in session.cprs if c is not None]
     session.volumes = volumes.found
     volumes.report()
@@ -567,10 +578,16 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
     colors: dict = {}
     surfaces: list = []
     flats: dict = {}
+    sheets: list = []
     units = None
     for data, attrs, ltype in layer_data:
         entry = (attrs.get("metadata") or {}).get(METADATA_KEY)
         role = entry.get("role") if isinstance(entry, dict) else None
+        sheet = (attrs.get("metadata") or {}).get(SHEET_KEY)
+        if ltype == "surface" and isinstance(sheet, dict):
+            sheets.append((attrs["name"], sheet, data))
+            units = units or _unit(attrs)
+            continue
         if ltype == "points" and role == ROLE_MARKER_CURVE:
             pts = _curve_points(_world_points(data, attrs))
             if pts is None:
@@ -594,7 +611,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
                 continue
             if meta.kind == "image" or meta.surface_layer not in flats:
                 flats[meta.surface_layer] = meta
-    if not curves and not surfaces:
+    if not curves and not surfaces and not sheets:
         raise DocumentError(
             "nothing to save: select marker-curve Points layers or surfaces made by "
             "napari-curved-sections"
@@ -634,6 +651,16 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
             if flat.rotate or flat.flip:
                 spec["display"] = {"rotate": flat.rotate, "flip": flat.flip}
         surface_specs.append(spec)
+    sheet_specs = []
+    for name, record, layer_data_ in sheets:
+        spec = sheet_entry(viewer, name, record, layer_data_)
+        spec["volume"] = use_volume(_layer_named(viewer, spec["volume"]), spec["volume"])
+        flat = flats.get(name) or _live_flat(viewer, name)
+        if flat is not None:
+            spec["flatten"] = _flatten_spec(flat)
+            if flat.rotate or flat.flip:
+                spec["display"] = {"rotate": flat.rotate, "flip": flat.flip}
+        sheet_specs.append(spec)
     cprs, sections = _view_specs(viewer, curves, use_volume)
     data = {
         "format": "napari-curved-sections",
@@ -647,6 +674,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
         "surfaces": surface_specs,
         "cprs": cprs,
         "sections": sections,
+        "sheets": sheet_specs,
     }
     return Document.from_data(data, source="session")
 

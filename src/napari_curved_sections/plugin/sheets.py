@@ -32,12 +32,14 @@ __all__ = [
     "Method",
     "SheetLink",
     "Side",
+    "add_sheet",
     "add_surface_from_image",
     "add_surface_from_labels",
     "add_surface_from_mesh",
     "label_value",
     "mesh_from_layer",
     "rebuild_sheet",
+    "sheet_entry",
 ]
 
 #: Layer metadata key of a height-field surface's source and parameters.
@@ -483,3 +485,196 @@ def _volume(viewer, volume_layer):
         if type(ly).__name__ == "Image":
             return ly
     raise ValueError("no Image layer to texture the surface from; open a volume first")
+
+
+# ---- sessions -----------------------------------------------------------------------------
+def sheet_entry(viewer, name: str, record: dict, data=None) -> dict:
+    """The session document's ``sheets`` entry of a sheet or mesh Surface layer.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+        Where the live link (exact mesh) and the source layer (its file record) are found.
+    name : str
+        The Surface layer's name.
+    record : dict
+        Its :data:`SHEET_KEY` metadata.
+    data : tuple, optional
+        The layer's data ``(vertices, faces, values)`` (a mesh without a live link).
+
+    Returns
+    -------
+    dict
+        :class:`~napari_curved_sections.io.document.SheetSpec` fields (``volume`` is the
+        texture volume's layer name).
+    """
+    kind = record.get("kind")
+    spec = {"name": name, "type": kind, "source": record.get("source_layer")}
+    spec["volume"] = record.get("volume_layer")
+    for key in ("label", "axis", "side", "method", "smoothing", "resolution", "order"):
+        if record.get(key) is not None:
+            spec[key] = record[key]
+    if kind == "labels":
+        spec.pop("method", None)
+    if kind != "labels":
+        spec.pop("side", None)
+    link = _live_sheet(viewer, name, record)
+    if kind == "mesh":
+        for key in ("label", "axis", "side", "method", "smoothing", "resolution"):
+            spec.pop(key, None)
+        if link is not None:
+            mesh = link.result.surface
+            verts, faces = np.asarray(mesh.vertices, float), np.asarray(mesh.faces)
+        elif data is not None:
+            verts, faces = np.asarray(data[0], float), np.asarray(data[1])
+        else:
+            verts = faces = None
+        if verts is not None:
+            spec["vertices"] = verts.tolist()
+            spec["faces"] = faces.astype(int).tolist()
+    elif viewer is not None and spec["source"] in viewer.layers:
+        rec = _source_record(viewer.layers[spec["source"]])
+        if rec is not None:
+            spec["source_volume"] = rec.model_dump(exclude_none=True)
+    return spec
+
+
+def _live_sheet(viewer, name, record):
+    if viewer is None or name not in viewer.layers:
+        return None
+    layer = viewer.layers[name]
+    link = state_of(viewer).links.get(layer.unique_id)
+    if not isinstance(link, SheetLink) or layer.metadata.get(SHEET_KEY) != record:
+        return None
+    return link
+
+
+def _layer_affine(layer) -> np.ndarray:
+    """The data → world ``(z, y, x)`` 4 x 4 matrix of a 3D layer."""
+    m = np.asarray(layer._data_to_world.affine_matrix, dtype=float)
+    return m[-4:, -4:]
+
+
+def _source_record(layer):
+    """The file (or sample) record of a labels or image layer, or None."""
+    from ..io.provenance import volume_spec
+
+    if type(layer).__name__ == "Image":
+        from .readers import volume_record
+
+        try:
+            return volume_record(layer)
+        except (ValueError, AttributeError):
+            return None
+    src = getattr(layer.source, "path", None)
+    if not src:
+        return None
+    data = layer.data[0] if layer.multiscale else layer.data
+    unit = _unit_of(layer)
+    unit = None if unit in ("pixel", "px", "") else unit
+    try:
+        return volume_spec(src, _layer_affine(layer), data.shape, data.dtype, unit)
+    except ValueError:
+        return None
+
+
+def add_sheet(viewer, spec, volume_layer, notes: list, document=None):
+    """Rebuild a session's sheet or mesh surface; None (and a note) when it cannot be.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    spec : SheetSpec
+    volume_layer : napari.layers.Image
+        The texture volume.
+    notes : list of str
+        Receives what was skipped, opened or differs.
+    document : str, optional
+        The document's path (a relative source file is resolved against it).
+    """
+    try:
+        if spec.type == "mesh":
+            source = _session_mesh(viewer, spec, volume_layer, notes)
+            return add_surface_from_mesh(
+                viewer, source, volume_layer, order=spec.order, name=spec.name
+            )
+        source = _session_source(viewer, spec, notes, document)
+        if source is None:
+            return None
+        common = {
+            "axis": spec.axis,
+            "smoothing": spec.smoothing,
+            "resolution": spec.resolution or 1.0,
+            "order": spec.order,
+            "name": spec.name,
+        }
+        if spec.type == "labels":
+            return add_surface_from_labels(
+                viewer, source, spec.label, volume_layer, side=spec.side, **common
+            )
+        return add_surface_from_image(viewer, source, volume_layer, method=spec.method, **common)
+    except ValueError as exc:
+        notes.append(f"surface {spec.name!r} not built: {exc}")
+        return None
+
+
+def _session_source(viewer, spec, notes, document):
+    """The labels or image layer of a sheet: open by name (checked against its record),
+    else opened from the record."""
+    from ..io.provenance import geometry_differences, resolve_source
+
+    want = "Labels" if spec.type == "labels" else "Image"
+    rec = spec.source_volume
+    if spec.source in viewer.layers and type(viewer.layers[spec.source]).__name__ == want:
+        layer = viewer.layers[spec.source]
+        if rec is not None:
+            data = layer.data[0] if layer.multiscale else layer.data
+            diff = geometry_differences(
+                rec, affine=_layer_affine(layer), shape=data.shape, dtype=data.dtype
+            )
+            if diff:
+                what = "; ".join(diff)
+                notes.append(f"layer {layer.name!r} differs from the session's: {what}")
+        return layer
+    if rec is not None:
+        if want == "Image":
+            from .readers import open_recorded_volume
+
+            layer = open_recorded_volume(viewer, rec, document, notes)
+            if layer is not None:
+                layer.name = spec.source
+            return layer
+        try:
+            layers = viewer.open(resolve_source(rec, document), layer_type="labels")
+        except Exception as exc:  # napari's readers raise many kinds
+            notes.append(f"surface {spec.name!r}: labels {rec.source!r} not opened: {exc}")
+            return None
+        layers[0].name = spec.source
+        return layers[0]
+    notes.append(
+        f"surface {spec.name!r} not built: its {want.lower()} layer {spec.source!r} is not "
+        "open; open it, then the session again"
+    )
+    return None
+
+
+def _session_mesh(viewer, spec, volume_layer, notes):
+    """The Surface layer of a mesh surface: open by name with the session's mesh, else the
+    session's mesh added (hidden) as that layer."""
+    name = spec.source
+    if spec.vertices is None:
+        if name in viewer.layers and type(viewer.layers[name]).__name__ == "Surface":
+            return viewer.layers[name]
+        raise ValueError(f"its mesh layer {name!r} is not open; open it, then the session again")
+    verts = np.asarray(spec.vertices, dtype=np.float64)
+    faces = np.asarray(spec.faces, dtype=np.int64)
+    if name in viewer.layers and type(viewer.layers[name]).__name__ == "Surface":
+        try:
+            mesh = mesh_from_layer(viewer.layers[name])
+            if mesh.vertices.shape == verts.shape and np.array_equal(mesh.vertices, verts):
+                return viewer.layers[name]
+        except ValueError:
+            pass
+        notes.append(f"mesh layer {name!r} differs from the session's; the session's is used")
+    units = volume_layer.units[-3:]  # the session's mesh is in the volume's world
+    return viewer.add_surface((verts, faces), name=name, visible=False, units=units)
