@@ -287,10 +287,7 @@ class Defaults:
                 if widget is not None:
                     widget.tooltip = tip.format(u=unit)
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
-        pages = (p.marker, p.from_path, p.ruled, p.coons, p.flatten_widget)
-        pages += (p.from_labels, p.from_image, p.from_mesh)
-        pages += (p.between, p.segment, p.stenosis)
-        for page in (*pages, p.cpr, p.cpr_export, p.sections, p.centerline):
+        for page in p.forms():
             spread_tooltips(page)
 
 

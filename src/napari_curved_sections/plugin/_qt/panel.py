@@ -240,8 +240,7 @@ class CurvedSectionsPanel(QWidget):
         fw = self.flatten_widget
         for label in (fw.report, fw.roi, fw.eigen):
             label.native.setWordWrap(True)
-        pages = (self.marker, self.from_path, self.ruled, self.cpr, self.sections)
-        for page in (*pages, self.centerline, self.between, self.segment, self.stenosis):
+        for page in self.forms():
             out = getattr(page, "_result_widget", None)
             if out is not None:
                 out.tooltip = "What the last run made or said (read only)"
@@ -273,12 +272,32 @@ class CurvedSectionsPanel(QWidget):
             raise AttributeError(name)
         return getattr(current, name)
 
+    #: every form of the panel, in tab order (one list: choices, tooltips and defaults)
+    FORMS = (
+        "marker",
+        "from_path",
+        "ruled",
+        "coons",
+        "from_labels",
+        "from_image",
+        "from_mesh",
+        "flatten_widget",
+        "cpr",
+        "cpr_export",
+        "sections",
+        "between",
+        "centerline",
+        "segment",
+        "stenosis",
+    )
+
+    def forms(self) -> list:
+        """Every form (magicgui container) of the panel, in tab order."""
+        return [getattr(self, name) for name in self.FORMS]
+
     def reset_choices(self, *_args) -> None:
         """Refresh every page's layer choices, then the defaults that follow the data."""
-        pages = (self.marker, self.from_path, self.ruled, self.coons, self.flatten_widget)
-        pages += (self.from_labels, self.from_image, self.from_mesh)
-        pages += (self.between, self.segment, self.stenosis)
-        for page in (*pages, self.cpr, self.sections, self.centerline):
+        for page in self.forms():
             page.reset_choices()
         self.defaults.apply()
 
