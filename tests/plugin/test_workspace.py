@@ -329,6 +329,24 @@ def test_each_vessel_tool_is_on_screen_without_scrolling(sized, phantom_room):
         assert not area.verticalScrollBar().isVisible(), name
         button = page._call_button.native
         assert button.isVisible() and button.visibleRegion().boundingRect().height() > 0
+    # every tab title is on screen (no tab behind the tab bar's scroll arrows)
+    for tabs in (panel.tabs, panel.vessel_tabs):
+        bar = tabs.tabBar()
+        assert bar.tabRect(tabs.count() - 1).right() <= tabs.width(), tabs.tabText(
+            tabs.count() - 1
+        )
+    # the CPR's export folds out under its form
+    from superqt import QCollapsible
+
+    panel.show_entry("Straightened CPR")
+    (fold,) = [
+        c for c in panel.findChildren(QCollapsible) if c.isAncestorOf(panel.cpr_export.native)
+    ]
+    assert not fold.isExpanded()
+    fold.expand(animate=False)
+    QApplication.processEvents()
+    assert panel.cpr_export._call_button.native.isVisible()
+    fold.collapse(animate=False)
     # structures by name, from the labels layer's features
     box = panel.sections.structure_box
     names = [box.itemText(i) for i in range(box.count())]

@@ -71,13 +71,15 @@ TAB_TIPS = (
     "Lengths and areas drawn on the flat views, measured in 3D",
     "Straightened CPR, cross-sections with the lumen, centerlines, lumen and stenosis",
 )
-#: the Vessels tab's sub-tabs: (title, tooltip, page attributes with their headings)
+#: the Vessels tab's sub-tabs: (title, tooltip, page attributes with their headings; a
+#: heading starting with "+" is a collapsed section)
 VESSEL_TABS = (
     (
         "CPR",
         "A straightened curved planar reformation along a curve; the straightened volume "
         "exported to OME-Zarr",
-        (("cpr", None), ("cpr_export", "Export straightened volume (OME-Zarr)")),
+        # the export folds away: the CPR form stays on screen without scrolling
+        (("cpr", None), ("cpr_export", "+Export the straightened volume (OME-Zarr)")),
     ),
     (
         "Cross-sections",
@@ -119,6 +121,17 @@ def _titled(title: str, widget) -> QWidget:
     head = QLabel(f"<b>{title}</b>")
     layout.addWidget(head)
     layout.addWidget(getattr(widget, "native", widget))
+    return box
+
+
+def _collapsed(title: str, widget) -> QWidget:
+    """``widget`` under a heading that unfolds it (folded at first)."""
+    from superqt import QCollapsible
+
+    box = QCollapsible(title)
+    box.setToolTip(f"Click to show or hide: {title}")
+    box.addWidget(getattr(widget, "native", widget))
+    box.collapse(animate=False)
     return box
 
 
@@ -199,7 +212,11 @@ class CurvedSectionsPanel(QWidget):
         self.vessel_tabs = QTabWidget()
         for title, tip, pages in VESSEL_TABS:
             forms = [
-                getattr(self, a).native if head is None else _titled(head, getattr(self, a))
+                getattr(self, a).native
+                if head is None
+                else _collapsed(head[1:], getattr(self, a))
+                if head.startswith("+")
+                else _titled(head, getattr(self, a))
                 for a, head in pages
             ]
             self.vessel_tabs.addTab(_scrolled(*forms), title)
