@@ -2,18 +2,17 @@
 
 Rows:
 
-* ``first use: compile every kernel (CPU)`` / ``(wall)`` — the warm-up in fresh processes
-  on an EMPTY numba cache (a fresh temporary ``NUMBA_CACHE_DIR``): every default stage,
-  i.e. every kernel the plugin uses (the package's, then napari's Shapes kernels, given
-  apart in the note); CPU is the children's user + system time (``resource.getrusage``),
-  which a shared machine inflates much less than wall time; the note gives the 1-minute
-  load average before and after. Peer: the goal of issue 23 (60 s of CPU; 226 s before).
-  ``BENCH_FIRST_USE_COMPILE_ONLY=1`` prints only these two rows.
-* ``first use: compile stage <stage>`` — the same warm-up's stages run one after the
-  other in ONE fresh process on an empty cache (``_warmup.run_stage``, the plugin's order,
-  napari's Shapes stage included): the CPU (``time.process_time``) of each stage, i.e. of
-  the kernels it is the first to need; the note gives its wall time and the process's
-  total. ``BENCH_FIRST_USE_STAGES=0`` leaves these rows out.
+* ``first use: compile every kernel (CPU)`` / ``(wall)`` — the plugin's warm-up (every
+  default stage, in its order: every kernel the plugin uses, the package's, then napari's
+  Shapes kernels, given apart in the note) in ONE fresh process on an EMPTY numba cache
+  (a fresh temporary ``NUMBA_CACHE_DIR``); CPU is the child's user + system time
+  (``resource.getrusage``), which a shared machine inflates much less than wall time; the
+  note gives the 1-minute load average before and after. Peer: the goal of issue 23 (60 s
+  of CPU; 226 s before). ``BENCH_FIRST_USE_COMPILE_ONLY=1`` prints only the compile rows.
+* ``first use: compile stage <stage>`` — the same run, stage by stage
+  (``time.process_time`` in the process: the kernels that stage is the first to need;
+  ``import``: importing the package and napari's Shapes module); the note gives its wall
+  time. ``BENCH_FIRST_USE_STAGES=0`` leaves these rows out.
 * ``first use: longest stall, first <step>`` — on an EMPTY numba cache (a fresh
   temporary ``NUMBA_CACHE_DIR``, a fresh process): the first Build (asynchronous Coons
   surface, as the widget does) until the textured surface is drawn, then the first
@@ -159,10 +158,16 @@ def run(quick: bool) -> list[Row]:
 
 
 def compile_cost(src: str | None = None) -> dict:
-    """CPU and wall seconds of the whole warm-up in fresh processes on an empty cache:
-    ``ours`` (the package's kernels, ``python -m napari_curved_sections._warmup``), then
-    ``napari`` (the plugin's warm-up on the same cache: only napari's Shapes kernels are
-    left to compile).
+    """What the plugin's warm-up costs on an EMPTY numba cache, in one fresh process.
+
+    The process runs every default stage in the plugin's order (``_warmup.run_stage``, as
+    ``python -m napari_curved_sections.plugin.warmup`` does, without its marker files), so
+    napari's Shapes stage is included. Returns ``cpu`` and ``wall`` (the whole process:
+    the child's user + system time from ``resource.getrusage``, interpreter start and
+    imports included), ``stages`` (``{stage: [CPU s, wall s]}``, ``"import"`` for
+    importing the package and napari's Shapes module), ``ours`` / ``napari`` (the CPU of
+    the package's stages and imports / of napari's Shapes stage) and ``load`` (1-minute
+    load average before and after).
 
     ``src``: the package's source folder to run (default: this checkout's ``src``; an
     older checkout gives the "before" figure on the same machine).
@@ -171,18 +176,22 @@ def compile_cost(src: str | None = None) -> dict:
     out = {"load": [os.getloadavg()[0]]}
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": src}
-        for name, module in (
-            ("ours", "napari_curved_sections._warmup"),
-            ("napari", "napari_curved_sections.plugin.warmup"),
-        ):
-            before = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t0 = time.perf_counter()
-            subprocess.run(
-                [sys.executable, "-m", module], check=True, env=env, cwd=_ROOT, capture_output=True
-            )
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            out[name] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-            out[name + " wall"] = time.perf_counter() - t0
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        res = subprocess.run(
+            [sys.executable, "-c", _STAGES],
+            check=True,
+            env=env,
+            cwd=_ROOT,
+            capture_output=True,
+            text=True,
+        )
+        out["wall"] = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    out["cpu"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    out["stages"] = json.loads(res.stdout.strip().splitlines()[-1])
+    out["napari"] = out["stages"].get("napari-shapes", [0.0])[0]
+    out["ours"] = out["cpu"] - out["napari"]
     out["load"].append(os.getloadavg()[0])
     return out
 
@@ -203,68 +212,41 @@ _STAGES = textwrap.dedent(
 )
 
 
-def stage_cost(src: str | None = None) -> dict:
-    """``{stage: [CPU s, wall s]}`` of every default warm-up stage run in one fresh process
-    on an empty cache (``"import"``: importing the package and napari's Shapes module).
-
-    ``src`` as in :func:`compile_cost`.
-    """
-    src = src or os.path.join(_ROOT, "src")
-    with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": src}
-        res = subprocess.run(
-            [sys.executable, "-c", _STAGES],
-            check=True,
-            env=env,
-            cwd=_ROOT,
-            capture_output=True,
-            text=True,
-        )
-    return json.loads(res.stdout.strip().splitlines()[-1])
-
-
-def _stage_rows() -> list[Row]:
-    cost = stage_cost()
-    total_cpu = sum(c for c, _w in cost.values())
-    total_wall = sum(w for _c, w in cost.values())
-    return [
-        Row(
-            f"first use: compile stage {stage} (CPU)",
-            cpu,
-            "its share of the total",
-            total_cpu,
-            f"empty numba cache, one process; wall {wall:.1f} s; all stages {total_cpu:.1f} s "
-            f"CPU, {total_wall:.1f} s wall",
-        )
-        for stage, (cpu, wall) in cost.items()
-    ]
-
-
 def _compile_rows() -> list[Row]:
-    rows = _stage_rows() if os.environ.get("BENCH_FIRST_USE_STAGES", "1") != "0" else []
-    return rows + _compile_total_rows()
-
-
-def _compile_total_rows() -> list[Row]:
     c = compile_cost()
     load = f"load {c['load'][0]:.1f} -> {c['load'][1]:.1f} (uptime, 1 min)"
-    return [
+    rows = [
         Row(
             "first use: compile every kernel (CPU)",
-            c["ours"] + c["napari"],
+            c["cpu"],
             "goal (issue 23; 226 s before)",
             60.0,
-            f"empty numba cache, the plugin's warm-up, child CPU: the package's kernels "
-            f"{c['ours']:.1f} s + napari's Shapes kernels {c['napari']:.1f} s; {load}",
+            f"empty numba cache, the plugin's warm-up in one fresh process, child CPU: the "
+            f"package's stages and the process {c['ours']:.1f} s + napari's Shapes kernels "
+            f"{c['napari']:.1f} s; {load}",
         ),
         Row(
             "first use: compile every kernel (wall)",
-            c["ours wall"] + c["napari wall"],
-            "CPU time of the same runs",
-            c["ours"] + c["napari"],
+            c["wall"],
+            "CPU time of the same run",
+            c["cpu"],
             f"wall grows with the machine's load; {load}",
         ),
     ]
+    if os.environ.get("BENCH_FIRST_USE_STAGES", "1") == "0":
+        return rows
+    total = sum(cpu for cpu, _wall in c["stages"].values())
+    rows += [
+        Row(
+            f"first use: compile stage {stage} (CPU)",
+            cpu,
+            "all stages (CPU)",
+            total,
+            f"the same run; wall {wall:.1f} s",
+        )
+        for stage, (cpu, wall) in c["stages"].items()
+    ]
+    return rows
 
 
 def _display_cmd() -> list[str]:
