@@ -149,7 +149,7 @@ def test_the_graph_sees_nested_and_relative_imports():
     g = import_graph()
     # a relative import inside a function, and one two levels up
     assert f"{PKG}.flatten.mesh" in g[f"{PKG}.flatten.radial"]
-    assert f"{PKG}.geometry.curves" in g[f"{PKG}.vessel.arclength"]
+    assert f"{PKG}.geometry.frames" in g[f"{PKG}.vessel.straighten"]
     # a synthetic cycle is found and printed
     fake = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     (cycle,) = find_cycles(fake)
@@ -184,3 +184,35 @@ def test_the_core_never_imports_the_plugin():
         if _short(mod).split(".")[0] in CORE:
             bad = sorted(_short(d) for d in deps if _is_plugin(d))
             assert not bad, f"{_short(mod)} imports {bad}"
+
+
+def test_qt_and_magicgui_are_imported_only_in_plugin_qt():
+    """All Qt (and magicgui, which builds Qt widgets) lives in ``plugin/_qt``."""
+    qt = ("qtpy", "PyQt5", "PyQt6", "PySide2", "PySide6", "magicgui", "superqt")
+    found = []
+    for path in PKG_DIR.rglob("*.py"):
+        if "_qt" in path.relative_to(PKG_DIR).parts:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            found += [f"{path.relative_to(PKG_DIR)}: {n}" for n in names if n.split(".")[0] in qt]
+    assert found == []
+
+
+def test_importing_the_package_loads_names_on_first_use():
+    """``import napari_curved_sections`` loads no numerical stack; each public name comes
+    from its subpackage on first use (napari's plugin discovery stays quick)."""
+    code = (
+        "import sys\n"
+        f"import {PKG} as ncs\n"
+        "print(sorted(m for m in ('numpy', 'scipy', 'numba', 'dask') if m in sys.modules))\n"
+        "from napari_curved_sections.flatten import flatten_parallel\n"
+        "assert ncs.flatten_parallel is flatten_parallel and 'flatten_parallel' in dir(ncs)\n"
+        "assert all(getattr(ncs, n) is not None for n in ncs.__all__)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "[]", res.stdout

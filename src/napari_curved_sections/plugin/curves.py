@@ -178,8 +178,13 @@ class CurveManager:
         viewer.dims.events.current_step.connect(self._update_crossings)
         viewer.dims.events.ndisplay.connect(self._update_crossings)
         viewer.layers.selection.events.active.connect(self._show_length)
-        for layer in list(viewer.layers):
-            self._maybe_adopt(layer)
+        self._adopting = True  # the crossings are drawn once, after every curve is in
+        try:
+            for layer in list(viewer.layers):
+                self._maybe_adopt(layer)
+        finally:
+            self._adopting = False
+        self._update_crossings()
 
     # ---- registry ---------------------------------------------------------------------
     def connect(self, callback, *, settle=None) -> None:
@@ -223,9 +228,9 @@ class CurveManager:
             try:
                 self.adopt(layer)
             except ValueError as exc:
-                from napari.utils.notifications import show_warning
+                from .feedback import notify
 
-                show_warning(str(exc))
+                notify("warning", str(exc))
 
     def _on_inserted(self, event) -> None:
         self._maybe_adopt(event.value)
@@ -386,7 +391,7 @@ class CurveManager:
 
     def _update_crossings(self, event=None) -> None:
         layer = self.crossings
-        if layer is None or layer not in self.viewer.layers:
+        if layer is None or layer not in self.viewer.layers or getattr(self, "_adopting", False):
             return
         dims = self.viewer.dims
         pts, colours = [], []
@@ -434,6 +439,17 @@ def _set_path(shapes, poly: np.ndarray) -> None:
     if len(poly) < 2:
         shapes.visible = False
         return
+    current = shapes.data
+    if (
+        len(current) == 1
+        and np.shape(current[0]) == poly.shape
+        and np.allclose(current[0], poly, rtol=1e-6, atol=1e-4 * _DISPLAY_TOLERANCE)
+    ):
+        # already drawn (a sample's display; napari keeps float32 vertices): napari would
+        # triangulate the tube again for nothing
+        if not shapes.visible:
+            shapes.visible = True
+        return
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         shapes.data = [poly]
@@ -460,8 +476,6 @@ def _permute_points(layer, order: np.ndarray) -> None:
 
 def _select_later(layer, index: int) -> None:
     """Select point ``index`` once napari has finished its own add handling."""
-    try:
-        from qtpy.QtCore import QTimer
-    except Exception:  # pragma: no cover - no Qt
-        return
-    QTimer.singleShot(0, lambda: setattr(layer, "selected_data", {index}))
+    from ._qt.events import call_soon
+
+    call_soon(lambda: setattr(layer, "selected_data", {index}))

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..units import short_unit
 
-__all__ = ["TOOLTIPS", "Defaults", "adopt_scene_units", "default_volume", "volume_unit"]
+__all__ = ["TOOLTIPS", "Defaults", "default_volume", "volume_unit"]
 
 #: tooltip of each input, by page and control name; ``{u}`` is the volume's length unit
 TOOLTIPS = {
@@ -33,6 +33,12 @@ TOOLTIPS = {
         "axis": "The axis the sheet is seen along.",
         "method": "Smoothed maximum per column, or a minimum-cost surface of bounded slope.",
         "smoothing": "Smoothing of the height field, {u}.",
+    },
+    "from_mesh": {
+        "call_button": "Texture a Surface layer's mesh (a disk-like patch) from the volume; it "
+        "then flattens by parallel or radial planes.",
+        "layer": "Surface layer whose triangles are the surface (one patch, one boundary).",
+        "volume": "3D image the surface is textured from.",
     },
     "between": {
         "call_button": "Find the vessel's centerline between the first and last point of the "
@@ -108,6 +114,10 @@ TOOLTIPS = {
         "call_button": "Show the straightened CPR of the curve in the flat canvas (its "
         "controls then update it live).",
     },
+    "cpr_export": {
+        "call_button": "Write the straightened volume along the curve to the OME-Zarr "
+        "folder, in the background (a progress bar; its voxels' 3D positions too).",
+    },
     "sections": {
         "call_button": "Dock a cross-section panel that follows the slider, the mouse over "
         "the CPR and the [ ] keys.",
@@ -161,7 +171,6 @@ class Defaults:
             page.volume.changed.connect(lambda *_: self.tooltips())
         # layers added without units in a scene with one unit take it (napari otherwise
         # prints "Inconsistent units across layers" at every draw)
-        self.viewer.layers.events.inserted.connect(self._on_inserted)
         from .viewer_api import curve_manager
 
         curve_manager(self.viewer).connect(self._on_curve_edit)
@@ -199,10 +208,10 @@ class Defaults:
         for page in (p.between, p.segment):  # the image tools start on the volume too
             if page["image"].value is None and vol is not None:
                 page["image"].value = vol
-        for page in (p.cpr, p.sections):
+        for page in (p.cpr, p.cpr_export, p.sections):
             if page["volume"].value is None and vol is not None:
                 page["volume"].value = vol
-        for page in (p.cpr, p.sections, p.segment, p.stenosis):
+        for page in (p.cpr, p.cpr_export, p.sections, p.segment, p.stenosis):
             choices = [c for c in page["curve"].choices if c is not None]  # not "-----"
             if page["curve"].value is None and choices:
                 active = self.viewer.layers.selection.active
@@ -211,9 +220,6 @@ class Defaults:
         for page in (p.sections, p.centerline):
             if page["labels"].value is None and len(labels) == 1:
                 page["labels"].value = labels[0]
-
-    def _on_inserted(self, event) -> None:
-        adopt_scene_units(self.viewer, event.value)
 
     def _on_active(self, event=None) -> None:
         layer = self.viewer.layers.selection.active
@@ -269,6 +275,8 @@ class Defaults:
 
     def tooltips(self) -> None:
         """Set the tooltip of every input, lengths in the chosen volume's unit."""
+        from ._qt.tooltips import spread_tooltips
+
         p = self.panel
         vol = p.ruled.volume.value or p.coons.volume.value or default_volume(self.viewer)
         unit = volume_unit(vol)
@@ -279,43 +287,8 @@ class Defaults:
                 if widget is not None:
                     widget.tooltip = tip.format(u=unit)
         p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
-        pages = (p.marker, p.from_path, p.ruled, p.coons, p.flatten_widget)
-        pages += (p.from_labels, p.from_image, p.between, p.segment, p.stenosis)
-        for page in (*pages, p.cpr, p.sections, p.centerline):
+        for page in p.forms():
             spread_tooltips(page)
-
-
-def spread_tooltips(container) -> None:
-    """Copy each magicgui widget's tooltip onto its Qt sub-controls that have none (a
-    slider's value box, a list's rows), so hovering any part of an input explains it."""
-    from qtpy.QtWidgets import QWidget
-
-    for widget in container:
-        tip = getattr(widget, "tooltip", None)
-        native = getattr(widget, "native", None)
-        if not tip or native is None:
-            continue
-        for child in native.findChildren(QWidget):
-            if not child.toolTip():
-                child.setToolTip(tip)
-
-
-def adopt_scene_units(viewer, layer) -> bool:
-    """Give ``layer`` the scene's unit when it has napari's default (pixel) on every axis
-    and every other layer shares one unit; returns whether it changed."""
-    units = getattr(layer, "units", None)
-    if units is None or any(str(u) != "pixel" for u in units):
-        return False
-    scene = {
-        str(u)
-        for other in viewer.layers
-        if other is not layer
-        for u in (getattr(other, "units", None) or ())
-    }
-    if len(scene) != 1 or scene == {"pixel"}:
-        return False
-    layer.units = (scene.pop(),) * len(units)
-    return True
 
 
 def _same(a, b) -> bool:

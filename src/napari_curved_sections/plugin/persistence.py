@@ -3,7 +3,9 @@
 A session is the :class:`~napari_curved_sections.io.Document` of the viewer's marker
 curves (world ``(z, y, x)`` control points), the volumes used (layer name, file or sample,
 geometry, shape, dtype, units), the ruled and Coons surfaces built on them (kind, curve
-names, width, θ, display resolution, texture order, *its own volume*), each surface's flat
+names, width, θ, display resolution, texture order, *its own volume*), the surfaces found
+in a labels, image or mesh layer (``sheets``: source layer and its file record, label,
+axis, side, smoothing, method, texture volume; a mesh's triangles), each surface's flat
 view (method, focus, φ / plane normal, Δθ, steps, pixel size, interpolation, slab, extra
 channels, display orientation), the straightened CPRs (curve, volume, width, angle, slab,
 thickness, pixel size) and the cross-section panels (curve, volume, position, size, pixel
@@ -58,6 +60,7 @@ from ._util import find_layer, unwrap
 from .curves import world_points
 from .metadata import FlatViewMeta, MarkerCurveMeta, SurfaceMeta
 from .readers import check_recorded_volume, volume_record
+from .sheets import SHEET_KEY, add_sheet, sheet_entry
 from .state import state_of
 from .surfaces import get_link
 from .volume import VolumeSource
@@ -164,27 +167,29 @@ def read_curved_json(path):
     less precise error.
     """
     import napari
-    from napari.utils.notifications import show_error, show_warning
+
+    from .feedback import notify
 
     if isinstance(path, (list, tuple)):
         path = path[0]
     try:
         doc = load_document(path)
     except DocumentError as exc:
-        show_error(f"Cannot open session: {exc}")
+        notify("error", f"Cannot open session: {exc}")
         return [(None,)]
     viewer = napari.current_viewer()
     if viewer is None:
         if doc.surfaces:
-            show_warning(
+            notify(
+                "warning",
                 f"{os.path.basename(path)}: no open viewer; only the curves are read (open "
-                "the file from a viewer to rebuild the surfaces and flat views)"
+                "the file from a viewer to rebuild the surfaces and flat views)",
             )
         return _curve_layer_data(doc)
     try:
         add_document(viewer, doc, document_path=path)
     except DocumentError as exc:
-        show_error(f"Cannot open session: {exc}")
+        notify("error", f"Cannot open session: {exc}")
     return [(None,)]
 
 
@@ -241,7 +246,7 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
     DocumentError
         A surface cannot be built from the document (names ``surfaces[i]``).
     """
-    from napari.utils.notifications import show_warning
+    from .feedback import notify
 
     viewer = unwrap(viewer)
     with warnings.catch_warnings():
@@ -275,11 +280,19 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
         vol = volumes.get(spec.volume, f"cross-section of {spec.curve!r}")
         if vol is not None:
             _add_section(viewer, spec, vol, session)
+    for spec in doc.sheets:  # surfaces found in a labels, image or mesh layer
+        vol = volumes.get(spec.volume, f"surface {spec.name!r}")
+        notes = session.warnings
+        link = None if vol is None else add_sheet(viewer, spec, vol, notes, document_path)
+        if link is not None:
+            session.surfaces[spec.name] = link
+            if spec.flatten is not None:
+                _add_flat_view(viewer, spec, link, session, [])
     session.cprs = [c for c in session.cprs if c is not None]
     session.volumes = volumes.found
     volumes.report()
     for message in session.warnings:
-        show_warning(message)
+        notify("warning", message)
     return session
 
 
@@ -494,12 +507,13 @@ def write_curved_json(path: str, layer_data: list) -> list[str]:
         warning, so the precise message is shown here instead.)
     """
     import napari
-    from napari.utils.notifications import show_error
+
+    from .feedback import notify
 
     try:
         doc = document_from_layer_data(layer_data, viewer=napari.current_viewer())
     except DocumentError as exc:
-        show_error(f"Cannot save session: {exc}")
+        notify("error", f"Cannot save session: {exc}")
         return []
     save_document(with_document_path(doc, path), path)
     return [os.fspath(path)]
@@ -564,10 +578,16 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
     colors: dict = {}
     surfaces: list = []
     flats: dict = {}
+    sheets: list = []
     units = None
     for data, attrs, ltype in layer_data:
         entry = (attrs.get("metadata") or {}).get(METADATA_KEY)
         role = entry.get("role") if isinstance(entry, dict) else None
+        sheet = (attrs.get("metadata") or {}).get(SHEET_KEY)
+        if ltype == "surface" and isinstance(sheet, dict):
+            sheets.append((attrs["name"], sheet, data))
+            units = units or _unit(attrs)
+            continue
         if ltype == "points" and role == ROLE_MARKER_CURVE:
             pts = _curve_points(_world_points(data, attrs))
             if pts is None:
@@ -591,7 +611,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
                 continue
             if meta.kind == "image" or meta.surface_layer not in flats:
                 flats[meta.surface_layer] = meta
-    if not curves and not surfaces:
+    if not curves and not surfaces and not sheets:
         raise DocumentError(
             "nothing to save: select marker-curve Points layers or surfaces made by "
             "napari-curved-sections"
@@ -631,6 +651,16 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
             if flat.rotate or flat.flip:
                 spec["display"] = {"rotate": flat.rotate, "flip": flat.flip}
         surface_specs.append(spec)
+    sheet_specs = []
+    for name, record, layer_data_ in sheets:
+        spec = sheet_entry(viewer, name, record, layer_data_)
+        spec["volume"] = use_volume(_layer_named(viewer, spec["volume"]), spec["volume"])
+        flat = flats.get(name) or _live_flat(viewer, name)
+        if flat is not None:
+            spec["flatten"] = _flatten_spec(flat)
+            if flat.rotate or flat.flip:
+                spec["display"] = {"rotate": flat.rotate, "flip": flat.flip}
+        sheet_specs.append(spec)
     cprs, sections = _view_specs(viewer, curves, use_volume)
     data = {
         "format": "napari-curved-sections",
@@ -644,6 +674,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
         "surfaces": surface_specs,
         "cprs": cprs,
         "sections": sections,
+        "sheets": sheet_specs,
     }
     return Document.from_data(data, source="session")
 

@@ -19,10 +19,10 @@ from magicgui.widgets import (
     Select,
 )
 
-from .feedback import say, working
-from .surfaces import get_link
-from .viewer_api import links
-from .viewer_api_flat import flatten_surface
+from ..feedback import say, working
+from ..surfaces import get_link
+from ..viewer_api import links
+from ..viewer_api_flat import flatten_surface
 
 __all__ = ["FlattenWidget"]
 
@@ -40,9 +40,9 @@ _ORIENTATIONS = {_LEAST: "distortion", _THESIS: "curvedness", _ROTATED: "distort
 
 
 def _notify_error(exc: Exception) -> None:
-    from napari.utils.notifications import show_error
+    from ..feedback import notify
 
-    show_error(str(exc))
+    notify("error", str(exc))
 
 
 class FlattenWidget(Container):
