@@ -46,6 +46,8 @@ def double_reflection(x, t, r0, out):
 def _spline(knots, coef, u, nu, out):
     """``out`` (3,) = the ``nu``-th derivative (0–2) of the piecewise cubic at ``u``.
 
+    Callers pass ``nu`` as ``np.int64(k)``: a literal would compile once per value.
+
     ``coef`` (4, m, 3) and ``knots`` (m + 1,) as ``scipy.interpolate.CubicSpline.c`` and
     ``.x``; the piece is scipy's (the one starting at or before ``u``, clipped).
     """
@@ -70,7 +72,7 @@ def _spline(knots, coef, u, nu, out):
 
 @njit(cache=True, nogil=True)
 def _speed(knots, coef, u, tmp):
-    _spline(knots, coef, u, 1, tmp)
+    _spline(knots, coef, u, np.int64(1), tmp)
     return math.sqrt(tmp[0] * tmp[0] + tmp[1] * tmp[1] + tmp[2] * tmp[2])
 
 
@@ -119,9 +121,9 @@ def frames_at(knots, coef, a, b, cum, ratio, gl_x, gl_w, gs, gx, gt, gr, tiny, s
             if abs(step) <= done:
                 break
         u_out[i] = u
-        _spline(knots, coef, u, 0, x)
-        _spline(knots, coef, u, 1, d1)
-        _spline(knots, coef, u, 2, d2)
+        _spline(knots, coef, u, np.int64(0), x)
+        _spline(knots, coef, u, np.int64(1), d1)
+        _spline(knots, coef, u, np.int64(2), d2)
         sp2 = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
         sp = math.sqrt(sp2)
         t = d1.copy()
