@@ -240,9 +240,9 @@ def _compile_rows() -> list[Row]:
         Row(
             f"first use: compile stage {stage} (CPU)",
             cpu,
-            "all stages (CPU)",
-            total,
-            f"the same run; wall {wall:.1f} s",
+            "",
+            None,
+            f"the same run; wall {wall:.1f} s; {100 * cpu / total:.0f}% of all stages' CPU",
         )
         for stage, (cpu, wall) in c["stages"].items()
     ]
