@@ -265,7 +265,9 @@ def test_coons_bad_input():
 
 
 # ---- meshes and steps --------------------------------------------------------------------
-@pytest.mark.parametrize("surface", [sphere(2.0), CoonsSurface(wavy_curves(3))], ids=["sphere", "coons"])
+@pytest.mark.parametrize(
+    "surface", [sphere(2.0), CoonsSurface(wavy_curves(3))], ids=["sphere", "coons"]
+)
 def test_mesh_faces_agree_with_normals(surface):
     verts, faces, uv = surface.mesh(12, 9)
     assert verts.shape == (108, 3) and uv.shape == (108, 2) and faces.shape == (2 * 11 * 8, 3)
