@@ -99,7 +99,7 @@ def test_console_export_and_the_form_in_the_cpr_tab(scene, tmp_path):
         "napari-curved-sections", "Centerline from labels"
     )
     titles = [panel.vessel_tabs.tabText(i) for i in range(panel.vessel_tabs.count())]
-    tab = titles.index("CPR export")
-    assert titles[tab - 1] == "CPR"  # next to the CPR
+    tab = titles.index("CPR")  # folded under the CPR form
     assert panel.vessel_tabs.widget(tab).isAncestorOf(panel.cpr_export.native)
+    assert panel.vessel_tabs.widget(tab).isAncestorOf(panel.cpr.native)
     assert panel.cpr_export.call_button.tooltip
