@@ -9,6 +9,12 @@ mask per repeat); set ``NCS_BENCH_FULL=1`` to run it once each.
 Ours reads each tile's chunks from the top and stops past the boundary; the peer
 materializes the volume and takes ``argmax(volume == label, axis=0)`` (whole voxels, no
 smoothing). A second row runs both on the same volume already in memory (numpy).
+
+A third row times ``height_field_from_image(method="mincost")``'s minimum closed set (the
+push-relabel kernel on the implicit graph, ``geometry._mincost_kernels``) against the
+explicit closure graph solved by ``scipy.sparse.csgraph.maximum_flow`` (Dinic) — what the
+function did before — on the same integer weights of a noisy sheet, 32 × 200 × 200
+(``--quick``: 32 × 100 × 100); both minima must agree.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import numpy as np
 
 from benchmarks._harness import Row, median_time
 from napari_curved_sections.geometry import height_field_from_labels
+from napari_curved_sections.geometry._mincost_kernels import min_closed_set
 
 LABEL = 2
 FULL_SHAPE = (512, 2048, 2048)
@@ -62,6 +69,77 @@ def peer_argmax(volume) -> np.ndarray:
     k = np.argmax(inside, axis=0).astype(np.float64) - 0.5
     k[~inside.any(axis=0)] = np.nan
     return k
+
+
+def mincost_weights(shape, seed=0):
+    """Node weights of the minimum-cost surface of a noisy sheet (as ``_mincost`` makes)."""
+    from scipy import ndimage
+
+    n, n1, n2 = shape
+    z = np.arange(n)[:, None, None]
+    i, j = np.mgrid[0:n1, 0:n2]
+    h = n * 0.5 + n * 0.15 * np.sin(i / 9.0) * np.cos(j / 11.0)
+    rng = np.random.default_rng(seed)
+    img = np.exp(-0.5 * ((z - h[None]) / 1.5) ** 2) + 0.3 * rng.normal(size=shape)
+    s = ndimage.gaussian_filter1d(img.astype(np.float32), 1.0, axis=0, mode="nearest")
+    m = s.size
+    q = int(max(1, min(1000, (2**30) // (4 * m + 4))))
+    c = np.rint(q * (s.max() - s) / np.ptp(s)).astype(np.int64)
+    w = np.empty_like(c)
+    w[0] = c[0] - (q + 1)
+    w[1:] = c[1:] - c[:-1]
+    return w
+
+
+def scipy_closure_weight(w, delta) -> int:
+    """The minimum closed set's weight by scipy's max-flow on the explicit graph."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_flow
+
+    n = w.shape[0]
+    m = w.size
+    ids = np.arange(m).reshape(w.shape)
+    rows, cols = [ids[1:].ravel()], [ids[:-1].ravel()]
+    zz = np.maximum(np.arange(n) - delta, 0)
+    for a, b in ((ids[:, :-1, :], ids[:, 1:, :]), (ids[:, :, :-1], ids[:, :, 1:])):
+        rows += [a.ravel(), b.ravel()]
+        cols += [b[zz].ravel(), a[zz].ravel()]
+    n_inf = sum(len(r) for r in rows)
+    flat = w.ravel()
+    neg = flat < 0
+    rows += [np.full(int(neg.sum()), m), np.flatnonzero(~neg)]
+    cols += [np.flatnonzero(neg), np.full(int((~neg).sum()), m + 1)]
+    big = int(np.abs(flat).sum() + 1)
+    caps = np.concatenate([np.full(n_inf, big), -flat[neg], flat[~neg]]).astype(np.int32)
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    keep = r != c
+    g = csr_matrix((caps[keep], (r[keep], c[keep])), shape=(m + 2, m + 2))
+    g.sum_duplicates()
+    return int(flat[neg].sum()) + int(maximum_flow(g, m, m + 1, method="dinic").flow_value)
+
+
+def kernel_closure_weight(w, delta) -> int:
+    top = np.empty(w.shape[1:], dtype=np.int64)
+    min_closed_set(w, np.full(4, delta, dtype=np.int64), top)
+    z = np.arange(w.shape[0])[:, None, None]
+    return int(np.where(z <= top[None], w, 0).sum())
+
+
+def _mincost_row(quick: bool) -> Row:
+    shape = (32, 100, 100) if quick else (32, 200, 200)
+    w = mincost_weights(shape)
+    kernel_closure_weight(w[:, :8, :8].copy(), 2)  # compiled (or loaded) outside the timing
+    repeat = 3
+    t_ours = median_time(lambda: kernel_closure_weight(w, 2), repeat, warmup=0)
+    t_peer = median_time(lambda: scipy_closure_weight(w, 2), repeat, warmup=0)
+    same = kernel_closure_weight(w, 2) == scipy_closure_weight(w, 2)
+    return Row(
+        f"mincost closure {shape[0]}x{shape[1]}x{shape[2]} (push-relabel)",
+        t_ours,
+        "scipy maximum_flow (dinic)",
+        t_peer,
+        f"same minimum: {same}",
+    )
 
 
 def _timed(fn):
@@ -111,4 +189,5 @@ def run(quick: bool = False) -> list[Row]:
                 "ours: sub-voxel boundary, smoothing and spline included",
             )
         )
+    rows.append(_mincost_row(quick))
     return rows

@@ -30,6 +30,7 @@ KERNEL_MODULES = (
     "flatten._radial_kernels",
     "geometry._hf_kernels",
     "geometry._kernels",
+    "geometry._mincost_kernels",
     "io._kernels",
     "measure._kernels",
     "sampling._kernels",

@@ -665,65 +665,26 @@ def _mincost(s: np.ndarray, place: _Placement) -> np.ndarray:
     Nodes ``(z, p)``; weights ``w(z, p) = c(z, p) - c(z - 1, p)`` (``w(0, p) = c(0, p) - K``,
     all bottom nodes negative so the closed set is never empty); infinite arcs
     ``(z, p) → (z - 1, p)`` and ``(z, p) → (max(0, z - Δ), q)`` for lateral neighbours ``q``.
-    The minimum closed set is the source side of the minimum s-t cut; a column's surface is
-    its highest node in that set. ``|f(p) - f(q)| <= Δ`` holds by construction.
+    The minimum closed set is the source side of a minimum s-t cut (the largest one), found
+    by the push-relabel kernel on the implicit graph (:mod:`._mincost_kernels`); a column's
+    surface is its highest node in that set. ``|f(p) - f(q)| <= Δ`` holds by construction.
     """
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import maximum_flow
+    from ._mincost_kernels import min_closed_set
 
     n, n1, n2 = s.shape
     lo, hi = float(s.min()), float(s.max())
     span = hi - lo if hi > lo else 1.0
     m = n * n1 * n2
-    # integer costs in [0, q]; capacities must stay well inside int32
+    # integer costs in [0, q] (the flows are int64; q as when they had to fit int32)
     q = int(max(1, min(1000, (2**30) // (4 * m + 4))))
     c = np.rint(q * (hi - s) / span).astype(np.int64)
     w = np.empty_like(c)
     w[0] = c[0] - (q + 1)
     w[1:] = c[1:] - c[:-1]
-    big = int(np.abs(w).sum() + 1)
-    if big >= 2**31 - 1:  # pragma: no cover - guarded by MINCOST_MAX_VOXELS
-        raise ValueError("the minimum-cost surface is too large for one max-flow")
-    ids = np.arange(m).reshape(n, n1, n2)
-    src, snk = m, m + 1
-    rows, cols, caps = [], [], []
-    # intra-column arcs (z, p) -> (z - 1, p)
-    rows.append(ids[1:].ravel())
-    cols.append(ids[:-1].ravel())
-    ax = place.axis
-    lat = place.lateral
-    s_ax = place.scale[ax]
-    for d, lat_axis in enumerate(lat):
-        delta = max(1, math.floor(MAX_SLOPE * place.scale[lat_axis] / s_ax))
-        zz = np.maximum(np.arange(n) - delta, 0)
-        for sign in (1, -1):
-            a = ids[:, :-1, :] if d == 0 else ids[:, :, :-1]
-            b = ids[:, 1:, :] if d == 0 else ids[:, :, 1:]
-            if sign < 0:
-                a, b = b, a
-            rows.append(a.ravel())
-            cols.append(b[zz].ravel())
-    n_inf = sum(len(r) for r in rows)
-    neg = w.ravel() < 0
-    rows += [np.full(int(neg.sum()), src), np.flatnonzero(~neg)]
-    cols += [np.flatnonzero(neg), np.full(int((~neg).sum()), snk)]
-    caps = np.concatenate(
-        [np.full(n_inf, big, np.int64), -w.ravel()[neg], w.ravel()[~neg]]
-    ).astype(np.int32)
-    r, cc = np.concatenate(rows), np.concatenate(cols)
-    keep = r != cc
-    graph = csr_matrix((caps[keep], (r[keep], cc[keep])), shape=(m + 2, m + 2))
-    graph.sum_duplicates()
-    flow = maximum_flow(graph, src, snk, method="dinic")
-    # source side: reachable from src in the residual graph
-    from scipy.sparse.csgraph import breadth_first_order
-
-    residual = graph - flow.flow
-    residual.data = np.where(residual.data > 0, 1, 0).astype(np.int8)
-    residual.eliminate_zeros()
-    reach = breadth_first_order(residual, src, directed=True, return_predecessors=False)
-    inside = np.zeros(m + 2, dtype=bool)
-    inside[reach] = True
-    closed = inside[:m].reshape(n, n1, n2)
-    top = n - 1 - np.argmax(closed[::-1], axis=0)
-    return top.astype(np.int64)
+    delta = np.empty(4, dtype=np.int64)
+    s_ax = place.scale[place.axis]
+    for d, lat_axis in enumerate(place.lateral):  # +i, -i along the first lateral axis, ...
+        delta[2 * d : 2 * d + 2] = max(1, math.floor(MAX_SLOPE * place.scale[lat_axis] / s_ax))
+    top = np.empty((n1, n2), dtype=np.int64)
+    min_closed_set(np.ascontiguousarray(w), delta, top)
+    return top
