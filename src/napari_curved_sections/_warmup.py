@@ -384,6 +384,7 @@ def _sheets() -> None:
     labels = np.broadcast_to((z >= 8 + x // 6).astype(np.uint8), vol.shape)
     bright = (vol + 1000 * np.exp(-0.5 * (z - 8 - x / 6) ** 2)).astype(np.float32)
     sheets = [height_field_from_labels(labels, 1), height_field_from_image(bright)]
+    height_field_from_image(bright, method="mincost")  # its push-relabel kernel
     for surf in sheets:
         view = FlatView(surf, vol, spec=FlattenSpec(pixel_size=1.0))
         view.render()
