@@ -99,6 +99,18 @@ def test_hemisphere_layer_flattens_to_the_sinusoidal_projection(env, notificatio
         assert p[2] >= CENTRE[2] - 1e-9  # on the x >= 0 half
         picks.append((p, canvas))
     np.testing.assert_allclose(viewer.layers[f"{layer.name} pick"].data[0], picks[-1][0])
+    # measured on the flat view, in µm: a line along the equator (the section through the
+    # focus, laid out by its arc length) is the great-circle arc between its 3D ends
+    ab = np.array([[0.0, -0.4 * np.pi * RADIUS], [0.0, 0.35 * np.pi * RADIUS]])
+    ab = ab + np.asarray(r.flat.focus_xy)
+    ctl.layers["measure"].add_lines(ctl.canvas_point(ab))  # drawn on the canvas
+    row = ctl.measurements[-1]
+    (pa, pb), inside = r.flat.to_world(ab)
+    assert inside.all()
+    ua, ub = (pa - CENTRE) / RADIUS, (pb - CENTRE) / RADIUS
+    arc = RADIUS * np.arccos(np.clip(ua @ ub / np.linalg.norm(ua) / np.linalg.norm(ub), -1, 1))
+    assert row["quantity"] == "length" and row["unit"] == "µm"
+    assert row["on_surface"] == pytest.approx(arc, rel=3e-3)
     # 3D → flat: a ray from outside onto the point of a pick lands on that flat point
     viewer.dims.ndisplay = 3
     p, canvas = picks[len(picks) // 2]
