@@ -154,6 +154,14 @@ def test_mesh_surface_from_the_widgets_radial_too(env, notifications):
     moved = ctl.result.flat.info["focus_xyz"]
     assert np.linalg.norm(moved - (CENTRE + [0, 0, RADIUS])) > 1.0
     assert np.linalg.norm(moved - CENTRE) == pytest.approx(RADIUS, abs=0.05)
+    # an ROI drawn on it: re-flattened about the ROI (its focus inside it)
+    f = np.asarray(ctl.result.flat.focus_xy)
+    corners = np.array([f + [-3.0, -3.0], f + [3.0, 3.0]])
+    ctl.layers["roi"].add_rectangles(ctl.canvas_point(corners))
+    assert ctl.wait(60)
+    assert ctl.result.spec.roi is not None and ctl.roi_report is not None
+    assert not notifications["error"], notifications["error"]
+    assert 0 < ctl.roi_report["after"]["roi"] < 1.5
 
 
 def _closed_sphere(n=12):
