@@ -99,6 +99,19 @@ def _global_relabel(n, n1, n2, delta, sinkcap, fdown, flat, label, queue):  # pr
                     tail += 1
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _move(u, v, a, excess, label, active, inq, head, count, m):  # pragma: no cover
+    """Move ``a`` of ``u``'s excess to ``v``; ``v`` joins the FIFO if it became active.
+    Returns the FIFO's new length."""
+    excess[u] -= a
+    excess[v] += a
+    if not inq[v] and label[v] < m:
+        active[(head + count) % m] = v
+        inq[v] = True
+        return count + 1
+    return count
+
+
 @nb.njit(cache=True, nogil=True)
 def min_closed_set(w, delta, top):  # pragma: no cover - compiled
     """Highest node of each column in the minimum closed set of weights ``w``.
@@ -179,14 +192,8 @@ def min_closed_set(w, delta, top):  # pragma: no cover - compiled
             if z >= 1:
                 v = u - plane
                 if label[v] == lu - 1:
-                    a = excess[u]
-                    fdown[u] += a
-                    excess[u] = 0
-                    excess[v] += a
-                    if not inq[v] and label[v] < m:
-                        active[(head + count) % m] = v
-                        count += 1
-                        inq[v] = True
+                    fdown[u] += excess[u]
+                    count = _move(u, v, excess[u], excess, label, active, inq, head, count, m)
                     break
                 low = min(low, label[v])
             # up: the reverse of the down arc of (z + 1, p)
@@ -197,12 +204,7 @@ def min_closed_set(w, delta, top):  # pragma: no cover - compiled
                     if label[v] == lu - 1:
                         a = min(excess[u], cap)
                         fdown[v] -= a
-                        excess[u] -= a
-                        excess[v] += a
-                        if not inq[v] and label[v] < m:
-                            active[(head + count) % m] = v
-                            count += 1
-                            inq[v] = True
+                        count = _move(u, v, a, excess, label, active, inq, head, count, m)
                         pushed = True
                     else:
                         low = min(low, label[v])
@@ -213,14 +215,8 @@ def min_closed_set(w, delta, top):  # pragma: no cover - compiled
                 v = _target(z, i, j, d, n1, n2, delta)
                 if v >= 0:
                     if label[v] == lu - 1:
-                        a = excess[u]
-                        flat[u, d] += a
-                        excess[u] = 0
-                        excess[v] += a
-                        if not inq[v] and label[v] < m:
-                            active[(head + count) % m] = v
-                            count += 1
-                            inq[v] = True
+                        flat[u, d] += excess[u]
+                        count = _move(u, v, excess[u], excess, label, active, inq, head, count, m)
                         pushed = True
                         break
                     low = min(low, label[v])
@@ -244,12 +240,7 @@ def min_closed_set(w, delta, top):  # pragma: no cover - compiled
                     if label[v] == lu - 1:
                         a = min(excess[u], cap)
                         flat[v, d] -= a
-                        excess[u] -= a
-                        excess[v] += a
-                        if not inq[v] and label[v] < m:
-                            active[(head + count) % m] = v
-                            count += 1
-                            inq[v] = True
+                        count = _move(u, v, a, excess, label, active, inq, head, count, m)
                         pushed = True
                         break
                     low = min(low, label[v])
