@@ -31,6 +31,7 @@ KERNEL_MODULES = (
     "geometry._frame_kernels",
     "geometry._hf_kernels",
     "geometry._kernels",
+    "geometry._mincost_kernels",
     "io._kernels",
     "measure._kernels",
     "sampling._kernels",

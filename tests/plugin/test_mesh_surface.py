@@ -99,6 +99,18 @@ def test_hemisphere_layer_flattens_to_the_sinusoidal_projection(env, notificatio
         assert p[2] >= CENTRE[2] - 1e-9  # on the x >= 0 half
         picks.append((p, canvas))
     np.testing.assert_allclose(viewer.layers[f"{layer.name} pick"].data[0], picks[-1][0])
+    # measured on the flat view, in µm: a line along the equator (the section through the
+    # focus, laid out by its arc length) is the great-circle arc between its 3D ends
+    ab = np.array([[0.0, -0.4 * np.pi * RADIUS], [0.0, 0.35 * np.pi * RADIUS]])
+    ab = ab + np.asarray(r.flat.focus_xy)
+    ctl.layers["measure"].add_lines(ctl.canvas_point(ab))  # drawn on the canvas
+    row = ctl.measurements[-1]
+    (pa, pb), inside = r.flat.to_world(ab)
+    assert inside.all()
+    ua, ub = (pa - CENTRE) / RADIUS, (pb - CENTRE) / RADIUS
+    arc = RADIUS * np.arccos(np.clip(ua @ ub / np.linalg.norm(ua) / np.linalg.norm(ub), -1, 1))
+    assert row["quantity"] == "length" and row["unit"] == "µm"
+    assert row["on_surface"] == pytest.approx(arc, rel=3e-3)
     # 3D → flat: a ray from outside onto the point of a pick lands on that flat point
     viewer.dims.ndisplay = 3
     p, canvas = picks[len(picks) // 2]
@@ -142,6 +154,14 @@ def test_mesh_surface_from_the_widgets_radial_too(env, notifications):
     moved = ctl.result.flat.info["focus_xyz"]
     assert np.linalg.norm(moved - (CENTRE + [0, 0, RADIUS])) > 1.0
     assert np.linalg.norm(moved - CENTRE) == pytest.approx(RADIUS, abs=0.05)
+    # an ROI drawn on it: re-flattened about the ROI (its focus inside it)
+    f = np.asarray(ctl.result.flat.focus_xy)
+    corners = np.array([f + [-3.0, -3.0], f + [3.0, 3.0]])
+    ctl.layers["roi"].add_rectangles(ctl.canvas_point(corners))
+    assert ctl.wait(60)
+    assert ctl.result.spec.roi is not None and ctl.roi_report is not None
+    assert not notifications["error"], notifications["error"]
+    assert 0 < ctl.roi_report["after"]["roi"] < 1.5
 
 
 def _closed_sphere(n=12):
