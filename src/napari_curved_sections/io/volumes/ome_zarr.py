@@ -68,6 +68,7 @@ def open_zarr(path: Path) -> OpenedVolume:
     levels = []
     for ds in m["datasets"]:
         arr = _dask(node[ds["path"]], path)
+        _check_axes(path, names, ds, m.get("coordinateTransformations", []), arr.ndim)
         if "c" in names and names.index("c") < len(names) - 3 and arr.shape[names.index("c")] <= 4:
             arr = da.moveaxis(arr, names.index("c"), -1)
         levels.append(spatial(arr, str(path)))
@@ -90,6 +91,28 @@ def open_zarr(path: Path) -> OpenedVolume:
         str(path),
         metadata={"format": "ome-zarr", "path": str(path), "ngff_version": _ngff(attrs, m)},
     )
+
+
+def _check_axes(path: Path, names: list, ds: dict, shared: list, ndim: int) -> None:
+    """Refuse a level whose array rank disagrees with the multiscales ``axes`` or with its
+    ``scale`` / ``translation`` vectors (its own and the multiscale's ``shared`` ones): the
+    axes would be mislabelled silently (a ``c`` axis moved, a scale on the wrong axis)."""
+    where = f"volume {str(path)!r}: OME multiscales dataset {ds.get('path')!r}"
+    if names and len(names) != ndim:
+        raise ValueError(
+            f"{where} is a {ndim}D array but the multiscales metadata lists {len(names)} axes "
+            f"({', '.join(map(str, names))}); fix the axes in its zarr.json/.zattrs (one per "
+            "array dimension) or give the path of the array inside"
+        )
+    for t in ds.get("coordinateTransformations", []) + list(shared):
+        for key in ("scale", "translation"):
+            vec = t.get(key) if t.get("type") == key else None
+            if vec is not None and (not isinstance(vec, list) or len(vec) != ndim):
+                n = len(vec) if isinstance(vec, list) else "no list of"
+                raise ValueError(
+                    f"{where} is a {ndim}D array but its {key} has {n} entries; fix the "
+                    f"coordinateTransformations in its zarr.json/.zattrs (one per dimension)"
+                )
 
 
 def _ngff(attrs: dict, multiscale: dict):
