@@ -97,3 +97,71 @@ def test_dask_labels_give_the_numpy_result():
     np.testing.assert_allclose(a.points, b.points)
     with pytest.raises(ValueError, match=r"label 7 does not occur.*values present: 0, 3"):
         centerline_from_labels(da.from_array(m, chunks=(16, 16, 16)), 7)
+
+
+def test_a_dask_labels_array_of_one_1gib_chunk_is_read_in_pieces():
+    zarr = pytest.importorskip("zarr")
+    da = pytest.importorskip("dask.array")
+    store = zarr.create_array(
+        store=zarr.storage.MemoryStore(), shape=(1024,) * 3, chunks=(128,) * 3, dtype="u1"
+    )
+    store[100:108, 100:108, 100:200] = 1
+    lab = da.from_zarr(store, chunks=(1024,) * 3)  # one dask chunk: the whole 1 GiB
+    tracemalloc.start()
+    try:
+        c = centerline_from_labels(lab, 1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 300 * 2**20, peak  # was 2 GiB (MemoryError under a 2 GiB cap)
+    np.testing.assert_allclose(c.points[:, :2], 103.5, atol=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    shape=st.tuples(*[st.integers(1, 300)] * 3),
+    chunks=st.tuples(*[st.integers(1, 300)] * 3),
+    itemsize=st.sampled_from([1, 2, 4, 8]),
+    bound=st.integers(1, 2**16),
+)
+def test_read_pieces_tile_the_chunks_and_fit_the_bound(shape, chunks, itemsize, bound):
+    from napari_curved_sections.vessel import centerline as mod
+
+    class Arr:  # a zarr-like array: a shape, one chunk shape, a dtype
+        pass
+
+    arr = Arr()
+    arr.shape, arr.chunks, arr.dtype = shape, chunks, np.dtype(f"u{itemsize}")
+    old, mod._READ_BYTES = mod._READ_BYTES, bound
+    try:
+        sizes = mod._read_chunks(arr)
+    finally:
+        mod._READ_BYTES = old
+    for n, c, axis in zip(shape, chunks, sizes, strict=True):
+        assert sum(axis) == n and min(axis) >= 1
+        edges = set(np.cumsum(axis).tolist())
+        assert set(range(min(c, n), n, c)) <= edges  # every chunk boundary kept
+    biggest = np.prod([max(a) for a in sizes]) * itemsize
+    assert biggest <= max(bound, itemsize)
+
+
+@settings(max_examples=10, deadline=None)
+@given(
+    chunks=st.tuples(*[st.integers(8, 40)] * 3),
+    bound=st.sampled_from([4096, 16384, 2**20]),
+    dtype=st.sampled_from(["u1", "i2", "u4", "i8"]),
+)
+def test_dask_labels_in_any_chunks_and_pieces_give_the_numpy_result(chunks, bound, dtype):
+    da = pytest.importorskip("dask.array")
+    from napari_curved_sections.vessel import centerline as mod
+
+    m = np.zeros((30, 34, 40), dtype)
+    m[8:14, 12:18, 4:36] = 5
+    m[0:3, 0:3, 0:3] = 2  # another label, elsewhere
+    want = centerline_from_labels(m, 5)
+    old, mod._READ_BYTES = mod._READ_BYTES, bound
+    try:
+        got = centerline_from_labels(da.from_array(m, chunks=chunks), 5)
+    finally:
+        mod._READ_BYTES = old
+    np.testing.assert_allclose(got.points, want.points, atol=1e-9)

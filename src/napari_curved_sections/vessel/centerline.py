@@ -36,45 +36,117 @@ _SPACING_VOXELS = 4.0
 _THINNING_BYTES_PER_VOXEL = 48
 
 
-def _label_box(labels, label) -> tuple:
-    """``(mask of the label in its bounding box, box lower corner)``, or ``(None, values
-    present)`` when absent, reading ``labels`` one chunk at a time (dask, zarr) so only
-    the box (and one chunk) is ever held."""
+#: Most bytes of labels read at once while looking for the label: larger chunks (a dask
+#: array of one 1 GiB chunk) are read in pieces of this size.
+_READ_BYTES = 16 * 2**20
+#: Most chunks read again to list the values present when the label is absent.
+_VALUE_BLOCKS = 64
+#: Chunks looked at per call of the scheduler (the graph held at a time stays small).
+_BATCH = 1024
+#: Pieces of a too-large chunk read at once (in parallel).
+_GROUP = 2
+
+
+def _read_chunks(labels) -> tuple:
+    """Per-axis chunk sizes to read ``labels`` by: its own chunks (dask, zarr; slabs for a
+    plain array), each split until one holds at most :data:`_READ_BYTES`."""
     shape = tuple(int(n) for n in labels.shape)
     chunks = getattr(labels, "chunks", None)
-    if isinstance(labels, np.ndarray) or chunks is None:
-        mask = np.asarray(labels) == label
-        if not mask.any():
-            return None, np.unique(np.asarray(labels)).tolist()
-        idx = [
-            np.flatnonzero(mask.any(axis=tuple(j for j in range(3) if j != i))) for i in range(3)
-        ]
-        lo, hi = [int(i[0]) for i in idx], [int(i[-1]) + 1 for i in idx]
-        return mask[tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))], tuple(lo)
-    if isinstance(chunks[0], (tuple, list)):  # dask: sizes per axis
-        edges = [np.concatenate([[0], np.cumsum(c)]).astype(int) for c in chunks]
-    else:  # zarr: one chunk shape
-        edges = [
-            np.r_[np.arange(0, n, c), n].astype(int) for n, c in zip(shape, chunks, strict=True)
-        ]
+    if chunks is not None and isinstance(chunks[0], (tuple, list)):  # dask: sizes per axis
+        sizes = [[int(c) for c in axis] for axis in chunks]
+    elif chunks is not None:  # zarr (h5py): one chunk shape
+        sizes = [[int(c)] * (n // int(c)) + ([n % int(c)] if n % int(c) else []) for n, c in
+                 zip(shape, chunks, strict=True)]  # fmt: skip
+    else:
+        sizes = [[n] for n in shape]
+    itemsize = np.dtype(getattr(labels, "dtype", np.uint8)).itemsize
+    widest = [max(a, default=1) for a in sizes]
+    while math.prod(widest) * itemsize > _READ_BYTES and max(widest) > 1:
+        axis = int(np.argmax(widest))
+        sizes[axis] = [part for c in sizes[axis] for part in ((c + 1) // 2, c // 2) if part]
+        widest[axis] = max(sizes[axis])
+    return tuple(tuple(a) for a in sizes)
+
+
+def _block_box(block, label):
+    """``(lower, upper)`` corner of ``label`` in one block (None when absent)."""
+    hit = np.asarray(block) == label
+    if not hit.any():
+        return None
+    idx = [np.flatnonzero(hit.any(axis=tuple(j for j in range(3) if j != i))) for i in range(3)]
+    return [int(i[0]) for i in idx], [int(i[-1]) + 1 for i in idx]
+
+
+def _label_box(labels, label) -> tuple:
+    """``(mask of the label in its bounding box, box lower corner)``, or ``(None, values
+    present)`` when absent.
+
+    ``labels`` is read through a dask array of at most :data:`_READ_BYTES` per chunk (its
+    own chunks, split further when larger), in one call of the active scheduler: only a
+    few chunks and the box are ever held, never the whole volume (a dask array of one
+    1 GiB chunk is sliced before it is read, a zarr array read chunk by chunk). The box's
+    size is checked against the memory budget before it is read."""
+    import dask
+    import dask.array as da
+
+    shape = tuple(int(n) for n in labels.shape)
+    if isinstance(labels, np.ndarray) and labels.nbytes <= _READ_BYTES:
+        arr = da.from_array(labels, chunks=-1)
+    elif isinstance(labels, da.Array):
+        if any(math.isnan(c) for axis in labels.chunks for c in axis):
+            raise ValueError(
+                "labels is a dask array of unknown chunk sizes; call "
+                "labels.compute_chunk_sizes() first"
+            )
+        arr = labels
+    else:  # zarr, a memory map, any sliceable array: read by its own chunks
+        arr = da.from_array(labels, chunks=_read_chunks(labels), asarray=True, lock=False)
+    sizes = _read_chunks(arr)
+    cells = list(itertools.product(*(range(len(c)) for c in sizes)))
+    edges = [np.concatenate([[0], np.cumsum(c)]).astype(int) for c in sizes]
+    if sizes == arr.chunks:  # chunks small enough: a box per chunk, in the scheduler
+        blocks = arr.to_delayed(optimize_graph=True)
+
+        def boxes(batch):
+            return dask.compute(*[dask.delayed(_block_box)(blocks[c], label) for c in batch])
+    else:  # chunks too large: pieces sliced (a sliceable source reads only the piece)
+
+        def boxes(batch):
+            out = []
+            for k in range(0, len(batch), _GROUP):  # a few pieces held at a time
+                # each piece optimized alone: its slice fuses into the read (together, the
+                # shared chunk would be read whole)
+                group = [dask.optimize(piece(c))[0] for c in batch[k : k + _GROUP]]
+                got = dask.compute(*group, optimize_graph=False)
+                out += [_block_box(b, label) for b in got]
+            return out
+
+    def piece(cell):
+        return arr[tuple(slice(e[i], e[i + 1]) for e, i in zip(edges, cell, strict=True))]
+
     lo, hi = np.array(shape), np.zeros(3, int)
-    seen = set()
-    for cell in itertools.product(*(range(len(e) - 1) for e in edges)):
-        sl = tuple(slice(int(e[i]), int(e[i + 1])) for e, i in zip(edges, cell, strict=True))
-        values = np.asarray(labels[sl])
-        block = values == label
-        if not block.any():
-            if len(seen) <= 10:
-                seen.update(np.unique(values).tolist())
-            continue
-        where = np.argwhere(block)
-        start = np.array([s.start for s in sl])
-        lo = np.minimum(lo, start + where.min(axis=0))
-        hi = np.maximum(hi, start + where.max(axis=0) + 1)
+    for at in range(0, len(cells), _BATCH):  # a bounded graph at a time
+        batch = cells[at : at + _BATCH]
+        for cell, box in zip(batch, boxes(batch), strict=True):
+            if box is not None:
+                corner = np.array([e[i] for e, i in zip(edges, cell, strict=True)])
+                lo, hi = np.minimum(lo, corner + box[0]), np.maximum(hi, corner + box[1])
     if (hi <= lo).any():
+        seen = set()
+        for cell in cells[:_VALUE_BLOCKS]:  # absent: some values present, for the message
+            seen.update(np.unique(np.asarray(piece(cell).compute())).tolist())
+            if len(seen) > 10:
+                break
         return None, sorted(seen)
+    from .._budget import check_output_size
+
+    voxels = float(np.prod(hi - lo))
+    check_output_size(
+        voxels * (arr.dtype.itemsize + 1 + _THINNING_BYTES_PER_VOXEL), "label", label,
+        "the label's skeleton (its bounding box)", exponent=0,
+    )  # fmt: skip
     box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
-    return np.asarray(labels[box]) == label, tuple(int(a) for a in lo)
+    return np.asarray(arr[box].compute()) == label, tuple(int(a) for a in lo)
 
 
 def _thin(mask: np.ndarray, skeletonize) -> np.ndarray:
@@ -297,12 +369,6 @@ def centerline_from_labels(
             f"label {label!r} does not occur in labels (values present: {shown}); pass one "
             "of those labels"
         )
-    from .._budget import check_output_size
-
-    check_output_size(
-        float(crop.size) * _THINNING_BYTES_PER_VOXEL, "label", label, "the label's skeleton",
-        exponent=0,
-    )  # fmt: skip
     skel, pad = _thin(crop, skeletonize)
     if not skel.any():
         raise ValueError(f"label {label!r} has an empty skeleton; it is too thin or too small")
