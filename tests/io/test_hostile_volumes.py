@@ -4,15 +4,19 @@ billion chunks, oversized zarr metadata and NIfTI header extensions. (The DICOM 
 FIFOs in a folder, deflate bombs, one graph layer per series, slices with their own pixel
 description — are in test_dicom_frames.py.)"""
 
+import itertools
 import json
 import os
 import subprocess
 import sys
+import tempfile
 
 import nibabel as nib
 import numpy as np
 import pytest
 import zarr
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from napari_curved_sections.io import open_volume
 from napari_curved_sections.io.volumes import nifti as nifti_mod
@@ -86,3 +90,78 @@ def test_a_huge_nifti_header_extension_is_refused_before_it_is_read(tmp_path, mo
     monkeypatch.setattr(nifti_mod, "MAX_HEADER_BYTES", 2**20)
     with pytest.raises(ValueError, match=r"vox_offset.*header extensions, more than 1 MiB"):
         open_volume(tmp_path / name)
+
+
+def _multi_member_nii_gz(path, data, members, *, declare=None):
+    """A .nii.gz written as ``members`` gzip members (header first), as pigz / cat do."""
+    import gzip
+
+    img = nib.Nifti1Image(data, np.eye(4))
+    img.header.set_data_dtype(data.dtype)
+    hdr = img.header.copy()
+    if declare is not None:
+        hdr.set_data_shape(declare)
+    hdr["vox_offset"] = 352
+    raw = hdr.binaryblock + b"\0" * 4
+    body = data.tobytes(order="F")
+    cuts = np.linspace(0, len(body), members + 1).astype(int)
+    with open(path, "wb") as fh:
+        fh.write(gzip.compress(raw))
+        for a, b in itertools.pairwise(cuts):
+            fh.write(gzip.compress(body[a:b]))
+
+
+@settings(max_examples=8, deadline=None)
+@given(members=st.integers(1, 5), frame=st.sampled_from([None, 0, 2, "all"]))
+def test_a_multi_member_nii_gz_reads_right_in_one_pass(members, frame):
+    rng = np.random.default_rng(members)
+    data = rng.integers(-500, 500, (7, 6, 5, 3)).astype(np.int16)
+    if frame is None:
+        data = data[..., 0]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "v.nii.gz")
+        _multi_member_nii_gz(path, data, members)
+        vol = open_volume(path, frame=frame)
+        passes = []
+        real = nifti_mod._GzipData._read
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(nifti_mod._GzipData, "_read", lambda self: passes.append(1) or real(self))
+            arr = vol.levels[0]
+            last, first = arr[-1:].compute(), arr[:1].compute()  # a backward seek
+            whole = arr.compute()
+    assert len(passes) == 1  # read once, never restarted from the first byte
+    want = data.T if frame in (None, "all") else data[..., frame].T  # (T,) K, J, I
+    np.testing.assert_array_equal(whole, want)
+    np.testing.assert_array_equal(last, want[-1:])
+    np.testing.assert_array_equal(first, want[:1])
+
+
+def test_a_nii_gz_declaring_more_than_the_budget_is_refused_before_reading(tmp_path):
+    from napari_curved_sections._budget import output_budget
+
+    path = tmp_path / "big.nii.gz"
+    _multi_member_nii_gz(path, np.zeros((64, 64, 64), np.int16), 4)  # 512 KiB of data
+    with output_budget(256 * 1024):
+        with pytest.raises(ValueError, match=r"big\.nii\.gz: its data take 512 KiB, more than "
+                           r"the memory budget of 256 KiB.*gunzip it to \.nii"):  # fmt: skip
+            open_volume(path)
+    assert open_volume(path).shape == (64, 64, 64)  # fits the default budget
+
+
+def test_a_nii_gz_declaring_more_than_deflate_can_hold_is_refused_up_front(tmp_path):
+    path = tmp_path / "lying.nii.gz"
+    # 4 KiB of data, a header declaring 1024^3 int16 (2 GiB): no gzip of this size holds it
+    _multi_member_nii_gz(path, np.zeros((16, 16, 8), np.int16), 3, declare=(1024,) * 3)
+    with pytest.raises(ValueError, match=r"lying\.nii\.gz: truncated \.nii\.gz: the header "
+                       r"declares 2 GiB of data"):  # fmt: skip
+        open_volume(path)
+
+
+def test_a_truncated_multi_member_nii_gz_is_one_error_at_the_first_read(tmp_path):
+    path = tmp_path / "cut.nii.gz"
+    _multi_member_nii_gz(path, np.ones((40, 40, 40), np.int16), 3)
+    blob = path.read_bytes()
+    path.write_bytes(blob[: len(blob) * 2 // 3])
+    vol = open_volume(path)
+    with pytest.raises(ValueError, match=r"cut\.nii\.gz: (truncated|cannot read the data)"):
+        vol.levels[0].compute()

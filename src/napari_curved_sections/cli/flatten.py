@@ -225,7 +225,8 @@ def _flatten(args) -> list:
     jobs, skipped = _select(doc, args)
     out = _out_dir(args.out)
     _refuse_overlap(out, args)
-    vol = _open(open_volume, args)
+    with output_budget(args.memory_budget) if args.memory_budget else contextlib.nullcontext():
+        vol = _open(open_volume, args)  # a .nii.gz is read whole: checked against it
     first = vol.frame(0)  # the geometry of every frame (--frame all)
     if getattr(args, "photometric", "auto") == "rgb":
         from ..sampling.colour import check_rgb

@@ -115,10 +115,11 @@ def open_volumes(path, *, frame=None) -> list:
     kind = volume_kind(p)
     if kind not in ("nifti", "dicom"):
         frame = None  # other formats have no frames: a session's zarr / TIFF / .npy volume
-    if p.name.lower().endswith(".gz") and not p.is_dir() and kind == "nifti":
-        check_gzip(p)
     if kind != "dicom" or not p.is_dir():
-        return [(open_volume(p, frame=frame), None)]
+        vol = open_volume(p, frame=frame)  # a .nii.gz too large is refused before the check
+        if p.name.lower().endswith(".gz") and kind == "nifti":
+            check_gzip(p, max_output=vol.metadata.get("data_end"))
+        return [(vol, None)]
     found = list_dicom_series(p)
     if len(found) <= 1:
         return [(open_volume(p, frame=frame), None)]

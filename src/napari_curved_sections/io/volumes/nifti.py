@@ -102,6 +102,13 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
         )
     spatial, n_frames, frame = _dims(shape, frame, src)
     _check_size(path, gz, offset, int(np.prod(shape)) * raw.itemsize)
+    frame_bytes = int(np.prod(spatial)) * raw.itemsize
+    if frame == "all":
+        span = (0, frame_bytes * n_frames)
+    else:
+        span = (frame_bytes * frame, frame_bytes * (frame + 1))
+    if gz:
+        _check_gz_read(path, offset, span)
     affine = check_affine(ras_to_world_affine(ras), src)
     scaled = not (slope == 1.0 and inter == 0.0) and not rgb
     if rgb:
@@ -114,6 +121,10 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
     if frame == "all" and n_frames == 1:
         which = 0 if len(shape) > 3 else None
     frame_proxy = _Frame(proxy, spatial, which, out, src, n_frames=n_frames, rgb=rgb)
+    if gz:
+        frame_proxy.whole = _GzipData(path, offset + span[0], span[1] - span[0], raw,
+                                      frame_proxy.shape[: 4 if which == "all" else 3])  # fmt: skip
+        frame_proxy.scaling = (slope, inter) if scaled else None
     arr = _lazy(frame_proxy, raw.itemsize, gz, path)
     units = _UNITS.get(xyz_unit, "mm")
     meta = {
@@ -129,12 +140,93 @@ def open_nifti(path, *, frame=None) -> OpenedVolume:
         "frame": frame,
         "n_frames": n_frames,
         "units_in_header": xyz_unit,
+        "data_end": int(offset + span[1]),
     }
     if rgb:
         meta["colour"] = "rgb"
     return OpenedVolume.from_affine(
         [arr], affine, units, src, meta, time_axis=frame_proxy.frame == "all"
     )
+
+
+#: Most bytes deflate can inflate one compressed byte to (1032:1 for a run of one byte),
+#: with some slack for the gzip members' headers.
+MAX_DEFLATE_RATIO = 1040
+
+
+def _check_gz_read(path: Path, offset: int, span: tuple) -> None:
+    """Refuse a ``.nii.gz`` whose data cannot be read within the memory budget or that
+    cannot hold what its header declares, before anything is decompressed.
+
+    gzip cannot seek: the data (the frame asked for) are decompressed once, in one pass,
+    and held (:class:`_GzipData`), so they must fit the memory budget; a file declaring
+    more than :data:`MAX_DEFLATE_RATIO` times its compressed size is truncated or lying
+    (one pass through a multi-member stream of zeros would take minutes to say so)."""
+    from ..._budget import default_budget, format_bytes
+
+    need = span[1] - span[0]
+    limit = default_budget()
+    if need > limit:
+        raise ValueError(
+            f"{path}: its data take {format_bytes(need)}, more than the memory budget of "
+            f"{format_bytes(limit)}; a .nii.gz is decompressed whole (gzip cannot seek): "
+            "gunzip it to .nii (memory-mapped, read in pieces) or raise the memory budget "
+            "(memory_budget= / --memory-budget)"
+        )
+    size = path.stat().st_size
+    if offset + span[1] > MAX_DEFLATE_RATIO * size:
+        raise ValueError(
+            f"{path}: truncated .nii.gz: the header declares {format_bytes(span[1])} of "
+            f"data, but {format_bytes(size)} of gzip can hold at most "
+            f"{format_bytes(MAX_DEFLATE_RATIO * size)}; the file is incomplete or its header "
+            "is wrong"
+        )
+
+
+class _GzipData:
+    """The data of a ``.nii.gz`` (one frame, or all), decompressed once on first use — one
+    pass through the stream, members included — and held: chunks are then slices of it
+    (a lazily read gzip restarts from its first byte at every backward seek)."""
+
+    def __init__(self, path: Path, start: int, nbytes: int, dtype: np.dtype, shape: tuple):
+        import threading
+
+        self.path, self.start, self.nbytes = path, int(start), int(nbytes)
+        self.dtype, self.shape = dtype, tuple(int(n) for n in shape)
+        self._array = None
+        self._lock = threading.Lock()
+
+    def array(self) -> np.ndarray:
+        """The data, ``(I, J, K[, T])`` in the file's dtype (read on the first call)."""
+        with self._lock:
+            if self._array is None:
+                self._array = self._read()
+            return self._array
+
+    def _read(self) -> np.ndarray:
+        import gzip
+        import zlib
+
+        buf = np.empty(self.nbytes, np.uint8)
+        try:
+            with gzip.open(self.path, "rb") as fh:
+                fh.seek(self.start)  # forward: decompressed and dropped, constant memory
+                got, view = 0, memoryview(buf)
+                while got < self.nbytes:
+                    n = fh.readinto(view[got : got + (1 << 24)])
+                    if not n:
+                        break
+                    got += n
+        except (OSError, EOFError, zlib.error) as exc:
+            raise ValueError(
+                f"{self.path}: cannot read the data (corrupt .nii.gz): {_short(exc)}"
+            ) from None
+        if got < self.nbytes:
+            raise ValueError(
+                f"{self.path}: truncated .nii.gz: the data end after {got} of {self.nbytes} "
+                "bytes; the file is incomplete"
+            )
+        return buf.view(self.dtype).reshape(self.shape, order="F")
 
 
 def _check_header_size(path: Path, gz: bool) -> None:
@@ -172,11 +264,12 @@ def _check_header_size(path: Path, gz: bool) -> None:
         )
 
 
-def check_gzip(path, *, max_bytes=64 * 2**20) -> None:
+def check_gzip(path, *, max_bytes=64 * 2**20, max_output=None) -> None:
     """Decompress a ``.gz`` file once (constant memory) to find truncation or corruption.
 
     A lazily opened ``.nii.gz`` otherwise reports a damaged stream only when a read reaches
-    it. Files larger than ``max_bytes`` (compressed) are not checked.
+    it. Files larger than ``max_bytes`` (compressed) are not checked; with ``max_output``
+    the check stops after that many decompressed bytes (the end of the data read).
 
     Raises
     ------
@@ -189,12 +282,15 @@ def check_gzip(path, *, max_bytes=64 * 2**20) -> None:
     if path.stat().st_size > max_bytes:
         return
     d = zlib.decompressobj(16 + zlib.MAX_WBITS)
+    out = 0
     try:
         with open(path, "rb") as fh:
             while not d.eof and (data := fh.read(2**20)):
                 while data and not d.eof:
-                    d.decompress(data, 2**22)  # bounded output: a zip bomb stays small
+                    out += len(d.decompress(data, 2**22))  # bounded: a zip bomb stays small
                     data = d.unconsumed_tail
+                    if max_output is not None and out >= max_output:
+                        return
     except zlib.error as exc:
         raise ValueError(f"{path}: corrupt gzip stream ({exc}); the file is damaged") from None
     if not d.eof:
@@ -251,6 +347,7 @@ class _Frame:
     def __init__(self, proxy, shape, frame, dtype, source, *, n_frames=1, rgb=False):
         self.proxy, self.frame, self.dtype, self.source = proxy, frame, dtype, source
         self.rgb = rgb
+        self.whole, self.scaling = None, None  # a .nii.gz: its _GzipData, (slope, inter)
         grid = tuple(shape) + ((int(n_frames),) if frame == "all" else ())
         self.shape = grid + ((3,) if rgb else ())
         self.ndim = len(self.shape)
@@ -260,6 +357,15 @@ class _Frame:
         key = (*key, *(slice(None),) * (self.ndim - len(key)))
         channels = key[-1] if self.rgb else None
         key = key[:-1] if self.rgb else key
+        if self.whole is not None:  # .nii.gz: held after one pass
+            block = self.whole.array()[key]
+            if self.scaling is not None:
+                from nibabel.volumeutils import apply_read_scaling
+
+                block = apply_read_scaling(block, *self.scaling)
+            if self.rgb:
+                block = np.stack([block["R"], block["G"], block["B"]], axis=-1)[..., channels]
+            return np.asarray(block, dtype=self.dtype)
         if self.frame not in (None, "all"):
             key = (*key, self.frame)
         try:
