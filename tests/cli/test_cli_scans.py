@@ -223,3 +223,19 @@ def test_a_dicom_folder_with_two_series_needs_series(tmp_path, cli_error):
     assert mask.mean() > 0.5
     # trilinear sampling is linear in the data: floor(v / 2) differs from v / 2 by < 0.5
     np.testing.assert_allclose(half[mask], full[mask] / 2, atol=0.5)
+
+
+@pytest.mark.parametrize("frame", [[], ["--frame", "1"], ["--frame", "all"]])
+def test_a_session_of_a_4d_series_matches_every_frame_of_it(tmp_path, capsys, frame):
+    vol = open_volume(EXAMPLE4D, frame="all")
+    assert vol.shape[0] == 2 and len(vol.shape) == 4  # the 4D layer's shape, frame axis first
+    c = vol.affine @ np.r_[(np.asarray(vol.shape[1:]) - 1) / 2, 1.0]
+    sheet = (
+        [list(c[:3] + [-4, -30, -40]), list(c[:3] + [3, 30, -40])],
+        [list(c[:3] + [-4, -30, 40]), list(c[:3] + [3, 30, 40])],
+    )
+    rec = volume_spec(EXAMPLE4D, vol.affine, vol.shape, vol.levels[0].dtype, "mm")
+    doc = _doc(tmp_path / "d.curved.json", [sheet], source_volume=rec)
+    capsys.readouterr()
+    assert main(["flatten", str(doc), EXAMPLE4D, *frame, "--out", str(tmp_path / "o")]) == 0
+    assert "differs" not in capsys.readouterr().err  # was: shape (…) (recorded (2, …))

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from napari_curved_sections.io import Document, DocumentError
 from napari_curved_sections.io.provenance import (
@@ -76,3 +78,18 @@ def test_geometry_differences_name_each_difference():
     assert f"{np.degrees(0.1):.3g} degrees" in angle
     (size,) = geometry_differences(spec, affine=bigger, shape=(10, 20, 30))
     assert size.startswith("voxel size (3, 1.5, 0.75)")
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    zyx=st.tuples(*[st.integers(5, 300)] * 3),
+    frames=st.integers(1, 50),
+    channels=st.sampled_from([None, 1, 3, 4]),
+)
+def test_spatial_shape_of_frames_and_channels(zyx, frames, channels):
+    from napari_curved_sections.io.provenance import spatial_shape
+
+    tail = () if channels is None else (channels,)
+    assert spatial_shape(zyx) == zyx
+    assert spatial_shape((*zyx, *tail)) == zyx
+    assert spatial_shape((frames, *zyx, *tail)) == zyx

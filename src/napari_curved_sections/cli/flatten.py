@@ -369,7 +369,7 @@ def _geometry(vol, doc, args):
     """The data index → world affine to sample with (file, document record or flags)."""
     import numpy as np
 
-    from ..io.provenance import geometry_differences
+    from ..io.provenance import geometry_differences, spatial_shape
 
     rec = doc.source_volume
     if args.scale is not None or args.translate is not None:
@@ -388,12 +388,12 @@ def _geometry(vol, doc, args):
                     f"{rec.source!r}: {'; '.join(diff)}\n"
                 )
         return vol.affine
-    if rec is not None and tuple(rec.shape[:3]) == vol.shape[:3]:
+    if rec is not None and spatial_shape(rec.shape) == spatial_shape(vol.shape):
         return np.asarray(rec.affine, dtype=float)
     if rec is not None:
         sys.stderr.write(
             f"warning: {vol.source} has no geometry and its shape {vol.shape[:3]} is not the "
-            f"document's volume's {tuple(rec.shape[:3])}; sampling with 1 voxel = 1 unit "
+            f"document's volume's {spatial_shape(rec.shape)}; sampling with 1 voxel = 1 unit "
             "(pass --scale / --translate)\n"
         )
     return vol.affine

@@ -22,6 +22,7 @@ __all__ = [
     "geometry_differences",
     "outside_document",
     "resolve_source",
+    "spatial_shape",
     "volume_spec",
     "with_document_path",
 ]
@@ -123,18 +124,28 @@ def outside_document(spec: VolumeSpec, document=None) -> str | None:
     return None
 
 
+def spatial_shape(shape) -> tuple:
+    """The ``(Z, Y, X)`` of a volume's shape: ``(Z, Y, X)``, ``(Z, Y, X, C<=4)``, a time
+    series ``(T, Z, Y, X)`` (a 4D layer: frame axis first) or ``(T, Z, Y, X, C)``."""
+    shape = tuple(int(n) for n in shape)
+    if (len(shape) == 4 and shape[-1] > 4) or len(shape) >= 5:
+        return shape[1:4]
+    return shape[:3]
+
+
 def geometry_differences(spec: VolumeSpec, *, affine, shape, dtype=None, units=None) -> list:
     """What differs between a recorded volume and an open one, one phrase per difference.
 
-    Compares the spatial shape, the voxel size, the origin (world position of voxel 0),
-    the direction of the voxel axes (angle), the dtype and the units. Empty when they
-    agree (to 1e-4 voxel for lengths).
+    Compares the spatial shape (:func:`spatial_shape`: a session of a 4D series records
+    the frame axis, a frame of it is the same volume), the voxel size, the origin (world
+    position of voxel 0), the direction of the voxel axes (angle), the dtype and the
+    units. Empty when they agree (to 1e-4 voxel for lengths).
     """
     out = []
     rec = np.asarray(spec.affine, dtype=np.float64)
     now = np.asarray(affine, dtype=np.float64)
-    if tuple(spec.shape[:3]) != tuple(int(n) for n in tuple(shape)[:3]):
-        out.append(f"shape {tuple(int(n) for n in shape)[:3]} (recorded {tuple(spec.shape[:3])})")
+    if spatial_shape(spec.shape) != spatial_shape(shape):
+        out.append(f"shape {spatial_shape(shape)} (recorded {spatial_shape(spec.shape)})")
     v_rec = np.linalg.norm(rec[:3, :3], axis=0)
     v_now = np.linalg.norm(now[:3, :3], axis=0)
     tol = _TOL * float(min(v_rec.min(), v_now.min()))
