@@ -134,6 +134,13 @@ def add_flatten_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--memory-budget", type=byte_size, metavar="BYTES", help="chunk bytes held at once"
     )
+    p.add_argument(
+        "--missing-chunks",
+        choices=("error", "fill"),
+        default="error",
+        help="chunk files absent from a zarr volume: error = exit 3 naming them (an "
+        "interrupted copy), fill = read them as the fill value (a sparse array; default error)",
+    )
     p.add_argument("--level", type=int, metavar="L", help="pyramid level to sample")
     p.add_argument(
         "--scale", type=positive_float, nargs=3, metavar=("Z", "Y", "X"), help="voxel size"
@@ -211,7 +218,8 @@ def _numeric_failure(exc: BaseException) -> bool:
 
 
 def _flatten(args) -> list:
-    """Flatten every selected surface; returns the summaries of those mostly outside."""
+    """Flatten every selected surface; returns the summaries of those mostly outside and
+    the error lines of those that read absent zarr chunks (both: exit 3)."""
     from .._budget import output_budget
     from ..io import DocumentError, load_document
     from ..io.volumes import open_volume
@@ -244,7 +252,7 @@ def _flatten(args) -> list:
     for name, d in renamed:
         sys.stderr.write(f"note: surface {name!r} is written to {d!r} (its name collides)\n")
     budget = output_budget(args.memory_budget) if args.memory_budget else contextlib.nullcontext()
-    missed = []
+    missed, incomplete = [], []
     with (
         locked(out),
         budget,
@@ -258,6 +266,7 @@ def _flatten(args) -> list:
             except OutputConflict as exc:
                 raise UsageError(f"surface {name!r}: {exc}") from None
         for name, spec in jobs:
+            absent = _absent(vol)
             try:
                 summary = _one(
                     name, surfaces[name], spec, vol, affine, units, out, args, client,
@@ -283,11 +292,36 @@ def _flatten(args) -> list:
                 print(_format(summary), flush=True)
             if summary["inside"] < args.min_inside:
                 missed.append(summary)
+            if _absent(vol) > absent:
+                incomplete.append(_absent_note(name, vol, _absent(vol) - absent, args))
     for name, why in skipped:
         sys.stderr.write(f"skipped: surface {name!r}: {why}\n")
     for s in missed:
         sys.stderr.write(f"error: surface {s['surface']!r} {_miss_reason(s, vol, args)}\n")
-    return missed
+    for note in incomplete:
+        sys.stderr.write(note)
+    return missed + [n for n in incomplete if n.startswith("error")]
+
+
+def _absent(vol) -> int:
+    """Chunk files of a zarr volume found absent so far (0 for other formats)."""
+    return vol.missing_chunks.count if vol.missing_chunks is not None else 0
+
+
+def _absent_note(name, vol, n, args) -> str:
+    """The line for ``n`` chunk files a surface read that were absent (methods §11)."""
+    eg = ", ".join(vol.missing_chunks.examples())
+    if args.missing_chunks == "fill":
+        return (
+            f"note: surface {name!r}: {n} chunk file(s) absent from {vol.source!r} "
+            f"(e.g. {eg}) read as the fill value (--missing-chunks fill)\n"
+        )
+    return (
+        f"error: surface {name!r} read {n} chunk file(s) absent from {vol.source!r} (e.g. "
+        f"{eg}) as the fill value: an interrupted copy lacks chunks of data, a sparse zarr "
+        "omits chunks equal to the fill value; copy the volume again, or pass "
+        "--missing-chunks fill if it is sparse\n"
+    )
 
 
 #: numpy's words for a header that disagrees with its data, and what they mean.

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import stat
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ import numpy as np
 from ...units import short_unit
 from .opened import OpenedVolume, spatial, without_geometry
 
-__all__ = ["open_zarr"]
+__all__ = ["MissingChunks", "open_zarr"]
 
 #: largest zarr.json / .zattrs / .zarray / .zgroup read
 MAX_METADATA_BYTES = 16 * 2**20
@@ -32,7 +33,7 @@ MAX_METADATA_BYTES = 16 * 2**20
 MAX_LEVELS = 32
 #: most dask chunks of one level (more storage chunks are read several per dask chunk)
 MAX_DASK_CHUNKS = 65_536
-_METADATA = ("zarr.json", ".zattrs", ".zarray", ".zgroup")
+_METADATA = ("zarr.json", ".zattrs", ".zarray", ".zgroup", ".zmetadata")
 
 
 def open_zarr(path: Path) -> OpenedVolume:
@@ -40,15 +41,17 @@ def open_zarr(path: Path) -> OpenedVolume:
     import zarr
 
     _check_metadata_sizes(path)
-    node = zarr.open(store=_safe_store(path), mode="r")
+    missing = MissingChunks()
+    node = zarr.open(store=_safe_store(path, missing), mode="r")
     if isinstance(node, zarr.Array):
-        return without_geometry(_dask(node, path), path, "zarr")
+        return _with(without_geometry(_dask(node, path), path, "zarr"), missing)
     attrs = dict(node.attrs)
     ms = attrs.get("ome", {}).get("multiscales") or attrs.get("multiscales")
     if not ms:
         arrays = [k for k, _ in node.arrays()]
         if len(arrays) == 1:
-            return without_geometry(_dask(node[arrays[0]], path), path, "zarr")
+            vol = without_geometry(_dask(node[arrays[0]], path), path, "zarr")
+            return _with(vol, missing)
         raise ValueError(
             f"volume {str(path)!r}: a zarr group without OME multiscales metadata; give the "
             "path of the array inside it"
@@ -83,7 +86,7 @@ def open_zarr(path: Path) -> OpenedVolume:
         elif t.get("type") == "translation":
             shift = shift + np.asarray(t["translation"][-3:], float)
     unit = units.pop() if len(units) == 1 else None
-    return OpenedVolume(
+    vol = OpenedVolume(
         levels,
         scale,
         shift,
@@ -91,6 +94,58 @@ def open_zarr(path: Path) -> OpenedVolume:
         str(path),
         metadata={"format": "ome-zarr", "path": str(path), "ngff_version": _ngff(attrs, m)},
     )
+    return _with(vol, missing)
+
+
+class MissingChunks:
+    """The chunk files a zarr volume was asked for and did not have (read as the fill
+    value), collected while it is read: ``count`` and a few ``examples`` (store keys).
+
+    zarr omits chunks equal to the fill value (zarr 3 and zarr 2.11+ by default), so a
+    missing chunk alone is not an error: a sparse array is valid, an interrupted copy
+    looks the same. The caller decides (the CLI exits non-zero unless told the array is
+    sparse, ``--missing-chunks fill``; methods §11)."""
+
+    def __init__(self, token: str | None = None):
+        import threading
+        import uuid
+
+        self.keys: set = set()
+        self._lock = threading.Lock()
+        self.token = token or uuid.uuid4().hex
+        _COLLECTORS[self.token] = self
+
+    def __reduce__(self):
+        # a copy (dask and zarr pickle the store) is the same collector in this process;
+        # a dask.distributed worker gets its own: with --scheduler, absent chunks read
+        # there are not counted
+        return _collector, (self.token,)
+
+    def add(self, key: str) -> None:
+        with self._lock:
+            self.keys.add(key)
+
+    @property
+    def count(self) -> int:
+        """How many distinct chunk files were missing so far."""
+        return len(self.keys)
+
+    def examples(self, n: int = 3) -> list:
+        """Up to ``n`` of the missing keys, sorted."""
+        with self._lock:
+            return sorted(self.keys)[:n]
+
+
+_COLLECTORS: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+
+
+def _collector(token: str) -> MissingChunks:
+    return _COLLECTORS.get(token) or MissingChunks(token)
+
+
+def _with(vol: OpenedVolume, missing: MissingChunks) -> OpenedVolume:
+    vol.missing_chunks = missing
+    return vol
 
 
 def _check_axes(path: Path, names: list, ds: dict, shared: list, ndim: int) -> None:
@@ -150,10 +205,11 @@ def _dask(arr, path: Path):
     return da.from_zarr(arr, chunks=tuple(chunks))
 
 
-def _safe_store(path: Path):
+def _safe_store(path: Path, missing: MissingChunks | None = None):
     """A read-only zarr LocalStore that ``stat``s every file before opening it: a FIFO,
     socket or device where a chunk or metadata file should be is refused (opening it
-    would block), naming the file."""
+    would block), naming the file; a chunk file that does not exist is added to
+    ``missing``."""
     from zarr.storage import LocalStore
 
     class _RegularFilesOnly(LocalStore):
@@ -168,6 +224,8 @@ def _safe_store(path: Path):
                     f"volume {str(path)!r}: {key} is not a regular file (a FIFO, socket or "
                     "device); the copy is damaged — restore the file"
                 )
+            if mode is None and missing is not None and key.rsplit("/", 1)[-1] not in _METADATA:
+                missing.add(key)
             return await super().get(key, prototype, byte_range)
 
     return _RegularFilesOnly(str(path), read_only=True)

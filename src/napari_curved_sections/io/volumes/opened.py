@@ -52,6 +52,9 @@ class OpenedVolume:
         (``open_volume(path, frame="all")``), ``(T, Z, Y, X[, C])``; :meth:`frame` gives one
         3D frame. ``scale``, ``translate`` and ``affine`` are the spatial geometry of every
         frame.
+    missing_chunks : MissingChunks or None
+        zarr volumes: the chunk files read so far that were absent (read as the fill
+        value; :class:`~.ome_zarr.MissingChunks`). None for other formats.
     """
 
     levels: list
@@ -63,6 +66,7 @@ class OpenedVolume:
     metadata: dict = field(default_factory=dict)
     has_geometry: bool = True
     time_axis: bool = False
+    missing_chunks: object = None
 
     def __post_init__(self):
         if self.affine is None:
