@@ -5,7 +5,7 @@ import pytest
 from qtpy.QtWidgets import QApplication
 
 from napari_curved_sections.plugin import viewer_api as api
-from napari_curved_sections.plugin.panel import ENTRIES, CurvedSectionsPanel
+from napari_curved_sections.plugin._qt.panel import ENTRIES, CurvedSectionsPanel
 from napari_curved_sections.plugin.viewer_api_flat import flat_views
 
 PLUGIN = "napari-curved-sections"
@@ -163,7 +163,7 @@ def phantom_room(sized, qtbot):
     all made from the panel as a person would."""
     import warnings
 
-    from napari_curved_sections.plugin.panel import panel_of
+    from napari_curved_sections.plugin._qt.panel import panel_of
 
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
@@ -329,6 +329,24 @@ def test_each_vessel_tool_is_on_screen_without_scrolling(sized, phantom_room):
         assert not area.verticalScrollBar().isVisible(), name
         button = page._call_button.native
         assert button.isVisible() and button.visibleRegion().boundingRect().height() > 0
+    # every tab title is on screen (no tab behind the tab bar's scroll arrows)
+    for tabs in (panel.tabs, panel.vessel_tabs):
+        bar = tabs.tabBar()
+        assert bar.tabRect(tabs.count() - 1).right() <= tabs.width(), tabs.tabText(
+            tabs.count() - 1
+        )
+    # the CPR's export folds out under its form
+    from superqt import QCollapsible
+
+    panel.show_entry("Straightened CPR")
+    (fold,) = [
+        c for c in panel.findChildren(QCollapsible) if c.isAncestorOf(panel.cpr_export.native)
+    ]
+    assert not fold.isExpanded()
+    fold.expand(animate=False)
+    QApplication.processEvents()
+    assert panel.cpr_export._call_button.native.isVisible()
+    fold.collapse(animate=False)
     # structures by name, from the labels layer's features
     box = panel.sections.structure_box
     names = [box.itemText(i) for i in range(box.count())]

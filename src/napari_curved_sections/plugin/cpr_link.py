@@ -105,8 +105,9 @@ class CPRLinking(LinkedView):
 
     def view_layers(self) -> list:
         """This CPR's layers in the flat canvas."""
-        return [self.layer, self.folded_layer, self.cursor_layer, self.measure_layer,
-                self.pick_layer]  # fmt: skip
+        layers = [self.layer, self.folded_layer, self.cursor_layer, self.measure_layer,
+                  self.pick_layer, self.handles_layer]  # fmt: skip
+        return [ly for ly in layers if ly is not None]
 
     def flat_layers(self) -> list:
         """This CPR's layers in the flat canvas (:meth:`view_layers`)."""
@@ -164,9 +165,9 @@ class CPRLinking(LinkedView):
         try:
             self.measure(self.measure_layer, len(self.measure_layer.data) - 1)
         except ValueError as exc:  # MeasurementError is a ValueError
-            from napari.utils.notifications import show_error
+            from .feedback import notify
 
-            show_error(f"{self.name}: measurement not made: {exc}")
+            notify("error", f"{self.name}: measurement not made: {exc}")
 
     def measure(self, shapes_layer=None, index: int = -1) -> dict:
         """Measure a shape drawn on the CPR, in 3D on the CPR's flat mesh.

@@ -3,7 +3,9 @@
 A session is the :class:`~napari_curved_sections.io.Document` of the viewer's marker
 curves (world ``(z, y, x)`` control points), the volumes used (layer name, file or sample,
 geometry, shape, dtype, units), the ruled and Coons surfaces built on them (kind, curve
-names, width, θ, display resolution, texture order, *its own volume*), each surface's flat
+names, width, θ, display resolution, texture order, *its own volume*), the surfaces found
+in a labels, image or mesh layer (``sheets``: source layer and its file record, label,
+axis, side, smoothing, method, texture volume; a mesh's triangles), each surface's flat
 view (method, focus, φ / plane normal, Δθ, steps, pixel size, interpolation, slab, extra
 channels, display orientation), the straightened CPRs (curve, volume, width, angle, slab,
 thickness, pixel size) and the cross-section panels (curve, volume, position, size, pixel
@@ -16,8 +18,10 @@ size, labels). The document is validated on load; nothing in it is executed.
   :func:`~.viewer_api.add_ruled_surface` / :func:`~.viewer_api.add_coons_surface` (live,
   linked to the document's volume layer by name, else to the first 3D image layer) and flat
   views with :func:`~.viewer_api_flat.flatten_surface` — and reports napari's null-layer
-  sentinel ``[(None,)]`` (it added the layers itself). A bad document is one error
-  notification naming the bad field; nothing is added then.
+  sentinel ``[(None,)]`` (it adds the layers itself). It returns at once and adds the
+  session one step per event-loop turn under a progress bar (``add_document(staged=True)``;
+  :func:`wait_for_reopen` waits for it in scripts), so the window stays responsive. A bad
+  document is one error notification naming the bad field; nothing is added then.
 * Writer (``File ▸ Save Selected Layers…`` with a ``.curved.json`` name,
   ``viewer.layers.save(path, selected=True, plugin="napari-curved-sections")``):
   :func:`write_curved_json` records the marker-curve Points layers (data mapped to world
@@ -58,6 +62,7 @@ from ._util import find_layer, unwrap
 from .curves import world_points
 from .metadata import FlatViewMeta, MarkerCurveMeta, SurfaceMeta
 from .readers import check_recorded_volume, volume_record
+from .sheets import SHEET_KEY, add_sheet, sheet_entry
 from .state import state_of
 from .surfaces import get_link
 from .volume import VolumeSource
@@ -71,6 +76,7 @@ __all__ = [
     "open_session",
     "read_curved_json",
     "save_session",
+    "wait_for_reopen",
     "write_curved_json",
 ]
 
@@ -113,6 +119,16 @@ class Session:
     cprs: list = field(default_factory=list)
     sections: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    done: bool = True
+
+    def wait(self, timeout: float = 600.0) -> bool:
+        """Process Qt events until a staged reopen (``staged=True``) has added everything;
+        True when done."""
+        if self.done:
+            return True
+        from ._qt.events import wait_until
+
+        return wait_until(lambda: self.done, timeout, nap=0.002)
 
 
 # ---- reader ---------------------------------------------------------------------------
@@ -164,27 +180,29 @@ def read_curved_json(path):
     less precise error.
     """
     import napari
-    from napari.utils.notifications import show_error, show_warning
+
+    from .feedback import notify
 
     if isinstance(path, (list, tuple)):
         path = path[0]
     try:
         doc = load_document(path)
     except DocumentError as exc:
-        show_error(f"Cannot open session: {exc}")
+        notify("error", f"Cannot open session: {exc}")
         return [(None,)]
     viewer = napari.current_viewer()
     if viewer is None:
         if doc.surfaces:
-            show_warning(
+            notify(
+                "warning",
                 f"{os.path.basename(path)}: no open viewer; only the curves are read (open "
-                "the file from a viewer to rebuild the surfaces and flat views)"
+                "the file from a viewer to rebuild the surfaces and flat views)",
             )
         return _curve_layer_data(doc)
     try:
-        add_document(viewer, doc, document_path=path)
+        add_document(viewer, doc, document_path=path, staged=True)
     except DocumentError as exc:
-        show_error(f"Cannot open session: {exc}")
+        notify("error", f"Cannot open session: {exc}")
     return [(None,)]
 
 
@@ -212,7 +230,9 @@ def open_session(viewer, path, *, volume_layer=None) -> Session:
     return add_document(viewer, load_document(path), volume_layer=volume_layer, document_path=path)
 
 
-def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None) -> Session:
+def add_document(
+    viewer, doc: Document, *, volume_layer=None, document_path=None, staged: bool = False
+) -> Session:
     """Add a document's curves, surfaces and flat views to ``viewer``.
 
     The surfaces are checked (built in the core) before anything is added. Surfaces need
@@ -231,6 +251,11 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
         against its folder. A viewer without the recorded volume gets it opened from
         there (a warning says so, or that the file is gone); an open volume whose
         geometry differs from the recorded one gives a warning naming the difference.
+    staged : bool
+        Add one thing per event-loop turn (surfaces textured in the background worker,
+        a napari progress bar) and return at once, so the window stays responsive while
+        a large session reopens; ``Session.done`` turns True (and ``Session.wait()``
+        returns) when everything is in. The File ▸ Open path uses this.
 
     Returns
     -------
@@ -241,14 +266,31 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
     DocumentError
         A surface cannot be built from the document (names ``surfaces[i]``).
     """
-    from napari.utils.notifications import show_warning
-
     viewer = unwrap(viewer)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the live build reports these again, once
         doc.build_surfaces()
     session = Session()
-    for c in doc.curves:
+    steps = _document_steps(viewer, doc, session, volume_layer, document_path, staged)
+    if staged:
+        name = os.path.basename(os.fspath(document_path or "session"))
+        _run_staged(viewer, steps, session, name)
+    else:
+        for step in steps:
+            step()
+    return session
+
+
+def _document_steps(viewer, doc, session, volume_layer, document_path, staged) -> list:
+    """The additions of :func:`add_document`, in order, as calls of no argument; a call
+    may return a callable that says whether the next one can run yet (a surface still
+    building its first texture)."""
+    from .feedback import notify
+
+    steps = []
+    volumes = _Volumes(viewer, doc, volume_layer, document_path, session)
+
+    def add_curve(c):
         layer = api.add_marker_curve(
             viewer,
             np.asarray(c.points, dtype=np.float64),
@@ -257,30 +299,107 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
         )
         layer.mode = "pan_zoom"
         session.curves[c.name] = layer
-    volumes = _Volumes(viewer, doc, volume_layer, document_path, session)
-    for spec in doc.surfaces:
+
+    def add_surface(spec):
         vol = volumes.get(spec.volume, f"surface {spec.name!r}")
         if vol is None:
-            continue
+            return None
         if session.volume_layer is None:
             session.volume_layer = vol
-        link = _add_surface(viewer, spec, session, vol)
+        link = _add_surface(viewer, spec, session, vol, asynchronous=staged)
+        return None if link is None else (lambda: not link.busy)
+
+    def add_flat(spec):
+        link = session.surfaces.get(spec.name)
         if link is not None and spec.flatten is not None:
             channels = [volumes.channel(n, spec.name) for n in spec.channels]
             _add_flat_view(viewer, spec, link, session, [c for c in channels if c is not None])
-    for i, spec in enumerate(doc.cprs):
+
+    def add_cpr(i, spec):
         vol = volumes.get(spec.volume, f"CPR {i} ({spec.curve!r})")
         session.cprs.append(None if vol is None else _add_cpr(viewer, spec, vol, session))
-    for spec in doc.sections:
+
+    def add_section(spec):
         vol = volumes.get(spec.volume, f"cross-section of {spec.curve!r}")
         if vol is not None:
             _add_section(viewer, spec, vol, session)
-    session.cprs = [c for c in session.cprs if c is not None]
-    session.volumes = volumes.found
-    volumes.report()
-    for message in session.warnings:
-        show_warning(message)
-    return session
+
+    def add_sheet_surface(spec):  # a surface found in a labels, image or mesh layer
+        vol = volumes.get(spec.volume, f"surface {spec.name!r}")
+        notes = session.warnings
+        link = None if vol is None else add_sheet(viewer, spec, vol, notes, document_path)
+        if link is not None:
+            session.surfaces[spec.name] = link
+            if spec.flatten is not None:
+                _add_flat_view(viewer, spec, link, session, [])
+
+    def finish():
+        session.cprs = [c for c in session.cprs if c is not None]
+        session.volumes = volumes.found
+        volumes.report()
+        for message in session.warnings:
+            notify("warning", message)
+
+    steps += [lambda c=c: add_curve(c) for c in doc.curves]
+    for spec in doc.surfaces:
+        steps += [lambda spec=spec: add_surface(spec), lambda spec=spec: add_flat(spec)]
+    steps += [lambda i=i, spec=spec: add_cpr(i, spec) for i, spec in enumerate(doc.cprs)]
+    steps += [lambda spec=spec: add_section(spec) for spec in doc.sections]
+    steps += [lambda spec=spec: add_sheet_surface(spec) for spec in doc.sheets]
+    steps.append(finish)
+    return steps
+
+
+def wait_for_reopen(viewer, timeout: float = 600.0) -> bool:
+    """Wait (processing Qt events) until every session being reopened in ``viewer`` by
+    File ▸ Open (staged, see :func:`add_document`) is complete; True when none is left.
+
+    For scripts and tests after ``viewer.open("x.curved.json")``.
+    """
+    from ._qt.events import wait_until
+
+    reopening = state_of(viewer).reopening
+    return wait_until(lambda: not reopening, timeout, nap=0.002)
+
+
+def _run_staged(viewer, steps: list, session: Session, name: str) -> None:
+    """Run ``steps`` one per event-loop turn, under a napari progress bar; a step that
+    returns a readiness check holds the next one until it passes."""
+    from napari.utils import progress
+
+    from ._qt.events import call_soon
+    from .feedback import notify
+
+    session.done = False
+    reopening = state_of(viewer).reopening
+    reopening.append(session)
+    bar = progress(total=len(steps), desc=f"reopening {name}")
+    queue = list(steps)
+    state = {"ready": None}
+
+    def turn():
+        ready = state["ready"]
+        if ready is not None and not ready():
+            call_soon(turn, 20)  # a surface is still building its first texture
+            return
+        state["ready"] = None
+        if not queue:
+            bar.close()
+            session.done = True
+            reopening.remove(session)
+            return
+        step = queue.pop(0)
+        try:
+            state["ready"] = step()
+        except Exception as exc:  # one failed addition must not stop the rest
+            message = f"{name}: not reopened completely: {exc}"
+            session.warnings.append(message)
+            if not queue:  # the last step (the report) failed: say it here
+                notify("warning", message)
+        bar.update(1)
+        call_soon(turn)
+
+    call_soon(turn)
 
 
 class _Volumes:
@@ -368,7 +487,7 @@ def _pick_volume(viewer, name, *, fallback, notes):
     return volumes[0] if volumes and (fallback or name is None) else None
 
 
-def _add_surface(viewer, spec, session, volume):
+def _add_surface(viewer, spec, session, volume, asynchronous: bool = False):
     curves = [session.curves[n] for n in spec.curves]
     common = {
         "resolution": spec.resolution if spec.resolution is not None else 1.0,
@@ -383,10 +502,13 @@ def _add_surface(viewer, spec, session, volume):
                 volume,
                 width=spec.width,
                 theta=spec.theta,
+                asynchronous=asynchronous,
                 **common,
             )
         else:
-            link = api.add_coons_surface(viewer, curves, volume, **common)
+            link = api.add_coons_surface(
+                viewer, curves, volume, asynchronous=asynchronous, **common
+            )
     except ValueError as exc:
         session.warnings.append(f"surface {spec.name!r} not built: {exc}")
         return None
@@ -494,12 +616,13 @@ def write_curved_json(path: str, layer_data: list) -> list[str]:
         warning, so the precise message is shown here instead.)
     """
     import napari
-    from napari.utils.notifications import show_error
+
+    from .feedback import notify
 
     try:
         doc = document_from_layer_data(layer_data, viewer=napari.current_viewer())
     except DocumentError as exc:
-        show_error(f"Cannot save session: {exc}")
+        notify("error", f"Cannot save session: {exc}")
         return []
     save_document(with_document_path(doc, path), path)
     return [os.fspath(path)]
@@ -564,10 +687,16 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
     colors: dict = {}
     surfaces: list = []
     flats: dict = {}
+    sheets: list = []
     units = None
     for data, attrs, ltype in layer_data:
         entry = (attrs.get("metadata") or {}).get(METADATA_KEY)
         role = entry.get("role") if isinstance(entry, dict) else None
+        sheet = (attrs.get("metadata") or {}).get(SHEET_KEY)
+        if ltype == "surface" and isinstance(sheet, dict):
+            sheets.append((attrs["name"], sheet, data))
+            units = units or _unit(attrs)
+            continue
         if ltype == "points" and role == ROLE_MARKER_CURVE:
             pts = _curve_points(_world_points(data, attrs))
             if pts is None:
@@ -591,7 +720,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
                 continue
             if meta.kind == "image" or meta.surface_layer not in flats:
                 flats[meta.surface_layer] = meta
-    if not curves and not surfaces:
+    if not curves and not surfaces and not sheets:
         raise DocumentError(
             "nothing to save: select marker-curve Points layers or surfaces made by "
             "napari-curved-sections"
@@ -631,6 +760,16 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
             if flat.rotate or flat.flip:
                 spec["display"] = {"rotate": flat.rotate, "flip": flat.flip}
         surface_specs.append(spec)
+    sheet_specs = []
+    for name, record, layer_data_ in sheets:
+        spec = sheet_entry(viewer, name, record, layer_data_)
+        spec["volume"] = use_volume(_layer_named(viewer, spec["volume"]), spec["volume"])
+        flat = flats.get(name) or _live_flat(viewer, name)
+        if flat is not None:
+            spec["flatten"] = _flatten_spec(flat)
+            if flat.rotate or flat.flip:
+                spec["display"] = {"rotate": flat.rotate, "flip": flat.flip}
+        sheet_specs.append(spec)
     cprs, sections = _view_specs(viewer, curves, use_volume)
     data = {
         "format": "napari-curved-sections",
@@ -644,6 +783,7 @@ def document_from_layer_data(layer_data, *, viewer=None) -> Document:
         "surfaces": surface_specs,
         "cprs": cprs,
         "sections": sections,
+        "sheets": sheet_specs,
     }
     return Document.from_data(data, source="session")
 

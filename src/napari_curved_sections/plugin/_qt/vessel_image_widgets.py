@@ -13,7 +13,7 @@ from typing import Optional
 import napari
 from magicgui import magic_factory
 
-from . import vessel_image as vi
+from .. import vessel_image as vi
 from .widgets import _curve_choices, _error
 
 __all__ = [
@@ -171,7 +171,7 @@ def make_stenosis_widget(
     except (TypeError, ValueError) as exc:
         _error(exc)
         return
-    from napari.utils.notifications import show_info
+    from ..feedback import notify
 
-    show_info(vi.describe(result))
+    notify("info", vi.describe(result))
     return result

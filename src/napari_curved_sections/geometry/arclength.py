@@ -1,8 +1,8 @@
 """Arc-length parameterization of a marker curve: points, tangents and curvature at ``s``.
 
 A :class:`~napari_curved_sections.geometry.MarkerCurve` is parameterized by chord length
-``u`` (``t = u / knots[-1]``); the vessel tools work in arc length ``s`` (world units, 0 at
-the first control point, ``curve.length`` at the last). :class:`ArcLength` inverts
+``u`` (``t = u / knots[-1]``); frames and the vessel tools work in arc length ``s`` (world
+units, 0 at the first control point, ``curve.length`` at the last). :class:`ArcLength` inverts
 ``s(u) = ∫ |α'(u)| du`` with a composite Gauss-Legendre table and a few Newton steps,
 exact to rounding (the same quadrature as ``MarkerCurve.length``).
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.curves import MarkerCurve
+from .curves import MarkerCurve
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 # Sub-intervals per spline piece: the same quadrature as MarkerCurve._arc_length.
@@ -115,6 +115,28 @@ class ArcLength:
             if np.abs(step).max(initial=0.0) <= done:  # quadratic convergence: 2-3 steps
                 break
         return u.reshape(s.shape)
+
+    def kernel_tables(self) -> tuple:
+        """What :func:`._frame_kernels.frames_at` needs to invert ``s``: ``(knots, coef, a,
+        b, cum, cum[-1] / length, gl_x, gl_w)``, float64 and contiguous."""
+        spline = self.curve._spline
+        return (
+            np.ascontiguousarray(spline.x, dtype=np.float64),
+            np.ascontiguousarray(spline.c, dtype=np.float64),
+            np.ascontiguousarray(self._a, dtype=np.float64),
+            np.ascontiguousarray(self._b, dtype=np.float64),
+            np.ascontiguousarray(self._cum, dtype=np.float64),
+            float(self._cum[-1] / self.length) if self.length > 0 else 1.0,
+            np.ascontiguousarray(_GL_X),
+            np.ascontiguousarray(_GL_W),
+        )
+
+    def knot_arc_lengths(self) -> np.ndarray:
+        """Arc lengths ``s`` of the control points, shape (n,): ``s[0] == 0``, ``s[-1] ==
+        length`` (read off the table: every knot starts one of its sub-intervals)."""
+        knots = self.curve.knots
+        table = self._cum[np.searchsorted(self._a, knots[:-1])]
+        return np.append(table * (self.length / self._cum[-1]), self.length)
 
     def point(self, u) -> np.ndarray:
         """Points ``(..., 3)`` at chord parameters ``u``."""

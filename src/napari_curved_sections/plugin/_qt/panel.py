@@ -19,20 +19,29 @@ from __future__ import annotations
 from qtpy.QtCore import Qt
 from qtpy.QtWidgets import QLabel, QScrollArea, QTabWidget, QVBoxLayout, QWidget
 
-from ._qt.docks import arrange
-from ._qt.measure_table import MeasureTable
-from ._util import unwrap as _unwrap
-from .first_use import start_warmup
+from .._util import unwrap as _unwrap
+from ..first_use import start_warmup
+from ..state import state_of
+from ..vessel_image import describe as describe_stenosis
+from .docks import arrange
 from .flatten_widget import FlattenWidget
-from .sheet_widgets import make_image_surface_widget, make_labels_surface_widget
-from .state import state_of
-from .vessel_image import describe as describe_stenosis
+from .measure_table import MeasureTable
+from .sheet_widgets import (
+    make_image_surface_widget,
+    make_labels_surface_widget,
+    make_mesh_surface_widget,
+)
 from .vessel_image_widgets import (
     make_centerline_between_widget,
     make_segment_lumen_widget,
     make_stenosis_widget,
 )
-from .vessel_widgets import make_centerline_widget, make_cpr_widget, make_cross_sections_widget
+from .vessel_widgets import (
+    make_centerline_widget,
+    make_cpr_widget,
+    make_cross_sections_widget,
+    make_straightened_volume_widget,
+)
 from .widgets import (
     make_coons_widget,
     make_curve_from_shape_widget,
@@ -62,9 +71,16 @@ TAB_TIPS = (
     "Lengths and areas drawn on the flat views, measured in 3D",
     "Straightened CPR, cross-sections with the lumen, centerlines, lumen and stenosis",
 )
-#: the Vessels tab's sub-tabs: (title, tooltip, page attributes with their headings)
+#: the Vessels tab's sub-tabs: (title, tooltip, page attributes with their headings; a
+#: heading starting with "+" is a collapsed section)
 VESSEL_TABS = (
-    ("CPR", "A straightened curved planar reformation along a curve", (("cpr", None),)),
+    (
+        "CPR",
+        "A straightened curved planar reformation along a curve; the straightened volume "
+        "exported to OME-Zarr",
+        # the export folds away: the CPR form stays on screen without scrolling
+        (("cpr", None), ("cpr_export", "+Export the straightened volume (OME-Zarr)")),
+    ),
     (
         "Cross-sections",
         "Sections perpendicular to a curve, with the lumen",
@@ -108,6 +124,17 @@ def _titled(title: str, widget) -> QWidget:
     return box
 
 
+def _collapsed(title: str, widget) -> QWidget:
+    """``widget`` under a heading that unfolds it (folded at first)."""
+    from superqt import QCollapsible
+
+    box = QCollapsible(title)
+    box.setToolTip(f"Click to show or hide: {title}")
+    box.addWidget(getattr(widget, "native", widget))
+    box.collapse(animate=False)
+    return box
+
+
 class CurvedSectionsPanel(QWidget):
     """The plugin's widgets in one tabbed dock.
 
@@ -140,9 +167,11 @@ class CurvedSectionsPanel(QWidget):
         self.coons = make_coons_widget()
         self.from_labels = make_labels_surface_widget()
         self.from_image = make_image_surface_widget()
+        self.from_mesh = make_mesh_surface_widget()
         self.flatten_widget = FlattenWidget(napari_viewer)
         self.measure_table = MeasureTable(napari_viewer)
         self.cpr = make_cpr_widget()
+        self.cpr_export = make_straightened_volume_widget()
         self.sections = make_cross_sections_widget()
         self.centerline = make_centerline_widget()
         self.between = make_centerline_between_widget()
@@ -173,6 +202,7 @@ class CurvedSectionsPanel(QWidget):
                 _titled("Coons surface", self.coons),
                 _titled("Surface from labels", self.from_labels),
                 _titled("Surface from image", self.from_image),
+                _titled("Surface from mesh layer", self.from_mesh),
             ),
             "Surfaces",
         )
@@ -182,7 +212,11 @@ class CurvedSectionsPanel(QWidget):
         self.vessel_tabs = QTabWidget()
         for title, tip, pages in VESSEL_TABS:
             forms = [
-                getattr(self, a).native if head is None else _titled(head, getattr(self, a))
+                getattr(self, a).native
+                if head is None
+                else _collapsed(head[1:], getattr(self, a))
+                if head.startswith("+")
+                else _titled(head, getattr(self, a))
                 for a, head in pages
             ]
             self.vessel_tabs.addTab(_scrolled(*forms), title)
@@ -205,7 +239,7 @@ class CurvedSectionsPanel(QWidget):
         self.tabs.currentChanged.connect(
             lambda i: self.measure_table.refresh() if TABS[i] == "Measure" else None
         )
-        from .defaults import Defaults
+        from ..defaults import Defaults
 
         self.defaults = Defaults(self)
         self.reset_choices()
@@ -223,8 +257,7 @@ class CurvedSectionsPanel(QWidget):
         fw = self.flatten_widget
         for label in (fw.report, fw.roi, fw.eigen):
             label.native.setWordWrap(True)
-        pages = (self.marker, self.from_path, self.ruled, self.cpr, self.sections)
-        for page in (*pages, self.centerline, self.between, self.segment, self.stenosis):
+        for page in self.forms():
             out = getattr(page, "_result_widget", None)
             if out is not None:
                 out.tooltip = "What the last run made or said (read only)"
@@ -256,11 +289,32 @@ class CurvedSectionsPanel(QWidget):
             raise AttributeError(name)
         return getattr(current, name)
 
+    #: every form of the panel, in tab order (one list: choices, tooltips and defaults)
+    FORMS = (
+        "marker",
+        "from_path",
+        "ruled",
+        "coons",
+        "from_labels",
+        "from_image",
+        "from_mesh",
+        "flatten_widget",
+        "cpr",
+        "cpr_export",
+        "sections",
+        "between",
+        "centerline",
+        "segment",
+        "stenosis",
+    )
+
+    def forms(self) -> list:
+        """Every form (magicgui container) of the panel, in tab order."""
+        return [getattr(self, name) for name in self.FORMS]
+
     def reset_choices(self, *_args) -> None:
         """Refresh every page's layer choices, then the defaults that follow the data."""
-        pages = (self.marker, self.from_path, self.ruled, self.coons, self.flatten_widget)
-        pages += (self.from_labels, self.from_image, self.between, self.segment, self.stenosis)
-        for page in (*pages, self.cpr, self.sections, self.centerline):
+        for page in self.forms():
             page.reset_choices()
         self.defaults.apply()
 
