@@ -165,3 +165,16 @@ def test_a_truncated_multi_member_nii_gz_is_one_error_at_the_first_read(tmp_path
     vol = open_volume(path)
     with pytest.raises(ValueError, match=r"cut\.nii\.gz: (truncated|cannot read the data)"):
         vol.levels[0].compute()
+
+
+MNI = "/work/shared/data/mni152_gm_1mm.nii.gz"
+
+
+@pytest.mark.skipif(not os.path.exists(MNI), reason="needs the shared MNI volume")
+def test_a_nii_gz_damaged_mid_stream_is_an_error_when_read_not_wrong_data(tmp_path):
+    gz = open(MNI, "rb").read()
+    path = tmp_path / "damaged.nii.gz"
+    path.write_bytes(gz[:5000] + bytes(3000) + gz[8000:])  # decodes, to the wrong length
+    vol = open_volume(path)
+    with pytest.raises(ValueError, match=r"damaged\.nii\.gz: cannot read the data.*CRC"):
+        vol.levels[0].compute()

@@ -217,6 +217,10 @@ class _GzipData:
                     if not n:
                         break
                     got += n
+                if got == self.nbytes:  # near the stream's end: reach it (gzip checks CRC)
+                    for _ in range(256):  # at most 16 MiB past the data
+                        if not fh.read(1 << 16):
+                            break
         except (OSError, EOFError, zlib.error) as exc:
             raise ValueError(
                 f"{self.path}: cannot read the data (corrupt .nii.gz): {_short(exc)}"
@@ -289,8 +293,8 @@ def check_gzip(path, *, max_bytes=64 * 2**20, max_output=None) -> None:
                 while data and not d.eof:
                     out += len(d.decompress(data, 2**22))  # bounded: a zip bomb stays small
                     data = d.unconsumed_tail
-                    if max_output is not None and out >= max_output:
-                        return
+                    if max_output is not None and out > max_output + 2**20:
+                        return  # past the data's end (their trailer, CRC included, checked)
     except zlib.error as exc:
         raise ValueError(f"{path}: corrupt gzip stream ({exc}); the file is damaged") from None
     if not d.eof:
