@@ -1,4 +1,5 @@
-"""Issue 16, crashes: every kernel entry point validates what it indexes with."""
+"""FlatMesh and its face index validate their arrays (issue 16): read-only, copied,
+reassigned faces checked before locate, fuzzed index arrays a ValueError, never a crash."""
 
 import os
 import subprocess
@@ -6,15 +7,16 @@ import sys
 import textwrap
 from pathlib import Path
 
-import dask.array as da
 import numpy as np
 import pytest
 
-from napari_curved_sections import FlatMesh, extract_texture, sample
+from napari_curved_sections import FlatMesh
 from napari_curved_sections.flatten._locate import FaceIndex
-from napari_curved_sections.sampling import rasterize
 
 SRC = Path(__file__).resolve().parents[2] / "src"
+
+
+XY = [[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]]
 
 
 def _tri_mesh():
@@ -22,64 +24,6 @@ def _tri_mesh():
     xyz = np.c_[np.full(4, 2.0), xy]
     faces = np.array([[0, 1, 2], [1, 3, 2]])
     return FlatMesh(xy, xyz, xy.copy(), faces)
-
-
-# ---- lying dask blocks --------------------------------------------------------------------
-@pytest.mark.parametrize("block", [(1, 1, 1), (9, 9, 9), (8, 8, 7)])
-def test_blocks_of_the_wrong_shape_are_refused_naming_the_array(block):
-    base = da.zeros((16, 16, 16), chunks=8, dtype=np.float32)
-    lying = base.map_blocks(lambda b: np.ones(block, np.float32), dtype=np.float32)
-    pts = np.array([[3.5, 3.5, 3.5], [12.2, 3.0, 9.0]])
-    with pytest.raises(ValueError, match=rf"volume \(dask array '{lying.name}'\).*shape"):
-        sample(lying, pts)
-
-
-def test_blocks_of_the_wrong_dtype_are_refused():
-    base = da.zeros((16, 16, 16), chunks=8, dtype=np.float32)
-    lying = base.map_blocks(lambda b: b.astype(np.float64), dtype=np.float32)
-    with pytest.raises(ValueError, match="dtype float64, but the array declares float32"):
-        sample(lying, [[3.5, 3.5, 3.5]])
-
-
-def test_honest_map_blocks_still_samples_like_numpy():
-    ref = np.random.default_rng(0).random((16, 16, 16))
-    lazy = da.from_array(ref, chunks=5).map_blocks(lambda b: b * 1.0, dtype=ref.dtype)
-    pts = np.random.default_rng(1).uniform(0, 15, (200, 3))
-    np.testing.assert_allclose(sample(lazy, pts)[0], sample(ref, pts)[0], rtol=0, atol=1e-12)
-
-
-# ---- rasterize ----------------------------------------------------------------------------
-XY = [[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]]
-
-
-@pytest.mark.parametrize(
-    "faces, match",
-    [
-        ([[0, 1, 10_000_000]], "index vertex 10000000, but there are 3 vertices"),
-        ([[0, -1, 2]], "index vertex -1"),
-        ([[0, 1]], r"shape \(F, 3\)"),
-        ([[0.5, 1, 2]], "integer vertex indices"),
-    ],
-)
-def test_rasterize_refuses_bad_face_indices(faces, match):
-    with pytest.raises(ValueError, match=match):
-        rasterize(XY, faces, 1.0)
-
-
-def test_rasterize_refuses_vertex_arrays_of_another_length():
-    with pytest.raises(ValueError, match=r"xyz must have shape \(3, 3\)"):
-        rasterize(XY, [[0, 1, 2]], 1.0, xyz=np.zeros((2, 3)))
-    with pytest.raises(ValueError, match=r"uv must have shape \(3, 2\)"):
-        rasterize(XY, [[0, 1, 2]], 1.0, uv=np.zeros((1, 2)))
-    with pytest.raises(ValueError, match=r"normals must have shape \(3, 3\)"):
-        rasterize(XY, [[0, 1, 2]], 1.0, normals=np.zeros((2, 3)))
-
-
-def test_rasterize_refuses_a_bad_shape_or_origin():
-    with pytest.raises(ValueError, match="shape must be positive"):
-        rasterize(XY, [[0, 1, 2]], 1.0, shape=(0, 4))
-    with pytest.raises(ValueError, match="origin must be 2 finite numbers"):
-        rasterize(XY, [[0, 1, 2]], 1.0, origin=[np.nan, 0.0])
 
 
 # ---- FlatMesh / locate --------------------------------------------------------------------
@@ -175,11 +119,3 @@ def test_fuzzed_index_arrays_raise_valueerror_and_never_crash(seed):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]  # a segfault is returncode -11
     assert int(proc.stdout.split()[-1]) > 0
-
-
-def test_extract_texture_on_a_duck_flat_with_bad_faces_is_refused():
-    from types import SimpleNamespace
-
-    flat = SimpleNamespace(xy=np.array(XY), xyz=np.zeros((3, 3)), uv=None, faces=[[0, 1, 7]])
-    with pytest.raises(ValueError, match="index vertex"):
-        extract_texture(flat, np.zeros((4, 4, 4)), pixel_size=1.0)
