@@ -18,10 +18,8 @@ size, labels). The document is validated on load; nothing in it is executed.
   :func:`~.viewer_api.add_ruled_surface` / :func:`~.viewer_api.add_coons_surface` (live,
   linked to the document's volume layer by name, else to the first 3D image layer) and flat
   views with :func:`~.viewer_api_flat.flatten_surface` — and reports napari's null-layer
-  sentinel ``[(None,)]`` (it adds the layers itself). It returns at once and adds the
-  session one step per event-loop turn under a progress bar (``add_document(staged=True)``;
-  :func:`wait_for_reopen` waits for it in scripts), so the window stays responsive. A bad
-  document is one error notification naming the bad field; nothing is added then.
+  sentinel ``[(None,)]`` (it added the layers itself). A bad document is one error
+  notification naming the bad field; nothing is added then.
 * Writer (``File ▸ Save Selected Layers…`` with a ``.curved.json`` name,
   ``viewer.layers.save(path, selected=True, plugin="napari-curved-sections")``):
   :func:`write_curved_json` records the marker-curve Points layers (data mapped to world
