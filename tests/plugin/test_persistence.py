@@ -120,8 +120,7 @@ def test_save_open_round_trip_is_bit_exact(make_viewer, notifications, tmp_path)
     )
 
     v2 = make_viewer()
-    assert v2.open(path, plugin=PLUGIN) == []  # the reader adds the layers itself,
-    assert persistence.wait_for_reopen(v2)  # one step per event-loop turn
+    assert v2.open(path, plugin=PLUGIN) == []  # the reader added the layers itself
     assert notifications["error"] == []
     assert [ly.name for ly in api.marker_curve_layers(v2)] == ["arc", "rim0", "rim1", "rim2"]
     for c in doc.curves:
@@ -335,7 +334,6 @@ def test_round_trip_keeps_roi_and_reference_vector(make_viewer, notifications, t
 
     v2 = make_viewer()
     assert v2.open(path, plugin=PLUGIN) == []
-    assert persistence.wait_for_reopen(v2)
     assert notifications["error"] == []
     reopened = {ctl.surface_layer.name: ctl for ctl in fa.flat_views(v2)}
     for name, old in (("sheet", sheet), ("cpr", radial)):
@@ -475,41 +473,3 @@ def test_a_version_1_session_still_opens(make_viewer, tmp_path):
     assert session.surfaces["s"].volume_layer is viewer.layers["vol"]
     migrated = load_document(path)
     assert migrated.version == 2 and migrated.surface("s").volume == "vol"
-
-
-def test_file_open_reopens_a_session_over_several_event_loop_turns(make_viewer, tmp_path):
-    """Issue 23: File ▸ Open returns at once and adds the session one step per event-loop
-    turn (surfaces textured in the worker); what it adds is what the console's synchronous
-    ``open_session`` adds (pixels equal)."""
-    from qtpy.QtCore import QTimer
-
-    from napari_curved_sections.plugin import vessel
-    from napari_curved_sections.plugin.state import state_of
-
-    v1, a, b = _two_volume_viewer(make_viewer)
-    sheet = api.add_coons_surface(v1, _rims(v1, "r", 15.0), a, name="sheet")
-    ctl = fa.flatten_surface(v1, sheet.layer, method="parallel", pixel_size=1.0)
-    axis = np.array([[20.0, 10.0, 12.0], [24.0, 20.0, 30.0], [30.0, 22.0, 44.0]])
-    centre = api.add_marker_curve(v1, axis, name="centre")
-    cpr = vessel.add_straightened_cpr(v1, centre, b, width=12.0, pixel_size=0.75)
-    saved = {"flat": np.array(ctl.result.image.data), "cpr": np.array(cpr.layer.data)}
-    path = persistence.save_session(v1, tmp_path / "staged")
-
-    v2, a2, b2 = _two_volume_viewer(make_viewer)
-    ticks = []
-    timer = QTimer()
-    timer.timeout.connect(lambda: ticks.append(1))
-    timer.start(5)
-    assert v2.open(path, plugin=PLUGIN) == []
-    (session,) = state_of(v2).reopening  # the reader returned before the session was in
-    assert not session.done and "sheet" not in session.flat_views
-    assert persistence.wait_for_reopen(v2)
-    timer.stop()
-    assert session.done and session.warnings == []
-    assert len(ticks) >= 5  # the event loop ran between the steps
-    new = session.flat_views["sheet"]
-    assert session.surfaces["sheet"].volume_layer is a2
-    np.testing.assert_array_equal(new.result.image.data, saved["flat"])
-    (cpr2,) = session.cprs
-    assert cpr2.volume_layer is b2
-    np.testing.assert_array_equal(cpr2.layer.data, saved["cpr"])

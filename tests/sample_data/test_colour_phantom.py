@@ -82,9 +82,6 @@ def test_colour_session_round_trip(make_napari_viewer, tmp_path):
     assert v1.layers.save(path, selected=True, plugin="napari-curved-sections") == [path]
     v2 = make_napari_viewer(show=True)
     assert v2.open(path, plugin="napari-curved-sections") == []
-    from napari_curved_sections.plugin.persistence import wait_for_reopen
-
-    assert wait_for_reopen(v2)  # File ▸ Open adds a session over several event-loop turns
     vol = v2.layers["phantom colour"]  # reopened from the sample: RGB again
     assert vol.rgb
     new = api.get_link(v2.layers["cpr"])

@@ -74,7 +74,6 @@ __all__ = [
     "open_session",
     "read_curved_json",
     "save_session",
-    "wait_for_reopen",
     "write_curved_json",
 ]
 
@@ -117,16 +116,6 @@ class Session:
     cprs: list = field(default_factory=list)
     sections: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
-    done: bool = True
-
-    def wait(self, timeout: float = 600.0) -> bool:
-        """Process Qt events until a staged reopen (``staged=True``) has added everything;
-        True when done."""
-        if self.done:
-            return True
-        from ._qt.events import wait_until
-
-        return wait_until(lambda: self.done, timeout, nap=0.002)
 
 
 # ---- reader ---------------------------------------------------------------------------
@@ -198,7 +187,7 @@ def read_curved_json(path):
             )
         return _curve_layer_data(doc)
     try:
-        add_document(viewer, doc, document_path=path, staged=True)
+        add_document(viewer, doc, document_path=path)
     except DocumentError as exc:
         notify("error", f"Cannot open session: {exc}")
     return [(None,)]
@@ -228,9 +217,7 @@ def open_session(viewer, path, *, volume_layer=None) -> Session:
     return add_document(viewer, load_document(path), volume_layer=volume_layer, document_path=path)
 
 
-def add_document(
-    viewer, doc: Document, *, volume_layer=None, document_path=None, staged: bool = False
-) -> Session:
+def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None) -> Session:
     """Add a document's curves, surfaces and flat views to ``viewer``.
 
     The surfaces are checked (built in the core) before anything is added. Surfaces need
@@ -249,11 +236,6 @@ def add_document(
         against its folder. A viewer without the recorded volume gets it opened from
         there (a warning says so, or that the file is gone); an open volume whose
         geometry differs from the recorded one gives a warning naming the difference.
-    staged : bool
-        Add one thing per event-loop turn (surfaces textured in the background worker,
-        a napari progress bar) and return at once, so the window stays responsive while
-        a large session reopens; ``Session.done`` turns True (and ``Session.wait()``
-        returns) when everything is in. The File ▸ Open path uses this.
 
     Returns
     -------
@@ -264,31 +246,14 @@ def add_document(
     DocumentError
         A surface cannot be built from the document (names ``surfaces[i]``).
     """
+    from .feedback import notify
+
     viewer = unwrap(viewer)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the live build reports these again, once
         doc.build_surfaces()
     session = Session()
-    steps = _document_steps(viewer, doc, session, volume_layer, document_path, staged)
-    if staged:
-        name = os.path.basename(os.fspath(document_path or "session"))
-        _run_staged(viewer, steps, session, name)
-    else:
-        for step in steps:
-            step()
-    return session
-
-
-def _document_steps(viewer, doc, session, volume_layer, document_path, staged) -> list:
-    """The additions of :func:`add_document`, in order, as calls of no argument; a call
-    may return a callable that says whether the next one can run yet (a surface still
-    building its first texture)."""
-    from .feedback import notify
-
-    steps = []
-    volumes = _Volumes(viewer, doc, volume_layer, document_path, session)
-
-    def add_curve(c):
+    for c in doc.curves:
         layer = api.add_marker_curve(
             viewer,
             np.asarray(c.points, dtype=np.float64),
@@ -297,32 +262,25 @@ def _document_steps(viewer, doc, session, volume_layer, document_path, staged) -
         )
         layer.mode = "pan_zoom"
         session.curves[c.name] = layer
-
-    def add_surface(spec):
+    volumes = _Volumes(viewer, doc, volume_layer, document_path, session)
+    for spec in doc.surfaces:
         vol = volumes.get(spec.volume, f"surface {spec.name!r}")
         if vol is None:
-            return None
+            continue
         if session.volume_layer is None:
             session.volume_layer = vol
-        link = _add_surface(viewer, spec, session, vol, asynchronous=staged)
-        return None if link is None else (lambda: not link.busy)
-
-    def add_flat(spec):
-        link = session.surfaces.get(spec.name)
+        link = _add_surface(viewer, spec, session, vol)
         if link is not None and spec.flatten is not None:
             channels = [volumes.channel(n, spec.name) for n in spec.channels]
             _add_flat_view(viewer, spec, link, session, [c for c in channels if c is not None])
-
-    def add_cpr(i, spec):
+    for i, spec in enumerate(doc.cprs):
         vol = volumes.get(spec.volume, f"CPR {i} ({spec.curve!r})")
         session.cprs.append(None if vol is None else _add_cpr(viewer, spec, vol, session))
-
-    def add_section(spec):
+    for spec in doc.sections:
         vol = volumes.get(spec.volume, f"cross-section of {spec.curve!r}")
         if vol is not None:
             _add_section(viewer, spec, vol, session)
-
-    def add_sheet_surface(spec):  # a surface found in a labels, image or mesh layer
+    for spec in doc.sheets:  # surfaces found in a labels, image or mesh layer
         vol = volumes.get(spec.volume, f"surface {spec.name!r}")
         notes = session.warnings
         link = None if vol is None else add_sheet(viewer, spec, vol, notes, document_path)
@@ -330,74 +288,12 @@ def _document_steps(viewer, doc, session, volume_layer, document_path, staged) -
             session.surfaces[spec.name] = link
             if spec.flatten is not None:
                 _add_flat_view(viewer, spec, link, session, [])
-
-    def finish():
-        session.cprs = [c for c in session.cprs if c is not None]
-        session.volumes = volumes.found
-        volumes.report()
-        for message in session.warnings:
-            notify("warning", message)
-
-    steps += [lambda c=c: add_curve(c) for c in doc.curves]
-    for spec in doc.surfaces:
-        steps += [lambda spec=spec: add_surface(spec), lambda spec=spec: add_flat(spec)]
-    steps += [lambda i=i, spec=spec: add_cpr(i, spec) for i, spec in enumerate(doc.cprs)]
-    steps += [lambda spec=spec: add_section(spec) for spec in doc.sections]
-    steps += [lambda spec=spec: add_sheet_surface(spec) for spec in doc.sheets]
-    steps.append(finish)
-    return steps
-
-
-def wait_for_reopen(viewer, timeout: float = 600.0) -> bool:
-    """Wait (processing Qt events) until every session being reopened in ``viewer`` by
-    File ▸ Open (staged, see :func:`add_document`) is complete; True when none is left.
-
-    For scripts and tests after ``viewer.open("x.curved.json")``.
-    """
-    from ._qt.events import wait_until
-
-    reopening = state_of(viewer).reopening
-    return wait_until(lambda: not reopening, timeout, nap=0.002)
-
-
-def _run_staged(viewer, steps: list, session: Session, name: str) -> None:
-    """Run ``steps`` one per event-loop turn, under a napari progress bar; a step that
-    returns a readiness check holds the next one until it passes."""
-    from napari.utils import progress
-
-    from ._qt.events import call_soon
-    from .feedback import notify
-
-    session.done = False
-    reopening = state_of(viewer).reopening
-    reopening.append(session)
-    bar = progress(total=len(steps), desc=f"reopening {name}")
-    queue = list(steps)
-    state = {"ready": None}
-
-    def turn():
-        ready = state["ready"]
-        if ready is not None and not ready():
-            call_soon(turn, 20)  # a surface is still building its first texture
-            return
-        state["ready"] = None
-        if not queue:
-            bar.close()
-            session.done = True
-            reopening.remove(session)
-            return
-        step = queue.pop(0)
-        try:
-            state["ready"] = step()
-        except Exception as exc:  # one failed addition must not stop the rest
-            message = f"{name}: not reopened completely: {exc}"
-            session.warnings.append(message)
-            if not queue:  # the last step (the report) failed: say it here
-                notify("warning", message)
-        bar.update(1)
-        call_soon(turn)
-
-    call_soon(turn)
+    session.cprs = [c for c in session.cprs if c is not None]
+    session.volumes = volumes.found
+    volumes.report()
+    for message in session.warnings:
+        notify("warning", message)
+    return session
 
 
 class _Volumes:
@@ -485,7 +381,7 @@ def _pick_volume(viewer, name, *, fallback, notes):
     return volumes[0] if volumes and (fallback or name is None) else None
 
 
-def _add_surface(viewer, spec, session, volume, asynchronous: bool = False):
+def _add_surface(viewer, spec, session, volume):
     curves = [session.curves[n] for n in spec.curves]
     common = {
         "resolution": spec.resolution if spec.resolution is not None else 1.0,
@@ -500,13 +396,10 @@ def _add_surface(viewer, spec, session, volume, asynchronous: bool = False):
                 volume,
                 width=spec.width,
                 theta=spec.theta,
-                asynchronous=asynchronous,
                 **common,
             )
         else:
-            link = api.add_coons_surface(
-                viewer, curves, volume, asynchronous=asynchronous, **common
-            )
+            link = api.add_coons_surface(viewer, curves, volume, **common)
     except ValueError as exc:
         session.warnings.append(f"surface {spec.name!r} not built: {exc}")
         return None

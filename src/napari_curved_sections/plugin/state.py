@@ -44,8 +44,6 @@ class ViewerState:
         The docked flat canvas (flat views and CPRs draw into it).
     panel : QWidget or None
         The "Curved Sections" panel, once opened.
-    reopening : list of Session
-        Sessions File ▸ Open is still adding, one step per event-loop turn.
     """
 
     def __init__(self, viewer):
@@ -57,7 +55,6 @@ class ViewerState:
         self.sections: list = []
         self.canvas = None
         self.panel = None
-        self.reopening: list = []
         self._arrays: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     @property
