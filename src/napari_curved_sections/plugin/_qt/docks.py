@@ -42,9 +42,12 @@ def arrange(viewer) -> None:
     pdock = None if panel is None else dock_of(panel)
     win = viewer.window._qt_window
     left = Qt.DockWidgetArea.LeftDockWidgetArea
-    if pdock is not None and win.dockWidgetArea(pdock) != left:
-        controls = viewer.window._qt_viewer.dockLayerControls
-        win.addDockWidget(left, pdock)
+    controls = viewer.window._qt_viewer.dockLayerControls
+    if pdock is not None and (
+        win.dockWidgetArea(pdock) != left or controls not in win.tabifiedDockWidgets(pdock)
+    ):  # napari may dock it anywhere, the left column included (under the layer list)
+        if win.dockWidgetArea(pdock) != left:
+            win.addDockWidget(left, pdock)
         win.tabifyDockWidget(controls, pdock)
         pdock.show()
         pdock.raise_()
