@@ -67,3 +67,10 @@ def text_overlay(viewer):
     overlays = getattr(getattr(viewer, "canvas", None), "overlays", None)
     text = getattr(overlays, "text", None)
     return text if text is not None else viewer.text_overlay
+
+
+def camera_of(viewer):
+    """The viewer's camera (``viewer.scene.camera`` from napari 0.9 on; ``viewer.camera``
+    before)."""
+    scene = getattr(viewer, "scene", None)
+    return scene.camera if scene is not None else viewer.camera

@@ -172,6 +172,7 @@ class CurveManager:
         self._curves: dict[int, dict] = {}  # id(points layer) -> state
         self._listeners: list = []  # (callback, settle or None) pairs
         self._busy = False
+        self._adopting = False  # True while __init__ adopts the layers already there
         self.crossings = None
         viewer.layers.events.inserted.connect(self._on_inserted)
         viewer.layers.events.removed.connect(self._on_removed)
@@ -391,7 +392,7 @@ class CurveManager:
 
     def _update_crossings(self, event=None) -> None:
         layer = self.crossings
-        if layer is None or layer not in self.viewer.layers or getattr(self, "_adopting", False):
+        if layer is None or layer not in self.viewer.layers or self._adopting:
             return
         dims = self.viewer.dims
         pts, colours = [], []

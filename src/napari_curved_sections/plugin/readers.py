@@ -35,6 +35,7 @@ import numpy as np
 
 from .._constants import METADATA_KEY, ROLE_VOLUME
 from ..io.volumes import open_volumes, volume_kind
+from ._util import camera_of
 
 __all__ = [
     "CONVENTIONS",
@@ -183,9 +184,7 @@ def set_display_convention(viewer, convention: str = "radiological") -> None:
     """
     if convention not in CONVENTIONS:
         raise ValueError(f"convention must be one of {tuple(CONVENTIONS)}, got {convention!r}")
-    scene = getattr(viewer, "scene", None)  # napari >= 0.9; older: viewer.camera
-    camera = scene.camera if scene is not None else viewer.camera
-    camera.orientation = CONVENTIONS[convention]
+    camera_of(viewer).orientation = CONVENTIONS[convention]
 
 
 def _apply_convention() -> None:

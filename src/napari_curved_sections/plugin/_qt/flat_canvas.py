@@ -12,9 +12,11 @@ not zoomed or panned since it was last fitted is fitted again, so nothing is cut
 from __future__ import annotations
 
 import numpy as np
-from qtpy.QtCore import QCoreApplication, QEvent, Qt, QTimer
+from qtpy.QtCore import QCoreApplication, QEvent, Qt
 from qtpy.QtWidgets import QLabel, QSplitter, QVBoxLayout, QWidget
 
+from .._util import camera_of
+from .events import restartable_timer
 from .flat_toolbar import FlatToolbar
 
 __all__ = ["FlatCanvas"]
@@ -75,13 +77,10 @@ class FlatCanvas(QWidget):
         # refit on resize while the camera is where the last fit put it
         self._fitted = None
         self.flat_viewer.events.reset_view.connect(self._remember_fit)
-        self._refit_timer = QTimer(self)
-        self._refit_timer.setSingleShot(True)
-        self._refit_timer.timeout.connect(self._refit)
+        self._refit_timer = restartable_timer(self._refit)
 
     def _camera(self) -> tuple:
-        scene = getattr(self.flat_viewer, "scene", None)  # napari >= 0.9; older: .camera
-        cam = scene.camera if scene is not None else self.flat_viewer.camera
+        cam = camera_of(self.flat_viewer)
         return (*np.asarray(cam.center, float)[-2:], float(cam.zoom))
 
     def _remember_fit(self, event=None) -> None:
