@@ -79,6 +79,9 @@ def _measure(quick: bool) -> dict:
     viewer.window.resize(1024, 768)
     viewer.open_sample(_PLUGIN, "phantom_small")
     viewer.open_sample(_PLUGIN, "phantom_colour")
+    from napari_curved_sections.plugin.samples import wait_for_sample
+
+    wait_for_sample(viewer)  # the curves come one per event-loop turn
     viewer.dims.ndisplay = 3
     for ly in viewer.layers:  # software OpenGL: 3D volume rendering would dominate
         ly.visible = type(ly).__name__ != "Image"

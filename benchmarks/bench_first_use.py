@@ -301,6 +301,9 @@ def _theta(quick: bool) -> dict:
     viewer = napari.Viewer(show=True)
     viewer.window.resize(1024, 768)
     viewer.open_sample("napari-curved-sections", "phantom_small")
+    from napari_curved_sections.plugin.samples import wait_for_sample
+
+    wait_for_sample(viewer)  # the curves come one per event-loop turn
     ct = viewer.layers["phantom CT"]
     ph = make_phantom("small")
     curve = api.add_marker_curve(viewer, np.asarray(ph.curves["aorta"], float), name="aorta")

@@ -87,6 +87,9 @@ def _measure(quick: bool) -> dict:
         app.processEvents()
         t0 = time.perf_counter()
         viewer.open_sample(_PLUGIN, sample)
+        from napari_curved_sections.plugin.samples import wait_for_sample
+
+        wait_for_sample(viewer)  # the curves come one per event-loop turn
         ct = viewer.layers["phantom CT"]
         while time.perf_counter() - t0 < 60:
             app.processEvents()
@@ -102,6 +105,9 @@ def _measure(quick: bool) -> dict:
     viewer = napari.Viewer(show=True)
     viewer.window.resize(*_WINDOW)
     viewer.open_sample(_PLUGIN, "phantom_small")
+    from napari_curved_sections.plugin.samples import wait_for_sample
+
+    wait_for_sample(viewer)  # the curves come one per event-loop turn
     ct = viewer.layers["phantom CT"]
     curves = _six_patch_curves(make_phantom("small").curves)
     layers = [api.add_marker_curve(viewer, c, name=f"row {i}") for i, c in enumerate(curves)]

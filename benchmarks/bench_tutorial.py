@@ -69,7 +69,10 @@ _SCRIPT = textwrap.dedent(
         out[name] = {"stall": float(np.diff(ticks).max()), "total": ticks[-1] - t0}
         return obj
 
-    step("open sample", lambda: viewer.open_sample("napari-curved-sections", "phantom_small"))
+    from napari_curved_sections.plugin.samples import sample_pending
+    # until every layer of the sample is in (they come one per event-loop turn)
+    step("open sample", lambda: viewer.open_sample("napari-curved-sections", "phantom_small"),
+         lambda _: sample_pending(viewer))
     ct = viewer.layers["phantom CT"]
     step("dock panel", lambda: viewer.window.add_plugin_dock_widget(
         "napari-curved-sections", "Ruled surface"))

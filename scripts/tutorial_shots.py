@@ -11,6 +11,8 @@ import napari
 import numpy as np
 from qtpy.QtWidgets import QApplication
 
+from napari_curved_sections.plugin.samples import wait_for_sample
+
 PLUGIN = "napari-curved-sections"
 OUT = Path(__file__).resolve().parents[1] / "docs" / "workspace"
 
@@ -38,6 +40,7 @@ def main(prefix: str) -> None:
     viewer = napari.Viewer(show=True)
     viewer.window.resize(1600, 1000)
     viewer.open_sample(PLUGIN, "phantom_small")
+    wait_for_sample(viewer)
     _shot(viewer, prefix, "1_sample")
     viewer.window.add_plugin_dock_widget(PLUGIN, "New marker curve")
     _shot(viewer, prefix, "2_curves")

@@ -13,6 +13,7 @@ added to the viewer.
 from .plugin.flat.linked import view_of
 from .plugin.persistence import open_session, save_session
 from .plugin.readers import set_display_convention
+from .plugin.samples import wait_for_sample
 from .plugin.vessel import add_cross_sections, add_straightened_cpr, centerline_from_labels_layer
 from .plugin.viewer_api import (
     add_coons_surface,
@@ -57,6 +58,7 @@ __all__ = [
     "save_session",
     "set_display_convention",
     "volume_layers",
+    "wait_for_sample",
 ]
 
 

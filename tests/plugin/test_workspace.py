@@ -6,6 +6,7 @@ from qtpy.QtWidgets import QApplication
 
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin._qt.panel import ENTRIES, CurvedSectionsPanel
+from napari_curved_sections.plugin.samples import wait_for_sample
 from napari_curved_sections.plugin.viewer_api_flat import flat_views
 
 PLUGIN = "napari-curved-sections"
@@ -168,6 +169,7 @@ def phantom_room(sized, qtbot):
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
         sized.open_sample(PLUGIN, "phantom_small")
+        wait_for_sample(sized)  # the curves come one per event-loop turn
         ct, aorta = sized.layers["phantom CT"], sized.layers["aorta curve"]
         link = api.add_ruled_surface(sized, aorta, ct, width=40.0)
         _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Flatten surface")

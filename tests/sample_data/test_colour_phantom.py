@@ -4,6 +4,7 @@ surface on it is coloured with the aorta's red (the colour path through the plug
 import numpy as np
 import pytest
 
+from napari_curved_sections.plugin.samples import wait_for_sample
 from napari_curved_sections.sample_data import LABEL_NAMES, make_phantom
 from napari_curved_sections.sample_data._contrib import colour_phantom
 from napari_curved_sections.sample_data.colour import LABEL_COLOURS, colour_levels, evaluate_rgb
@@ -51,6 +52,7 @@ def test_colour_sample_through_manifest_gives_a_red_aorta_surface(viewer):
     from napari_curved_sections.plugin import viewer_api as api
 
     viewer.open_sample("napari-curved-sections", "phantom_colour")
+    wait_for_sample(viewer)  # the labels and curves come one per event-loop turn
     layer = viewer.layers["phantom colour"]
     assert layer.rgb
     link = api.add_ruled_surface(viewer, "aorta curve", layer, width=8.0, theta=90.0)
@@ -75,6 +77,7 @@ def test_colour_session_round_trip(make_napari_viewer, tmp_path):
 
     v1 = make_napari_viewer(show=True)
     v1.open_sample("napari-curved-sections", "phantom_colour")
+    wait_for_sample(v1)
     link = api.add_ruled_surface(v1, "aorta curve", "phantom colour", width=30.0, name="cpr")
     ctl = fa.flatten_surface(v1, link.layer, method="ruled", pixel_size=1.5)
     path = str(tmp_path / "colour.curved.json")

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from napari_curved_sections.plugin.metadata import role_of
+from napari_curved_sections.plugin.samples import wait_for_sample
 from napari_curved_sections.sample_data import make_phantom
 from napari_curved_sections.sample_data._contrib import (
     MARKER_ROLE,
@@ -55,6 +56,7 @@ def viewer(make_napari_viewer):
 def test_open_sample_through_manifest(viewer):
     p = make_phantom("small")
     viewer.open_sample("napari-curved-sections", "phantom_small")
+    wait_for_sample(viewer)  # the labels and curves come one per event-loop turn
     ct = viewer.layers["phantom CT"]
     labels = viewer.layers["phantom labels"]
     np.testing.assert_allclose(ct.scale, p.scale)

@@ -40,6 +40,11 @@ def find_layer(viewer, layer):
     """
     layer = unwrap(layer)
     if isinstance(layer, str):
+        if layer not in viewer.layers:  # maybe a sample's layer still to come: add it now
+            from .samples import sample_pending, wait_for_sample
+
+            if sample_pending(viewer):
+                wait_for_sample(viewer)
         try:
             return viewer.layers[layer]
         except KeyError:

@@ -81,6 +81,9 @@ def build_demo(viewer, *, large: bool = False, surfaces: bool = True, wait: bool
     from . import viewer_api as api
 
     viewer.open_sample(_PLUGIN, "phantom_large" if large else "phantom_small")
+    from .samples import wait_for_sample
+
+    wait_for_sample(viewer)  # its curves and labels come one per event-loop turn
     ct = viewer.layers["phantom CT"]
     api.curve_manager(viewer)
     out = {}

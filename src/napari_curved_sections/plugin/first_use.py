@@ -1,8 +1,10 @@
 """First use on a fresh install: compile the kernels in a background process, not the UI.
 
-The panel, when it opens, starts :func:`napari_curved_sections._warmup.start` (one ``python
--m napari_curved_sections.plugin.warmup`` process, the dtypes on screen first) with a
-napari progress bar (stage and percent). A job asks for the stages it needs
+The first time the plugin meets a viewer (:func:`meet`, from
+:func:`~.state.state_of`: a sample, the scan reader, the panel, a console call), it starts
+:func:`napari_curved_sections._warmup.start` (one ``python -m
+napari_curved_sections.plugin.warmup`` process, the dtypes on screen first) with a napari
+progress bar (stage and percent). A job asks for the stages it needs
 (:func:`request`, UI thread: they jump the queue) and waits for them in its worker thread
 (:class:`~.worker.SingleWorker`); a synchronous script call waits in :func:`ensure`.
 Nothing waits on the UI thread while processing events.
@@ -10,10 +12,12 @@ Nothing waits on the UI thread while processing events.
 
 from __future__ import annotations
 
+import weakref
+
 from .. import _warmup
 from . import warmup as _register_napari_stages  # noqa: F401 - the napari-shapes stage
 
-__all__ = ["ensure", "layer_key", "request", "start_warmup"]
+__all__ = ["ensure", "layer_key", "meet", "request", "start_warmup"]
 
 _POLL_MS = 250
 _state: dict = {}
@@ -29,12 +33,29 @@ def layer_key(layer) -> str | None:
         return None
 
 
-def start_warmup(viewer=None) -> bool:
-    """Start the warm-up once (the volumes of ``viewer`` first); True if it is running."""
+def meet(viewer) -> None:
+    """The plugin met ``viewer`` (its state was just made): start the warm-up on the next
+    event-loop turn, once the layers napari is adding (a sample's, a scan's) are in the
+    viewer, so their volumes' dtypes are compiled first."""
+    if _state.get("started") or _state.get("disabled"):
+        return
+    from qtpy.QtCore import QTimer
+    from qtpy.QtWidgets import QApplication
+
+    if QApplication.instance() is None:  # no event loop (a plain script): start now
+        start_warmup(viewer)
+        return
+    ref = weakref.ref(viewer)
+    QTimer.singleShot(0, lambda: start_warmup(ref()))
+
+
+def start_warmup(viewer=None, keys=()) -> bool:
+    """Start the warm-up once (the volume kinds ``keys``, then those of ``viewer``'s
+    volumes, first); True if it is running."""
     if _state.get("started") or _state.get("disabled"):
         return _warmup.running()
     _state["started"] = True
-    keys = []
+    keys = list(keys)
     if viewer is not None:
         for ly in getattr(viewer, "layers", ()):
             if type(ly).__name__ == "Image" and (key := layer_key(ly)) is not None:

@@ -262,6 +262,9 @@ def open_recorded_volume(viewer, spec, document=None, notes=None):
     if src.startswith("sample:"):
         try:
             layers = viewer.open_sample("napari-curved-sections", src.removeprefix("sample:"))
+            from .samples import wait_for_sample
+
+            layers += wait_for_sample(viewer)  # its other layers, before the session's
         except Exception as exc:  # an unknown sample of another version
             notes.append(f"the session's volume {src!r} could not be opened: {exc}")
             return None

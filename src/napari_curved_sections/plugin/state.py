@@ -6,9 +6,12 @@ docked flat canvas, the panel and the in-memory copies of lazy volumes. The cons
 (:mod:`.viewer_api`, :mod:`.viewer_api_flat`, :mod:`.vessel`) is a set of thin functions
 over it; the widgets and views read it instead of each other's private names.
 
-It imports only :mod:`._util`, :mod:`.layer_units` and :mod:`.volume`, so every other
-module may import it. Making a viewer's state also makes the viewer's new layers take the
-scene's unit (:func:`~.layer_units.follow_scene_units`).
+It imports only :mod:`._util`, :mod:`.layer_units` and :mod:`.volume` (and
+:mod:`.first_use` when a state is made), so every other module may import it. Making a
+viewer's state also makes the viewer's new layers take the scene's unit
+(:func:`~.layer_units.follow_scene_units`) and starts the first-use warm-up
+(:func:`~.first_use.meet`): every way the plugin meets a viewer (a sample, the scan
+reader, the panel, a console call) goes through :func:`state_of`.
 """
 
 from __future__ import annotations
@@ -94,6 +97,9 @@ def state_of(viewer) -> ViewerState:
         state = _STATES[viewer] = ViewerState(viewer)
         if hasattr(viewer, "layers"):
             follow_scene_units(viewer)
+            from .first_use import meet
+
+            meet(viewer)
     return state
 
 

@@ -91,7 +91,7 @@ X_MID = 216.0
 
 _SIZES = {
     # shape of level 0, number of levels, default chunks
-    "small": ((160, 256, 256), 1, (32, 128, 128)),
+    "small": ((160, 256, 256), 1, (4, 256, 256)),
     "large": ((1920, 1728, 1728), 5, (8, 256, 256)),
 }
 
@@ -817,8 +817,9 @@ def make_phantom(size="small", *, chunks=None):
         five pyramid levels, generated on demand.
     chunks : tuple of 3 int, optional
         Chunk shape of every level (clipped to the level's shape). Defaults to
-        ``(32, 128, 128)`` (small) and ``(8, 256, 256)`` (large: thin in z, so an axial slice
-        touches one layer of chunks).
+        ``(4, 256, 256)`` (small) and ``(8, 256, 256)`` (large): thin in z, so an axial
+        slice touches one layer of chunks (napari's first slice of the small sample costs
+        a tenth of what ``(32, 128, 128)`` chunks cost).
 
     Returns
     -------
