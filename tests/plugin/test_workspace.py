@@ -260,6 +260,7 @@ def test_every_control_of_the_panel_has_a_tooltip(sized, phantom_room):
     )
 
     panel, _ = phantom_room
+    panel.forms()  # every tab's forms (a tab's are made when it is first shown)
     kinds = (QAbstractButton, QAbstractSpinBox, QComboBox, QLineEdit, QAbstractSlider)
     controls = [w for w in panel.findChildren(kinds) if not isinstance(w.parent(), QTabBar)]
     controls = [w for w in controls if not _inner(w) and not _hidden(w, panel)]

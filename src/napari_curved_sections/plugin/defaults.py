@@ -167,13 +167,21 @@ class Defaults:
         self.viewer = panel.viewer
         self._coons_auto: list = []  # the curve list last filled in automatically
         self.viewer.layers.selection.events.active.connect(self._on_active)
-        for page in (panel.ruled, panel.coons):
-            page.volume.changed.connect(lambda *_: self.tooltips())
         # layers added without units in a scene with one unit take it (napari otherwise
         # prints "Inconsistent units across layers" at every draw)
         from .viewer_api import curve_manager
 
         curve_manager(self.viewer).connect(self._on_curve_edit)
+
+    def page_made(self, names) -> None:
+        """The panel made the pages ``names`` (their tab was first shown)."""
+        for name in ("ruled", "coons"):
+            if name in names:
+                self.panel.built(name).volume.changed.connect(lambda *_: self.tooltips())
+
+    def _pages(self, *names) -> list:
+        """The panel's pages of ``names`` made so far (a tab is made when first shown)."""
+        return [pg for n in names if (pg := self.panel.built(n)) is not None]
 
     def _on_curve_edit(self, layer) -> None:
         """After every curve edit: the lengths in the Curves tab and the status bar."""
@@ -189,10 +197,10 @@ class Defaults:
         """Fill empty choices, refresh the curve lengths and the tooltips."""
         p = self.panel
         vol = default_volume(self.viewer)
-        for page in (p.ruled, p.coons):
+        for page in self._pages("ruled", "coons"):
             if page.volume.value is None and vol is not None:
                 page.volume.value = vol
-        if p.ruled.curve.value is None:
+        if p.built("ruled") is not None and p.ruled.curve.value is None:
             active = self.viewer.layers.selection.active
             if active is not None and active in p.ruled.curve.choices:
                 p.ruled.curve.value = active
@@ -204,20 +212,19 @@ class Defaults:
     def _fill_vessels(self, vol) -> None:
         """The Vessels forms start on the active (else the first) curve, the volume and the
         only labels layer (the image tools: the volume)."""
-        p = self.panel
-        for page in (p.between, p.segment):  # the image tools start on the volume too
+        for page in self._pages("between", "segment"):  # the image tools start on the volume too
             if page["image"].value is None and vol is not None:
                 page["image"].value = vol
-        for page in (p.cpr, p.cpr_export, p.sections):
+        for page in self._pages("cpr", "cpr_export", "sections"):
             if page["volume"].value is None and vol is not None:
                 page["volume"].value = vol
-        for page in (p.cpr, p.cpr_export, p.sections, p.segment, p.stenosis):
+        for page in self._pages("cpr", "cpr_export", "sections", "segment", "stenosis"):
             choices = [c for c in page["curve"].choices if c is not None]  # not "-----"
             if page["curve"].value is None and choices:
                 active = self.viewer.layers.selection.active
                 page["curve"].value = active if any(c is active for c in choices) else choices[0]
         labels = [ly for ly in self.viewer.layers if type(ly).__name__ == "Labels"]
-        for page in (p.sections, p.centerline):
+        for page in self._pages("sections", "centerline"):
             if page["labels"].value is None and len(labels) == 1:
                 page["labels"].value = labels[0]
 
@@ -225,11 +232,11 @@ class Defaults:
         layer = self.viewer.layers.selection.active
         if layer is None:
             return
-        p = self.panel
-        if layer in p.ruled.curve.choices:
-            p.ruled.curve.value = layer
+        ruled = self.panel.built("ruled")
+        if ruled is not None and layer in ruled.curve.choices:
+            ruled.curve.value = layer
         if any(layer is v for v in volume_layers(self.viewer)):
-            for page in (p.ruled, p.coons):
+            for page in self._pages("ruled", "coons"):
                 if page.volume.value is None:
                     page.volume.value = layer
 
@@ -238,6 +245,8 @@ class Defaults:
         from .curves import curve_from_layer
         from .viewer_api import marker_curve_layers
 
+        if self.panel.built("coons") is None:
+            return
         current = [c for c in self.panel.coons.curves.value if c is not None]
         if current and not _same(current, self._coons_auto):
             return  # the user's list
@@ -278,16 +287,20 @@ class Defaults:
         from ._qt.tooltips import spread_tooltips
 
         p = self.panel
-        vol = p.ruled.volume.value or p.coons.volume.value or default_volume(self.viewer)
+        chosen = [pg.volume.value for pg in self._pages("ruled", "coons")]
+        vol = next((v for v in chosen if v), None) or default_volume(self.viewer)
         unit = volume_unit(vol)
         for page_name, tips in TOOLTIPS.items():
-            page = getattr(p, page_name)
+            page = p.built(page_name)
+            if page is None:
+                continue
             for name, tip in tips.items():
                 widget = getattr(page, name, None) if page_name == "flatten_widget" else page[name]
                 if widget is not None:
                     widget.tooltip = tip.format(u=unit)
-        p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
-        for page in p.forms():
+        if p.built("flatten_widget") is not None:
+            p.flatten_widget.pixel_size.label = f"pixel ({unit}), 0 = voxel"
+        for page in p.built_forms():
             spread_tooltips(page)
 
 

@@ -8,10 +8,13 @@ makes for the entry and the previous dock is removed, so there is always one. Th
 goes to the left, tabbed with napari's layer controls; the flat canvas docks on the right,
 beside the main canvas (:func:`arrange`).
 
-Each page scrolls, so the dock asks for little height and the window keeps the screen's
-size; :func:`arrange` gives it most of the left column's height. The Vessels tab holds one
-sub-tab per tool. The panel forwards item access, calls and unknown attributes to the page
-of the entry last opened (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
+A tab's forms are made the first time the tab is shown, so docking the panel costs the
+forms of one tab (issue 23); asking for a page (``panel.ruled``, ``panel.forms()``) makes
+it on demand. Each page scrolls, so the dock asks for little height and the window keeps
+the screen's size; :func:`arrange` gives it most of the left column's height. The Vessels
+tab holds one sub-tab per tool. The panel forwards item access, calls and unknown
+attributes to the page of the entry last opened
+(``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
 """
 
 from __future__ import annotations
@@ -22,32 +25,7 @@ from qtpy.QtWidgets import QLabel, QScrollArea, QTabWidget, QVBoxLayout, QWidget
 from .._util import unwrap as _unwrap
 from ..first_use import start_warmup
 from ..state import state_of
-from ..vessel_image import describe as describe_stenosis
 from .docks import arrange
-from .flatten_widget import FlattenWidget
-from .measure_table import MeasureTable
-from .sheet_widgets import (
-    make_image_surface_widget,
-    make_labels_surface_widget,
-    make_mesh_surface_widget,
-)
-from .vessel_image_widgets import (
-    make_centerline_between_widget,
-    make_segment_lumen_widget,
-    make_stenosis_widget,
-)
-from .vessel_widgets import (
-    make_centerline_widget,
-    make_cpr_widget,
-    make_cross_sections_widget,
-    make_straightened_volume_widget,
-)
-from .widgets import (
-    make_coons_widget,
-    make_curve_from_shape_widget,
-    make_marker_curve_widget,
-    make_ruled_widget,
-)
 
 __all__ = ["ENTRIES", "CurvedSectionsPanel", "arrange", "open_panel"]
 
@@ -135,8 +113,84 @@ def _collapsed(title: str, widget) -> QWidget:
     return box
 
 
+#: tab -> its sections (page attribute, heading: None bare, "+..." folded), in order
+PAGES = {
+    "Curves": (
+        ("marker", "New marker curve"),
+        ("from_path", "Curve from a drawn path"),
+        ("lengths", "Curve lengths"),
+    ),
+    "Surfaces": (
+        ("ruled", "Ruled surface"),
+        ("coons", "Coons surface"),
+        ("from_labels", "Surface from labels"),
+        ("from_image", "Surface from image"),
+        ("from_mesh", "Surface from mesh layer"),
+    ),
+    "Flatten": (("flatten_widget", None),),
+    "Measure": (("measure_table", None),),
+}
+#: page attribute -> (module, function or class) that makes it: imported when its tab is
+#: first made (so docking the panel imports the modules of one tab only)
+MAKERS = {
+    "marker": ("widgets", "make_marker_curve_widget"),
+    "from_path": ("widgets", "make_curve_from_shape_widget"),
+    "ruled": ("widgets", "make_ruled_widget"),
+    "coons": ("widgets", "make_coons_widget"),
+    "from_labels": ("sheet_widgets", "make_labels_surface_widget"),
+    "from_image": ("sheet_widgets", "make_image_surface_widget"),
+    "from_mesh": ("sheet_widgets", "make_mesh_surface_widget"),
+    "flatten_widget": ("flatten_widget", "FlattenWidget"),
+    "measure_table": ("measure_table", "MeasureTable"),
+    "cpr": ("vessel_widgets", "make_cpr_widget"),
+    "cpr_export": ("vessel_widgets", "make_straightened_volume_widget"),
+    "sections": ("vessel_widgets", "make_cross_sections_widget"),
+    "centerline": ("vessel_widgets", "make_centerline_widget"),
+    "between": ("vessel_image_widgets", "make_centerline_between_widget"),
+    "segment": ("vessel_image_widgets", "make_segment_lumen_widget"),
+    "stenosis": ("vessel_image_widgets", "make_stenosis_widget"),
+}
+#: the makers that take the viewer
+_TAKE_VIEWER = ("flatten_widget", "measure_table")
+
+
+def _maker(name: str):
+    import importlib
+
+    module, attr = MAKERS[name]
+    return getattr(importlib.import_module(f"{__package__}.{module}"), attr)
+
+
+class _LazyPage(QWidget):
+    """A tab's page whose widgets are made the first time it is shown (or asked for)."""
+
+    def __init__(self, build):
+        super().__init__()
+        self._build = build
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+
+    @property
+    def built(self) -> bool:
+        return self._build is None
+
+    def ensure(self) -> None:
+        """Make the page's widgets now (once)."""
+        build, self._build = self._build, None
+        if build is not None:
+            self.layout().addWidget(build())
+
+    def showEvent(self, event):
+        self.ensure()
+        super().showEvent(event)
+
+
 class CurvedSectionsPanel(QWidget):
     """The plugin's widgets in one tabbed dock.
+
+    A tab's forms are made the first time the tab is shown (docking the panel makes the
+    forms of the entry's tab only); asking for a page (``panel.ruled``, :meth:`forms`)
+    makes its tab's forms on demand.
 
     Parameters
     ----------
@@ -161,67 +215,26 @@ class CurvedSectionsPanel(QWidget):
         self.viewer = _unwrap(napari_viewer)
         start_warmup(self.viewer)  # first use: compile the kernels in a background process
         self._napari_viewer = self.viewer  # found by the magicgui pages' choice callbacks
-        self.marker = make_marker_curve_widget()
-        self.from_path = make_curve_from_shape_widget()
-        self.ruled = make_ruled_widget()
-        self.coons = make_coons_widget()
-        self.from_labels = make_labels_surface_widget()
-        self.from_image = make_image_surface_widget()
-        self.from_mesh = make_mesh_surface_widget()
-        self.flatten_widget = FlattenWidget(napari_viewer)
-        self.measure_table = MeasureTable(napari_viewer)
-        self.cpr = make_cpr_widget()
-        self.cpr_export = make_straightened_volume_widget()
-        self.sections = make_cross_sections_widget()
-        self.centerline = make_centerline_widget()
-        self.between = make_centerline_between_widget()
-        self.segment = make_segment_lumen_widget()
-        self.stenosis = make_stenosis_widget()
-        self.stenosis_report = QLabel("")
-        self.stenosis_report.setWordWrap(True)
-        self.stenosis_report.setTextFormat(Qt.TextFormat.PlainText)
-        self.stenosis.native.layout().addWidget(self.stenosis_report)
-        self.stenosis.called.connect(
-            lambda r: self.stenosis_report.setText(describe_stenosis(r) if r else "")
-        )
+        self._entry = "New marker curve"
         self.lengths = QLabel("–")
         self.lengths.setWordWrap(True)
         self.lengths.setTextFormat(Qt.TextFormat.PlainText)  # layer names shown literally
         self.tabs = QTabWidget(self)
-        self.tabs.addTab(
-            _scrolled(
-                _titled("New marker curve", self.marker),
-                _titled("Curve from a drawn path", self.from_path),
-                _titled("Curve lengths", self.lengths),
-            ),
-            "Curves",
-        )
-        self.tabs.addTab(
-            _scrolled(
-                _titled("Ruled surface", self.ruled),
-                _titled("Coons surface", self.coons),
-                _titled("Surface from labels", self.from_labels),
-                _titled("Surface from image", self.from_image),
-                _titled("Surface from mesh layer", self.from_mesh),
-            ),
-            "Surfaces",
-        )
-        self.tabs.addTab(_scrolled(self.flatten_widget.native), "Flatten")
-        self.tabs.addTab(self.measure_table, "Measure")
+        self._pages: dict = {}  # page attribute -> the _LazyPage that makes it
+        for tab in TABS[:-1]:
+            page = _LazyPage(lambda tab=tab: self._make_tab(tab))
+            self.tabs.addTab(page, tab)
+            self._pages.update(dict.fromkeys((a for a, _ in PAGES[tab]), page))
         # one sub-tab per vessel tool: each form is on screen without scrolling
         self.vessel_tabs = QTabWidget()
         for title, tip, pages in VESSEL_TABS:
-            forms = [
-                getattr(self, a).native
-                if head is None
-                else _collapsed(head[1:], getattr(self, a))
-                if head.startswith("+")
-                else _titled(head, getattr(self, a))
-                for a, head in pages
-            ]
-            self.vessel_tabs.addTab(_scrolled(*forms), title)
+            page = _LazyPage(lambda pages=pages: self._make_vessel_tab(pages))
+            self.vessel_tabs.addTab(page, title)
             self.vessel_tabs.setTabToolTip(self.vessel_tabs.count() - 1, tip)
+            self._pages.update(dict.fromkeys((a for a, _ in pages), page))
         self.tabs.addTab(self.vessel_tabs, "Vessels")
+        for extra, owner in (("coons_report", "coons"), ("stenosis_report", "stenosis")):
+            self._pages[extra] = self._pages[owner]  # made with their form
         for i, tip in enumerate(TAB_TIPS):
             self.tabs.setTabToolTip(i, tip)
         self.activity = QLabel("", self)  # what runs now (see .feedback)
@@ -232,20 +245,99 @@ class CurvedSectionsPanel(QWidget):
         layout.addWidget(self.tabs)
         layout.addWidget(self.activity)
         self.setMinimumWidth(300)
-        self.current = self.marker
-        self._wrap_results()
-        # the table follows flat views made after it (by the Flatten tab or the console)
-        self.flatten_widget.run.changed.connect(lambda *_: self.measure_table.refresh())
         self.tabs.currentChanged.connect(
-            lambda i: self.measure_table.refresh() if TABS[i] == "Measure" else None
+            lambda i: (
+                self.measure_table.refresh()
+                if TABS[i] == "Measure" and self.built("measure_table")
+                else None
+            )
         )
         from ..defaults import Defaults
 
         self.defaults = Defaults(self)
-        self.reset_choices()
 
-    def _wrap_results(self) -> None:
-        """Result texts wrap (a one-line box cut them): the Coons report, the flat view's."""
+    # ---- pages made on demand ---------------------------------------------------------
+    def __getattr__(self, name):
+        pages = self.__dict__.get("_pages")
+        if pages is not None and name in pages and name not in self.__dict__:
+            pages[name].ensure()  # the tab's forms, made now
+            return self.__dict__[name]
+        if name.startswith("_") or name == "native" or "_entry" not in self.__dict__:
+            raise AttributeError(name)
+        return getattr(self.current, name)
+
+    def built(self, name: str):
+        """The page ``name`` if its tab was made already, else None (nothing is made)."""
+        return self.__dict__.get(name)
+
+    def _make(self, names) -> None:
+        for name in names:
+            if name != "lengths":
+                make = _maker(name)
+                setattr(self, name, make(self.viewer) if name in _TAKE_VIEWER else make())
+
+    def _make_tab(self, tab: str) -> QWidget:
+        names = [a for a, _ in PAGES[tab]]
+        self._make(names)
+        if tab == "Measure":
+            content = self.measure_table
+        elif tab == "Flatten":
+            content = _scrolled(self.flatten_widget.native)
+            for label in (self.flatten_widget.report, self.flatten_widget.roi,
+                          self.flatten_widget.eigen):  # fmt: skip
+                label.native.setWordWrap(True)
+            # the table follows flat views made after it (by this tab or the console)
+            self.flatten_widget.run.changed.connect(
+                lambda *_: self.measure_table.refresh() if self.built("measure_table") else None
+            )
+        else:
+            content = _scrolled(*(_titled(head, getattr(self, a)) for a, head in PAGES[tab]))
+        if tab == "Surfaces":
+            self._wrap_coons()
+        self._made(names)
+        return content
+
+    def _make_vessel_tab(self, pages) -> QWidget:
+        names = [a for a, _ in pages]
+        self._make(names)
+        if "stenosis" in names:
+            from ..vessel_image import describe as describe_stenosis
+
+            self.stenosis_report = QLabel("")
+            self.stenosis_report.setWordWrap(True)
+            self.stenosis_report.setTextFormat(Qt.TextFormat.PlainText)
+            self.stenosis.native.layout().addWidget(self.stenosis_report)
+            self.stenosis.called.connect(
+                lambda r: self.stenosis_report.setText(describe_stenosis(r) if r else "")
+            )
+        forms = [
+            getattr(self, a).native
+            if head is None
+            else _collapsed(head[1:], getattr(self, a))
+            if head.startswith("+")
+            else _titled(head, getattr(self, a))
+            for a, head in pages
+        ]
+        self._made(names)
+        return _scrolled(*forms)
+
+    def _made(self, names) -> None:
+        """New pages: result boxes read only, choices, defaults and tooltips."""
+        pages = [getattr(self, n) for n in names if n in self.FORMS]
+        for page in pages:
+            out = getattr(page, "_result_widget", None)
+            if out is not None:
+                out.tooltip = "What the last run made or said (read only)"
+        defaults = self.__dict__.get("defaults")
+        if defaults is not None:
+            defaults.page_made(names)
+        for page in pages:
+            page.reset_choices()
+        if defaults is not None:
+            defaults.apply()
+
+    def _wrap_coons(self) -> None:
+        """The Coons report wraps (a one-line result box cut it)."""
         self.coons_report = QLabel("")
         self.coons_report.setWordWrap(True)
         self.coons_report.setTextFormat(Qt.TextFormat.PlainText)
@@ -254,23 +346,22 @@ class CurvedSectionsPanel(QWidget):
             result.visible = False
         self.coons.native.layout().addWidget(self.coons_report)
         self.coons.called.connect(lambda value: self.coons_report.setText(str(value or "")))
-        fw = self.flatten_widget
-        for label in (fw.report, fw.roi, fw.eigen):
-            label.native.setWordWrap(True)
-        for page in self.forms():
-            out = getattr(page, "_result_widget", None)
-            if out is not None:
-                out.tooltip = "What the last run made or said (read only)"
 
     # ---- the entry last opened --------------------------------------------------------
+    @property
+    def current(self):
+        """The page of the entry last opened (made if its tab was not yet)."""
+        return getattr(self, ENTRIES[self._entry][1])
+
     def show_entry(self, name: str):
         """Show the tab of manifest entry ``name``; returns its page."""
         tab, attr = ENTRIES[name]
+        self._entry = name
+        self._pages[attr].ensure()
         self.tabs.setCurrentIndex(TABS.index(tab))
         if tab == "Vessels":
             index = [any(a == attr for a, _ in pages) for _, _, pages in VESSEL_TABS].index(True)
             self.vessel_tabs.setCurrentIndex(index)
-        self.current = getattr(self, attr)
         return self.current
 
     def page(self, name: str):
@@ -282,12 +373,6 @@ class CurvedSectionsPanel(QWidget):
 
     def __call__(self, *args, **kwargs):
         return self.current(*args, **kwargs)
-
-    def __getattr__(self, name):
-        current = self.__dict__.get("current")
-        if current is None or name.startswith("_") or name == "native":
-            raise AttributeError(name)
-        return getattr(current, name)
 
     #: every form of the panel, in tab order (one list: choices, tooltips and defaults)
     FORMS = (
@@ -309,12 +394,17 @@ class CurvedSectionsPanel(QWidget):
     )
 
     def forms(self) -> list:
-        """Every form (magicgui container) of the panel, in tab order."""
+        """Every form (magicgui container) of the panel, in tab order (made on demand)."""
         return [getattr(self, name) for name in self.FORMS]
 
+    def built_forms(self) -> list:
+        """The forms made so far (their tabs were shown or asked for), in tab order."""
+        return [f for name in self.FORMS if (f := self.built(name)) is not None]
+
     def reset_choices(self, *_args) -> None:
-        """Refresh every page's layer choices, then the defaults that follow the data."""
-        for page in self.forms():
+        """Refresh the layer choices of every form made so far, then the defaults that
+        follow the data (a tab made later starts from the viewer's layers then)."""
+        for page in self.built_forms():
             page.reset_choices()
         self.defaults.apply()
 
