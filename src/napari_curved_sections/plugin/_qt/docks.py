@@ -38,6 +38,19 @@ def arrange(viewer) -> None:
     flat canvas and the docks under it (cross-sections) share the height.
     """
     viewer = unwrap(viewer)
+    # the main canvas repaints once, after the docks are placed, not at each step
+    # (a software-OpenGL repaint of the canvas costs a few hundred ms)
+    canvas = viewer.window._qt_viewer.canvas.native
+    frozen = canvas.updatesEnabled()
+    canvas.setUpdatesEnabled(False)
+    try:
+        _arrange(viewer)
+    finally:
+        if frozen:
+            canvas.setUpdatesEnabled(True)
+
+
+def _arrange(viewer) -> None:
     panel = state_of(viewer).panel
     pdock = None if panel is None else dock_of(panel)
     win = viewer.window._qt_window
