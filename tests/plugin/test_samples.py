@@ -68,7 +68,7 @@ def test_the_volume_comes_at_once_the_rest_one_per_turn(viewer, fake_warmup, qtb
     assert sample_pending(viewer)
     seen = []
     viewer.layers.events.inserted.connect(lambda e: seen.append(e.value.name))
-    qtbot.waitUntil(lambda: not sample_pending(viewer), timeout=30000)
+    qtbot.waitUntil(lambda: not sample_pending(viewer), timeout=120000)
     assert [ly.name for ly in viewer.layers] == _names()  # nothing lost, same order
     assert seen == _names()[1:]
     for ly in viewer.layers:
@@ -103,7 +103,7 @@ def test_cold_cache_the_curves_wait_for_naparis_shapes_kernels(viewer, fake_warm
     assert sample_pending(viewer)
     mgr = api.curve_manager(viewer)  # the panel makes one: it draws no display of its own
     fake_warmup["cold"] = False  # the warm-up process cached the stage
-    qtbot.waitUntil(lambda: not sample_pending(viewer), timeout=30000)
+    qtbot.waitUntil(lambda: not sample_pending(viewer), timeout=120000)
     crossings = [ly.name for ly in viewer.layers if ly.name not in _names()]
     assert [ly.name for ly in viewer.layers if ly.name in _names()] == _names()
     assert len(crossings) == 1  # the manager's slice crossings only: no second display

@@ -405,3 +405,25 @@ def test_notifications_lead_with_a_line_a_toast_shows_whole(notifications):
     assert coons == "chest wall (Coons): 3 patch(es)\nno curve reversed"
     notify("error", ValueError("width=0 is not positive; pass a width > 0 in mm " + "x" * 80))
     assert notifications["error"][-1].split("\n")[0] == "width=0 is not positive"
+
+
+def test_docking_makes_the_entrys_tab_only_the_others_when_shown(viewer, qtbot):
+    """Issue 23: the panel's forms are made per tab, when the tab is first shown (or a
+    page is asked for), so docking costs one tab's forms."""
+    from napari_curved_sections.plugin._qt.panel import PAGES, TABS
+
+    _, panel = viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface")
+    _settle(qtbot)
+    surfaces = {a for a, _ in PAGES["Surfaces"]}
+    assert {n for n in panel.FORMS if panel.built(n) is not None} == surfaces
+    assert panel["width"].value > 0  # the entry's page answers at once
+    panel.tabs.setCurrentIndex(TABS.index("Flatten"))  # a click on the tab
+    _settle(qtbot)
+    assert panel.built("flatten_widget") is not None
+    assert panel.flatten_widget.native.isVisible()
+    assert panel.built("cpr") is None and panel.built("marker") is None
+    assert panel.sections["curve"] is not None  # asked for: made on demand, no tab switch
+    assert panel.tabs.tabText(panel.tabs.currentIndex()) == "Flatten"
+    forms = panel.forms()  # every form, in tab order
+    assert all(f is getattr(panel, n) for f, n in zip(forms, panel.FORMS, strict=True))
+    assert all(panel.built(n) is not None for n in panel.FORMS)

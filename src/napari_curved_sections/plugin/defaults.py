@@ -167,11 +167,17 @@ class Defaults:
         self.viewer = panel.viewer
         self._coons_auto: list = []  # the curve list last filled in automatically
         self.viewer.layers.selection.events.active.connect(self._on_active)
-        # layers added without units in a scene with one unit take it (napari otherwise
-        # prints "Inconsistent units across layers" at every draw)
+        # the curve manager (it adds the slice-crossings layer) on the next event-loop
+        # turn: docking the panel and adding a layer are two short stalls, not one long
+        from qtpy.QtCore import QTimer
+
+        QTimer.singleShot(0, self._follow_curves)
+
+    def _follow_curves(self) -> None:
         from .viewer_api import curve_manager
 
-        curve_manager(self.viewer).connect(self._on_curve_edit)
+        if self.panel.viewer is not None:
+            curve_manager(self.viewer).connect(self._on_curve_edit)
 
     def page_made(self, names) -> None:
         """The panel made the pages ``names`` (their tab was first shown)."""

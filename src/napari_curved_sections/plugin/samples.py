@@ -18,6 +18,9 @@ layer the user adds next takes the sample's unit (mm) instead of napari's pixel
 
 from __future__ import annotations
 
+import contextlib
+import sys
+import threading
 import weakref
 
 from ..sample_data import _contrib
@@ -112,7 +115,7 @@ class SampleLoad:
 
     def step(self) -> bool:
         """Add the next layer if it may come now; True if one was added."""
-        if not self._queue or self._waits():
+        if not self._queue or self._waits() or _PRELOAD.is_alive():
             return False
         viewer = self.viewer
         if viewer is None:  # the viewer (or the sample's volume) is gone
@@ -124,6 +127,8 @@ class SampleLoad:
     def flush(self) -> list:
         """Add every remaining layer now, waiting (blocking, no event processing) for the
         Shapes stage first if the curves wait for it; returns :attr:`layers`."""
+        if _PRELOAD.is_alive():
+            _PRELOAD.join()
         if self.cold and self._queue:
             from .. import _warmup
             from .warmup import NAPARI_SHAPES
@@ -178,7 +183,17 @@ def _drive(load: SampleLoad) -> None:
     if load.done:
         _LOADS.remove(load)
         return
-    QTimer.singleShot(0 if added else _POLL_MS, lambda: _drive(load))
+    delay = 0 if added else 20 if _PRELOAD.is_alive() else _POLL_MS
+    QTimer.singleShot(delay, lambda: _drive(load))
+
+
+def _preload() -> None:
+    """Import what napari imports on the first layer with features (pandas, about 0.7 s on
+    the UI thread), in a thread while the volume's first slice is drawn."""
+    import pandas  # noqa: F401
+
+
+_PRELOAD = threading.Thread(target=_preload, name="sample-preload", daemon=True)
 
 
 def _open(tuples: list, key: str) -> list:
@@ -200,6 +215,9 @@ def _open(tuples: list, key: str) -> list:
     head, rest = tuples[0], tuples[1:]
     load = SampleLoad(viewer, head[0], rest, current_source().sample, cold=cold)
     _LOADS.append(load)
+    if "pandas" not in sys.modules and not _PRELOAD.is_alive():
+        with contextlib.suppress(RuntimeError):  # started once
+            _PRELOAD.start()
     from qtpy.QtCore import QTimer
 
     QTimer.singleShot(0, lambda: _drive(load))
