@@ -413,8 +413,10 @@ def test_docking_makes_the_entrys_tab_only_the_others_when_shown(viewer, qtbot):
     from napari_curved_sections.plugin._qt.panel import PAGES, TABS
 
     _, panel = viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface")
-    _settle(qtbot)
     surfaces = {a for a, _ in PAGES["Surfaces"]}
+    made = {n for n in panel.FORMS if panel.built(n) is not None}
+    assert "ruled" in made and made <= surfaces  # the entry's form first, its tab's next
+    _settle(qtbot)
     assert {n for n in panel.FORMS if panel.built(n) is not None} == surfaces
     assert panel["width"].value > 0  # the entry's page answers at once
     panel.tabs.setCurrentIndex(TABS.index("Flatten"))  # a click on the tab

@@ -161,28 +161,71 @@ def _maker(name: str):
     return getattr(importlib.import_module(f"{__package__}.{module}"), attr)
 
 
-class _LazyPage(QWidget):
-    """A tab's page whose widgets are made the first time it is shown (or asked for)."""
+class _Slot(QWidget):
+    """One section of a tab (a form under its heading): made when asked for, when its
+    tab is shown (the section wanted first), or on a later event-loop turn (the others)."""
 
-    def __init__(self, build):
+    def __init__(self, make):
         super().__init__()
-        self._build = build
+        self._make = make
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
 
     @property
-    def built(self) -> bool:
-        return self._build is None
+    def made(self) -> bool:
+        return self._make is None
 
     def ensure(self) -> None:
-        """Make the page's widgets now (once)."""
-        build, self._build = self._build, None
-        if build is not None:
-            self.layout().addWidget(build())
+        """Make the section now (once)."""
+        make, self._make = self._make, None
+        if make is not None:
+            self.layout().addWidget(make())
+
+
+class _LazyPage(QWidget):
+    """A tab's page: its sections are laid out the first time it is shown (or asked for),
+    the one wanted first made at once, the others one per event-loop turn."""
+
+    def __init__(self, slots, *, scrolled=True, first=None):
+        super().__init__()
+        self.slots = slots  # name -> _Slot, in order
+        self._scrolled = scrolled
+        self._first = first  # () -> the name wanted first (or None: the first one)
+        self._laid_out = False
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+
+    def ensure(self, name=None) -> None:
+        """Lay the page out (once); make section ``name`` (default: the one wanted first)
+        now and the rest on the next event-loop turns."""
+        if not self._laid_out:
+            self._laid_out = True
+            slots = list(self.slots.values())
+            self.layout().addWidget(_scrolled(*slots) if self._scrolled else slots[0])
+            _later(self)
+        want = name if name is not None else self._first() if self._first else None
+        slot = self.slots.get(want) or next(iter(self.slots.values()))
+        slot.ensure()
 
     def showEvent(self, event):
         self.ensure()
         super().showEvent(event)
+
+
+def _later(page) -> None:
+    """Make ``page``'s sections not made yet, one per event-loop turn."""
+    from qtpy.QtCore import QTimer
+
+    def next_one():
+        try:
+            slot = next((s for s in page.slots.values() if not s.made), None)
+        except RuntimeError:  # the panel was deleted
+            return
+        if slot is not None:
+            slot.ensure()
+            QTimer.singleShot(0, next_one)
+
+    QTimer.singleShot(0, next_one)
 
 
 class CurvedSectionsPanel(QWidget):
@@ -220,21 +263,25 @@ class CurvedSectionsPanel(QWidget):
         self.lengths.setWordWrap(True)
         self.lengths.setTextFormat(Qt.TextFormat.PlainText)  # layer names shown literally
         self.tabs = QTabWidget(self)
-        self._pages: dict = {}  # page attribute -> the _LazyPage that makes it
+        self._slots: dict = {}  # page attribute -> the _Slot that makes it
+        self._pages: dict = {}  # page attribute -> the _LazyPage (tab) holding it
+        first = lambda: ENTRIES[self._entry][1]  # noqa: E731 - the entry's section first
         for tab in TABS[:-1]:
-            page = _LazyPage(lambda tab=tab: self._make_tab(tab))
+            slots = {a: self._slot(a, head) for a, head in PAGES[tab]}
+            page = _LazyPage(slots, scrolled=tab != "Measure", first=first)
             self.tabs.addTab(page, tab)
-            self._pages.update(dict.fromkeys((a for a, _ in PAGES[tab]), page))
+            self._pages.update(dict.fromkeys(slots, page))
         # one sub-tab per vessel tool: each form is on screen without scrolling
         self.vessel_tabs = QTabWidget()
         for title, tip, pages in VESSEL_TABS:
-            page = _LazyPage(lambda pages=pages: self._make_vessel_tab(pages))
+            slots = {a: self._slot(a, head) for a, head in pages}
+            page = _LazyPage(slots, first=first)
             self.vessel_tabs.addTab(page, title)
             self.vessel_tabs.setTabToolTip(self.vessel_tabs.count() - 1, tip)
-            self._pages.update(dict.fromkeys((a for a, _ in pages), page))
+            self._pages.update(dict.fromkeys(slots, page))
         self.tabs.addTab(self.vessel_tabs, "Vessels")
         for extra, owner in (("coons_report", "coons"), ("stenosis_report", "stenosis")):
-            self._pages[extra] = self._pages[owner]  # made with their form
+            self._slots[extra] = self._slots[owner]  # made with their form
         for i, tip in enumerate(TAB_TIPS):
             self.tabs.setTabToolTip(i, tip)
         self.activity = QLabel("", self)  # what runs now (see .feedback)
@@ -258,68 +305,64 @@ class CurvedSectionsPanel(QWidget):
 
     # ---- pages made on demand ---------------------------------------------------------
     def __getattr__(self, name):
-        pages = self.__dict__.get("_pages")
-        if pages is not None and name in pages and name not in self.__dict__:
-            pages[name].ensure()  # the tab's forms, made now
+        slots = self.__dict__.get("_slots")
+        if slots is not None and name in slots and name not in self.__dict__:
+            slots[name].ensure()  # the form, made now
             return self.__dict__[name]
         if name.startswith("_") or name == "native" or "_entry" not in self.__dict__:
             raise AttributeError(name)
         return getattr(self.current, name)
 
     def built(self, name: str):
-        """The page ``name`` if its tab was made already, else None (nothing is made)."""
+        """The page ``name`` if it was made already, else None (nothing is made)."""
         return self.__dict__.get(name)
 
-    def _make(self, names) -> None:
-        for name in names:
-            if name != "lengths":
-                make = _maker(name)
-                setattr(self, name, make(self.viewer) if name in _TAKE_VIEWER else make())
+    def _slot(self, name: str, head) -> _Slot:
+        slot = self._slots[name] = _Slot(lambda: self._make_section(name, head))
+        return slot
 
-    def _make_tab(self, tab: str) -> QWidget:
-        names = [a for a, _ in PAGES[tab]]
-        self._make(names)
-        if tab == "Measure":
-            content = self.measure_table
-        elif tab == "Flatten":
-            content = _scrolled(self.flatten_widget.native)
-            for label in (self.flatten_widget.report, self.flatten_widget.roi,
-                          self.flatten_widget.eigen):  # fmt: skip
+    def _make_section(self, name: str, head) -> QWidget:
+        """Make page ``name`` and its section's widget (``head``: its heading, None for
+        none, ``"+…"`` folded)."""
+        if name == "lengths":
+            return _titled(head, self.lengths)
+        make = _maker(name)
+        page = make(self.viewer) if name in _TAKE_VIEWER else make()
+        setattr(self, name, page)
+        if name == "measure_table":
+            widget = page
+        elif name == "flatten_widget":
+            for label in (page.report, page.roi, page.eigen):
                 label.native.setWordWrap(True)
             # the table follows flat views made after it (by this tab or the console)
-            self.flatten_widget.run.changed.connect(
+            page.run.changed.connect(
                 lambda *_: self.measure_table.refresh() if self.built("measure_table") else None
             )
+            widget = page.native
+        elif head is None:
+            widget = page.native
+        elif head.startswith("+"):
+            widget = _collapsed(head[1:], page)
         else:
-            content = _scrolled(*(_titled(head, getattr(self, a)) for a, head in PAGES[tab]))
-        if tab == "Surfaces":
+            widget = _titled(head, page)
+        if name == "coons":
             self._wrap_coons()
-        self._made(names)
-        return content
+        if name == "stenosis":
+            self._wrap_stenosis()
+        self._made([name])
+        return widget
 
-    def _make_vessel_tab(self, pages) -> QWidget:
-        names = [a for a, _ in pages]
-        self._make(names)
-        if "stenosis" in names:
-            from ..vessel_image import describe as describe_stenosis
+    def _wrap_stenosis(self) -> None:
+        """The stenosis report under its form."""
+        from ..vessel_image import describe as describe_stenosis
 
-            self.stenosis_report = QLabel("")
-            self.stenosis_report.setWordWrap(True)
-            self.stenosis_report.setTextFormat(Qt.TextFormat.PlainText)
-            self.stenosis.native.layout().addWidget(self.stenosis_report)
-            self.stenosis.called.connect(
-                lambda r: self.stenosis_report.setText(describe_stenosis(r) if r else "")
-            )
-        forms = [
-            getattr(self, a).native
-            if head is None
-            else _collapsed(head[1:], getattr(self, a))
-            if head.startswith("+")
-            else _titled(head, getattr(self, a))
-            for a, head in pages
-        ]
-        self._made(names)
-        return _scrolled(*forms)
+        self.stenosis_report = QLabel("")
+        self.stenosis_report.setWordWrap(True)
+        self.stenosis_report.setTextFormat(Qt.TextFormat.PlainText)
+        self.stenosis.native.layout().addWidget(self.stenosis_report)
+        self.stenosis.called.connect(
+            lambda r: self.stenosis_report.setText(describe_stenosis(r) if r else "")
+        )
 
     def _made(self, names) -> None:
         """New pages: result boxes read only, choices, defaults and tooltips."""
@@ -357,7 +400,7 @@ class CurvedSectionsPanel(QWidget):
         """Show the tab of manifest entry ``name``; returns its page."""
         tab, attr = ENTRIES[name]
         self._entry = name
-        self._pages[attr].ensure()
+        self._pages[attr].ensure(attr)
         self.tabs.setCurrentIndex(TABS.index(tab))
         if tab == "Vessels":
             index = [any(a == attr for a, _ in pages) for _, _, pages in VESSEL_TABS].index(True)
