@@ -84,7 +84,11 @@ def _relabel_on_edits(viewer, combo) -> None:
         viewer_api.curve_manager(viewer).disconnect(relabel)
 
     combo._follows_curves = True
-    viewer_api.curve_manager(viewer).connect(relabel)
+    # on the next event-loop turn: making the manager adds a layer (the slice crossings),
+    # which should not lengthen the stall of making the form (issue 23)
+    from qtpy.QtCore import QTimer
+
+    QTimer.singleShot(0, lambda: viewer_api.curve_manager(viewer).connect(relabel))
 
 
 def _shapes_choices(widget) -> list:
