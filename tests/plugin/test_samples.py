@@ -94,7 +94,8 @@ def test_a_console_call_naming_a_layer_still_to_come_waits_for_it(viewer, fake_w
 def test_cold_cache_the_curves_wait_for_naparis_shapes_kernels(viewer, fake_warmup, qtbot):
     fake_warmup["cold"] = True
     viewer.open_sample(PLUGIN, "phantom_small")
-    assert fake_warmup["starts"] == [["int16"]]  # started at once, its kind first
+    qtbot.waitUntil(lambda: bool(fake_warmup["starts"]), timeout=10000)
+    assert fake_warmup["starts"] == [["int16"]]  # started with the sample, its kind first
     assert [NAPARI_SHAPES] in fake_warmup["requests"]  # the Shapes stage jumps the queue
     qtbot.waitUntil(lambda: "phantom labels" in viewer.layers, timeout=10000)
     qtbot.wait(600)  # a few polls of the warm-up

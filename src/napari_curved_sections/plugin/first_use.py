@@ -60,7 +60,7 @@ def start_warmup(viewer=None, keys=()) -> bool:
         for ly in getattr(viewer, "layers", ()):
             if type(ly).__name__ == "Image" and (key := layer_key(ly)) is not None:
                 keys.append(key)
-    if _warmup.start(keys) is None:
+    if _warmup.start(list(dict.fromkeys(keys))) is None:
         return False
     _show_progress()
     return True

@@ -2,24 +2,22 @@
 
 The tuples come from :mod:`napari_curved_sections.sample_data` (no napari there). napari
 adds every tuple a sample command returns in one go, which froze the window for seconds
-(issue 23), so a command returns the volume only and its other layers (labels, per curve
-the spline display and the points) are added one per event-loop turn (napari's own
-``_add_layer_from_data``, with the sample as their source). On an empty numba cache napari
-would compile its Shapes kernels on the UI thread for the first spline display (about
-30 s), so then the curves (display and points, in that order: the curve manager adopts the
-display instead of drawing its own) wait until the warm-up's ``napari-shapes`` stage is
-cached. A script that reads those layers right after ``viewer.open_sample`` calls
-:func:`wait_for_sample` first.
-
-Opening a sample also makes the viewer's plugin state (:func:`meet_current_viewer`), so a
-layer the user adds next takes the sample's unit (mm) instead of napari's pixel
-(:mod:`.layer_units`), and the first-use warm-up starts with the sample's volume kind.
+(issue 23), so a command returns the volume only (:class:`SampleLoad` does the rest): a
+worker thread imports what the next layers need and makes the curves' tuples, then the
+plugin meets the viewer (its state, so a layer the user adds next takes the sample's unit,
+mm, instead of napari's pixel, :mod:`.layer_units`; and the first-use warm-up, the
+sample's volume kind first) and the other layers (labels, per curve the spline display and
+the points) are added one per event-loop turn (napari's own ``_add_layer_from_data``, with
+the sample as their source). On an empty numba cache napari would compile its Shapes
+kernels on the UI thread for the first spline display (about 30 s), so then the curves
+(display and points, in that order: the curve manager adopts the display instead of
+drawing its own) wait until the warm-up's ``napari-shapes`` stage is cached. A script
+that reads those layers right after ``viewer.open_sample`` calls :func:`wait_for_sample`
+first; a console call naming one of them waits by itself.
 """
 
 from __future__ import annotations
 
-import contextlib
-import sys
 import threading
 import weakref
 
@@ -56,6 +54,11 @@ def meet_current_viewer():
 class SampleLoad:
     """The layers of one opened sample still to be added, one per event-loop turn.
 
+    A worker thread first imports what the next layers need (the plugin's state and
+    geometry, scipy; pandas, which napari's features table imports: seconds on the UI
+    thread) and makes the curves' tuples; then, on the UI thread, the plugin meets the
+    viewer (:func:`~.state.state_of`) and the layers come one per turn.
+
     Parameters
     ----------
     viewer : napari.Viewer or None
@@ -65,25 +68,70 @@ class SampleLoad:
         The data of the volume layer the command returned.
     rest : list of tuple
         The other LayerDataTuples, in layer-list order.
+    more : callable, optional
+        Makes further tuples (the curves'), in the worker thread; they follow ``rest``.
     sample : tuple of str or None
         ``(plugin, sample)``: the added layers' ``source.sample``.
-    cold : bool
-        The ``napari-shapes`` warm-up stage is not cached: the curves (Shapes displays and
-        their Points) wait for it.
+    key : str
+        The volume's kind (:func:`~napari_curved_sections._warmup.volume_key`).
 
     Attributes
     ----------
+    cold : bool
+        The ``napari-shapes`` warm-up stage is not cached: the curves (Shapes displays and
+        their Points) wait for it.
     layers : list
         The layers added so far (the volume layer not included).
     """
 
-    def __init__(self, viewer, volume, rest, sample=None, *, cold=False):
+    def __init__(self, viewer, volume, rest, more=None, sample=None, *, key="float32"):
         self._viewer = None if viewer is None else weakref.ref(viewer)
         self._volume = volume
         self._queue = list(rest)
+        self._more = more
+        self._key = key
+        self._error = None
+        self._begun = False
         self.sample = sample
-        self.cold = cold
+        self.cold = False
         self.layers: list = []
+        self._prep = threading.Thread(target=self._prepare, name="sample-load", daemon=True)
+        self._prep.start()
+
+    def _prepare(self) -> None:
+        """Worker thread: the imports the next layers need, then the curves' tuples."""
+        try:
+            import pandas  # noqa: F401 - napari's features table (labels, points)
+
+            from . import first_use, state  # noqa: F401 - sampling, geometry, scipy
+
+            if self._more is not None:
+                self._queue.extend(self._more())
+        except Exception as exc:  # reported on the UI thread
+            self._error = exc
+
+    def _begin(self) -> None:
+        """UI thread, once the worker is done: meet the viewer, ask for the Shapes stage."""
+        if self._begun:
+            return
+        self._begun = True
+        if self._error is not None:
+            from .feedback import notify
+
+            notify("error", f"the sample's curves could not be made: {self._error}")
+        viewer = self.viewer
+        if viewer is None:
+            return
+        from .. import _warmup
+        from . import first_use
+        from .state import state_of
+        from .warmup import NAPARI_SHAPES
+
+        state_of(viewer)  # layers the user adds next take the sample's unit; the warm-up
+        if _warmup.missing([NAPARI_SHAPES]) and not first_use._state.get("disabled"):
+            # an empty cache: the warm-up starts with this volume's kind, the Shapes first
+            first_use.start_warmup(viewer, keys=[self._key])
+            self.cold = not first_use.request([NAPARI_SHAPES])
 
     @property
     def viewer(self):
@@ -96,10 +144,15 @@ class SampleLoad:
     @property
     def done(self) -> bool:
         """True once every layer was added (or the viewer is gone)."""
-        return not self._queue
+        return self._begun and not self._queue
+
+    @property
+    def preparing(self) -> bool:
+        """True while the worker thread prepares the next layers."""
+        return self._prep.is_alive()
 
     def pending(self) -> list[str]:
-        """The names of the layers still to be added."""
+        """The names of the layers still to be added (known so far)."""
         return [t[1].get("name", "") for t in self._queue]
 
     def _waits(self) -> bool:
@@ -115,7 +168,10 @@ class SampleLoad:
 
     def step(self) -> bool:
         """Add the next layer if it may come now; True if one was added."""
-        if not self._queue or self._waits() or _PRELOAD.is_alive():
+        if self.preparing:
+            return False
+        self._begin()
+        if not self._queue or self._waits():
             return False
         viewer = self.viewer
         if viewer is None:  # the viewer (or the sample's volume) is gone
@@ -126,9 +182,9 @@ class SampleLoad:
 
     def flush(self) -> list:
         """Add every remaining layer now, waiting (blocking, no event processing) for the
-        Shapes stage first if the curves wait for it; returns :attr:`layers`."""
-        if _PRELOAD.is_alive():
-            _PRELOAD.join()
+        worker and, if the curves wait for it, the Shapes stage; returns :attr:`layers`."""
+        self._prep.join()
+        self._begin()
         if self.cold and self._queue:
             from .. import _warmup
             from .warmup import NAPARI_SHAPES
@@ -171,53 +227,35 @@ def _viewers(first):
 
 
 def _drive(load: SampleLoad) -> None:
-    """Add ``load``'s layers, one per event-loop turn (polling while curves wait)."""
+    """Add ``load``'s layers, one per event-loop turn (polling while it prepares or its
+    curves wait for the warm-up)."""
     from qtpy.QtCore import QTimer
 
     if load not in _LOADS:
         return  # flushed by wait_for_sample
-    if load.done:
-        _LOADS.remove(load)
-        return
     added = load.step()
     if load.done:
         _LOADS.remove(load)
         return
-    delay = 0 if added else 20 if _PRELOAD.is_alive() else _POLL_MS
+    delay = 0 if added else 20 if load.preparing else _POLL_MS
     QTimer.singleShot(delay, lambda: _drive(load))
 
 
-def _preload() -> None:
-    """Import what napari imports on the first layer with features (pandas, about 0.7 s on
-    the UI thread), in a thread while the volume's first slice is drawn."""
-    import pandas  # noqa: F401
-
-
-_PRELOAD = threading.Thread(target=_preload, name="sample-preload", daemon=True)
-
-
 def _open(tuples: list, key: str) -> list:
-    """The command's answer: the volume tuple; the rest goes to a :class:`SampleLoad`."""
+    """The command's answer: the volume tuple; the rest (the curves made in a thread)
+    goes to a :class:`SampleLoad`."""
+    import napari
     from napari.layers._source import current_source
 
-    from . import first_use
-    from .warmup import NAPARI_SHAPES
+    from ..sample_data.phantom import example_curves
 
-    viewer = meet_current_viewer()
-    from .. import _warmup
-
-    cold = bool(_warmup.missing([NAPARI_SHAPES])) and not first_use._state.get("disabled")
-    if cold:  # the warm-up starts now with this volume's kind, the Shapes stage first
-        first_use.start_warmup(viewer, keys=[key])
-        cold = not first_use.request([NAPARI_SHAPES])
+    viewer = napari.current_viewer()
+    more = lambda: _contrib.curve_layer_data(example_curves())  # noqa: E731
     if viewer is None:  # no viewer to add the rest to later: napari adds everything now
-        return tuples
+        return tuples + more()
     head, rest = tuples[0], tuples[1:]
-    load = SampleLoad(viewer, head[0], rest, current_source().sample, cold=cold)
+    load = SampleLoad(viewer, head[0], rest, more, current_source().sample, key=key)
     _LOADS.append(load)
-    if "pandas" not in sys.modules and not _PRELOAD.is_alive():
-        with contextlib.suppress(RuntimeError):  # started once
-            _PRELOAD.start()
     from qtpy.QtCore import QTimer
 
     QTimer.singleShot(0, lambda: _drive(load))
@@ -259,16 +297,16 @@ def wait_for_sample(viewer) -> list:
 def small_phantom() -> list[tuple]:
     """The small phantom (see :func:`..sample_data._contrib.small_phantom`): the CT now,
     its other layers after it (:func:`wait_for_sample`)."""
-    return _open(_contrib.small_phantom(), "int16")
+    return _open(_contrib.small_phantom(curves=False), "int16")
 
 
 def large_phantom() -> list[tuple]:
     """The large phantom (see :func:`..sample_data._contrib.large_phantom`): the CT now,
     its other layers after it (:func:`wait_for_sample`)."""
-    return _open(_contrib.large_phantom(), "int16")
+    return _open(_contrib.large_phantom(curves=False), "int16")
 
 
 def colour_phantom() -> list[tuple]:
     """The colour phantom (see :func:`..sample_data._contrib.colour_phantom`): the RGB
     volume now, its other layers after it (:func:`wait_for_sample`)."""
-    return _open(_contrib.colour_phantom(), "uint8x3")
+    return _open(_contrib.colour_phantom(curves=False), "uint8x3")

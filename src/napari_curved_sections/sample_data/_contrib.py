@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import MarkerCurve
 from .colour import colour_levels
 from .phantom import Phantom, make_phantom
 
@@ -27,7 +26,7 @@ _CURVE_COLOURS = {
 }
 
 
-def phantom_layer_data(phantom: Phantom, *, multiscale: bool) -> list[tuple]:
+def phantom_layer_data(phantom: Phantom, *, multiscale: bool, curves: bool = True) -> list[tuple]:
     """LayerDataTuples of a phantom: CT image, hidden labels, per curve its Points layer
     and the Shapes layer drawing its spline.
 
@@ -37,6 +36,8 @@ def phantom_layer_data(phantom: Phantom, *, multiscale: bool) -> list[tuple]:
         The phantom to show.
     multiscale : bool
         Pass the pyramid (all levels) rather than level 0 only.
+    curves : bool
+        With the curves' tuples (:func:`curve_layer_data`); without, the image and labels.
 
     Returns
     -------
@@ -83,7 +84,26 @@ def phantom_layer_data(phantom: Phantom, *, multiscale: bool) -> list[tuple]:
             "labels",
         ),
     ]
-    for name, pts in phantom.curves.items():
+    return out + curve_layer_data(phantom.curves) if curves else out
+
+
+def curve_layer_data(curves: dict) -> list[tuple]:
+    """LayerDataTuples of example curves: per curve the Shapes layer drawing its spline,
+    then its Points layer (so the plugin adopts the display instead of drawing one).
+
+    Parameters
+    ----------
+    curves : dict of str to ndarray, shape (n, 3)
+        World ``(z, y, x)`` control points by curve name (:attr:`Phantom.curves`).
+
+    Returns
+    -------
+    list of tuple
+    """
+    from ..geometry import MarkerCurve  # scipy: imported only when the curves are made
+
+    out = []
+    for name, pts in curves.items():
         # the spline display, so the curves show at once (the plugin adopts it later)
         spline = MarkerCurve(np.asarray(pts, dtype=float)).polyline(0.2).points
         out.append(
@@ -127,33 +147,48 @@ def phantom_layer_data(phantom: Phantom, *, multiscale: bool) -> list[tuple]:
     return out
 
 
-def small_phantom() -> list[tuple]:
+def small_phantom(*, curves: bool = True) -> list[tuple]:
     """Sample data: the small phantom (160 × 256 × 256, one level), with example curves.
 
+    Parameters
+    ----------
+    curves : bool
+        With the example curves' layers (:func:`curve_layer_data`).
+
     Returns
     -------
     list of tuple
         LayerDataTuples, see :func:`phantom_layer_data`.
     """
-    return phantom_layer_data(make_phantom("small"), multiscale=False)
+    return phantom_layer_data(make_phantom("small"), multiscale=False, curves=curves)
 
 
-def large_phantom() -> list[tuple]:
+def large_phantom(*, curves: bool = True) -> list[tuple]:
     """Sample data: the large phantom (11.5 GB virtual, 5-level pyramid), with example curves.
 
+    Parameters
+    ----------
+    curves : bool
+        With the example curves' layers (:func:`curve_layer_data`).
+
     Returns
     -------
     list of tuple
         LayerDataTuples, see :func:`phantom_layer_data`.
     """
-    return phantom_layer_data(make_phantom("large"), multiscale=True)
+    return phantom_layer_data(make_phantom("large"), multiscale=True, curves=curves)
 
 
-def colour_phantom() -> list[tuple]:
+def colour_phantom(*, curves: bool = True) -> list[tuple]:
     """Sample data: the small phantom coloured like a cryosection (uint8 RGB), with curves.
 
     The RGB image (``rgb=True``) replaces the CT; labels and example curves are those of
     :func:`small_phantom` (see :mod:`.colour` for the colours).
+
+    Parameters
+    ----------
+    curves : bool
+        With the example curves' layers (:func:`curve_layer_data`).
 
     Returns
     -------
@@ -161,7 +196,7 @@ def colour_phantom() -> list[tuple]:
         LayerDataTuples, image first.
     """
     phantom = make_phantom("small")
-    out = phantom_layer_data(phantom, multiscale=False)
+    out = phantom_layer_data(phantom, multiscale=False, curves=curves)
     _, kwargs, _ = out[0]
     kwargs = {k: v for k, v in kwargs.items() if k != "colormap"}
     kwargs.update(
