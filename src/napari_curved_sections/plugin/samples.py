@@ -96,7 +96,12 @@ class SampleLoad:
         self.cold = False
         self.layers: list = []
         self._prep = threading.Thread(target=self._prepare, name="sample-load", daemon=True)
-        self._prep.start()
+
+    def start(self) -> None:
+        """Start the worker thread (once), after napari added the volume: started in the
+        command, its imports would hold the GIL while napari makes the volume's layer."""
+        if self._prep.ident is None:
+            self._prep.start()
 
     def _prepare(self) -> None:
         """Worker thread: the imports the next layers need, then the curves' tuples."""
@@ -148,8 +153,8 @@ class SampleLoad:
 
     @property
     def preparing(self) -> bool:
-        """True while the worker thread prepares the next layers."""
-        return self._prep.is_alive()
+        """True until the worker thread prepared the next layers."""
+        return self._prep.ident is None or self._prep.is_alive()
 
     def pending(self) -> list[str]:
         """The names of the layers still to be added (known so far)."""
@@ -183,6 +188,10 @@ class SampleLoad:
     def flush(self) -> list:
         """Add every remaining layer now, waiting (blocking, no event processing) for the
         worker and, if the curves wait for it, the Shapes stage; returns :attr:`layers`."""
+        if self._prep.ident is None:
+            self._prepare()  # here, at once
+            self._prep = threading.Thread()  # never started again
+            self._prep.start()
         self._prep.join()
         self._begin()
         if self.cold and self._queue:
@@ -233,6 +242,7 @@ def _drive(load: SampleLoad) -> None:
 
     if load not in _LOADS:
         return  # flushed by wait_for_sample
+    load.start()
     added = load.step()
     if load.done:
         _LOADS.remove(load)
