@@ -150,6 +150,8 @@ MAKERS = {
     "segment": ("vessel_image_widgets", "make_segment_lumen_widget"),
     "stenosis": ("vessel_image_widgets", "make_stenosis_widget"),
 }
+#: labels made with a form: label -> the form
+_OWNERS = {"coons_report": "coons", "stenosis_report": "stenosis"}
 #: the makers that take the viewer
 _TAKE_VIEWER = ("flatten_widget", "measure_table")
 
@@ -280,7 +282,7 @@ class CurvedSectionsPanel(QWidget):
             self.vessel_tabs.setTabToolTip(self.vessel_tabs.count() - 1, tip)
             self._pages.update(dict.fromkeys(slots, page))
         self.tabs.addTab(self.vessel_tabs, "Vessels")
-        for extra, owner in (("coons_report", "coons"), ("stenosis_report", "stenosis")):
+        for extra, owner in _OWNERS.items():
             self._slots[extra] = self._slots[owner]  # made with their form
         for i, tip in enumerate(TAB_TIPS):
             self.tabs.setTabToolTip(i, tip)
@@ -307,7 +309,8 @@ class CurvedSectionsPanel(QWidget):
     def __getattr__(self, name):
         slots = self.__dict__.get("_slots")
         if slots is not None and name in slots and name not in self.__dict__:
-            slots[name].ensure()  # the form, made now
+            owner = _OWNERS.get(name, name)
+            self._pages[owner].ensure(owner)  # the form, made now, in its tab's layout
             return self.__dict__[name]
         if name.startswith("_") or name == "native" or "_entry" not in self.__dict__:
             raise AttributeError(name)
