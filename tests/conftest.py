@@ -115,3 +115,6 @@ def pytest_collection_modifyitems(config, items):
         node = node[len("tests/") :] if node.startswith("tests/") else node
         if any(node == s or node.startswith(s + "::") for s in SLOW):
             item.add_marker(pytest.mark.slow)
+    # the slow tests first (a stable sort: the same order in every xdist worker), so that
+    # with ``-n 2`` a minutes-long test never runs alone at the end of the run
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -1,94 +1,74 @@
 """Memory (issues 16, 27): oversized requests are refused from one estimate, before allocating.
 
-Each case runs in a subprocess whose address space is capped (``RLIMIT_AS``) a little
-above what the interpreter and the kernels need: a request that allocated first would end
-in ``MemoryError`` there (or in the OOM killer without the cap), never in our ValueError.
+The cases run in one subprocess whose address space is capped (``RLIMIT_AS``) a little
+above what the interpreter and the kernels need (``_capped.run_capped``): a request that
+allocated first would end in ``MemoryError`` there (or in the OOM killer without the cap),
+never in our ValueError.
 """
 
-import os
-import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _capped import run_capped
 
 from napari_curved_sections._budget import check_output_size, output_budget
 
 resource = pytest.importorskip("resource")
-SRC = Path(__file__).resolve().parents[1] / "src"
 
-_PRELUDE = textwrap.dedent(
-    """
-    import resource, sys
-    import numpy as np
-    from napari_curved_sections import *
-    from napari_curved_sections.sampling import rasterize
-    from napari_curved_sections._budget import output_budget
-    from napari_curved_sections.flatten.radial import RadialFlattener
-    from napari_curved_sections.vessel import lumen_profile
+_PRELUDE = """
+import numpy as np
+from napari_curved_sections import *
+from napari_curved_sections.sampling import rasterize
+from napari_curved_sections.flatten.radial import RadialFlattener
+from napari_curved_sections.vessel import lumen_profile
 
-    curve_a = MarkerCurve([[10, 10, 5], [20, 22, 12], [30, 15, 20.0]])
-    curve_b = MarkerCurve([[10, 5, 5], [12, 20, 8], [10, 33, 10.0]])
-    curve_c = MarkerCurve([[30, 5, 18], [32, 20, 20], [30, 33, 22.0]])
-    coons = CoonsSurface([curve_b, curve_c])
-    ruled = RuledSurface(curve_a, 8.0, 20.0)
-    flat = flatten_parallel(coons, (0.5, 0.5))  # warm-up: compile before the cap
-    vol = np.zeros((40, 40, 40), np.float32)
-    extract_texture(flat, vol, pixel_size=1.0, thickness=2.0)
-    flatten_radial(coons, (0.5, 0.5))
-    flatten_ruled(ruled)
-    used = int(open("/proc/self/status").read().split("VmSize:")[1].split()[0]) * 1024
-    cap = used + (2 << 30)
-    resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
-    try:
-        with output_budget(1 << 30):  # below the cap, as the CLI's fraction of RAM would be
-            CALL
-    except ValueError as exc:
-        print("ValueError:", exc)
-    except MemoryError as exc:
-        print("MemoryError:", exc)
-    """
-)
+curve_a = MarkerCurve([[10, 10, 5], [20, 22, 12], [30, 15, 20.0]])
+curve_b = MarkerCurve([[10, 5, 5], [12, 20, 8], [10, 33, 10.0]])
+curve_c = MarkerCurve([[30, 5, 18], [32, 20, 20], [30, 33, 22.0]])
+coons = CoonsSurface([curve_b, curve_c])
+ruled = RuledSurface(curve_a, 8.0, 20.0)
+flat = flatten_parallel(coons, (0.5, 0.5))  # warm-up: compile before the cap
+vol = np.zeros((40, 40, 40), np.float32)
+extract_texture(flat, vol, pixel_size=1.0, thickness=2.0)
+flatten_radial(coons, (0.5, 0.5))
+flatten_ruled(ruled)
+"""
+
+CASES = [
+    ("extract_texture(flat, vol, pixel_size=1e-3)", "pixel_size"),
+    ("extract_texture(flat, vol, pixel_size=2e-3)", "pixel_size"),
+    ("extract_texture(flat, vol, pixel_size=1e-9)", "pixel_size"),
+    ("extract_texture(flat, vol, pixel_size=0.5, thickness=1e9)", "thickness"),
+    ("flatten_parallel(coons, (0.5, 0.5), steps=(1e-4, 1e-4))", "steps"),
+    ("flatten_parallel(coons, (0.5, 0.5), steps=(1e-6, 1e-3))", "step"),
+    ("flatten_radial(coons, (0.5, 0.5), dtheta=1e-9)", "dtheta"),
+    ("RadialFlattener(coons, dr=1e-9)", "dr"),
+    ("flatten_ruled(ruled, step=1e-6)", "step"),
+    ("extract_texture(flatten_ruled(RuledSurface(curve_a, 1e9)), vol, pixel_size=1)",
+     "pixel_size"),
+    ("extract_texture(flatten_parallel(CoonsSurface([MarkerCurve([[0, 0, 0], [0, 5, 1e9]]), "
+     "MarkerCurve([[9, 0, 0], [9, 5, 1e9]])]), (0.5, 0.5)), vol, pixel_size=0.5)",
+     "pixel_size"),
+    ("rasterize([[0, 0], [1e6, 0], [0, 1e6]], [[0, 1, 2]], 1e-3)", "pixel_size"),
+    ("coons.mesh(2e5, 2e5)", "(nu, nv)"),
+    ("surface_texture(coons, vol, atlas_shape=(100000, 100000))", "atlas_shape"),
+    ("curve_a.polyline(1e-300, max_depth=60)", "max_height"),
+    ("sample(vol, np.broadcast_to(np.zeros(3), (300_000_000, 3)))", "points per call"),
+    ("lumen_profile(curve_a, np.ones((40, 40, 40), np.uint8), step=1e-5)", "step"),
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def refusals():
+    """Every case's outcome, from one capped process (2 GiB above what the prelude uses)."""
+    return run_capped(_PRELUDE, [call for call, _ in CASES], 2 << 30)
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads VmSize from /proc")
-@pytest.mark.parametrize(
-    "call, param",
-    [
-        ("extract_texture(flat, vol, pixel_size=1e-3)", "pixel_size"),
-        ("extract_texture(flat, vol, pixel_size=2e-3)", "pixel_size"),
-        ("extract_texture(flat, vol, pixel_size=1e-9)", "pixel_size"),
-        ("extract_texture(flat, vol, pixel_size=0.5, thickness=1e9)", "thickness"),
-        ("flatten_parallel(coons, (0.5, 0.5), steps=(1e-4, 1e-4))", "steps"),
-        ("flatten_parallel(coons, (0.5, 0.5), steps=(1e-6, 1e-3))", "step"),
-        ("flatten_radial(coons, (0.5, 0.5), dtheta=1e-9)", "dtheta"),
-        ("RadialFlattener(coons, dr=1e-9)", "dr"),
-        ("flatten_ruled(ruled, step=1e-6)", "step"),
-        ("extract_texture(flatten_ruled(RuledSurface(curve_a, 1e9)), vol, pixel_size=1)",
-         "pixel_size"),
-        ("extract_texture(flatten_parallel(CoonsSurface([MarkerCurve([[0, 0, 0], [0, 5, 1e9]]), "
-         "MarkerCurve([[9, 0, 0], [9, 5, 1e9]])]), (0.5, 0.5)), vol, pixel_size=0.5)",
-         "pixel_size"),
-        ("rasterize([[0, 0], [1e6, 0], [0, 1e6]], [[0, 1, 2]], 1e-3)", "pixel_size"),
-        ("coons.mesh(2e5, 2e5)", "(nu, nv)"),
-        ("surface_texture(coons, vol, atlas_shape=(100000, 100000))", "atlas_shape"),
-        ("curve_a.polyline(1e-300, max_depth=60)", "max_height"),
-        ("sample(vol, np.broadcast_to(np.zeros(3), (300_000_000, 3)))", "points per call"),
-        ("lumen_profile(curve_a, np.ones((40, 40, 40), np.uint8), step=1e-5)", "step"),
-    ],
-)  # fmt: skip
-def test_oversized_requests_are_refused_before_allocating(call, param):
-    proc = subprocess.run(
-        [sys.executable, "-c", _PRELUDE.replace("CALL", call)],
-        env={**os.environ, "PYTHONPATH": str(SRC)},
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    out = proc.stdout.strip().splitlines()[-1]
+@pytest.mark.parametrize("call, param", CASES)
+def test_oversized_requests_are_refused_before_allocating(refusals, call, param):
+    out = refusals[call]
     assert out.startswith("ValueError:"), out
     assert param in out and any(w in out for w in ("memory", "intervals", "sections")), out
 

@@ -8,15 +8,12 @@ copy of the sampler skipped the budget without ``memory_budget`` and died with a
 3-point hairpin cost 0.75–0.99 GB for 81 × 21 pixels).
 """
 
-import os
 import re
-import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _capped import run_capped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -29,7 +26,6 @@ from napari_curved_sections.vessel import (
     straighten_volume,
 )
 
-SRC = Path(__file__).resolve().parents[2] / "src"
 CURVE = MarkerCurve([[5.0, 5.0, 5.0], [20.0, 30.0, 10.0], [35.0, 20.0, 30.0]])
 VOL = np.zeros((40, 40, 40), np.float32)
 BUDGET = 4 << 20
@@ -46,60 +42,43 @@ def _suggestion(exc) -> tuple[str, float]:
     return m.group(1), float(m.group(3))
 
 
-_CAPPED = textwrap.dedent(
-    """
-    import resource
-    import numpy as np
-    from napari_curved_sections import MarkerCurve
-    from napari_curved_sections._budget import output_budget
-    from napari_curved_sections.vessel import cross_section, straighten, straighten_volume
+_PRELUDE = """
+import numpy as np
+from napari_curved_sections import MarkerCurve
+from napari_curved_sections.vessel import cross_section, straighten, straighten_volume
 
-    curve = MarkerCurve([[5.0, 5.0, 5.0], [20.0, 30.0, 10.0], [35.0, 20.0, 30.0]])
-    vol = np.zeros((40, 40, 40), np.float32)
-    straighten(curve, vol, width=4, pixel_size=1.0, thickness=2.0)  # compile before the cap
-    cross_section(curve, vol, 10.0, size=4, pixel_size=1.0)
-    used = int(open("/proc/self/status").read().split("VmSize:")[1].split()[0]) * 1024
-    cap = used + (1 << 30)
-    resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
-    try:
-        with output_budget(1 << 30):  # the default budget, as the CLI sets it; below the cap
-            CALL
-    except ValueError as exc:
-        print("ValueError:", exc)
-    except MemoryError as exc:
-        print("MemoryError:", exc)
-    """
-)
+curve = MarkerCurve([[5.0, 5.0, 5.0], [20.0, 30.0, 10.0], [35.0, 20.0, 30.0]])
+vol = np.zeros((40, 40, 40), np.float32)
+straighten(curve, vol, width=4, pixel_size=1.0, thickness=2.0)  # compile before the cap
+cross_section(curve, vol, 10.0, size=4, pixel_size=1.0)
+"""
+
+CASES = [
+    # the issue's case: no memory_budget passed, 44 GiB of output
+    ("straighten(curve, vol, width=2000, pixel_size=0.01)", "pixel_size"),
+    ("straighten(curve, vol, width=2000, pixel_size=0.01, memory_budget=1 << 30)",
+     "pixel_size"),
+    ("straighten(curve, vol, width=200, pixel_size=0.01, thickness=300)", "pixel_size"),
+    ("straighten(curve, vol, width=300, pixel_size=0.1, thickness=300)", "thickness"),
+    ("straighten(curve, vol, width=5, pixel_size=1e-9)", "pixel_size"),
+    ("cross_section(curve, vol, 10.0, size=1e5, pixel_size=0.01)", "pixel_size"),
+    ("cross_section(curve, vol, 10.0, size=300, pixel_size=0.1, thickness=300)",
+     "thickness"),
+    ("straighten_volume(curve, vol, width=2000, depth=2000, pixel_size=0.01)",
+     "pixel_size"),
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def refusals():
+    """Every case's outcome, from one capped process (1 GiB above what the prelude uses)."""
+    return run_capped(_PRELUDE, [call for call, _ in CASES], 1 << 30)
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads VmSize from /proc")
-@pytest.mark.parametrize(
-    "call, param",
-    [
-        # the issue's case: no memory_budget passed, 44 GiB of output
-        ("straighten(curve, vol, width=2000, pixel_size=0.01)", "pixel_size"),
-        ("straighten(curve, vol, width=2000, pixel_size=0.01, memory_budget=1 << 30)",
-         "pixel_size"),
-        ("straighten(curve, vol, width=200, pixel_size=0.01, thickness=300)", "pixel_size"),
-        ("straighten(curve, vol, width=300, pixel_size=0.1, thickness=300)", "thickness"),
-        ("straighten(curve, vol, width=5, pixel_size=1e-9)", "pixel_size"),
-        ("cross_section(curve, vol, 10.0, size=1e5, pixel_size=0.01)", "pixel_size"),
-        ("cross_section(curve, vol, 10.0, size=300, pixel_size=0.1, thickness=300)",
-         "thickness"),
-        ("straighten_volume(curve, vol, width=2000, depth=2000, pixel_size=0.01)",
-         "pixel_size"),
-    ],
-)  # fmt: skip
-def test_oversized_vessel_images_are_refused_before_allocating(call, param):
-    proc = subprocess.run(
-        [sys.executable, "-c", _CAPPED.replace("CALL", call)],
-        env={**os.environ, "PYTHONPATH": str(SRC)},
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    out = proc.stdout.strip().splitlines()[-1]
+@pytest.mark.parametrize("call, param", CASES)
+def test_oversized_vessel_images_are_refused_before_allocating(refusals, call, param):
+    out = refusals[call]
     assert out.startswith("ValueError:"), out
     assert f"use {param} " in out and "memory_budget" in out, out
 
