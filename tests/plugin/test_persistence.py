@@ -473,3 +473,26 @@ def test_a_version_1_session_still_opens(make_viewer, tmp_path):
     assert session.surfaces["s"].volume_layer is viewer.layers["vol"]
     migrated = load_document(path)
     assert migrated.version == 2 and migrated.surface("s").volume == "vol"
+
+
+def test_a_sample_session_reopens_the_sample_volume_without_its_curves(make_viewer, tmp_path):
+    # the session brings its own curves: reopening its sample volume adds the image and
+    # labels only, never a second copy of each curve
+    v1 = make_viewer(volume=False)
+    v1.open_sample(PLUGIN, "phantom_small")
+    curve = v1.layers["aorta curve"]
+    api.add_ruled_surface(v1, curve, "phantom CT", width=20.0, resolution=2.0, name="cpr")
+    path = persistence.save_session(v1, tmp_path / "s")
+    v2 = make_viewer(volume=False)
+    assert v2.open(path, plugin=PLUGIN) == []
+    names = [ly.name for ly in v2.layers]
+    assert not [n for n in names if "[" in n]  # no "aorta curve [1]" and the like
+    assert names.count("aorta curve") == 1 and "phantom labels" in names
+    kinds = {type(ly).__name__ for ly in v2.layers if ly.name.startswith("phantom")}
+    assert kinds == {"Image", "Labels"}
+    ct = v2.layers["phantom CT"]
+    np.testing.assert_array_equal(ct.scale, v1.layers["phantom CT"].scale)
+    assert api.get_link(v2.layers["cpr"]).volume_layer is ct
+    # saved again, the session still records the sample as its volume
+    doc = load_document(persistence.save_session(v2, tmp_path / "again"))
+    assert doc.volume_entry("phantom CT").recorded.source == "sample:phantom_small"

@@ -261,7 +261,7 @@ def open_recorded_volume(viewer, spec, document=None, notes=None):
     src = resolve_source(spec, document)
     if src.startswith("sample:"):
         try:
-            layers = viewer.open_sample("napari-curved-sections", src.removeprefix("sample:"))
+            layers = _open_sample_volume(viewer, src.removeprefix("sample:"))
         except Exception as exc:  # an unknown sample of another version
             notes.append(f"the session's volume {src!r} could not be opened: {exc}")
             return None
@@ -286,6 +286,35 @@ def open_recorded_volume(viewer, spec, document=None, notes=None):
     layer = viewer.add_image(data, **kwargs)
     notes.append(f"opened the session's volume from {src}")
     return layer
+
+
+def _open_sample_volume(viewer, key: str) -> list:
+    """Add a sample's image and labels layers (not its curves: the session brings its own,
+    and a second copy of each would only be in the way); returns the layers added.
+
+    The layers record the sample as their source (``"sample:<key>"``), so saving the
+    reopened session records it again.
+    """
+    from npe2 import PluginManager
+
+    manifest = PluginManager.instance().get_manifest("napari-curved-sections")
+    contrib = next((c for c in manifest.contributions.sample_data or () if c.key == key), None)
+    if contrib is None:
+        raise ValueError(f"unknown sample {key!r}")
+    added = []
+    for data, kwargs, kind in contrib.open():
+        if kind not in ("image", "labels"):
+            continue
+        kwargs = dict(kwargs)
+        meta = dict(kwargs.get("metadata") or {})
+        entry = meta.get(METADATA_KEY)
+        meta[METADATA_KEY] = {
+            **(entry if isinstance(entry, dict) else {}),
+            "source": f"sample:{key}",
+        }
+        kwargs["metadata"] = meta
+        added.append(getattr(viewer, f"add_{kind}")(data, **kwargs))
+    return added
 
 
 def check_recorded_volume(viewer, doc, layer, document=None, notes=None, *, explicit=False):
