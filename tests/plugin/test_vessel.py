@@ -152,6 +152,30 @@ def test_centerline_layer_is_an_editable_marker_curve(env):
     assert d.max() <= SCALE.max() * 1.5
 
 
+def test_asynchronous_centerline_is_computed_in_a_worker_thread(env, monkeypatch):
+    import threading
+
+    from napari_curved_sections.vessel import centerline_from_labels
+
+    threads = []
+
+    def spy(*args, **kwargs):
+        threads.append(threading.current_thread())
+        return centerline_from_labels(*args, **kwargs)
+
+    monkeypatch.setattr(vessel, "centerline_from_labels", spy)
+    n = len(env.viewer.layers)
+    job = vessel.centerline_from_labels_layer(env.viewer, "lumen labels", 1, asynchronous=True)
+    assert isinstance(job, vessel.CenterlineJob)
+    layer = job.wait()
+    assert threads and threads[0] is not threading.main_thread()
+    assert len(env.viewer.layers) == n + 2  # the curve and its spline display
+    assert role_of(layer) == "marker_curve" and not job.busy
+    pts = MarkerCurve(layer.data)(np.linspace(0, 1, 500))
+    d, _ = cKDTree(env.curve(np.linspace(0, 1, 5000))).query(pts)
+    assert d.max() <= SCALE.max() * 1.5
+
+
 def test_bad_layers_are_refused_before_anything_is_added(env):
     n = len(env.viewer.layers)
     with pytest.raises(ValueError, match="pick a Labels layer"):

@@ -156,8 +156,9 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     cw.reset_choices()
     cw["labels"].value = env.lab
     n = len(v.layers)
-    cw["label"].value = 7  # absent
-    cw()
+    cw["label"].value = 7  # absent: the worker's error is one notification
+    job = cw()
+    assert job.wait() is None and "label 7 does not occur" in job.error
     assert "label 7 does not occur" in notifications["error"][-1] and len(v.layers) == n
     # a skeleton that does not connect the two points
     cut = env.labels.copy()
@@ -167,7 +168,7 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     cw.reset_choices()
     cw["labels"].value, cw["label"].value, cw["points"].value = gap, 1, ends
     n = len(v.layers)
-    cw()
+    cw().wait()
     assert "does not connect start and end" in notifications["error"][-1]
     assert len(v.layers) == n
     # three points: refused
@@ -178,9 +179,10 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     ends.data = AXIS[[0, -1]]
     cw["labels"].value = env.lab
     n_err = len(notifications["error"])
-    cw()
+    job = cw()  # returns at once; the curve is added when the worker is done
+    new = job.wait()
     assert len(notifications["error"]) == n_err
-    new = next(ly for ly in v.layers if ly.name == "lumen labels centerline")
+    assert new is next(ly for ly in v.layers if ly.name == "lumen labels centerline")
     assert role_of(new) == "marker_curve"
     pts = MarkerCurve(new.data)(np.linspace(0, 1, 500))
     d, _ = cKDTree(env.curve(np.linspace(0, 1, 5000))).query(pts)

@@ -47,6 +47,7 @@ from .worker import SingleWorker
 
 __all__ = [
     "CPRView",
+    "CenterlineJob",
     "CrossSectionView",
     "add_cross_sections",
     "add_straightened_cpr",
@@ -689,8 +690,80 @@ def add_cross_sections(
     )
 
 
+class CenterlineJob:
+    """A centerline being computed in a thread worker; its marker curve is added when done.
+
+    Returned by ``centerline_from_labels_layer(..., asynchronous=True)`` (the "Centerline
+    from labels" widget's form): the skeleton and its path are computed off the UI thread
+    (a napari progress bar meanwhile) and only the new layer is added on it; an error is
+    one notification (and :attr:`error`).
+
+    Attributes
+    ----------
+    layer : napari.layers.Points or None
+        The new marker curve, once added.
+    error : str or None
+        Why no curve was made, once the job failed.
+    """
+
+    def __init__(self, viewer, labels_layer, label, *, start, end, spacing, name):
+        from .. import _warmup
+
+        self.viewer = viewer
+        self.layer = self.error = None
+        self._name = name or f"{labels_layer.name} centerline"
+        data, transform = _labels_source(labels_layer)  # a bad layer: raised here, at once
+        self._worker = SingleWorker(
+            self._on_result, self._on_error, warm=lambda: _warmup.stages_for("vessel")
+        )
+
+        def job():
+            return centerline_from_labels(
+                data, label, start=start, end=end, spacing=spacing, **transform
+            )
+
+        self._worker.start(job, progress=f"centerline of {labels_layer.name}")
+
+    @property
+    def busy(self) -> bool:
+        """True until the curve is added (or the job failed)."""
+        return self._worker.running or (self.layer is None and self.error is None)
+
+    def wait(self, timeout: float = 300.0):
+        """Process events until the job ended (console, tests); returns :attr:`layer`."""
+        from ._qt.events import wait_until
+
+        wait_until(lambda: not self.busy, timeout, nap=0.002)
+        return self.layer
+
+    def _on_result(self, curve) -> None:
+        if self.viewer.window is None:  # pragma: no cover - the viewer was closed
+            return
+        self.layer = _add_centerline(self.viewer, curve, self._name)
+
+    def _on_error(self, message: str) -> None:
+        from .feedback import notify
+
+        self.error = message
+        notify("error", f"{self._name} not made: {message}")
+
+
+def _add_centerline(viewer, curve, name):
+    out = add_marker_curve(viewer, curve.points, name=name)
+    out.mode = "select"
+    return out
+
+
 def centerline_from_labels_layer(
-    viewer, labels_layer, label: int = 1, *, start=None, end=None, spacing=None, name=None
+    viewer,
+    labels_layer,
+    label: int = 1,
+    *,
+    start=None,
+    end=None,
+    spacing=None,
+    name=None,
+    asynchronous: bool = False,
 ):
     """A new marker-curve layer along the centerline of ``label`` (editable like any other).
 
@@ -705,18 +778,24 @@ def centerline_from_labels_layer(
         Control-point spacing, mm (default 4 voxels).
     name : str, optional
         Default ``"<labels> centerline"``.
+    asynchronous : bool
+        Compute in a thread worker and return a :class:`CenterlineJob` at once (its
+        ``.wait()`` returns the layer); errors are then notifications.
 
     Returns
     -------
-    napari.layers.Points
+    napari.layers.Points or CenterlineJob
+        The new layer; the job with ``asynchronous=True``.
     """
     viewer = _unwrap(viewer)
     layer = _layer(viewer, labels_layer)
+    if asynchronous:
+        return CenterlineJob(
+            viewer, layer, label, start=start, end=end, spacing=spacing, name=name
+        )
     data, transform = _labels_source(layer)
     curve = centerline_from_labels(data, label, start=start, end=end, spacing=spacing, **transform)
-    out = add_marker_curve(viewer, curve.points, name=name or f"{layer.name} centerline")
-    out.mode = "select"
-    return out
+    return _add_centerline(viewer, curve, name or f"{layer.name} centerline")
 
 
 # ---- straightened volume export -------------------------------------------------------

@@ -87,7 +87,8 @@ class SingleWorker:
             return box["result"]
 
         self._done, self._box = done, box
-        worker = create_worker(job, *args, _start_thread=False)
+        # errors go to on_error (connected below), not re-raised in the event loop too
+        worker = create_worker(job, *args, _start_thread=False, _ignore_errors=True)
         worker.returned.connect(self._on_result)
         worker.errored.connect(lambda exc: self._on_error(str(exc)))
         worker.finished.connect(self._finished)

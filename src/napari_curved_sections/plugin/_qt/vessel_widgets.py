@@ -489,8 +489,9 @@ def make_centerline_widget(
     label: int = 1,
     points: Optional[napari.layers.Points] = None,  # noqa: UP045 - magicgui resolves it
     spacing: float = 0.0,
-) -> None:
-    """A new (editable) marker curve along the centerline of a label.
+):
+    """A new (editable) marker curve along the centerline of a label, computed in a
+    thread worker (returns its :class:`~..vessel.CenterlineJob`; ``.wait()`` for scripts).
 
     Parameters
     ----------
@@ -516,8 +517,11 @@ def make_centerline_widget(
                     "(start and end) or pick no points layer for the longest path"
                 )
             start, end = pts
-        vessel.centerline_from_labels_layer(
-            viewer, labels, int(label), start=start, end=end, spacing=spacing or None
-        )
+        # computed in a worker; the curve is added when it is done (errors: a notification)
+        return vessel.centerline_from_labels_layer(
+            viewer, labels, int(label), start=start, end=end, spacing=spacing or None,
+            asynchronous=True,
+        )  # fmt: skip
     except (TypeError, ValueError) as exc:
         _error(exc)
+        return None
