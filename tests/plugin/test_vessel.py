@@ -144,6 +144,50 @@ def test_a_slider_drag_shows_the_latest_position(env, qtbot):
     xs.close()
 
 
+def test_asynchronous_cross_sections_are_prepared_in_a_worker(env, monkeypatch):
+    """The widget's form: returned at once, the profile and first section computed in a
+    worker thread, the panel docked when they are ready; a position asked for meanwhile
+    is where it ends."""
+    import threading
+
+    threads = []
+    real = vessel.lumen_profile
+
+    def spy(*args, **kwargs):
+        threads.append(threading.current_thread())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(vessel, "lumen_profile", spy)
+    n_docks = len(env.viewer.window.dock_widgets)
+    s0 = 0.3 * env.curve.length
+    xs = vessel.add_cross_sections(
+        env.viewer, "axis", "vol", size=14.0, pixel_size=0.4, labels_layer="lumen labels",
+        position=s0, asynchronous=True,
+    )  # fmt: skip
+    assert not xs.ready and xs.busy and xs.layer is None
+    assert xs.wait() and xs.ready
+    assert threads and threads[0] is not threading.main_thread()
+    assert len(env.viewer.window.dock_widgets) == n_docks + 1
+    ref = cross_section(env.curve, env.image, s0, size=14.0, pixel_size=0.4, scale=SCALE)
+    np.testing.assert_allclose(xs.layer.data, ref.data)
+    np.testing.assert_allclose(xs.marker_layer.data[0], ref.point, atol=1e-9)
+    p = real(env.curve, env.labels, 1, step=1.6, size=14.0, scale=SCALE)
+    np.testing.assert_allclose(xs.profile["area"], p["area"])
+    xs.close()
+    # asked for while it is prepared: the latest request is what ends on screen
+    xs = vessel.add_cross_sections(env.viewer, "axis", "vol", size=14.0, pixel_size=0.4,
+                                   asynchronous=True)  # fmt: skip
+    for f in (0.2, 0.5, 0.7):
+        xs.request_position(f * env.curve.length)
+    assert xs.wait() and xs.s == pytest.approx(0.7 * env.curve.length)
+    ref = cross_section(env.curve, env.image, xs.s, size=14.0, pixel_size=0.4, scale=SCALE)
+    np.testing.assert_allclose(xs.layer.data, ref.data)
+    xs.close()
+    with pytest.raises(ValueError, match="position must lie in"):
+        vessel.add_cross_sections(env.viewer, "axis", "vol", position=1e6, asynchronous=True)
+    assert len(env.viewer.window.dock_widgets) == n_docks
+
+
 def test_centerline_layer_is_an_editable_marker_curve(env):
     layer = vessel.centerline_from_labels_layer(env.viewer, "lumen labels", 1)
     assert role_of(layer) == "marker_curve"

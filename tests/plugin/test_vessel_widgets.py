@@ -129,20 +129,23 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     w["position"].value = s
     n_docks = len(v.window.dock_widgets)
     w["label"].value = 9  # absent from the labels: refused before a panel is docked
-    w()
+    pending = w()
+    assert pending.wait() and not pending.ready
     assert "label 9 does not occur" in notifications["error"][-1]
     sections = state_of(v).sections
     assert len(v.window.dock_widgets) == n_docks and not [
         x for x in sections if x.curve_layer is env.cl
     ]
     w["label"].value = 1
-    w()
+    view = w()  # returned at once; docked once the profile and section are computed
+    assert view.wait() and view.ready
     (xs,) = [x for x in state_of(v).sections if x.curve_layer is env.cl]
+    assert xs is view and xs.s == pytest.approx(s)
     ref = cross_section(env.curve, env.image, s, size=14.0, pixel_size=0.4, scale=SCALE)
     np.testing.assert_allclose(xs.layer.data, ref.data)
     assert xs.lumen_layer is not None and xs.profile is not None
-    w["position"].value = 10.0  # the slider moves the live panel
-    assert xs.s == pytest.approx(10.0)
+    w["position"].value = 10.0  # the slider moves the live panel (sampled in a worker)
+    assert xs.wait() and xs.s == pytest.approx(10.0)
     # s outside [0, length]: a clear error, the section on screen stays
     before = np.array(xs.layer.data)
     w["position"].max = length + 50

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.arclength import check_arc
 from ..vessel import (
     centerline_from_labels,
     cross_section,
@@ -346,6 +347,8 @@ class CrossSectionView(LinkedView):
         label,
         cpr,
         step,
+        position=0.0,
+        asynchronous=False,
     ):
         from napari.utils.events import EmitterGroup
 
@@ -353,7 +356,6 @@ class CrossSectionView(LinkedView):
         self.curve_layer = curve_layer
         self.volume_layer = volume_layer
         self.source = state_of(viewer).volume_source(volume_layer)
-        first_use.ensure(self.source.warm_stages("vessel"))  # first use
         self.curve = curve_from_layer(curve_layer)
         self.name = f"{curve_layer.name} section"
         self.events = EmitterGroup(source=self, measured=None, picked=None)
@@ -367,31 +369,74 @@ class CrossSectionView(LinkedView):
         self.labels = None if labels_layer is None else _labels_source(labels_layer)
         self.label = label
         self.profile = self._indicator = None
-        if self.labels is not None:
-            data, transform = self.labels
-            self._indicator = np.asarray(data) == label  # once, not per slider step
-            self.profile = lumen_profile(
-                self.curve, data, label, step=self.step_size * 4, size=self.size, **transform
-            )
-        self.s = 0.0
-        self.section = self._section(0.0)
+        self.layer = self.lumen_layer = self.section = None
+        self.error = None
+        self.ready = False
+        self._on_ready: list = []  # called once the panel is on screen
+        start = float(check_arc(position, self.curve.length, "position"))
         self._wanted = None  # the latest requested position not yet being sampled
         self._sampler = SingleWorker(self._on_sampled, self._on_sample_error, self._start_sampling)
-        self._build_widget()
+        stages = self.source.warm_stages("vessel")
+        if not asynchronous:
+            first_use.ensure(stages)  # first use
+            self._finish(self._prepare(start))
+            return
+        # the lumen profile, the first section and matplotlib's fonts: in a worker; the
+        # panel is docked when they are ready (an error: one notification, nothing docked)
+        self._preparer = SingleWorker(self._finish, self._on_prepare_error, warm=lambda: stages)
+        self._preparer.start(
+            self._prepare, start, progress=f"cross-sections of {self.curve_layer.name}"
+        )
+
+    def _prepare(self, s: float) -> dict:
+        """What the panel shows first (thread-safe: reads the arrays, adds nothing)."""
+        out = {"s": s, "indicator": None, "profile": None, "lumen": None}
+        if self.labels is not None:
+            data, transform = self.labels
+            out["indicator"] = indicator = np.asarray(data) == self.label  # once, not per step
+            out["profile"] = lumen_profile(
+                self.curve, data, self.label, step=self.step_size * 4, size=self.size,
+                **transform,
+            )  # fmt: skip
+            out["lumen"] = self._lumen(s, indicator)
+            _warm_plot_fonts()  # matplotlib's font cache: built here, not on the UI thread
+        out["section"] = self._section(s)
+        return out
+
+    def _on_prepare_error(self, message: str) -> None:
+        from .feedback import notify
+
+        self.error = message
+        self.closed = True
+        notify("error", f"{self.name} not shown: {message}")
+
+    def _finish(self, ready: dict) -> None:
+        """Dock the panel and add the layers (the UI thread's part of opening it)."""
+        if self.closed:
+            return
+        viewer, s = self.viewer, ready["s"]
+        self._indicator, self.profile = ready["indicator"], ready["profile"]
+        self.s, self.section = s, ready["section"]
+        self._build_widget(ready["lumen"])
         self.marker_layer = viewer.add_points(
             self.section.point[None],
-            name=f"{curve_layer.name} section",
+            name=f"{self.curve_layer.name} section",
             size=max(3.0 * self.source.voxel_size, 1.0),
             face_color="red",
             ndim=3,
-            units=volume_layer.units[-3:],  # mixed units disable napari's scale bar
+            units=self.volume_layer.units[-3:],  # mixed units disable napari's scale bar
         )
-        if cpr is not None:  # the canvas's callbacks run whichever layer is selected
-            cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
-        self.set_position(0.0)
+        if self.cpr is not None:  # the canvas's callbacks run whichever layer is selected
+            self.cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
+        self._show(s, self.section, ready["lumen"])
         state_of(viewer).sections.append(self)
-        self._unfollow = follow_frames(viewer, volume_layer, self._on_frame)
-        curve_layer.events.data.connect(self._on_curve)
+        self._unfollow = follow_frames(viewer, self.volume_layer, self._on_frame)
+        self.curve_layer.events.data.connect(self._on_curve)
+        self.ready = True
+        for callback in self._on_ready:
+            callback(self)
+        if self._wanted is not None and not self._sampler.running:
+            self._start_sampling()  # a position asked for while it was being prepared
 
     # ---- what the view produces ---------------------------------------------------------
     @property
@@ -458,10 +503,10 @@ class CrossSectionView(LinkedView):
             **self.source.transform,
         )
 
-    def _lumen(self, s: float):
+    def _lumen(self, s: float, indicator=None):
         sec = cross_section(
             self.curve,
-            self._indicator,
+            self._indicator if indicator is None else indicator,
             s,
             size=self.size,
             pixel_size=self.pixel_size,
@@ -489,6 +534,9 @@ class CrossSectionView(LinkedView):
             ``s`` outside ``[0, curve.length]`` with ``clip=False`` (nothing changes).
         """
         s = float(np.clip(float(s), 0.0, self.curve.length)) if clip else float(s)
+        if not self.ready:  # still being prepared: shown from there
+            self._wanted = s
+            return
         sec = self._section(s)
         self._show(s, sec, self._lumen(s) if self.lumen_layer is not None else None)
 
@@ -514,21 +562,32 @@ class CrossSectionView(LinkedView):
         self.set_position(self.s + k * self.step_size)
 
     # ---- interactive moves: sampled off the UI thread, the latest position wins --------
-    def request_position(self, s: float) -> None:
+    def request_position(self, s: float, *, clip: bool = True) -> None:
         """Show the section at ``s`` (clipped) soon: it is sampled in a thread worker and
         put on screen when ready. While one is being sampled, a newer request replaces any
         waiting one (a slider drag shows the latest position, never a queue of old ones).
         The slider, the mouse over the CPR and the ``[`` ``]`` keys move the section so;
         :meth:`set_position` is the immediate form, :meth:`wait` waits for the last one.
+
+        Raises
+        ------
+        ValueError
+            ``s`` outside ``[0, curve.length]`` with ``clip=False`` (nothing changes).
         """
-        self._wanted = float(np.clip(float(s), 0.0, self.curve.length))
-        if not self._sampler.running:
-            self._start_sampling()
+        if clip:
+            self._wanted = float(np.clip(float(s), 0.0, self.curve.length))
+        else:
+            self._wanted = float(check_arc(s, self.curve.length))
+        if self.ready and not self._sampler.running:
+            self._start_sampling()  # (before the panel is ready: it starts from there)
 
     @property
     def busy(self) -> bool:
-        """True while a requested section is being sampled or waits for its turn."""
-        return self._sampler.running or self._wanted is not None
+        """True while the panel is being prepared (``asynchronous``) or a requested section
+        is being sampled or waits for its turn."""
+        if self.closed:
+            return False
+        return not self.ready or self._sampler.running or self._wanted is not None
 
     def wait(self, timeout: float = 30.0) -> bool:
         """Process events until the requested sections are on screen (console, tests)."""
@@ -537,6 +596,8 @@ class CrossSectionView(LinkedView):
         return wait_until(lambda: not self.busy, timeout)
 
     def _start_sampling(self) -> None:
+        if not self.ready:
+            return
         s, self._wanted = self._wanted, None
         if s is None or getattr(self, "closed", False):
             return
@@ -562,7 +623,7 @@ class CrossSectionView(LinkedView):
         notify("error", f"{self.name}: section not shown: {message}")
 
     # ---- widgets -----------------------------------------------------------------------
-    def _build_widget(self) -> None:
+    def _build_widget(self, lumen) -> None:
         self.widget = SectionPanel(
             self.viewer, self._SLIDER_STEPS, self._on_slider, profile=self.profile
         )
@@ -578,7 +639,7 @@ class CrossSectionView(LinkedView):
         self.lumen_layer = None
         if self.labels is not None:
             self.lumen_layer = fv.add_labels(
-                self._lumen(0.0), name="lumen", opacity=0.8, units=units,
+                lumen, name="lumen", opacity=0.8, units=units,
                 scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
             )  # fmt: skip
             self.lumen_layer.contour = 1
@@ -613,6 +674,9 @@ class CrossSectionView(LinkedView):
 
     def close(self) -> None:
         """Remove the marker, unhook the CPR and close the panel."""
+        if not self.ready:  # still being prepared: nothing on screen yet
+            self.closed = True
+            return
         if self.cpr is not None:
             callbacks = self.cpr.canvas.flat_viewer.mouse_move_callbacks
             if self._on_cpr_move in callbacks:
@@ -631,6 +695,20 @@ class CrossSectionView(LinkedView):
             sections.remove(self)
 
 
+def _warm_plot_fonts() -> None:
+    """Import matplotlib and load (the first time: build) its font cache, then draw a
+    labelled figure off screen (Agg: safe in a thread), so the profile plot's first
+    draw on the UI thread finds everything loaded."""
+    from matplotlib import font_manager
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    font_manager.fontManager  # noqa: B018 - loading it is the point
+    fig = Figure(figsize=(2, 1))
+    fig.add_subplot(111).set_xlabel("s (mm)")
+    FigureCanvasAgg(fig).draw()
+
+
 def add_cross_sections(
     viewer,
     curve_layer,
@@ -644,6 +722,8 @@ def add_cross_sections(
     label: int = 1,
     cpr: CPRView | None = None,
     step: float | None = None,
+    position: float = 0.0,
+    asynchronous: bool = False,
 ) -> CrossSectionView:
     """Dock a cross-section panel whose position follows a slider, the CPR and keys.
 
@@ -665,10 +745,23 @@ def add_cross_sections(
         The mouse over this CPR moves the section; the CPR shows a position line.
     step : float, optional
         Keyboard step (``]`` / ``[`` in the section canvas), mm; default one pixel.
+    position : float
+        Arc length of the first section, mm, in ``[0, curve.length]``.
+    asynchronous : bool
+        Compute the lumen profile and the first section in a thread worker and dock the
+        panel when they are ready (the widget's form): the view is returned at once,
+        ``.ready`` turns True then (``.wait()`` for scripts); an error is one notification
+        and nothing is docked.
 
     Returns
     -------
     CrossSectionView
+
+    Raises
+    ------
+    ValueError
+        A layer of the wrong kind, ``position`` outside the curve (before anything is
+        added); synchronously also a label absent from the labels layer.
     """
     viewer = _unwrap(viewer)
     labels = None if labels_layer is None else _layer(viewer, labels_layer)
@@ -687,6 +780,8 @@ def add_cross_sections(
         label=label,
         cpr=cpr,
         step=step,
+        position=position,
+        asynchronous=asynchronous,
     )
 
 

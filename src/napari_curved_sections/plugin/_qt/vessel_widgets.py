@@ -378,7 +378,8 @@ def _sections_init(widget) -> None:
         if view is None:
             return
         try:
-            view.set_position(float(widget["position"].value), clip=False)
+            # sampled in a worker; a drag shows the latest position
+            view.request_position(float(widget["position"].value), clip=False)
         except ValueError as exc:
             _error(exc)
 
@@ -423,8 +424,9 @@ def make_cross_sections_widget(
     size: float = 30.0,
     pixel_size: float = 0.0,
     position: float = 0.0,
-) -> None:
-    """Dock a cross-section panel of a curve (slider, ``[`` ``]`` keys, mouse over its CPR).
+):
+    """Dock a cross-section panel of a curve (slider, ``[`` ``]`` keys, mouse over its CPR);
+    returns its :class:`~..vessel.CrossSectionView` at once (docked when ready; ``.wait()``).
 
     Parameters
     ----------
@@ -443,6 +445,8 @@ def make_cross_sections_widget(
     try:
         if curve is None or volume is None:
             raise ValueError("pick a curve (marker curve layer) and a volume (Image layer)")
+        # the profile and first section are computed in a worker; the panel is docked
+        # (and replaces the curve's old one) when they are ready
         new = vessel.add_cross_sections(
             viewer,
             curve,
@@ -452,18 +456,21 @@ def make_cross_sections_widget(
             labels_layer=labels,
             label=label,
             cpr=_live_cpr(viewer, curve, volume),
+            position=float(position),
+            asynchronous=True,
         )
-        try:
-            new.set_position(float(position), clip=False)
-        except ValueError:
-            new.close()
-            raise
-        for old in list(state_of(viewer).sections):  # one panel per curve: the new one replaces it
-            if old.curve_layer is curve and old is not new:
-                old.close()
-        _arrange(viewer)
+
+        def replace_old(view):
+            for old in list(state_of(viewer).sections):  # one panel per curve
+                if old.curve_layer is curve and old is not view:
+                    old.close()
+            _arrange(viewer)
+
+        new._on_ready.append(replace_old)
+        return new
     except (TypeError, ValueError) as exc:
         _error(exc)
+        return None
 
 
 # ---- centerline from labels ----------------------------------------------------------
