@@ -64,13 +64,38 @@ def test_surface_from_labels_is_textured_and_flattens(env):
     np.testing.assert_allclose(again.layer.data[0], verts)
 
 
+def test_the_height_field_is_built_in_a_worker_thread(env, monkeypatch):
+    import threading
+
+    from napari_curved_sections import geometry
+
+    viewer, vol, _ = env
+    threads = []
+    real = geometry.height_field_from_image
+
+    def spy(*args, **kwargs):
+        threads.append(threading.current_thread())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(geometry, "height_field_from_image", spy)
+    link = sw.add_surface_from_image(viewer, vol, asynchronous=True)
+    assert link.wait()
+    assert threads and threads[0] is not threading.main_thread()
+    ref = sw.add_surface_from_image(viewer, vol)  # the synchronous form: the same surface
+    np.testing.assert_array_equal(link.layer.data[0], ref.layer.data[0])
+    np.testing.assert_array_equal(link.layer.data[1], ref.layer.data[1])
+
+
 def test_surface_from_image_and_widgets(env, notifications):
     viewer, vol, lab = env
     w = sw.make_image_surface_widget()
     viewer.window.add_dock_widget(w)
     w.layer.value = vol
-    w()
+    link = w()  # returned at once: built in a worker, the layer added when done
+    assert link.busy and link.layer is None
+    assert link.wait()
     layer = viewer.layers[-1]
+    assert link.layer is layer
     assert layer.name == "tissue sheet"
     verts = layer.data[0]
     assert np.median(np.abs(verts[:, 0] - h(verts[:, 1], verts[:, 2])) / SCALE[0]) < 0.5
@@ -82,10 +107,11 @@ def test_surface_from_image_and_widgets(env, notifications):
     wl["label"].value = "epithelium"
     wl.volume.value = vol
     n = len(viewer.layers)
-    wl()
+    assert wl().wait()
     assert len(viewer.layers) == n + 1
     # bad input: one error, nothing added
     wl.side.value = sw.Side.high  # labelled to the last z voxel: never entered from there
-    wl()
+    failed = wl()
+    assert not failed.wait() and "never entered" in failed.error
     assert len(viewer.layers) == n + 1
     assert notifications["error"] and "never entered" in notifications["error"][-1]

@@ -88,15 +88,45 @@ class SheetLink:
         self.layer = None
         self.result = None
         self.live = False
-        self.busy = False
+        self.busy = False  # True while the surface is built in a worker (asynchronous)
+        self.error: str | None = None  # why the asynchronous build failed
+        self._worker = None
         self.events = EmitterGroup(source=self, rebuilt=None, failed=None)
 
     def fill_value(self) -> float:
         lo = np.asarray(self.volume_layer.contrast_limits, dtype=float)
         return float(lo[0])
 
-    def wait(self, timeout: float = 30.0) -> bool:
-        return True
+    def wait(self, timeout: float = 300.0) -> bool:
+        """Process events until an asynchronous build has added its layer (or failed);
+        True when it is on screen."""
+        if self.busy:
+            from ._qt.events import wait_until
+
+            wait_until(lambda: not self.busy, timeout, nap=0.002)
+        return not self.busy and self.layer is not None
+
+    def _build_in_worker(self, job, stages, place, what: str) -> None:
+        """Run ``job`` in a thread worker (its warm-up ``stages`` asked for first) and
+        ``place`` its result on the UI thread; an error is one notification."""
+        from .worker import SingleWorker
+
+        def placed(out):
+            try:
+                place(out)
+            finally:
+                self.busy = False
+
+        def failed(message):
+            from .feedback import notify
+
+            self.busy, self.error = False, message
+            notify("error", f"{what} not made: {message}")
+            self.events.failed(value=message)
+
+        self.busy = True
+        self._worker = SingleWorker(placed, failed, warm=lambda: stages)
+        self._worker.start(job, progress=f"building {what}")
 
     def set_params(self, **params) -> None:  # parameters change by building again
         self.params.update(params)
@@ -123,13 +153,16 @@ def _transform(layer) -> dict:
     return _world_transform(layer)[0]
 
 
-def _build_result(surface, volume_layer, resolution: float, order: int, fill_value: float):
-    """The SurfaceResult of a height field: grid mesh, texture, faces over holes dropped."""
+def _build_result(
+    surface, volume_layer, resolution: float, order: int, fill_value: float, source=None
+):
+    """The SurfaceResult of a height field: grid mesh, texture, faces over holes dropped
+    (thread-safe given ``source``, the volume layer's :class:`~.volume.VolumeSource`)."""
     from ..geometry.meshes import grid_shape_for_spacing
     from .surfaces import SurfaceInputs, SurfaceResult
     from .volume import VolumeSource
 
-    source = VolumeSource.from_layer(volume_layer)
+    source = VolumeSource.from_layer(volume_layer) if source is None else source
     inputs = SurfaceInputs(
         kind="sheet", curves=(), volume=source, resolution=float(resolution), order=int(order)
     )
@@ -155,18 +188,33 @@ def _build_result(surface, volume_layer, resolution: float, order: int, fill_val
     )
 
 
-def _add(viewer, link, surface, name):
+def _add(viewer, link, make_surface, name, asynchronous=False):
+    """Build the height field (``make_surface()``), its mesh and texture, then add the
+    layer: now, or in a thread worker with only the layer added on the UI thread."""
+    from . import first_use
+    from .volume import VolumeSource
+
+    link.params["resolution"] = float(link.params.get("resolution", 1.0))
+    resolution, order = link.params["resolution"], link.params.get("order", 1)
+    fill, source = link.fill_value(), VolumeSource.from_layer(link.volume_layer)
+    stages = state_of(viewer).volume_source(link.volume_layer).warm_stages("sheet")
+
+    def job():
+        surface = make_surface()
+        return _build_result(surface, link.volume_layer, resolution, order, fill, source)
+
+    if not asynchronous:
+        first_use.ensure(stages)
+        return _place(viewer, link, job(), name)
+    link._build_in_worker(job, stages, lambda result: _place(viewer, link, result, name), name)
+    return link
+
+
+def _place(viewer, link, result, name):
+    """Add a built sheet's Surface layer (UI thread)."""
     from .feedback import notify
     from .surfaces import surface_layer_data, surface_layer_kwargs
 
-    link.params["resolution"] = float(link.params.get("resolution", 1.0))
-    result = _build_result(
-        surface,
-        link.volume_layer,
-        link.params["resolution"],
-        link.params.get("order", 1),
-        link.fill_value(),
-    )
     data, colours = surface_layer_data(result, link.volume_layer)
     kwargs = surface_layer_kwargs(link.volume_layer, name, _meta_stub(link, result))
     kwargs["metadata"] = {SHEET_KEY: link.metadata_dict()}
@@ -229,6 +277,7 @@ def add_surface_from_labels(
     resolution: float = 1.0,
     order: int = 1,
     name: str | None = None,
+    asynchronous: bool = False,
 ) -> SheetLink:
     """A textured surface from one label's boundary seen along ``axis`` (methods §10.1).
 
@@ -247,6 +296,10 @@ def add_surface_from_labels(
         Vertices per voxel of the texture mesh.
     order : {0, 1}
         Texture interpolation.
+    asynchronous : bool
+        Build the height field, mesh and texture in a thread worker and return the link
+        at once (the widgets' form): ``.layer`` is set when the layer is added
+        (``.wait()`` for scripts); an error is then one notification (``.error``).
 
     Returns
     -------
@@ -263,9 +316,13 @@ def add_surface_from_labels(
     _check_params(resolution, order)
     value = label_value(lab, label)
     data = lab.data[0] if lab.multiscale else lab.data
-    surface = height_field_from_labels(
-        data, value, axis=axis, side=side, smoothing=smoothing, **_transform(lab)
-    )
+    transform = _transform(lab)
+
+    def make_surface():
+        return height_field_from_labels(
+            data, value, axis=axis, side=side, smoothing=smoothing, **transform
+        )
+
     params = {
         "label": value,
         "axis": int(axis),
@@ -275,7 +332,7 @@ def add_surface_from_labels(
         "order": int(order),
     }
     link = SheetLink(viewer, "labels", lab, vol, params)
-    return _add(viewer, link, surface, name or f"{lab.name} {value} surface")
+    return _add(viewer, link, make_surface, name or f"{lab.name} {value} surface", asynchronous)
 
 
 def add_surface_from_image(
@@ -289,6 +346,7 @@ def add_surface_from_image(
     resolution: float = 1.0,
     order: int = 1,
     name: str | None = None,
+    asynchronous: bool = False,
 ) -> SheetLink:
     """A textured surface through the brightest sheet of an image (methods §10.1).
 
@@ -305,9 +363,13 @@ def add_surface_from_image(
     vol = img if volume_layer is None else _volume(viewer, volume_layer)
     _check_params(resolution, order)
     data = img.data[0] if img.multiscale else img.data
-    surface = height_field_from_image(
-        data, axis=axis, method=method, smoothing=smoothing, **_transform(img)
-    )
+    transform = _transform(img)
+
+    def make_surface():
+        return height_field_from_image(
+            data, axis=axis, method=method, smoothing=smoothing, **transform
+        )
+
     params = {
         "axis": int(axis),
         "method": method,
@@ -316,7 +378,7 @@ def add_surface_from_image(
         "order": int(order),
     }
     link = SheetLink(viewer, "image", img, vol, params)
-    return _add(viewer, link, surface, name or f"{img.name} sheet")
+    return _add(viewer, link, make_surface, name or f"{img.name} sheet", asynchronous)
 
 
 def _mesh_result(mesh, volume_layer, order: int, fill_value: float):

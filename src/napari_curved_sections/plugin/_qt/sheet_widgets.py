@@ -86,7 +86,7 @@ def make_labels_surface_widget(
     axis: Axis = Axis.z,
     side: Side = Side.low,
     smoothing: float = 0.0,
-) -> None:
+):
     """A textured surface from a label's boundary seen along an axis.
 
     Parameters
@@ -105,7 +105,8 @@ def make_labels_surface_widget(
     try:
         if layer is None or volume is None or label is None:
             raise ValueError("pick a Labels layer, a label and a volume (Image) layer")
-        add_surface_from_labels(
+        # built in a worker; the layer is added when it is done (errors: a notification)
+        return add_surface_from_labels(
             viewer,
             layer,
             label,
@@ -113,9 +114,11 @@ def make_labels_surface_widget(
             axis=axis.value,
             side=side.value,
             smoothing=_smoothing(smoothing),
+            asynchronous=True,
         )
     except ValueError as exc:
         _error(exc)
+        return None
 
 
 @magic_factory(
@@ -128,7 +131,7 @@ def make_image_surface_widget(
     axis: Axis = Axis.z,
     method: Method = Method.max,
     smoothing: float = 0.0,
-) -> None:
+):
     """A textured surface through the brightest sheet of an image.
 
     Parameters
@@ -145,11 +148,13 @@ def make_image_surface_widget(
     try:
         if layer is None:
             raise ValueError("pick an Image layer")
-        add_surface_from_image(
-            viewer, layer, axis=axis.value, method=method.value, smoothing=_smoothing(smoothing)
-        )
+        return add_surface_from_image(
+            viewer, layer, axis=axis.value, method=method.value, smoothing=_smoothing(smoothing),
+            asynchronous=True,
+        )  # fmt: skip
     except ValueError as exc:
         _error(exc)
+        return None
 
 
 @magic_factory(call_button="Surface from mesh layer")
