@@ -14,6 +14,7 @@ then reopened by ``viewer.open(path)`` in a fresh viewer (napari's File ▸ Open
 reader). Where napari's own work for the layers a step adds is long, the note gives
 napari's floor measured in the same run: ``viewer.add_surface`` of the same mesh (Build),
 the sample's layer tuples added by napari alone to a fresh viewer (open sample), the
+same move of the slice (``viewer.dims.point``) by napari alone (the picks), the
 reopened viewer's layer tuples added by napari alone to a fresh viewer (session reopen).
 A step that fails prints its traceback (to ``$BENCH_TUTORIAL_LOG`` when set) and its
 row says so; the other steps still run.
@@ -54,6 +55,8 @@ STEPS = (
 FLOORS = {
     "open sample": "the same layer tuples added to a fresh viewer",
     "build": "add_surface, same mesh",
+    "pick flat (2D)": "the same slice move, dims.point",
+    "pick flat (3D)": "the same slice move, dims.point",
     "session reopen": "the reopened layer tuples added to a fresh viewer",
 }
 
@@ -162,6 +165,7 @@ _SCRIPT = textwrap.dedent(
         canvas.repaint()
         settle()
         picks = []
+        before_pick = tuple(viewer.dims.point)
         if ctl is not None:
             ctl.events.picked.connect(lambda e: picks.append(e.value))
         step(f"pick flat ({nd}D)",
@@ -172,6 +176,16 @@ _SCRIPT = textwrap.dedent(
             ctl.events.picked.disconnect()
         if not picks and "error" not in out[f"pick flat ({nd}D)"]:
             out[f"pick flat ({nd}D)"]["error"] = "the click picked nothing"
+        elif picks:  # napari's floor: the same slice move (dims point) by napari alone
+            picked = tuple(viewer.dims.point)
+            viewer.dims.point = before_pick
+            settle(20)
+            canvas.repaint()
+
+            def move_back():
+                viewer.dims.point = picked
+
+            floor(f"pick flat ({nd}D)", move_back)
     viewer.dims.ndisplay = 2
     settle(20)
     labels = viewer.layers["phantom labels"]
@@ -189,10 +203,12 @@ _SCRIPT = textwrap.dedent(
     def sections():
         return [x for x in state_of(viewer).sections if not x.closed]
 
-    def xs_busy(_):
+    def xs_busy(view):
+        if view is not None:  # the widget returns the view at once, docked when ready
+            return view.busy
         return not sections() or sections()[-1].busy
 
-    step("show cross-sections", lambda: xs_widget(), xs_busy)
+    step("show cross-sections", lambda: xs_widget(), xs_busy, limit=300.0)
     if sections():
         xs = sections()[-1]
         sec_native = xs.canvas.qt_viewer.canvas._scene_canvas.native
