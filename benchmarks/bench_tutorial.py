@@ -235,7 +235,8 @@ _SCRIPT = textwrap.dedent(
         cl_widget = None
     n_layers = len(viewer.layers)
     step("centerline", lambda: cl_widget(),
-         lambda res: len(viewer.layers) == n_layers and not getattr(res, "done", True),
+         # the widget returns its job at once (the curve is added when it is done)
+         lambda res: res.busy if hasattr(res, "busy") else len(viewer.layers) == n_layers,
          limit=300.0)
     # session: save, then File > Open of it in a fresh viewer (napari's reader path)
     from napari_curved_sections.plugin.persistence import save_session

@@ -57,10 +57,27 @@ class SectionPanel(QWidget):
         self._lines = {"area": area, "d_min": d_min, "d_max": d_max}
         ax.legend(loc="upper left", fontsize=7)
         ax2.legend(loc="upper right", fontsize=7)
-        self.cursor = ax.axvline(0.0, color="k")
-        plot = FigureCanvasQTAgg(fig)
+        # the cursor is animated: left out of full draws and blitted over their saved
+        # background at each step (a step redraws one line, not the whole figure)
+        self.cursor = ax.axvline(0.0, color="k", animated=True)
+        self._background = None
+        plot = self._plot = FigureCanvasQTAgg(fig)
+        plot.mpl_connect("draw_event", self._on_draw)
         plot.setMinimumHeight(150)  # readable axes; the dock gives the canvas the rest
         return plot
+
+    def _on_draw(self, event) -> None:
+        """After a full draw: save the background and draw the cursor over it."""
+        self._background = self._plot.copy_from_bbox(self.figure.bbox)
+        self.cursor.axes.draw_artist(self.cursor)
+
+    def _blit_cursor(self) -> None:
+        if self._background is None:  # not drawn yet: the first full draw shows it
+            self.figure.canvas.draw_idle()
+            return
+        self._plot.restore_region(self._background)
+        self.cursor.axes.draw_artist(self.cursor)
+        self._plot.blit(self.figure.bbox)
 
     def show_profile(self, p) -> None:
         """Plot a new lumen profile (after the curve was edited)."""
@@ -71,6 +88,7 @@ class SectionPanel(QWidget):
         for ax in self.figure.axes:
             ax.relim()
             ax.autoscale_view()
+        self._background = None  # the axes changed: the next full draw saves it again
         self.figure.canvas.draw_idle()
 
     def show_position(self, s: float, value: int, text: str) -> None:
@@ -78,7 +96,7 @@ class SectionPanel(QWidget):
         and show ``text``."""
         if self.cursor is not None:
             self.cursor.set_xdata([s, s])
-            self.figure.canvas.draw_idle()
+            self._blit_cursor()
         if self.slider.value() != value:
             self.slider.blockSignals(True)
             self.slider.setValue(value)
