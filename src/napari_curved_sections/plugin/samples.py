@@ -28,6 +28,7 @@ __all__ = [
     "colour_phantom",
     "large_phantom",
     "meet_current_viewer",
+    "sample_layer_data",
     "sample_pending",
     "small_phantom",
     "wait_for_sample",
@@ -302,6 +303,22 @@ def wait_for_sample(viewer) -> list:
         if load in _LOADS:
             _LOADS.remove(load)
     return out
+
+
+def sample_layer_data(key: str, *, curves: bool = True) -> list[tuple]:
+    """The LayerDataTuples of sample ``key`` (its ``napari.yaml`` key), all at once.
+
+    Raises
+    ------
+    KeyError
+        No sample of that key.
+    """
+    makers = {
+        "phantom_small": _contrib.small_phantom,
+        "phantom_large": _contrib.large_phantom,
+        "phantom_colour": _contrib.colour_phantom,
+    }
+    return makers[key](curves=curves)
 
 
 def small_phantom() -> list[tuple]:
