@@ -9,7 +9,11 @@ viewer's layer list and gives each new pixel-unit layer the unit all the others 
 
 from __future__ import annotations
 
+import weakref
+
 __all__ = ["adopt_scene_units", "follow_scene_units"]
+
+_FOLLOWED: weakref.WeakSet = weakref.WeakSet()  # the viewers followed already
 
 
 def adopt_scene_units(viewer, layer) -> bool:
@@ -32,7 +36,11 @@ def adopt_scene_units(viewer, layer) -> bool:
 
 def follow_scene_units(viewer) -> None:
     """From now on, each layer inserted into ``viewer`` takes the scene's unit
-    (:func:`adopt_scene_units`); the layers already there are adjusted once."""
+    (:func:`adopt_scene_units`); the layers already there are adjusted once (a second
+    call does nothing)."""
+    if viewer in _FOLLOWED:
+        return
+    _FOLLOWED.add(viewer)
     for layer in list(viewer.layers):
         adopt_scene_units(viewer, layer)
     viewer.layers.events.inserted.connect(lambda event: adopt_scene_units(viewer, event.value))

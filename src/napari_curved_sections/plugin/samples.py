@@ -259,8 +259,11 @@ def _open(tuples: list, key: str) -> list:
     from napari.layers._source import current_source
 
     from ..sample_data.phantom import example_curves
+    from .layer_units import follow_scene_units
 
     viewer = napari.current_viewer()
+    if viewer is not None:  # a layer the user adds at once takes the sample's unit (mm)
+        follow_scene_units(viewer)
     more = lambda: _contrib.curve_layer_data(example_curves())  # noqa: E731
     if viewer is None:  # no viewer to add the rest to later: napari adds everything now
         return tuples + more()
