@@ -185,7 +185,8 @@ def phantom_room(sized, qtbot):
         sections = panel.sections
         assert sections["labels"].value is sized.layers["phantom labels"]
         assert sections["label"].value == 6  # by name: the aorta, for the "aorta curve"
-        sections()
+        view = sections()  # the panel docks when its first section is ready
+        assert view is not None and view.wait(120.0)
         _settle(qtbot, 300)
         sized.window._qt_window.resize(1600, 1000)  # a re-layout, as a user would do
         _settle(qtbot, 300)
