@@ -83,7 +83,8 @@ def npy_volume(tmp_path):
 
 
 # Tests marked ``slow`` (skip them with ``pytest -m "not slow"``, the developer's loop):
-# subprocesses from an empty cache, memory-capped probes, clusters, big fuzz/hang bounds.
+# napari windows (every test using make_napari_viewer, below), subprocesses from an empty
+# cache, memory-capped probes, clusters, big fuzz/hang bounds.
 # The longest by ``--durations`` on a shared 2-core machine (issue 23); a test listed by
 # module covers the whole module. Individual tests may also carry ``@pytest.mark.slow``.
 SLOW = (
@@ -106,6 +107,12 @@ SLOW = (
     "test_package.py::test_npe2_validate_with_imports",
     "vessel/test_frames.py::test_frames_are_orthonormal_and_follow_the_derivative",
     "vessel/test_frames.py::test_frames_match_a_dense_double_reflection_reference",
+    "vessel/test_vessel_budget.py::test_oversized_vessel_images_are_refused_before_allocating",
+    "test_readme.py::test_console_snippet_runs",
+    "test_compile.py",
+    "cli/test_cli.py::test_ome_zarr_volume_in_a_subprocess",
+    "cli/test_cli.py::test_bad_input_in_a_subprocess_has_no_traceback",
+    "cli/test_cli.py::test_console_script_runs_flatten_without_napari",
 )
 
 
@@ -113,7 +120,10 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         node = item.nodeid.split("[")[0]
         node = node[len("tests/") :] if node.startswith("tests/") else node
-        if any(node == s or node.startswith(s + "::") for s in SLOW):
+        # a napari window costs 3-30 s per test in software OpenGL: the GUI tests are slow
+        # too, so the developer's loop (-m "not slow") is the core, readers and CLI
+        gui = "make_napari_viewer" in getattr(item, "fixturenames", ())
+        if gui or any(node == s or node.startswith(s + "::") for s in SLOW):
             item.add_marker(pytest.mark.slow)
     # the slow tests first (a stable sort: the same order in every xdist worker), so that
     # with ``-n 2`` a minutes-long test never runs alone at the end of the run
