@@ -49,6 +49,9 @@ REBUILD_DEBOUNCE_MS = 50
 #: after an edit redrew its curve, how long (ms) the UI waits for the rebuild that edit
 #: started, so curve and surface reach the screen in the same frame
 SETTLE_WAIT_MS = 100
+#: delay (ms) of an asynchronous first build's worker: a 0 ms timer fires before the new
+#: layer's first frame (which Qt paints on a later turn), this one after it
+FIRST_FRAME_MS = 40
 
 __all__ = [
     "SurfaceInputs",
@@ -290,6 +293,15 @@ class SurfaceLink:
             self._fresh = self._jobs.running
             return
         timer.start(int(wait))
+
+    def schedule_after_frame(self) -> None:
+        """Ask for a rebuild that starts after the next frame is drawn (:attr:`busy` at
+        once): a new layer's first frame and the rebuild's worker then do not share the
+        CPU."""
+        from ._qt.events import call_soon
+
+        self._dirty = True
+        call_soon(self.schedule, FIRST_FRAME_MS)
 
     @property
     def busy(self) -> bool:

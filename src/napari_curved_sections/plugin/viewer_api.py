@@ -375,7 +375,9 @@ def _add_surface(viewer, kind, curve_layers, volume_layer, params, name, asynchr
     if result is not None and result.warnings:
         notify("info", f"{layer.name}: " + "; ".join(result.warnings))
     if asynchronous:
-        link.schedule()
+        # the texture's worker starts once the new layer has been drawn: run alongside
+        # that first frame (software OpenGL on the same cores) it would double its stall
+        link.schedule_after_frame()
     return link
 
 
