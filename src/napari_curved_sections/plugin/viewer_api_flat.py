@@ -43,15 +43,26 @@ def flat_canvas(viewer, *, dock: bool = True):
     viewer = _unwrap(viewer)
     state = state_of(viewer)
     if state.live_canvas is not None:
+        if dock:  # made by an asynchronous flatten whose docking turn has not come yet
+            _dock(viewer, state.canvas)
         return state.canvas
     canvas = FlatCanvas(viewer)
     state.canvas = canvas
     if dock:
-        viewer.window.add_dock_widget(canvas, name="Flat view", area="right")
-        arrange(viewer)
-        settle_layout()  # lay the dock out: the first fit needs its size
-    when_closed(viewer, close_flat_views)
+        _dock(viewer, canvas)
     return canvas
+
+
+def _dock(viewer, canvas) -> None:
+    """Dock the flat canvas on the right (once) and lay it out: the first fit needs its
+    size."""
+    if canvas._closed or getattr(canvas, "_docked", False):
+        return
+    canvas._docked = True
+    viewer.window.add_dock_widget(canvas, name="Flat view", area="right")
+    arrange(viewer)
+    settle_layout()
+    when_closed(viewer, close_flat_views)
 
 
 def flat_views(viewer) -> list:
@@ -119,7 +130,9 @@ def flatten_surface(
     channels = [_layer(viewer, c) for c in (channels or ())]
     if channels:
         channel_source(link.volume_layer, channels, stack=False)  # nothing added if bad
-    canvas = flat_canvas(viewer)
+    # asynchronous: the canvas is made now, docked on the next event-loop turn
+    new_canvas = state_of(viewer).live_canvas is None
+    canvas = flat_canvas(viewer, dock=not asynchronous)
     # first use: the render loads the kernels the warm-up process compiled; an
     # asynchronous one waits for them in its worker, a synchronous one here
     src = state_of(viewer).volume_source(link.volume_layer)
@@ -156,7 +169,12 @@ def flatten_surface(
     )
     canvas.show_controller(ctl)
     if asynchronous:
-        ctl.request(False)
+        # one event-loop turn each: dock (and paint) the new canvas, then start the render
+        # (its worker would share the CPU with that first paint); the layers of its result
+        # are added a turn each too (FlatViewController._apply)
+        if new_canvas:
+            ctl.turns.add(lambda: _dock(viewer, canvas))
+        ctl.turns.add(lambda: ctl.request(False))
     else:
         ctl.render_now(False)
     return ctl

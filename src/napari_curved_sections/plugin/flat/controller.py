@@ -11,6 +11,7 @@ import numpy as np
 from ...flatten.orientation import flat_axes
 from ...flatview import FlatResult, FlatView
 from ...spec import APPLIES, FlattenSpec
+from .._qt.turns import Turns
 from .._util import unwrap as _unwrap
 from ..metadata import FlatViewMeta
 from ..state import state_of, states
@@ -18,7 +19,7 @@ from ..surfaces import get_link
 from ..volume import follow_frames
 from ..worker import SingleWorker
 from .channels import Channels, channel_source
-from .drawing import Drawing
+from .drawing import Drawing, prepare
 from .gpu_frame import GpuFrame, frame_result
 from .picking import Picking
 from .tools import Tools
@@ -156,8 +157,16 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         self._gen = 0
         self._applied = -1
         self._jobs = SingleWorker(
-            lambda out: self._apply(*out), self._fail, self._finished, warm=self.warm_stages
+            lambda out: self._apply(*out, staged=True),
+            self._fail,
+            self._finished,
+            warm=self.warm_stages,
         )
+        # the first frame's layers are added one per event-loop turn (a worker's result),
+        # so are the canvas's docking and the first request (flatten_surface); a result
+        # arriving meanwhile waits in _stashed
+        self.turns = Turns(self._turns_done)
+        self._stashed: tuple | None = None
         self._pending: dict | None = None
         self._roi_pending = None
         self._uv_index = None
@@ -208,7 +217,12 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
     @property
     def busy(self) -> bool:
         """True while a render runs or waits."""
-        return self._jobs.running or self._pending is not None
+        return bool(
+            self._jobs.running
+            or self._pending is not None
+            or self.turns.pending
+            or self._stashed is not None
+        )
 
     def render_now(
         self, preview: bool = False, *, anchor_at=None, spec=None, **changes
@@ -226,6 +240,7 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         **changes
             :class:`FlattenSpec` fields to change.
         """
+        self.turns.flush()  # a staged first frame (and what it stashed) is drawn first
         self._gen += 1
         spec = self.view.spec if spec is None else FlattenSpec.validated(spec)
         result = self._render(preview, spec.replace(**changes))
@@ -268,11 +283,16 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         self._jobs.start(self._compute, job["gen"], job["preview"], spec, job["anchor_at"])
 
     def _compute(self, gen, preview, spec, anchor_at):
-        return self._render(preview, spec), gen, anchor_at
+        result = self._render(preview, spec)
+        # a full render's distortion map and overlay paths are made here too, off the UI
+        prepared = None if result.preview else prepare(result)
+        return result, gen, anchor_at, prepared
 
     def warm_stages(self) -> list[str]:
         """The first-use warm-up stages a render needs (flattening, this volume's dtype)."""
-        return self.source.warm_stages("flatten", method=self.view.spec.method)
+        spec = self.view.spec
+        method = "roi" if spec.method == "parallel" and spec.roi is not None else spec.method
+        return self.source.warm_stages("flatten", method=method)
 
     def _render(self, preview: bool, spec: FlattenSpec) -> FlatResult:
         # a drag frame leaves its pixels to the GPU (gpu_frame), rasterized only on demand
@@ -291,9 +311,23 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         notify("error", f"{self.name} flat view: not updated — {message}")
         self.events.failed(value=message)
 
-    def _apply(self, result: FlatResult, gen: int, anchor_at=None) -> None:
+    def _turns_done(self) -> None:
+        stashed, self._stashed = self._stashed, None
+        if stashed is not None:
+            self._apply(*stashed, staged=True)
+
+    def _apply(
+        self, result: FlatResult, gen: int, anchor_at=None, prepared=None, *, staged=False
+    ) -> None:
+        """Draw ``result`` (of request ``gen``); ``staged``: a first frame adds its layers
+        over several event-loop turns (a worker's result; a synchronous render draws at
+        once)."""
         if gen <= self._applied:
             return  # stale: a newer result is on screen
+        if self.turns.pending:  # the first frame is still being drawn: this one follows
+            if self._stashed is None or gen > self._stashed[1]:
+                self._stashed = (result, gen, anchor_at, prepared)
+            return
         self._applied = gen
         t0 = time.perf_counter()
         if anchor_at is not None and result.flat.focus_xy is not None:
@@ -301,7 +335,13 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
             self.anchor = pre - np.asarray(result.flat.focus_xy)
         self.result = result
         self._uv_index = None
-        self._draw(result)
+        self._draw(result, staged=staged, prepared=prepared)
+        if self.turns.pending:
+            self.turns.add(lambda: self._applied_tail(result, t0))
+        else:
+            self._applied_tail(result, t0)
+
+    def _applied_tail(self, result: FlatResult, t0: float) -> None:
         if not result.preview:
             self._check_flipped(result)
             if self._roi_pending is not None:
@@ -333,6 +373,8 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
     def close(self, *, remove_layers: bool = True) -> None:
         """Stop following the 3D viewer and remove the flat layers (unless the whole
         canvas is being cleared anyway: ``remove_layers=False``)."""
+        self.turns.cancel()
+        self._stashed = None
         if self._on_main_click in self.viewer.mouse_drag_callbacks:
             self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
         self._unfollow_mouse()

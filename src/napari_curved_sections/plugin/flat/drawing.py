@@ -59,8 +59,12 @@ class Drawing:
             unit = "mm"
         return (unit, unit)
 
-    def _draw(self, r: FlatResult) -> None:
-        fv, img, n = self.flat_viewer, r.image, self.name
+    def _draw(self, r: FlatResult, staged: bool = False, prepared: dict | None = None) -> None:
+        """Draw ``r``; ``staged``: a first frame's layers are added one per event-loop
+        turn (``self.turns``: each add and its first paint — shaders, glyphs — cost a few
+        hundred ms on software OpenGL), a later frame updates them at once. ``prepared``:
+        what :func:`prepare` made of a full render in the worker."""
+        fv, img = self.flat_viewer, r.image
         px = img.pixel_size
         img_kw = {"scale": (px, px), "translate": tuple(self.anchor + img.origin)}
         first = "image" not in self.layers
@@ -74,22 +78,36 @@ class Drawing:
             self._draw_preview(r, data, img_kw)
             return
         self.gpu_frame.hide()
-        dmap = _distortion_rgba(r)
-        if first:
-            vol = self.volume_layer
-            look = {"rgb": True} if vol.rgb else {"colormap": vol.colormap}
+        prepared = prepare(r) if prepared is None else prepared
+        dmap, parts = prepared["distortion"], prepared["overlays"]
+        if not first:
+            for kind, arr in (("image", data), ("distortion", dmap)):
+                ly = self.layers[kind]
+                ly.data = arr
+                ly.scale, ly.translate = img_kw["scale"], img_kw["translate"]
+                ly.metadata = {**ly.metadata, **self._md(kind)}
+            self._draw_focus(r, False)
+            self._draw_overlays(r, False, parts)
+            self._draw_rest(r, False)
+            return
+        vol = self.volume_layer
+        look = {"rgb": True} if vol.rgb else {"colormap": vol.colormap}
+
+        def image():
             self.layers["image"] = fv.add_image(
                 data,
-                name=f"{n} flat",
+                name=f"{self.name} flat",
                 contrast_limits=vol.contrast_limits,
                 **look,
                 units=self._units(),
                 metadata=self._md("image"),
                 **img_kw,
             )
+
+        def distortion():
             self.layers["distortion"] = fv.add_image(
                 dmap,
-                name=f"{n} D",
+                name=f"{self.name} D",
                 rgb=True,
                 contrast_limits=(0.0, 1.0),
                 # additive: black (D = 1) leaves the texture as it is, distortion brightens
@@ -99,29 +117,40 @@ class Drawing:
                 metadata=self._md("distortion"),
                 **img_kw,
             )
-        else:
-            for kind, arr in (("image", data), ("distortion", dmap)):
-                ly = self.layers[kind]
-                ly.data = arr
-                ly.scale, ly.translate = img_kw["scale"], img_kw["translate"]
-                ly.metadata = {**ly.metadata, **self._md(kind)}
-        self._draw_focus(r, first)
-        self._draw_overlays(r, first)
+
+        steps = (
+            image,
+            distortion,
+            lambda: self._draw_focus(r, True),
+            lambda: self._draw_overlays(r, True, parts),
+            lambda: self._add_drawing_layer("roi"),
+            lambda: self._add_drawing_layer("measure"),
+            lambda: self._draw_rest(r, True, orientation=False),
+            self._show_orientation,  # its glyphs are drawn the first time: a turn alone
+        )
+        for step in steps:
+            if staged:
+                self.turns.add(step)
+            else:
+                step()
+
+    def _draw_rest(self, r: FlatResult, first: bool, *, orientation: bool = True) -> None:
+        """What follows the layers' data: hidden layers shown, the drawn shapes moved
+        with the anchor, the display turn, the fit, the orientation letters."""
         for kind, shown in self._hidden.items():
             self.layers[kind].visible = shown
         self._hidden.clear()
         for kind in ("roi", "measure"):
-            if kind in self.layers:
+            if kind in self.layers and not first:
                 self.layers[kind].translate = tuple(self.anchor)
                 self.layers[kind].metadata = {**self.layers[kind].metadata, **self._md(kind)}
-        if first:
-            self._make_drawing_layers()
-        key = (r.spec.method, float(img.pixel_size))
+        key = (r.spec.method, float(r.image.pixel_size))
         self._apply_display()
         if first or key != getattr(self, "_fit_key", None):
             self._fit_key = key
             self.fit()
-        self._show_orientation()
+        if orientation:
+            self._show_orientation()
 
     def fit(self) -> None:
         """Fit the whole flat image in the flat canvas (centre and zoom)."""
@@ -236,41 +265,11 @@ class Drawing:
             if metadata:
                 ly.metadata = {**ly.metadata, **self._md("focus")}
 
-    def _draw_overlays(self, r: FlatResult, first: bool) -> None:
+    def _draw_overlays(self, r: FlatResult, first: bool, parts: dict | None = None) -> None:
         """One Shapes layer: distortion directions, lines of distance preservation, the
-        boundary and the reference curve, each shown as :attr:`overlay_shown` says."""
-        flat, img = r.flat, r.image
-        # distortion directions on a regular grid of the image's extent
-        h, w = img.shape
-        step = max(h, w) * img.pixel_size / _DIR_GRID
-        rows = np.arange(img.origin[0], img.origin[0] + h * img.pixel_size, step)
-        cols = np.arange(img.origin[1], img.origin[1] + w * img.pixel_size, step)
-        grid = np.stack(np.meshgrid(rows, cols, indexing="ij"), -1).reshape(-1, 2)
-        face, _ = flat.locate(grid)
-        ok = face >= 0
-        d = r.distortion
-        fd = d.per_face[face[ok]]
-        good = np.isfinite(fd)
-        pos, fd, f = grid[ok][good], fd[good], face[ok][good]
-        span = max(d.max - 1.0, 1e-9)
-        length = step * 0.9 * np.clip((fd - 1.0) / span, 0.15, 1.0)
-        vec = d.direction[f] * length[:, None]
-        directions = [np.stack([p - v / 2, p + v / 2]) for p, v in zip(pos, vec, strict=True)]
-        lines = [flat.xy[ix] for ix in flat.lines if len(ix) > 1]
-        if len(lines) > _MAX_LINES:
-            lines = [lines[i] for i in np.linspace(0, len(lines) - 1, _MAX_LINES).astype(int)]
-        lines = [_decimate(p, _LINE_POINTS) for p in lines]
-        edge = [_decimate(flat.xy[lp], 4 * _LINE_POINTS) for lp in boundary_loops(flat.faces)]
-        edge_colors = [_WHITE] * len(edge)
-        if flat.reference is not None and len(flat.reference) > 1:
-            edge.append(_decimate(flat.xy[flat.reference], 4 * _LINE_POINTS))
-            edge_colors.append(_ORANGE)
-        lw = max(img.pixel_size * 1.5, 1e-3)
-        self._overlay_parts = {
-            "directions": (directions, [_CYAN] * len(directions), lw),
-            "lines": (lines, [_LIME] * len(lines), lw * 0.4),
-            "boundary": (edge, edge_colors, lw * 1.5),
-        }
+        boundary and the reference curve, each shown as :attr:`overlay_shown` says
+        (``parts``: their :func:`overlay_parts`, when a worker made them already)."""
+        self._overlay_parts = overlay_parts(r) if parts is None else parts
         if first:
             ly = self.flat_viewer.add_shapes(
                 name=f"{self.name} overlays",
@@ -303,27 +302,73 @@ class Drawing:
             if paths:
                 ly.add_paths(paths, edge_width=widths, edge_color=np.asarray(colours))
 
-    def _make_drawing_layers(self) -> None:
-        fv, lw = self.flat_viewer, max(self.result.image.pixel_size * 1.5, 1e-3)
-        for kind, label, colour, on_data in (
-            ("roi", "ROI", "magenta", self._on_roi_data),
-            ("measure", "measure", "yellow", self._on_measure_data),
-        ):
-            ly = fv.add_shapes(
-                name=f"{self.name} {label}",
-                ndim=2,
-                edge_color=colour,
-                face_color="transparent",
-                edge_width=lw,
-                translate=tuple(self.anchor),
-                metadata=self._md(kind),
-                units=self._units(),
-            )
-            ly.events.data.connect(on_data)
-            self.layers[kind] = ly
-        fv.layers.selection.active = self.layers["focus"]
-        self.layers["focus"].mode = "pan_zoom"
-        self._follow_mouse()
+    def _add_drawing_layer(self, kind: str) -> None:
+        """The empty Shapes layer ``roi`` or ``measure`` the user draws in (the second
+        one made selects the focus layer and starts following the mouse)."""
+        label, colour, on_data = {
+            "roi": ("ROI", "magenta", self._on_roi_data),
+            "measure": ("measure", "yellow", self._on_measure_data),
+        }[kind]
+        ly = self.flat_viewer.add_shapes(
+            name=f"{self.name} {label}",
+            ndim=2,
+            edge_color=colour,
+            face_color="transparent",
+            edge_width=max(self.result.image.pixel_size * 1.5, 1e-3),
+            translate=tuple(self.anchor),
+            metadata=self._md(kind),
+            units=self._units(),
+        )
+        ly.events.data.connect(on_data)
+        self.layers[kind] = ly
+        if "roi" in self.layers and "measure" in self.layers:
+            self.flat_viewer.layers.selection.active = self.layers["focus"]
+            self.layers["focus"].mode = "pan_zoom"
+            self._follow_mouse()
+
+
+def prepare(r: FlatResult) -> dict:
+    """What a full render's layers show besides its image, made off the UI thread: the
+    ``distortion`` RGBA map and the ``overlays`` paths (:func:`overlay_parts`)."""
+    return {"distortion": _distortion_rgba(r), "overlays": overlay_parts(r)}
+
+
+def overlay_parts(r: FlatResult) -> dict:
+    """The overlay paths of a full render: ``kind -> (paths, colours, width)`` for the
+    distortion directions, the lines of distance preservation and the boundary (with the
+    reference curve). Pure numpy: the render's worker makes them."""
+    flat, img = r.flat, r.image
+    # distortion directions on a regular grid of the image's extent
+    h, w = img.shape
+    step = max(h, w) * img.pixel_size / _DIR_GRID
+    rows = np.arange(img.origin[0], img.origin[0] + h * img.pixel_size, step)
+    cols = np.arange(img.origin[1], img.origin[1] + w * img.pixel_size, step)
+    grid = np.stack(np.meshgrid(rows, cols, indexing="ij"), -1).reshape(-1, 2)
+    face, _ = flat.locate(grid)
+    ok = face >= 0
+    d = r.distortion
+    fd = d.per_face[face[ok]]
+    good = np.isfinite(fd)
+    pos, fd, f = grid[ok][good], fd[good], face[ok][good]
+    span = max(d.max - 1.0, 1e-9)
+    length = step * 0.9 * np.clip((fd - 1.0) / span, 0.15, 1.0)
+    vec = d.direction[f] * length[:, None]
+    directions = [np.stack([p - v / 2, p + v / 2]) for p, v in zip(pos, vec, strict=True)]
+    lines = [flat.xy[ix] for ix in flat.lines if len(ix) > 1]
+    if len(lines) > _MAX_LINES:
+        lines = [lines[i] for i in np.linspace(0, len(lines) - 1, _MAX_LINES).astype(int)]
+    lines = [_decimate(p, _LINE_POINTS) for p in lines]
+    edge = [_decimate(flat.xy[lp], 4 * _LINE_POINTS) for lp in boundary_loops(flat.faces)]
+    edge_colors = [_WHITE] * len(edge)
+    if flat.reference is not None and len(flat.reference) > 1:
+        edge.append(_decimate(flat.xy[flat.reference], 4 * _LINE_POINTS))
+        edge_colors.append(_ORANGE)
+    lw = max(img.pixel_size * 1.5, 1e-3)
+    return {
+        "directions": (directions, [_CYAN] * len(directions), lw),
+        "lines": (lines, [_LIME] * len(lines), lw * 0.4),
+        "boundary": (edge, edge_colors, lw * 1.5),
+    }
 
 
 def _distortion_rgba(r: FlatResult) -> np.ndarray:
