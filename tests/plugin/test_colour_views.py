@@ -228,9 +228,11 @@ def test_flatten_widget_channel_choice(env):
     assert viewer.layers["colour"] not in choices
     w.channels.value = [ch1]
     ctl = w.flatten()
+    assert ctl.wait(60)  # the widget returns at once, the render runs in a worker
     assert ctl.channel_layers == [ch1] and "channel 1" in ctl.layers
     w.channels.value = []
     ctl2 = w.flatten()
+    assert ctl2.wait(60)
     assert ctl2 is not ctl and "channel 1" not in ctl2.layers
 
 

@@ -267,10 +267,12 @@ def test_flatten_widget(env, notifications):
     w.method.value = "ruled"
     w.pixel_size.value = 0.5
     ctl = w.flatten()
+    assert ctl.wait(60)  # the widget returns at once, the render runs in a worker
     assert ctl.result.spec.method == "ruled" and ctl.result.image.pixel_size == 0.5
     assert "mean 1.0000" in w.report.value
     w.method.value = "parallel"
     ctl = w.flatten()
+    assert ctl.wait(60)
     assert "," in w.eigen.value  # three eigenvalues shown
     w.orient.value = "φ-rotated"
     w.phi.value = 25.0

@@ -138,11 +138,13 @@ def test_mesh_surface_from_the_widgets_radial_too(env, notifications):
     fw.surface.value = layer
     fw.method.value = "radial"
     ctl = fw.flatten()
+    assert ctl.wait(60)  # the widget returns at once, the render runs in a worker
     assert not notifications["error"], notifications["error"]
     assert ctl.result.spec.method == "radial" and ctl.result.flat.method == "radial"
     assert 1.0 <= ctl.result.distortion.mean < 1.3  # the azimuthal projection's spread
     fw.method.value = "parallel"
     ctl = fw.flatten()
+    assert ctl.wait(60)
     assert ctl.result.plane is not None  # the curvedness plane of the mesh
     assert "mean" in fw.report.value
     # a focus drag: drag frames from the Tutte-disk atlas, the exact frame on release

@@ -55,7 +55,7 @@ def test_window_fits_the_screen_with_a_flat_view(sized, volume_layer, curve_poin
     _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Flatten surface")
     panel.surface.value = link.layer
     ctl = panel.flatten_widget.flatten()
-    assert ctl is not None
+    assert ctl is not None and ctl.wait(60)  # returns at once, renders in a worker
     _settle(qtbot, 200)
     win = sized.window._qt_window
     assert win.width() <= 1600 and win.height() <= 1000, (win.width(), win.height())
@@ -172,7 +172,8 @@ def phantom_room(sized, qtbot):
         link = api.add_ruled_surface(sized, aorta, ct, width=40.0)
         _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Flatten surface")
         panel.surface.value = link.layer
-        assert panel.flatten_widget.flatten() is not None
+        ctl = panel.flatten_widget.flatten()
+        assert ctl is not None and ctl.wait(60)  # returns at once, renders in a worker
         _settle(qtbot, 100)
         _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Straightened CPR")
         _settle(qtbot, 100)

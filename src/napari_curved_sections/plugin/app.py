@@ -110,6 +110,7 @@ def _open_flat_view(viewer, link) -> None:
     widget.surface.reset_choices()
     widget.surface.value = link.layer
     ctl = widget.flatten()
+    ctl.wait(600)  # the widget renders in a worker
     img = ctl.result.image
     centre = ctl.anchor + img.origin + 0.5 * np.asarray(img.shape) * img.pixel_size
     ctl.pick_flat(centre)

@@ -19,7 +19,7 @@ from magicgui.widgets import (
     Select,
 )
 
-from ..feedback import say, working
+from ..feedback import say
 from ..surfaces import get_link
 from ..viewer_api import links
 from ..viewer_api_flat import flatten_surface
@@ -163,18 +163,20 @@ class FlattenWidget(Container):
         try:
             values = {k: v for k, v in self.values().items() if v is not None}
             channels = list(self.channels.value)
-            with working(self.viewer, f"flattening {name} ({values['method']})…"):
-                ctl = flatten_surface(self.viewer, self.surface.value, channels=channels, **values)
+            # returns at once: the render runs in a worker, the layers come over a few
+            # event-loop turns (ctl.wait() for a script)
+            ctl = flatten_surface(
+                self.viewer, self.surface.value, channels=channels, asynchronous=True, **values
+            )
         except ValueError as exc:
             say(self.viewer, f"{name}: not flattened — {exc}")
             _notify_error(exc)
             return None
-        say(self.viewer, f"{name}: flat view ready ({values['method']})")
         if ctl is not self.controller:
             ctl.events.rendered.connect(self._on_rendered)
             ctl.events.roi.connect(self._on_roi)
             self.controller = ctl
-        self._on_rendered()
+        _follow_render(self.viewer, ctl, name, values["method"])
         return ctl
 
     def _on_phi(self, value) -> None:
@@ -205,3 +207,24 @@ class FlattenWidget(Container):
         self.roi.value = (
             f"ROI {b['roi']:.4f} → {a['roi']:.4f}; surface {b['surface']:.4f} → {a['surface']:.4f}"
         )
+
+
+def _follow_render(viewer, ctl, name: str, method: str) -> None:
+    """A progress bar and a status line until ``ctl``'s requested frame is on screen (or
+    failed)."""
+    from napari.utils import progress
+
+    say(viewer, f"flattening {name} ({method})…")
+    bar = progress(total=0, desc=f"flattening {name} ({method})")
+
+    def finish(event=None) -> None:
+        if event is not None and getattr(event, "type", "") == "rendered" and event.value.preview:
+            return  # a drag frame: not yet
+        ctl.events.rendered.disconnect(finish)
+        ctl.events.failed.disconnect(finish)
+        bar.close()
+        failed = event is not None and getattr(event, "type", "") == "failed"
+        say(viewer, f"{name}: " + ("not flattened" if failed else f"flat view ready ({method})"))
+
+    ctl.events.rendered.connect(finish)
+    ctl.events.failed.connect(finish)
