@@ -49,6 +49,10 @@ __all__ = [
 _DISPLAY_TOLERANCE = 0.2
 _DISPLAY_WIDTH = 2.0
 _CROSSING_SIZE = 7.0
+# curve lengths by control points (the labels of every curve combo are re-read after each
+# edit; only the edited curve's spline is fitted again)
+_LENGTHS: dict[bytes, float] = {}
+_LENGTHS_MAX = 256
 
 
 def world_points(layer) -> np.ndarray:
@@ -90,12 +94,17 @@ def curve_from_layer(layer) -> MarkerCurve:
 
 def curve_label(layer) -> str:
     """``"name (L mm)"``: a curve layer's name and its :attr:`MarkerCurve.length`."""
-    try:
-        with warnings.catch_warnings():  # a listing is no place to warn about duplicates
-            warnings.simplefilter("ignore", UserWarning)
-            length = curve_from_layer(layer).length
-    except ValueError:
-        return f"{layer.name} ({len(layer.data)} point(s))"
+    ok = type(layer).__name__ == "Points" and layer.ndim == 3
+    pts = world_points(layer) if ok else None
+    length = None if pts is None else _LENGTHS.get(pts.tobytes())
+    if length is None:
+        try:
+            with warnings.catch_warnings():  # a listing is no place to warn about duplicates
+                warnings.simplefilter("ignore", UserWarning)
+                length = curve_from_layer(layer).length
+        except ValueError:
+            return f"{layer.name} ({len(layer.data)} point(s))"
+        _remember_length(pts, length)
     unit = short_unit(layer.units[-1]) if len(layer.units) else "mm"
     return f"{layer.name} ({length:.1f} {unit})"
 
@@ -423,6 +432,12 @@ class CurveManager:
                 layer.border_color = colour
 
 
+def _remember_length(pts: np.ndarray, length: float) -> None:
+    if len(_LENGTHS) >= _LENGTHS_MAX:
+        _LENGTHS.clear()
+    _LENGTHS[np.ascontiguousarray(pts, dtype=float).tobytes()] = float(length)
+
+
 def _display_polyline(pts: np.ndarray) -> np.ndarray:
     if len(pts) < 2:
         return pts
@@ -432,6 +447,7 @@ def _display_polyline(pts: np.ndarray) -> np.ndarray:
             curve = MarkerCurve(pts, merge_duplicates=True)
     except ValueError:
         return pts
+    _remember_length(pts, curve.length)  # the curve's label needs no second fit
     return curve.polyline(_DISPLAY_TOLERANCE).points
 
 
