@@ -8,10 +8,11 @@ Shapes kernels); a job that needs a stage asks for it (:func:`need`: it jumps th
 and waits for it in its worker thread (:func:`wait`), then loads the cached code.
 
 Stages: ``build-<key>`` (geometry and the in-memory sampling of a volume kind, see
-:func:`volume_key`), ``flatten``, ``render-<key>`` (flat-view texture), ``chunked``
-(dask/zarr reads, one dtype-generic path), ``flatten-radial``, ``vessel``, ``sheets``
-(height fields, triangle meshes, session files), and those other packages
-:func:`register`.
+:func:`volume_key`), ``flatten`` (what the first parallel-planes flat view needs: its
+render, drag frames, overlays), ``render-<key>`` (flat-view texture), ``flatten-tools``
+(ROI, measurements, the Bennis and ruled-unroll methods), ``chunked`` (dask/zarr reads,
+one dtype-generic path), ``flatten-radial``, ``vessel``, ``sheets`` (height fields,
+triangle meshes, session files), and those other packages :func:`register`.
 
 Markers: a private directory (0700, owner checked) inside the directory where numba
 caches this package's kernels, so it goes wherever numba's cache goes (``NUMBA_CACHE_DIR``,
@@ -216,7 +217,8 @@ def stages_for(
     job: str, key: str = "float32", *, chunked: bool = False, method: str = "parallel"
 ) -> list[str]:
     """The stages a plugin ``job`` needs: ``"build"`` (a surface rebuild), ``"flatten"``
-    (a flat view render or drag frame, by ``method``), ``"vessel"`` or ``"sheet"`` (a
+    (a flat view render or drag frame, by ``method``; ``"roi"``: a parallel-planes render
+    of a region, or a measurement), ``"vessel"`` or ``"sheet"`` (a
     height-field or mesh surface: building, flattening and texturing it), for a volume of
     :func:`volume_key` ``key``, read by chunks (dask, zarr, pyramids) if ``chunked``."""
     if key == "chunked":
@@ -225,7 +227,8 @@ def stages_for(
     if job == "build":
         return [f"build-{key}", *extra]
     if job == "flatten":
-        extra += ["flatten-radial"] if method == "radial" else []
+        extra += {"radial": ["flatten-radial"], "parallel": []}.get(method, ["flatten-tools"])
+        # "roi" and the Bennis and ruled methods: flatten-tools
         return [f"build-{key}", "flatten", f"render-{key}", *extra]
     if job == "vessel":
         return [f"build-{key}", "vessel", *extra]
@@ -236,15 +239,18 @@ def stages_for(
 
 def _default_stages(first=()) -> list[str]:
     keys = list(dict.fromkeys([*(k for k in first if k != "chunked"), *DTYPES]))
-    out = [f"build-{keys[0]}", "flatten", f"render-{keys[0]}", *_EXTRA]
+    out = [f"build-{keys[0]}", "flatten", f"render-{keys[0]}", *_EXTRA, "flatten-tools"]
     for k in keys[1:]:
         out += [f"build-{k}", f"render-{k}"]
     return [*out, "chunked", "flatten-radial", "vessel", "sheets"]
 
 
+_FIXED = ("flatten", "flatten-tools", "flatten-radial", "vessel", "sheets", "chunked")
+
+
 def _known(stage: str) -> bool:
     kind, _, key = stage.partition("-")
-    if stage in _EXTRA or stage in ("flatten", "flatten-radial", "vessel", "sheets", "chunked"):
+    if stage in _EXTRA or stage in _FIXED:
         return True
     dtype, _, channels = key.partition("x")
     try:
@@ -315,14 +321,33 @@ def _chunked() -> None:
     view.render(thickness=2.0, slab="max")
 
 
-def _flatten(methods=("parallel", "bennis", "ruled")) -> None:
+def _flatten() -> None:
+    """The first parallel-planes flat view of a ruled or Coons surface: its render
+    (distortion, folds), the drag frames (a turned plane, the GPU frame's atlas look-up)
+    and the overlays' point location. Nothing else, so a first Flatten waits for no more."""
+    from .flatview import FlatView
+    from .spec import FlattenSpec
+
+    coons, ruled = _surfaces()
+    base = _volume("float32")  # the kernels of the default Build's dtype: nothing new
+    for surf in (ruled, coons):
+        view = FlatView(surf, base, spec=FlattenSpec(method="parallel", pixel_size=1.0))
+        r = view.render()
+        r.display_distortion  # noqa: B018 - flipped faces, per-pixel D
+        view.render(preview=True, phi=20.0)
+        lo, hi = r.flat.bounds()
+        r.flat.locate(lo + (hi - lo) * np.array([[0.3, 0.3], [0.7, 0.6]]))
+
+
+def _flatten_tools(methods=("parallel", "bennis", "ruled")) -> None:
+    """ROI re-flattening, measurements and the other flattening methods."""
     from .flatten import distortion
     from .flatview import FlatView
     from .measure import enclosed_area, polyline_length
     from .spec import FlattenSpec
 
     coons, ruled = _surfaces()
-    base = _volume("float32")  # the kernels of the default Build's dtype: nothing new
+    base = _volume("float32")
     cases = (
         ("parallel", coons),
         ("radial", coons),
@@ -405,8 +430,10 @@ def run_stage(stage: str) -> None:
         _EXTRA[stage]()
     elif stage == "flatten":
         _flatten()
+    elif stage == "flatten-tools":
+        _flatten_tools()
     elif stage == "flatten-radial":
-        _flatten(("radial",))
+        _flatten_tools(("radial",))
     elif stage == "vessel":
         _vessel()
     elif stage == "sheets":
