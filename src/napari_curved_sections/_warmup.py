@@ -239,9 +239,12 @@ def stages_for(
 
 def _default_stages(first=()) -> list[str]:
     keys = list(dict.fromkeys([*(k for k in first if k != "chunked"), *DTYPES]))
-    out = [f"build-{keys[0]}", "flatten", f"render-{keys[0]}", *_EXTRA, "flatten-tools"]
-    for k in keys[1:]:
-        out += [f"build-{k}", f"render-{k}"]
+    # every Build's stage first: each after the first is its dtype's sampling only (under
+    # a second of CPU), and a job's request waits for the stage compiling when it comes
+    # (the flatten stage is the longest), so a Build of any of these waits for none
+    out = [f"build-{k}" for k in keys]
+    out += ["flatten", f"render-{keys[0]}", *_EXTRA, "flatten-tools"]
+    out += [f"render-{k}" for k in keys[1:]]
     return [*out, "chunked", "flatten-radial", "vessel", "sheets"]
 
 
