@@ -143,11 +143,13 @@ def test_build_and_flatten_show_progress_and_say_what_runs(
     qtbot.waitUntil(lambda: bars[0].closed, timeout=20000)
     assert panel.activity.text() == f"{link.layer.name}: built"
     panel.flatten_widget.surface.value = link.layer
-    panel.flatten_widget.run.native.click()  # the Flatten button
-    assert "flattening" in bars[-1].desc and bars[-1].closed
+    panel.flatten_widget.run.native.click()  # the Flatten button: returns at once
+    assert "flattening" in bars[-1].desc and not bars[-1].closed
+    (ctl,) = flat_views(sized)
+    assert ctl.wait(60)  # rendered in a worker, its layers added over a few turns
+    assert bars[-1].closed
     assert panel.activity.text().endswith("flat view ready (parallel)")
     # the Measure tab (made with the panel, before the view) follows the new view
-    (ctl,) = flat_views(sized)
     flat = ctl.result.flat
     lo, hi = flat.xy.min(axis=0), flat.xy.max(axis=0)
     a, b = lo + 0.4 * (hi - lo), lo + 0.6 * (hi - lo)
