@@ -129,20 +129,23 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     w["position"].value = s
     n_docks = len(v.window.dock_widgets)
     w["label"].value = 9  # absent from the labels: refused before a panel is docked
-    w()
+    pending = w()
+    assert pending.wait() and not pending.ready
     assert "label 9 does not occur" in notifications["error"][-1]
     sections = state_of(v).sections
     assert len(v.window.dock_widgets) == n_docks and not [
         x for x in sections if x.curve_layer is env.cl
     ]
     w["label"].value = 1
-    w()
+    view = w()  # returned at once; docked once the profile and section are computed
+    assert view.wait() and view.ready
     (xs,) = [x for x in state_of(v).sections if x.curve_layer is env.cl]
+    assert xs is view and xs.s == pytest.approx(s)
     ref = cross_section(env.curve, env.image, s, size=14.0, pixel_size=0.4, scale=SCALE)
     np.testing.assert_allclose(xs.layer.data, ref.data)
     assert xs.lumen_layer is not None and xs.profile is not None
-    w["position"].value = 10.0  # the slider moves the live panel
-    assert xs.s == pytest.approx(10.0)
+    w["position"].value = 10.0  # the slider moves the live panel (sampled in a worker)
+    assert xs.wait() and xs.s == pytest.approx(10.0)
     # s outside [0, length]: a clear error, the section on screen stays
     before = np.array(xs.layer.data)
     w["position"].max = length + 50
@@ -156,8 +159,9 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     cw.reset_choices()
     cw["labels"].value = env.lab
     n = len(v.layers)
-    cw["label"].value = 7  # absent
-    cw()
+    cw["label"].value = 7  # absent: the worker's error is one notification
+    job = cw()
+    assert job.wait() is None and "label 7 does not occur" in job.error
     assert "label 7 does not occur" in notifications["error"][-1] and len(v.layers) == n
     # a skeleton that does not connect the two points
     cut = env.labels.copy()
@@ -167,7 +171,7 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     cw.reset_choices()
     cw["labels"].value, cw["label"].value, cw["points"].value = gap, 1, ends
     n = len(v.layers)
-    cw()
+    cw().wait()
     assert "does not connect start and end" in notifications["error"][-1]
     assert len(v.layers) == n
     # three points: refused
@@ -178,9 +182,10 @@ def test_cross_sections_and_centerline_widgets(env, notifications):
     ends.data = AXIS[[0, -1]]
     cw["labels"].value = env.lab
     n_err = len(notifications["error"])
-    cw()
+    job = cw()  # returns at once; the curve is added when the worker is done
+    new = job.wait()
     assert len(notifications["error"]) == n_err
-    new = next(ly for ly in v.layers if ly.name == "lumen labels centerline")
+    assert new is next(ly for ly in v.layers if ly.name == "lumen labels centerline")
     assert role_of(new) == "marker_curve"
     pts = MarkerCurve(new.data)(np.linspace(0, 1, 500))
     d, _ = cKDTree(env.curve(np.linspace(0, 1, 5000))).query(pts)
