@@ -55,7 +55,7 @@ def test_window_fits_the_screen_with_a_flat_view(sized, volume_layer, curve_poin
     _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Flatten surface")
     panel.surface.value = link.layer
     ctl = panel.flatten_widget.flatten()
-    assert ctl is not None
+    assert ctl is not None and ctl.wait(60)  # returns at once, renders in a worker
     _settle(qtbot, 200)
     win = sized.window._qt_window
     assert win.width() <= 1600 and win.height() <= 1000, (win.width(), win.height())
@@ -143,11 +143,13 @@ def test_build_and_flatten_show_progress_and_say_what_runs(
     qtbot.waitUntil(lambda: bars[0].closed, timeout=20000)
     assert panel.activity.text() == f"{link.layer.name}: built"
     panel.flatten_widget.surface.value = link.layer
-    panel.flatten_widget.run.native.click()  # the Flatten button
-    assert "flattening" in bars[-1].desc and bars[-1].closed
+    panel.flatten_widget.run.native.click()  # the Flatten button: returns at once
+    assert "flattening" in bars[-1].desc and not bars[-1].closed
+    (ctl,) = flat_views(sized)
+    assert ctl.wait(60)  # rendered in a worker, its layers added over a few turns
+    assert bars[-1].closed
     assert panel.activity.text().endswith("flat view ready (parallel)")
     # the Measure tab (made with the panel, before the view) follows the new view
-    (ctl,) = flat_views(sized)
     flat = ctl.result.flat
     lo, hi = flat.xy.min(axis=0), flat.xy.max(axis=0)
     a, b = lo + 0.4 * (hi - lo), lo + 0.6 * (hi - lo)
@@ -172,7 +174,8 @@ def phantom_room(sized, qtbot):
         link = api.add_ruled_surface(sized, aorta, ct, width=40.0)
         _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Flatten surface")
         panel.surface.value = link.layer
-        assert panel.flatten_widget.flatten() is not None
+        ctl = panel.flatten_widget.flatten()
+        assert ctl is not None and ctl.wait(60)  # returns at once, renders in a worker
         _settle(qtbot, 100)
         _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Straightened CPR")
         _settle(qtbot, 100)
