@@ -376,6 +376,7 @@ class CrossSectionView(LinkedView):
         start = float(check_arc(position, self.curve.length, "position"))
         self._wanted = None  # the latest requested position not yet being sampled
         self._sampler = SingleWorker(self._on_sampled, self._on_sample_error, self._start_sampling)
+        self._preparer = None
         stages = self.source.warm_stages("vessel")
         if not asynchronous:
             first_use.ensure(stages)  # first use
@@ -411,13 +412,40 @@ class CrossSectionView(LinkedView):
         notify("error", f"{self.name} not shown: {message}")
 
     def _finish(self, ready: dict) -> None:
-        """Dock the panel and add the layers (the UI thread's part of opening it)."""
+        """Make the panel, add its layers, then dock it (the UI thread's part of opening
+        it). Asynchronous: one of the three per event-loop turn; the panel stays hidden
+        (no GL context) until the last one docks it."""
         if self.closed:
             return
-        viewer, s = self.viewer, ready["s"]
         self._indicator, self.profile = ready["indicator"], ready["profile"]
-        self.s, self.section = s, ready["section"]
-        self._build_widget(ready["lumen"])
+        self.s, self.section = ready["s"], ready["section"]
+        steps = [
+            self._make_panel,
+            lambda: self._add_section_layers(ready["lumen"]),
+            lambda: self._dock(ready["lumen"]),
+        ]
+        if self._preparer is None:
+            for make in steps:
+                make()
+            return
+        from ._qt.events import call_soon
+
+        def turn():
+            if self.closed:
+                if getattr(self, "widget", None) is not None:
+                    self.canvas.close_canvas()  # closed meanwhile: never docked
+                return
+            steps.pop(0)()
+            if steps:
+                call_soon(turn)
+
+        turn()
+
+    def _dock(self, lumen) -> None:
+        viewer = self.viewer
+        self.dock = viewer.window.add_dock_widget(
+            self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
+        )
         self.marker_layer = viewer.add_points(
             self.section.point[None],
             name=f"{self.curve_layer.name} section",
@@ -428,7 +456,7 @@ class CrossSectionView(LinkedView):
         )
         if self.cpr is not None:  # the canvas's callbacks run whichever layer is selected
             self.cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
-        self._show(s, self.section, ready["lumen"])
+        self._show(self.s, self.section, lumen)
         state_of(viewer).sections.append(self)
         self._unfollow = follow_frames(viewer, self.volume_layer, self._on_frame)
         self.curve_layer.events.data.connect(self._on_curve)
@@ -623,14 +651,16 @@ class CrossSectionView(LinkedView):
         notify("error", f"{self.name}: section not shown: {message}")
 
     # ---- widgets -----------------------------------------------------------------------
-    def _build_widget(self, lumen) -> None:
+    def _make_panel(self) -> None:
         self.widget = SectionPanel(
             self.viewer, self._SLIDER_STEPS, self._on_slider, profile=self.profile
         )
         self.canvas, self.slider = self.widget.canvas, self.widget.slider
         self.label_widget = self.widget.label
-        fv = self.flat_viewer = self.canvas.flat_viewer
-        sec = self.section
+        self.flat_viewer = self.canvas.flat_viewer
+
+    def _add_section_layers(self, lumen) -> None:
+        fv, sec = self.flat_viewer, self.section
         units = tuple(self.volume_layer.units[-2:])  # the mm scale bar
         self.layer = fv.add_image(
             sec.data, name="cross-section", colormap="gray", units=units,
@@ -647,9 +677,6 @@ class CrossSectionView(LinkedView):
         self._follow_mouse()
         fv.bind_key("]", lambda _v: self._key_step(+1), overwrite=True)
         fv.bind_key("[", lambda _v: self._key_step(-1), overwrite=True)
-        self.dock = self.viewer.window.add_dock_widget(
-            self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
-        )
 
     @property
     def _cursor(self):
