@@ -475,6 +475,25 @@ def test_a_version_1_session_still_opens(make_viewer, tmp_path):
     assert migrated.version == 2 and migrated.surface("s").volume == "vol"
 
 
+def test_a_staged_reopen_adds_unused_curves_over_later_event_loop_turns(make_viewer, tmp_path):
+    v1 = make_viewer()
+    pts = [np.array([[SLICE_Z, 5.0, 5.0 + 10 * k], [SLICE_Z, 25.0, 8.0 + 10 * k]])
+           for k in range(3)]  # fmt: skip
+    for k, p in enumerate(pts):
+        api.add_marker_curve(v1, p, name=f"c{k}")
+    api.add_ruled_surface(v1, "c1", "vol", width=10.0, name="s")
+    path = persistence.save_session(v1, tmp_path / "staged")
+    v2 = make_viewer()
+    session = persistence.add_document(v2, load_document(path), document_path=path, staged=True)
+    # the curve the surface needs is in at once; the others follow, in document order
+    assert list(session.curves) == ["c1"] and not session.done
+    assert persistence.reopening(v2)
+    assert session.wait() and persistence.wait_for_reopen(v2)
+    assert [ly.name for ly in api.marker_curve_layers(v2)] == ["c0", "c1", "c2"]
+    for k, p in enumerate(pts):
+        np.testing.assert_array_equal(world_points(session.curves[f"c{k}"]), p)
+
+
 def test_a_sample_session_reopens_the_sample_volume_without_its_curves(make_viewer, tmp_path):
     # the session brings its own curves: reopening its sample volume adds the image and
     # labels only, never a second copy of each curve
@@ -485,6 +504,12 @@ def test_a_sample_session_reopens_the_sample_volume_without_its_curves(make_view
     path = persistence.save_session(v1, tmp_path / "s")
     v2 = make_viewer(volume=False)
     assert v2.open(path, plugin=PLUGIN) == []
+    # File ▸ Open: the curves nothing uses come after the rest, one per event-loop turn
+    assert persistence.wait_for_reopen(v2) and not persistence.reopening(v2)
+    order = [ly.name for ly in api.marker_curve_layers(v1)]
+    assert [ly.name for ly in api.marker_curve_layers(v2)] == order  # the document's order
+    for name in order:
+        np.testing.assert_array_equal(world_points(v2.layers[name]), world_points(v1.layers[name]))
     names = [ly.name for ly in v2.layers]
     assert not [n for n in names if "[" in n]  # no "aorta curve [1]" and the like
     assert names.count("aorta curve") == 1 and "phantom labels" in names

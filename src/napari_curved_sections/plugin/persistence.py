@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import os
 import warnings
+import weakref
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -73,7 +74,9 @@ __all__ = [
     "get_reader",
     "open_session",
     "read_curved_json",
+    "reopening",
     "save_session",
+    "wait_for_reopen",
     "write_curved_json",
 ]
 
@@ -116,6 +119,21 @@ class Session:
     cprs: list = field(default_factory=list)
     sections: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    pending: list = field(default_factory=list)
+
+    @property
+    def done(self) -> bool:
+        """False while File ▸ Open still adds curves that nothing else uses (one per
+        event-loop turn, after everything else is in)."""
+        return not self.pending
+
+    def wait(self, timeout: float = 120.0) -> bool:
+        """Process Qt events until every curve is in (scripts, tests); True when done."""
+        if not self.done:
+            from ._qt.events import wait_until
+
+            wait_until(lambda: self.done, timeout, nap=0.002)
+        return self.done
 
 
 # ---- reader ---------------------------------------------------------------------------
@@ -187,7 +205,7 @@ def read_curved_json(path):
             )
         return _curve_layer_data(doc)
     try:
-        add_document(viewer, doc, document_path=path)
+        add_document(viewer, doc, document_path=path, staged=True)
     except DocumentError as exc:
         notify("error", f"Cannot open session: {exc}")
     return [(None,)]
@@ -217,7 +235,27 @@ def open_session(viewer, path, *, volume_layer=None) -> Session:
     return add_document(viewer, load_document(path), volume_layer=volume_layer, document_path=path)
 
 
-def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None) -> Session:
+def reopening(viewer) -> bool:
+    """True while a session opened by File ▸ Open in ``viewer`` still adds curves (see
+    :attr:`Session.done`)."""
+    return any(not s.done for s in _staged.get(unwrap(viewer), ()))
+
+
+def wait_for_reopen(viewer, timeout: float = 120.0) -> bool:
+    """Process Qt events until the sessions File ▸ Open is adding to ``viewer`` are
+    complete (scripts, tests after ``viewer.open("x.curved.json")``); True when done."""
+    from ._qt.events import wait_until
+
+    return wait_until(lambda: not reopening(viewer), timeout, nap=0.002)
+
+
+#: viewer -> the sessions File ▸ Open added to it with curves still to come
+_staged: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def add_document(
+    viewer, doc: Document, *, volume_layer=None, document_path=None, staged: bool = False
+) -> Session:
     """Add a document's curves, surfaces and flat views to ``viewer``.
 
     The surfaces are checked (built in the core) before anything is added. Surfaces need
@@ -236,6 +274,10 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
         against its folder. A viewer without the recorded volume gets it opened from
         there (a warning says so, or that the file is gone); an open volume whose
         geometry differs from the recorded one gives a warning naming the difference.
+    staged : bool
+        Add the curves that no surface, CPR or section uses after the rest, one per
+        event-loop turn, each moved to its document place (File ▸ Open: the window is
+        frozen for the views only); :attr:`Session.done` turns True when they are in.
 
     Returns
     -------
@@ -253,15 +295,14 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
         warnings.simplefilter("ignore")  # the live build reports these again, once
         doc.build_surfaces()
     session = Session()
+    staged = staged and _on_screen(viewer)  # a hidden viewer has no event loop to wait for
+    used = {n for spec in doc.surfaces for n in spec.curves}
+    used |= {spec.curve for spec in (*doc.cprs, *doc.sections)}
     for c in doc.curves:
-        layer = api.add_marker_curve(
-            viewer,
-            np.asarray(c.points, dtype=np.float64),
-            name=c.name,
-            color=c.color or _DEFAULT_COLOR,
-        )
-        layer.mode = "pan_zoom"
-        session.curves[c.name] = layer
+        if staged and c.name not in used:
+            session.pending.append(c)
+        else:
+            _add_curve(viewer, c, session)
     volumes = _Volumes(viewer, doc, volume_layer, document_path, session)
     for spec in doc.surfaces:
         vol = volumes.get(spec.volume, f"surface {spec.name!r}")
@@ -293,7 +334,62 @@ def add_document(viewer, doc: Document, *, volume_layer=None, document_path=None
     volumes.report()
     for message in session.warnings:
         notify("warning", message)
+    if session.pending:
+        _staged.setdefault(viewer, []).append(session)
+        _add_pending_curves(viewer, doc, session)
     return session
+
+
+def _add_curve(viewer, c, session):
+    layer = api.add_marker_curve(
+        viewer,
+        np.asarray(c.points, dtype=np.float64),
+        name=c.name,
+        color=c.color or _DEFAULT_COLOR,
+    )
+    layer.mode = "pan_zoom"
+    session.curves[c.name] = layer
+    return layer
+
+
+def _on_screen(viewer) -> bool:
+    try:
+        return bool(viewer.window._qt_window.isVisible())
+    except (AttributeError, RuntimeError):  # no window, or its Qt object is gone
+        return False
+
+
+def _add_pending_curves(viewer, doc, session) -> None:
+    """One pending curve per event-loop turn, each moved before the next document curve
+    already in (the layer list keeps the document's order)."""
+    from ._qt.events import call_soon
+    from .feedback import notify
+
+    order = [c.name for c in doc.curves]
+
+    def turn():
+        if not _on_screen(viewer):  # closed meanwhile: nothing more to add
+            session.pending.clear()
+        if not session.pending:
+            return
+        c = session.pending[0]
+        try:
+            layer = _add_curve(viewer, c, session)
+            after = order[order.index(c.name) + 1 :]
+            nxt = next((session.curves[n] for n in after if n in session.curves), None)
+            if nxt is not None and nxt in viewer.layers:
+                viewer.layers.move(viewer.layers.index(layer), viewer.layers.index(nxt))
+        except Exception as exc:  # one curve that cannot be added must not stop the rest
+            notify("warning", f"curve {c.name!r} of the session not added: {exc}")
+        session.pending.pop(0)
+        if session.pending:
+            call_soon(turn)
+        else:
+            staged = _staged.get(viewer, [])
+            if session in staged:
+                staged.remove(session)
+
+    call_soon(turn)
 
 
 class _Volumes:
