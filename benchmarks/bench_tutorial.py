@@ -14,10 +14,11 @@ then reopened by ``viewer.open(path)`` in a fresh viewer (napari's File ▸ Open
 reader). Where napari's own work for the layers a step adds is long, the note gives
 napari's floor measured in the same run: ``viewer.add_surface`` of the same mesh (Build),
 the sample's layer tuples added by napari alone to a fresh viewer (open sample), the
-same move of the slice (``viewer.dims.point``) by napari alone (the picks), the
-reopened viewer's layer tuples added by napari alone to a fresh viewer (session reopen).
-A step that fails prints its traceback (to ``$BENCH_TUTORIAL_LOG`` when set) and its
-row says so; the other steps still run.
+same move of the slice (``viewer.dims.point``) by napari alone (the picks), the new
+curve's layers added again by napari (centerline), the reopened viewer's layer tuples
+added by napari alone to a fresh viewer (session reopen). A step that fails prints its
+traceback (to ``$BENCH_TUTORIAL_LOG`` when set) and its row says so; the other steps
+still run.
 
 Needs a display: without ``DISPLAY`` each run re-runs itself under ``xvfb-run -a``.
 Run: ``python -m benchmarks tutorial`` (``--quick``: the warm run only, on the caller's
@@ -57,6 +58,7 @@ FLOORS = {
     "build": "add_surface, same mesh",
     "pick flat (2D)": "the same slice move, dims.point",
     "pick flat (3D)": "the same slice move, dims.point",
+    "centerline": "the same curve and spline layers added by napari",
     "session reopen": "the reopened layer tuples added to a fresh viewer",
 }
 
@@ -238,6 +240,21 @@ _SCRIPT = textwrap.dedent(
          # the widget returns its job at once (the curve is added when it is done)
          lambda res: res.busy if hasattr(res, "busy") else len(viewer.layers) == n_layers,
          limit=300.0)
+    new_layers = list(viewer.layers)[n_layers:]
+    if new_layers:  # napari's floor: the same layers (curve, its spline) added by napari
+        tuples = [ly.as_layer_data_tuple() for ly in new_layers]
+        for ly in new_layers:
+            ly.visible = False
+
+        def add_curve_layers():
+            env["curve floor"] = [viewer._add_layer_from_data(*t) for t in tuples]
+
+        floor("centerline", add_curve_layers)
+        for ly in env.pop("curve floor", []):
+            for one in ly if isinstance(ly, list) else [ly]:
+                viewer.layers.remove(one)
+        for ly in new_layers:
+            ly.visible = True
     # session: save, then File > Open of it in a fresh viewer (napari's reader path)
     from napari_curved_sections.plugin.persistence import save_session
 
