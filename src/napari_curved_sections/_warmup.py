@@ -468,7 +468,9 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     force = "--force" in argv
     if "--background" in argv and hasattr(os, "nice"):
-        os.nice(10)  # the napari process comes first for the CPU
+        # napari comes first for the CPU: niceness 10, not 10 more than napari's (under a
+        # `nice` napari that was 19, ~12 % of a core on a busy machine)
+        os.nice(max(0, 10 - os.nice(0)))
     keys = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--dtype"]
     todo = _default_stages([k for k in keys if _known(f"build-{k}")])
     with _exclusive():  # a second process waits here, then finds its stages done
