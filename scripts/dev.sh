@@ -53,10 +53,11 @@ case "$verb" in
   test)
     "$VENV/bin/ruff" check src tests benchmarks
     "$VENV/bin/ruff" format --check src tests benchmarks
-    # every core (pytest-xdist) unless the caller chose: `-n 0` runs in one process
+    # every core (pytest-xdist; an idle worker takes tests queued on a busy one) unless the
+    # caller chose: `-n 0` runs in one process
     case " $* " in
       *" -n"*|*" --numprocesses"*|*" -p no:xdist "*|*" --pdb "*) ;;
-      *) set -- -n auto "$@" ;;
+      *) set -- -n auto --dist worksteal "$@" ;;
     esac
     "$VENV/bin/python" -m pytest "$@"
     ;;

@@ -25,3 +25,19 @@ def coons_sheet(viewer, vol):
         pts = np.stack([np.full_like(x, z), 15.0 + 5.0 * np.sin(x / 8.0 + i), x], 1)
         layers.append(api.add_marker_curve(viewer, pts, name=f"k{i}"))
     return api.add_coons_surface(viewer, layers, vol, name="sheet")
+
+
+def threads_of_calls(monkeypatch, owner, name):
+    """Wrap ``owner.<name>`` so each call records the thread it ran on; returns that list
+    (to check a job ran in a worker: ``threads[0] is not threading.main_thread()``)."""
+    import threading
+
+    threads = []
+    real = getattr(owner, name)
+
+    def spy(*args, **kwargs):
+        threads.append(threading.current_thread())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, spy)
+    return threads

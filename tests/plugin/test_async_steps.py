@@ -8,6 +8,7 @@ import threading
 
 import numpy as np
 import pytest
+from _plugin_refs import threads_of_calls
 from qtpy.QtCore import QTimer
 
 from napari_curved_sections.plugin import viewer_api as api
@@ -61,14 +62,7 @@ def test_asynchronous_build_returns_at_once_and_textures_in_a_worker(
 ):
     from napari_curved_sections.plugin import surfaces
 
-    threads = []
-    compute = surfaces.compute_surface
-
-    def recording(*args, **kwargs):
-        threads.append(threading.current_thread())
-        return compute(*args, **kwargs)
-
-    monkeypatch.setattr(surfaces, "compute_surface", recording)
+    threads = threads_of_calls(monkeypatch, surfaces, "compute_surface")
     link = _surface(viewer, volume_layer)
     sync_result = link.rebuild()  # the reference: a synchronous rebuild on this thread
     viewer.layers.remove(link.layer)

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _plugin_refs import threads_of_calls
 
 from napari_curved_sections import sample
 from napari_curved_sections.plugin import viewer_api_flat as fa
@@ -70,14 +71,7 @@ def test_the_height_field_is_built_in_a_worker_thread(env, monkeypatch):
     from napari_curved_sections import geometry
 
     viewer, vol, _ = env
-    threads = []
-    real = geometry.height_field_from_image
-
-    def spy(*args, **kwargs):
-        threads.append(threading.current_thread())
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(geometry, "height_field_from_image", spy)
+    threads = threads_of_calls(monkeypatch, geometry, "height_field_from_image")
     link = sw.add_surface_from_image(viewer, vol, asynchronous=True)
     assert link.wait()
     assert threads and threads[0] is not threading.main_thread()

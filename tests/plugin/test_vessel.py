@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from _plugin_refs import threads_of_calls
 from scipy.spatial import cKDTree
 
 from napari_curved_sections import MarkerCurve
@@ -144,20 +145,33 @@ def test_a_slider_drag_shows_the_latest_position(env, qtbot):
     xs.close()
 
 
+def test_a_viewer_closed_while_cross_sections_are_prepared_is_left_alone(
+    make_napari_viewer, qtbot
+):
+    """Closed before the worker returns: the staged turns dock nothing into the closed
+    window (they raised in the Qt event loop, napari's window being gone)."""
+    viewer = make_napari_viewer(show=True)
+    _curve, image, labels = _tube()
+    viewer.add_image(image, scale=SCALE, name="vol")
+    viewer.add_labels(labels, scale=SCALE, name="lumen labels")
+    api.add_marker_curve(viewer, AXIS, name="axis")
+    xs = vessel.add_cross_sections(
+        viewer, "axis", "vol", size=14.0, pixel_size=0.4, labels_layer="lumen labels",
+        asynchronous=True,
+    )  # fmt: skip
+    viewer.close()
+    assert xs.wait(60) and not xs.busy
+    qtbot.wait(3000)  # the worker's result, if it comes, is dropped: nothing docks
+    assert getattr(xs, "dock", None) is None and not xs.ready
+
+
 def test_asynchronous_cross_sections_are_prepared_in_a_worker(env, monkeypatch):
     """The widget's form: returned at once, the profile and first section computed in a
     worker thread, the panel docked when they are ready; a position asked for meanwhile
     is where it ends."""
     import threading
 
-    threads = []
-    real = vessel.lumen_profile
-
-    def spy(*args, **kwargs):
-        threads.append(threading.current_thread())
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(vessel, "lumen_profile", spy)
+    threads = threads_of_calls(monkeypatch, vessel, "lumen_profile")
     n_docks = len(env.viewer.window.dock_widgets)
     s0 = 0.3 * env.curve.length
     xs = vessel.add_cross_sections(
@@ -171,7 +185,7 @@ def test_asynchronous_cross_sections_are_prepared_in_a_worker(env, monkeypatch):
     ref = cross_section(env.curve, env.image, s0, size=14.0, pixel_size=0.4, scale=SCALE)
     np.testing.assert_allclose(xs.layer.data, ref.data)
     np.testing.assert_allclose(xs.marker_layer.data[0], ref.point, atol=1e-9)
-    p = real(env.curve, env.labels, 1, step=1.6, size=14.0, scale=SCALE)
+    p = lumen_profile(env.curve, env.labels, 1, step=1.6, size=14.0, scale=SCALE)
     np.testing.assert_allclose(xs.profile["area"], p["area"])
     xs.close()
     # asked for while it is prepared: the latest request is what ends on screen
@@ -199,15 +213,7 @@ def test_centerline_layer_is_an_editable_marker_curve(env):
 def test_asynchronous_centerline_is_computed_in_a_worker_thread(env, monkeypatch):
     import threading
 
-    from napari_curved_sections.vessel import centerline_from_labels
-
-    threads = []
-
-    def spy(*args, **kwargs):
-        threads.append(threading.current_thread())
-        return centerline_from_labels(*args, **kwargs)
-
-    monkeypatch.setattr(vessel, "centerline_from_labels", spy)
+    threads = threads_of_calls(monkeypatch, vessel, "centerline_from_labels")
     n = len(env.viewer.layers)
     job = vessel.centerline_from_labels_layer(env.viewer, "lumen labels", 1, asynchronous=True)
     assert isinstance(job, vessel.CenterlineJob)

@@ -79,3 +79,9 @@ def camera_of(viewer):
     before)."""
     scene = getattr(viewer, "scene", None)
     return scene.camera if scene is not None else viewer.camera
+
+
+def window_open(viewer) -> bool:
+    """False once ``viewer``'s window was closed (napari drops its Qt window then): work
+    that finishes later (a worker's result, a staged step) must not dock into it."""
+    return getattr(unwrap(viewer).window, "_qt_window", None) is not None

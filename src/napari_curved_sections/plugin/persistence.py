@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import os
 import warnings
-import weakref
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -238,7 +237,7 @@ def open_session(viewer, path, *, volume_layer=None) -> Session:
 def reopening(viewer) -> bool:
     """True while a session opened by File ▸ Open in ``viewer`` still adds curves (see
     :attr:`Session.done`)."""
-    return any(not s.done for s in _staged.get(unwrap(viewer), ()))
+    return any(not s.done for s in state_of(unwrap(viewer)).reopening)
 
 
 def wait_for_reopen(viewer, timeout: float = 120.0) -> bool:
@@ -247,10 +246,6 @@ def wait_for_reopen(viewer, timeout: float = 120.0) -> bool:
     from ._qt.events import wait_until
 
     return wait_until(lambda: not reopening(viewer), timeout, nap=0.002)
-
-
-#: viewer -> the sessions File ▸ Open added to it with curves still to come
-_staged: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def add_document(
@@ -335,7 +330,7 @@ def add_document(
     for message in session.warnings:
         notify("warning", message)
     if session.pending:
-        _staged.setdefault(viewer, []).append(session)
+        state_of(viewer).reopening.append(session)
         _add_pending_curves(viewer, doc, session)
     return session
 
@@ -385,7 +380,7 @@ def _add_pending_curves(viewer, doc, session) -> None:
         if session.pending:
             call_soon(turn)
         else:
-            staged = _staged.get(viewer, [])
+            staged = state_of(viewer).reopening
             if session in staged:
                 staged.remove(session)
 

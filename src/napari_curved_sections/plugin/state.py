@@ -47,6 +47,8 @@ class ViewerState:
         The docked flat canvas (flat views and CPRs draw into it).
     panel : QWidget or None
         The "Curved Sections" panel, once opened.
+    reopening : list of Session
+        Sessions File ▸ Open added with curves still to come (one per event-loop turn).
     """
 
     def __init__(self, viewer):
@@ -58,6 +60,7 @@ class ViewerState:
         self.sections: list = []
         self.canvas = None
         self.panel = None
+        self.reopening: list = []
         self._arrays: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     @property

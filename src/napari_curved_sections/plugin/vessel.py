@@ -34,7 +34,7 @@ from ..vessel.export import export_blocks
 from . import first_use
 from ._qt.section_panel import SectionPanel
 from ._util import find_layer as _layer
-from ._util import short_unit
+from ._util import short_unit, window_open
 from ._util import unwrap as _unwrap
 from .cpr_edit import CPREditing
 from .cpr_link import CPRLinking, straighten_noting_folds
@@ -415,7 +415,8 @@ class CrossSectionView(LinkedView):
         """Make the panel, add its layers, then dock it (the UI thread's part of opening
         it). Asynchronous: one of the three per event-loop turn; the panel stays hidden
         (no GL context) until the last one docks it."""
-        if self.closed:
+        if self.closed or not window_open(self.viewer):
+            self.closed = True
             return
         self._indicator, self.profile = ready["indicator"], ready["profile"]
         self.s, self.section = ready["s"], ready["section"]
@@ -431,7 +432,8 @@ class CrossSectionView(LinkedView):
         from ._qt.events import call_soon
 
         def turn():
-            if self.closed:
+            if self.closed or not window_open(self.viewer):  # closed meanwhile
+                self.closed = True
                 if getattr(self, "widget", None) is not None:
                     self.canvas.close_canvas()  # closed meanwhile: never docked
                 return
@@ -613,7 +615,7 @@ class CrossSectionView(LinkedView):
     def busy(self) -> bool:
         """True while the panel is being prepared (``asynchronous``) or a requested section
         is being sampled or waits for its turn."""
-        if self.closed:
+        if self.closed or not window_open(self.viewer):
             return False
         return not self.ready or self._sampler.running or self._wanted is not None
 
