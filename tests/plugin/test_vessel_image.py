@@ -58,9 +58,11 @@ def _dock(viewer, factory):
     return w
 
 
-def _wait(qtbot, worker):
-    with qtbot.waitSignal(worker.finished, timeout=120_000):
-        pass
+def _wait_for_layer(qtbot, viewer, name, notifications):
+    """Wait for the layer a form's worker adds (a worker can finish before a waitSignal on
+    its ``finished`` connects, on a busy machine: the signal is then lost)."""
+    qtbot.waitUntil(lambda: name in viewer.layers or bool(notifications["error"]), timeout=120_000)
+    assert not notifications["error"], notifications["error"]
 
 
 def test_two_clicks_segment_and_stenosis(viewer, scene, qtbot, notifications):
@@ -69,8 +71,8 @@ def test_two_clicks_segment_and_stenosis(viewer, scene, qtbot, notifications):
     ends = viewer.add_points(_axis([0.12, SPAN - 0.12]) + [0.0, 0.5, -0.4], name="ends")
     cw = _dock(viewer, make_centerline_between_widget)
     cw.image.value, cw.points.value = img, ends
-    _wait(qtbot, cw())
-    qtbot.waitUntil(lambda: "scan centerline" in viewer.layers, timeout=10_000)
+    cw()
+    _wait_for_layer(qtbot, viewer, "scan centerline", notifications)
     curve_layer = viewer.layers["scan centerline"]
     assert curve_layer in marker_curve_layers(viewer)
     from napari_curved_sections.plugin.curves import curve_from_layer
@@ -81,8 +83,8 @@ def test_two_clicks_segment_and_stenosis(viewer, scene, qtbot, notifications):
 
     sw = _dock(viewer, make_segment_lumen_widget)
     sw.curve.value, sw.image.value = curve_layer, img
-    _wait(qtbot, sw())
-    qtbot.waitUntil(lambda: "scan centerline lumen" in viewer.layers, timeout=10_000)
+    sw()
+    _wait_for_layer(qtbot, viewer, "scan centerline lumen", notifications)
     lumen = viewer.layers["scan centerline lumen"]
     assert type(lumen).__name__ == "Labels" and lumen.data.shape == image.shape
     np.testing.assert_allclose(lumen.scale, SCALE)

@@ -13,6 +13,7 @@ from test_vessel import AXIS, SCALE
 
 from napari_curved_sections import MarkerCurve, napari_api
 from napari_curved_sections.plugin import viewer_api as api
+from napari_curved_sections.plugin._qt.events import process_events
 from napari_curved_sections.plugin._qt.measure_table import MeasureTable
 from napari_curved_sections.plugin.cpr_link import cpr_of, cpr_views
 from napari_curved_sections.plugin.metadata import role_of
@@ -36,6 +37,7 @@ def test_cpr_widget_live_angle_hover_click_measure_export(env, notifications, tm
     # curves are listed with their length
     # (layers without units are in napari's "pixel": the label says px)
     assert _labels_of(w["curve"])[1:] == [f"axis ({env.curve.length:.1f} px)"]
+    process_events()  # the form follows the curves from the next event-loop turn
     env.cl.data = AXIS[:3]  # an edit relabels the list
     assert _labels_of(w["curve"])[1:] == [f"axis ({MarkerCurve(AXIS[:3]).length:.1f} px)"]
     env.cl.data = AXIS

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from .. import units
 
 
@@ -40,11 +42,11 @@ def find_layer(viewer, layer):
     """
     layer = unwrap(layer)
     if isinstance(layer, str):
-        if layer not in viewer.layers:  # maybe a sample's layer still to come: add it now
-            from .samples import sample_pending, wait_for_sample
-
-            if sample_pending(viewer):
-                wait_for_sample(viewer)
+        # maybe a sample's layer still to come: add it now (only if a sample was opened:
+        # looked up, not imported, as samples.py imports this module)
+        samples = sys.modules.get(f"{__package__}.samples")
+        if layer not in viewer.layers and samples is not None and samples.sample_pending(viewer):
+            samples.wait_for_sample(viewer)
         try:
             return viewer.layers[layer]
         except KeyError:

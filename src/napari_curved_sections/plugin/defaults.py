@@ -169,9 +169,9 @@ class Defaults:
         self.viewer.layers.selection.events.active.connect(self._on_active)
         # the curve manager (it adds the slice-crossings layer) on the next event-loop
         # turn: docking the panel and adding a layer are two short stalls, not one long
-        from qtpy.QtCore import QTimer
+        from ._qt.events import call_soon
 
-        QTimer.singleShot(0, self._follow_curves)
+        call_soon(self._follow_curves)
 
     def _follow_curves(self) -> None:
         from .viewer_api import curve_manager

@@ -39,14 +39,13 @@ def meet(viewer) -> None:
     viewer, so their volumes' dtypes are compiled first."""
     if _state.get("started") or _state.get("disabled"):
         return
-    from qtpy.QtCore import QTimer
-    from qtpy.QtWidgets import QApplication
+    from ._qt.events import call_soon, have_event_loop
 
-    if QApplication.instance() is None:  # no event loop (a plain script): start now
+    if not have_event_loop():  # a plain script: start now
         start_warmup(viewer)
         return
     ref = weakref.ref(viewer)
-    QTimer.singleShot(0, lambda: start_warmup(ref()))
+    call_soon(lambda: start_warmup(ref()))
 
 
 def start_warmup(viewer=None, keys=()) -> bool:

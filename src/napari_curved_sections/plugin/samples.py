@@ -239,7 +239,7 @@ def _viewers(first):
 def _drive(load: SampleLoad) -> None:
     """Add ``load``'s layers, one per event-loop turn (polling while it prepares or its
     curves wait for the warm-up)."""
-    from qtpy.QtCore import QTimer
+    from ._qt.events import call_soon
 
     if load not in _LOADS:
         return  # flushed by wait_for_sample
@@ -249,7 +249,7 @@ def _drive(load: SampleLoad) -> None:
         _LOADS.remove(load)
         return
     delay = 0 if added else 20 if load.preparing else _POLL_MS
-    QTimer.singleShot(delay, lambda: _drive(load))
+    call_soon(lambda: _drive(load), delay)
 
 
 def _open(tuples: list, key: str) -> list:
@@ -270,16 +270,14 @@ def _open(tuples: list, key: str) -> list:
     head, rest = tuples[0], tuples[1:]
     load = SampleLoad(viewer, head[0], rest, more, current_source().sample, key=key)
     _LOADS.append(load)
-    from qtpy.QtCore import QTimer
+    from ._qt.events import call_soon
 
-    QTimer.singleShot(0, lambda: _drive(load))
+    call_soon(lambda: _drive(load))
     return [head]
 
 
 def _loads_of(viewer) -> list:
-    from ._util import unwrap
-
-    viewer = unwrap(viewer)
+    viewer = getattr(viewer, "__wrapped__", viewer)  # _util.unwrap; _util imports this module
     return [ld for ld in list(_LOADS) if ld.viewer is viewer]
 
 

@@ -10,7 +10,23 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-__all__ = ["call_soon", "process_events", "repeating_timer", "restartable_timer", "wait_until"]
+__all__ = [
+    "call_soon",
+    "have_event_loop",
+    "process_events",
+    "repeating_timer",
+    "restartable_timer",
+    "wait_until",
+]
+
+
+def have_event_loop() -> bool:
+    """True when a Qt application exists (a timer set now will fire)."""
+    try:
+        from qtpy.QtWidgets import QApplication
+    except Exception:  # pragma: no cover - no Qt binding
+        return False
+    return QApplication.instance() is not None
 
 
 def process_events() -> None:

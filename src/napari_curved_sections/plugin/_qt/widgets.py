@@ -86,9 +86,14 @@ def _relabel_on_edits(viewer, combo) -> None:
     combo._follows_curves = True
     # on the next event-loop turn: making the manager adds a layer (the slice crossings),
     # which should not lengthen the stall of making the form (issue 23)
-    from qtpy.QtCore import QTimer
+    # an edit made before then is read at once when it connects
+    from .events import call_soon
 
-    QTimer.singleShot(0, lambda: viewer_api.curve_manager(viewer).connect(relabel))
+    def follow() -> None:
+        viewer_api.curve_manager(viewer).connect(relabel)
+        relabel(None)
+
+    call_soon(follow)
 
 
 def _shapes_choices(widget) -> list:
