@@ -87,3 +87,12 @@ def window_open(viewer) -> bool:
     """False once ``viewer``'s window was closed (napari drops its Qt window then): work
     that finishes later (a worker's result, a staged step) must not dock into it."""
     return getattr(unwrap(viewer).window, "_qt_window", None) is not None
+
+
+def window_shown(viewer) -> bool:
+    """True while ``viewer``'s window is open and visible (a hidden viewer runs no event
+    loop that staged work could wait for)."""
+    try:
+        return bool(unwrap(viewer).window._qt_window.isVisible())
+    except (AttributeError, RuntimeError):  # no window, or its Qt object is gone
+        return False

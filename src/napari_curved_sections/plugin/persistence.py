@@ -56,7 +56,7 @@ from ..io.provenance import with_document_path
 from . import vessel
 from . import viewer_api as api
 from . import viewer_api_flat as flat_api
-from ._util import find_layer, unwrap
+from ._util import find_layer, unwrap, window_shown
 from .curves import world_points
 from .metadata import FlatViewMeta, MarkerCurveMeta, SurfaceMeta
 from .readers import check_recorded_volume, volume_record
@@ -290,7 +290,7 @@ def add_document(
         warnings.simplefilter("ignore")  # the live build reports these again, once
         doc.build_surfaces()
     session = Session()
-    staged = staged and _on_screen(viewer)  # a hidden viewer has no event loop to wait for
+    staged = staged and window_shown(viewer)  # a hidden viewer has no event loop to wait for
     used = {n for spec in doc.surfaces for n in spec.curves}
     used |= {spec.curve for spec in (*doc.cprs, *doc.sections)}
     for c in doc.curves:
@@ -347,13 +347,6 @@ def _add_curve(viewer, c, session):
     return layer
 
 
-def _on_screen(viewer) -> bool:
-    try:
-        return bool(viewer.window._qt_window.isVisible())
-    except (AttributeError, RuntimeError):  # no window, or its Qt object is gone
-        return False
-
-
 def _add_pending_curves(viewer, doc, session) -> None:
     """One pending curve per event-loop turn, each moved before the next document curve
     already in (the layer list keeps the document's order)."""
@@ -363,7 +356,7 @@ def _add_pending_curves(viewer, doc, session) -> None:
     order = [c.name for c in doc.curves]
 
     def turn():
-        if not _on_screen(viewer):  # closed meanwhile: nothing more to add
+        if not window_shown(viewer):  # closed meanwhile: nothing more to add
             session.pending.clear()
         if not session.pending:
             return

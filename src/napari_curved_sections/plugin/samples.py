@@ -96,12 +96,13 @@ class SampleLoad:
         self.sample = sample
         self.cold = False
         self.layers: list = []
+        self._prepared = threading.Event()  # set once the next layers are prepared
         self._prep = threading.Thread(target=self._prepare, name="sample-load", daemon=True)
 
     def start(self) -> None:
         """Start the worker thread (once), after napari added the volume: started in the
         command, its imports would hold the GIL while napari makes the volume's layer."""
-        if self._prep.ident is None:
+        if self._prep.ident is None and not self._prepared.is_set():
             self._prep.start()
 
     def _prepare(self) -> None:
@@ -115,6 +116,8 @@ class SampleLoad:
                 self._queue.extend(self._more())
         except Exception as exc:  # reported on the UI thread
             self._error = exc
+        finally:
+            self._prepared.set()
 
     def _begin(self) -> None:
         """UI thread, once the worker is done: meet the viewer, ask for the Shapes stage."""
@@ -155,7 +158,7 @@ class SampleLoad:
     @property
     def preparing(self) -> bool:
         """True until the worker thread prepared the next layers."""
-        return self._prep.ident is None or self._prep.is_alive()
+        return not self._prepared.is_set()
 
     def pending(self) -> list[str]:
         """The names of the layers still to be added (known so far)."""
@@ -190,10 +193,8 @@ class SampleLoad:
         """Add every remaining layer now, waiting (blocking, no event processing) for the
         worker and, if the curves wait for it, the Shapes stage; returns :attr:`layers`."""
         if self._prep.ident is None:
-            self._prepare()  # here, at once
-            self._prep = threading.Thread()  # never started again
-            self._prep.start()
-        self._prep.join()
+            self._prepare()  # here, at once (the thread is never started then)
+        self._prepared.wait()
         self._begin()
         if self.cold and self._queue:
             from .. import _warmup
