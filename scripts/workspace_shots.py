@@ -45,7 +45,9 @@ def main(prefix: str) -> None:
     sections = panel.sections
     sections["curve"].value, sections["volume"].value = aorta, ct
     sections["labels"].value, sections["label"].value = labels, 6
-    sections()
+    view = sections()  # returned at once: prepared in a worker, docked when ready
+    if view is not None:
+        view.wait(120)
     _settle(60)
     win = viewer.window._qt_window
     canvas = viewer.window._qt_viewer.canvas.native
