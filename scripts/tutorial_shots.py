@@ -56,10 +56,11 @@ def main(prefix: str) -> None:
     _, fw = viewer.window.add_plugin_dock_widget(PLUGIN, "Flatten surface")
     fw.surface.reset_choices()
     fw.surface.value = link.layer
-    fw.flatten()
+    fw.flatten()  # returns at once: the flat view is rendered in a worker
+    (ctl,) = flat_views(viewer)
+    ctl.wait(120)
     _shot(viewer, prefix, "4_flatten")
     viewer.window.add_plugin_dock_widget(PLUGIN, "Flat measurements")
-    (ctl,) = flat_views(viewer)
     img = ctl.result.image
     c = ctl.anchor + img.origin + 0.5 * np.asarray(img.shape) * img.pixel_size
     m = ctl.layers["measure"]
