@@ -412,53 +412,97 @@ class CrossSectionView(LinkedView):
         notify("error", f"{self.name} not shown: {message}")
 
     def _finish(self, ready: dict) -> None:
-        """Make the panel, add its layers, then dock it (the UI thread's part of opening
-        it). Asynchronous: one of the three per event-loop turn; the panel stays hidden
-        (no GL context) until the last one docks it."""
+        """Make the panel, add its layers, dock it and show it (the UI thread's part of
+        opening it). Asynchronous: one step per event-loop turn (:class:`~._qt.turns.Turns`),
+        each with the first draw it causes: the panel and its plot are made hidden, the
+        section's layers added, the marker added then shown in the main viewer, the panel
+        docked with its canvas and plot still hidden, then the canvas shown (its GL context,
+        the section's first draw), the lumen contour, the scale bar and the plot each on a
+        turn of their own, so no turn holds more than one first draw."""
         if self.closed or not window_open(self.viewer):
             self.closed = True
             return
         self._indicator, self.profile = ready["indicator"], ready["profile"]
         self.s, self.section = ready["s"], ready["section"]
-        steps = [
-            self._make_panel,
-            lambda: self._add_section_layers(ready["lumen"]),
-            lambda: self._dock(ready["lumen"]),
-        ]
-        if self._preparer is None:
+        lumen, staged = ready["lumen"], self._preparer is not None
+        steps = [lambda: self._make_panel(staged)]
+        if self.profile is not None:
+            steps.append(lambda: self.widget.add_plot(self.profile, shown=not staged))
+        steps.append(self._add_section_image)
+        if self.labels is not None:
+            steps.append(lambda: self._add_lumen(lumen, shown=not staged))
+        steps += [lambda: self._add_marker(shown=not staged), self._dock]
+        if staged:  # each a first draw of its own (shaders, GL context, glyphs, figure)
+            steps.append(lambda: setattr(self.marker_layer, "visible", True))
+            steps.append(lambda: self.canvas.qt_viewer.show())
+            if self.lumen_layer is not None:
+                steps.append(lambda: setattr(self.lumen_layer, "visible", True))
+            steps.append(lambda: setattr(self._scale_bar, "visible", True))
+            if self.profile is not None:
+                steps.append(lambda: self.widget.plot.show())
+        steps.append(self._go_live)
+        if not staged:
             for make in steps:
                 make()
             return
-        from ._qt.events import call_soon
+        from ._qt.turns import Turns
 
-        def turn():
-            if self.closed or not window_open(self.viewer):  # closed meanwhile
-                self.closed = True
-                if getattr(self, "widget", None) is not None:
-                    self.canvas.close_canvas()  # closed meanwhile: never docked
-                return
-            steps.pop(0)()
-            if steps:
-                call_soon(turn)
+        self._turns = turns = Turns()
 
-        turn()
+        def guarded(make):
+            def turn():
+                if self.closed or not window_open(self.viewer):  # closed meanwhile
+                    self._abandon()
+                    return
+                make()
 
-    def _dock(self, lumen) -> None:
-        viewer = self.viewer
-        self.dock = viewer.window.add_dock_widget(
-            self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
-        )
-        self.marker_layer = viewer.add_points(
+            return turn
+
+        for make in steps:
+            turns.add(guarded(make))
+
+    def _abandon(self) -> None:
+        """Closed while it was being opened: undo what the staged turns made so far (with
+        the window gone, only the panel's own canvas)."""
+        self.closed = True
+        turns = getattr(self, "_turns", None)
+        if turns is not None:
+            turns.cancel()
+        if getattr(self, "widget", None) is None:
+            return
+        self.canvas.close_canvas()
+        if not window_open(self.viewer):
+            return
+        marker = getattr(self, "marker_layer", None)
+        if marker is not None and marker in self.viewer.layers:
+            self.viewer.layers.remove(marker)
+        if getattr(self, "dock", None) is not None:
+            self.viewer.window.remove_dock_widget(self.dock)
+
+    def _add_marker(self, *, shown: bool = True) -> None:
+        """``curve(s)`` in the main viewer (``shown=False``: drawn from a later turn)."""
+        self.marker_layer = self.viewer.add_points(
             self.section.point[None],
             name=f"{self.curve_layer.name} section",
             size=max(3.0 * self.source.voxel_size, 1.0),
             face_color="red",
             ndim=3,
             units=self.volume_layer.units[-3:],  # mixed units disable napari's scale bar
+            visible=shown,
         )
+
+    def _dock(self) -> None:
+        self.dock = self.viewer.window.add_dock_widget(
+            self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
+        )
+
+    def _go_live(self) -> None:
+        """Everything is on screen: link the panel (slider, CPR, frames, curve edits)."""
+        viewer, s = self.viewer, self.s
         if self.cpr is not None:  # the canvas's callbacks run whichever layer is selected
             self.cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
-        self._show(self.s, self.section, lumen)
+            self.cpr.set_cursor(s)
+        self._show_position(s)
         state_of(viewer).sections.append(self)
         self._unfollow = follow_frames(viewer, self.volume_layer, self._on_frame)
         self.curve_layer.events.data.connect(self._on_curve)
@@ -584,6 +628,10 @@ class CrossSectionView(LinkedView):
             self.marker_layer.data = sec.point[None]
         if self.cpr is not None:
             self.cpr.set_cursor(s)
+        self._show_position(s)
+
+    def _show_position(self, s: float) -> None:
+        """The slider, label and plot cursor at ``s``."""
         value = round(s / max(self.curve.length, 1e-300) * self._SLIDER_STEPS)
         self.widget.show_position(s, value, f"s = {s:.2f} of {self.curve.length:.2f} mm")
 
@@ -653,32 +701,41 @@ class CrossSectionView(LinkedView):
         notify("error", f"{self.name}: section not shown: {message}")
 
     # ---- widgets -----------------------------------------------------------------------
-    def _make_panel(self) -> None:
-        self.widget = SectionPanel(
-            self.viewer, self._SLIDER_STEPS, self._on_slider, profile=self.profile
-        )
+    def _make_panel(self, staged: bool = False) -> None:
+        """The panel (its plot is added by :meth:`SectionPanel.add_plot`); ``staged``: its
+        canvas and scale bar hidden until their own turns."""
+        self.widget = SectionPanel(self.viewer, self._SLIDER_STEPS, self._on_slider)
         self.canvas, self.slider = self.widget.canvas, self.widget.slider
         self.label_widget = self.widget.label
         self.flat_viewer = self.canvas.flat_viewer
+        self._scale_bar = self.flat_viewer.canvas.overlays.scale_bar
+        self._show_position(self.s)  # the label's line now: no relayout once it is shown
+        if staged:
+            self.canvas.qt_viewer.hide()
+            self._scale_bar.visible = False
 
-    def _add_section_layers(self, lumen) -> None:
+    def _add_section_image(self) -> None:
         fv, sec = self.flat_viewer, self.section
-        units = tuple(self.volume_layer.units[-2:])  # the mm scale bar
         self.layer = fv.add_image(
-            sec.data, name="cross-section", colormap="gray", units=units,
+            sec.data, name="cross-section", colormap="gray", units=self._units(),
             scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
         )  # fmt: skip
         self.lumen_layer = None
-        if self.labels is not None:
-            self.lumen_layer = fv.add_labels(
-                lumen, name="lumen", opacity=0.8, units=units,
-                scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
-            )  # fmt: skip
-            self.lumen_layer.contour = 1
         fv.reset_view()
         self._follow_mouse()
         fv.bind_key("]", lambda _v: self._key_step(+1), overwrite=True)
         fv.bind_key("[", lambda _v: self._key_step(-1), overwrite=True)
+
+    def _add_lumen(self, lumen, *, shown: bool = True) -> None:
+        sec = self.section
+        self.lumen_layer = self.flat_viewer.add_labels(
+            lumen, name="lumen", opacity=0.8, units=self._units(), visible=shown,
+            scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
+        )  # fmt: skip
+        self.lumen_layer.contour = 1
+
+    def _units(self) -> tuple:
+        return tuple(self.volume_layer.units[-2:])  # the mm scale bar
 
     @property
     def _cursor(self):
@@ -703,8 +760,8 @@ class CrossSectionView(LinkedView):
 
     def close(self) -> None:
         """Remove the marker, unhook the CPR and close the panel."""
-        if not self.ready:  # still being prepared: nothing on screen yet
-            self.closed = True
+        if not self.ready:  # still being prepared: undo what is made so far
+            self._abandon()
             return
         if self.cpr is not None:
             callbacks = self.cpr.canvas.flat_viewer.mouse_move_callbacks

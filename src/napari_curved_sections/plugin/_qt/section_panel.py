@@ -24,6 +24,8 @@ class SectionPanel(QWidget):
     slider : QSlider
     label : QLabel
     figure, cursor : matplotlib Figure and the vertical line at ``s``, or None
+    plot : FigureCanvasQTAgg or None
+        The lumen plot's widget (:meth:`add_plot`).
     """
 
     def __init__(self, viewer, steps: int, on_slider, profile=None, parent=None):
@@ -38,9 +40,18 @@ class SectionPanel(QWidget):
         layout.addWidget(self.slider)
         self.label = QLabel("", self)
         layout.addWidget(self.label)
-        self.figure = self.cursor = None
+        self.figure = self.cursor = self.plot = None
         if profile is not None:
-            layout.addWidget(self._profile_plot(profile), 1)
+            self.add_plot(profile)
+
+    def add_plot(self, profile, *, shown: bool = True) -> None:
+        """Add the plot of a lumen ``profile`` under the label; ``shown=False`` keeps it
+        hidden (no draw) until ``plot.show()`` (a staged opening draws it on its own turn).
+        """
+        self.plot = self._profile_plot(profile)
+        self.layout().addWidget(self.plot, 1)
+        if not shown:
+            self.plot.hide()
 
     def _profile_plot(self, p):
         from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
