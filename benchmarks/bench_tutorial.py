@@ -58,6 +58,8 @@ FLOORS = {
     "build": "add_surface, same mesh",
     "pick flat (2D)": "the same slice move, dims.point",
     "pick flat (3D)": "the same slice move, dims.point",
+    "show cross-sections": "longest of: a bare canvas, same layers, docked (and its QtViewer "
+    "alone); the marker added; the plot in a bare FigureCanvasQTAgg docked; a progress bar",
     "centerline": "the same curve and spline layers added by napari",
     "session reopen": "the reopened layer tuples added to a fresh viewer",
 }
@@ -230,6 +232,62 @@ _SCRIPT = textwrap.dedent(
                 "stall": max(r["stall"] for r in good),
                 "total": max(r["total"] for r in good),
             }
+        # napari's (and matplotlib's) floor of Show cross-sections: its parts made by them
+        # alone, each as one step: a bare napari canvas with the same two layers and its
+        # scale bar docked, the same marker added, the same plot in a bare FigureCanvasQTAgg
+        try:
+            if "stall" in out.get("show cross-sections", {}):
+                from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
+                from napari.components import ViewerModel
+                from napari.qt import QtViewer
+                from napari_curved_sections.plugin._qt.section_panel import ProfileFigure
+
+                docked, parts = [], {}
+
+                def bare_canvas(dock=True):
+                    model = ViewerModel()
+                    model.canvas.overlays.scale_bar.visible = True
+                    for ly in xs.view_layers():
+                        model._add_layer_from_data(*ly.as_layer_data_tuple())
+                    qv = QtViewer(model)
+                    docked.append((qv, viewer.window.add_dock_widget(qv, area="right")
+                                   if dock else None))  # fmt: skip
+
+                def bare_progress():
+                    from napari.utils import progress
+
+                    env["xs progress"] = progress(total=0, desc="floor")
+
+                def bare_marker():
+                    m = xs.marker_layer
+                    env["xs marker"] = viewer.add_points(
+                        m.data, size=m.size, face_color="red", ndim=3, units=m.units)
+
+                def bare_plot():
+                    plot = FigureCanvasQTAgg(ProfileFigure.of(xs.profile).figure)
+                    plot.setMinimumHeight(150)
+                    docked.append((plot, viewer.window.add_dock_widget(plot, area="right")))
+
+                made = (("canvas", bare_canvas), ("QtViewer()", lambda: bare_canvas(False)),
+                        ("marker", bare_marker), ("plot", bare_plot),
+                        ("progress bar", bare_progress))  # fmt: skip
+                for part, make in made:
+                    floor("show cross-sections", make)
+                    parts[part] = out["show cross-sections"].pop("floor", float("nan"))
+                    for widget, dock in docked:
+                        if dock is not None:
+                            viewer.window.remove_dock_widget(dock)
+                        widget.close()
+                    del docked[:]
+                    if "xs marker" in env:
+                        viewer.layers.remove(env.pop("xs marker"))
+                    if "xs progress" in env:
+                        env.pop("xs progress").close()
+                    settle(20)
+                out["show cross-sections"]["floor"] = max(parts.values())
+                out["show cross-sections"]["floor parts"] = parts
+        except Exception:
+            traceback.print_exc()
     try:
         _, cl_widget = viewer.window.add_plugin_dock_widget(PLUGIN, "Centerline from labels")
         cl_widget.reset_choices()
@@ -335,6 +393,12 @@ def run(quick: bool) -> list[Row]:
         note += f"; warm total {w['total']:.2f} s"
         if "floor" in w:
             note += f"; napari's floor ({FLOORS[name]}) {w['floor'] * 1e3:.0f} ms"
+            if "floor parts" in w:
+                note += (
+                    " ("
+                    + ", ".join(f"{k} {v * 1e3:.0f}" for k, v in w["floor parts"].items())
+                    + ")"
+                )
         rows.append(Row(f"tutorial: longest stall, {name}", w["stall"], "goal", 0.25, note))
     return rows
 

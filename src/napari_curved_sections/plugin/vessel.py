@@ -32,7 +32,7 @@ from ..vessel import (
 )
 from ..vessel.export import export_blocks
 from . import first_use
-from ._qt.section_panel import SectionPanel
+from ._qt.section_panel import PLOT_SIZE, ProfileFigure, SectionPanel
 from ._util import find_layer as _layer
 from ._util import short_unit, window_open
 from ._util import unwrap as _unwrap
@@ -372,6 +372,7 @@ class CrossSectionView(LinkedView):
         self.layer = self.lumen_layer = self.section = None
         self.error = None
         self.ready = False
+        self._on_docked: list = []  # called (each on its own turn) once it is docked
         self._on_ready: list = []  # called once the panel is on screen
         start = float(check_arc(position, self.curve.length, "position"))
         self._wanted = None  # the latest requested position not yet being sampled
@@ -400,7 +401,10 @@ class CrossSectionView(LinkedView):
                 **transform,
             )  # fmt: skip
             out["lumen"] = self._lumen(s, indicator)
-            _warm_plot_fonts()  # matplotlib's font cache: built here, not on the UI thread
+            # the plot, built and drawn once here (matplotlib's font cache too, the first
+            # time): the UI thread only paints the image
+            out["plot"] = plot = ProfileFigure.of(out["profile"])
+            out["rendered"] = plot.render(*PLOT_SIZE)
         out["section"] = self._section(s)
         return out
 
@@ -427,19 +431,20 @@ class CrossSectionView(LinkedView):
         lumen, staged = ready["lumen"], self._preparer is not None
         steps = [lambda: self._make_panel(staged)]
         if self.profile is not None:
-            steps.append(lambda: self.widget.add_plot(self.profile, shown=not staged))
+            steps.append(
+                lambda: self.widget.add_plot(ready["plot"], ready["rendered"], held=staged)
+            )
         steps.append(self._add_section_image)
         if self.labels is not None:
             steps.append(lambda: self._add_lumen(lumen, shown=not staged))
         steps += [lambda: self._add_marker(shown=not staged), self._dock]
-        if staged:  # each a first draw of its own (shaders, GL context, glyphs, figure)
+        steps += [lambda cb=callback: cb(self) for callback in self._on_docked]
+        if staged:  # each a first draw of its own (shaders, GL context, glyphs)
             steps.append(lambda: setattr(self.marker_layer, "visible", True))
             steps.append(lambda: self.canvas.qt_viewer.show())
-            if self.lumen_layer is not None:
+            if self.labels is not None:
                 steps.append(lambda: setattr(self.lumen_layer, "visible", True))
             steps.append(lambda: setattr(self._scale_bar, "visible", True))
-            if self.profile is not None:
-                steps.append(lambda: self.widget.plot.show())
         steps.append(self._go_live)
         if not staged:
             for make in steps:
@@ -499,6 +504,8 @@ class CrossSectionView(LinkedView):
     def _go_live(self) -> None:
         """Everything is on screen: link the panel (slider, CPR, frames, curve edits)."""
         viewer, s = self.viewer, self.s
+        if self.widget.plot is not None and self.widget.plot.held:
+            self.widget.plot.release()  # drawn at its docked size, in a worker
         if self.cpr is not None:  # the canvas's callbacks run whichever layer is selected
             self.cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
             self.cpr.set_cursor(s)
@@ -779,20 +786,6 @@ class CrossSectionView(LinkedView):
         sections = state_of(self.viewer).sections
         if self in sections:
             sections.remove(self)
-
-
-def _warm_plot_fonts() -> None:
-    """Import matplotlib and load (the first time: build) its font cache, then draw a
-    labelled figure off screen (Agg: safe in a thread), so the profile plot's first
-    draw on the UI thread finds everything loaded."""
-    from matplotlib import font_manager
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    font_manager.fontManager  # noqa: B018 - loading it is the point
-    fig = Figure(figsize=(2, 1))
-    fig.add_subplot(111).set_xlabel("s (mm)")
-    FigureCanvasAgg(fig).draw()
 
 
 def add_cross_sections(

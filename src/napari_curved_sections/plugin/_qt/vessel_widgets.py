@@ -461,11 +461,17 @@ def make_cross_sections_widget(
         )
 
         def replace_old(view):
+            replaced = False
             for old in list(state_of(viewer).sections):  # one panel per curve
                 if old.curve_layer is curve and old is not view:
                     old.close()
-            _arrange(viewer)
+                    replaced = True
+            if replaced:
+                _arrange(viewer)
 
+        # the docks are arranged once the panel is docked, before its canvas is shown (a
+        # resize after its first draws would draw it again)
+        new._on_docked.append(lambda view: arrange(viewer))
         new._on_ready.append(replace_old)
         return new
     except (TypeError, ValueError) as exc:
