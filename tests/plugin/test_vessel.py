@@ -2,6 +2,8 @@
 following slider / CPR / steps, lumen profile, centerline layer. Answers from the core run
 independently on the same arrays and transforms."""
 
+import itertools
+import threading
 from types import SimpleNamespace
 
 import numpy as np
@@ -200,6 +202,163 @@ def test_asynchronous_cross_sections_are_prepared_in_a_worker(env, monkeypatch):
     with pytest.raises(ValueError, match="position must lie in"):
         vessel.add_cross_sections(env.viewer, "axis", "vol", position=1e6, asynchronous=True)
     assert len(env.viewer.window.dock_widgets) == n_docks
+
+
+@pytest.fixture
+def turn_counter(qtbot):
+    """A counter a 0 ms repeating timer increments: one step per event-loop turn."""
+    from qtpy.QtCore import QTimer
+
+    box = {"n": 0}
+    timer = QTimer()
+    timer.timeout.connect(lambda: box.__setitem__("n", box["n"] + 1))
+    timer.start(0)
+    yield box
+    timer.stop()
+
+
+def _on_screen(xs) -> dict:
+    """What a cross-section panel shows, to compare two of them."""
+    return {
+        "section": np.array(xs.layer.data),
+        "place": (tuple(xs.layer.scale), tuple(xs.layer.translate)),
+        "lumen": np.array(xs.lumen_layer.data),
+        "marker": np.array(xs.marker_layer.data),
+        "area": np.array(xs.profile["area"]),
+        "visible": (
+            xs.layer.visible,
+            xs.lumen_layer.visible,
+            xs.marker_layer.visible,
+            xs.canvas.qt_viewer.isVisible(),
+            xs._scale_bar.visible,
+            xs.widget.plot.isVisible(),
+        ),
+        "slider": xs.slider.value(),
+        "label": xs.label_widget.text(),
+        "cursor": list(xs._cursor.get_xdata()),
+    }
+
+
+def test_asynchronous_cross_sections_show_one_first_draw_per_turn(env, qtbot, turn_counter):
+    """Issue 23: the panel's parts each land on an event-loop turn of their own (a first
+    draw each: the canvas's GL context, the lumen contour, the scale bar's glyphs, the
+    marker in the main view), each hidden until its turn; the end is what a synchronous
+    call shows."""
+    s0 = 0.3 * env.curve.length
+    kw = dict(size=14.0, pixel_size=0.4, labels_layer="lumen labels", position=s0)
+    ref = vessel.add_cross_sections(env.viewer, "axis", "vol", **kw)
+    qtbot.waitUntil(ref.canvas.qt_viewer.isVisible)  # the dock shows on the next turns
+    assert ref.widget.plot.wait()
+    expected = _on_screen(ref)
+    ref.close()
+    seen = []
+    xs = vessel.add_cross_sections(env.viewer, "axis", "vol", asynchronous=True, **kw)
+    cls = type(xs)
+
+    def record(name, after=None):
+        real = getattr(cls, name)
+
+        def spy(self, *args, **kwargs):
+            out = real(self, *args, **kwargs)
+            if self is xs:
+                seen.append((name, turn_counter["n"]))
+                if after is not None:
+                    after()
+            return out
+
+        qtbot_patch.setattr(cls, name, spy)
+
+    def shown(what, event):  # a part made visible: its first draw comes on this turn
+        if getattr(event, "value", event):  # a napari event, or psygnal's value
+            seen.append((what, turn_counter["n"]))
+
+    def watch_panel():
+        xs._scale_bar.events.visible.connect(lambda e: shown("scale bar", e))
+        qv, real_show = xs.canvas.qt_viewer, xs.canvas.qt_viewer.show
+        qv.show = lambda: (seen.append(("canvas", turn_counter["n"])), real_show())
+
+    def at_dock():  # docked with its GL canvas and the new layers still hidden
+        assert not xs.canvas.qt_viewer.isVisible() and not xs._scale_bar.visible
+        assert not xs.lumen_layer.visible and not xs.marker_layer.visible
+        assert xs.widget.plot.held and not xs.ready
+
+    qtbot_patch = pytest.MonkeyPatch()
+    try:
+        record("_make_panel", watch_panel)
+        record("_add_section_image")
+        record("_add_lumen", lambda: xs.lumen_layer.events.visible.connect(
+            lambda e: shown("lumen shown", e)))  # fmt: skip
+        record("_add_marker", lambda: xs.marker_layer.events.visible.connect(
+            lambda e: shown("marker shown", e)))  # fmt: skip
+        record("_dock", at_dock)
+        record("_go_live")
+        assert xs.wait(120) and xs.ready
+    finally:
+        qtbot_patch.undo()
+    names = [name for name, _ in seen]
+    assert names == ["_make_panel", "_add_section_image", "_add_lumen", "_add_marker", "_dock",
+                     "marker shown", "canvas", "lumen shown", "scale bar", "_go_live"]  # fmt: skip
+    turns = [n for _, n in seen]
+    assert all(b > a for a, b in itertools.pairwise(turns)), seen
+    assert xs.widget.plot.wait()
+    got = _on_screen(xs)
+    for key, value in expected.items():
+        np.testing.assert_equal(got[key], value, err_msg=key)
+    xs.close()
+
+
+def test_the_lumen_plot_is_drawn_in_a_worker_as_matplotlib_draws_it(env, qtbot, monkeypatch):
+    """The plot's image is matplotlib's own Agg draw of the figure at the widget's size,
+    made off the UI thread (its first draw and after a resize); its cursor is at ``s``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from napari_curved_sections.plugin._qt.section_panel import ProfileFigure
+
+    threads = threads_of_calls(monkeypatch, ProfileFigure, "render")
+    xs = vessel.add_cross_sections(
+        env.viewer, "axis", "vol", size=14.0, pixel_size=0.4, labels_layer="lumen labels",
+        asynchronous=True,
+    )  # fmt: skip
+    assert xs.wait(120)
+    plot = xs.widget.plot
+    for width, height in ((plot.width(), plot.height()), (plot.width() - 40, 190)):
+        plot.setFixedSize(width, height)
+        qtbot.waitUntil(lambda w=width, h=height: plot.rendered.size == (w, h), timeout=30000)
+        assert plot.wait()
+        p = lumen_profile(env.curve, env.labels, 1, step=1.6, size=14.0, scale=SCALE)
+        ref = ProfileFigure.of(p)
+        ref.figure.set_size_inches(width / 100, height / 100)
+        canvas = FigureCanvasAgg(ref.figure)
+        canvas.draw()
+        # the same picture; constrained layout, solved from the sizes drawn before, may
+        # place a label's antialiased edge a fraction of a pixel apart
+        got, want = plot.rendered.rgba.astype(int), np.asarray(canvas.buffer_rgba()).astype(int)
+        assert got.shape == want.shape == (height, width, 4)
+        assert np.abs(got - want).max() <= 16 and np.mean(got != want) < 0.01
+        x0, x1 = ref.cursor.axes.transData.transform([[0.0, 0.0], [1.0, 0.0]])[:, 0]
+        np.testing.assert_allclose(plot.rendered.x_of_s, (x0, x1 - x0))
+    assert threads and all(t is not threading.main_thread() for t in threads)
+    xs.step(+3)
+    assert list(xs._cursor.get_xdata()) == [xs.s, xs.s]
+    xs.close()
+
+
+def test_cross_sections_closed_while_their_turns_run_leave_nothing(env, qtbot):
+    """Closed after the marker is in but before the panel is live: the marker, the dock
+    and the canvas go, and nothing comes later."""
+    viewer = env.viewer
+    n_layers, n_docks = len(viewer.layers), len(viewer.window.dock_widgets)
+    xs = vessel.add_cross_sections(
+        viewer, "axis", "vol", size=14.0, pixel_size=0.4, labels_layer="lumen labels",
+        asynchronous=True,
+    )  # fmt: skip
+    qtbot.waitUntil(lambda: getattr(xs, "marker_layer", None) is not None, timeout=120000)
+    assert not xs.ready
+    xs.close()
+    assert len(viewer.layers) == n_layers and len(viewer.window.dock_widgets) == n_docks
+    qtbot.wait(1000)  # the turns left are cancelled: nothing docks or goes live
+    assert len(viewer.layers) == n_layers and len(viewer.window.dock_widgets) == n_docks
+    assert not xs.ready and not xs.busy and xs.canvas.qt_viewer is None
 
 
 def test_centerline_layer_is_an_editable_marker_curve(env):

@@ -668,11 +668,13 @@ class CrossSectionView(LinkedView):
 
     @property
     def busy(self) -> bool:
-        """True while the panel is being prepared (``asynchronous``) or a requested section
-        is being sampled or waits for its turn."""
+        """True while the panel is being prepared (``asynchronous``), a requested section
+        is being sampled or waits for its turn, or the lumen plot is being drawn."""
         if self.closed or not window_open(self.viewer):
             return False
-        return not self.ready or self._sampler.running or self._wanted is not None
+        plot = getattr(getattr(self, "widget", None), "plot", None)
+        drawing = plot is not None and plot.busy  # the lumen plot, at its docked size
+        return not self.ready or self._sampler.running or self._wanted is not None or drawing
 
     def wait(self, timeout: float = 30.0) -> bool:
         """Process events until the requested sections are on screen (console, tests)."""
