@@ -130,7 +130,7 @@ def test_a_slider_drag_shows_the_latest_position(env, qtbot):
     )
     shown = []
     original = xs._show
-    xs._show = lambda s, sec, lumen: (shown.append(s), original(s, sec, lumen))
+    xs._show = lambda s, sec, lumen, **kw: (shown.append(s), original(s, sec, lumen, **kw))
     for value in range(100, 400, 10):  # a drag: 30 positions, no event processed between
         xs.slider.setValue(value)
     assert xs.busy

@@ -369,6 +369,7 @@ class CrossSectionView(LinkedView):
         self.labels = None if labels_layer is None else _labels_source(labels_layer)
         self.label = label
         self.profile = self._indicator = None
+        self._marker_at = None  # where the marker moves on the next turn
         self.layer = self.lumen_layer = self.section = None
         self.error = None
         self.ready = False
@@ -621,21 +622,34 @@ class CrossSectionView(LinkedView):
         sec = self._section(s)
         self._show(s, sec, self._lumen(s) if self.lumen_layer is not None else None)
 
-    def _show(self, s: float, sec, lumen) -> None:
-        """Put a sampled section on screen (the UI thread's part of a step)."""
+    def _show(self, s: float, sec, lumen, *, marker_later: bool = False) -> None:
+        """Put a sampled section on screen (the UI thread's part of a step); ``marker_later``:
+        the marker in the main view moves on the next turn (its redraw on a turn of its own)."""
         self.s, self.section = s, sec
-        place = {"scale": (sec.pixel_size,) * 2, "translate": tuple(sec.origin)}
-        self.layer.data = sec.data
-        self.layer.scale, self.layer.translate = place["scale"], place["translate"]
+        place = ((sec.pixel_size,) * 2, tuple(sec.origin))
+        _place_layer(self.layer, sec.data, *place)
         if self.lumen_layer is not None and lumen is not None:
-            self.lumen_layer.data = lumen
-            self.lumen_layer.scale = place["scale"]
-            self.lumen_layer.translate = place["translate"]
+            _place_layer(self.lumen_layer, lumen, *place)
         if hasattr(self, "marker_layer"):
-            self.marker_layer.data = sec.point[None]
+            if not marker_later:
+                self._marker_at = None
+                self.marker_layer.data = sec.point[None]
+            elif self._marker_at is None:
+                from ._qt.events import call_soon
+                from ._qt.turns import STEP_GAP_MS
+
+                self._marker_at = sec.point
+                call_soon(self._move_marker, STEP_GAP_MS)
+            else:  # a move is waiting: it takes the latest point
+                self._marker_at = sec.point
         if self.cpr is not None:
             self.cpr.set_cursor(s)
         self._show_position(s)
+
+    def _move_marker(self) -> None:
+        point, self._marker_at = self._marker_at, None
+        if point is not None and not self.closed and self.marker_layer in self.viewer.layers:
+            self.marker_layer.data = point[None]
 
     def _show_position(self, s: float) -> None:
         """The slider, label and plot cursor at ``s``."""
@@ -674,6 +688,7 @@ class CrossSectionView(LinkedView):
             return False
         plot = getattr(getattr(self, "widget", None), "plot", None)
         drawing = plot is not None and plot.busy  # the lumen plot, at its docked size
+        drawing = drawing or self._marker_at is not None  # the marker moves on a later turn
         return not self.ready or self._sampler.running or self._wanted is not None or drawing
 
     def wait(self, timeout: float = 30.0) -> bool:
@@ -702,7 +717,7 @@ class CrossSectionView(LinkedView):
             return
         s, sec, lumen = result
         if s <= self.curve.length:  # the curve may have been shortened meanwhile
-            self._show(s, sec, lumen)
+            self._show(s, sec, lumen, marker_later=True)
 
     def _on_sample_error(self, message: str) -> None:
         from .feedback import notify
@@ -788,6 +803,22 @@ class CrossSectionView(LinkedView):
         sections = state_of(self.viewer).sections
         if self in sections:
             sections.remove(self)
+
+
+def _place_layer(layer, data, scale, translate) -> None:
+    """New ``data`` for ``layer`` at ``scale`` / ``translate``, refreshed once (napari
+    refreshes a layer at each of the three setters; a section step sets all of them)."""
+    block = getattr(layer, "_block_refresh", None)  # napari's own guard, where it has one
+    if block is not None:
+        with block():
+            if not np.array_equal(layer.scale, scale):
+                layer.scale = scale
+            if not np.array_equal(layer.translate, translate):
+                layer.translate = translate
+        layer.data = data  # its refresh shows the new placement too
+        return
+    layer.data = data
+    layer.scale, layer.translate = scale, translate
 
 
 def add_cross_sections(
