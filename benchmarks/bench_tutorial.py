@@ -58,8 +58,8 @@ FLOORS = {
     "build": "add_surface, same mesh",
     "pick flat (2D)": "the same slice move, dims.point",
     "pick flat (3D)": "the same slice move, dims.point",
-    "show cross-sections": "longest of: a bare canvas, same layers, docked (and its QtViewer "
-    "alone); the marker added; the plot in a bare FigureCanvasQTAgg docked; a progress bar",
+    "show cross-sections": "longest of: a bare canvas, same layers, docked; an empty "
+    "QtViewer; the marker added; the plot in a bare FigureCanvasQTAgg docked; a progress bar",
     "centerline": "the same curve and spline layers added by napari",
     "session reopen": "the reopened layer tuples added to a fresh viewer",
 }
@@ -247,7 +247,7 @@ _SCRIPT = textwrap.dedent(
                 def bare_canvas(dock=True):
                     model = ViewerModel()
                     model.canvas.overlays.scale_bar.visible = True
-                    for ly in xs.view_layers():
+                    for ly in xs.view_layers() if dock else ():
                         model._add_layer_from_data(*ly.as_layer_data_tuple())
                     qv = QtViewer(model)
                     docked.append((qv, viewer.window.add_dock_widget(qv, area="right")
@@ -268,7 +268,7 @@ _SCRIPT = textwrap.dedent(
                     plot.setMinimumHeight(150)
                     docked.append((plot, viewer.window.add_dock_widget(plot, area="right")))
 
-                made = (("canvas", bare_canvas), ("QtViewer()", lambda: bare_canvas(False)),
+                made = (("canvas", bare_canvas), ("empty QtViewer", lambda: bare_canvas(False)),
                         ("marker", bare_marker), ("plot", bare_plot),
                         ("progress bar", bare_progress))  # fmt: skip
                 for part, make in made:
