@@ -43,11 +43,16 @@ def _flat_points(ctl):
     return np.asarray(img.origin) + np.stack([rows[pick], cols[pick]], 1) * img.pixel_size
 
 
-@pytest.mark.parametrize(("rotate", "flip"), list(TURNS))
-def test_a_pick_on_a_displayed_pixel_is_the_same_3d_point(sheet, rotate, flip):
+def test_a_pick_on_a_displayed_pixel_is_the_same_3d_point(sheet):
     viewer, ctl = sheet
     flats = _flat_points(ctl)
     before = [ctl.inspect(ctl.anchor + p) for p in flats]
+    # every turn, one after the other on the same view, as a user turns it
+    for rotate, flip in TURNS:
+        _check_pick_after_turn(viewer, ctl, flats, before, rotate, flip)
+
+
+def _check_pick_after_turn(viewer, ctl, flats, before, rotate, flip):
     assert ctl.set_display(rotate=rotate, flip=flip) == {"rotate": rotate, "flip": flip}
     image = ctl.layers["image"]
     img = ctl.result.image
@@ -55,7 +60,7 @@ def test_a_pick_on_a_displayed_pixel_is_the_same_3d_point(sheet, rotate, flip):
         canvas = np.array(TURNS[rotate, flip](*(ctl.anchor + p)))  # where it is shown now
         # napari shows that pixel there (its own transform of the image layer)
         shown = np.round(np.asarray(image.world_to_data(canvas), float)[-2:]).astype(int)
-        assert tuple(shown) == old["pixel"]
+        assert tuple(shown) == old["pixel"], (rotate, flip)
         new = ctl.inspect(canvas)
         assert new["pixel"] == old["pixel"]
         np.testing.assert_array_equal(new["world"], old["world"])
@@ -65,7 +70,7 @@ def test_a_pick_on_a_displayed_pixel_is_the_same_3d_point(sheet, rotate, flip):
     canvas = np.array(TURNS[rotate, flip](*(ctl.anchor + flats[0])))
     info = ctl.pick_flat(canvas)
     np.testing.assert_array_equal(viewer.layers["sheet pick"].data[0], before[0]["world"])
-    assert info["pixel"] == before[0]["pixel"]
+    assert info["pixel"] == before[0]["pixel"], (rotate, flip)
 
 
 def test_measurements_orientation_letters_and_export_do_not_turn(sheet, tmp_path):
@@ -96,9 +101,13 @@ def test_measurements_orientation_letters_and_export_do_not_turn(sheet, tmp_path
     assert info["display"] == {"rotate": 180, "flip": False}
 
 
-@pytest.mark.parametrize("letter", ["S", "I", "A", "P"])
-def test_put_a_direction_up(sheet, letter):
+def test_put_a_direction_up(sheet):
     _viewer, ctl = sheet
+    for letter in ("S", "I", "A", "P"):  # one after the other on the same view
+        _check_up(ctl, letter)
+
+
+def _check_up(ctl, letter):
     flip = letter in ("A", "P")
     d = ctl.set_display(up=letter, flip=flip)
     assert d["flip"] == flip and d["rotate"] in (0, 90, 180, 270)
@@ -114,7 +123,7 @@ def test_put_a_direction_up(sheet, letter):
         f = m.T @ [-1.0, 0.0]
         v = f[0] * np.asarray(o["row"]) + f[1] * np.asarray(o["col"])
         scores.append(v @ world / np.linalg.norm(v))
-    assert up @ world / np.linalg.norm(up) == pytest.approx(max(scores), abs=1e-12)
+    assert up @ world / np.linalg.norm(up) == pytest.approx(max(scores), abs=1e-12), letter
 
 
 def test_bad_display_values_are_refused_and_change_nothing(sheet):

@@ -204,7 +204,7 @@ def phantom_room(sized, qtbot):
     close_flat_views(sized)
 
 
-def test_room_for_the_panel_the_canvas_and_the_tools(sized, phantom_room):
+def _room_for_the_panel_the_canvas_and_the_tools(sized, phantom_room):
     from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
     from qtpy.QtWidgets import QToolButton
 
@@ -228,7 +228,7 @@ def test_room_for_the_panel_the_canvas_and_the_tools(sized, phantom_room):
     assert not [m for m in seen if "layout not applied" in m.lower()], seen
 
 
-def test_measure_table_shows_the_3d_value_first(sized, phantom_room):
+def _measure_table_shows_the_3d_value_first(sized, phantom_room):
     from napari_curved_sections.plugin._qt.measure_table import COLUMNS, SHOWN
 
     panel, _ = phantom_room
@@ -253,7 +253,7 @@ def test_measure_table_shows_the_3d_value_first(sized, phantom_room):
     assert table.copy().splitlines()[0].split(",") == list(COLUMNS)  # copy: every column
 
 
-def test_every_control_of_the_panel_has_a_tooltip(sized, phantom_room):
+def _every_control_of_the_panel_has_a_tooltip(sized, phantom_room):
     from qtpy.QtWidgets import (
         QAbstractButton,
         QAbstractSlider,
@@ -322,7 +322,7 @@ def _inner(w) -> bool:
     return isinstance(w, QScrollBar)
 
 
-def test_each_vessel_tool_is_on_screen_without_scrolling(sized, phantom_room):
+def _each_vessel_tool_is_on_screen_without_scrolling(sized, phantom_room):
     from qtpy.QtWidgets import QScrollArea
 
     panel, _ = phantom_room
@@ -362,13 +362,25 @@ def test_each_vessel_tool_is_on_screen_without_scrolling(sized, phantom_room):
     assert panel.sections["label"].value == 10  # heart
 
 
-def test_a_plain_points_layer_takes_the_scene_unit(sized, phantom_room):
+def _a_plain_points_layer_takes_the_scene_unit(sized, phantom_room):
     points = sized.add_points()  # napari's default unit: pixel
     assert all(str(u) == "millimeter" for u in points.units)
     # what napari's canvas checks before printing "Inconsistent units across layers"
     assert sized.layers.extent.units is not None
     image = sized.add_image(np.zeros((4, 4, 4)), units="um")  # a unit of its own is kept
     assert all(str(u) == "micrometer" for u in image.units)
+
+
+def test_the_workspace_of_a_phantom_session(sized, phantom_room):
+    """A session made from the panel as a person would (a flat view, a straightened CPR,
+    cross-sections), then each check of its workspace in turn, the layout first (later
+    checks open tabs and add layers). Making the session is most of the time, so it is
+    made once."""
+    _room_for_the_panel_the_canvas_and_the_tools(sized, phantom_room)
+    _every_control_of_the_panel_has_a_tooltip(sized, phantom_room)
+    _each_vessel_tool_is_on_screen_without_scrolling(sized, phantom_room)
+    _measure_table_shows_the_3d_value_first(sized, phantom_room)
+    _a_plain_points_layer_takes_the_scene_unit(sized, phantom_room)
 
 
 def test_the_flat_view_path_calls_nothing_deprecated(sized, volume_layer, curve_points):
