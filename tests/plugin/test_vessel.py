@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import test_async_steps
 from _plugin_refs import threads_of_calls
 from scipy.spatial import cKDTree
 
@@ -18,6 +19,7 @@ from napari_curved_sections.plugin import viewer_api_flat as fa
 from napari_curved_sections.plugin.metadata import role_of
 from napari_curved_sections.vessel import cross_section, lumen_profile, straighten
 
+turn_counter = test_async_steps.turn_counter  # the fixture: one count per event-loop turn
 SCALE = np.array([1.0, 0.8, 0.9])
 AXIS = np.array([[12.0, 8.0, 6.0], [14.0, 16.0, 20.0], [16.0, 20.0, 36.0], [18.0, 18.0, 44.0]])
 R = 4.0
@@ -202,19 +204,6 @@ def test_asynchronous_cross_sections_are_prepared_in_a_worker(env, monkeypatch):
     with pytest.raises(ValueError, match="position must lie in"):
         vessel.add_cross_sections(env.viewer, "axis", "vol", position=1e6, asynchronous=True)
     assert len(env.viewer.window.dock_widgets) == n_docks
-
-
-@pytest.fixture
-def turn_counter(qtbot):
-    """A counter a 0 ms repeating timer increments: one step per event-loop turn."""
-    from qtpy.QtCore import QTimer
-
-    box = {"n": 0}
-    timer = QTimer()
-    timer.timeout.connect(lambda: box.__setitem__("n", box["n"] + 1))
-    timer.start(0)
-    yield box
-    timer.stop()
 
 
 def _on_screen(xs) -> dict:
