@@ -69,9 +69,9 @@ def main(prefix: str) -> None:
                 f"flat toolbar {bar.width()}x{bar.height()} needs {bar.sizeHint().width()} "
                 f"chevron {'shown' if ext is not None and ext.isVisible() else 'hidden'}"
             )
-    from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
+    from napari_curved_sections.plugin._qt.section_panel import ProfilePlot
 
-    for plot in win.findChildren(FigureCanvasQTAgg):
+    for plot in win.findChildren(ProfilePlot):
         print(f"lumen plot {plot.width()}x{plot.height()}")
     viewer.screenshot(str(OUT / f"{prefix}_window.png"), canvas_only=False, flash=False)
     panel.grab().save(str(OUT / f"{prefix}_panel.png"))

@@ -205,10 +205,10 @@ def phantom_room(sized, qtbot):
 
 
 def _room_for_the_panel_the_canvas_and_the_tools(sized, phantom_room):
-    from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
     from qtpy.QtWidgets import QToolButton
 
     from napari_curved_sections.plugin._qt.flat_toolbar import FlatToolbar
+    from napari_curved_sections.plugin._qt.section_panel import ProfilePlot
 
     panel, seen = phantom_room
     win = sized.window._qt_window
@@ -223,7 +223,7 @@ def _room_for_the_panel_the_canvas_and_the_tools(sized, phantom_room):
         chevron = bar.findChild(QToolButton, "qt_toolbar_ext_button")
         assert chevron is None or not chevron.isVisible(), (bar.width(), bar.sizeHint())
         assert bar.width() >= bar.sizeHint().width()
-    (plot,) = [p for p in win.findChildren(FigureCanvasQTAgg) if p.isVisible()]
+    (plot,) = [p for p in win.findChildren(ProfilePlot) if p.isVisible()]  # the lumen plot
     assert plot.height() >= 150, plot.height()
     assert not [m for m in seen if "layout not applied" in m.lower()], seen
 
