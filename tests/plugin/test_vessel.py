@@ -326,6 +326,17 @@ def test_the_lumen_plot_is_drawn_in_a_worker_as_matplotlib_draws_it(env, qtbot, 
         assert np.abs(got - want).max() <= 16 and np.mean(got != want) < 0.01
         x0, x1 = ref.cursor.axes.transData.transform([[0.0, 0.0], [1.0, 0.0]])[:, 0]
         np.testing.assert_allclose(plot.rendered.x_of_s, (x0, x1 - x0))
+    # a new profile (a curve edit) is plotted in the worker too
+    p2 = {key: np.asarray(v) * (2.0 if key == "area" else 1.0) for key, v in p.items()}
+    xs.widget.show_profile(p2)
+    assert plot.busy and plot.wait()
+    ref = ProfileFigure.of(p2)
+    ref.figure.set_size_inches(width / 100, height / 100)
+    canvas = FigureCanvasAgg(ref.figure)
+    canvas.draw()
+    got, want = plot.rendered.rgba.astype(int), np.asarray(canvas.buffer_rgba()).astype(int)
+    assert np.abs(got - want).max() <= 16 and np.mean(got != want) < 0.01
+    np.testing.assert_allclose(plot.plot.lines["area"].get_ydata(), p2["area"])
     assert threads and all(t is not threading.main_thread() for t in threads)
     xs.step(+3)
     assert list(xs._cursor.get_xdata()) == [xs.s, xs.s]

@@ -176,7 +176,7 @@ class ProfilePlot(QWidget):
     def set_profile(self, p) -> None:
         """Plot a new profile (drawn in the worker)."""
         self._new_profile = p
-        self._request(force=True)
+        self._request()
 
     def resizeEvent(self, event):
         super().resizeEvent(event)
@@ -186,13 +186,13 @@ class ProfilePlot(QWidget):
         super().showEvent(event)
         self._request()
 
-    def _request(self, force: bool = False) -> None:
+    def _request(self) -> None:
+        if not self.isVisible():
+            return  # drawn at its size (with any new profile) once it is shown
         want = (self.width(), self.height(), float(self.devicePixelRatioF()))
         r = self.rendered
-        if not force and r is not None and (*r.size, r.ratio) == want:
+        if self._new_profile is None and r is not None and (*r.size, r.ratio) == want:
             return
-        if not self.isVisible() and r is not None and not force:
-            return  # drawn at its size once it is shown
         self._wanted = want
         if not self._worker.running:
             self._next()
