@@ -5,6 +5,7 @@ bit-exactly; bad files are one notification and leave the viewer as it was."""
 import json
 from pathlib import Path
 
+import napari
 import numpy as np
 import pytest
 from _plugin_refs import SCALE, SLICE_Z, TRANSLATE, make_volume
@@ -145,6 +146,9 @@ def test_save_open_round_trip_is_bit_exact(make_viewer, notifications, tmp_path)
     again = str(tmp_path / "again.curved.json")
     assert persistence.save_session(v2, again) == again
     assert Path(again).read_text() == Path(path).read_text()
+    # the same session, given a region of interest and a radial view with a vector
+    # reference (built once: most of this test's time)
+    _roi_and_reference_vector_round_trip(v1, built, flats, make_viewer, notifications, tmp_path)
 
 
 HOSTILE = {
@@ -313,11 +317,9 @@ def test_without_a_viewer_the_reader_returns_the_curves(monkeypatch, notificatio
     assert len(notifications["warning"]) == 1 and "only the curves" in notifications["warning"][0]
 
 
-def test_round_trip_keeps_roi_and_reference_vector(make_viewer, notifications, tmp_path):
+def _roi_and_reference_vector_round_trip(v1, built, flats, make_viewer, notifications, tmp_path):
     """Every FlattenSpec field of every flat view survives save → open, ROI and a vector
     radial reference included, and the reopened views have the same distortion."""
-    v1 = make_viewer()
-    built, flats = _build_session(v1)
     sheet = flats["sheet"]
     roi = [[0.2, 0.5], [0.7, 0.5], [0.7, 1.5], [0.2, 1.5]]
     sheet.render_now(False, roi=roi)
@@ -327,6 +329,9 @@ def test_round_trip_keeps_roi_and_reference_vector(make_viewer, notifications, t
     assert radial.spec.reference == [1.0, 0.0, 0.0] and sheet.spec.roi == roi
     path = str(tmp_path / "s.curved.json")
     v1.layers.select_all()
+    # the reopened viewer, with namesake surfaces and flat views, is napari's current one
+    # now: the writer (given layer tuples only) must still save v1's views
+    assert napari.current_viewer() is not v1
     assert v1.layers.save(path, selected=True, plugin=PLUGIN) == [path]
     doc = load_document(path)
     assert doc.surface("sheet").flatten == sheet.spec
@@ -361,7 +366,7 @@ def _rims(viewer, tag, z0):
     return out
 
 
-def test_a_surface_on_each_of_two_volumes_reopens_on_its_own(make_viewer, tmp_path):
+def test_a_surface_on_each_of_two_volumes_reopens_on_its_own(make_viewer, notifications, tmp_path):
     """Issue 22: a Coons surface on volume A and one on volume B, saved and reopened, showed
     both on A (the second flat view's pixels were A's)."""
     v1, a, b = _two_volume_viewer(make_viewer)
@@ -386,6 +391,8 @@ def test_a_surface_on_each_of_two_volumes_reopens_on_its_own(make_viewer, tmp_pa
     for name, old in before.items():
         new = session.flat_views[name].result.image.data
         np.testing.assert_array_equal(new, old)  # pixels equal, each on its own volume
+    # the same session where only A is open: one warning for B, A's surface is made
+    _reopening_warns_per_missing_volume(path, make_viewer, notifications)
 
 
 def test_cpr_sections_channels_and_display_come_back_identical(make_viewer, tmp_path):
@@ -440,11 +447,7 @@ def test_cpr_sections_channels_and_display_come_back_identical(make_viewer, tmp_
     xs.close()
 
 
-def test_reopening_warns_per_missing_volume(make_viewer, notifications, tmp_path):
-    v1, a, b = _two_volume_viewer(make_viewer)
-    api.add_coons_surface(v1, _rims(v1, "a", 15.0), a, name="sheet A")
-    api.add_coons_surface(v1, _rims(v1, "b", 20.0), b, name="sheet B")
-    path = persistence.save_session(v1, tmp_path / "two")
+def _reopening_warns_per_missing_volume(path, make_viewer, notifications):
     v2 = make_viewer(volume=False)
     a2 = v2.add_image(make_volume(seed=0), scale=SCALE, translate=TRANSLATE, name="A")
     session = persistence.open_session(v2, path)  # B is not open, and was never a file

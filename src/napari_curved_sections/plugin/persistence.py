@@ -590,17 +590,49 @@ def write_curved_json(path: str, layer_data: list) -> list[str]:
         turns a ``ValueError`` raised by a writer into a vague "not a valid writer"
         warning, so the precise message is shown here instead.)
     """
-    import napari
 
     from .feedback import notify
 
     try:
-        doc = document_from_layer_data(layer_data, viewer=napari.current_viewer())
+        doc = document_from_layer_data(layer_data, viewer=_viewer_of(layer_data))
     except DocumentError as exc:
         notify("error", f"Cannot save session: {exc}")
         return []
     save_document(with_document_path(doc, path), path)
     return [os.fspath(path)]
+
+
+def _viewer_of(layer_data):
+    """The viewer whose layers ``layer_data`` are.
+
+    napari gives a writer the layer-data tuples only. The current viewer is the window
+    activated last, which a script saving another viewer's layers (``v1.layers.save``
+    with ``v2`` open) does not change: its namesake flat views were saved instead.
+    """
+    import napari
+    from napari.viewer import Viewer
+
+    current = napari.current_viewer()
+    others = [v for v in list(getattr(Viewer, "_instances", ())) if v is not current]
+    for viewer in [current, *others]:
+        if viewer is not None and all(_holds(viewer, item) for item in layer_data):
+            return viewer
+    return current
+
+
+def _holds(viewer, item) -> bool:
+    """Whether ``item`` (a layer-data tuple) is one of ``viewer``'s layers: the same name
+    and the very same data objects."""
+    data, attrs = item[0], (item[1] if len(item) > 1 else {}) or {}
+    name = attrs.get("name")
+    try:
+        live = viewer.layers[name].data
+    except (KeyError, TypeError, ValueError):
+        return False
+    if isinstance(data, (tuple, list)) and isinstance(live, (tuple, list)):
+        # a Surface's (vertices, faces, values), a Shapes layer's list: made at each call
+        return len(data) == len(live) and all(a is b for a, b in zip(data, live, strict=True))
+    return live is data
 
 
 def save_session(viewer, path, layers=None) -> str:
