@@ -104,7 +104,8 @@ def test_move_control_point_moves_along_the_lateral_direction_and_undo_restores(
     # the handle of the moved point is back on the centre column, at its new arc length
     np.testing.assert_allclose(cpr.image._locate(np.asarray(cpr.handles_layer.data)[2:3])[0],
                                expected, atol=1e-6)  # fmt: skip
-    # the cross-section follows
+    # the cross-section follows (computed in its worker)
+    assert xs.wait()
     sec = cross_section(moved, vol.data, 10.0, size=10.0, pixel_size=0.5, scale=SCALE, up=NORMAL,
                         angle=ANGLE, translate=TRANSLATE)  # fmt: skip
     np.testing.assert_allclose(xs.layer.data, sec.data)

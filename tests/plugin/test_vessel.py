@@ -343,6 +343,57 @@ def test_the_lumen_plot_is_drawn_in_a_worker_as_matplotlib_draws_it(env, qtbot, 
     xs.close()
 
 
+def test_a_curve_edit_recomputes_the_profile_and_section_in_the_worker(env, monkeypatch):
+    """A control point moved with the panel open: the lumen profile, the section and its
+    lumen are computed off the UI thread and end as a fresh computation on the edited curve;
+    edits faster than they are computed: only the latest curve's result lands."""
+    xs = vessel.add_cross_sections(
+        env.viewer, "axis", "vol", size=14.0, pixel_size=0.4, labels_layer="lumen labels"
+    )
+    s = 0.5 * env.curve.length
+    xs.set_position(s)
+    threads = threads_of_calls(monkeypatch, vessel, "lumen_profile")
+    threads += threads_of_calls(monkeypatch, vessel, "cross_section")
+    edited = AXIS.copy()
+    edited[2] += (1.5, -1.0, 0.5)
+    env.cl.data = edited
+    assert xs.busy and xs.wait()
+    assert threads and all(t is not threading.main_thread() for t in threads)
+
+    def check(points, s):
+        curve = MarkerCurve(points)
+        p = lumen_profile(curve, env.labels, 1, step=1.6, size=14.0, scale=SCALE)
+        for key in ("s", "area", "d_min", "d_max"):
+            np.testing.assert_allclose(xs.profile[key], p[key])
+        assert xs.widget.plot.wait()
+        np.testing.assert_allclose(xs.widget.plot.plot.lines["area"].get_ydata(), p["area"])
+        ref = cross_section(curve, env.image, s, size=14.0, pixel_size=0.4, scale=SCALE)
+        np.testing.assert_allclose(xs.layer.data, ref.data)
+        np.testing.assert_allclose(xs.layer.translate, ref.origin)
+        np.testing.assert_allclose(xs.marker_layer.data[0], ref.point, atol=1e-9)
+        lumen = cross_section(curve, env.labels == 1, s, size=14.0, pixel_size=0.4,
+                              scale=SCALE)  # fmt: skip
+        np.testing.assert_array_equal(xs.lumen_layer.data, lumen.data >= 0.5)
+        assert xs.s == pytest.approx(s) and xs.curve.length == pytest.approx(curve.length)
+
+    check(edited, s)
+    # a drag: 8 edits with no event processed between, the last one shortens the curve
+    shown = []
+    original = xs.widget.show_profile
+    xs.widget.show_profile = lambda p: (shown.append(p), original(p))
+    for k in range(8):
+        points = AXIS.copy()
+        points[2, 2] += 0.5 * k
+        env.cl.data = points
+    short = AXIS[:2]
+    env.cl.data = short
+    assert xs.wait()
+    assert 1 <= len(shown) < 9
+    check(short, min(s, MarkerCurve(short).length))
+    assert all(t is not threading.main_thread() for t in threads)
+    xs.close()
+
+
 def test_cross_sections_closed_while_their_turns_run_leave_nothing(env, qtbot):
     """Closed after the marker is in but before the panel is live: the marker, the dock
     and the canvas go, and nothing comes later."""

@@ -377,6 +377,7 @@ class CrossSectionView(LinkedView):
         self._on_ready: list = []  # called once the panel is on screen
         start = float(check_arc(position, self.curve.length, "position"))
         self._wanted = None  # the latest requested position not yet being sampled
+        self._wanted_curve = None  # the latest edited curve not yet being sampled
         self._sampler = SingleWorker(self._on_sampled, self._on_sample_error, self._start_sampling)
         self._preparer = None
         stages = self.source.warm_stages("vessel")
@@ -395,12 +396,9 @@ class CrossSectionView(LinkedView):
         """What the panel shows first (thread-safe: reads the arrays, adds nothing)."""
         out = {"s": s, "indicator": None, "profile": None, "lumen": None}
         if self.labels is not None:
-            data, transform = self.labels
+            data = self.labels[0]
             out["indicator"] = indicator = np.asarray(data) == self.label  # once, not per step
-            out["profile"] = lumen_profile(
-                self.curve, data, self.label, step=self.step_size * 4, size=self.size,
-                **transform,
-            )  # fmt: skip
+            out["profile"] = self._profile(self.curve)
             out["lumen"] = self._lumen(s, indicator)
             # the plot, built and drawn once here (matplotlib's font cache too, the first
             # time): the UI thread only paints the image
@@ -549,33 +547,34 @@ class CrossSectionView(LinkedView):
         self.set_position(self.s)
 
     def _on_curve(self, event=None) -> None:
-        """The curve was edited (in 3D or on its CPR): the section and profile follow."""
+        """The curve was edited (in 3D or on its CPR): the profile and section follow, computed
+        in the sampling worker (:meth:`request_position`'s); edits made while one is computed
+        replace the waiting one, so a drag ends on its last curve, never a queue of old ones.
+        Until it lands the panel shows the previous curve's profile and section."""
         if getattr(self, "closed", False) or _in_progress(event):
             return
         try:
             curve = curve_from_layer(self.curve_layer)
         except ValueError:  # fewer than 2 points while editing: keep the last section
             return
-        old = self.curve, self.profile
-        self.curve = curve
-        try:
-            if self.labels is not None:
-                data, transform = self.labels
-                self.profile = lumen_profile(
-                    curve, data, self.label, step=self.step_size * 4, size=self.size, **transform
-                )
-                self.widget.show_profile(self.profile)
-            self.set_position(min(self.s, curve.length))
-        except ValueError as exc:
-            from .feedback import notify
+        self._wanted_curve = curve
+        if self._wanted is None:
+            self._wanted = self.s  # clipped to the new curve when it is sampled
+        if not self._sampler.running:
+            self._start_sampling()
 
-            self.curve, self.profile = old
-            notify("error", f"{self.name} not updated: {exc}")
+    def _profile(self, curve):
+        """:func:`~napari_curved_sections.lumen_profile` of the labels along ``curve``
+        (thread-safe: reads the arrays)."""
+        data, transform = self.labels
+        return lumen_profile(
+            curve, data, self.label, step=self.step_size * 4, size=self.size, **transform
+        )
 
     # ---- model -------------------------------------------------------------------------
-    def _section(self, s: float):
+    def _section(self, s: float, curve=None):
         return cross_section(
-            self.curve,
+            self.curve if curve is None else curve,
             self.source.array,
             s,
             size=self.size,
@@ -585,9 +584,9 @@ class CrossSectionView(LinkedView):
             **self.source.transform,
         )
 
-    def _lumen(self, s: float, indicator=None):
+    def _lumen(self, s: float, indicator=None, curve=None):
         sec = cross_section(
-            self.curve,
+            self.curve if curve is None else curve,
             self._indicator if indicator is None else indicator,
             s,
             size=self.size,
@@ -689,7 +688,8 @@ class CrossSectionView(LinkedView):
         plot = getattr(getattr(self, "widget", None), "plot", None)
         drawing = plot is not None and plot.busy  # the lumen plot, at its docked size
         drawing = drawing or self._marker_at is not None  # the marker moves on a later turn
-        return not self.ready or self._sampler.running or self._wanted is not None or drawing
+        waiting = self._wanted is not None or self._wanted_curve is not None
+        return not self.ready or self._sampler.running or waiting or drawing
 
     def wait(self, timeout: float = 30.0) -> bool:
         """Process events until the requested sections are on screen (console, tests)."""
@@ -701,28 +701,41 @@ class CrossSectionView(LinkedView):
         if not self.ready:
             return
         s, self._wanted = self._wanted, None
+        curve, self._wanted_curve = self._wanted_curve, None
         if s is None or getattr(self, "closed", False):
             return
+        edited = curve is not None
+        curve = curve if edited else self.curve
+        s = min(s, curve.length)  # a position asked for on a longer curve
         sample_section, sample_lumen = self._section, None
         if self.lumen_layer is not None:
             sample_lumen = self._lumen
+        profile_of = self._profile if edited and self.labels is not None else None
 
         def job():
-            return s, sample_section(s), None if sample_lumen is None else sample_lumen(s)
+            profile = None if profile_of is None else profile_of(curve)
+            sec = sample_section(s, curve=curve)
+            lumen = None if sample_lumen is None else sample_lumen(s, curve=curve)
+            return (curve if edited else None), profile, s, sec, lumen
 
         self._sampler.start(job)
 
     def _on_sampled(self, result) -> None:
         if getattr(self, "closed", False):
             return
-        s, sec, lumen = result
+        curve, profile, s, sec, lumen = result
+        if curve is not None:  # a curve edit: the panel follows it now
+            self.curve = curve
+            if profile is not None:
+                self.profile = profile
+                self.widget.show_profile(profile)
         if s <= self.curve.length:  # the curve may have been shortened meanwhile
             self._show(s, sec, lumen, marker_later=True)
 
     def _on_sample_error(self, message: str) -> None:
         from .feedback import notify
 
-        notify("error", f"{self.name}: section not shown: {message}")
+        notify("error", f"{self.name}: section not updated: {message}")
 
     # ---- widgets -----------------------------------------------------------------------
     def _make_panel(self, staged: bool = False) -> None:
