@@ -49,6 +49,7 @@ STEPS = (
     "pick flat (3D)",
     "show cross-sections",
     "cross-section step",
+    "curve edit (sections open)",
     "centerline",
     "session reopen",
 )
@@ -232,6 +233,16 @@ _SCRIPT = textwrap.dedent(
                 "stall": max(r["stall"] for r in good),
                 "total": max(r["total"] for r in good),
             }
+        # the same curve edit (the point moved back) with the panel open: its profile and
+        # section follow the curve too (compare with "curve edit", the panel closed)
+        back = np.asarray(curve.data).copy()
+        back[len(back) // 2, 1] -= 2.0
+
+        def edit_back():
+            curve.data = back
+
+        step("curve edit (sections open)", edit_back, lambda _: link.busy or xs.busy,
+             canvases=(sec_native,))
         # napari's (and matplotlib's) floor of Show cross-sections: its parts made by them
         # alone, each as one step: a bare napari canvas with the same two layers and its
         # scale bar docked, the same marker added, the same plot in a bare FigureCanvasQTAgg
