@@ -378,6 +378,8 @@ class CrossSectionView(LinkedView):
         start = float(check_arc(position, self.curve.length, "position"))
         self._wanted = None  # the latest requested position not yet being sampled
         self._wanted_curve = None  # the latest edited curve not yet being sampled
+        self._start_later = False  # its sampling starts on a later turn
+        self._plot_later = None  # its profile, plotted on a later turn
         self._sampler = SingleWorker(self._on_sampled, self._on_sample_error, self._start_sampling)
         self._preparer = None
         stages = self.source.warm_stages("vessel")
@@ -560,7 +562,18 @@ class CrossSectionView(LinkedView):
         self._wanted_curve = curve
         if self._wanted is None:
             self._wanted = self.s  # clipped to the new curve when it is sampled
-        if not self._sampler.running:
+        if not self._sampler.running and not self._start_later:
+            # started once the main view has drawn the edit: the profile's Python part
+            # holds the GIL and, run alongside that draw, would double it
+            from ._qt.events import call_soon
+            from ._qt.turns import STEP_GAP_MS
+
+            self._start_later = True
+            call_soon(self._start_edited, STEP_GAP_MS)
+
+    def _start_edited(self) -> None:
+        self._start_later = False
+        if not self._sampler.running:  # (else it starts when the running job ends)
             self._start_sampling()
 
     def _profile(self, curve):
@@ -689,6 +702,7 @@ class CrossSectionView(LinkedView):
         drawing = plot is not None and plot.busy  # the lumen plot, at its docked size
         drawing = drawing or self._marker_at is not None  # the marker moves on a later turn
         waiting = self._wanted is not None or self._wanted_curve is not None
+        waiting = waiting or self._start_later or self._plot_later is not None
         return not self.ready or self._sampler.running or waiting or drawing
 
     def wait(self, timeout: float = 30.0) -> bool:
@@ -726,11 +740,23 @@ class CrossSectionView(LinkedView):
         curve, profile, s, sec, lumen = result
         if curve is not None:  # a curve edit: the panel follows it now
             self.curve = curve
-            if profile is not None:
-                self.profile = profile
-                self.widget.show_profile(profile)
         if s <= self.curve.length:  # the curve may have been shortened meanwhile
             self._show(s, sec, lumen, marker_later=True)
+        if curve is not None and profile is not None:
+            self.profile = profile
+            if self._plot_later is None:
+                from ._qt.events import call_soon
+                from ._qt.turns import STEP_GAP_MS
+
+                # its matplotlib draw (a worker, holding the GIL) after the section's and
+                # the marker's draws, not alongside them
+                call_soon(self._plot_profile, 2 * STEP_GAP_MS)
+            self._plot_later = profile
+
+    def _plot_profile(self) -> None:
+        profile, self._plot_later = self._plot_later, None
+        if profile is not None and not self.closed:
+            self.widget.show_profile(profile)
 
     def _on_sample_error(self, message: str) -> None:
         from .feedback import notify
