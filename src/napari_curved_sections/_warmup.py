@@ -386,6 +386,17 @@ def _vessel() -> None:
     straighten(curve, vol, width=6.0, pixel_size=1.0)
     straighten(curve, vol, width=6.0, pixel_size=1.0, thickness=2.0, slab="max")
     cross_section(curve, vol, curve.length / 2, size=6.0, pixel_size=1.0)
+    # Show cross-sections with labels: the lumen profile and contour read a bool indicator
+    # through the chunked path (compiled in napari's process, holding its GIL, otherwise)
+    import warnings
+
+    from .vessel import lumen_profile
+
+    labels = np.ones(vol.shape, np.uint8)
+    cross_section(curve, labels == 1, curve.length / 2, size=6.0, pixel_size=1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # every section is clipped here
+        lumen_profile(curve, labels, 1, step=2.0, size=6.0)
 
 
 def _grid_mesh(n: int = 9):
