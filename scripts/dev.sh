@@ -33,8 +33,14 @@ install_python() {
   # Re-install only when the project's metadata changed since the last install.
   local stamp="$VENV/.installed-$(sha1sum pyproject.toml | cut -c1-12)"
   if [ ! -f "$stamp" ]; then
-    "$VENV/bin/python" -m pip install -q --upgrade pip
-    "$VENV/bin/python" -m pip install -q -e ".[pyqt6,test]"
+    # uv fetches and unpacks the ~370 MB of wheels in parallel: ~15 s here, where pip took
+    # ~2 min (issue 23: the fresh-clone test command); pip does it when uv cannot be had
+    if ! { "$VENV/bin/python" -m pip install -q uv &&
+           "$VENV/bin/uv" pip install -q --native-tls --python "$VENV/bin/python" -e ".[pyqt6,test]"; }; then
+      echo "uv unavailable: installing with pip"
+      "$VENV/bin/python" -m pip install -q --upgrade pip
+      "$VENV/bin/python" -m pip install -q -e ".[pyqt6,test]"
+    fi
     touch "$stamp"
   fi
 }
