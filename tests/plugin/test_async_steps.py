@@ -132,3 +132,84 @@ def test_a_synchronous_call_during_the_turns_draws_everything_first(viewer, volu
     assert {"image", "distortion", "focus", "overlays", "roi", "measure"} <= set(ctl.layers)
     assert ctl.result is r and r.spec.phi == 15.0
     assert ctl.wait(60) and ctl.result is r  # the first frame did not come back over it
+
+
+def _on_steps(viewer) -> bool:
+    """True when the dims point is on every slider's step (nothing left to snap)."""
+    d = viewer.dims
+    return all(
+        p == r.start + k * (r.step or 1)
+        for p, r, k in zip(d.point, d.range, d.current_step, strict=True)
+    )
+
+
+def test_the_pick_marker_comes_with_the_flat_view_and_a_click_moves_the_slice_after(
+    viewer, volume_layer, qtbot, turn_counter
+):
+    link = _surface(viewer, volume_layer)
+    active = viewer.layers.selection.active
+    main_added, flat_added, shown = [], [], []
+
+    def on_main(e):
+        main_added.append((e.value.name, turn_counter["n"]))
+        e.value.events.visible.connect(lambda ev: shown.append(turn_counter["n"]))
+
+    viewer.layers.events.inserted.connect(on_main)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel", asynchronous=True)
+    ctl.flat_viewer.layers.events.inserted.connect(lambda e: flat_added.append(turn_counter["n"]))
+    assert ctl.wait(120)
+    # the marker: empty, shown, not selected, on turns after the flat view's layers
+    assert [name for name, _ in main_added] == ["sheet pick"]
+    marker = viewer.layers["sheet pick"]
+    assert type(marker).__name__ == "Points" and len(marker.data) == 0 and marker.visible
+    assert viewer.layers.selection.active is active
+    assert main_added[0][1] > max(flat_added) and shown and shown[0] > main_added[0][1]
+    # a click: the marks now, the slice on a later turn, once, on the sliders' steps
+    main_added.clear()
+    marked, moved, picks = [], [], []
+    marker.events.data.connect(lambda e: marked.append(turn_counter["n"]))
+    viewer.dims.events.point.connect(lambda e: moved.append(turn_counter["n"]))
+    ctl.events.picked.connect(lambda e: picks.append(e.value))
+    before = tuple(viewer.dims.point)
+    ctl._pick_click(ctl.anchor + np.asarray(ctl.result.flat.focus_xy) + 0.5)
+    assert marked and not moved and not picks and tuple(viewer.dims.point) == before
+    assert len(ctl.layers["focus"].data) == 2  # the flat mark is drawn at once too
+    qtbot.waitUntil(lambda: bool(picks), timeout=5000)
+    world = picks[0]["world"]
+    assert main_added == [] and viewer.layers["sheet pick"] is marker
+    np.testing.assert_array_equal(marker.data, world[None])
+    assert len(moved) == 1 and moved[0] > marked[0]  # napari re-sliced once, later
+    step = np.array([r.step for r in viewer.dims.range])
+    assert np.all(np.abs(np.asarray(viewer.dims.point) - world) <= step / 2 + 1e-9)
+    assert _on_steps(viewer)
+
+
+def test_a_pick_moves_the_slice_once_and_a_click_in_3d_is_one_turn(viewer, volume_layer):
+    link = _surface(viewer, volume_layer)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
+    assert len(viewer.layers["sheet pick"].data) == 0  # a synchronous flatten makes it too
+    moved = []
+    viewer.dims.events.point.connect(lambda e: moved.append(tuple(e.value)))
+    pos = ctl.anchor + np.asarray(ctl.result.flat.focus_xy)
+    info = ctl.pick_flat(pos + 0.7)
+    assert len(moved) == 1 and _on_steps(viewer)  # the sliders snapped nothing after
+    np.testing.assert_array_equal(viewer.layers["sheet pick"].data[0], info["world"])
+    viewer.dims.ndisplay = 3
+    picks = []
+    ctl.events.picked.connect(lambda e: picks.append(e.value))
+    ctl._pick_click(pos - 0.7)
+    assert len(picks) == 1  # at once: a second turn would draw the volume again
+    np.testing.assert_array_equal(viewer.layers["sheet pick"].data[0], picks[0]["world"])
+
+
+def test_a_view_closed_before_its_clicks_slice_move_moves_nothing(viewer, volume_layer, qtbot):
+    link = _surface(viewer, volume_layer)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
+    before = tuple(viewer.dims.point)
+    picks = []
+    ctl.events.picked.connect(lambda e: picks.append(e.value))
+    ctl._pick_click(ctl.anchor + np.asarray(ctl.result.flat.focus_xy) + 0.5)
+    fa.close_flat_views(viewer)
+    qtbot.wait(150)
+    assert picks == [] and tuple(viewer.dims.point) == before
+    assert "sheet pick" not in viewer.layers

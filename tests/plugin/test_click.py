@@ -32,14 +32,14 @@ class _Flat(Picking):
     """A flat view reduced to what a click reads: its result; picks are recorded."""
 
     def __init__(self, result, seen):
-        self.result, self.pick = result, seen.append
+        self.result, self._pick_click = result, seen.append
 
 
 class _CPR(CPRLinking):
     """A CPR reduced to what a click reads: its layer's visibility."""
 
     def __init__(self, visible, seen):
-        self.layer, self.pick = SimpleNamespace(visible=visible), seen.append
+        self.layer, self._pick_click = SimpleNamespace(visible=visible), seen.append
 
 
 def _viewer(mode=None, ndisplay=2):

@@ -11,6 +11,8 @@ not zoomed or panned since it was last fitted is fitted again, so nothing is cut
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 from qtpy.QtCore import QCoreApplication, QEvent, Qt
 from qtpy.QtWidgets import QLabel, QSplitter, QVBoxLayout, QWidget
@@ -49,7 +51,8 @@ class FlatCanvas(QWidget):
         self.viewer = viewer
         self.flat_viewer = ViewerModel(title="flat view")
         self.flat_viewer.canvas.overlays.scale_bar.visible = True
-        self.qt_viewer = QtViewer(self.flat_viewer)
+        with _shortcuts_as_bound():
+            self.qt_viewer = QtViewer(self.flat_viewer)
         self.qt_viewer.setParent(self)
         self.status = QLabel("", self)
         self.status.setWordWrap(True)
@@ -119,3 +122,26 @@ class FlatCanvas(QWidget):
     def closeEvent(self, event):
         self.close_canvas()
         super().closeEvent(event)
+
+
+@contextlib.contextmanager
+def _shortcuts_as_bound():
+    """Make a second ``QtViewer`` without binding napari's shortcuts again.
+
+    A new QtViewer unbinds and binds every shortcut of the settings in napari's global
+    action manager, and each change refreshes every welcome screen and tooltip of the
+    window: here about a quarter of the new canvas's UI-thread time. The main window's
+    QtViewer bound them already (the same global bindings), so the second one skips it.
+    """
+
+    from napari._qt.qt_viewer import QtViewer
+
+    bind = QtViewer.__dict__.get("_bind_shortcuts")
+    if bind is None:  # another napari: make it as it is
+        yield
+        return
+    QtViewer._bind_shortcuts = lambda self: None
+    try:
+        yield
+    finally:
+        QtViewer._bind_shortcuts = bind

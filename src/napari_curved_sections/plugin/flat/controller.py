@@ -375,6 +375,8 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         canvas is being cleared anyway: ``remove_layers=False``)."""
         self.turns.cancel()
         self._stashed = None
+        self.closed = True
+        self._click_move = None
         if self._on_main_click in self.viewer.mouse_drag_callbacks:
             self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
         self._unfollow_mouse()

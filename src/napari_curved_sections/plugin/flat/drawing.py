@@ -127,6 +127,10 @@ class Drawing:
             lambda: self._add_drawing_layer("measure"),
             lambda: self._draw_rest(r, True, orientation=False),
             self._show_orientation,  # its glyphs are drawn the first time: a turn alone
+            # the main viewer's pick marker, empty, so that a pick only sets its data:
+            # added hidden, then drawn (its shaders) on a turn of its own
+            lambda: self._add_pick_marker(visible=False),
+            self._show_pick_marker,
         )
         for step in steps:
             if staged:

@@ -30,6 +30,8 @@ along a surface normal) is a producer of a flat image plus these few methods.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from ...flatten.orientation import LETTERS, direction_letter
@@ -99,6 +101,7 @@ class LinkedView:
     #: the ``method`` of a measurement row (flat views: the flattening's)
     measure_method = "flat"
     _pick_marker = None  # the 3D Points layer of the last pick
+    _click_move = None  # a click's pick (inspect dict) whose slice move is still to come
     _display = None  # {"rotate", "flip"}; None: as produced
 
     # ---- what the view produces (subclasses) ------------------------------------------
@@ -296,16 +299,23 @@ class LinkedView:
             f"{self.volume_layer.name}: {vals}"
         )
 
-    def mark_world(self, world) -> None:
-        """Mark a 3D point in the main viewer, move the slice there and, when the volume
-        is drawn as a plane in 3D, move the plane through it."""
-        world = np.asarray(world, float)[-3:]
+    def _add_pick_marker(self, *, visible: bool = True):
+        """The 3D Points layer a pick marks in the main viewer, made empty once (then
+        returned as it is): a view makes it before its first pick, so a pick only sets
+        its data.
+
+        It is added without being selected (the selection stays as it was). Adding it
+        and its first draw (napari's shaders) each cost a few hundred ms on software
+        OpenGL: a view adds it hidden on one event-loop turn and shows it on the next
+        (``visible=False``, then :meth:`_show_pick_marker`).
+        """
         vw = self.viewer
         marker = self._pick_marker
-        if marker is None or marker not in vw.layers:
-            active = self._selected_after_mark()
+        if marker is not None and marker in vw.layers:
+            return marker
+        with _unselected(vw.layers):
             self._pick_marker = vw.add_points(
-                world[None],
+                np.empty((0, 3)),
                 ndim=3,
                 name=f"{self.name} pick",
                 size=max(3 * self.source.voxel_size, 1e-3),
@@ -313,20 +323,32 @@ class LinkedView:
                 border_color="white",
                 units=self.volume_layer.units[-3:],  # mixed units disable napari's scale bar
                 metadata={},
+                visible=visible,
             )
-            if active is not None and active in vw.layers:
-                vw.layers.selection.active = active
-        else:
-            marker.data = world[None]
+        return self._pick_marker
+
+    def _show_pick_marker(self) -> None:
+        """Show the pick marker made hidden by :meth:`_add_pick_marker` (its first draw)."""
+        marker = self._pick_marker
+        if marker is not None and marker in self.viewer.layers:
+            marker.visible = True
+
+    def mark_world(self, world) -> None:
+        """Mark a 3D point in the main viewer, move the slice there and, when the volume
+        is drawn as a plane in 3D, move the plane through it."""
+        world = np.asarray(world, float)[-3:]
+        self._add_pick_marker().data = world[None]
+        self._move_to(world)
+
+    def _move_to(self, world) -> None:
+        """Move the main viewer's slice (and a volume's plane) through a world point."""
+        vw = self.viewer
         nd = vw.dims.ndim
-        vw.dims.set_point(list(range(nd - 3, nd)), tuple(world))
+        axes = list(range(nd - 3, nd))
+        vw.dims.set_point(axes, _on_steps(vw.dims, axes, world))
         vol = self.volume_layer
         if getattr(vol, "depiction", "volume") == "plane":
             vol.plane.position = tuple(np.asarray(vol.world_to_data(world), float)[-3:])
-
-    def _selected_after_mark(self):
-        """The layer selected once the pick marker is added (default: the one before)."""
-        return self.viewer.layers.selection.active
 
     def pick(self, canvas_pos) -> dict | None:
         """A click on the view: mark its 3D point, the slice (and plane) and the flat
@@ -338,6 +360,38 @@ class LinkedView:
         self.mark_flat(self.flat_point(canvas_pos))
         self.events.picked(value=info)
         return info
+
+    def _pick_click(self, canvas_pos) -> None:
+        """A user's click: :meth:`pick`, over two event-loop turns when the main view is
+        2D.
+
+        The marks (3D marker, flat point) now; the slice move, napari's re-slicing of
+        every layer and its paint, on the next turn, after Qt painted the marks; then
+        ``picked``. A click made before that turn replaces the move (the latest wins).
+        In 3D the slice move changes little on screen but each turn would draw the
+        volume again: it is one turn.
+        """
+        if self.viewer.dims.ndisplay != 2:
+            self.pick(canvas_pos)
+            return
+        info = self.inspect(canvas_pos)
+        if info is None:
+            return
+        self._add_pick_marker().data = np.asarray(info["world"], float)[None, -3:]
+        self.mark_flat(self.flat_point(canvas_pos))
+        waiting, self._click_move = self._click_move, info
+        if waiting is None:
+            from .._qt.events import call_soon
+            from .._qt.turns import STEP_GAP_MS
+
+            call_soon(self._finish_click, STEP_GAP_MS)
+
+    def _finish_click(self) -> None:
+        info, self._click_move = self._click_move, None
+        if info is None or self.closed or self.volume_layer not in self.viewer.layers:
+            return
+        self._move_to(info["world"])
+        self.events.picked(value=info)
 
     def _remove_pick_marker(self) -> None:
         marker, self._pick_marker = self._pick_marker, None
@@ -357,7 +411,7 @@ class LinkedView:
             return
         pos = np.asarray(event.position)
         if (yield from still_click(event)) and self._listening():
-            self.pick(pos)
+            self._pick_click(pos)
 
     def _follow_mouse(self) -> None:
         self.flat_viewer.mouse_move_callbacks.append(self._on_flat_move)
@@ -425,3 +479,42 @@ class LinkedView:
 
     def _export_metadata(self) -> dict | None:
         return None
+
+
+@contextlib.contextmanager
+def _unselected(layers):
+    """Add layers to a napari ``LayerList`` without selecting them.
+
+    napari makes a new layer the active one, which switches the layer controls and the
+    highlights and back again when the caller restores the selection: about a third of
+    the add's cost here. Its ``_activate_on_insert`` switch turns that off; without it
+    (another napari), the active layer is restored after the add.
+    """
+    active = layers.selection.active
+    switch = getattr(layers, "_activate_on_insert", None)
+    if isinstance(switch, bool):
+        layers._activate_on_insert = False
+    try:
+        yield
+    finally:
+        if isinstance(switch, bool):
+            layers._activate_on_insert = switch
+        if active is not None and active in layers and layers.selection.active is not active:
+            layers.selection.active = active
+
+
+def _on_steps(dims, axes, values) -> tuple:
+    """World ``values`` of the dims ``axes`` moved onto their sliders' steps, as napari's
+    sliders compute them.
+
+    A point between steps is snapped by each slider in turn, each a new point: napari
+    re-slices every layer once per axis (three times the slice move). Set on the steps,
+    the sliders find nothing to change.
+    """
+    out = []
+    for ax, value in zip(axes, values, strict=True):
+        rng, n = dims.range[ax], int(dims.nsteps[ax])
+        step = rng.step or 1
+        k = min(max(round((float(value) - rng.start) / step), 0), max(n - 1, 0))
+        out.append(rng.start + k * step)
+    return tuple(out)

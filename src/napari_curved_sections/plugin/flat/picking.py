@@ -43,9 +43,6 @@ class Picking(LinkedView):
         """The flat view's layers in the flat canvas."""
         return list(self.layers.values())
 
-    def _selected_after_mark(self):
-        return self.surface_layer
-
     def _export_distortion(self):
         return self.result.distortion
 
