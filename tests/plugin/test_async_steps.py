@@ -14,6 +14,7 @@ from qtpy.QtCore import QTimer
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin import viewer_api_flat as fa
 from napari_curved_sections.plugin._qt.turns import Turns
+from napari_curved_sections.plugin._util import text_overlay
 from napari_curved_sections.plugin.flat import controller as controller_mod
 from napari_curved_sections.plugin.flat import drawing
 
@@ -86,6 +87,7 @@ def test_asynchronous_flatten_adds_its_layers_over_turns_from_a_worker(
     ref_image = np.asarray(reference.layers["image"].data).copy()
     ref_kinds = set(reference.layers)
     ref_overlays = reference.layers["overlays"].nshapes
+    ref_text = text_overlay(reference.flat_viewer).text
     fa.close_flat_views(viewer)
 
     threads = {}
@@ -106,13 +108,30 @@ def test_asynchronous_flatten_adds_its_layers_over_turns_from_a_worker(
     assert ctl.result is None and ctl.busy and ctl.layers == {}
     canvas = fa.flat_canvas(viewer, dock=False)
     assert not getattr(canvas, "_docked", False)
-    added = []
-    canvas.flat_viewer.layers.events.inserted.connect(
-        lambda e: added.append((e.value.name, turn_counter["n"]))
-    )
+    added, shown, texts = [], {}, []
+
+    def on_insert(e):
+        ly = e.value
+        added.append((ly.name, turn_counter["n"]))
+        ly.events.visible.connect(
+            lambda ev: shown.setdefault(ly.name, turn_counter["n"]) if ly.visible else None
+        )
+
+    canvas.flat_viewer.layers.events.inserted.connect(on_insert)
+    overlay = text_overlay(canvas.flat_viewer)
+    overlay.events.text.connect(lambda value: texts.append((str(value), turn_counter["n"])))
     assert ctl.wait(120)
-    assert canvas._docked and canvas.isVisible()
+    assert canvas._docked and canvas.isVisible() and canvas.updatesEnabled()
     assert set(ctl.layers) == ref_kinds
+    # the Points and Shapes layers are added hidden and drawn (shaders) on a later turn
+    inserted = dict(added)
+    for kind in ("focus", "overlays", "roi", "measure"):
+        name = ctl.layers[kind].name
+        assert ctl.layers[kind].visible and shown[name] > inserted[name], kind
+    # the orientation text grows over turns (its glyphs), ending as a synchronous one
+    assert texts[-1][0] == ref_text and ref_text
+    assert len(texts) >= 2 and all(b[1] > a[1] for a, b in itertools.pairwise(texts))
+    assert all(b[0].startswith(a[0]) for a, b in itertools.pairwise(texts))
     assert threads["render"] is not threading.main_thread()
     assert threads["prepare"] is not threading.main_thread()  # overlays made off the UI
     # each layer on its own event-loop turn

@@ -53,15 +53,19 @@ def flat_canvas(viewer, *, dock: bool = True):
     return canvas
 
 
-def _dock(viewer, canvas) -> None:
+def _dock(viewer, canvas, *, settle: bool = True) -> None:
     """Dock the flat canvas on the right (once) and lay it out: the first fit needs its
-    size."""
+    size. ``settle=False``: not painted yet (its first paint builds the canvas's shaders
+    and glyphs): the caller shows it on a later turn (``setUpdatesEnabled(True)``)."""
     if canvas._closed or getattr(canvas, "_docked", False):
         return
     canvas._docked = True
+    if not settle:
+        canvas.setUpdatesEnabled(False)
     viewer.window.add_dock_widget(canvas, name="Flat view", area="right")
     arrange(viewer)
-    settle_layout()
+    if settle:
+        settle_layout()
     when_closed(viewer, close_flat_views)
 
 
@@ -173,7 +177,8 @@ def flatten_surface(
         # (its worker would share the CPU with that first paint); the layers of its result
         # are added a turn each too (FlatViewController._apply)
         if new_canvas:
-            ctl.turns.add(lambda: _dock(viewer, canvas))
+            ctl.turns.add(lambda: _dock(viewer, canvas, settle=False))  # its layers fit later
+            ctl.turns.add(lambda: canvas.setUpdatesEnabled(True))  # its first paint
         ctl.turns.add(lambda: ctl.request(False))
     else:
         ctl.render_now(False)

@@ -377,6 +377,9 @@ class FlatViewController(Drawing, Channels, Tools, Picking):
         self._stashed = None
         self.closed = True
         self._click_move = None
+        canvas = state_of(self.viewer).live_canvas
+        if canvas is not None and not canvas.updatesEnabled():
+            canvas.setUpdatesEnabled(True)  # closed before its docking's paint turn
         if self._on_main_click in self.viewer.mouse_drag_callbacks:
             self.viewer.mouse_drag_callbacks.remove(self._on_main_click)
         self._unfollow_mouse()

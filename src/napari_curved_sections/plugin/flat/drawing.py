@@ -118,15 +118,30 @@ class Drawing:
                 **img_kw,
             )
 
+        def hidden(add, kind):
+            # added on one turn, drawn on the next: napari builds a Points or Shapes
+            # layer's shaders at its first draw, about as long as the add itself
+            def step():
+                add()
+                self.layers[kind].visible = False
+
+            return (step, lambda: setattr(self.layers[kind], "visible", True))
+
         steps = (
             image,
             distortion,
-            lambda: self._draw_focus(r, True),
-            lambda: self._draw_overlays(r, True, parts),
-            lambda: self._add_drawing_layer("roi"),
-            lambda: self._add_drawing_layer("measure"),
+            *hidden(lambda: self._draw_focus(r, True), "focus"),
+            *hidden(lambda: self._draw_overlays(r, True, parts), "overlays"),
+            *hidden(lambda: self._add_drawing_layer("roi"), "roi"),
+            *hidden(lambda: self._add_drawing_layer("measure"), "measure"),
             lambda: self._draw_rest(r, True, orientation=False),
-            self._show_orientation,  # its glyphs are drawn the first time: a turn alone
+            # the text's glyphs are made the first time they are drawn (each its distance
+            # field, on the CPU, ~15 ms): a few new ones per turn
+            *(
+                lambda n=n: self._show_orientation(upto=n)
+                for n in _glyph_turns(self._orientation_text() or "")[:-1]
+            ),
+            self._show_orientation,
             # the main viewer's pick marker, empty, so that a pick only sets its data:
             # added hidden, then drawn (its shaders) on a turn of its own
             lambda: self._add_pick_marker(visible=False),
@@ -179,15 +194,23 @@ class Drawing:
             self.overlay_shown[kind] = bool(shown)
             self._show_overlays()
 
-    def _show_orientation(self) -> None:
-        """Write the anatomical directions of screen down and right on the canvas (+row
-        and +col, or what the display turn shows there)."""
+    def _orientation_text(self) -> str | None:
+        """The orientation letters' text (None: the view has no orientation there)."""
         try:
             labels = self.screen_axes()["labels"]
         except ValueError:
+            return None
+        return f"{self.name}: ↓ {labels[0]}   → {labels[1]}"
+
+    def _show_orientation(self, *, upto: int | None = None) -> None:
+        """Write the anatomical directions of screen down and right on the canvas (+row
+        and +col, or what the display turn shows there); ``upto``: only the text's first
+        characters (the first frame's turns)."""
+        text = self._orientation_text()
+        if text is None:
             return
         overlay = text_overlay(self.flat_viewer)
-        overlay.text = f"{self.name}: ↓ {labels[0]}   → {labels[1]}"
+        overlay.text = text[:upto]
         overlay.position = "top_left"
         overlay.visible = True
 
@@ -329,6 +352,24 @@ class Drawing:
             self.flat_viewer.layers.selection.active = self.layers["focus"]
             self.layers["focus"].mode = "pan_zoom"
             self._follow_mouse()
+
+
+#: new glyphs a first frame's turn draws at most (each costs its distance field)
+_GLYPHS_PER_TURN = 6
+
+
+def _glyph_turns(text: str) -> list[int]:
+    """Lengths of the growing prefixes of ``text`` drawn a turn each, each bringing at
+    most :data:`_GLYPHS_PER_TURN` characters not drawn before; the last is the text."""
+    cuts, seen, new = [], set(), 0
+    for k, ch in enumerate(text):
+        if ch not in seen and not ch.isspace():
+            if new == _GLYPHS_PER_TURN:
+                cuts.append(k)
+                new = 0
+            seen.add(ch)
+            new += 1
+    return [*cuts, len(text)]
 
 
 def prepare(r: FlatResult) -> dict:
