@@ -13,6 +13,7 @@ labels (its dock widget, the structure it guesses: the aorta), and the session s
 then reopened by ``viewer.open(path)`` in a fresh viewer (napari's File ▸ Open: our
 reader). Where napari's own work for the layers a step adds is long, the note gives
 napari's floor measured in the same run: ``viewer.add_surface`` of the same mesh (Build),
+a new ``QtViewer`` of an empty model, the flat canvas's one indivisible step (Flatten),
 the sample's layer tuples added by napari alone to a fresh viewer (open sample), the
 same move of the slice (``viewer.dims.point``) by napari alone (the picks), the new
 curve's layers added again by napari (centerline), the reopened viewer's layer tuples
@@ -56,6 +57,7 @@ STEPS = (
 FLOORS = {
     "open sample": "the same layer tuples added to a fresh viewer",
     "build": "add_surface, same mesh",
+    "flatten": "a new canvas: QtViewer of an empty ViewerModel",
     "pick flat (2D)": "the same slice move, dims.point",
     "pick flat (3D)": "the same slice move, dims.point",
     "centerline": "the same curve and spline layers added by napari",
@@ -150,6 +152,17 @@ _SCRIPT = textwrap.dedent(
     ctl = step("flatten", lambda: fa.flatten_surface(viewer, link.layer, method="parallel",
                                                       asynchronous=True),
                lambda ctl: ctl.busy or ctl.result is None)
+
+    def canvas_floor():  # the flat canvas's one indivisible napari step: a new QtViewer
+        from napari.components import ViewerModel
+        from napari.qt import QtViewer
+
+        env["canvas floor"] = QtViewer(ViewerModel(title="floor"))
+
+    if ctl is not None:
+        floor("flatten", canvas_floor)
+        if "canvas floor" in env:
+            env.pop("canvas floor").close()
     pts = np.asarray(curve.data).copy()
     pts[len(pts) // 2, 1] += 2.0
 

@@ -232,3 +232,36 @@ def test_a_view_closed_before_its_clicks_slice_move_moves_nothing(viewer, volume
     qtbot.wait(150)
     assert picks == [] and tuple(viewer.dims.point) == before
     assert "sheet pick" not in viewer.layers
+
+
+def test_a_workers_exact_frame_lands_over_turns_and_equals_a_synchronous_render(
+    viewer, volume_layer, qtbot, turn_counter
+):
+    link = _surface(viewer, volume_layer)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
+    seen = {}
+    for kind in ("image", "overlays"):
+        ctl.layers[kind].events.data.connect(
+            lambda e, kind=kind: seen.setdefault(kind, turn_counter["n"])
+        )
+    ctl.request(False, phi=15.0)
+    assert ctl.wait(60)
+    assert seen["overlays"] > seen["image"]  # the marks on a later turn than the textures
+    reference = ctl.view.render(spec=ctl.spec)  # the core, on this thread
+    np.testing.assert_allclose(
+        np.asarray(ctl.layers["image"].data), reference.image.data.astype(np.float32), rtol=1e-6
+    )
+    assert ctl.result.spec.phi == 15.0
+
+
+def test_turning_the_display_updates_the_flat_dims_once(viewer, volume_layer):
+    link = _surface(viewer, volume_layer)
+    ctl = fa.flatten_surface(viewer, link.layer, method="parallel")
+    fv = ctl.flat_viewer
+    ranges = []
+    fv.dims.events.range.connect(lambda e: ranges.append(e.value))
+    ctl.set_display(90)
+    assert len(ranges) <= 1
+    assert tuple(fv.dims.range) == tuple(fv.layers._ranges)  # as napari computes it
+    m = np.asarray(ctl.layers["focus"].affine.affine_matrix)[-3:, -3:]
+    np.testing.assert_allclose(m[:2, :2], [[0.0, -1.0], [1.0, 0.0]], atol=1e-12)

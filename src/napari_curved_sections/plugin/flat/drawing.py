@@ -81,14 +81,26 @@ class Drawing:
         prepared = prepare(r) if prepared is None else prepared
         dmap, parts = prepared["distortion"], prepared["overlays"]
         if not first:
-            for kind, arr in (("image", data), ("distortion", dmap)):
-                ly = self.layers[kind]
-                ly.data = arr
-                ly.scale, ly.translate = img_kw["scale"], img_kw["translate"]
-                ly.metadata = {**ly.metadata, **self._md(kind)}
-            self._draw_focus(r, False)
-            self._draw_overlays(r, False, parts)
-            self._draw_rest(r, False)
+
+            def textures():
+                for kind, arr in (("image", data), ("distortion", dmap)):
+                    ly = self.layers[kind]
+                    ly.data = arr
+                    ly.scale, ly.translate = img_kw["scale"], img_kw["translate"]
+                    ly.metadata = {**ly.metadata, **self._md(kind)}
+
+            def marks():
+                self._draw_focus(r, False)
+                self._draw_overlays(r, False, parts)
+
+            # a worker's exact frame over three turns (each of napari's setters refreshes
+            # its layer): the textures, then the marks, then what a drag hid shown again
+            steps = (textures, marks, lambda: self._draw_rest(r, False))
+            for step in steps:
+                if staged:
+                    self.turns.add(step)
+                else:
+                    step()
             return
         vol = self.volume_layer
         look = {"rgb": True} if vol.rgb else {"colormap": vol.colormap}

@@ -241,12 +241,27 @@ class LinkedView:
         return best
 
     def _apply_display(self) -> None:
-        """Give every layer of the view the display turn (only where it differs)."""
+        """Give every layer of the view the display turn (only where it differs).
+
+        napari recomputes its dims over every layer at each layer's new transform; here
+        that is done once, after the last one.
+        """
         m = np.eye(3)
         m[:2, :2] = self.display_matrix
-        for ly in self.view_layers():
-            if not np.allclose(np.asarray(ly.affine.affine_matrix, float)[-3:, -3:], m):
+        turned = [
+            ly
+            for ly in self.view_layers()
+            if not np.allclose(np.asarray(ly.affine.affine_matrix, float)[-3:, -3:], m)
+        ]
+        update = getattr(self.flat_viewer, "_on_layers_change", None)
+        with contextlib.ExitStack() as stack:
+            if update is not None and len(turned) > 1:
+                for ly in turned:
+                    stack.enter_context(ly.events.affine.blocker(update))
+            for ly in turned:
                 ly.affine = m
+        if update is not None and len(turned) > 1:
+            update()
 
     def _display_changed(self) -> None:
         """After :meth:`set_display` (subclasses: refit, letters, metadata)."""
