@@ -129,7 +129,9 @@ def test_mesh_session_reopens_in_a_viewer_without_the_mesh_layer(
     viewer.layers.remove(name)
     session = open_session(viewer, path)
     assert session.warnings == []
-    assert [ly.name for ly in viewer.layers if ly.name.startswith("cap")] == ["cap", name]
+    # the mesh layer once, the surface and its flat view's (empty) pick marker
+    names = [ly.name for ly in viewer.layers if ly.name.startswith("cap")]
+    assert names == ["cap", name, f"{name} pick"]
     _same_pixels(_pixels(session.flat_views[name]), before)
 
 
