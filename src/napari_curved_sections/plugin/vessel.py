@@ -32,7 +32,7 @@ from ..vessel import (
 )
 from ..vessel.export import export_blocks
 from . import first_use
-from ._qt.section_panel import SectionPanel
+from ._qt.section_panel import PLOT_SIZE, ProfileFigure, SectionPanel
 from ._util import find_layer as _layer
 from ._util import short_unit, window_open
 from ._util import unwrap as _unwrap
@@ -369,9 +369,11 @@ class CrossSectionView(LinkedView):
         self.labels = None if labels_layer is None else _labels_source(labels_layer)
         self.label = label
         self.profile = self._indicator = None
+        self._marker_at = None  # where the marker moves on the next turn
         self.layer = self.lumen_layer = self.section = None
         self.error = None
         self.ready = False
+        self._on_docked: list = []  # called (each on its own turn) once it is docked
         self._on_ready: list = []  # called once the panel is on screen
         start = float(check_arc(position, self.curve.length, "position"))
         self._wanted = None  # the latest requested position not yet being sampled
@@ -400,7 +402,10 @@ class CrossSectionView(LinkedView):
                 **transform,
             )  # fmt: skip
             out["lumen"] = self._lumen(s, indicator)
-            _warm_plot_fonts()  # matplotlib's font cache: built here, not on the UI thread
+            # the plot, built and drawn once here (matplotlib's font cache too, the first
+            # time): the UI thread only paints the image
+            out["plot"] = plot = ProfileFigure.of(out["profile"])
+            out["rendered"] = plot.render(*PLOT_SIZE)
         out["section"] = self._section(s)
         return out
 
@@ -412,53 +417,100 @@ class CrossSectionView(LinkedView):
         notify("error", f"{self.name} not shown: {message}")
 
     def _finish(self, ready: dict) -> None:
-        """Make the panel, add its layers, then dock it (the UI thread's part of opening
-        it). Asynchronous: one of the three per event-loop turn; the panel stays hidden
-        (no GL context) until the last one docks it."""
+        """Make the panel, add its layers, dock it and show it (the UI thread's part of
+        opening it). Asynchronous: one step per event-loop turn (:class:`~._qt.turns.Turns`),
+        each with the first draw it causes: the panel and its plot are made hidden, the
+        section's layers added, the marker added then shown in the main viewer, the panel
+        docked with its canvas and plot still hidden, then the canvas shown (its GL context,
+        the section's first draw), the lumen contour, the scale bar and the plot each on a
+        turn of their own, so no turn holds more than one first draw."""
         if self.closed or not window_open(self.viewer):
             self.closed = True
             return
         self._indicator, self.profile = ready["indicator"], ready["profile"]
         self.s, self.section = ready["s"], ready["section"]
-        steps = [
-            self._make_panel,
-            lambda: self._add_section_layers(ready["lumen"]),
-            lambda: self._dock(ready["lumen"]),
-        ]
-        if self._preparer is None:
+        lumen, staged = ready["lumen"], self._preparer is not None
+        steps = [lambda: self._make_panel(staged)]
+        if self.profile is not None:
+            steps.append(
+                lambda: self.widget.add_plot(ready["plot"], ready["rendered"], held=staged)
+            )
+        steps.append(self._add_section_image)
+        if self.labels is not None:
+            steps.append(lambda: self._add_lumen(lumen, shown=not staged))
+        steps += [lambda: self._add_marker(shown=not staged), self._dock]
+        steps += [lambda cb=callback: cb(self) for callback in self._on_docked]
+        if staged:  # each a first draw of its own (shaders, GL context, glyphs)
+            steps.append(lambda: setattr(self.marker_layer, "visible", True))
+            steps.append(lambda: self.canvas.qt_viewer.show())
+            if self.labels is not None:
+                steps.append(lambda: setattr(self.lumen_layer, "visible", True))
+            steps.append(lambda: setattr(self._scale_bar, "visible", True))
+        steps.append(self._go_live)
+        if not staged:
             for make in steps:
                 make()
             return
-        from ._qt.events import call_soon
+        from ._qt.turns import Turns
 
-        def turn():
-            if self.closed or not window_open(self.viewer):  # closed meanwhile
-                self.closed = True
-                if getattr(self, "widget", None) is not None:
-                    self.canvas.close_canvas()  # closed meanwhile: never docked
-                return
-            steps.pop(0)()
-            if steps:
-                call_soon(turn)
+        self._turns = turns = Turns()
 
-        turn()
+        def guarded(make):
+            def turn():
+                if self.closed or not window_open(self.viewer):  # closed meanwhile
+                    self._abandon()
+                    return
+                make()
 
-    def _dock(self, lumen) -> None:
-        viewer = self.viewer
-        self.dock = viewer.window.add_dock_widget(
-            self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
-        )
-        self.marker_layer = viewer.add_points(
+            return turn
+
+        for make in steps:
+            turns.add(guarded(make))
+
+    def _abandon(self) -> None:
+        """Closed while it was being opened: undo what the staged turns made so far (with
+        the window gone, only the panel's own canvas)."""
+        self.closed = True
+        turns = getattr(self, "_turns", None)
+        if turns is not None:
+            turns.cancel()
+        if getattr(self, "widget", None) is None:
+            return
+        self.canvas.close_canvas()
+        if not window_open(self.viewer):
+            return
+        marker = getattr(self, "marker_layer", None)
+        if marker is not None and marker in self.viewer.layers:
+            self.viewer.layers.remove(marker)
+        if getattr(self, "dock", None) is not None:
+            self.viewer.window.remove_dock_widget(self.dock)
+
+    def _add_marker(self, *, shown: bool = True) -> None:
+        """``curve(s)`` in the main viewer (``shown=False``: drawn from a later turn)."""
+        self.marker_layer = self.viewer.add_points(
             self.section.point[None],
             name=f"{self.curve_layer.name} section",
             size=max(3.0 * self.source.voxel_size, 1.0),
             face_color="red",
             ndim=3,
             units=self.volume_layer.units[-3:],  # mixed units disable napari's scale bar
+            visible=shown,
         )
+
+    def _dock(self) -> None:
+        self.dock = self.viewer.window.add_dock_widget(
+            self.widget, name=f"Cross-section ({self.curve_layer.name})", area="right"
+        )
+
+    def _go_live(self) -> None:
+        """Everything is on screen: link the panel (slider, CPR, frames, curve edits)."""
+        viewer, s = self.viewer, self.s
+        if self.widget.plot is not None and self.widget.plot.held:
+            self.widget.plot.release()  # drawn at its docked size, in a worker
         if self.cpr is not None:  # the canvas's callbacks run whichever layer is selected
             self.cpr.canvas.flat_viewer.mouse_move_callbacks.append(self._on_cpr_move)
-        self._show(self.s, self.section, lumen)
+            self.cpr.set_cursor(s)
+        self._show_position(s)
         state_of(viewer).sections.append(self)
         self._unfollow = follow_frames(viewer, self.volume_layer, self._on_frame)
         self.curve_layer.events.data.connect(self._on_curve)
@@ -570,20 +622,37 @@ class CrossSectionView(LinkedView):
         sec = self._section(s)
         self._show(s, sec, self._lumen(s) if self.lumen_layer is not None else None)
 
-    def _show(self, s: float, sec, lumen) -> None:
-        """Put a sampled section on screen (the UI thread's part of a step)."""
+    def _show(self, s: float, sec, lumen, *, marker_later: bool = False) -> None:
+        """Put a sampled section on screen (the UI thread's part of a step); ``marker_later``:
+        the marker in the main view moves on the next turn (its redraw on a turn of its own)."""
         self.s, self.section = s, sec
-        place = {"scale": (sec.pixel_size,) * 2, "translate": tuple(sec.origin)}
-        self.layer.data = sec.data
-        self.layer.scale, self.layer.translate = place["scale"], place["translate"]
+        place = ((sec.pixel_size,) * 2, tuple(sec.origin))
+        _place_layer(self.layer, sec.data, *place)
         if self.lumen_layer is not None and lumen is not None:
-            self.lumen_layer.data = lumen
-            self.lumen_layer.scale = place["scale"]
-            self.lumen_layer.translate = place["translate"]
+            _place_layer(self.lumen_layer, lumen, *place)
         if hasattr(self, "marker_layer"):
-            self.marker_layer.data = sec.point[None]
+            if not marker_later:
+                self._marker_at = None
+                self.marker_layer.data = sec.point[None]
+            elif self._marker_at is None:
+                from ._qt.events import call_soon
+                from ._qt.turns import STEP_GAP_MS
+
+                self._marker_at = sec.point
+                call_soon(self._move_marker, STEP_GAP_MS)
+            else:  # a move is waiting: it takes the latest point
+                self._marker_at = sec.point
         if self.cpr is not None:
             self.cpr.set_cursor(s)
+        self._show_position(s)
+
+    def _move_marker(self) -> None:
+        point, self._marker_at = self._marker_at, None
+        if point is not None and not self.closed and self.marker_layer in self.viewer.layers:
+            self.marker_layer.data = point[None]
+
+    def _show_position(self, s: float) -> None:
+        """The slider, label and plot cursor at ``s``."""
         value = round(s / max(self.curve.length, 1e-300) * self._SLIDER_STEPS)
         self.widget.show_position(s, value, f"s = {s:.2f} of {self.curve.length:.2f} mm")
 
@@ -613,11 +682,14 @@ class CrossSectionView(LinkedView):
 
     @property
     def busy(self) -> bool:
-        """True while the panel is being prepared (``asynchronous``) or a requested section
-        is being sampled or waits for its turn."""
+        """True while the panel is being prepared (``asynchronous``), a requested section
+        is being sampled or waits for its turn, or the lumen plot is being drawn."""
         if self.closed or not window_open(self.viewer):
             return False
-        return not self.ready or self._sampler.running or self._wanted is not None
+        plot = getattr(getattr(self, "widget", None), "plot", None)
+        drawing = plot is not None and plot.busy  # the lumen plot, at its docked size
+        drawing = drawing or self._marker_at is not None  # the marker moves on a later turn
+        return not self.ready or self._sampler.running or self._wanted is not None or drawing
 
     def wait(self, timeout: float = 30.0) -> bool:
         """Process events until the requested sections are on screen (console, tests)."""
@@ -645,7 +717,7 @@ class CrossSectionView(LinkedView):
             return
         s, sec, lumen = result
         if s <= self.curve.length:  # the curve may have been shortened meanwhile
-            self._show(s, sec, lumen)
+            self._show(s, sec, lumen, marker_later=True)
 
     def _on_sample_error(self, message: str) -> None:
         from .feedback import notify
@@ -653,32 +725,41 @@ class CrossSectionView(LinkedView):
         notify("error", f"{self.name}: section not shown: {message}")
 
     # ---- widgets -----------------------------------------------------------------------
-    def _make_panel(self) -> None:
-        self.widget = SectionPanel(
-            self.viewer, self._SLIDER_STEPS, self._on_slider, profile=self.profile
-        )
+    def _make_panel(self, staged: bool = False) -> None:
+        """The panel (its plot is added by :meth:`SectionPanel.add_plot`); ``staged``: its
+        canvas and scale bar hidden until their own turns."""
+        self.widget = SectionPanel(self.viewer, self._SLIDER_STEPS, self._on_slider)
         self.canvas, self.slider = self.widget.canvas, self.widget.slider
         self.label_widget = self.widget.label
         self.flat_viewer = self.canvas.flat_viewer
+        self._scale_bar = self.flat_viewer.canvas.overlays.scale_bar
+        self._show_position(self.s)  # the label's line now: no relayout once it is shown
+        if staged:
+            self.canvas.qt_viewer.hide()
+            self._scale_bar.visible = False
 
-    def _add_section_layers(self, lumen) -> None:
+    def _add_section_image(self) -> None:
         fv, sec = self.flat_viewer, self.section
-        units = tuple(self.volume_layer.units[-2:])  # the mm scale bar
         self.layer = fv.add_image(
-            sec.data, name="cross-section", colormap="gray", units=units,
+            sec.data, name="cross-section", colormap="gray", units=self._units(),
             scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
         )  # fmt: skip
         self.lumen_layer = None
-        if self.labels is not None:
-            self.lumen_layer = fv.add_labels(
-                lumen, name="lumen", opacity=0.8, units=units,
-                scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
-            )  # fmt: skip
-            self.lumen_layer.contour = 1
         fv.reset_view()
         self._follow_mouse()
         fv.bind_key("]", lambda _v: self._key_step(+1), overwrite=True)
         fv.bind_key("[", lambda _v: self._key_step(-1), overwrite=True)
+
+    def _add_lumen(self, lumen, *, shown: bool = True) -> None:
+        sec = self.section
+        self.lumen_layer = self.flat_viewer.add_labels(
+            lumen, name="lumen", opacity=0.8, units=self._units(), visible=shown,
+            scale=(sec.pixel_size,) * 2, translate=tuple(sec.origin),
+        )  # fmt: skip
+        self.lumen_layer.contour = 1
+
+    def _units(self) -> tuple:
+        return tuple(self.volume_layer.units[-2:])  # the mm scale bar
 
     @property
     def _cursor(self):
@@ -703,8 +784,8 @@ class CrossSectionView(LinkedView):
 
     def close(self) -> None:
         """Remove the marker, unhook the CPR and close the panel."""
-        if not self.ready:  # still being prepared: nothing on screen yet
-            self.closed = True
+        if not self.ready:  # still being prepared: undo what is made so far
+            self._abandon()
             return
         if self.cpr is not None:
             callbacks = self.cpr.canvas.flat_viewer.mouse_move_callbacks
@@ -724,18 +805,20 @@ class CrossSectionView(LinkedView):
             sections.remove(self)
 
 
-def _warm_plot_fonts() -> None:
-    """Import matplotlib and load (the first time: build) its font cache, then draw a
-    labelled figure off screen (Agg: safe in a thread), so the profile plot's first
-    draw on the UI thread finds everything loaded."""
-    from matplotlib import font_manager
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    font_manager.fontManager  # noqa: B018 - loading it is the point
-    fig = Figure(figsize=(2, 1))
-    fig.add_subplot(111).set_xlabel("s (mm)")
-    FigureCanvasAgg(fig).draw()
+def _place_layer(layer, data, scale, translate) -> None:
+    """New ``data`` for ``layer`` at ``scale`` / ``translate``, refreshed once (napari
+    refreshes a layer at each of the three setters; a section step sets all of them)."""
+    block = getattr(layer, "_block_refresh", None)  # napari's own guard, where it has one
+    if block is not None:
+        with block():
+            if not np.array_equal(layer.scale, scale):
+                layer.scale = scale
+            if not np.array_equal(layer.translate, translate):
+                layer.translate = translate
+        layer.data = data  # its refresh shows the new placement too
+        return
+    layer.data = data
+    layer.scale, layer.translate = scale, translate
 
 
 def add_cross_sections(
