@@ -34,9 +34,12 @@ install_python() {
   local stamp="$VENV/.installed-$(sha1sum pyproject.toml | cut -c1-12)"
   if [ ! -f "$stamp" ]; then
     # uv fetches and unpacks the ~370 MB of wheels in parallel: ~15 s here, where pip took
-    # ~2 min (issue 23: the fresh-clone test command); pip does it when uv cannot be had
+    # ~2 min (issue 23: the fresh-clone test command); pip does it when uv cannot be had.
+    # Byte-compiled at install, as pip does: where PYTHONDONTWRITEBYTECODE is set (here)
+    # every process would otherwise parse napari, scipy … from source (import 14 s → 6 s)
     if ! { "$VENV/bin/python" -m pip install -q uv &&
-           "$VENV/bin/uv" pip install -q --native-tls --python "$VENV/bin/python" -e ".[pyqt6,test]"; }; then
+           "$VENV/bin/uv" pip install -q --native-tls --compile-bytecode \
+             --python "$VENV/bin/python" -e ".[pyqt6,test]"; }; then
       echo "uv unavailable: installing with pip"
       "$VENV/bin/python" -m pip install -q --upgrade pip
       "$VENV/bin/python" -m pip install -q -e ".[pyqt6,test]"
@@ -50,6 +53,9 @@ unset QT_QPA_PLATFORM
 verb=${1:-test}; shift || true
 install_debian
 install_python
+# the package's own byte code too (an editable install has none), for the same reason; a
+# no-op for files unchanged since the last run
+"$VENV/bin/python" -m compileall -q src >/dev/null || true
 # compile the numba kernels into numba's own cache now (no NUMBA_CACHE_DIR: the place napari,
 # scripts and the CLI find too), so the first Build/Flatten/drag in napari loads them
 # instead of compiling; one progress line per stage, a no-op when the cache is warm
