@@ -55,6 +55,8 @@ STEPS = (
 #: what napari's own floor of a step is, where it has one
 FLOORS = {
     "open sample": "the same layer tuples added to a fresh viewer",
+    "dock panel": "a plain magicgui Container of the panel's size docked; the same "
+    "slice-crossings layer added",
     "build": "add_surface, same mesh",
     "pick flat (2D)": "the same slice move, dims.point",
     "pick flat (3D)": "the same slice move, dims.point",
@@ -133,7 +135,33 @@ _SCRIPT = textwrap.dedent(
     step("open sample", lambda: viewer.open_sample(PLUGIN, "phantom_small"),
          lambda _: sample_pending(viewer))
     ct = viewer.layers["phantom CT"]
-    step("dock panel", lambda: viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface"))
+    # until docking's later steps (layout, forms, curve manager) ran, one per turn
+    docked = step("dock panel",
+                  lambda: viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface"),
+                  lambda res: getattr(res[1], "turns", None) is not None and res[1].turns.pending)
+    if docked is not None:  # napari's floor: the same dock and layer work by napari alone
+        from magicgui.widgets import ComboBox, Container, FloatSpinBox, PushButton
+        from napari_curved_sections.plugin.viewer_api import curve_manager
+
+        size = docked[1].size()
+        box = Container(widgets=[ComboBox(), ComboBox()] + [FloatSpinBox() for _ in range(6)]
+                        + [PushButton()])
+        box.native.setMinimumSize(size)
+        floor("dock panel", lambda: env.setdefault(
+            "box", viewer.window.add_dock_widget(box, name="floor", area="right")))
+        viewer.window.remove_dock_widget(env.pop("box"))
+        settle(20)
+        crossings = curve_manager(viewer).crossings
+        if crossings is not None:
+            data, kwargs, _ = crossings.as_layer_data_tuple()
+            kwargs = {k: kwargs[k] for k in ("name", "symbol", "size", "border_width",
+                                             "face_color", "border_color", "units")}
+            docked_floor = out["dock panel"].get("floor", 0.0)
+            floor("dock panel", lambda: env.setdefault(
+                "pts", viewer.add_points(data, ndim=3, **kwargs)))
+            viewer.layers.remove(env.pop("pts"))
+            out["dock panel"]["floor"] = max(docked_floor, out["dock panel"].get("floor", 0.0))
+            settle(20)
     curve = [ly for ly in viewer.layers
              if ly.name.startswith("aorta") and type(ly).__name__ == "Points"][0]
     link = step("build", lambda: api.add_ruled_surface(viewer, curve, ct, width=50.0,

@@ -75,7 +75,7 @@ def test_window_fits_the_screen_with_a_flat_view(sized, volume_layer, curve_poin
 def test_defaults_follow_the_data(sized, volume_layer, qtbot):
     c0, c1, c2, _ = _sheet(sized)
     _, panel = sized.window.add_plugin_dock_widget(PLUGIN, "Coons surface")
-    _settle(qtbot)
+    assert panel.wait()  # docking's later steps: the forms, the curve lengths followed
     assert panel.ruled.volume.value is volume_layer
     assert panel.coons.volume.value is volume_layer
     assert list(panel.coons.curves.value) in ([c0, c1, c2], [c2, c1, c0])
@@ -418,13 +418,12 @@ def test_docking_makes_the_entrys_tab_only_the_others_when_shown(viewer, qtbot):
 
     _, panel = viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface")
     surfaces = {a for a, _ in PAGES["Surfaces"]}
-    made = {n for n in panel.FORMS if panel.built(n) is not None}
-    assert "ruled" in made and made <= surfaces  # the entry's form first, its tab's next
-    _settle(qtbot)
+    assert panel.built_forms() == []  # docking returns first: the forms come on later turns
+    assert panel.wait()
     assert {n for n in panel.FORMS if panel.built(n) is not None} == surfaces
-    assert panel["width"].value > 0  # the entry's page answers at once
+    assert panel["width"].value > 0  # the entry's page
     panel.tabs.setCurrentIndex(TABS.index("Flatten"))  # a click on the tab
-    _settle(qtbot)
+    assert panel.wait()
     assert panel.built("flatten_widget") is not None
     assert panel.flatten_widget.native.isVisible()
     assert panel.built("cpr") is None and panel.built("marker") is None
@@ -433,3 +432,102 @@ def test_docking_makes_the_entrys_tab_only_the_others_when_shown(viewer, qtbot):
     forms = panel.forms()  # every form, in tab order
     assert all(f is getattr(panel, n) for f, n in zip(forms, panel.FORMS, strict=True))
     assert all(panel.built(n) is not None for n in panel.FORMS)
+
+
+def test_a_page_asked_for_right_after_docking_is_made_at_once(viewer):
+    _, panel = viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface")
+    assert panel["width"].value > 0  # a script's next line: the form, made on demand
+    assert panel.built("ruled") is not None and panel.built("coons") is None
+    assert panel.wait()
+    assert panel.built("coons") is not None
+
+
+def test_docking_runs_its_steps_one_per_event_loop_turn(viewer, qtbot, monkeypatch):
+    """Issue 23: docking returns before any form or layer is made. The entry's form, the
+    curve manager's crossings layer (added hidden, then shown) and the tab's other forms
+    follow, each on an event-loop turn of its own (a 1 ms timer ticks between any two),
+    and the panel ends tabbed with napari's layer controls on the left."""
+    from qtpy.QtCore import Qt, QTimer
+
+    from napari_curved_sections.plugin._qt import panel as panel_module
+    from napari_curved_sections.plugin._qt.docks import dock_of
+    from napari_curved_sections.plugin._qt.panel import PAGES
+    from napari_curved_sections.plugin.curves import CROSSINGS_LAYER_NAME
+    from napari_curved_sections.plugin.state import state_of
+    from napari_curved_sections.sample_data._contrib import small_phantom
+
+    for data, kwargs, kind in small_phantom():  # the sample's curves, no curve manager yet
+        viewer._add_layer_from_data(data, kwargs, kind)
+    assert state_of(viewer).curves is None
+    ticks = [0]
+    timer = QTimer()
+    timer.timeout.connect(lambda: ticks.__setitem__(0, ticks[0] + 1))
+    timer.start(1)
+    seen = []  # (what, tick)
+    real = panel_module._maker
+    monkeypatch.setattr(
+        panel_module, "_maker", lambda name: seen.append((name, ticks[0])) or real(name)
+    )
+
+    def inserted(event):
+        seen.append(("inserted " + event.value.name, ticks[0]))
+        event.value.events.visible.connect(
+            lambda e: seen.append((f"visible={e.source.visible}", ticks[0]))
+        )
+
+    viewer.layers.events.inserted.connect(inserted)
+    _, panel = viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface")
+    assert seen == [] and state_of(viewer).curves is None
+    assert panel.wait()
+    timer.stop()
+    names = [what for what, _ in seen]
+    made = [a for a, _ in PAGES["Surfaces"] if a not in ("ruled",)]
+    assert names == ["ruled", f"inserted {CROSSINGS_LAYER_NAME}", "visible=True", *made]
+    turns = [tick for _, tick in seen]
+    assert turns == sorted(turns) and len(set(turns)) == len(turns), seen
+    crossings = viewer.layers[CROSSINGS_LAYER_NAME]
+    assert crossings.visible and state_of(viewer).curves.crossings is crossings
+    win = viewer.window._qt_window
+    pdock = dock_of(panel)
+    assert win.dockWidgetArea(pdock) == Qt.DockWidgetArea.LeftDockWidgetArea
+    assert viewer.window._qt_viewer.dockLayerControls in win.tabifiedDockWidgets(pdock)
+
+
+def test_a_manager_made_without_crossings_adds_them_when_asked(viewer, volume_layer):
+    """``crossings=False`` (the panel's first curve turn) leaves the slice-crossings layer
+    to a later call, which adds it with the crossings of the current slice: a straight
+    curve through the slice crosses it at its middle."""
+    from _plugin_refs import SLICE_Z
+
+    from napari_curved_sections.plugin.curves import CROSSINGS_LAYER_NAME
+    from napari_curved_sections.sample_data._contrib import curve_layer_data
+
+    viewer.dims.set_point(0, SLICE_Z)
+    ends = np.array([[SLICE_Z - 6, 10, 10], [SLICE_Z + 6, 12, 30]], dtype=float)
+    data, kwargs, kind = curve_layer_data({"tilted": ends})[1]  # its Points layer
+    kwargs.pop("units")
+    viewer._add_layer_from_data(data, kwargs, kind)
+    mgr = api.curve_manager(viewer, crossings=False)
+    assert [ly.name for ly in mgr.curve_layers()] == ["tilted curve"]
+    assert mgr.crossings is None and CROSSINGS_LAYER_NAME not in viewer.layers
+    mgr.add_crossings(visible=False)
+    crossings = viewer.layers[CROSSINGS_LAYER_NAME]
+    assert not crossings.visible
+    np.testing.assert_allclose(crossings.data, [[SLICE_Z, 11, 20]])
+    crossings.visible = True
+    assert api.curve_manager(viewer).crossings is crossings  # added once
+    viewer.dims.set_point(0, SLICE_Z + 3)  # a quarter of the way up
+    np.testing.assert_allclose(crossings.data, [[SLICE_Z + 3, 11.5, 25]])
+
+
+def test_a_plain_call_adds_the_crossings_a_staged_manager_left_out(viewer, volume_layer):
+    from napari_curved_sections.plugin.curves import CROSSINGS_LAYER_NAME
+    from napari_curved_sections.sample_data._contrib import curve_layer_data
+
+    data, kwargs, kind = curve_layer_data({"c": np.array([[1.0, 2, 3], [9, 8, 7]])})[1]
+    kwargs.pop("units")
+    viewer._add_layer_from_data(data, kwargs, kind)
+    api.curve_manager(viewer, crossings=False)
+    assert CROSSINGS_LAYER_NAME not in viewer.layers
+    mgr = api.curve_manager(viewer)  # any other caller: the manager is whole again
+    assert mgr.crossings is viewer.layers[CROSSINGS_LAYER_NAME] and mgr.crossings.visible

@@ -173,11 +173,13 @@ class CurveManager:
     moves newly added points to their best position, draws the spline as a 3D path in a
     Shapes layer, and refreshes the shared slice-crossings layer on every edit and slice
     change. Callbacks registered with :meth:`connect` run after every change of a curve's
-    points (the surface links use it).
+    points (the surface links use it). Made with ``crossings=False``, it adds the
+    crossings layer only when :meth:`add_crossings` is called (a later event-loop turn).
     """
 
-    def __init__(self, viewer):
+    def __init__(self, viewer, *, crossings: bool = True):
         self.viewer = viewer
+        self.wants_crossings = crossings
         self._curves: dict[int, dict] = {}  # id(points layer) -> state
         self._listeners: list = []  # (callback, settle or None) pairs
         self._busy = False
@@ -228,7 +230,8 @@ class CurveManager:
         layer.events.data.connect(self._on_data)
         layer.events.set_data.connect(self._on_set_data)
         layer.events.name.connect(self._on_rename)
-        self._ensure_crossings()
+        if self.wants_crossings:
+            self._ensure_crossings()
         install_plane_add(self.viewer, layer)
         state["display"] = self._make_display(layer)
         self._refresh(layer, force=True)
@@ -376,19 +379,32 @@ class CurveManager:
         if src > dst:
             layers.move(src, dst)
 
-    def _ensure_crossings(self):
+    def add_crossings(self, *, visible: bool = True) -> None:
+        """Add the slice-crossings layer now if a curve is managed (once; a manager made
+        with ``crossings=False``), with the current crossings. ``visible=False``: hidden,
+        so its first drawing (napari builds its shaders then) comes when it is shown."""
+        self.wants_crossings = True
+        if self._curves and (self.crossings is None or self.crossings not in self.viewer.layers):
+            self._ensure_crossings(visible=visible)
+
+    def _ensure_crossings(self, visible: bool = True):
         if self.crossings is not None and self.crossings in self.viewer.layers:
             return self.crossings
+        data, colour = self._crossing_points()  # added with its points: one data event
+        colours = {"face_color": "white"}
+        if colour is not None:
+            colours = {"face_color": colour, "border_color": colour}
         self.crossings = self.viewer.add_points(
-            np.zeros((0, 3)),
+            data,
             ndim=3,
             name=CROSSINGS_LAYER_NAME,
             symbol="ring",
             size=_CROSSING_SIZE,
             border_width=0,
-            face_color="white",
             metadata={METADATA_KEY: SliceCrossingsMeta().to_metadata()},
             units=self._units(),
+            visible=visible,
+            **colours,
         )
         self.crossings.editable = False
         return self.crossings
@@ -403,6 +419,21 @@ class CurveManager:
         layer = self.crossings
         if layer is None or layer not in self.viewer.layers or self._adopting:
             return
+        data, colour = self._crossing_points()
+        old = np.asarray(layer.data)
+        if old.shape == data.shape and np.array_equal(old, data):
+            if colour is None or np.array_equal(np.asarray(layer.face_color), colour):
+                return  # unchanged (e.g. in 3D): a data set would refresh every layer list
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            layer.data = data
+            if colour is not None:
+                layer.face_color = colour
+                layer.border_color = colour
+
+    def _crossing_points(self):
+        """The curves' crossings with the current slice (none in 3D) and their colours
+        (None when there are none)."""
         dims = self.viewer.dims
         pts, colours = [], []
         if dims.ndisplay == 2 and len(dims.not_displayed) >= 1:
@@ -419,17 +450,7 @@ class CurveManager:
                 )
                 colours.append(np.repeat(colour[None, :4], len(hits), axis=0))
         data = np.vstack(pts) if pts else np.zeros((0, 3))
-        colour = np.vstack(colours) if len(data) else None
-        old = np.asarray(layer.data)
-        if old.shape == data.shape and np.array_equal(old, data):
-            if colour is None or np.array_equal(np.asarray(layer.face_color), colour):
-                return  # unchanged (e.g. in 3D): a data set would refresh every layer list
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            layer.data = data
-            if colour is not None:
-                layer.face_color = colour
-                layer.border_color = colour
+        return data, np.vstack(colours) if len(data) else None
 
 
 def _remember_length(pts: np.ndarray, length: float) -> None:

@@ -162,22 +162,25 @@ def volume_unit(layer) -> str:
 class Defaults:
     """Keeps a :class:`~.panel.CurvedSectionsPanel`'s defaults in step with the viewer."""
 
-    def __init__(self, panel):
+    def __init__(self, panel, *, follow: bool = True):
         self.panel = panel
         self.viewer = panel.viewer
         self._coons_auto: list = []  # the curve list last filled in automatically
         self.viewer.layers.selection.events.active.connect(self._on_active)
-        # the curve manager (it adds the slice-crossings layer) on the next event-loop
+        # the curve manager (it adds the slice-crossings layer) on a later event-loop
         # turn: docking the panel and adding a layer are two short stalls, not one long
-        from ._qt.events import call_soon
+        # (``follow=False``: the caller calls follow_curves on its own turn)
+        if follow:
+            from ._qt.events import call_soon
 
-        call_soon(self._follow_curves)
+            call_soon(self.follow_curves)
 
-    def _follow_curves(self) -> None:
+    def follow_curves(self) -> None:
+        """Follow the viewer's curves (their lengths): makes the curve manager."""
         from .viewer_api import curve_manager
 
-        if self.panel.viewer is not None:
-            curve_manager(self.viewer).connect(self._on_curve_edit)
+        if self.panel.viewer is not None:  # its crossings layer: the panel's next turn
+            curve_manager(self.viewer, crossings=False).connect(self._on_curve_edit)
 
     def page_made(self, names) -> None:
         """The panel made the pages ``names`` (their tab was first shown)."""

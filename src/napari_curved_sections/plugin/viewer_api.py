@@ -67,17 +67,21 @@ __all__ = [
 
 
 # ---- curves --------------------------------------------------------------------------
-def curve_manager(viewer) -> CurveManager:
+def curve_manager(viewer, *, crossings: bool = True) -> CurveManager:
     """The viewer's :class:`~.curves.CurveManager` (made on first use).
 
     It adopts every marker-curve layer (sample curves included), draws its spline in 3D
     and its crossing with the current slice, and reorders newly clicked points.
+    ``crossings=False`` leaves the slice-crossings layer to a later call (the panel adds
+    it on the next event-loop turn).
     """
     viewer = _unwrap(viewer)
     state = state_of(viewer)
     mgr = state.curves
+    if mgr is not None and crossings and not mgr.wants_crossings:
+        mgr.add_crossings()
     if mgr is None:
-        mgr = CurveManager(viewer)
+        mgr = CurveManager(viewer, crossings=crossings)
         mgr.history = CurveHistory(viewer, mgr)  # Ctrl+Z / Ctrl+Shift+Z
         state.curves = mgr
         viewer.layers.events.removed.connect(_on_layer_removed)

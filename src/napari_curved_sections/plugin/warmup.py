@@ -21,10 +21,23 @@ NAPARI_SHAPES = "napari-shapes"
 
 
 def warm_napari_shapes() -> None:
-    """Compile napari's Shapes-layer kernels into numba's cache."""
+    """Compile napari's Shapes-layer kernels into numba's cache.
+
+    napari's own ``warmup_numba_cache`` skips the edge-mesh kernel when numba
+    triangulates the edges (its default), so the first path (a curve's spline display)
+    compiled it on the UI thread: 19.5 s at load 7 (issue 23). It is compiled here too,
+    for the C-ordered float32 vertices napari passes it (a few seconds of CPU). The face
+    kernels of polygons and ellipses (``is_convex``, ``normalize_vertices_and_edges``,
+    about 8 s) are left to the first polygon drawn.
+    """
+    import numpy as np
     from napari.layers.shapes import _accelerated_triangulate_dispatch as tri
 
     tri.warmup_numba_cache()
+    kernels = tri._accelerated_triangulate_numba
+    if kernels is not None:  # None: napari without numba, nothing to compile
+        path = np.array([[0, 0], [1, 1], [0, 1], [1, 0]], dtype=np.float32)
+        kernels.generate_2D_edge_meshes(path, False)
 
 
 def warm_matplotlib_fonts() -> None:

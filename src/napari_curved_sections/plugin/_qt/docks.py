@@ -7,10 +7,18 @@ import weakref
 from qtpy.QtCore import QEvent, QObject, Qt
 from qtpy.QtWidgets import QApplication, QDockWidget
 
-from .._util import unwrap
+from .._util import unwrap, window_open
 from ..state import state_of
 
-__all__ = ["FLAT_SHARE", "PANEL_SHARE", "arrange", "dock_of", "settle_layout", "when_closed"]
+__all__ = [
+    "FLAT_SHARE",
+    "PANEL_SHARE",
+    "arrange",
+    "arrange_soon",
+    "dock_of",
+    "settle_layout",
+    "when_closed",
+]
 
 
 def dock_of(widget):
@@ -50,37 +58,101 @@ def arrange(viewer) -> None:
             canvas.setUpdatesEnabled(True)
 
 
+def arrange_soon(viewer, *, queue=None):
+    """:func:`arrange` over several event-loop turns, for the panel just docked.
+
+    Each step lays the window out again (with the main canvas's repaint, a few hundred ms
+    on a busy machine with software OpenGL); Qt lays it out between two steps, where
+    :func:`arrange` runs a nested ``processEvents`` (which also ran every other pending
+    event in the same turn). The steps go to ``queue`` (a :class:`~.turns.Turns`; a new
+    one if None), which is returned.
+    """
+    from .turns import Turns
+
+    ref = weakref.ref(unwrap(viewer))
+    queue = Turns() if queue is None else queue
+
+    def run(step):
+        def one():
+            viewer = ref()
+            if viewer is not None and window_open(viewer):
+                step(viewer)
+
+        return one
+
+    for step in (_tab_panel, _panel_width, _panel_height, _flat_column):
+        queue.add(run(step))
+    return queue
+
+
 def _arrange(viewer) -> None:
+    _tab_panel(viewer)
+    QApplication.processEvents()
+    _panel_width(viewer)
+    QApplication.processEvents()
+    _panel_height(viewer)
+    _flat_column(viewer, settle=True)
+
+
+def _panel_dock(viewer):
     panel = state_of(viewer).panel
-    pdock = None if panel is None else dock_of(panel)
+    return None if panel is None else dock_of(panel)
+
+
+def _tab_panel(viewer) -> None:
+    """The panel's dock on the left, tabbed with napari's layer controls (napari may dock
+    it anywhere, the left column included, under the layer list)."""
+    pdock = _panel_dock(viewer)
+    if pdock is None:
+        return
     win = viewer.window._qt_window
     left = Qt.DockWidgetArea.LeftDockWidgetArea
     controls = viewer.window._qt_viewer.dockLayerControls
-    if pdock is not None and (
-        win.dockWidgetArea(pdock) != left or controls not in win.tabifiedDockWidgets(pdock)
-    ):  # napari may dock it anywhere, the left column included (under the layer list)
+    if win.dockWidgetArea(pdock) != left or controls not in win.tabifiedDockWidgets(pdock):
         if win.dockWidgetArea(pdock) != left:
             win.addDockWidget(left, pdock)
         win.tabifyDockWidget(controls, pdock)
         pdock.show()
         pdock.raise_()
-        QApplication.processEvents()
+        pdock._curved_tabbed = True  # the next step gives it its width
+
+
+def _panel_width(viewer) -> None:
+    pdock = _panel_dock(viewer)
+    if pdock is not None and getattr(pdock, "_curved_tabbed", False):
+        pdock._curved_tabbed = False
+        win = viewer.window._qt_window
         win.resizeDocks([pdock], [340], Qt.Orientation.Horizontal)
-    if pdock is not None and not pdock.isFloating():
-        layer_list = viewer.window._qt_viewer.dockLayerList
-        QApplication.processEvents()
-        if win.dockWidgetArea(layer_list) == left and layer_list.isVisible():
-            column = pdock.height() + layer_list.height()
-            share = int(column * PANEL_SHARE)
-            win.resizeDocks([pdock, layer_list], [share, column - share], Qt.Orientation.Vertical)
+
+
+def _panel_height(viewer) -> None:
+    """The panel keeps :data:`PANEL_SHARE` of the left column's height."""
+    pdock = _panel_dock(viewer)
+    if pdock is None or pdock.isFloating():
+        return
+    win = viewer.window._qt_window
+    layer_list = viewer.window._qt_viewer.dockLayerList
+    left = Qt.DockWidgetArea.LeftDockWidgetArea
+    if win.dockWidgetArea(layer_list) == left and layer_list.isVisible():
+        column = pdock.height() + layer_list.height()
+        share = int(column * PANEL_SHARE)
+        win.resizeDocks([pdock, layer_list], [share, column - share], Qt.Orientation.Vertical)
+
+
+def _flat_column(viewer, settle: bool = False) -> None:
+    """The flat canvas and the main canvas share the width (``settle``: let Qt lay the
+    window out first)."""
     canvas = state_of(viewer).live_canvas
     cdock = None if canvas is None else dock_of(canvas)
-    if cdock is not None:
+    if cdock is None:
+        return
+    if settle:
         QApplication.processEvents()
-        main = viewer.window._qt_viewer.canvas.native
-        share = (main.width() + cdock.width()) // 2  # the main and flat canvases share
-        win.resizeDocks([cdock], [max(share, 380)], Qt.Orientation.Horizontal)
-        _share_right_column(win, cdock)
+    win = viewer.window._qt_window
+    main = viewer.window._qt_viewer.canvas.native
+    share = (main.width() + cdock.width()) // 2  # the main and flat canvases share
+    win.resizeDocks([cdock], [max(share, 380)], Qt.Orientation.Horizontal)
+    _share_right_column(win, cdock)
 
 
 def _share_right_column(win, cdock) -> None:

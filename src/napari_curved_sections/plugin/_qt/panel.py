@@ -10,10 +10,13 @@ beside the main canvas (:func:`arrange`).
 
 A tab's forms are made the first time the tab is shown, so docking the panel costs the
 forms of one tab (issue 23); asking for a page (``panel.ruled``, ``panel.forms()``) makes
-it on demand. Each page scrolls, so the dock asks for little height and the window keeps
-the screen's size; :func:`arrange` gives it most of the left column's height. The Vessels
-tab holds one sub-tab per tool. The panel forwards item access, calls and unknown
-attributes to the page of the entry last opened
+it on demand. What docking does after the entry's form (the window's layout, the tab's
+other forms, the curve manager and its crossings layer) runs one step per event-loop
+turn, in one queue (:attr:`CurvedSectionsPanel.turns`; ``panel.wait()`` for scripts).
+Each page scrolls, so the dock asks for little height and the window keeps the screen's
+size; :func:`arrange` gives it most of the left column's height. The Vessels tab holds
+one sub-tab per tool. The panel forwards item access, calls and unknown attributes to
+the page of the entry last opened
 (``add_plugin_dock_widget(..., "Ruled surface")[1]["theta"]``).
 """
 
@@ -23,9 +26,12 @@ from qtpy.QtCore import Qt
 from qtpy.QtWidgets import QLabel, QScrollArea, QTabWidget, QVBoxLayout, QWidget
 
 from .._util import unwrap as _unwrap
+from .._util import window_open as _window_open
 from ..first_use import start_warmup
 from ..state import state_of
-from .docks import arrange
+from .docks import arrange, arrange_soon
+from .events import process_events, wait_until
+from .turns import Turns
 
 __all__ = ["ENTRIES", "CurvedSectionsPanel", "arrange", "open_panel"]
 
@@ -170,6 +176,7 @@ class _Slot(QWidget):
     def __init__(self, make):
         super().__init__()
         self._make = make
+        self.queued = False  # queued at the head of its page's queue
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
 
@@ -186,48 +193,52 @@ class _Slot(QWidget):
 
 class _LazyPage(QWidget):
     """A tab's page: its sections are laid out the first time it is shown (or asked for),
-    the one wanted first made at once, the others one per event-loop turn."""
+    then made one per event-loop turn, the one wanted first at the head of the queue (or
+    at once, when asked for)."""
 
-    def __init__(self, slots, *, scrolled=True, first=None):
+    def __init__(self, slots, *, scrolled=True, first=None, turns=None, alive=None):
         super().__init__()
+        self._alive = alive  # () -> False once the viewer's window is closed
         self.slots = slots  # name -> _Slot, in order
         self._scrolled = scrolled
         self._first = first  # () -> the name wanted first (or None: the first one)
+        self._turns = turns if turns is not None else Turns()  # where the rest are made
         self._laid_out = False
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
 
-    def ensure(self, name=None) -> None:
-        """Lay the page out (once); make section ``name`` (default: the one wanted first)
-        now and the rest on the next event-loop turns."""
+    def ensure(self, name=None, *, now: bool = True) -> None:
+        """Lay the page out (once) and queue its sections, one per event-loop turn; make
+        section ``name`` (default: the one wanted first) now, or (``now=False``) on the
+        queue's next turn."""
+        want = name if name is not None else self._first() if self._first else None
+        slot = self.slots.get(want) or next(iter(self.slots.values()))
         if not self._laid_out:
             self._laid_out = True
             slots = list(self.slots.values())
             self.layout().addWidget(_scrolled(*slots) if self._scrolled else slots[0])
-            _later(self)
-        want = name if name is not None else self._first() if self._first else None
-        slot = self.slots.get(want) or next(iter(self.slots.values()))
-        slot.ensure()
+            for other in slots:  # the others, one per event-loop turn
+                if other is not slot and not other.made:
+                    self._turns.add(lambda other=other: self._make_queued(other))
+        if now:
+            slot.ensure()
+        elif not slot.made and not slot.queued:
+            slot.queued = True
+            self._turns.add(lambda: self._make_queued(slot), first=True)
 
     def showEvent(self, event):
-        self.ensure()
+        self.ensure(now=False)  # shown (docked, a tab clicked): made on the next turn
         super().showEvent(event)
 
-
-def _later(page) -> None:
-    """Make ``page``'s sections not made yet, one per event-loop turn."""
-    from qtpy.QtCore import QTimer
-
-    def next_one():
-        try:
-            slot = next((s for s in page.slots.values() if not s.made), None)
-        except RuntimeError:  # the panel was deleted
+    def _make_queued(self, slot: _Slot) -> None:
+        """A queued section's turn: made unless the window was closed meanwhile."""
+        if self._alive is not None and not self._alive():
             return
-        if slot is not None:
-            slot.ensure()
-            QTimer.singleShot(0, next_one)
-
-    QTimer.singleShot(0, next_one)
+        try:
+            slot.layout()
+        except RuntimeError:  # the panel was deleted (its Qt objects are gone)
+            return
+        slot.ensure()
 
 
 class CurvedSectionsPanel(QWidget):
@@ -253,6 +264,9 @@ class CurvedSectionsPanel(QWidget):
     tabs : QTabWidget
     current : object
         The page of the entry last opened.
+    turns : Turns
+        What docking does after the entry's form, one step per event-loop turn: the
+        window's layout, the shown tab's other forms, the curve manager (see :meth:`wait`).
     """
 
     def __init__(self, napari_viewer, parent=None):
@@ -265,19 +279,23 @@ class CurvedSectionsPanel(QWidget):
         self.lengths.setWordWrap(True)
         self.lengths.setTextFormat(Qt.TextFormat.PlainText)  # layer names shown literally
         self.tabs = QTabWidget(self)
+        self.turns = Turns()  # docking's later steps, one per event-loop turn
         self._slots: dict = {}  # page attribute -> the _Slot that makes it
         self._pages: dict = {}  # page attribute -> the _LazyPage (tab) holding it
         first = lambda: ENTRIES[self._entry][1]  # noqa: E731 - the entry's section first
+        alive = lambda: _window_open(self.viewer)  # noqa: E731
         for tab in TABS[:-1]:
             slots = {a: self._slot(a, head) for a, head in PAGES[tab]}
-            page = _LazyPage(slots, scrolled=tab != "Measure", first=first)
+            page = _LazyPage(
+                slots, scrolled=tab != "Measure", first=first, turns=self.turns, alive=alive
+            )
             self.tabs.addTab(page, tab)
             self._pages.update(dict.fromkeys(slots, page))
         # one sub-tab per vessel tool: each form is on screen without scrolling
         self.vessel_tabs = QTabWidget()
         for title, tip, pages in VESSEL_TABS:
             slots = {a: self._slot(a, head) for a, head in pages}
-            page = _LazyPage(slots, first=first)
+            page = _LazyPage(slots, first=first, turns=self.turns, alive=alive)
             self.vessel_tabs.addTab(page, title)
             self.vessel_tabs.setTabToolTip(self.vessel_tabs.count() - 1, tip)
             self._pages.update(dict.fromkeys(slots, page))
@@ -303,7 +321,17 @@ class CurvedSectionsPanel(QWidget):
         )
         from ..defaults import Defaults
 
-        self.defaults = Defaults(self)
+        # the curve manager (it adds the crossings layer): a step of its own, after the
+        # window's layout and the shown tab's forms (open_panel queues it)
+        self.defaults = Defaults(self, follow=False)
+
+    def wait(self, timeout: float = 30.0) -> bool:
+        """Process events until docking's later steps (:attr:`turns`) have run and their
+        widgets are shown; True if they have. For scripts and tests: docking returns before
+        the forms are made (a page asked for is made at once)."""
+        done = wait_until(lambda: not self.turns.pending, timeout)
+        process_events()  # Qt shows a widget added to a shown layout on the next turn
+        return done
 
     # ---- pages made on demand ---------------------------------------------------------
     def __getattr__(self, name):
@@ -400,15 +428,20 @@ class CurvedSectionsPanel(QWidget):
         return getattr(self, ENTRIES[self._entry][1])
 
     def show_entry(self, name: str):
-        """Show the tab of manifest entry ``name``; returns its page."""
+        """Show the tab of manifest entry ``name``; returns its page (made now)."""
+        self._show(name)
+        return self.current
+
+    def _show(self, name: str) -> None:
+        """Show the tab of manifest entry ``name``; its page is made on the queue's next
+        turn (or when asked for)."""
         tab, attr = ENTRIES[name]
         self._entry = name
-        self._pages[attr].ensure(attr)
+        self._pages[attr].ensure(attr, now=False)
         self.tabs.setCurrentIndex(TABS.index(tab))
         if tab == "Vessels":
             index = [any(a == attr for a, _ in pages) for _, _, pages in VESSEL_TABS].index(True)
             self.vessel_tabs.setCurrentIndex(index)
-        return self.current
 
     def page(self, name: str):
         """The page of manifest entry ``name`` (without switching tabs)."""
@@ -464,18 +497,43 @@ def open_panel(napari_viewer, entry: str) -> CurvedSectionsPanel:
     viewer = _unwrap(napari_viewer)
     state = state_of(viewer)
     panel = state.panel
-    if panel is None:
+    new = panel is None
+    if new:
         panel = state.panel = CurvedSectionsPanel(napari_viewer)
     else:
         try:
             viewer.window.remove_dock_widget(panel)
         except LookupError:
             pass
-    panel.show_entry(entry)
-    from qtpy.QtCore import QTimer
-
-    QTimer.singleShot(0, lambda: arrange(viewer))  # once napari has docked it
+    # the rest in the panel's queue, one step per turn: the entry's form; once napari has
+    # docked the panel, the window's layout; the curve manager (the curves, then the
+    # crossings layer); the tab's other forms
+    arrange_soon(viewer, queue=panel.turns)
+    if new:
+        panel.turns.add(lambda: _manage_curves(viewer, "curves", panel.defaults.follow_curves))
+        panel.turns.add(lambda: _manage_curves(viewer, "crossings"))
+        panel.turns.add(lambda: _manage_curves(viewer, "shown"))
+    panel._show(entry)
     return panel
+
+
+def _manage_curves(viewer, step: str, then=None) -> None:
+    """The curve manager over three turns: the curves (``"curves"``; then ``then()``), the
+    slice-crossings layer, hidden (``"crossings"``: adding a layer), then shown
+    (``"shown"``: its first drawing builds its shaders)."""
+    from .. import viewer_api
+
+    if not _window_open(viewer):
+        return
+    mgr = viewer_api.curve_manager(viewer, crossings=False)
+    if then is not None:
+        then()
+    if step == "crossings":
+        mgr.add_crossings(visible=False)
+    elif step == "shown":
+        if mgr.crossings is not None and not mgr.crossings.visible:
+            mgr.crossings.visible = True
+        mgr.add_crossings()  # none yet (no curve before): from now on, with the first
 
 
 def panel_of(viewer) -> CurvedSectionsPanel | None:

@@ -44,9 +44,12 @@ class Turns:
         """True while a step is queued or running."""
         return bool(self._queue) or self._running
 
-    def add(self, step: Callable[[], object]) -> None:
-        """Queue ``step`` after the ones already queued."""
-        self._queue.append(step)
+    def add(self, step: Callable[[], object], *, first: bool = False) -> None:
+        """Queue ``step`` after the ones already queued (``first``: before them)."""
+        if first:
+            self._queue.appendleft(step)
+        else:
+            self._queue.append(step)
         self._schedule()
 
     def flush(self) -> None:

@@ -84,16 +84,22 @@ def _relabel_on_edits(viewer, combo) -> None:
         viewer_api.curve_manager(viewer).disconnect(relabel)
 
     combo._follows_curves = True
-    # on the next event-loop turn: making the manager adds a layer (the slice crossings),
-    # which should not lengthen the stall of making the form (issue 23)
-    # an edit made before then is read at once when it connects
+    # on a later event-loop turn: making the manager adds a layer (the slice crossings),
+    # which should not lengthen the stall of making the form (issue 23); while the panel
+    # docks, in its queue (after the window's layout). An edit made before then is read
+    # at once when it connects
+    from ..state import state_of
     from .events import call_soon
 
     def follow() -> None:
         viewer_api.curve_manager(viewer).connect(relabel)
         relabel(None)
 
-    call_soon(follow)
+    turns = getattr(state_of(viewer).panel, "turns", None)
+    if turns is not None and turns.pending:
+        turns.add(follow)
+    else:
+        call_soon(follow)
 
 
 def _shapes_choices(widget) -> list:
