@@ -88,6 +88,56 @@ def test_first_use_loads_kernels_compiled_by_the_warmup_process(tmp_path):
         assert any(name.startswith(module) for name in loaded), module
 
 
+_SAMPLE_AFTER_SHAPES_STAGE = textwrap.dedent(
+    """
+    import json
+    import napari
+    from numba.core.registry import CPUDispatcher
+    from napari.layers.shapes import _accelerated_triangulate_numba as tri
+    from napari_curved_sections import _warmup
+    from napari_curved_sections.plugin import first_use
+    from napari_curved_sections.plugin.samples import wait_for_sample
+
+    first_use._state["disabled"] = True  # no warm-up process: napari compiles what it lacks
+    viewer = napari.Viewer(show=True)
+    viewer.open_sample("napari-curved-sections", "phantom_small")
+    wait_for_sample(viewer)  # the curves' spline displays: 3D paths, drawn in 2D
+    viewer.window._qt_viewer.canvas.native.repaint()
+    viewer.dims.ndisplay = 3
+    viewer.window._qt_viewer.canvas.native.repaint()
+    napari_stats = {name: (sum(d._cache_hits.values()), sum(d._cache_misses.values()))
+                    for name, d in vars(tri).items() if isinstance(d, CPUDispatcher)}
+    ours = {name: sum(d._cache_misses.values()) for name, d in _warmup.kernels()}
+    print(json.dumps({"napari": napari_stats, "ours": ours, "layers": len(viewer.layers)}))
+    viewer.close()
+    """
+)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_the_sample_compiles_nothing_after_the_napari_shapes_stage(tmp_path):
+    """Issue 23: on an empty cache, once the warm-up's ``napari-shapes`` stage has run (in
+    its own process), opening the sample in napari compiles no kernel: napari's Shapes
+    kernels for the curves' spline displays come from numba's cache. napari's own warm-up
+    skipped the edge-mesh kernel, which then compiled on the UI thread (19.5 s)."""
+    from napari_curved_sections.sample_data._contrib import small_phantom
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # empty cache
+    stage = "from napari_curved_sections.plugin.warmup import warm_napari_shapes as w; w()"
+    for script in (stage, _SAMPLE_AFTER_SHAPES_STAGE):
+        out = subprocess.run(
+            [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=900
+        )
+        assert out.returncode == 0, out.stderr[-3000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["layers"] == len(small_phantom())  # every layer of the sample is in
+    compiled = {name: m for name, (_h, m) in res["napari"].items() if m}
+    assert compiled == {}  # nothing of napari's compiled in the napari process
+    assert res["napari"]["generate_2D_edge_meshes"][0] > 0  # the edges: from the cache
+    assert {name: m for name, m in res["ours"].items() if m} == {}
+
+
 def test_worker_jobs_wait_for_the_warmup_off_the_ui_thread(monkeypatch, qtbot):
     from napari_curved_sections.plugin import worker as worker_mod
 
