@@ -86,11 +86,13 @@ def arrange_soon(viewer, *, queue=None):
 
 
 def _arrange(viewer) -> None:
-    _tab_panel(viewer)
-    QApplication.processEvents()
-    _panel_width(viewer)
-    QApplication.processEvents()
-    _panel_height(viewer)
+    if _tab_panel(viewer):
+        QApplication.processEvents()
+        _panel_width(viewer)
+    pdock = _panel_dock(viewer)
+    if pdock is not None and not pdock.isFloating():
+        QApplication.processEvents()
+        _panel_height(viewer)
     _flat_column(viewer, settle=True)
 
 
@@ -99,12 +101,12 @@ def _panel_dock(viewer):
     return None if panel is None else dock_of(panel)
 
 
-def _tab_panel(viewer) -> None:
+def _tab_panel(viewer) -> bool:
     """The panel's dock on the left, tabbed with napari's layer controls (napari may dock
-    it anywhere, the left column included, under the layer list)."""
+    it anywhere, the left column included, under the layer list); True if it moved."""
     pdock = _panel_dock(viewer)
     if pdock is None:
-        return
+        return False
     win = viewer.window._qt_window
     left = Qt.DockWidgetArea.LeftDockWidgetArea
     controls = viewer.window._qt_viewer.dockLayerControls
@@ -115,6 +117,8 @@ def _tab_panel(viewer) -> None:
         pdock.show()
         pdock.raise_()
         pdock._curved_tabbed = True  # the next step gives it its width
+        return True
+    return False
 
 
 def _panel_width(viewer) -> None:

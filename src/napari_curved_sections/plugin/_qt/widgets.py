@@ -84,18 +84,23 @@ def _relabel_on_edits(viewer, combo) -> None:
         viewer_api.curve_manager(viewer).disconnect(relabel)
 
     combo._follows_curves = True
+    from ..state import state_of
+    from .events import call_soon
+
+    state = state_of(viewer)
+    if state.curves is not None:  # the manager is there: follow it now (nothing to add)
+        state.curves.connect(relabel)
+        return
     # on a later event-loop turn: making the manager adds a layer (the slice crossings),
     # which should not lengthen the stall of making the form (issue 23); while the panel
     # docks, in its queue (after the window's layout). An edit made before then is read
     # at once when it connects
-    from ..state import state_of
-    from .events import call_soon
 
     def follow() -> None:
         viewer_api.curve_manager(viewer).connect(relabel)
         relabel(None)
 
-    turns = getattr(state_of(viewer).panel, "turns", None)
+    turns = getattr(state.panel, "turns", None)
     if turns is not None and turns.pending:
         turns.add(follow)
     else:
