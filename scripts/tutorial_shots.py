@@ -23,6 +23,10 @@ def _settle(n=20):
 
 
 def _shot(viewer, prefix, name):
+    from napari_curved_sections.plugin._qt.panel import panel_of
+
+    if panel_of(viewer) is not None:
+        panel_of(viewer).wait()  # docking fills the panel in over a few event-loop turns
     _settle()
     path = OUT / f"{prefix}_{name}.png"
     viewer.screenshot(str(path), canvas_only=False, flash=False)

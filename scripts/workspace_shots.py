@@ -36,7 +36,7 @@ def main(prefix: str) -> None:
     m = ctl.layers["measure"]
     m.add_lines(np.array([c - [0, 30], c + [0, 30]]) - np.asarray(m.translate))
     _, panel = viewer.window.add_plugin_dock_widget(PLUGIN, "Straightened CPR")
-    _settle()
+    panel.wait()  # docking fills the panel in over a few event-loop turns
     aorta = viewer.layers["aorta curve"]
     labels = next((ly for ly in viewer.layers if ly._type_string == "labels"), None)
     panel.cpr["curve"].value, panel.cpr["volume"].value = aorta, ct
