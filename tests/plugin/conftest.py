@@ -44,3 +44,16 @@ def _no_background_warmup():
 
     first_use._state["disabled"] = True
     yield
+
+
+@pytest.fixture
+def turn_counter(qtbot):
+    from qtpy.QtCore import QTimer
+
+    """A counter a 0 ms repeating timer increments: one step per event-loop turn."""
+    box = {"n": 0}
+    timer = QTimer()
+    timer.timeout.connect(lambda: box.__setitem__("n", box["n"] + 1))
+    timer.start(0)
+    yield box
+    timer.stop()

@@ -7,9 +7,7 @@ import itertools
 import threading
 
 import numpy as np
-import pytest
 from _plugin_refs import threads_of_calls
-from qtpy.QtCore import QTimer
 
 from napari_curved_sections.plugin import viewer_api as api
 from napari_curved_sections.plugin import viewer_api_flat as fa
@@ -17,17 +15,6 @@ from napari_curved_sections.plugin._qt.turns import Turns
 from napari_curved_sections.plugin._util import text_overlay
 from napari_curved_sections.plugin.flat import controller as controller_mod
 from napari_curved_sections.plugin.flat import drawing
-
-
-@pytest.fixture
-def turn_counter(qtbot):
-    """A counter a 0 ms repeating timer increments: one step per event-loop turn."""
-    box = {"n": 0}
-    timer = QTimer()
-    timer.timeout.connect(lambda: box.__setitem__("n", box["n"] + 1))
-    timer.start(0)
-    yield box
-    timer.stop()
 
 
 def test_turns_run_one_step_per_turn_in_order(qtbot, turn_counter):

@@ -8,7 +8,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-import test_async_steps
 from _plugin_refs import threads_of_calls
 from scipy.spatial import cKDTree
 
@@ -19,7 +18,6 @@ from napari_curved_sections.plugin import viewer_api_flat as fa
 from napari_curved_sections.plugin.metadata import role_of
 from napari_curved_sections.vessel import cross_section, lumen_profile, straighten
 
-turn_counter = test_async_steps.turn_counter  # the fixture: one count per event-loop turn
 SCALE = np.array([1.0, 0.8, 0.9])
 AXIS = np.array([[12.0, 8.0, 6.0], [14.0, 16.0, 20.0], [16.0, 20.0, 36.0], [18.0, 18.0, 44.0]])
 R = 4.0

@@ -454,12 +454,12 @@ def test_a_page_asked_for_right_after_docking_is_made_at_once(viewer):
     assert panel.built("coons") is not None
 
 
-def test_docking_runs_its_steps_one_per_event_loop_turn(viewer, qtbot, monkeypatch):
+def test_docking_runs_its_steps_one_per_event_loop_turn(viewer, qtbot, monkeypatch, turn_counter):
     """Issue 23: docking returns before any form or layer is made. The entry's form, the
     curve manager's crossings layer (added hidden, then shown) and the tab's other forms
-    follow, each on an event-loop turn of its own (a 1 ms timer ticks between any two),
+    follow, each on an event-loop turn of its own (the turn counter ticks between any two),
     and the panel ends tabbed with napari's layer controls on the left."""
-    from qtpy.QtCore import Qt, QTimer
+    from qtpy.QtCore import Qt
 
     from napari_curved_sections.plugin._qt import panel as panel_module
     from napari_curved_sections.plugin._qt.docks import dock_of
@@ -471,27 +471,23 @@ def test_docking_runs_its_steps_one_per_event_loop_turn(viewer, qtbot, monkeypat
     for data, kwargs, kind in small_phantom():  # the sample's curves, no curve manager yet
         viewer._add_layer_from_data(data, kwargs, kind)
     assert state_of(viewer).curves is None
-    ticks = [0]
-    timer = QTimer()
-    timer.timeout.connect(lambda: ticks.__setitem__(0, ticks[0] + 1))
-    timer.start(1)
+    ticks = turn_counter
     seen = []  # (what, tick)
     real = panel_module._maker
     monkeypatch.setattr(
-        panel_module, "_maker", lambda name: seen.append((name, ticks[0])) or real(name)
+        panel_module, "_maker", lambda name: seen.append((name, ticks["n"])) or real(name)
     )
 
     def inserted(event):
-        seen.append(("inserted " + event.value.name, ticks[0]))
+        seen.append(("inserted " + event.value.name, ticks["n"]))
         event.value.events.visible.connect(
-            lambda e: seen.append((f"visible={e.source.visible}", ticks[0]))
+            lambda e: seen.append((f"visible={e.source.visible}", ticks["n"]))
         )
 
     viewer.layers.events.inserted.connect(inserted)
     _, panel = viewer.window.add_plugin_dock_widget(PLUGIN, "Ruled surface")
     assert seen == [] and state_of(viewer).curves is None
     assert panel.wait()
-    timer.stop()
     names = [what for what, _ in seen]
     made = [a for a, _ in PAGES["Surfaces"] if a not in ("ruled",)]
     assert names == ["ruled", f"inserted {CROSSINGS_LAYER_NAME}", "visible=True", *made]
